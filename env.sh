@@ -1,0 +1,26 @@
+# Source this file (bash) to use the toolkit in a shell:   . ./env.sh
+# It activates .venv, makes the ROS 2 Jazzy of the setup (PyPI wheels or system) and the built
+# workspace ros_ws/install visible, and puts a `ros2` with the `run` verb on PATH when the real
+# ros2cli is not installed. Run scripts/setup first (scripts/demo and scripts/test do).
+_airspring_root="$(cd "$(dirname "${BASH_SOURCE[0]:-$0}")" && pwd)"
+if [ ! -f "$_airspring_root/.venv/airspring-mode" ] || [ ! -f "$_airspring_root/ros_ws/install/local_setup.bash" ]; then
+  echo "env.sh: not set up yet; run $_airspring_root/scripts/setup" >&2
+  return 1 2>/dev/null || exit 1
+fi
+# shellcheck disable=SC1091
+. "$_airspring_root/.venv/bin/activate"
+if [ "$(cat "$_airspring_root/.venv/airspring-mode")" = wheels ]; then
+  # The wheels install their ament index into the venv prefix; rclpy, ament_index_python and the
+  # ros2 run shim find packages only through AMENT_PREFIX_PATH.
+  case ":${AMENT_PREFIX_PATH:-}:" in *":$VIRTUAL_ENV:"*) ;; *) export AMENT_PREFIX_PATH="$VIRTUAL_ENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}";; esac
+  case ":${CMAKE_PREFIX_PATH:-}:" in *":$VIRTUAL_ENV:"*) ;; *) export CMAKE_PREFIX_PATH="$VIRTUAL_ENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}";; esac
+fi
+# shellcheck disable=SC1091
+. "$_airspring_root/ros_ws/install/local_setup.bash"
+export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+export AIRSPRING_ROOT="$_airspring_root"
+# The real ros2cli wins where it is installed (system ROS 2); otherwise our `run`-only shim.
+if ! command -v ros2 >/dev/null 2>&1 || [ "$(command -v ros2)" = "$_airspring_root/tools/ros2cli/ros2" ]; then
+  case ":$PATH:" in *":$_airspring_root/tools/ros2cli:"*) ;; *) export PATH="$_airspring_root/tools/ros2cli:$PATH";; esac
+fi
+unset _airspring_root

@@ -1,0 +1,74 @@
+#!/usr/bin/env python3
+"""Repair the CMake exports of the ROS 2 Jazzy PyPI wheels so that colcon can build messages.
+
+The wheels were built in a manylinux container and their exported CMake files still name
+that machine's paths:
+
+* ``/opt/python/cp311-cp311/include/python3.11`` (the Python headers) and
+  ``/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include`` (numpy's C
+  headers) appear in ``INTERFACE_INCLUDE_DIRECTORIES`` of every ``*__rosidl_generator_py``
+  target. CMake refuses to generate a build that links such a target ("Imported target ...
+  includes non-existent path"), so ``colcon build`` of any message package fails.
+* ``share/ament_index/resource_index/parent_prefix_path/*`` name ``/opt/python/cp311-cp311``
+  as parent prefix, which does not exist here.
+
+This script rewrites those paths to this interpreter's include directory, numpy's include
+directory and the virtual environment prefix. It is idempotent: a second run changes nothing.
+Usage: ``python tools/fix_ros_wheels.py PREFIX`` (the virtual environment).
+"""
+from __future__ import annotations
+
+import re
+import sys
+import sysconfig
+from pathlib import Path
+
+_BUILD_PREFIX = re.compile(r"/opt/python/cp3\d+-cp3\d+")
+_PY_INCLUDE = re.compile(r"/opt/python/cp3\d+-cp3\d+/include/python3\.\d+")
+_NP_INCLUDE = re.compile(
+    r"/opt/python/cp3\d+-cp3\d+/lib/python3\.\d+/site-packages/numpy/_core/include")
+
+
+def fix_prefix(prefix: Path) -> int:
+    """Rewrite build-machine paths below ``prefix``; return the number of files changed."""
+    import numpy  # the venv's numpy, whose headers the generated C code compiles against
+
+    py_include = sysconfig.get_paths()["include"]
+    np_include = numpy.get_include()
+    if not Path(py_include, "Python.h").is_file():
+        raise SystemExit(
+            f"error: Python headers not found in {py_include}; install the Python 3.11 "
+            "development headers (Debian: apt-get install python3.11-dev)")
+    changed = 0
+    share = prefix / "share"
+    for path in share.rglob("*.cmake"):
+        text = path.read_text(encoding="utf-8", errors="surrogateescape")
+        if "/opt/python/" not in text:
+            continue
+        new = _NP_INCLUDE.sub(np_include, text)
+        new = _PY_INCLUDE.sub(py_include, new)
+        if new != text:
+            path.write_text(new, encoding="utf-8", errors="surrogateescape")
+            changed += 1
+    index = share / "ament_index" / "resource_index" / "parent_prefix_path"
+    if index.is_dir():
+        for path in index.iterdir():
+            text = path.read_text(encoding="utf-8")
+            new = _BUILD_PREFIX.sub(str(prefix), text)
+            if new != text:
+                path.write_text(new, encoding="utf-8")
+                changed += 1
+    return changed
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 2:
+        print(__doc__, file=sys.stderr)
+        return 2
+    n = fix_prefix(Path(argv[1]).resolve())
+    print(f"fix_ros_wheels: {n} file(s) corrected")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
