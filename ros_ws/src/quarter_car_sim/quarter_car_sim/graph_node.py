@@ -1,0 +1,387 @@
+"""The thin ROS layer shared by the five nodes: parameters, QoS, the 1 ms tick loop, timing
+diagnostics and events.
+
+Why not ``rclpy.spin``: the stock executors cost several hundred microseconds per callback here
+(measured: a 1-to-5 fan-out lockstep reached 294 ticks/s with ``SingleThreadedExecutor``), far
+from a 1 kHz loop. :class:`GraphNode` waits on one ``WaitSet`` holding its subscriptions, its
+services (so parameter services still answer) and the SIGINT/SIGTERM guard condition, takes
+every ready message directly, and computes a tick as soon as it may. No busy polling: the only
+timeout is the next diagnostics report or an input deadline.
+
+When a node may compute sample k (README, "Timing"):
+
+* ``lockstep``: when every input holds its sample k-1, or an input has been silent for
+  ``input_timeout_s`` of wall time (it is then marked missing and not waited for again until it
+  speaks; the samples it misses are counted as late and age towards the watchdog). Nodes that
+  subscribe to ``/clock`` (road_preview) also wait until ``/clock`` has reached
+  ``k - lookahead_ticks``, which bounds how far the graph runs ahead of the recorder.
+* ``realtime``: when ``/clock`` (paced at 1 kHz by the sim_clock node) reaches k; inputs that
+  have not brought sample k-1 by then are used at their newest older sample and counted late.
+  Reaching k while k-1 is still pending is an overrun.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.signals import SignalHandlerGuardCondition
+from rosgraph_msgs.msg import Clock
+
+from .models import SAMPLE_TIME_S, ParameterError
+from .ticks import RunningStats, TickInput
+
+#: The loop topics: reliable (a lost sample would break the lockstep and the bag), keep-last
+#: with a depth well above the lookahead, so that a reader a few ticks behind loses nothing,
+#: volatile (a late joiner has no use for old samples).
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+#: /clock: the same, so that no tick is skipped by a node that is triggered by it.
+CLOCK_QOS = LOOP_QOS
+#: Events (watchdog, faults) and emergency stop: reliable and transient local, so that a
+#: recorder or monitor that joins late still sees them.
+EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Diagnostics at 1 Hz: keep-last 10, reliable.
+DIAG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+CLOCK_MODES = ("lockstep", "realtime")
+
+
+def stamp_of(tick: int, dt: float = SAMPLE_TIME_S) -> TimeMsg:
+    """Header stamp of a tick: ``tick * dt`` of sim time, computed exactly in nanoseconds."""
+    ns = tick * int(round(dt * 1e9))
+    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def tick_of_clock(msg: Clock, dt: float = SAMPLE_TIME_S) -> int:
+    ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+    return int(round(ns / (dt * 1e9)))
+
+
+@dataclass
+class _Input:
+    tick_input: TickInput[Any]
+    subscription: Any
+    convert: Callable[[Any], tuple[int, Any]]
+    missing: bool = False
+
+
+class DeclareMixin:
+    """Parameter declaration with a descriptor (description, unit, range) and validation.
+
+    Mixed into an ``rclpy.node.Node``; every parameter is read-only: a change in the middle of
+    a 1 ms loop makes no sense here, a run is configured before it starts.
+    """
+
+    def _descriptor(self, description: str, unit: str, read_only: bool = True,
+                    **ranges: Any) -> ParameterDescriptor:
+        text = f"{description} [{unit}]" if unit else description
+        return ParameterDescriptor(description=text, read_only=read_only, **ranges)
+
+    def declare_float(self, name: str, default: float, description: str, unit: str,
+                      lo: float = -math.inf, hi: float = math.inf) -> float:
+        rng = []
+        if math.isfinite(lo) and math.isfinite(hi):
+            rng = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        desc = self._descriptor(description, unit, floating_point_range=rng)
+        value = self.declare_parameter(name, float(default), desc).value
+        if not isinstance(value, float) or not math.isfinite(value) or not lo <= value <= hi:
+            raise ParameterError(f"{self.get_name()}: parameter {name}={value!r} must be a "
+                                 f"finite number in [{lo}, {hi}] {unit}")
+        return value
+
+    def declare_int(self, name: str, default: int, description: str, unit: str,
+                    lo: int, hi: int) -> int:
+        desc = self._descriptor(description, unit,
+                                integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])
+        value = self.declare_parameter(name, int(default), desc).value
+        if not isinstance(value, int) or not lo <= value <= hi:
+            raise ParameterError(f"{self.get_name()}: parameter {name}={value!r} must be an "
+                                 f"integer in [{lo}, {hi}] {unit}")
+        return value
+
+    def declare_str(self, name: str, default: str, description: str,
+                    choices: tuple[str, ...] | None = None) -> str:
+        text = description + (f" (one of: {', '.join(choices)})" if choices else "")
+        value = self.declare_parameter(name, default, self._descriptor(text, "")).value
+        if not isinstance(value, str) or (choices and value not in choices):
+            raise ParameterError(f"{self.get_name()}: parameter {name}={value!r} must be one "
+                                 f"of {choices}")
+        return value
+
+    def declare_bool(self, name: str, default: bool, description: str) -> bool:
+        value = self.declare_parameter(name, default, self._descriptor(description, "")).value
+        if not isinstance(value, bool):
+            raise ParameterError(f"{self.get_name()}: parameter {name}={value!r} must be a bool")
+        return value
+
+    def declare_float_list(self, name: str, default: list[float], description: str,
+                           unit: str) -> list[float]:
+        value = self.declare_parameter(name, default, self._descriptor(description, unit)).value
+        if not all(isinstance(v, float) and math.isfinite(v) for v in value):
+            raise ParameterError(f"{self.get_name()}: parameter {name} must be finite numbers")
+        return list(value)
+
+
+
+class GraphNode(DeclareMixin, Node):
+    """Base of the graph's nodes; subclasses declare inputs and implement :meth:`compute`."""
+
+    def __init__(self, name: str, *, uses_clock_in_lockstep: bool = False) -> None:
+        super().__init__(name)
+        self.dt = SAMPLE_TIME_S
+        self.clock_mode = self.declare_str(
+            "clock_mode", "lockstep", "lockstep: advance as fast as the graph allows; "
+            "realtime: follow /clock paced at 1 kHz by the wall clock", choices=CLOCK_MODES)
+        self.watchdog_ticks = self.declare_int(
+            "watchdog_ticks", 20, "an input older than this many samples trips the watchdog",
+            "samples", 1, 100_000)
+        self.input_timeout_s = self.declare_float(
+            "input_timeout_s", 0.5, "lockstep: wall time an input may stay silent before it "
+            "is treated as missing", "s", 0.001, 60.0)
+        self.lookahead_ticks = self.declare_int(
+            "lookahead_ticks", 10, "lockstep: samples a /clock-gated node may run ahead of "
+            "/clock", "samples", 1, 50)
+        self.diagnostics_period_s = self.declare_float(
+            "diagnostics_period_s", 1.0, "period of the timing report on 'diagnostics'", "s",
+            0.05, 60.0)
+        self.end_tick = self.declare_int(
+            "end_tick", -1, "stop computing after this sample (-1: run until shut down)",
+            "samples", -1, 2**62)
+        self._inputs: list[_Input] = []
+        self._aux: list[tuple[Any, Callable[[Any], None]]] = []
+        self._uses_clock = uses_clock_in_lockstep or self.clock_mode == "realtime"
+        # Every node waits for the first /clock before computing sample 0, so that no output is
+        # published before the sim_clock node has seen the whole graph matched. Nodes that do not
+        # need /clock afterwards (lockstep, not clock-gated) drop the subscription then.
+        self._started = False
+        self.clock_tick = -1
+        self.next_tick = 0
+        self._wait_started = time.monotonic()
+        self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DIAG_QOS)
+        self.pub_events = self.create_publisher(DiagnosticStatus, "events", EVENT_QOS)
+        self._clock_sub = self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
+        # timing
+        self.compute_time = RunningStats()
+        self.period = RunningStats()
+        self.overruns = 0
+        self._last_compute_wall: float | None = None
+        self._next_diag = time.monotonic() + self.diagnostics_period_s
+        self._events_sent: set[str] = set()
+
+    # ------------------------------------------------------------------ inputs
+    def add_input(self, msg_type: Any, topic: str, initial: Any,
+                  convert: Callable[[Any], tuple[int, Any]], qos: QoSProfile = LOOP_QOS
+                  ) -> TickInput[Any]:
+        """Subscribe to ``topic``; ``convert(msg) -> (tick, value)`` runs on every message."""
+        ti: TickInput[Any] = TickInput(topic, initial, depth=qos.depth)
+        sub = self.create_subscription(msg_type, topic, lambda _m: None, qos)
+        self._inputs.append(_Input(ti, sub, convert))
+        return ti
+
+    def add_aux_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None],
+                             qos: QoSProfile = EVENT_QOS) -> None:
+        """A subscription outside the tick semantics (e.g. the emergency stop)."""
+        sub = self.create_subscription(msg_type, topic, lambda _m: None, qos)
+        self._aux.append((sub, callback))
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.clock_tick = max(self.clock_tick, tick_of_clock(msg, self.dt))
+        self._started = True
+
+    # ------------------------------------------------------------------ events, diagnostics
+    def event(self, key: str, level: bytes, message: str, tick: int, **values: Any) -> None:
+        """Publish and log an event once per ``key`` (not once per tick)."""
+        if key in self._events_sent:
+            return
+        self._events_sent.add(key)
+        st = DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
+                              message=message, hardware_id=key)
+        st.values = [KeyValue(key="tick", value=str(tick))] + [
+            KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        self.pub_events.publish(st)
+        # (rclpy binds a severity to each call site, so one call per severity)
+        if level >= DiagnosticStatus.ERROR:
+            self.get_logger().error(f"[tick {tick}] {message}")
+        else:
+            self.get_logger().warning(f"[tick {tick}] {message}")
+
+    def timing_values(self) -> dict[str, Any]:
+        late = {f"late_{i.tick_input.name.replace('/', '_')}": i.tick_input.late
+                for i in self._inputs}
+        return {
+            "tick": self.next_tick - 1,
+            "clock_mode": self.clock_mode,
+            "compute_mean_us": round(self.compute_time.mean * 1e6, 1),
+            "compute_max_us": round(self.compute_time.max * 1e6, 1),
+            "period_p50_us": round(self.period.percentile(50) * 1e6, 1),
+            "period_p99_us": round(self.period.percentile(99) * 1e6, 1),
+            "period_max_us": round(self.period.max * 1e6, 1),
+            "overruns": self.overruns,
+            "late_inputs": sum(i.tick_input.late for i in self._inputs),
+            **late,
+        }
+
+    def _publish_diagnostics(self) -> None:
+        st = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(),
+                              message="timing", hardware_id="timing")
+        st.values = [KeyValue(key=k, value=str(v)) for k, v in self.timing_values().items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = stamp_of(max(self.next_tick - 1, 0), self.dt)
+        self.pub_diag.publish(arr)
+
+    # ------------------------------------------------------------------ the loop
+    def compute(self, k: int) -> None:
+        """Compute and publish sample ``k`` from the inputs' samples ``k-1``."""
+        raise NotImplementedError
+
+    def _may_compute(self, k: int, now: float) -> bool:
+        if not self._started or 0 <= self.end_tick < k:
+            return False
+        if self.clock_mode == "realtime":
+            return self.clock_tick >= k
+        if self._uses_clock and self.clock_tick < k - self.lookahead_ticks:
+            return False
+        waiting = [i for i in self._inputs if not i.missing and not i.tick_input.has(k - 1)]
+        if not waiting:
+            return True
+        if now - self._wait_started > self.input_timeout_s:
+            for i in waiting:
+                i.missing = True
+                self.event(f"missing:{i.tick_input.name}", DiagnosticStatus.WARN,
+                           f"input '{i.tick_input.name}' silent for {self.input_timeout_s} s "
+                           f"of wall time; continuing without it", k)
+            return True
+        return False
+
+    def _take(self, inp: _Input) -> None:
+        sub = inp.subscription
+        while True:
+            info = sub.handle.take_message(sub.msg_type, sub.raw)
+            if info is None:
+                return
+            tick, value = inp.convert(info[0])
+            inp.tick_input.add(tick, value)
+            inp.missing = False
+
+    def _serve(self, srv: Any) -> None:
+        with srv.handle:
+            request, header = srv.handle.service_take_request(srv.srv_type.Request)
+        if header is None:
+            return
+        response = srv.callback(request, srv.srv_type.Response())
+        srv.send_response(response, header)
+
+    def run(self) -> None:
+        """Serve the node until shutdown (SIGINT/SIGTERM) or ``end_tick`` is passed."""
+        guard = SignalHandlerGuardCondition(self.context)
+        inputs = list(self._inputs)
+        subs = [i.subscription for i in inputs]
+        aux = list(self._aux)
+        subs += [a[0] for a in aux]
+        clock_sub = self._clock_sub
+        subs.append(clock_sub)
+        services = list(self.services)
+        ws = _rclpy.WaitSet(len(subs), 1, 0, 0, len(services), 0, self.context.handle)
+        sub_ptrs = [s.handle.pointer for s in subs]
+        clock_dropped = False
+        srv_ptrs = [s.handle.pointer for s in services]
+        clock_msg_type = Clock
+        try:
+            while rclpy.ok(context=self.context):
+                now = time.monotonic()
+                while self._may_compute(self.next_tick, now):
+                    self._run_compute(now)
+                    now = time.monotonic()
+                if now >= self._next_diag:
+                    self._publish_diagnostics()
+                    self._next_diag = now + self.diagnostics_period_s
+                timeout = self._next_diag - now
+                if self.clock_mode == "lockstep" and self._inputs:
+                    timeout = min(timeout, max(0.0, self._wait_started + self.input_timeout_s
+                                               - now) + 1e-4)
+                ws.clear_entities()
+                for s in subs:
+                    ws.add_subscription(s.handle)
+                for s in services:
+                    ws.add_service(s.handle)
+                ws.add_guard_condition(guard.handle)
+                ws.wait(max(0, int(timeout * 1e9)))
+                ready = ws.get_ready_entities("subscription")
+                for inp, ptr in zip(inputs, sub_ptrs):
+                    if ptr in ready:
+                        self._take(inp)
+                for (asub, acb), ptr in zip(aux, sub_ptrs[len(inputs):]):
+                    if ptr in ready:
+                        while True:
+                            info = asub.handle.take_message(asub.msg_type, asub.raw)
+                            if info is None:
+                                break
+                            acb(info[0])
+                if not clock_dropped and sub_ptrs[-1] in ready:
+                    while True:
+                        info = clock_sub.handle.take_message(clock_msg_type, False)
+                        if info is None:
+                            break
+                        self._on_clock(info[0])
+                    if self._started and not self._uses_clock:
+                        subs.pop()
+                        sub_ptrs.pop()
+                        self.destroy_subscription(clock_sub)
+                        clock_dropped = True
+                ready_srv = ws.get_ready_entities("service")
+                for srv, ptr in zip(services, srv_ptrs):
+                    if ptr in ready_srv:
+                        self._serve(srv)
+        finally:
+            if rclpy.ok(context=self.context):
+                self._publish_diagnostics()
+            guard.destroy()
+
+    def _run_compute(self, now: float) -> None:
+        k = self.next_tick
+        if self.clock_mode == "realtime" and self.clock_tick > k:
+            self.overruns += 1
+        t0 = time.perf_counter()
+        self.compute(k)
+        t1 = time.perf_counter()
+        self.compute_time.add(t1 - t0)
+        if self._last_compute_wall is not None:
+            self.period.add(t1 - self._last_compute_wall)
+        self._last_compute_wall = t1
+        self.next_tick = k + 1
+        self._wait_started = time.monotonic()
+
+
+def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) -> int:
+    """``main`` of every node: init, build, run, clean up; 0 on a clean stop, 1 on bad input."""
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    try:
+        node = factory()
+    except ParameterError as exc:
+        print(f"error: {exc}", flush=True)
+        rclpy.try_shutdown()
+        return 1
+    try:
+        node.run()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,193 @@
+"""Hydraulic actuator of the active air spring (paper Fig. 5, eqs. (5)-(8), Table 1).
+
+Chain of Fig. 5: force demand ``u_Act`` [N] -> hydraulics ``G_Act(s)`` (eq. 8) -> position of the
+coupling element ``y_Act`` -> rolling piston radii (factor ``K_S``) -> load-carrying area
+(eqs. 5, 6; factor ``K_AS``) -> actuating force ``dF_Act = (p_0 - p_a) dA_L`` (eq. 7).
+
+``G_Act`` was identified from ``u_Act`` to the actuating force, so it is implemented as
+``y_Act = (G_Act u_Act) / K_F`` with ``K_F = d dF_Act / d y_Act`` at ``y_Act = 0``. The chain
+back to force is by default the paper's "simple linear factors" ``K_S``, ``K_AS``
+(``dF_Act = K_F y_Act`` exactly); optionally eqs. (5), (6) exactly, whose quadratic term adds
+0.2 % at full stroke.
+
+Assumption (the paper gives no stroke of the coupling element): ``y_Act`` is measured as the
+change of the upper piston radius, ``r_p1 = r_p1,0 + y_Act`` (``K_S1 = 1``), and the lower
+piston moves the opposite way in the ratio of Table 1, ``r_p2 = r_p2,0 - (2.5/3) y_Act``; the
+stroke is therefore ``|y_Act| <= 3 mm``, where the actuator saturates.
+
+Eq. (5) with the radii of Table 1 gives ``A_L1 = 11 786 mm^2`` (table: 11 740),
+``A_L2 = 9 590 mm^2`` (9 545), ``A_L = 2 196 mm^2`` (2 195), ``F_0 = 2 852 N`` (2 850), but a
+stroke range of ``A_L = 2 196 +1 013 / -1 009 mm^2`` and ``dF_Act = +1 317 / -1 312 N``, wider
+than the table's ``+-910 mm^2`` and ``+-1 180 N`` (eq. (5) is an approximation; the table's
+``A_L2`` range of ``-+340 mm^2`` is smaller than eq. (5)'s ``-+434 mm^2``). The force range used
+for the paper's constraint ``sigma_u <= F_max / 3`` is the table's 1 180 N.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from . import SAMPLE_TIME_S, ParameterError, require_positive
+
+#: eq. (8): numerator and denominator of G_Act(s), descending powers of s.
+G_ACT_NUM: tuple[float, ...] = (6_097.0, 5.226e5)
+G_ACT_DEN: tuple[float, ...] = (1.0, 209.1, 2.391e4, 5.272e5)
+
+#: Table 1: the actuator's force range [N] (F(z=0) = 2 850 +- 1 180 N).
+TABLE1_FORCE_RANGE_N = 1_180.0
+
+
+@dataclass(frozen=True)
+class AirSpringGeometry:
+    """Geometry and operating point of the double-bellows active air spring (Table 1), SI."""
+
+    p0_abs: float = 14.0e5        # static pressure at z = 0, absolute [Pa]
+    p_amb: float = 1.01325e5      # ambient pressure [Pa]
+    r_o1: float = 0.070           # outer guide radius, upper bellows [m]
+    r_p1_0: float = 0.0525        # upper rolling piston radius at y_Act = 0 [m]
+    dr_p1: float = 0.003          # upper piston radius range (+-) [m]
+    r_l2: float = 0.0635          # outer radius, lower bellows [m]
+    r_p2_0: float = 0.047         # lower rolling piston radius at y_Act = 0 [m]
+    dr_p2: float = 0.0025         # lower piston radius range (-+) [m]
+    v0: float = 2.8e-3            # air spring volume at z = 0 [m^3]
+    z_max: float = 0.070          # maximal suspension travel (+-) [m]
+
+    def __post_init__(self) -> None:
+        for name in ("p0_abs", "p_amb", "r_o1", "r_p1_0", "dr_p1", "r_l2", "r_p2_0",
+                     "dr_p2", "v0", "z_max"):
+            require_positive(name, getattr(self, name))
+        if self.p0_abs <= self.p_amb:
+            msg = f"p0_abs ({self.p0_abs} Pa) must exceed p_amb ({self.p_amb} Pa)"
+            raise ParameterError(msg)
+        if self.area_total(0.0) <= 0.0:
+            msg = "upper bellows area must exceed lower bellows area (A_L = A_L1 - A_L2 > 0)"
+            raise ParameterError(msg)
+
+    @property
+    def y_max(self) -> float:
+        """Stroke of the coupling element (+-) [m]; see the module's assumption."""
+        return self.dr_p1
+
+    @property
+    def p0_gauge(self) -> float:
+        """Static gauge pressure p_0 - p_a [Pa]."""
+        return self.p0_abs - self.p_amb
+
+    def radii(self, y_act: float) -> tuple[float, float]:
+        """Rolling piston radii ``(r_p1, r_p2)`` [m] at coupling-element position ``y_act``."""
+        return self.r_p1_0 + y_act, self.r_p2_0 - (self.dr_p2 / self.dr_p1) * y_act
+
+    @staticmethod
+    def area(r_p: float, r_o: float) -> float:
+        """Eq. (5): load-carrying area ``A_L = pi/4 (r_p + r_o)^2`` [m^2]."""
+        return 0.25 * math.pi * (r_p + r_o) ** 2
+
+    def area_total(self, y_act: float) -> float:
+        """Eq. (6): ``A_L = A_L1 - A_L2`` [m^2] at ``y_act``."""
+        r1, r2 = self.radii(y_act)
+        return self.area(r1, self.r_o1) - self.area(r2, self.r_l2)
+
+    @property
+    def a_l0(self) -> float:
+        """Load-carrying area at the operating point [m^2]."""
+        return self.area_total(0.0)
+
+    @property
+    def static_force_n(self) -> float:
+        """Eq. (1) at z = 0: ``F_0 = (p_0 - p_a) A_L0`` [N]."""
+        return self.p0_gauge * self.a_l0
+
+    def delta_force(self, y_act: float) -> float:
+        """Eq. (7): actuating force ``dF_Act = (p_0 - p_a)(A_L(y) - A_L0)`` [N]."""
+        return self.p0_gauge * (self.area_total(y_act) - self.a_l0)
+
+    @property
+    def force_gain_n_per_m(self) -> float:
+        """``K_F = d dF_Act / d y_Act`` at 0 [N/m] (the product K_S K_AS (p_0 - p_a))."""
+        k = self.dr_p2 / self.dr_p1
+        return self.p0_gauge * 0.5 * math.pi * ((self.r_p1_0 + self.r_o1)
+                                                + k * (self.r_p2_0 + self.r_l2))
+
+
+@dataclass(frozen=True)
+class ActuatorOutput:
+    """Actuator state at one sample."""
+
+    delta_f_act: float   # [N]
+    y_act: float         # [m]
+    r_p1: float          # [m]
+    r_p2: float          # [m]
+    a_l: float           # [m^2]
+    saturated: bool
+
+
+def g_act_transfer() -> signal.TransferFunction:
+    """Eq. (8) as a continuous transfer function (u_Act [N] -> dF_Act [N])."""
+    return signal.TransferFunction(G_ACT_NUM, G_ACT_DEN)
+
+
+class HydraulicActuator:
+    """Discrete actuator: ``G_Act`` by zero-order hold at ``dt``, then the geometric chain.
+
+    ``step(x, u) -> x_next`` and ``output(x) -> ActuatorOutput`` are pure; ``G_Act`` is strictly
+    proper, so the output at sample k depends on ``u`` up to sample k-1 only.
+    """
+
+    def __init__(self, geometry: AirSpringGeometry | None = None,
+                 dt: float = SAMPLE_TIME_S, ideal: bool = False) -> None:
+        require_positive("dt", dt)
+        self.geometry = geometry or AirSpringGeometry()
+        self.dt = dt
+        self.ideal = ideal
+        if ideal:
+            # G_Act = 1 held over one sample: dF_k = u_{k-1} (the paper's "ideal actuator").
+            self.ad = np.zeros((1, 1))
+            self.bd = np.ones((1, 1))
+            self.cd = np.ones((1, 1))
+        else:
+            ss = signal.tf2ss(G_ACT_NUM, G_ACT_DEN)
+            ad, bd, cd, dd, _ = signal.cont2discrete(ss, dt, method="zoh")
+            if np.any(np.abs(dd) > 0.0):
+                raise AssertionError("G_Act must be strictly proper")
+            self.ad, self.bd, self.cd = ad, bd, cd
+        self.n_states = self.ad.shape[0]
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(self.n_states)
+
+    def step(self, x: np.ndarray, u_act: float) -> np.ndarray:
+        """``x_next = Ad x + Bd u_act`` (u_act in N)."""
+        return self.ad @ x + self.bd[:, 0] * u_act
+
+    def linear_force(self, x: np.ndarray) -> float:
+        """``G_Act u`` at this sample [N] (before the stroke limit and geometry)."""
+        return float(self.cd[0] @ x)
+
+    def output(self, x: np.ndarray, linear_geometry: bool = True) -> ActuatorOutput:
+        """Actuator state at this sample.
+
+        ``linear_geometry=True`` (default, the paper's model): the chain y -> r_p -> A_L -> dF
+        is the linear factors ``K_S``, ``K_AS`` of Fig. 5, ``dF_Act = K_F y_Act``, and
+        ``A_L = A_L0 + dF_Act / (p_0 - p_a)``. ``False``: eqs. (5), (6) exactly (0.2 % quadratic
+        term at full stroke).
+        """
+        g = self.geometry
+        y_unsat = self.linear_force(x) / g.force_gain_n_per_m
+        y = min(max(y_unsat, -g.y_max), g.y_max)
+        r1, r2 = g.radii(y)
+        if linear_geometry:
+            d_f = g.force_gain_n_per_m * y
+            a_l = g.a_l0 + d_f / g.p0_gauge
+        else:
+            d_f = g.delta_force(y)
+            a_l = g.area_total(y)
+        return ActuatorOutput(delta_f_act=d_f, y_act=y, r_p1=r1, r_p2=r2, a_l=a_l,
+                              saturated=abs(y_unsat) > g.y_max)
+
+
+def g_act_poles() -> np.ndarray:
+    """Poles of eq. (8) [rad/s]."""
+    return np.roots(G_ACT_DEN)

@@ -1,0 +1,163 @@
+"""Controllers of the active air spring (paper section 4), pure Python.
+
+At sample k the controller uses the measurements of sample k-1 (one sample of computation
+delay, as every hop of the node graph) and returns the actuator force demand ``u_Act`` [N]::
+
+    u_k = sat( sum_i K_i m_i,k-1  +  k_I I_k  +  y_ss,k )
+
+* ``m`` are the measured variables :data:`MEASUREMENTS` (quarter-car state and road preview);
+  static output feedback covers passive (no gains), skyhook ``u = k_zB dz_B`` and the preview
+  law of eq. (12) ``u = k_dzB dz_B + k_z z + k_zR z_R + k_dzR dz_R + k_ddzR ddz_R``;
+* ``I_k = I_{k-1} + dt z_{k-1}`` is the weak integral action on the compression the paper
+  mentions (``k_I`` in N/(m s));
+* ``y_ss`` is the output of an optional discrete state-space controller (an H2 design),
+  ``xc_{k} = Ac xc_{k-1} + Bc m_{k-1}``, ``y_ss,k = Cc xc_k + Dc m_{k-1}``.
+
+Saturation at ``+-u_max`` with anti-windup by conditional integration: while the output is
+saturated, the integrator and the state-space controller's state are not advanced in the
+direction that would deepen the saturation (both are frozen for that sample).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError, require_positive
+
+#: Measured variables available to a controller, in this order (m, m/s, m/s^2).
+MEASUREMENTS: tuple[str, ...] = ("z_b", "dz_b", "z_w", "dz_w", "z", "dz",
+                                 "z_r", "dz_r", "ddz_r")
+
+#: The paper's HiL gains (section 4, "filled square" of Fig. 8).
+PAPER_SKYHOOK_GAIN_NS_PER_M = -1_750.0
+PAPER_PREVIEW_GAINS: dict[str, float] = {
+    "dz_b": -1_750.0, "z": 0.0, "z_r": -3_860.0, "dz_r": -1_016.0, "ddz_r": -18.29}
+
+
+class ControllerKind(Enum):
+    PASSIVE = "passive"
+    SKYHOOK = "skyhook"
+    PREVIEW = "preview"
+    STATIC = "static"
+    STATE_SPACE = "state_space"
+
+
+@dataclass(frozen=True)
+class StateSpaceController:
+    """Discrete controller ``(Ac, Bc, Cc, Dc)`` on the measurements named in ``inputs``."""
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    inputs: tuple[str, ...]
+    dt: float = SAMPLE_TIME_S
+
+    def __post_init__(self) -> None:
+        a, b, c, d = (np.atleast_2d(np.asarray(m, dtype=float)) for m in
+                      (self.a, self.b, self.c, self.d))
+        n, m = a.shape[0], len(self.inputs)
+        if a.shape != (n, n) or b.shape != (n, m) or c.shape != (1, n) or d.shape != (1, m):
+            msg = (f"state-space controller shapes A{a.shape} B{b.shape} C{c.shape} D{d.shape} "
+                   f"do not fit {n} states and {m} inputs {self.inputs}")
+            raise ParameterError(msg)
+        unknown = set(self.inputs) - set(MEASUREMENTS)
+        if unknown:
+            raise ParameterError(f"unknown controller inputs {sorted(unknown)}")
+        if not all(np.all(np.isfinite(x)) for x in (a, b, c, d)):
+            raise ParameterError("state-space controller matrices must be finite")
+        rho = max(abs(np.linalg.eigvals(a))) if n else 0.0
+        if rho >= 1.0:
+            msg = f"state-space controller is unstable (spectral radius {rho:.6g} >= 1)"
+            raise ParameterError(msg)
+        object.__setattr__(self, "a", a)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "c", c)
+        object.__setattr__(self, "d", d)
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """A controller configuration; see the module docstring for the law."""
+
+    gains: dict[str, float] = field(default_factory=dict)   # static gains on MEASUREMENTS
+    k_i: float = 0.0            # integral gain on the compression [N/(m s)]
+    u_max: float = 1_180.0      # output limit [N] (Table 1 force range)
+    state_space: StateSpaceController | None = None
+    dt: float = SAMPLE_TIME_S
+
+    def __post_init__(self) -> None:
+        unknown = set(self.gains) - set(MEASUREMENTS)
+        if unknown:
+            msg = f"unknown measurement(s) {sorted(unknown)}; choose from {MEASUREMENTS}"
+            raise ParameterError(msg)
+        for name, g in self.gains.items():
+            if not math.isfinite(g):
+                raise ParameterError(f"gain {name} must be finite, got {g}")
+        if not math.isfinite(self.k_i):
+            raise ParameterError("k_i must be finite")
+        require_positive("u_max", self.u_max)
+        require_positive("dt", self.dt)
+
+    @classmethod
+    def of_kind(cls, kind: ControllerKind | str, **overrides: object) -> ControllerParams:
+        """The paper's passive, skyhook or preview configuration (with overrides)."""
+        kind = ControllerKind(kind)
+        if kind is ControllerKind.PASSIVE:
+            gains: dict[str, float] = {}
+        elif kind is ControllerKind.SKYHOOK:
+            gains = {"dz_b": PAPER_SKYHOOK_GAIN_NS_PER_M}
+        elif kind is ControllerKind.PREVIEW:
+            gains = dict(PAPER_PREVIEW_GAINS)
+        else:
+            gains = {}
+        g = overrides.pop("gains", None)
+        if g is not None:
+            gains.update(g)  # type: ignore[arg-type]
+        return cls(gains=gains, **overrides)  # type: ignore[arg-type]
+
+    def gain_vector(self) -> np.ndarray:
+        return np.array([self.gains.get(n, 0.0) for n in MEASUREMENTS])
+
+
+@dataclass
+class ControllerOutput:
+    u_act: float
+    u_unsat: float
+    saturated: bool
+
+
+class Controller:
+    """Stateful controller; :meth:`step` takes the measurement vector of sample k-1."""
+
+    def __init__(self, params: ControllerParams) -> None:
+        self.params = params
+        self._k = params.gain_vector()
+        self._iz = MEASUREMENTS.index("z")
+        self.integral = 0.0   # I = int z dt [m s]
+        ss = params.state_space
+        self._ss_idx = [MEASUREMENTS.index(n) for n in ss.inputs] if ss else []
+        self.xc = np.zeros(ss.a.shape[0]) if ss else np.zeros(0)
+
+    def step(self, m_prev: np.ndarray) -> ControllerOutput:
+        """``m_prev``: :data:`MEASUREMENTS` of sample k-1, shape (9,)."""
+        p = self.params
+        integral = self.integral + p.dt * float(m_prev[self._iz])
+        u = float(self._k @ m_prev) + p.k_i * integral
+        ss = p.state_space
+        if ss is not None:
+            mi = m_prev[self._ss_idx]
+            xc = ss.a @ self.xc + ss.b @ mi
+            u += float(ss.c[0] @ xc + ss.d[0] @ mi)
+        else:
+            xc = self.xc
+        u = float(u)
+        sat = bool(abs(u) > p.u_max)
+        u_out = max(-p.u_max, min(p.u_max, u))
+        if not sat:
+            self.integral = integral
+            self.xc = xc
+        return ControllerOutput(u_act=u_out, u_unsat=u, saturated=sat)

@@ -1,0 +1,227 @@
+"""Virtual single-axis test rig of the paper's HiL set-up (section 5), pure Python.
+
+Signal path at sample k (``step``), with the inputs the bridge received for sample k-1:
+
+1. the compression set-point enters the position-controlled machine, modelled as a pure delay
+   of ``delay_ticks`` samples (paper: 10 ms, "coincides with known results");
+2. the safety state machine may override the position (hold, then ramp to 0);
+3. the air spring (linear eq. (7), or the thermodynamic model) turns the applied compression and
+   the actuator's load-carrying area into the axial force ``F``;
+4. optional force-sensor noise (seeded ``numpy.random.Generator``);
+5. a 2nd-order Butterworth low pass at 170 Hz, sampled at 1 kHz (bilinear transform with
+   pre-warping, ``scipy.signal.butter``), smooths the force as in the paper.
+
+Safety: a set-point beyond the travel limit (clipped), a force beyond the force limit, a stale
+or non-finite set-point, an actuator reporting a watchdog, or an emergency stop puts the rig in
+its safe state: hold the last applied position for ``hold_ticks``, then ramp to zero compression
+at ``ramp_speed_mps``, then stop. The safe state is latched; the first fault is reported.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+from scipy import signal
+
+from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError, require_positive
+from quarter_car_sim.models.air_spring import (LinearAirSpring, ThermodynamicAirSpring,
+                                               ThermoParams)
+
+
+class RigStatus(IntEnum):
+    RUNNING = 0
+    SAFE_HOLD = 1
+    SAFE_RAMP = 2
+    STOPPED = 3
+
+
+class RigFault(IntEnum):
+    NONE = 0
+    TRAVEL_LIMIT = 1
+    FORCE_LIMIT = 2
+    STALE_COMMAND = 3
+    INVALID_COMMAND = 4
+    EMERGENCY_STOP = 5
+    ACTUATOR_FAULT = 6
+
+
+@dataclass(frozen=True)
+class RigParams:
+    """Parameters of the virtual rig, SI; defaults are the paper's."""
+
+    delay_ticks: int = 10              # position control as a delay (paper: 10 ms)
+    filter_cutoff_hz: float = 170.0    # force filter (paper: 2nd-order Butterworth, 170 Hz)
+    dt: float = SAMPLE_TIME_S
+    spring: str = "linear"             # "linear" (eq. 7) or "thermo" (section 3)
+    stiffness_n_per_m: float = 10_000.0
+    static_force_n: float = 290.0 * 9.80665   # F_0 of the linear spring: the body's weight
+    travel_limit_m: float = 0.070      # Table 1: +-70 mm
+    force_limit_n: float = 6_000.0     # |F - F_0| above this trips the rig
+    noise_std_n: float = 0.0           # force-sensor noise (white, before the filter)
+    noise_seed: int = 1
+    hold_ticks: int = 200              # safe state: hold before ramping [samples]
+    ramp_speed_mps: float = 0.02       # safe state: speed of the ramp to z = 0
+    watchdog_ticks: int = 20           # a set-point older than this is stale
+
+    def __post_init__(self) -> None:
+        if self.delay_ticks < 0:
+            raise ParameterError(f"delay_ticks must be >= 0, got {self.delay_ticks}")
+        require_positive("dt", self.dt)
+        require_positive("filter_cutoff_hz", self.filter_cutoff_hz)
+        nyq = 0.5 / self.dt
+        if self.filter_cutoff_hz >= nyq:
+            msg = f"filter_cutoff_hz must be below the Nyquist frequency {nyq} Hz"
+            raise ParameterError(msg)
+        if self.spring not in ("linear", "thermo"):
+            raise ParameterError(f"spring must be 'linear' or 'thermo', got {self.spring!r}")
+        require_positive("stiffness_n_per_m", self.stiffness_n_per_m)
+        require_positive("static_force_n", self.static_force_n, allow_zero=True)
+        require_positive("travel_limit_m", self.travel_limit_m)
+        require_positive("force_limit_n", self.force_limit_n)
+        require_positive("noise_std_n", self.noise_std_n, allow_zero=True)
+        if self.hold_ticks < 0 or self.watchdog_ticks < 1:
+            raise ParameterError("hold_ticks must be >= 0 and watchdog_ticks >= 1")
+        require_positive("ramp_speed_mps", self.ramp_speed_mps)
+
+
+class Biquad:
+    """A second-order IIR section (direct form II transposed) with a steady-state start."""
+
+    def __init__(self, b: np.ndarray, a: np.ndarray, initial_value: float = 0.0) -> None:
+        self.b0, self.b1, self.b2 = (float(v) for v in b / a[0])
+        _, self.a1, self.a2 = (float(v) for v in a / a[0])
+        dc = (self.b0 + self.b1 + self.b2) / (1 + self.a1 + self.a2)
+        # states such that a constant input x0 gives the constant output dc * x0
+        y0 = dc * initial_value
+        self.s2 = self.b2 * initial_value - self.a2 * y0
+        self.s1 = self.b1 * initial_value - self.a1 * y0 + self.s2
+
+    def __call__(self, x: float) -> float:
+        y = self.b0 * x + self.s1
+        self.s1 = self.b1 * x - self.a1 * y + self.s2
+        self.s2 = self.b2 * x - self.a2 * y
+        return y
+
+
+def butterworth_coefficients(cutoff_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(b, a)`` of the rig's 2nd-order Butterworth low pass."""
+    b, a = signal.butter(2, cutoff_hz, btype="low", fs=1.0 / dt)
+    return np.asarray(b), np.asarray(a)
+
+
+class DelayLine:
+    """``out_k = in_{k - n}``; initialized with ``initial`` for the first ``n`` samples."""
+
+    def __init__(self, n: int, initial: float = 0.0) -> None:
+        self._buf: deque[float] = deque([initial] * n, maxlen=n) if n > 0 else deque()
+        self._n = n
+
+    def __call__(self, x: float) -> float:
+        if self._n == 0:
+            return x
+        out = self._buf[0]
+        self._buf.append(x)
+        return out
+
+
+@dataclass(frozen=True)
+class RigInputs:
+    """What the rig received for sample k-1 (the newest it has)."""
+
+    z_set: float              # compression set-point [m]
+    command_age_ticks: int    # k-1 minus the tick of that set-point (0 when fresh)
+    delta_f_act: float        # actuating force [N] (linear spring)
+    a_l: float                # load-carrying area [m^2] (thermodynamic spring)
+    actuator_fault: bool      # the actuator reported a watchdog / invalid input
+    estop: bool               # emergency stop requested
+
+
+@dataclass(frozen=True)
+class RigOutput:
+    z_meas: float
+    f_meas: float
+    f_static: float
+    status: RigStatus
+    fault: RigFault
+
+
+class TestRig:
+    """The rig's sample-by-sample behaviour; see the module docstring."""
+
+    __test__ = False  # not a pytest class
+
+    def __init__(self, params: RigParams | None = None,
+                 thermo: ThermoParams | None = None) -> None:
+        self.params = p = params or RigParams()
+        if p.spring == "linear":
+            self._linear = LinearAirSpring(p.stiffness_n_per_m, p.static_force_n)
+            self._thermo = None
+            self.f_static = p.static_force_n
+        else:
+            tp = thermo or ThermoParams(stiffness_n_per_m=p.stiffness_n_per_m)
+            self._linear = None
+            self._thermo = ThermodynamicAirSpring(tp, p.dt)
+            self.f_static = tp.geometry.static_force_n
+        b, a = butterworth_coefficients(p.filter_cutoff_hz, p.dt)
+        self._filter = Biquad(b, a, initial_value=self.f_static)
+        self._delay = DelayLine(p.delay_ticks)
+        self._rng = np.random.default_rng(p.noise_seed)
+        self.status = RigStatus.RUNNING
+        self.fault = RigFault.NONE
+        self._z_applied = 0.0
+        self._hold_left = 0
+
+    def trip(self, fault: RigFault) -> None:
+        """Enter the safe state (latched); the first fault is kept."""
+        if self.status is RigStatus.RUNNING:
+            self.status = RigStatus.SAFE_HOLD
+            self.fault = fault
+            self._hold_left = self.params.hold_ticks
+
+    def step(self, inp: RigInputs) -> RigOutput:
+        p = self.params
+        if inp.estop:
+            self.trip(RigFault.EMERGENCY_STOP)
+        if not (math.isfinite(inp.z_set) and math.isfinite(inp.delta_f_act)
+                and math.isfinite(inp.a_l)):
+            self.trip(RigFault.INVALID_COMMAND)
+            z_cmd = self._z_applied
+        else:
+            z_cmd = inp.z_set
+        if inp.command_age_ticks > p.watchdog_ticks:
+            self.trip(RigFault.STALE_COMMAND)
+        if inp.actuator_fault:
+            self.trip(RigFault.ACTUATOR_FAULT)
+        if abs(z_cmd) > p.travel_limit_m:
+            self.trip(RigFault.TRAVEL_LIMIT)
+            z_cmd = math.copysign(p.travel_limit_m, z_cmd)
+        z_machine = self._delay(z_cmd)
+        if self.status is RigStatus.RUNNING:
+            self._z_applied = z_machine
+        elif self.status is RigStatus.SAFE_HOLD:
+            if self._hold_left <= 0:
+                self.status = RigStatus.SAFE_RAMP
+            self._hold_left -= 1
+        if self.status is RigStatus.SAFE_RAMP:
+            step = p.ramp_speed_mps * p.dt
+            if abs(self._z_applied) <= step:
+                self._z_applied = 0.0
+                self.status = RigStatus.STOPPED
+            else:
+                self._z_applied -= math.copysign(step, self._z_applied)
+        z = self._z_applied
+        # The actuator belongs to the air spring, not to the rig: its force acts in every state.
+        if self._linear is not None:
+            force = self._linear.force(z, inp.delta_f_act)
+        else:
+            force = self._thermo.force(z, inp.a_l)
+        if p.noise_std_n > 0.0:
+            force += p.noise_std_n * float(self._rng.standard_normal())
+        f_meas = self._filter(force)
+        if abs(f_meas - self.f_static) > p.force_limit_n:
+            self.trip(RigFault.FORCE_LIMIT)
+        return RigOutput(z_meas=z, f_meas=f_meas, f_static=self.f_static,
+                         status=self.status, fault=self.fault)
