@@ -96,8 +96,12 @@ class DeclareMixin:
         rng = []
         if math.isfinite(lo) and math.isfinite(hi):
             rng = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        # dynamic typing, so that "-p x:=10" (parsed as an integer) is accepted for a float
         desc = self._descriptor(description, unit, floating_point_range=rng)
+        desc.dynamic_typing = True
         value = self.declare_parameter(name, float(default), desc).value
+        if isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
         if not isinstance(value, float) or not math.isfinite(value) or not lo <= value <= hi:
             raise ParameterError(f"{self.get_name()}: parameter {name}={value!r} must be a "
                                  f"finite number in [{lo}, {hi}] {unit}")
@@ -288,6 +292,7 @@ class GraphNode(DeclareMixin, Node):
     def run(self) -> None:
         """Serve the node until shutdown (SIGINT/SIGTERM) or ``end_tick`` is passed."""
         guard = SignalHandlerGuardCondition(self.context)
+        quiet_gc()
         inputs = list(self._inputs)
         subs = [i.subscription for i in inputs]
         aux = list(self._aux)
@@ -366,14 +371,31 @@ class GraphNode(DeclareMixin, Node):
         self._wait_started = time.monotonic()
 
 
+def quiet_gc() -> None:
+    """Keep Python's cyclic garbage collector out of the 1 ms loop.
+
+    The loop creates no reference cycles (messages and floats are freed by reference counting),
+    but a full collection walks every object of the process and stalls it for milliseconds.
+    ``gc.freeze`` moves everything built at start-up out of the collector's reach and
+    ``gc.disable`` stops automatic collections for the rest of the run.
+    """
+    import gc
+
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+
+
 def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) -> int:
     """``main`` of every node: init, build, run, clean up; 0 on a clean stop, 1 on bad input."""
     from rclpy.executors import ExternalShutdownException
 
+    from rclpy.exceptions import ParameterException
+
     rclpy.init(args=args)
     try:
         node = factory()
-    except ParameterError as exc:
+    except (ParameterError, ParameterException) as exc:
         print(f"error: {exc}", flush=True)
         rclpy.try_shutdown()
         return 1

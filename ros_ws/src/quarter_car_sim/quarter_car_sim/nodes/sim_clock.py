@@ -29,7 +29,8 @@ from rclpy.signals import SignalHandlerGuardCondition
 from rosgraph_msgs.msg import Clock
 
 from ..cdr import header_tick
-from ..graph_node import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS, DeclareMixin, stamp_of
+from ..graph_node import (CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS, DeclareMixin, quiet_gc,
+                          stamp_of)
 from ..models import SAMPLE_TIME_S, ParameterError
 from ..ticks import RunningStats
 
@@ -249,6 +250,7 @@ class SimClockNode(DeclareMixin, Node):
         subs = [s for _, _, s in self.subs]
         ptrs = [s.handle.pointer for s in subs]
         ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, self.context.handle)
+        quiet_gc()
         flush_every = max(1, int(round(self.flush_period_s / self.dt)))
         next_flush = flush_every
         realtime = self.clock_mode == "realtime"
@@ -335,10 +337,12 @@ class SimClockNode(DeclareMixin, Node):
 def main(args: list[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException
 
+    from rclpy.exceptions import ParameterException
+
     rclpy.init(args=args)
     try:
         node = SimClockNode()
-    except (ParameterError, ValueError) as exc:
+    except (ParameterError, ParameterException) as exc:
         print(f"error: {exc}", flush=True)
         rclpy.try_shutdown()
         return 1
