@@ -1,0 +1,276 @@
+"""Physical facts of the pure models, each computed independently of the code under test."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from quarter_car_sim.models import ParameterError
+from quarter_car_sim.models.actuator import (G_ACT_DEN, G_ACT_NUM, AirSpringGeometry,
+                                             HydraulicActuator)
+from quarter_car_sim.models.air_spring import (GAMMA_AIR, ThermodynamicAirSpring, ThermoParams,
+                                               small_signal_stiffness)
+from quarter_car_sim.models.quarter_car import (QuarterCar, QuarterCarParams, StrutMode,
+                                                natural_frequencies_hz)
+from quarter_car_sim.models.road import (FORM_FILTER_DEN, FORM_FILTER_GAIN_M, BumpRoad,
+                                         BumpSpec, CsvRoad, FilteredNoiseRoad, ISO8608_N0,
+                                         SweepRoad, SweepSpec, covariance_matched_discretization,
+                                         iso8608_gd, iso8608_matrices, paper_road,
+                                         white_noise_filter_road_matrices)
+from scipy import linalg
+from test_rig_bridge.rig import (Biquad, DelayLine, RigInputs, RigParams, RigStatus,
+                                 TestRig, butterworth_coefficients)
+
+
+def test_undamped_natural_frequencies_match_two_mass_formula() -> None:
+    p = QuarterCarParams(d_s=0.0, d_t=0.0)
+    # omega^4 - omega^2 (c_s/m_b + (c_s + c_t)/m_w) + c_s c_t / (m_b m_w) = 0
+    b = p.c_s / p.m_b + (p.c_s + p.c_t) / p.m_w
+    c = p.c_s * p.c_t / (p.m_b * p.m_w)
+    w2 = np.array([(b - math.sqrt(b * b - 4 * c)) / 2, (b + math.sqrt(b * b - 4 * c)) / 2])
+    expected = np.sqrt(w2) / (2 * math.pi)
+    np.testing.assert_allclose(natural_frequencies_hz(p), expected, rtol=1e-9)
+    # the paper's "body natural frequency of 1 Hz" and "wheel ... approximately 10 Hz"
+    body, wheel = natural_frequencies_hz(QuarterCarParams())
+    assert 0.8 < body < 1.1 and 9.0 < wheel < 12.5
+
+
+def test_zoh_discretization_matches_integrated_free_response() -> None:
+    qc = QuarterCar(QuarterCarParams(), StrutMode.INTERNAL)
+    x0 = np.array([0.01, 0.0, -0.005, 0.0])
+    x = x0
+    for _ in range(100):
+        x = qc.step(x, np.zeros(3))
+    np.testing.assert_allclose(x, linalg.expm(qc.a * 0.1) @ x0, rtol=1e-9, atol=1e-15)
+
+
+def test_static_loads() -> None:
+    p = QuarterCarParams()
+    assert p.static_wheel_load_n == pytest.approx(330 * 9.80665)
+    # the rig's F(z=0) of Table 1 (2 850 N) carries the body: m_B g
+    assert p.static_body_load_n == pytest.approx(2850, rel=0.01)
+
+
+def test_g_act_dc_gain_and_poles() -> None:
+    act = HydraulicActuator()
+    dc_cont = G_ACT_NUM[-1] / G_ACT_DEN[-1]
+    # discrete DC gain C (I - A)^-1 B equals the continuous one (ZOH preserves it)
+    dc_disc = float((act.cd @ np.linalg.solve(np.eye(3) - act.ad, act.bd))[0, 0])
+    assert dc_disc == pytest.approx(dc_cont, rel=1e-9)
+    assert dc_cont == pytest.approx(0.99127, rel=1e-4)
+    poles_c = np.roots(G_ACT_DEN)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(act.ad)),
+                               np.sort_complex(np.exp(poles_c * 1e-3)), rtol=1e-9)
+    # the paper's "edge frequency of 5 Hz" and more: all poles in the left half plane,
+    # the slowest near 5 Hz... check the -3 dB bandwidth is between 5 and 40 Hz
+    w = np.logspace(0, 3, 4000)
+    h = np.abs(np.polyval(G_ACT_NUM, 1j * w) / np.polyval(G_ACT_DEN, 1j * w)) / dc_cont
+    f3 = w[np.argmax(h < 1 / math.sqrt(2))] / (2 * math.pi)
+    assert 5.0 < f3 < 40.0
+
+
+def test_table1_geometry() -> None:
+    g = AirSpringGeometry()
+    assert g.area(g.r_p1_0, g.r_o1) == pytest.approx(11_740e-6, rel=0.01)
+    assert g.area(g.r_p2_0, g.r_l2) == pytest.approx(9_545e-6, rel=0.01)
+    assert g.a_l0 == pytest.approx(2_195e-6, rel=0.005)
+    assert g.static_force_n == pytest.approx(2_850, rel=0.005)
+    # radii move in opposite directions over the stroke
+    r1, r2 = g.radii(g.y_max)
+    assert r1 == pytest.approx(0.0555) and r2 == pytest.approx(0.0445)
+
+
+def test_actuator_saturates_at_its_stroke() -> None:
+    act = HydraulicActuator()
+    x = act.initial_state()
+    for _ in range(3000):
+        x = act.step(x, 5_000.0)
+    out = act.output(x)
+    assert out.saturated
+    assert out.y_act == pytest.approx(act.geometry.y_max)
+    assert out.delta_f_act == pytest.approx(act.geometry.force_gain_n_per_m * act.geometry.y_max)
+
+
+def test_thermodynamic_spring_small_signal_stiffness_is_eq4() -> None:
+    params = ThermoParams(tau_th_s=math.inf)
+    spring = ThermodynamicAirSpring(params)
+    g = params.geometry
+    c_eq4 = GAMMA_AIR * g.p0_abs * params.displacement_area_m2 * g.a_l0 / g.v0
+    assert c_eq4 == pytest.approx(10_000.0, rel=1e-12)
+    assert small_signal_stiffness(spring) == pytest.approx(c_eq4, rel=2e-3)
+    # static force: eq. (1) at z = 0
+    assert ThermodynamicAirSpring(params).force(0.0, g.a_l0) == pytest.approx(
+        (g.p0_abs - g.p_amb) * g.a_l0, rel=1e-12)
+
+
+def test_thermodynamic_spring_slow_compression_is_isothermal() -> None:
+    """A compression much slower than the thermal time constant gives c / gamma."""
+    params = ThermoParams(tau_th_s=0.05)
+    spring = ThermodynamicAirSpring(params)
+    a_l = params.geometry.a_l0
+    f0 = spring.force(0.0, a_l)
+    n = 20_000  # 20 s ramp to 2 mm
+    for k in range(1, n + 1):
+        f = spring.force(0.002 * k / n, a_l)
+    stiffness = (f - f0) / 0.002
+    assert stiffness == pytest.approx(10_000.0 / GAMMA_AIR, rel=0.02)
+
+
+def test_bellows_friction_makes_stiffness_amplitude_dependent() -> None:
+    params = ThermoParams(tau_th_s=math.inf, k_fric_n_per_m=5000.0, f_fric_n=20.0)
+
+    def dynamic_stiffness(amp: float) -> float:
+        spring = ThermodynamicAirSpring(params)
+        t = np.arange(4000) * 1e-3
+        z = amp * np.sin(2 * math.pi * 1.0 * t)
+        f = np.array([spring.force(float(v), params.geometry.a_l0) for v in z])
+        zz, ff = z[2000:], f[2000:] - f[2000:].mean()
+        return float(np.dot(zz, ff) / np.dot(zz, zz))
+
+    small, large = dynamic_stiffness(0.5e-3), dynamic_stiffness(20e-3)
+    assert small == pytest.approx(15_000.0, rel=0.03)   # c + k_fric below the slip amplitude
+    assert 10_000.0 < large < 11_500.0
+
+
+def test_form_filter_discretization_preserves_stationary_covariance() -> None:
+    a, b, c = white_noise_filter_road_matrices(FORM_FILTER_GAIN_M, FORM_FILTER_DEN)
+    p_cont = linalg.solve_continuous_lyapunov(a, -b @ b.T)
+    ad, l_fac = covariance_matched_discretization(a, b, 1e-3)
+    p_disc = linalg.solve_discrete_lyapunov(ad, l_fac @ l_fac.T)
+    scale = np.diag(1 / np.sqrt(np.diag(p_cont)))   # compare as correlation-scaled matrices
+    np.testing.assert_allclose(scale @ p_disc @ scale, scale @ p_cont @ scale, atol=1e-7)
+
+
+def test_paper_road_sampled_std_equals_h2() -> None:
+    road = paper_road(np.random.default_rng(3))
+    expected = road.stationary_std()
+    x = road.sample_block(400_000)
+    # batch means: 20 batches of 20 s; tolerance 4 standard errors of the batch estimates
+    batches = x.reshape(20, -1, 3).std(axis=1)
+    se = batches.std(axis=0, ddof=1) / math.sqrt(20)
+    np.testing.assert_array_less(np.abs(x.std(axis=0) - expected), 4 * se + 1e-12)
+    # and the H2 norm itself against the closed-form variance of 1/(a3 s^3 + a2 s^2 + a1 s + 1)
+    a3, a2, a1, _ = FORM_FILTER_DEN
+    var_q = a2 / (2 * (a1 * a2 - a3))     # Routh-Hurwitz integral I_3 for unit white noise
+    assert expected[0] == pytest.approx(FORM_FILTER_GAIN_M * math.sqrt(var_q), rel=1e-7)
+
+
+def test_iso8608_psd_level() -> None:
+    a, b, c = iso8608_matrices("B", 20.0)
+    f = 2.0   # Hz, well inside the band (cut-off 0.2 Hz, low pass 25 Hz)
+    h = c[0] @ np.linalg.solve(2j * math.pi * f * np.eye(3) - a, b)
+    one_sided = 2 * abs(h[0]) ** 2
+    expected = iso8608_gd("B") * ISO8608_N0**2 * 20.0 / f**2
+    assert one_sided == pytest.approx(expected, rel=0.02)
+    assert iso8608_gd("H") == pytest.approx(16e-6 * 4**7)
+    with pytest.raises(ParameterError, match="ISO 8608 road class"):
+        iso8608_gd("Z")
+
+
+def test_bump_profile_and_derivatives() -> None:
+    spec = BumpSpec()
+    road = BumpRoad(spec)
+    x = road.sample_block(1500)
+    t = np.arange(1500) * 1e-3
+    assert spec.duration_s == pytest.approx(0.36)
+    assert x[:, 0].max() == pytest.approx(0.05, rel=1e-4)
+    assert np.all(x[t < spec.start_s] == 0) and np.all(x[t > spec.start_s + 0.36 + 1e-9] == 0)
+    inside = (t > spec.start_s + 0.01) & (t < spec.start_s + 0.35)
+    dz_fd = np.gradient(x[:, 0], 1e-3)
+    ddz_fd = np.gradient(x[:, 1], 1e-3)
+    np.testing.assert_allclose(dz_fd[inside], x[inside, 1], atol=2e-4)
+    np.testing.assert_allclose(ddz_fd[inside], x[inside, 2], atol=2e-3)
+
+
+def test_sweep_derivatives() -> None:
+    x = SweepRoad(SweepSpec(duration_s=5.0, f_end_hz=5.0)).sample_block(4000)
+    np.testing.assert_allclose(np.gradient(x[:, 0], 1e-3)[10:-10], x[10:-10, 1], atol=2e-4)
+    np.testing.assert_allclose(np.gradient(x[:, 1], 1e-3)[10:-10], x[10:-10, 2], atol=0.02)
+
+
+def test_csv_road(tmp_path) -> None:
+    p = tmp_path / "road.csv"
+    t = np.arange(0, 1.0001, 0.002)
+    p.write_text("t,z_r\n" + "\n".join(f"{a:.6f},{0.01 * a:.8f}" for a in t))
+    road = CsvRoad(p)
+    x = road.sample_block(1200)
+    assert x[500, 0] == pytest.approx(0.005, rel=1e-6)
+    assert x[500, 1] == pytest.approx(0.01, rel=1e-6)
+    assert np.all(x[1001:] == 0)
+
+
+@pytest.mark.parametrize("body, match", [
+    ("t,z_r\n0,0\n0.001,0\n0.005,0\n0.006,0\n", "gap"),
+    ("t,z_r\n0,0\n0.001,nan\n", "NaN"),
+    ("t,z\n0,0\n0.001,0\n", "header"),
+    ("t,z_r\n0,0\n0.001,0,3\n", "expected 2 values"),
+    ("t,z_r\n0.5,0\n0.501,0\n", "start at 0"),
+])
+def test_csv_road_rejects_bad_files(tmp_path, body: str, match: str) -> None:
+    p = tmp_path / "bad.csv"
+    p.write_text(body)
+    with pytest.raises(ParameterError, match=match):
+        CsvRoad(p)
+
+
+def test_bad_parameters_raise() -> None:
+    with pytest.raises(ParameterError, match="m_b"):
+        QuarterCarParams(m_b=-1.0)
+    with pytest.raises(ParameterError, match="p0_abs"):
+        AirSpringGeometry(p0_abs=0.5e5)
+    with pytest.raises(ParameterError, match="Nyquist"):
+        RigParams(filter_cutoff_hz=600.0)
+
+
+def test_butterworth_minus_3db_at_170_hz() -> None:
+    b, a = butterworth_coefficients(170.0, 1e-3)
+    filt = Biquad(np.asarray(b), np.asarray(a))
+    t = np.arange(4000) * 1e-3
+    x = np.sin(2 * math.pi * 170.0 * t)
+    y = np.array([filt(float(v)) for v in x])[2000:]
+    # amplitude by least squares on sin/cos at 170 Hz (independent of scipy's freqz)
+    basis = np.column_stack([np.sin(2 * math.pi * 170 * t[2000:]),
+                             np.cos(2 * math.pi * 170 * t[2000:])])
+    coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
+    assert float(np.hypot(*coef)) == pytest.approx(1 / math.sqrt(2), rel=1e-3)
+    # DC passes unchanged, and the filter starts in steady state
+    f2 = Biquad(np.asarray(b), np.asarray(a), initial_value=2850.0)
+    assert f2(2850.0) == pytest.approx(2850.0, rel=1e-12)
+
+
+def test_delay_line_and_rig_delay_of_10_ms() -> None:
+    d = DelayLine(10)
+    out = [d(1.0 if k == 5 else 0.0) for k in range(30)]
+    assert out.index(1.0) == 15
+    rig = TestRig(RigParams(filter_cutoff_hz=499.0))
+    z = []
+    for k in range(40):
+        o = rig.step(RigInputs(0.01 if k >= 3 else 0.0, 0, 0.0, 0.0, False, False))
+        z.append(o.z_meas)
+    assert z.index(0.01) == 13
+
+
+def test_rig_safe_state_hold_then_ramp() -> None:
+    rig = TestRig(RigParams(hold_ticks=50, ramp_speed_mps=0.02, delay_ticks=0))
+    for _ in range(20):
+        rig.step(RigInputs(0.01, 0, 0.0, 0.0, False, False))
+    out = rig.step(RigInputs(0.01, 0, 0.0, 0.0, False, True))   # emergency stop
+    assert out.status is RigStatus.SAFE_HOLD and out.z_meas == pytest.approx(0.01)
+    statuses, zs = [], []
+    for _ in range(1000):
+        o = rig.step(RigInputs(0.03, 0, 0.0, 0.0, False, False))  # set-point now ignored
+        statuses.append(o.status)
+        zs.append(o.z_meas)
+    assert statuses[45] is RigStatus.SAFE_HOLD and zs[45] == pytest.approx(0.01)
+    assert RigStatus.SAFE_RAMP in statuses
+    assert statuses[-1] is RigStatus.STOPPED and zs[-1] == 0.0
+    # the ramp speed: 0.01 m at 0.02 m/s takes 0.5 s = 500 samples
+    n_ramp = statuses.count(RigStatus.SAFE_RAMP)
+    assert 490 <= n_ramp <= 510
+
+
+def test_rig_travel_limit_trips_and_clips() -> None:
+    rig = TestRig(RigParams(delay_ticks=0))
+    out = rig.step(RigInputs(0.09, 0, 0.0, 0.0, False, False))
+    assert out.fault.name == "TRAVEL_LIMIT" and out.status is RigStatus.SAFE_HOLD
+    assert abs(out.z_meas) <= 0.070
