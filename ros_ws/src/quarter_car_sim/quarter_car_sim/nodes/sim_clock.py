@@ -29,8 +29,8 @@ from rclpy.signals import SignalHandlerGuardCondition
 from rosgraph_msgs.msg import Clock
 
 from ..cdr import header_tick
-from ..graph_node import (CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS, DeclareMixin, quiet_gc,
-                          stamp_of)
+from ..graph_node import (CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS, DeclareMixin,
+                          apply_realtime, quiet_gc, stamp_of)
 from ..models import SAMPLE_TIME_S, ParameterError
 from ..ticks import RunningStats
 
@@ -132,6 +132,9 @@ class SimClockNode(DeclareMixin, Node):
         self.stall_timeout_s = self.declare_float(
             "stall_timeout_s", 5.0, "lockstep: wall time without progress before giving up",
             "s", 0.1, 600.0)
+        self.rt_priority = self.declare_int(
+            "rt_priority", 0, "SCHED_FIFO priority of the process during the run (0: off)",
+            "", 0, 98)
         self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         self.subs = []
         for topic, msgtype in LOOP_TOPICS:
@@ -251,6 +254,7 @@ class SimClockNode(DeclareMixin, Node):
         ptrs = [s.handle.pointer for s in subs]
         ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, self.context.handle)
         quiet_gc()
+        apply_realtime(self.rt_priority, self.get_logger())
         flush_every = max(1, int(round(self.flush_period_s / self.dt)))
         next_flush = flush_every
         realtime = self.clock_mode == "realtime"
@@ -259,8 +263,15 @@ class SimClockNode(DeclareMixin, Node):
         last_pub = t_start
         last_progress = time.monotonic()
         progress = -1
+        next_report = last_progress + 1.0
         while rclpy.ok(context=self.context):
             done = min(self.last_tick.values())
+            if time.monotonic() >= next_report:
+                next_report += 1.0
+                el = time.perf_counter() - t_start
+                self.get_logger().info(
+                    f"progress tick={max(done, 0)} of {self.n_ticks} rtf={done * self.dt / el:.2f} "
+                    f"overruns={self.overruns} gaps={sum(self.gaps.values())}")
             if done >= self.n_ticks:
                 break
             if realtime:
@@ -342,6 +353,7 @@ def main(args: list[str] | None = None) -> int:
     rclpy.init(args=args)
     try:
         node = SimClockNode()
+        node.reject_undeclared_parameters()
     except (ParameterError, ParameterException) as exc:
         print(f"error: {exc}", flush=True)
         rclpy.try_shutdown()

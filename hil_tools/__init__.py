@@ -1,0 +1,1 @@
+"""Orchestration and bag analysis of the active air spring HiL graph (scripts/ use these)."""

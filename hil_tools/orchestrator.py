@@ -1,0 +1,331 @@
+"""Start the graph with ``ros2 run``, run a scenario, record it, stop everything in order.
+
+A run folder (``--out DIR``) holds::
+
+    scenario.yaml        the resolved scenario
+    params/<node>.yaml   the parameters each node was started with (ROS params-file format)
+    manifest.json        seed, ROS domain, git commit, package versions, commands, host
+    logs/<node>.log      each process's output
+    bag/                 rosbag2 (MCAP, one file, message definitions embedded)
+    timing.json          the sim_clock's timing summary (real-time factor, jitter, latency)
+    status.json          "completed" or "failed", with the reason and every exit code
+
+Shutdown order: the sim_clock (recorder) first, so the bag is closed, then the five nodes with
+SIGINT, SIGTERM after ``TERM_AFTER_S`` and SIGKILL after ``KILL_AFTER_S`` more.
+"""
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import platform
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import yaml
+
+from .scenario import NODES, Scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+INT_WAIT_S = 3.0      # after SIGINT, before SIGTERM
+TERM_AFTER_S = 3.0    # kept for the docstring's name
+KILL_AFTER_S = 2.0    # after SIGTERM, before SIGKILL
+DOMAIN_RANGE = range(1, 101)
+
+
+class RunError(RuntimeError):
+    """The run could not be done; the message says why."""
+
+
+class DomainLease:
+    """An exclusive ROS_DOMAIN_ID for one run (lock files, so parallel runs never share one)."""
+
+    def __init__(self, preferred: int | None = None) -> None:
+        lock_dir = Path(tempfile.gettempdir()) / "airspring-hil-domains"
+        lock_dir.mkdir(exist_ok=True)
+        ids = list(DOMAIN_RANGE)
+        random.SystemRandom().shuffle(ids)
+        if preferred is not None:
+            ids = [preferred]
+        self.domain_id = -1
+        self._fh: IO[str] | None = None
+        for i in ids:
+            fh = open(lock_dir / f"{i}.lock", "w")
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.close()
+                continue
+            self.domain_id, self._fh = i, fh
+            break
+        if self._fh is None:
+            raise RunError(f"no free ROS_DOMAIN_ID in {DOMAIN_RANGE}")
+
+    def release(self) -> None:
+        if self._fh is not None:
+            fcntl.flock(self._fh, fcntl.LOCK_UN)
+            self._fh.close()
+            self._fh = None
+
+
+def realtime_allowed(priority: int) -> int:
+    """``priority`` when this user may use SCHED_FIFO (tried in a child process), else 0."""
+    if priority <= 0:
+        return 0
+    probe = ("import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(%d))" % priority)
+    ok = subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
+    return priority if ok else 0
+
+
+def ros_env(domain_id: int) -> dict[str, str]:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def _params_file(path: Path, params: dict[str, Any]) -> None:
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}, sort_keys=True),
+                    encoding="utf-8")
+
+
+def _versions() -> dict[str, str]:
+    from importlib import metadata
+
+    out = {}
+    for pkg in ("numpy", "scipy", "control", "rosbags", "mcap", "rclpy", "ros-jazzy-rclpy"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            pass
+    out["python"] = platform.python_version()
+    return out
+
+
+def _git_commit() -> dict[str, Any]:
+    try:
+        rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, check=True).stdout.strip()
+        dirty = bool(subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain",
+                                     "--untracked-files=no"], capture_output=True,
+                                    text=True).stdout.strip())
+        return {"commit": rev, "dirty": dirty}
+    except (OSError, subprocess.CalledProcessError):
+        return {"commit": None, "dirty": None}
+
+
+@dataclass
+class Proc:
+    name: str
+    cmd: list[str]
+    popen: subprocess.Popen[bytes]
+    log: Path
+    returncode: int | None = None
+    signals_sent: list[str] = field(default_factory=list)
+
+
+@dataclass
+class RunResult:
+    out: Path
+    status: str
+    reason: str
+    returncodes: dict[str, int | None]
+    wall_s: float
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "completed"
+
+
+def prepare_out(out: Path) -> None:
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise RunError(f"run folder {out} exists and is not empty; choose another --out "
+                       "(nothing was overwritten)")
+    (out / "params").mkdir(parents=True, exist_ok=True)
+    (out / "logs").mkdir(exist_ok=True)
+
+
+class Run:
+    """One scenario through the real node graph."""
+
+    def __init__(self, scenario: Scenario, out: Path, *, rt_priority: int = 20,
+                 progress: bool = True, wait_timeout_s: float = 60.0,
+                 extra_clock_params: dict[str, Any] | None = None) -> None:
+        self.sc = scenario
+        self.out = out
+        self.rt_priority = rt_priority
+        self.progress = progress
+        self.wait_timeout_s = wait_timeout_s
+        self.extra_clock_params = extra_clock_params or {}
+        self.procs: list[Proc] = []
+        self._stop_requested = False
+
+    # ---------------------------------------------------------------- process control
+    def _start(self, name: str, package: str, executable: str, params: dict[str, Any],
+               env: dict[str, str]) -> Proc:
+        pfile = self.out / "params" / f"{name}.yaml"
+        _params_file(pfile, params)
+        cmd = ["ros2", "run", package, executable, "--ros-args", "--params-file", str(pfile)]
+        log = self.out / "logs" / f"{name}.log"
+        fh = open(log, "wb")
+        # own session: a Ctrl-C in the terminal reaches only the orchestrator, which then
+        # stops the graph in order
+        popen = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env,
+                                 start_new_session=True, stdin=subprocess.DEVNULL)
+        fh.close()
+        proc = Proc(name, cmd, popen, log)
+        self.procs.append(proc)
+        return proc
+
+    @staticmethod
+    def _signal(proc: Proc, sig: signal.Signals) -> None:
+        if proc.popen.poll() is None:
+            proc.signals_sent.append(sig.name)
+            try:
+                proc.popen.send_signal(sig)
+            except ProcessLookupError:
+                pass
+
+    def _stop(self, procs: list[Proc]) -> None:
+        """SIGINT, then SIGTERM, then SIGKILL, with the stated waits; only our own pids."""
+        for p in procs:
+            self._signal(p, signal.SIGINT)
+        for sig, wait in ((signal.SIGTERM, INT_WAIT_S), (signal.SIGKILL, KILL_AFTER_S)):
+            deadline = time.monotonic() + wait
+            while time.monotonic() < deadline and any(p.popen.poll() is None for p in procs):
+                time.sleep(0.05)
+            for p in procs:
+                self._signal(p, sig)
+        for p in procs:
+            try:
+                p.returncode = p.popen.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                p.returncode = None
+
+    def _on_signal(self, signum: int, _frame: Any) -> None:
+        self._stop_requested = True
+
+    # ---------------------------------------------------------------- the run
+    def execute(self) -> RunResult:
+        prepare_out(self.out)
+        t0 = time.monotonic()
+        lease = DomainLease()
+        rt = realtime_allowed(self.rt_priority)
+        env = ros_env(lease.domain_id)
+        status, reason = "failed", "not started"
+        clock: Proc | None = None
+        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            (self.out / "scenario.yaml").write_text(
+                yaml.safe_dump(self.sc.to_dict(), sort_keys=False), encoding="utf-8")
+            for name, (pkg, exe) in NODES.items():
+                self._start(name, pkg, exe, {**self.sc.node_parameters(name), "rt_priority": rt},
+                            env)
+            clock_params = {"clock_mode": self.sc.clock_mode, "mode": self.sc.mode,
+                            "rt_priority": rt,
+                            "duration_s": float(self.sc.duration_s),
+                            "bag_path": str(self.out / "bag"),
+                            "timing_path": str(self.out / "timing.json"),
+                            "wait_timeout_s": float(self.wait_timeout_s),
+                            **self.extra_clock_params}
+            clock = self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)
+            self._write_manifest(lease.domain_id, rt)
+            status, reason = self._supervise(clock)
+        finally:
+            nodes = [p for p in self.procs if p is not clock]
+            if clock is not None and clock.popen.poll() is None:
+                self._stop([clock])       # the recorder first: it closes the bag
+            self._stop(nodes)
+            if clock is not None and clock.returncode is None:
+                clock.returncode = clock.popen.poll()
+            for s, h in old.items():
+                signal.signal(s, h)
+            lease.release()
+            codes = {p.name: p.returncode for p in self.procs}
+            result = RunResult(self.out, status, reason, codes, time.monotonic() - t0)
+            self._write_status(result)
+        return result
+
+    def _supervise(self, clock: Proc) -> tuple[str, str]:
+        last_line = ""
+        last_print = 0.0
+        tty = sys.stderr.isatty()
+        while True:
+            if self._stop_requested:
+                return "failed", "interrupted by a signal to the orchestrator"
+            rc = clock.popen.poll()
+            for p in self.procs:
+                if p is not clock and p.popen.poll() is not None:
+                    # a node died while the run was on: stop, keep the bag
+                    tail = _tail(p.log)
+                    return "failed", (f"node '{p.name}' exited with code {p.popen.returncode} "
+                                      f"during the run; last output:\n{tail}")
+            if rc is not None:
+                if rc == 0:
+                    return "completed", "ran the whole duration"
+                return "failed", f"sim_clock exited with code {rc}:\n{_tail(clock.log)}"
+            if self.progress:
+                line = _last_progress(clock.log)
+                now = time.monotonic()
+                if line and line != last_line and (tty or now - last_print > 5.0):
+                    last_line, last_print = line, now
+                    text = f"[{self.sc.name}] {line}"
+                    if tty:
+                        sys.stderr.write("\r" + text[:120].ljust(120))
+                    else:
+                        sys.stderr.write(text + "\n")
+                    sys.stderr.flush()
+            time.sleep(0.1)
+
+    def _write_manifest(self, domain_id: int, rt_priority: int) -> None:
+        data = {
+            "scenario": self.sc.name, "seed": self.sc.seed, "ros_domain_id": domain_id,
+            "rt_priority": rt_priority, "git": _git_commit(), "versions": _versions(),
+            "host": {"machine": platform.machine(), "cpus": os.cpu_count(),
+                     "system": platform.platform()},
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "commands": {p.name: p.cmd for p in self.procs},
+            "pids": {p.name: p.popen.pid for p in self.procs},
+        }
+        (self.out / "manifest.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
+
+    def _write_status(self, result: RunResult) -> None:
+        data = {"status": result.status, "reason": result.reason,
+                "returncodes": result.returncodes, "wall_time_s": round(result.wall_s, 3),
+                "signals_sent": {p.name: p.signals_sent for p in self.procs},
+                "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        (self.out / "status.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
+        if self.progress and sys.stderr.isatty():
+            sys.stderr.write("\n")
+
+
+def _tail(path: Path, n: int = 12) -> str:
+    try:
+        lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        return ""
+    return "\n".join(lines[-n:])
+
+
+def _last_progress(path: Path) -> str:
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            size = fh.tell()
+            fh.seek(max(0, size - 4096))
+            chunk = fh.read().decode("utf-8", errors="replace")
+    except OSError:
+        return ""
+    for line in reversed(chunk.splitlines()):
+        if "progress tick=" in line:
+            return line.split("progress ", 1)[1]
+    return ""

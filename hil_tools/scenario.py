@@ -1,0 +1,216 @@
+"""Scenarios: what a run is made of, read from YAML or built by name (``ROAD-CONTROLLER-MODE``).
+
+A scenario file::
+
+    name: bump-preview-hil
+    description: ...
+    duration_s: 3.0          # sim time [s]
+    clock_mode: lockstep     # or realtime
+    mode: hil                # sim: strut force in the plant; hil: measured rig force
+    seed: 0                  # white noise of stochastic roads
+    transient_s: 0.0         # start of the analysis window [s]
+    nodes:                   # ROS parameters per node (see README, "Nodes")
+      road_preview: {road: bump}
+      controller: {controller: preview}
+      plant: {}
+      actuator_valve: {}
+      bridge: {}
+
+Every key is checked; an unknown or mistyped key is an error that names it.
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+NODES: dict[str, tuple[str, str]] = {
+    "road_preview": ("quarter_car_sim", "road_preview"),
+    "plant": ("quarter_car_sim", "plant"),
+    "actuator_valve": ("quarter_car_sim", "actuator_valve"),
+    "controller": ("suspension_controller", "controller"),
+    "bridge": ("test_rig_bridge", "bridge"),
+}
+ROADS = ("stochastic", "bump")
+CONTROLLERS = ("passive", "skyhook", "preview")
+MODES = ("sim", "hil")
+TOP_KEYS = {"name", "description", "duration_s", "clock_mode", "mode", "seed", "transient_s",
+            "nodes"}
+
+
+class ScenarioError(ValueError):
+    """A scenario file or override is malformed; the message names the field."""
+
+
+@dataclass
+class Scenario:
+    name: str
+    duration_s: float
+    clock_mode: str = "lockstep"
+    mode: str = "hil"
+    seed: int = 0
+    transient_s: float = 0.0
+    description: str = ""
+    nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    @property
+    def n_ticks(self) -> int:
+        return int(round(self.duration_s / 1e-3))
+
+    def node_parameters(self, node: str) -> dict[str, Any]:
+        """The node's parameters with what the orchestrator sets for every node."""
+        params = dict(self.nodes.get(node, {}))
+        params["clock_mode"] = self.clock_mode
+        params["end_tick"] = self.n_ticks
+        if node == "plant":
+            params["mode"] = self.mode
+        if node == "road_preview":
+            params.setdefault("seed", self.seed)
+        return params
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "description": self.description,
+                "duration_s": self.duration_s, "clock_mode": self.clock_mode,
+                "mode": self.mode, "seed": self.seed, "transient_s": self.transient_s,
+                "nodes": copy.deepcopy(self.nodes)}
+
+    @property
+    def road(self) -> str:
+        return str(self.nodes.get("road_preview", {}).get("road", "stochastic"))
+
+    @property
+    def controller(self) -> str:
+        return str(self.nodes.get("controller", {}).get("controller", "skyhook"))
+
+
+def named(name: str) -> Scenario:
+    """The paper's scenarios: ``stochastic|bump`` - ``passive|skyhook|preview`` - ``sim|hil``."""
+    parts = name.split("-")
+    if len(parts) != 3 or parts[0] not in ROADS or parts[1] not in CONTROLLERS or \
+            parts[2] not in MODES:
+        msg = (f"unknown scenario {name!r}: a named scenario is ROAD-CONTROLLER-MODE with ROAD in "
+               f"{ROADS}, CONTROLLER in {CONTROLLERS}, MODE in {MODES}, or give a YAML file")
+        raise ScenarioError(msg)
+    road, ctrl, mode = parts
+    if road == "stochastic":
+        desc = ("eq. (9): 'Bundesstrasse' at 100 km/h; 25 s, the first 5 s (transient) are "
+                "left out of the analysis, leaving the paper's 20 s")
+        nodes: dict[str, dict[str, Any]] = {"road_preview": {"road": "stochastic"}}
+        duration, transient = 25.0, 5.0
+    else:
+        desc = "cosine speed bump 1 m long, 50 mm high, at 10 km/h, reached at t = 0.5 s"
+        nodes = {"road_preview": {"road": "bump", "bump_length_m": 1.0, "bump_height_m": 0.05,
+                                  "bump_speed_mps": 10 / 3.6, "bump_start_s": 0.5}}
+        duration, transient = 3.0, 0.0
+    nodes["controller"] = {"controller": ctrl}
+    nodes.update({"plant": {}, "actuator_valve": {}, "bridge": {}})
+    return Scenario(name=name, duration_s=duration, mode=mode, seed=0, transient_s=transient,
+                    description=f"{desc}; {ctrl} control; {mode} mode", nodes=nodes)
+
+
+def all_named() -> list[str]:
+    return [f"{r}-{c}-{m}" for r in ROADS for c in CONTROLLERS for m in MODES]
+
+
+def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: a scenario must be a mapping, got {type(data).__name__}")
+    unknown = set(data) - TOP_KEYS
+    if unknown:
+        raise ScenarioError(f"{source}: unknown field(s) {sorted(unknown)}; allowed: "
+                            f"{sorted(TOP_KEYS)}")
+    for key in ("name", "duration_s"):
+        if key not in data:
+            raise ScenarioError(f"{source}: missing field '{key}'")
+
+    def num(key: str, default: float, lo: float = 0.0, strict: bool = False) -> float:
+        v = data.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                or v < lo or (strict and v <= lo):
+            raise ScenarioError(f"{source}: field '{key}' must be a number "
+                                f"{'>' if strict else '>='} {lo}, got {v!r}")
+        return float(v)
+
+    def choice(key: str, default: str, options: tuple[str, ...]) -> str:
+        v = data.get(key, default)
+        if v not in options:
+            raise ScenarioError(f"{source}: field '{key}' must be one of {options}, got {v!r}")
+        return str(v)
+
+    seed = data.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"{source}: field 'seed' must be an integer >= 0, got {seed!r}")
+    nodes = data.get("nodes", {}) or {}
+    if not isinstance(nodes, dict):
+        raise ScenarioError(f"{source}: field 'nodes' must be a mapping of node -> parameters")
+    for node, params in nodes.items():
+        if node not in NODES:
+            raise ScenarioError(f"{source}: unknown node 'nodes.{node}'; nodes are "
+                                f"{sorted(NODES)}")
+        if params is None:
+            nodes[node] = {}
+        elif not isinstance(params, dict):
+            raise ScenarioError(f"{source}: field 'nodes.{node}' must be a mapping of "
+                                "parameter -> value")
+        for pname, value in (params or {}).items():
+            if not isinstance(value, (bool, int, float, str, list)):
+                raise ScenarioError(f"{source}: field 'nodes.{node}.{pname}' has an "
+                                    f"unsupported value {value!r}")
+            if pname in ("clock_mode", "end_tick") or (node == "plant" and pname == "mode"):
+                raise ScenarioError(f"{source}: field 'nodes.{node}.{pname}' is set by the "
+                                    "scenario's top-level fields; set it there")
+    duration = num("duration_s", 0.0, strict=True)
+    transient = num("transient_s", 0.0)
+    if transient >= duration:
+        raise ScenarioError(f"{source}: field 'transient_s' ({transient}) must be shorter "
+                            f"than 'duration_s' ({duration})")
+    name = data["name"]
+    if not isinstance(name, str) or not name:
+        raise ScenarioError(f"{source}: field 'name' must be a non-empty string")
+    return Scenario(name=name, duration_s=duration,
+                    clock_mode=choice("clock_mode", "lockstep", ("lockstep", "realtime")),
+                    mode=choice("mode", "hil", MODES), seed=seed, transient_s=transient,
+                    description=str(data.get("description", "")),
+                    nodes={k: dict(v or {}) for k, v in nodes.items()})
+
+
+def load(spec: str) -> Scenario:
+    """A named scenario, or a YAML file."""
+    p = Path(spec)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        if not p.is_file():
+            raise ScenarioError(f"scenario file {spec} does not exist")
+        try:
+            data = yaml.safe_load(p.read_text(encoding="utf-8"))
+        except yaml.YAMLError as exc:
+            raise ScenarioError(f"{spec}: not valid YAML: {exc}") from None
+        return from_dict(data, str(p))
+    return named(spec)
+
+
+def apply_overrides(sc: Scenario, overrides: list[str]) -> Scenario:
+    """``--set key=value``: a top-level field (``duration_s=10``) or ``node.param=value``."""
+    data = sc.to_dict()
+    for item in overrides:
+        if "=" not in item:
+            raise ScenarioError(f"--set {item!r}: expected key=value")
+        key, raw = item.split("=", 1)
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            value = raw
+        if "." in key:
+            node, pname = key.split(".", 1)
+            if node not in NODES:
+                raise ScenarioError(f"--set {item!r}: unknown node '{node}'; nodes are "
+                                    f"{sorted(NODES)}")
+            data["nodes"].setdefault(node, {})[pname] = value
+        else:
+            if key not in TOP_KEYS - {"nodes"}:
+                raise ScenarioError(f"--set {item!r}: unknown field '{key}'")
+            data[key] = value
+    return from_dict(data, "--set")
