@@ -24,6 +24,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -159,13 +160,16 @@ class Run:
 
     def __init__(self, scenario: Scenario, out: Path, *, rt_priority: int = 20,
                  progress: bool = True, wait_timeout_s: float = 60.0,
-                 extra_clock_params: dict[str, Any] | None = None) -> None:
+                 extra_clock_params: dict[str, Any] | None = None,
+                 stop_on_node_exit: bool = True) -> None:
         self.sc = scenario
         self.out = out
         self.rt_priority = rt_priority
         self.progress = progress
         self.wait_timeout_s = wait_timeout_s
         self.extra_clock_params = extra_clock_params or {}
+        self.stop_on_node_exit = stop_on_node_exit
+        self.node_died: str | None = None
         self.procs: list[Proc] = []
         self._stop_requested = False
 
@@ -223,7 +227,9 @@ class Run:
         env = ros_env(lease.domain_id)
         status, reason = "failed", "not started"
         clock: Proc | None = None
-        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        old = {}
+        if threading.current_thread() is threading.main_thread():
+            old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
             (self.out / "scenario.yaml").write_text(
                 yaml.safe_dump(self.sc.to_dict(), sort_keys=False), encoding="utf-8")
@@ -264,12 +270,16 @@ class Run:
                 return "failed", "interrupted by a signal to the orchestrator"
             rc = clock.popen.poll()
             for p in self.procs:
-                if p is not clock and p.popen.poll() is not None:
-                    # a node died while the run was on: stop, keep the bag
+                if p is not clock and p.popen.poll() is not None and self.node_died is None:
                     tail = _tail(p.log)
-                    return "failed", (f"node '{p.name}' exited with code {p.popen.returncode} "
+                    self.node_died = (f"node '{p.name}' exited with code {p.popen.returncode} "
                                       f"during the run; last output:\n{tail}")
+                    if self.stop_on_node_exit:
+                        # a node died while the run was on: stop the rest, keep the bag
+                        return "failed", self.node_died
             if rc is not None:
+                if self.node_died is not None:
+                    return "failed", self.node_died
                 if rc == 0:
                     return "completed", "ran the whole duration"
                 return "failed", f"sim_clock exited with code {rc}:\n{_tail(clock.log)}"

@@ -10,11 +10,12 @@ timeout is the next diagnostics report or an input deadline.
 
 When a node may compute sample k (README, "Timing"):
 
-* ``lockstep``: when every input holds its sample k-1, or an input has been silent for
-  ``input_timeout_s`` of wall time (it is then marked missing and not waited for again until it
-  speaks; the samples it misses are counted as late and age towards the watchdog). Nodes that
-  subscribe to ``/clock`` (road_preview) also wait until ``/clock`` has reached
-  ``k - lookahead_ticks``, which bounds how far the graph runs ahead of the recorder.
+* ``lockstep``: when ``/clock`` has reached ``k - lookahead_ticks`` (the sim_clock publishes
+  /clock k once every loop topic has delivered sample k-1, so no node runs more than the
+  lookahead ahead of the recorder) and every input holds its sample k-1, or an input has been
+  silent for ``input_timeout_s`` of wall time (plus a start-up grace before its first sample):
+  it is then marked missing and not waited for again until it speaks; the samples it misses
+  are counted as late and age towards the watchdog.
 * ``realtime``: when ``/clock`` (paced at 1 kHz by the sim_clock node) reaches k; inputs that
   have not brought sample k-1 by then are used at their newest older sample and counted late.
   Reaching k while k-1 is still pending is an overrun.
@@ -40,11 +41,12 @@ from .models import SAMPLE_TIME_S, ParameterError
 from .ticks import RunningStats, TickInput
 
 #: The loop topics: reliable (a lost sample would break the lockstep and the bag), keep-last
-#: with a depth well above the lookahead, so that a reader a few ticks behind loses nothing,
-#: volatile (a late joiner has no use for old samples).
-LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+#: 1000 (1 s): far above the lookahead, so that a reader a few ticks behind loses nothing,
+#: and transient local: a reader whose DDS match completes a moment after the writer's first
+#: samples (discovery is asynchronous; seen at start-up here) still receives them.
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                       reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: /clock: the same, so that no tick is skipped by a node that is triggered by it.
 CLOCK_QOS = LOOP_QOS
 #: Events (watchdog, faults) and emergency stop: reliable and transient local, so that a
@@ -58,6 +60,8 @@ DIAG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                       durability=DurabilityPolicy.VOLATILE)
 
 CLOCK_MODES = ("lockstep", "realtime")
+#: Lockstep: extra wall time an input that has not delivered any sample yet may take.
+STARTUP_GRACE_S = 10.0
 
 
 def stamp_of(tick: int, dt: float = SAMPLE_TIME_S) -> TimeMsg:
@@ -154,7 +158,7 @@ class DeclareMixin:
 class GraphNode(DeclareMixin, Node):
     """Base of the graph's nodes; subclasses declare inputs and implement :meth:`compute`."""
 
-    def __init__(self, name: str, *, uses_clock_in_lockstep: bool = False) -> None:
+    def __init__(self, name: str) -> None:
         super().__init__(name)
         self.dt = SAMPLE_TIME_S
         self.clock_mode = self.declare_str(
@@ -180,10 +184,8 @@ class GraphNode(DeclareMixin, Node):
             "samples", -1, 2**62)
         self._inputs: list[_Input] = []
         self._aux: list[tuple[Any, Callable[[Any], None]]] = []
-        self._uses_clock = uses_clock_in_lockstep or self.clock_mode == "realtime"
         # Every node waits for the first /clock before computing sample 0, so that no output is
-        # published before the sim_clock node has seen the whole graph matched. Nodes that do not
-        # need /clock afterwards (lockstep, not clock-gated) drop the subscription then.
+        # published before the sim_clock node has seen the whole graph matched.
         self._started = False
         self.clock_tick = -1
         self.next_tick = 0
@@ -272,12 +274,15 @@ class GraphNode(DeclareMixin, Node):
             return False
         if self.clock_mode == "realtime":
             return self.clock_tick >= k
-        if self._uses_clock and self.clock_tick < k - self.lookahead_ticks:
+        if self.clock_tick < k - self.lookahead_ticks:
             return False
         waiting = [i for i in self._inputs if not i.missing and not i.tick_input.has(k - 1)]
         if not waiting:
             return True
-        if now - self._wait_started > self.input_timeout_s:
+        # an input that has never spoken gets a start-up grace period on top
+        never = any(i.tick_input.received == 0 for i in waiting)
+        limit = self.input_timeout_s + (STARTUP_GRACE_S if never else 0.0)
+        if now - self._wait_started > limit:
             for i in waiting:
                 i.missing = True
                 self.event(f"missing:{i.tick_input.name}", DiagnosticStatus.WARN,
@@ -291,7 +296,7 @@ class GraphNode(DeclareMixin, Node):
         k = self.next_tick
         if self.clock_mode != "lockstep" or not self._started or 0 <= self.end_tick < k:
             return False
-        if self._uses_clock and self.clock_tick < k - self.lookahead_ticks:
+        if self.clock_tick < k - self.lookahead_ticks:
             return False
         return any(not i.missing and not i.tick_input.has(k - 1) for i in self._inputs)
 
@@ -327,7 +332,6 @@ class GraphNode(DeclareMixin, Node):
         services = list(self.services)
         ws = _rclpy.WaitSet(len(subs), 1, 0, 0, len(services), 0, self.context.handle)
         sub_ptrs = [s.handle.pointer for s in subs]
-        clock_dropped = False
         srv_ptrs = [s.handle.pointer for s in services]
         clock_msg_type = Clock
         try:
@@ -345,6 +349,7 @@ class GraphNode(DeclareMixin, Node):
                     # deadline _may_compute marks the inputs missing and restarts the wait)
                     timeout = min(timeout, max(0.0, self._wait_started + self.input_timeout_s
                                                - now) + 1e-3)
+                    timeout = max(timeout, 1e-3)
                 ws.clear_entities()
                 for s in subs:
                     ws.add_subscription(s.handle)
@@ -363,17 +368,12 @@ class GraphNode(DeclareMixin, Node):
                             if info is None:
                                 break
                             acb(info[0])
-                if not clock_dropped and sub_ptrs[-1] in ready:
+                if sub_ptrs[-1] in ready:
                     while True:
                         info = clock_sub.handle.take_message(clock_msg_type, False)
                         if info is None:
                             break
                         self._on_clock(info[0])
-                    if self._started and not self._uses_clock:
-                        subs.pop()
-                        sub_ptrs.pop()
-                        self.destroy_subscription(clock_sub)
-                        clock_dropped = True
                 ready_srv = ws.get_ready_entities("service")
                 for srv, ptr in zip(services, srv_ptrs):
                     if ptr in ready_srv:

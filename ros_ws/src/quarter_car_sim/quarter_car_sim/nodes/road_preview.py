@@ -10,7 +10,7 @@ from ..models.road import ROAD_TYPES, BumpSpec, SweepSpec, make_road
 
 class RoadPreviewNode(GraphNode):
     def __init__(self) -> None:
-        super().__init__("road_preview", uses_clock_in_lockstep=True)
+        super().__init__("road_preview")
         road = self.declare_str("road", "stochastic", "road excitation", choices=ROAD_TYPES)
         seed = self.declare_int("seed", 0, "seed of the white noise of stochastic roads", "",
                                 0, 2**31 - 1)

@@ -129,6 +129,10 @@ class SimClockNode(DeclareMixin, Node):
         self.wait_timeout_s = self.declare_float("wait_timeout_s", 30.0,
                                                  "time allowed for the graph to match", "s",
                                                  0.1, 600.0)
+        self.topic_timeout_s = self.declare_float(
+            "topic_timeout_s", 1.0, "lockstep: wall time a loop topic may lag behind the others "
+            "before /clock advances without it (a dead node; counted as missing)", "s",
+            0.01, 600.0)
         self.stall_timeout_s = self.declare_float(
             "stall_timeout_s", 5.0, "lockstep: wall time without progress before giving up",
             "s", 0.1, 600.0)
@@ -149,12 +153,15 @@ class SimClockNode(DeclareMixin, Node):
             topics.append(("/clock", "rosgraph_msgs/msg/Clock"))
             self.recorder = BagRecorder(Path(self.bag_path), topics)
         self.last_tick = {t: -1 for t, _ in LOOP_TOPICS}
+        self.last_rx = {t: time.monotonic() for t, _ in LOOP_TOPICS}
+        self.missing: set[str] = set()
         self.gaps = {t: 0 for t, _ in LOOP_TOPICS}
         self.counts = {t: 0 for t, _ in LOOP_TOPICS}
         self.clock = -1
         self.period = RunningStats(keep=200_000)
         self.latency = RunningStats(keep=200_000)
         self.overruns = 0
+        self.missing_events = 0
         self._cmd_wall: dict[int, float] = {}
         self.status = "starting"
 
@@ -235,7 +242,11 @@ class SimClockNode(DeclareMixin, Node):
                     if tick != last + 1:
                         self.gaps[topic] += 1
                     self.last_tick[topic] = max(last, tick)
+                    self.last_rx[topic] = time.monotonic()
                     self.counts[topic] += 1
+                    if topic in self.missing:
+                        self.missing.discard(topic)
+                        self.get_logger().warning(f"loop topic {topic} is back at sample {tick}")
                     if self.clock_mode == "realtime":
                         if topic == "rig/command":
                             self._cmd_wall[tick] = now
@@ -259,13 +270,16 @@ class SimClockNode(DeclareMixin, Node):
         next_flush = flush_every
         realtime = self.clock_mode == "realtime"
         t_start = time.perf_counter()
+        start = time.monotonic()
+        # start-up grace: the first samples may take a while (imports, first matches)
+        self.last_rx = {t: start + 10.0 for t in self.last_rx}
         self._publish_clock(0)
         last_pub = t_start
         last_progress = time.monotonic()
         progress = -1
         next_report = last_progress + 1.0
         while rclpy.ok(context=self.context):
-            done = min(self.last_tick.values())
+            done = self._done()
             if time.monotonic() >= next_report:
                 next_report += 1.0
                 el = time.perf_counter() - t_start
@@ -316,6 +330,20 @@ class SimClockNode(DeclareMixin, Node):
         self.status = "completed"
         return 0
 
+    def _done(self) -> int:
+        """Newest sample that every live loop topic has delivered; a topic lagging for more
+        than topic_timeout_s of wall time is declared missing (once) and not waited for."""
+        now = time.monotonic()
+        lead = max(self.last_tick.values())
+        for t, v in self.last_tick.items():
+            if t not in self.missing and v < lead and now - self.last_rx[t] > self.topic_timeout_s:
+                self.missing.add(t)
+                self.missing_events += 1
+                self.get_logger().error(f"loop topic {t} silent for {self.topic_timeout_s} s at "
+                                        f"sample {v}; /clock continues without it")
+        live = [v for t, v in self.last_tick.items() if t not in self.missing]
+        return min(live) if live else lead
+
     def _write_timing(self) -> None:
         if not self.timing_path:
             return
@@ -326,7 +354,8 @@ class SimClockNode(DeclareMixin, Node):
             "sim_time_s": sim, "wall_time_s": wall,
             "real_time_factor": sim / wall if wall and math.isfinite(wall) else None,
             "received": self.counts, "gaps": self.gaps, "last_tick": self.last_tick,
-            "clock_overruns": self.overruns,
+            "clock_overruns": self.overruns, "missing_topics": sorted(self.missing),
+            "missing_topic_events": self.missing_events,
         }
         us = 1e6
         if self.period.n:

@@ -1,0 +1,162 @@
+"""Reading the graph's bags into numpy arrays, without a ROS runtime (rosbags library).
+
+:func:`read_topics` opens a rosbag2 folder (``metadata.yaml`` + MCAP). A bag whose recorder was
+killed has no ``metadata.yaml`` and ends in the middle of a chunk; it is then read straight
+from the MCAP records up to the last complete one (:func:`read_mcap_stream`) and reported as
+``truncated``, never silently as complete.
+"""
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+
+def typestore() -> Any:
+    """A Jazzy typestore with the airspring_msgs definitions registered from the .msg files."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    ts.register(_airspring_types(get_types_from_msg))
+    return ts
+
+
+def _msg_dir() -> Path:
+    """The airspring_msgs .msg files: installed share/ when sourced, else the source tree."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory("airspring_msgs")) / "msg"
+    except Exception:  # noqa: BLE001 - no ROS environment: fall back to the source tree
+        return Path(__file__).resolve().parents[1] / "ros_ws" / "src" / "airspring_msgs" / "msg"
+
+
+def _airspring_types(get_types_from_msg: Any) -> dict[str, Any]:
+    types: dict[str, Any] = {}
+    for f in sorted(_msg_dir().glob("*.msg")):
+        types.update(get_types_from_msg(f.read_text(encoding="utf-8"),
+                                        f"airspring_msgs/msg/{f.stem}"))
+    return types
+
+
+@dataclass
+class BagData:
+    path: Path
+    truncated: bool
+    topics: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    events: list[dict[str, Any]] = field(default_factory=list)
+    diagnostics: list[dict[str, Any]] = field(default_factory=list)
+    counts: dict[str, int] = field(default_factory=dict)
+    msgtypes: dict[str, str] = field(default_factory=dict)
+
+
+_SCALAR_FIELDS: dict[str, tuple[str, ...]] = {
+    "airspring_msgs/msg/RoadPreview": ("tick", "z_r", "dz_r", "ddz_r"),
+    "airspring_msgs/msg/QuarterCarState": ("tick", "z_b", "dz_b", "ddz_b", "z_w", "dz_w", "z",
+                                           "dz", "f_w", "f_strut"),
+    "airspring_msgs/msg/ActuatorCommand": ("tick", "u_act", "u_unsat", "saturated", "status"),
+    "airspring_msgs/msg/ActuatorState": ("tick", "delta_f_act", "y_act", "r_p1", "r_p2", "a_l",
+                                         "saturated", "status"),
+    "airspring_msgs/msg/RigCommand": ("tick", "z_set", "dz_set"),
+    "airspring_msgs/msg/RigFeedback": ("tick", "z_meas", "f_meas", "f_static", "status",
+                                       "fault_code"),
+}
+
+
+def _mcap_file(path: Path) -> Path:
+    if path.is_file() and path.suffix == ".mcap":
+        return path
+    files = sorted(path.glob("*.mcap"))
+    if not files:
+        raise FileNotFoundError(f"no .mcap file in {path}")
+    return files[0]
+
+
+def read_mcap_stream(path: Path) -> Iterator[tuple[str, str, int, bytes]]:
+    """``(topic, msgtype, log_time_ns, data)`` of every complete message of an MCAP file, in
+    file order, tolerating a file cut off anywhere (a killed recorder)."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}
+    with open(path, "rb") as fh:
+        reader = StreamReader(fh, skip_magic=False, emit_chunks=False)
+        try:
+            for rec in reader.records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec.name
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""))
+                elif isinstance(rec, Message):
+                    topic, msgtype = channels[rec.channel_id]
+                    yield topic, msgtype, rec.log_time, rec.data
+        except (McapError, EOFError, struct.error, ValueError):
+            return
+
+
+def read_topics(path: str | Path) -> BagData:
+    """All loop topics as column arrays keyed by field name, plus events and diagnostics."""
+    path = Path(path)
+    if (path / "bag").is_dir():
+        path = path / "bag"
+    ts = typestore()
+    truncated = not (path / "metadata.yaml").is_file() if path.is_dir() else False
+    rows: dict[str, list[tuple[Any, ...]]] = {}
+    data = BagData(path=path, truncated=truncated)
+
+    def handle(topic: str, msgtype: str, raw: bytes) -> None:
+        data.counts[topic] = data.counts.get(topic, 0) + 1
+        data.msgtypes[topic] = msgtype
+        fields = _SCALAR_FIELDS.get(msgtype)
+        if fields is not None:
+            msg = ts.deserialize_cdr(raw, msgtype)
+            rows.setdefault(topic, []).append(tuple(getattr(msg, f) for f in fields))
+        elif msgtype == "diagnostic_msgs/msg/DiagnosticStatus":
+            msg = ts.deserialize_cdr(raw, msgtype)
+            data.events.append({"level": int.from_bytes(bytes(msg.level), "little")
+                                if isinstance(msg.level, (bytes, bytearray)) else int(msg.level),
+                                "name": msg.name, "message": msg.message,
+                                "key": msg.hardware_id,
+                                **{kv.key: kv.value for kv in msg.values}})
+        elif msgtype == "diagnostic_msgs/msg/DiagnosticArray":
+            msg = ts.deserialize_cdr(raw, msgtype)
+            for st in msg.status:
+                data.diagnostics.append({"name": st.name,
+                                         **{kv.key: kv.value for kv in st.values}})
+
+    if truncated:
+        for topic, msgtype, _t, raw in read_mcap_stream(_mcap_file(path)):
+            handle(topic.lstrip("/"), msgtype, raw)
+    else:
+        from rosbags.rosbag2 import Reader
+
+        with Reader(path) as reader:
+            for conn, _t, raw in reader.messages():
+                handle(conn.topic.lstrip("/"), conn.msgtype, raw)
+    for topic, r in rows.items():
+        fields = _SCALAR_FIELDS[data.msgtypes[topic]]
+        cols = list(zip(*r))
+        data.topics[topic] = {f: np.asarray(c) for f, c in zip(fields, cols)}
+    return data
+
+
+def tick_report(data: BagData, expected_ticks: int | None = None) -> dict[str, Any]:
+    """Per loop topic: samples, first/last tick, missing and duplicated ticks."""
+    out: dict[str, Any] = {}
+    for topic, cols in data.topics.items():
+        ticks = cols["tick"].astype(np.int64)
+        if ticks.size == 0:
+            continue
+        last = int(ticks.max()) if expected_ticks is None else expected_ticks
+        uniq = np.unique(ticks)
+        expected = np.arange(0, last + 1)
+        missing = np.setdiff1d(expected, uniq)
+        out[topic] = {"samples": int(ticks.size), "first": int(ticks.min()),
+                      "last": int(ticks.max()), "missing": int(missing.size),
+                      "duplicates": int(ticks.size - uniq.size)}
+    return out

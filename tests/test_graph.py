@@ -1,0 +1,112 @@
+"""The five nodes as real processes over real DDS, through the orchestrator."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hil_tools.bagio import read_topics, tick_report
+from hil_tools.orchestrator import Run
+from hil_tools.reference import graph_config
+from hil_tools.scenario import apply_overrides, named
+from suspension_controller.reference import simulate
+
+FIELDS = {
+    "road/preview": ("z_r", "dz_r", "ddz_r"),
+    "quarter_car/state": ("z_b", "dz_b", "ddz_b", "z_w", "dz_w", "z", "dz", "f_w", "f_strut"),
+    "actuator/command": ("u_act", "u_unsat"),
+    "actuator/state": ("delta_f_act", "y_act", "r_p1", "r_p2", "a_l"),
+    "rig/command": ("z_set", "dz_set"),
+    "rig/feedback": ("z_meas", "f_meas", "f_static", "status", "fault_code"),
+}
+
+
+def _children(pid: int) -> list[int]:
+    out: list[int] = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            out += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:
+            pass
+    return out
+
+
+@pytest.mark.parametrize("mode", ["sim", "hil"])
+def test_lockstep_graph_equals_offline_reference(tmp_path: Path, mode: str) -> None:
+    sc = apply_overrides(named(f"bump-preview-{mode}"), ["duration_s=2.0"])
+    result = Run(sc, tmp_path / "run", progress=False).execute()
+    assert result.ok, result.reason
+    bag = read_topics(tmp_path / "run")
+    assert not bag.truncated
+    report = tick_report(bag, sc.n_ticks)
+    assert all(r["missing"] == 0 and r["duplicates"] == 0 for r in report.values()), report
+    ref = simulate(graph_config(sc), sc.n_ticks)
+    for topic, fields in FIELDS.items():
+        got = bag.topics[topic]
+        order = np.argsort(got["tick"])
+        np.testing.assert_array_equal(got["tick"][order], ref[topic]["tick"])
+        for f in fields:
+            np.testing.assert_allclose(got[f][order].astype(float), ref[topic][f].astype(float),
+                                       rtol=0, atol=1e-9, err_msg=f"{topic}.{f}")
+    # the bump really moved the car, so the comparison is not one of zeros
+    assert np.max(np.abs(ref["quarter_car/state"]["ddz_b"])) > 0.3
+
+
+def test_two_runs_with_the_same_seed_are_identical(tmp_path: Path) -> None:
+    sc = apply_overrides(named("stochastic-skyhook-hil"),
+                         ["duration_s=1.0", "transient_s=0.0", "seed=7"])
+    a = read_topics(Run(sc, tmp_path / "a", progress=False).execute().out)
+    b = read_topics(Run(sc, tmp_path / "b", progress=False).execute().out)
+    for topic, fields in FIELDS.items():
+        for f in fields:
+            ia, ib = np.argsort(a.topics[topic]["tick"]), np.argsort(b.topics[topic]["tick"])
+            np.testing.assert_array_equal(a.topics[topic][f][ia], b.topics[topic][f][ib])
+
+
+def test_watchdog_brings_the_rig_to_its_safe_state_when_the_controller_dies(
+        tmp_path: Path) -> None:
+    sc = apply_overrides(named("stochastic-skyhook-hil"),
+                         ["duration_s=4.0", "transient_s=0.0", "bridge.hold_ticks=100",
+                          "bridge.ramp_speed_mps=0.05"])
+    run = Run(sc, tmp_path / "run", progress=False, stop_on_node_exit=False)
+    box: dict[str, object] = {}
+    th = threading.Thread(target=lambda: box.setdefault("result", run.execute()))
+    th.start()
+    clock_log = tmp_path / "run" / "logs" / "sim_clock.log"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:           # wait until the run is well under way
+        if clock_log.exists() and "progress tick=" in clock_log.read_text():
+            break
+        time.sleep(0.05)
+    ctrl = next(p for p in run.procs if p.name == "controller")
+    for child in _children(ctrl.popen.pid):      # the node itself, below our ros2 run
+        os.kill(child, signal.SIGKILL)
+    th.join(timeout=120)
+    result = box["result"]
+    assert result.status == "failed" and "controller" in result.reason   # a node died
+    bag = read_topics(tmp_path / "run")
+    cmd, act, fb = (bag.topics[t] for t in ("actuator/command", "actuator/state",
+                                             "rig/feedback"))
+    last_cmd = int(cmd["tick"].max())
+    assert last_cmd < sc.n_ticks - 500                          # it did die mid-run
+    # the actuator's watchdog fires 20 samples after the last command, not later
+    wd = act["tick"][act["status"] == 1]
+    assert wd.size and last_cmd < wd.min() <= last_cmd + 25
+    # the rig: safe hold, then ramp, then stopped at zero compression
+    status = fb["status"][np.argsort(fb["tick"])]
+    assert {1, 2, 3} <= set(status.tolist())
+    first_safe = int(np.argmax(status != 0))
+    assert first_safe <= wd.min() + 5
+    assert fb["fault_code"][np.argsort(fb["tick"])][-1] == 6      # FAULT_ACTUATOR
+    assert abs(fb["z_meas"][np.argsort(fb["tick"])][-1]) == 0.0
+    # each event once, not once per sample
+    keys = [e["key"] for e in bag.events]
+    assert keys.count("watchdog") == 1
+    assert any(k.startswith("rig_status:SAFE_HOLD") for k in keys)
+    status_file = json.loads((tmp_path / "run" / "status.json").read_text())
+    assert status_file["status"] == "failed"
