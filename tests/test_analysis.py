@@ -1,0 +1,143 @@
+"""Bag analysis on bags the tests make themselves from known signals."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from hil_tools.analysis import frf, load_run, metrics
+from hil_tools.bagio import read_topics, typestore
+from hil_tools.signals import band_std, wk_response, wk_rms
+
+DT = 1e-3
+
+
+def make_run(path: Path, n: int, signals: dict[str, dict[str, np.ndarray]],
+             drop: set[int] | None = None, transient_s: float = 0.0) -> Path:
+    """A run folder with a bag of the six loop topics; unspecified fields are 0."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    ts = typestore()
+    types = {"road/preview": "RoadPreview", "quarter_car/state": "QuarterCarState",
+             "actuator/command": "ActuatorCommand", "actuator/state": "ActuatorState",
+             "rig/command": "RigCommand", "rig/feedback": "RigFeedback"}
+    path.mkdir(parents=True)
+    (path / "scenario.yaml").write_text(yaml.safe_dump(
+        {"name": "synthetic", "duration_s": (n - 1) * DT, "transient_s": transient_s,
+         "mode": "hil", "nodes": {"controller": {"controller": "passive"},
+                                  "road_preview": {"road": "stochastic"}}}))
+    w = Writer(path / "bag", version=9, storage_plugin=StoragePlugin.MCAP)
+    w.open()
+    conns = {t: w.add_connection("/" + t, f"airspring_msgs/msg/{m}", typestore=ts)
+             for t, m in types.items()}
+    header_t = ts.types["std_msgs/msg/Header"]
+    time_t = ts.types["builtin_interfaces/msg/Time"]
+    for k in range(n):
+        if drop and k in drop:
+            continue
+        for topic, mname in types.items():
+            cls = ts.types[f"airspring_msgs/msg/{mname}"]
+            kwargs = {}
+            for fname, ftype in cls.__dataclass_fields__.items():
+                if fname == "header":
+                    kwargs[fname] = header_t(stamp=time_t(sec=k // 1000,
+                                                          nanosec=(k % 1000) * 1_000_000),
+                                             frame_id="")
+                elif fname == "tick":
+                    kwargs[fname] = k
+                elif fname.endswith("_ahead"):
+                    kwargs[fname] = np.zeros(0)
+                elif fname.isupper():
+                    continue
+                else:
+                    v = signals.get(topic, {}).get(fname)
+                    t = str(ftype.type)
+                    if "bool" in t:
+                        kwargs[fname] = bool(v[k]) if v is not None else False
+                    elif "int" in t:
+                        kwargs[fname] = int(v[k]) if v is not None else 0
+                    else:
+                        kwargs[fname] = float(v[k]) if v is not None else 0.0
+            msg = cls(**kwargs)
+            w.write(conns[topic], k * 1_000_000, ts.serialize_cdr(msg, cls.__msgtype__))
+    w.close()
+    return path
+
+
+def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:
+    n = 20_001
+    t = np.arange(n) * DT
+    amp = 0.8
+    acc = amp * np.sin(2 * math.pi * 0.5 * t)            # inside the 0.1-1 Hz band
+    run = load_run(make_run(tmp_path / "r", n, {"quarter_car/state": {"ddz_b": acc}}))
+    m = metrics(run)
+    assert m["complete"] and m["missing_ticks"] == 0 and m["ticks"] == n
+    assert m["body_acc_std_mps2"] == pytest.approx(amp / math.sqrt(2), rel=1e-3)
+    assert m["body_acc_peak_mps2"] == pytest.approx(amp, rel=1e-6)
+    assert m["body_acc_std_0p1_1hz_mps2"] == pytest.approx(amp / math.sqrt(2), rel=1e-2)
+
+
+def test_band_sigma_excludes_out_of_band_sine() -> None:
+    t = np.arange(20_000) * DT
+    x = np.sin(2 * math.pi * 5.0 * t)
+    assert band_std(x, DT, 0.1, 1.0) < 1e-3
+    assert band_std(x, DT, 4.0, 6.0) == pytest.approx(1 / math.sqrt(2), rel=1e-3)
+
+
+@pytest.mark.parametrize("f, weight", [(0.5, 0.418), (1.0, 0.482), (2.0, 0.531), (4.0, 0.967),
+                                       (6.3, 1.054), (10.0, 0.988), (20.0, 0.636)])
+def test_wk_weighting_matches_the_standards_table(f: float, weight: float) -> None:
+    # ISO 2631-1:1997, Table 3, W_k
+    assert abs(wk_response(np.array([f]))[0]) == pytest.approx(weight, abs=0.002)
+
+
+def test_wk_rms_of_a_sine() -> None:
+    t = np.arange(40_000) * DT
+    x = np.sin(2 * math.pi * 4.0 * t)
+    assert wk_rms(x, DT) == pytest.approx(0.967 / math.sqrt(2), rel=0.01)
+
+
+def test_frf_of_white_noise_through_a_known_filter(tmp_path: Path) -> None:
+    """y_k = a u_{k-1} + b u_{k-2}: relative to u_{k-1}, H(f) = a + b exp(-j 2 pi f dt)."""
+    n = 30_001
+    rng = np.random.default_rng(5)
+    u = rng.standard_normal(n) * 0.01
+    a, b = 2.0, -1.5
+    y = np.zeros(n)
+    y[2:] = a * u[1:-1] + b * u[:-2]
+    run = load_run(make_run(tmp_path / "r", n, {"road/preview": {"z_r": u},
+                                                "quarter_car/state": {"ddz_b": y}}))
+    est = frf(run)
+    assert est is not None
+    for f0 in (2.0, 50.0, 200.0):
+        i = int(np.argmin(np.abs(est["f"] - f0)))
+        expected = a + b * np.exp(-2j * math.pi * est["f"][i] * DT)
+        assert abs(est["acc"][i]) == pytest.approx(abs(expected), rel=0.02)
+        assert np.angle(est["acc"][i] / expected) == pytest.approx(0.0, abs=0.02)
+        assert est["acc_coh"][i] > 0.99
+
+
+def test_missing_ticks_are_reported_not_averaged(tmp_path: Path) -> None:
+    n = 5001
+    run = load_run(make_run(tmp_path / "r", n, {}, drop={100, 101, 2500}))
+    m = metrics(run)
+    assert m["missing_ticks"] == 3 * 6 and m["complete"] is False
+    assert m["ticks"] == n - 3
+
+
+def test_truncated_bag_is_read_and_flagged(tmp_path: Path) -> None:
+    n = 30_001
+    acc = np.sin(np.arange(n) * DT)
+    path = make_run(tmp_path / "r", n, {"quarter_car/state": {"ddz_b": acc}})
+    (path / "bag" / "metadata.yaml").unlink()
+    mcap = next((path / "bag").glob("*.mcap"))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: int(len(data) * 0.6)])        # cut in the middle of a chunk
+    bag = read_topics(path / "bag")
+    assert bag.truncated
+    ticks = bag.topics["quarter_car/state"]["tick"]
+    assert 0 < ticks.size < n
+    m = metrics(load_run(path))
+    assert m["bag_truncated"] and not m["complete"] and m["missing_ticks"] > 0

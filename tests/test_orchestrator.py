@@ -1,0 +1,176 @@
+"""The orchestrator: scenarios, failure handling, crash safety, isolation of parallel runs."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hil_tools.analysis import load_run, metrics
+from hil_tools.bagio import read_topics, tick_report
+from hil_tools.orchestrator import Run
+from hil_tools.reference import graph_config
+from hil_tools.scenario import ScenarioError, apply_overrides, load, named
+from suspension_controller.reference import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _children(pid: int) -> list[int]:
+    out: list[int] = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            out += [int(c) for c in (task / "children").read_text().split()]
+        except OSError:
+            pass
+    return out
+
+
+def _run_in_thread(run: Run) -> tuple[threading.Thread, dict]:
+    box: dict = {}
+    th = threading.Thread(target=lambda: box.setdefault("result", run.execute()))
+    th.start()
+    return th, box
+
+
+def _wait_progress(run: Run, timeout: float = 60.0) -> None:
+    log = run.out / "logs" / "sim_clock.log"
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if log.exists() and "progress tick=" in log.read_text():
+            return
+        time.sleep(0.05)
+    raise AssertionError("the run did not start")
+
+
+@pytest.mark.parametrize("text, match", [
+    ("name: x\nduration_s: -1\n", "duration_s"),
+    ("name: x\ndurration_s: 2\n", "durration_s"),
+    ("name: x\nduration_s: 2\nnodes:\n  plnat: {}\n", "nodes.plnat"),
+    ("name: x\nduration_s: 2\nmode: simulation\n", "'mode'"),
+    ("name: x\nduration_s: 2\nnodes:\n  plant: {mode: hil}\n", "nodes.plant.mode"),
+    ("duration_s: 2\n", "'name'"),
+    ("name: x\nduration_s: 2\ntransient_s: 5\n", "transient_s"),
+    ("[1, 2\n", "not valid YAML"),
+])
+def test_malformed_scenario_files_name_the_field(tmp_path: Path, text: str, match: str) -> None:
+    p = tmp_path / "s.yaml"
+    p.write_text(text)
+    with pytest.raises(ScenarioError, match=match):
+        load(str(p))
+
+
+def test_named_scenarios_and_overrides() -> None:
+    sc = apply_overrides(named("stochastic-preview-sim"),
+                         ["duration_s=10", "controller.k_dz_b=-2000"])
+    assert sc.duration_s == 10.0 and sc.mode == "sim" and sc.transient_s == 5.0
+    assert sc.nodes["controller"] == {"controller": "preview", "k_dz_b": -2000}
+    with pytest.raises(ScenarioError, match="unknown node 'contoller'"):
+        apply_overrides(sc, ["contoller.k_i=1"])
+    with pytest.raises(ScenarioError, match="unknown scenario"):
+        named("gravel-preview-hil")
+
+
+def test_run_folder_is_never_overwritten(tmp_path: Path) -> None:
+    (tmp_path / "keep.txt").write_text("data")
+    out = subprocess.run([str(ROOT / "scripts" / "run_scenario"), "bump-passive-sim", "--out",
+                          str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "not empty" in out.stderr
+    assert (tmp_path / "keep.txt").read_text() == "data"
+
+
+def test_scenario_end_to_end_records_every_topic_at_1khz(tmp_path: Path) -> None:
+    sc = apply_overrides(named("bump-skyhook-hil"), ["duration_s=1.5"])
+    res = Run(sc, tmp_path / "r", progress=False).execute()
+    assert res.ok, res.reason
+    for name in ("scenario.yaml", "manifest.json", "timing.json", "status.json",
+                 "params/controller.yaml", "logs/plant.log"):
+        assert (tmp_path / "r" / name).is_file(), name
+    bag = read_topics(tmp_path / "r")
+    rep = tick_report(bag, sc.n_ticks)
+    assert set(rep) == {"road/preview", "quarter_car/state", "actuator/command",
+                        "actuator/state", "rig/command", "rig/feedback"}
+    for topic, r in rep.items():
+        assert r["samples"] == sc.n_ticks + 1 and r["missing"] == 0, (topic, r)
+    # 1 kHz: stamps are tick x 1 ms of sim time, and the bag holds /clock and diagnostics too
+    assert bag.counts.get("clock", 0) > 100 and bag.counts.get("diagnostics", 0) >= 5
+    # the mcap library reads the bag too (with its embedded schemas)
+    from mcap.reader import make_reader
+    mcap_file = next((tmp_path / "r" / "bag").glob("*.mcap"))
+    with open(mcap_file, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    names = {s.name for s in summary.schemas.values()}
+    assert "airspring_msgs/msg/RigFeedback" in names
+    assert all(s.data for s in summary.schemas.values())   # definitions embedded
+
+
+def test_a_node_killed_mid_run_fails_the_run_and_keeps_the_bag(tmp_path: Path) -> None:
+    sc = apply_overrides(named("stochastic-passive-sim"), ["duration_s=20", "transient_s=0"])
+    run = Run(sc, tmp_path / "r", progress=False)
+    th, box = _run_in_thread(run)
+    _wait_progress(run)
+    plant = next(p for p in run.procs if p.name == "plant")
+    for c in _children(plant.popen.pid):
+        os.kill(c, signal.SIGKILL)
+    th.join(timeout=120)
+    res = box["result"]
+    assert res.status == "failed" and "plant" in res.reason
+    assert all(p.popen.poll() is not None for p in run.procs)     # everything stopped
+    assert json.loads((tmp_path / "r" / "status.json").read_text())["status"] == "failed"
+    bag = read_topics(tmp_path / "r")
+    assert not bag.truncated                                      # closed by the recorder
+    assert 0 < bag.topics["quarter_car/state"]["tick"].size < sc.n_ticks
+    m = metrics(load_run(tmp_path / "r"))
+    assert m["complete"] is False and m["missing_ticks"] > 0
+
+
+def test_a_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path: Path) -> None:
+    sc = apply_overrides(named("stochastic-skyhook-sim"), ["duration_s=20", "transient_s=0"])
+    run = Run(sc, tmp_path / "r", progress=False)
+    th, box = _run_in_thread(run)
+    _wait_progress(run)
+    time.sleep(1.5)
+    clock = next(p for p in run.procs if p.name == "sim_clock")
+    kids = _children(clock.popen.pid)
+    for c in kids:
+        os.kill(c, signal.SIGKILL)
+    t_kill = time.monotonic()
+    th.join(timeout=120)
+    assert box["result"].status == "failed"
+    bag_dir = tmp_path / "r" / "bag"
+    assert not (bag_dir / "metadata.yaml").exists()
+    bag = read_topics(bag_dir)
+    assert bag.truncated
+    ticks = bag.topics["quarter_car/state"]["tick"]
+    assert ticks.size > 500
+    # what is there is contiguous from 0: only the open chunk (<= 0.25 s of sim time) is lost
+    assert np.array_equal(np.sort(ticks), np.arange(ticks.size))
+    m = metrics(load_run(tmp_path / "r"))
+    assert m["bag_truncated"] and not m["complete"]
+    assert t_kill > 0
+
+
+def test_two_runs_in_parallel_do_not_see_each_other(tmp_path: Path) -> None:
+    a = Run(apply_overrides(named("bump-passive-sim"), ["duration_s=2"]), tmp_path / "a",
+            progress=False)
+    b = Run(apply_overrides(named("bump-preview-sim"), ["duration_s=2"]), tmp_path / "b",
+            progress=False)
+    (ta, ra), (tb, rb) = _run_in_thread(a), _run_in_thread(b)
+    ta.join(timeout=180)
+    tb.join(timeout=180)
+    assert ra["result"].ok and rb["result"].ok
+    ma = json.loads((tmp_path / "a" / "manifest.json").read_text())
+    mb = json.loads((tmp_path / "b" / "manifest.json").read_text())
+    assert ma["ros_domain_id"] != mb["ros_domain_id"]
+    for run in (a, b):
+        bag = read_topics(run.out)
+        ref = simulate(graph_config(run.sc), run.sc.n_ticks)
+        got = bag.topics["actuator/command"]
+        assert got["tick"].size == run.sc.n_ticks + 1      # no sample of the other run
+        np.testing.assert_allclose(got["u_act"][np.argsort(got["tick"])],
+                                   ref["actuator/command"]["u_act"], atol=1e-9)
