@@ -1,0 +1,301 @@
+"""Controller design of the paper's section 4: H2 synthesis, structured gain optimization of
+eq. (10), Pareto lines of the conflict diagram (Fig. 8), export to the controller node.
+
+The design model is the paper's (Fig. 7): continuous time, road filter eq. (9) driven by
+normalized white noise n, the quarter car with c_S, the actuator G_Act of eq. (8) (or ideal,
+G_Act = 1), no rig, no sampling. Scaled units of the paper for structured gains: forces
+1 000 N, velocities 0.1 m/s, distances 0.01 m (accelerations 10 m/s^2 by the same pattern).
+
+* :func:`evaluate` - sigma of ddz_B, F_W/F_W0, z, u_Act (and the 0.1-1 Hz band) of a static
+  gain set, by the continuous Lyapunov equation;
+* :func:`free_h2` - the free H2-optimal dynamic controller of eq. (11) with a small
+  measurement noise (``control.h2syn``), alpha_z and alpha_u adapted iteratively until
+  sigma_z <= z_max / 3 and sigma_u <= F_max / 3, as the paper does;
+* :func:`optimize_static` - eq. (10) over a structure (full state feedback, skyhook only,
+  skyhook with static preview = eq. (12)), gains limited to [-1, 1] scaled, constraints by
+  penalty;
+* :func:`pareto` - the lines of Fig. 8 by sweeping alpha_F.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from quarter_car_sim.models import ParameterError
+from quarter_car_sim.models.actuator import G_ACT_DEN, G_ACT_NUM, TABLE1_FORCE_RANGE_N
+from quarter_car_sim.models.quarter_car import QuarterCarParams, StrutMode, continuous_matrices
+from quarter_car_sim.models.road import (FORM_FILTER_DEN, FORM_FILTER_GAIN_M,
+                                         white_noise_filter_road_matrices)
+from scipy import linalg, optimize, signal
+
+#: measurement variables of the design model, in order
+DESIGN_MEAS = ("z_b", "dz_b", "z_w", "dz_w", "z_r", "dz_r", "ddz_r")
+#: the paper's scaling of structured gains [N per unit of the variable]
+SCALE = {"z_b": 1000 / 0.01, "dz_b": 1000 / 0.1, "z_w": 1000 / 0.01, "dz_w": 1000 / 0.1,
+         "z": 1000 / 0.01, "z_r": 1000 / 0.01, "dz_r": 1000 / 0.1, "ddz_r": 1000 / 10.0}
+STRUCTURES = {
+    "state": ("z_b", "dz_b", "z_w", "dz_w"),
+    "skyhook": ("dz_b",),
+    "preview": ("dz_b", "z", "z_r", "dz_r", "ddz_r"),
+}
+Z_MAX = 0.070
+SIGMA_Z_MAX = Z_MAX / 3
+SIGMA_U_MAX = TABLE1_FORCE_RANGE_N / 3
+
+
+@dataclass(frozen=True)
+class DesignModel:
+    """Open loop ``x' = A x + Bn n + Bu u``, performance outputs and measurements."""
+
+    a: np.ndarray
+    bn: np.ndarray
+    bu: np.ndarray
+    c_perf: np.ndarray      # rows: ddz_b, f_w, z, (u added separately)
+    d_perf_u: np.ndarray
+    c_meas: np.ndarray      # rows: DESIGN_MEAS plus "z"
+    d_meas_u: np.ndarray
+    f_w0: float
+
+    @property
+    def n(self) -> int:
+        return self.a.shape[0]
+
+
+def design_model(ideal_actuator: bool = False,
+                 params: QuarterCarParams | None = None) -> DesignModel:
+    p = params or QuarterCarParams()
+    ar, br, cr = white_noise_filter_road_matrices(FORM_FILTER_GAIN_M, FORM_FILTER_DEN)
+    aq, bq, cq, dq = continuous_matrices(p, StrutMode.INTERNAL)
+    nr, nq = 3, 4
+    if ideal_actuator:
+        aa = np.zeros((0, 0))
+        ba = np.zeros((0, 1))
+        ca = np.zeros((1, 0))
+        da = np.ones((1, 1))
+    else:
+        aa, ba, ca, da = signal.tf2ss(G_ACT_NUM, G_ACT_DEN)
+    na = aa.shape[0]
+    n = nr + nq + na
+    a = np.zeros((n, n))
+    bn = np.zeros((n, 1))
+    bu = np.zeros((n, 1))
+    r, q, s = slice(0, nr), slice(nr, nr + nq), slice(nr + nq, n)
+    a[r, r] = ar
+    bn[r] = br
+    # quarter car inputs: [z_R, dz_R] from the road states, F_act from the actuator
+    road_to_q = cr[0:2]                        # (2, nr)
+    a[q, q] = aq
+    a[q, r] = bq[:, 0:2] @ road_to_q
+    a[q, s] = np.outer(bq[:, 2], ca[0]) if na else 0.0
+    bu[q, 0] = bq[:, 2] * float(da[0, 0])
+    if na:
+        a[s, s] = aa
+        bu[s] = ba
+    # outputs of the quarter car: y = Cq xq + Dq [z_R, dz_R, F]
+    def qc_row(name_idx: int) -> tuple[np.ndarray, float]:
+        row = np.zeros(n)
+        row[q] = cq[name_idx]
+        row[r] = dq[name_idx, 0:2] @ road_to_q
+        if na:
+            row[s] = dq[name_idx, 2] * ca[0]
+        return row, float(dq[name_idx, 2] * da[0, 0])
+
+    from quarter_car_sim.models.quarter_car import OUTPUT_NAMES
+    idx = {k: i for i, k in enumerate(OUTPUT_NAMES)}
+    perf = [qc_row(idx[k]) for k in ("ddz_b", "f_w", "z")]
+    meas_rows, meas_d = [], []
+    for k in DESIGN_MEAS:
+        if k in ("z_r", "dz_r", "ddz_r"):
+            row = np.zeros(n)
+            row[r] = cr[("z_r", "dz_r", "ddz_r").index(k)]
+            meas_rows.append(row)
+            meas_d.append(0.0)
+        else:
+            row, d = qc_row(idx[k])
+            meas_rows.append(row)
+            meas_d.append(d)
+    zrow, zd = qc_row(idx["z"])
+    meas_rows.append(zrow)
+    meas_d.append(zd)
+    return DesignModel(a, bn, bu, np.array([x[0] for x in perf]),
+                       np.array([x[1] for x in perf]), np.array(meas_rows), np.array(meas_d),
+                       p.static_wheel_load_n)
+
+
+def _meas_index(name: str) -> int:
+    return (DESIGN_MEAS + ("z",)).index(name)
+
+
+@dataclass(frozen=True)
+class Sigmas:
+    body_acc_std_mps2: float
+    wheel_load_std_rel: float
+    compression_std_m: float
+    actuator_force_std_n: float
+    body_acc_std_0p1_1hz_mps2: float
+
+    def as_dict(self) -> dict[str, float]:
+        return dict(self.__dict__)
+
+
+def _closed_loop_sigmas(acl: np.ndarray, bcl: np.ndarray, c_out: np.ndarray, f_w0: float
+                        ) -> Sigmas:
+    if np.max(np.linalg.eigvals(acl).real) >= 0:
+        raise ParameterError("the closed loop is unstable")
+    p = linalg.solve_continuous_lyapunov(acl, -bcl @ bcl.T)
+    var = np.einsum("ij,jk,ik->i", c_out, p, c_out)
+    sd = np.sqrt(np.clip(var, 0.0, None))
+    # band 0.1-1 Hz of ddz_b by integrating the PSD
+    f = np.linspace(0.1, 1.0, 400)
+    eye = np.eye(acl.shape[0])
+    h = np.array([c_out[0] @ np.linalg.solve(2j * np.pi * fi * eye - acl, bcl[:, 0]) for fi in f])
+    band = float(np.sqrt(np.trapezoid(2 * np.abs(h) ** 2, f)))
+    return Sigmas(float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[3]), band)
+
+
+def evaluate(gains: dict[str, float], model: DesignModel | None = None) -> Sigmas:
+    """Sigma of the design model closed with static gains ``u = sum k_i m_i`` (N)."""
+    m = model or design_model()
+    kvec = np.zeros(len(DESIGN_MEAS) + 1)
+    for name, g in gains.items():
+        if name not in SCALE:
+            raise ParameterError(f"unknown measurement {name!r}")
+        kvec[_meas_index(name)] = g
+    # u = K (Cm x + Dm u)  ->  u = (1 - K Dm)^-1 K Cm x
+    denom = 1.0 - float(kvec @ m.d_meas_u)
+    ku = (kvec @ m.c_meas) / denom
+    acl = m.a + np.outer(m.bu[:, 0], ku)
+    c_out = np.vstack([m.c_perf + np.outer(m.d_perf_u, ku), ku])
+    return _closed_loop_sigmas(acl, m.bn, c_out, m.f_w0)
+
+
+def cost(s: Sigmas, alpha_f: float) -> float:
+    """Eq. (10) objective, with sigma_FW in N (alpha_F in (m/s^2)/N)."""
+    return s.body_acc_std_mps2 ** 2 + (alpha_f * s.wheel_load_std_rel) ** 2
+
+
+def optimize_static(structure: str, alpha_f: float, model: DesignModel | None = None,
+                    x0: np.ndarray | None = None) -> tuple[dict[str, float], Sigmas]:
+    """Eq. (10) over static gains of ``structure`` (scaled gains in [-1, 1])."""
+    if structure not in STRUCTURES:
+        raise ParameterError(f"structure must be one of {sorted(STRUCTURES)}")
+    m = model or design_model()
+    names = STRUCTURES[structure]
+    scale = np.array([SCALE[n] for n in names])
+
+    def f(xs: np.ndarray) -> float:
+        gains = dict(zip(names, xs * scale))
+        try:
+            s = evaluate(gains, m)
+        except ParameterError:
+            return 1e6
+        pen = max(0.0, s.compression_std_m / SIGMA_Z_MAX - 1) ** 2 + \
+            max(0.0, s.actuator_force_std_n / SIGMA_U_MAX - 1) ** 2
+        return cost(s, alpha_f) + 1e3 * pen
+
+    start = np.zeros(len(names)) if x0 is None else x0
+    best = optimize.minimize(f, start, method="Powell", bounds=[(-1, 1)] * len(names),
+                             options={"xtol": 1e-4, "ftol": 1e-10, "maxfev": 4000})
+    gains = dict(zip(names, best.x * scale))
+    return gains, evaluate(gains, m)
+
+
+def free_h2(alpha_f: float, model: DesignModel | None = None, preview: bool = False,
+            noise: float = 1e-4, iterations: int = 20) -> tuple[object, Sigmas]:
+    """Free H2 synthesis of eq. (11); returns the controller (python-control StateSpace,
+    measurements -> u) and the closed loop's sigma (from n only)."""
+    import control
+
+    m = model or design_model()
+    meas = list(DESIGN_MEAS if preview else DESIGN_MEAS[:4])
+    cm = m.c_meas[[_meas_index(k) for k in meas]]
+    dm = m.d_meas_u[[_meas_index(k) for k in meas]]
+    ny = len(meas)
+    alpha_z, alpha_u = 1.0, 1e-3
+    result = None
+    for _ in range(iterations):
+        # outputs z = [ddz_b, alpha_F F_W/F_W0 ... in N: alpha_f * F_W / F_W0, alpha_z z, alpha_u u]
+        cz = np.vstack([m.c_perf[0], alpha_f * m.c_perf[1] / m.f_w0, alpha_z * m.c_perf[2],
+                        np.zeros(m.n)])
+        dzu = np.array([[m.d_perf_u[0]], [alpha_f * m.d_perf_u[1] / m.f_w0],
+                        [alpha_z * m.d_perf_u[2]], [alpha_u]])
+        # measurement noise scaled to each variable's unit
+        nscale = np.array([1 / SCALE.get(k, 1.0) * 1000 for k in meas]) * noise
+        b1 = np.hstack([m.bn, np.zeros((m.n, ny))])
+        d21 = np.hstack([np.zeros((ny, 1)), np.diag(nscale)])
+        b = np.hstack([b1, m.bu])
+        c = np.vstack([cz, cm])
+        d = np.block([[np.zeros((4, 1 + ny)), dzu], [d21, dm[:, None]]])
+        plant = control.ss(m.a, b, c, d)
+        k = control.h2syn(plant, ny, 1)
+        s = _with_dynamic(m, k, cm, dm)
+        result = (k, s)
+        ok_z = s.compression_std_m <= SIGMA_Z_MAX * 1.001
+        ok_u = s.actuator_force_std_n <= SIGMA_U_MAX * 1.001
+        if ok_z and ok_u:
+            break
+        if not ok_z:
+            alpha_z *= (s.compression_std_m / SIGMA_Z_MAX) ** 2
+        if not ok_u:
+            alpha_u *= (s.actuator_force_std_n / SIGMA_U_MAX) ** 2
+    assert result is not None
+    return result
+
+
+def _with_dynamic(m: DesignModel, k: object, cm: np.ndarray, dm: np.ndarray) -> Sigmas:
+    ak, bk, ck, dk = (np.atleast_2d(np.asarray(x)) for x in (k.A, k.B, k.C, k.D))  # type: ignore[attr-defined]
+    nk = ak.shape[0]
+    # u = Ck xk + Dk y, y = Cm x + Dm u  ->  u = (1 - Dk Dm)^-1 (Ck xk + Dk Cm x)
+    denom = 1.0 - float(dk[0] @ dm)
+    ux = (dk[0] @ cm) / denom
+    uk = ck[0] / denom
+    acl = np.block([[m.a + np.outer(m.bu[:, 0], ux), np.outer(m.bu[:, 0], uk)],
+                    [bk @ cm + np.outer(bk @ dm, ux), ak + np.outer(bk @ dm, uk)]])
+    bcl = np.vstack([m.bn, np.zeros((nk, 1))])
+    u_row = np.concatenate([ux, uk])
+    c_perf = np.hstack([m.c_perf, np.zeros((3, nk))]) + np.outer(m.d_perf_u, u_row)
+    return _closed_loop_sigmas(acl, bcl, np.vstack([c_perf, u_row]), m.f_w0)
+
+
+def pareto(kind: str, alphas: np.ndarray, ideal_actuator: bool = False) -> list[Sigmas]:
+    """A line of Fig. 8: ``kind`` free | free_preview | state | skyhook | preview."""
+    m = design_model(ideal_actuator)
+    out = []
+    x0 = None
+    for a in alphas:
+        if kind in ("free", "free_preview"):
+            out.append(free_h2(float(a), m, preview=kind == "free_preview")[1])
+        else:
+            gains, s = optimize_static(kind, float(a), m, x0)
+            names = STRUCTURES[kind]
+            x0 = np.array([gains[n] / SCALE[n] for n in names])
+            out.append(s)
+    return out
+
+
+def export_static(gains: dict[str, float], path: str) -> None:
+    """A params file for the controller node (``--params-file`` or a scenario's nodes)."""
+    import yaml
+
+    params = {"controller": "static", **{f"k_{k}": float(v) for k, v in gains.items()}}
+    with open(path, "w", encoding="utf-8") as fh:
+        yaml.safe_dump({"/**": {"ros__parameters": params}}, fh, sort_keys=True)
+
+
+def export_state_space(k: object, inputs: list[str], path: str, dt: float = 1e-3) -> None:
+    """Discretize a continuous controller (ZOH at ``dt``) into the node's YAML format."""
+    import yaml
+
+    ak, bk, ck, dk = (np.atleast_2d(np.asarray(x)) for x in (k.A, k.B, k.C, k.D))  # type: ignore[attr-defined]
+    ad, bd, cd, dd, _ = signal.cont2discrete((ak, bk, ck, dk), dt, method="zoh")
+    data = {"state_space": {"a": ad.tolist(), "b": bd.tolist(), "c": cd.tolist(),
+                            "d": dd.tolist(), "inputs": list(inputs), "dt": dt}}
+    with open(path, "w", encoding="utf-8") as fh:
+        yaml.safe_dump(data, fh)
+
+
+def h2_norm(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    """H2 norm of a strictly proper stable system, by the controllability Gramian."""
+    p = linalg.solve_continuous_lyapunov(a, -b @ b.T)
+    return float(math.sqrt(np.trace(c @ p @ c.T)))
