@@ -168,8 +168,9 @@ class GraphNode(DeclareMixin, Node):
             "watchdog_ticks", 20, "an input older than this many samples trips the watchdog",
             "samples", 1, 100_000)
         self.input_timeout_s = self.declare_float(
-            "input_timeout_s", 0.5, "lockstep: wall time an input may stay silent before it "
-            "is treated as missing", "s", 0.001, 60.0)
+            "input_timeout_s", 2.0, "lockstep: wall time an input may stay silent before it "
+            "is treated as missing (long enough that a node starved by the scheduler on a "
+            "loaded machine is not taken for dead)", "s", 0.001, 60.0)
         self.lookahead_ticks = self.declare_int(
             "lookahead_ticks", 10, "lockstep: samples a /clock-gated node may run ahead of "
             "/clock", "samples", 1, 50)

@@ -56,6 +56,8 @@ class DesignModel:
     c_meas: np.ndarray      # rows: DESIGN_MEAS plus "z"
     d_meas_u: np.ndarray
     f_w0: float
+    c_force: np.ndarray     # actuating force dF_Act = c_force x + d_force_u u
+    d_force_u: float
 
     @property
     def n(self) -> int:
@@ -118,9 +120,12 @@ def design_model(ideal_actuator: bool = False,
     zrow, zd = qc_row(idx["z"])
     meas_rows.append(zrow)
     meas_d.append(zd)
+    c_force = np.zeros(n)
+    if na:
+        c_force[s] = ca[0]
     return DesignModel(a, bn, bu, np.array([x[0] for x in perf]),
                        np.array([x[1] for x in perf]), np.array(meas_rows), np.array(meas_d),
-                       p.static_wheel_load_n)
+                       p.static_wheel_load_n, c_force, float(da[0, 0]))
 
 
 def _meas_index(name: str) -> int:
@@ -132,8 +137,9 @@ class Sigmas:
     body_acc_std_mps2: float
     wheel_load_std_rel: float
     compression_std_m: float
-    actuator_force_std_n: float
+    actuator_force_std_n: float      # sigma of dF_Act
     body_acc_std_0p1_1hz_mps2: float
+    actuator_command_std_n: float    # sigma of u_Act (eq. 10's constraint)
 
     def as_dict(self) -> dict[str, float]:
         return dict(self.__dict__)
@@ -151,7 +157,8 @@ def _closed_loop_sigmas(acl: np.ndarray, bcl: np.ndarray, c_out: np.ndarray, f_w
     eye = np.eye(acl.shape[0])
     h = np.array([c_out[0] @ np.linalg.solve(2j * np.pi * fi * eye - acl, bcl[:, 0]) for fi in f])
     band = float(np.sqrt(np.trapezoid(2 * np.abs(h) ** 2, f)))
-    return Sigmas(float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[3]), band)
+    return Sigmas(float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[4]), band,
+                  float(sd[3]))
 
 
 def evaluate(gains: dict[str, float], model: DesignModel | None = None) -> Sigmas:
@@ -166,7 +173,7 @@ def evaluate(gains: dict[str, float], model: DesignModel | None = None) -> Sigma
     denom = 1.0 - float(kvec @ m.d_meas_u)
     ku = (kvec @ m.c_meas) / denom
     acl = m.a + np.outer(m.bu[:, 0], ku)
-    c_out = np.vstack([m.c_perf + np.outer(m.d_perf_u, ku), ku])
+    c_out = np.vstack([m.c_perf + np.outer(m.d_perf_u, ku), ku, m.c_force + m.d_force_u * ku])
     return _closed_loop_sigmas(acl, m.bn, c_out, m.f_w0)
 
 
@@ -191,13 +198,13 @@ def optimize_static(structure: str, alpha_f: float, model: DesignModel | None = 
         except ParameterError:
             return 1e6
         pen = max(0.0, s.compression_std_m / SIGMA_Z_MAX - 1) ** 2 + \
-            max(0.0, s.actuator_force_std_n / SIGMA_U_MAX - 1) ** 2
+            max(0.0, s.actuator_command_std_n / SIGMA_U_MAX - 1) ** 2
         return cost(s, alpha_f) + 1e3 * pen
 
     start = np.zeros(len(names)) if x0 is None else x0
     best = optimize.minimize(f, start, method="Powell", bounds=[(-1, 1)] * len(names),
                              options={"xtol": 1e-4, "ftol": 1e-10, "maxfev": 4000})
-    gains = dict(zip(names, best.x * scale))
+    gains = {n: float(v) for n, v in zip(names, best.x * scale)}
     return gains, evaluate(gains, m)
 
 
@@ -212,7 +219,7 @@ def free_h2(alpha_f: float, model: DesignModel | None = None, preview: bool = Fa
     cm = m.c_meas[[_meas_index(k) for k in meas]]
     dm = m.d_meas_u[[_meas_index(k) for k in meas]]
     ny = len(meas)
-    alpha_z, alpha_u = 1.0, 1e-3
+    alpha_z, alpha_u = 1e-2, 1e-4   # small start; raised only while a constraint is violated
     result = None
     for _ in range(iterations):
         # outputs z = [ddz_b, alpha_F F_W/F_W0 ... in N: alpha_f * F_W / F_W0, alpha_z z, alpha_u u]
@@ -232,13 +239,13 @@ def free_h2(alpha_f: float, model: DesignModel | None = None, preview: bool = Fa
         s = _with_dynamic(m, k, cm, dm)
         result = (k, s)
         ok_z = s.compression_std_m <= SIGMA_Z_MAX * 1.001
-        ok_u = s.actuator_force_std_n <= SIGMA_U_MAX * 1.001
+        ok_u = s.actuator_command_std_n <= SIGMA_U_MAX * 1.001
         if ok_z and ok_u:
             break
         if not ok_z:
             alpha_z *= (s.compression_std_m / SIGMA_Z_MAX) ** 2
         if not ok_u:
-            alpha_u *= (s.actuator_force_std_n / SIGMA_U_MAX) ** 2
+            alpha_u *= (s.actuator_command_std_n / SIGMA_U_MAX) ** 2
     assert result is not None
     return result
 
@@ -255,7 +262,8 @@ def _with_dynamic(m: DesignModel, k: object, cm: np.ndarray, dm: np.ndarray) -> 
     bcl = np.vstack([m.bn, np.zeros((nk, 1))])
     u_row = np.concatenate([ux, uk])
     c_perf = np.hstack([m.c_perf, np.zeros((3, nk))]) + np.outer(m.d_perf_u, u_row)
-    return _closed_loop_sigmas(acl, bcl, np.vstack([c_perf, u_row]), m.f_w0)
+    c_force = np.concatenate([m.c_force, np.zeros(nk)]) + m.d_force_u * u_row
+    return _closed_loop_sigmas(acl, bcl, np.vstack([c_perf, u_row, c_force]), m.f_w0)
 
 
 def pareto(kind: str, alphas: np.ndarray, ideal_actuator: bool = False) -> list[Sigmas]:
@@ -299,3 +307,149 @@ def h2_norm(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
     """H2 norm of a strictly proper stable system, by the controllability Gramian."""
     p = linalg.solve_continuous_lyapunov(a, -b @ b.T)
     return float(math.sqrt(np.trace(c @ p @ c.T)))
+
+
+# ------------------------------------------------------------------------------------ CLI
+PAPER_HIL_GAINS = {"dz_b": -1750.0, "z": 0.0, "z_r": -3860.0, "dz_r": -1016.0, "ddz_r": -18.29}
+LINES = ("free", "free_preview", "state", "skyhook", "preview")
+
+
+def _controller_gains(name: str, extra: list[str]) -> dict[str, float]:
+    gains: dict[str, float] = {}
+    if name == "skyhook":
+        gains = {"dz_b": -1750.0}
+    elif name == "preview":
+        gains = dict(PAPER_HIL_GAINS)
+    elif name not in ("passive", "static"):
+        raise ParameterError(f"controller must be passive, skyhook, preview or static, got {name!r}")
+    for item in extra:
+        key, _, val = item.partition("=")
+        key = key[2:] if key.startswith("k_") else key
+        if key not in SCALE:
+            raise ParameterError(f"--gain {item!r}: unknown measurement {key!r}")
+        gains[key] = float(val)
+    return {k: v for k, v in gains.items() if v != 0.0}
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    import json
+    import sys
+    import time
+
+    ap = argparse.ArgumentParser(prog="design_controller", description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    ev = sub.add_parser("evaluate", help="sigma of a controller configuration")
+    ev.add_argument("--controller", default="skyhook",
+                    choices=("passive", "skyhook", "preview", "static"))
+    ev.add_argument("--gain", action="append", default=[], metavar="NAME=N",
+                    help="static gain, e.g. dz_b=-1750 (N per unit)")
+    ev.add_argument("--ideal-actuator", action="store_true")
+    ev.add_argument("--graph", choices=("sim", "hil"),
+                    help="evaluate the node graph's discrete model instead of the design model")
+    ev.add_argument("--json", action="store_true")
+    op = sub.add_parser("optimize", help="eq. (10) over a static structure")
+    op.add_argument("--structure", choices=sorted(STRUCTURES), default="skyhook")
+    op.add_argument("--alpha-f", type=float, default=0.0, help="weight alpha_F [m/s^2]")
+    op.add_argument("--ideal-actuator", action="store_true")
+    op.add_argument("--export", metavar="FILE", help="write the gains as a params file")
+    op.add_argument("--json", action="store_true")
+    fr = sub.add_parser("free", help="free H2 synthesis of eq. (11)")
+    fr.add_argument("--alpha-f", type=float, default=1.0)
+    fr.add_argument("--preview", action="store_true")
+    fr.add_argument("--ideal-actuator", action="store_true")
+    fr.add_argument("--export", metavar="FILE", help="write the discretized controller (YAML)")
+    fr.add_argument("--json", action="store_true")
+    pa = sub.add_parser("pareto", help="the lines of Fig. 8 and its plot")
+    pa.add_argument("--out", default="pareto.png")
+    pa.add_argument("--points", type=int, default=8)
+    args = ap.parse_args(argv)
+    try:
+        if args.cmd == "evaluate":
+            gains = _controller_gains(args.controller, args.gain)
+            if args.graph:
+                from .analysis import band_std, graph_matrices, stationary_std
+                from .control import ControllerParams
+                from .reference import GraphConfig
+                cfg = GraphConfig(road="stochastic", controller="static", mode=args.graph,
+                                  ideal_actuator=args.ideal_actuator,
+                                  controller_params=ControllerParams(gains=gains, u_max=1e9))
+                lti = graph_matrices(cfg)
+                st = stationary_std(lti)
+                out = {"body_acc_std_mps2": st["ddz_b"],
+                       "body_acc_std_0p1_1hz_mps2": band_std(lti, "ddz_b", 0.1, 1.0),
+                       "wheel_load_std_rel": st["f_w"] / cfg.quarter_car.static_wheel_load_n,
+                       "compression_std_m": st["z"], "actuator_force_std_n": st["delta_f_act"]}
+            else:
+                out = evaluate(gains, design_model(args.ideal_actuator)).as_dict()
+            out = {**out, "controller": args.controller, "gains": gains}
+        elif args.cmd == "optimize":
+            gains, s = optimize_static(args.structure, args.alpha_f,
+                                       design_model(args.ideal_actuator))
+            out = {"structure": args.structure, "alpha_f": args.alpha_f, "gains": gains,
+                   **s.as_dict()}
+            if args.structure == "skyhook":
+                out["paper_k_dz_b"] = -1750.0
+            if args.export:
+                export_static(gains, args.export)
+        elif args.cmd == "free":
+            k, s = free_h2(args.alpha_f, design_model(args.ideal_actuator), args.preview)
+            out = {"alpha_f": args.alpha_f, "preview": args.preview,
+                   "controller_order": int(np.asarray(k.A).shape[0]), **s.as_dict()}  # type: ignore[attr-defined]
+            if args.export:
+                inputs = list(DESIGN_MEAS if args.preview else DESIGN_MEAS[:4])
+                export_state_space(k, inputs, args.export)
+        else:
+            t0 = time.monotonic()
+            plot_pareto(args.out, args.points)
+            out = {"plot": args.out, "seconds": round(time.monotonic() - t0, 1)}
+    except ParameterError as exc:
+        print(f"design_controller: error: {exc}", file=sys.stderr)
+        return 2
+    if getattr(args, "json", False):
+        print(json.dumps(out, indent=2))
+    else:
+        for key, val in out.items():
+            print(f"{key:28s} {val}")
+    return 0
+
+
+def plot_pareto(path: str, points: int = 8) -> dict[str, list[Sigmas]]:
+    """Fig. 8: Pareto lines for the configurations, passive and the paper's HiL controller."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    alphas = np.logspace(-1, 2.3, points)
+    lines: dict[str, list[Sigmas]] = {}
+    fig, ax = plt.subplots(figsize=(7, 5.5))
+    style = {"free": "-", "free_preview": "--", "state": "-.", "skyhook": "x", "preview": ":"}
+    for ideal in (True, False):
+        kinds = ("free", "free_preview") if ideal else LINES
+        for kind in kinds:
+            pts = pareto(kind, alphas, ideal_actuator=ideal)
+            lines[f"{kind}{'_ideal' if ideal else ''}"] = pts
+            ax.plot([p.wheel_load_std_rel for p in pts], [p.body_acc_std_mps2 for p in pts],
+                    style[kind], color="0.6" if ideal else "k",
+                    label=f"{kind} ({'ideal' if ideal else 'identified'} actuator)")
+    m = design_model()
+    p0 = evaluate({}, m)
+    ph = evaluate(PAPER_HIL_GAINS, m)
+    ax.plot(p0.wheel_load_std_rel, p0.body_acc_std_mps2, "o", mfc="none", color="k", ms=9,
+            label="passive")
+    ax.plot(ph.wheel_load_std_rel, ph.body_acc_std_mps2, "s", color="k", ms=8,
+            label="paper's HiL controller")
+    ax.set_xlabel("sigma F_W / F_W0 [-]")
+    ax.set_ylabel("sigma ddz_B [m/s^2]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title("Pareto lines (cf. paper Fig. 8), road eq. (9) at 100 km/h")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return lines
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

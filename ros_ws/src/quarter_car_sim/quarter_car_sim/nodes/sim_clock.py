@@ -130,7 +130,7 @@ class SimClockNode(DeclareMixin, Node):
                                                  "time allowed for the graph to match", "s",
                                                  0.1, 600.0)
         self.topic_timeout_s = self.declare_float(
-            "topic_timeout_s", 1.0, "lockstep: wall time a loop topic may lag behind the others "
+            "topic_timeout_s", 3.0, "lockstep: wall time a loop topic may lag behind the others "
             "before /clock advances without it (a dead node; counted as missing)", "s",
             0.01, 600.0)
         self.stall_timeout_s = self.declare_float(

@@ -1,0 +1,94 @@
+"""Controller design: H2 norms, free vs structured optima, export into the controller node."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from suspension_controller.design import (SIGMA_U_MAX, SIGMA_Z_MAX, cost, design_model,
+                                          evaluate, export_static, free_h2, h2_norm,
+                                          optimize_static)
+
+
+def test_h2_norm_closed_forms() -> None:
+    a = 3.0   # 1/(s+a): ||H||_2 = 1/sqrt(2a)
+    assert h2_norm(np.array([[-a]]), np.array([[1.0]]), np.array([[1.0]])) == \
+        pytest.approx(1 / math.sqrt(2 * a), rel=1e-12)
+    z, w = 0.3, 7.0   # 1/(s^2 + 2 z w s + w^2): ||H||_2^2 = 1/(4 z w^3)
+    A = np.array([[0.0, 1.0], [-w * w, -2 * z * w]])
+    assert h2_norm(A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])) == \
+        pytest.approx(math.sqrt(1 / (4 * z * w**3)), rel=1e-12)
+
+
+def test_design_model_passive_matches_the_graph_model() -> None:
+    """The continuous design model and the 1 ms graph model (sim mode) agree on passive."""
+    from suspension_controller.analysis import graph_matrices, stationary_std
+    from suspension_controller.reference import GraphConfig
+
+    s = evaluate({})
+    g = stationary_std(graph_matrices(GraphConfig(road="stochastic", controller="passive")))
+    assert s.body_acc_std_mps2 == pytest.approx(g["ddz_b"], rel=0.01)
+    assert s.compression_std_m == pytest.approx(g["z"], rel=0.01)
+
+
+@pytest.mark.parametrize("alpha_f", [0.5, 5.0])
+def test_no_structured_design_beats_the_free_one(alpha_f: float) -> None:
+    m = design_model()
+    _, free = free_h2(alpha_f, m)
+    assert free.compression_std_m <= SIGMA_Z_MAX * 1.001
+    assert free.actuator_command_std_n <= SIGMA_U_MAX * 1.001
+    for structure in ("state", "skyhook"):
+        _, s = optimize_static(structure, alpha_f, m)
+        assert cost(free, alpha_f) <= cost(s, alpha_f) * 1.001, structure
+    _, state = optimize_static("state", alpha_f, m)
+    _, sky = optimize_static("skyhook", alpha_f, m)
+    assert cost(state, alpha_f) <= cost(sky, alpha_f) * 1.001   # more freedom, not worse
+
+
+def test_ideal_actuator_line_is_not_worse() -> None:
+    for alpha_f in (0.5, 5.0):
+        _, ideal = free_h2(alpha_f, design_model(ideal_actuator=True))
+        _, real = free_h2(alpha_f, design_model())
+        assert cost(ideal, alpha_f) <= cost(real, alpha_f) * 1.001
+
+
+def test_optimized_skyhook_gain_is_near_the_papers() -> None:
+    gains, s = optimize_static("skyhook", 0.0)
+    k = gains["dz_b"]
+    print(f"optimized skyhook gain {k:.0f} Ns/m (paper: -1750 Ns/m)")
+    assert -2500.0 < k < -1000.0
+    assert s.body_acc_std_mps2 < evaluate({}).body_acc_std_mps2
+
+
+def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
+    """The exported file drives the real controller node; the recorded sigma agrees with the
+    evaluated one (the graph's discrete model) within the statistics of the run length."""
+    from hil_tools.analysis import load_run, metrics
+    from hil_tools.orchestrator import Run
+    from hil_tools.scenario import apply_overrides, named
+    from suspension_controller.analysis import graph_matrices, stationary_std
+    from suspension_controller.control import ControllerParams
+    from suspension_controller.reference import GraphConfig
+
+    gains, _ = optimize_static("skyhook", 2.0)
+    f = tmp_path / "skyhook.yaml"
+    export_static(gains, str(f))
+    params = yaml.safe_load(f.read_text())["/**"]["ros__parameters"]
+    assert params["controller"] == "static"
+    sets = [f"controller.{k}={v}" for k, v in params.items()]
+    sc = apply_overrides(named("stochastic-passive-sim"), sets + ["seed=3"])
+    res = Run(sc, tmp_path / "run", progress=False).execute()
+    assert res.ok, res.reason
+    run = load_run(tmp_path / "run")
+    m = metrics(run)
+    expected = stationary_std(graph_matrices(GraphConfig(
+        road="stochastic", controller="static", mode="sim",
+        controller_params=ControllerParams(gains=gains))))["ddz_b"]
+    k0 = int(sc.transient_s / 1e-3)
+    acc = run.bag.topics["quarter_car/state"]["ddz_b"][np.argsort(
+        run.bag.topics["quarter_car/state"]["tick"])][k0:]
+    batches = acc[: acc.size // 10 * 10].reshape(10, -1).std(axis=1)
+    se = batches.std(ddof=1) / math.sqrt(10)
+    assert abs(m["body_acc_std_mps2"] - expected) < 4 * se + 1e-9
