@@ -147,8 +147,16 @@ def model_prediction(sc: Scenario) -> dict[str, Any]:
 
     from .reference import graph_config
 
+    import dataclasses
+
     cfg = graph_config(sc)
     out: dict[str, Any] = {}
+    if cfg.rig.spring != "linear" or not cfg.linear_geometry:
+        # the model is the paper's linear one (eq. 7, linear factors), whatever the rig ran
+        out["model_note"] = (f"linear model; the run used the '{cfg.rig.spring}' air spring"
+                             + ("" if cfg.linear_geometry else " and eqs. (5), (6)"))
+        cfg = dataclasses.replace(cfg, rig=dataclasses.replace(cfg.rig, spring="linear"),
+                                  linear_geometry=True)
     try:
         lti = graph_matrices(cfg)
     except Exception as exc:  # noqa: BLE001 - reported in the output, not hidden
@@ -387,6 +395,13 @@ def write_report(out_dir: Path, runs: list[RunData], results: list[dict[str, Any
             if "wheel_load_std_rel" in mo:
                 ax.plot(mo["wheel_load_std_rel"], mo["body_acc_std_mps2"], mk, ms=6, color="gray",
                         label=f"{r.scenario.controller} (model)")
+        # Pareto lines of the design model (paper section 4), identified actuator
+        from suspension_controller.design import pareto
+        alphas = np.logspace(-1, 2.3, 6)
+        for kind, style in (("free", "k-"), ("state", "k-."), ("skyhook", "kx:")):
+            pts = pareto(kind, alphas)
+            ax.plot([p.wheel_load_std_rel for p in pts], [p.body_acc_std_mps2 for p in pts],
+                    style, lw=1, label=f"Pareto: {kind} (design model)")
         ax.set_xlabel("sigma F_W / F_W0 [-]")
         ax.set_ylabel("sigma ddz_B [m/s^2]")
         ax.grid(True, alpha=0.3)

@@ -174,3 +174,25 @@ def test_two_runs_in_parallel_do_not_see_each_other(tmp_path: Path) -> None:
         assert got["tick"].size == run.sc.n_ticks + 1      # no sample of the other run
         np.testing.assert_allclose(got["u_act"][np.argsort(got["tick"])],
                                    ref["actuator/command"]["u_act"], atol=1e-9)
+
+
+def test_sweep_runs_a_grid_and_writes_one_table(tmp_path: Path) -> None:
+    spec = tmp_path / "sweep.yaml"
+    spec.write_text("base: bump-skyhook-sim\nset: [duration_s=1.0]\n"
+                    "grid:\n  controller.k_dz_b: [-1000, -2500]\n")
+    out = subprocess.run([str(ROOT / "scripts" / "run_sweep"), str(spec), "--out",
+                          str(tmp_path / "out"), "--jobs", "2"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    import csv
+    rows = list(csv.DictReader(open(tmp_path / "out" / "results.csv")))
+    assert [r["overrides"] for r in rows] == ["controller.k_dz_b=-1000",
+                                              "controller.k_dz_b=-2500"]
+    assert all(r["status"] == "completed" and r["complete"] == "True" for r in rows)
+    # more skyhook gain, less body motion over the bump's tail: the runs really differ
+    assert rows[0]["body_acc_std_mps2"] != rows[1]["body_acc_std_mps2"]
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("base: bump-skyhook-sim\ngrid: {}\n")
+    out = subprocess.run([str(ROOT / "scripts" / "run_sweep"), str(bad), "--out",
+                          str(tmp_path / "o2")], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "grid" in out.stderr

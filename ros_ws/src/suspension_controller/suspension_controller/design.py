@@ -204,8 +204,15 @@ def optimize_static(structure: str, alpha_f: float, model: DesignModel | None = 
     start = np.zeros(len(names)) if x0 is None else x0
     best = optimize.minimize(f, start, method="Powell", bounds=[(-1, 1)] * len(names),
                              options={"xtol": 1e-4, "ftol": 1e-10, "maxfev": 4000})
-    gains = {n: float(v) for n, v in zip(names, best.x * scale)}
-    return gains, evaluate(gains, m)
+    # Powell keeps the best point it saw; on a rugged boundary of the stable region that may
+    # still be an unstable one, so fall back to the start (stable by construction, or zero)
+    for cand in (best.x, start, np.zeros(len(names))):
+        gains = {n: float(v) for n, v in zip(names, cand * scale)}
+        try:
+            return gains, evaluate(gains, m)
+        except ParameterError:
+            continue
+    raise ParameterError(f"no stable gains found for structure {structure!r}")
 
 
 def free_h2(alpha_f: float, model: DesignModel | None = None, preview: bool = False,
