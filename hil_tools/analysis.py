@@ -37,7 +37,21 @@ class RunData:
         return self.scenario.n_ticks
 
 
-def load_run(path: str | Path) -> RunData:
+#: Loop messages above which a bag is analysed in one streaming pass (hil_tools.stream):
+#: metrics only, bounded memory; below it, in memory with CSV and plots.
+STREAM_THRESHOLD = 3_000_000
+
+
+def message_count(bag: Path) -> int:
+    """Messages in a bag, from its metadata (0 when it has none: a truncated bag)."""
+    meta = bag / "metadata.yaml"
+    if not meta.is_file():
+        return 0
+    info = yaml.safe_load(meta.read_text())
+    return int(info["rosbag2_bagfile_information"]["message_count"])
+
+
+def load_run(path: str | Path, read_bag: bool = True) -> RunData:
     path = Path(path)
     if not (path / "scenario.yaml").is_file():
         raise FileNotFoundError(f"{path} is not a run folder (no scenario.yaml)")
@@ -46,7 +60,10 @@ def load_run(path: str | Path) -> RunData:
         else {"status": "unknown (no status.json: the orchestrator did not finish)"}
     timing = json.loads((path / "timing.json").read_text()) if (path / "timing.json").is_file() \
         else {}
-    return RunData(path, sc, read_topics(path / "bag"), status, timing)
+    from .bagio import BagData
+
+    bag = read_topics(path / "bag") if read_bag else BagData(path=path / "bag", truncated=False)
+    return RunData(path, sc, bag, status, timing)
 
 
 def _series(run: RunData, topic: str, field: str) -> tuple[np.ndarray, np.ndarray]:
@@ -431,6 +448,9 @@ def analyze(paths: list[Path], report_dir: Path | None = None, plots: bool = Tru
             ) -> list[dict[str, Any]]:
     runs, results, models = [], [], []
     for p in paths:
+        if message_count(Path(p) / "bag") > STREAM_THRESHOLD:
+            results.append(_analyze_streaming(Path(p)))
+            continue
         run = load_run(p)
         m = metrics(run)
         mo = model_prediction(run.scenario)
@@ -443,8 +463,30 @@ def analyze(paths: list[Path], report_dir: Path | None = None, plots: bool = Tru
         results.append(m)
         models.append(mo)
     if report_dir is not None:
-        write_report(report_dir, runs, results, models)
+        in_memory = [m for m in results if not m.get("streamed")]
+        write_report(report_dir, runs, in_memory, models)
     return results
+
+
+def _analyze_streaming(path: Path) -> dict[str, Any]:
+    """A long run: metrics in one pass with bounded memory; no CSV, plots or report figures."""
+    from .stream import stream_metrics
+
+    run = load_run(path, read_bag=False)
+    k0, k1 = window(run)
+    plant = run.scenario.nodes.get("plant", {})
+    fw0 = (float(plant.get("m_b", 290.0)) + float(plant.get("m_w", 40.0))) * G
+    s = stream_metrics(path / "bag", run.n_ticks, k0, fw0)
+    m = {"scenario": run.scenario.name, "controller": run.scenario.controller,
+         "mode": run.scenario.mode, "road": run.scenario.road, "seed": run.scenario.seed,
+         "clock_mode": run.scenario.clock_mode, "run_status": run.status.get("status"),
+         "bag_truncated": False, "window_s": [k0 * DT, k1 * DT], "streamed": True,
+         "overruns": int(run.timing.get("clock_overruns", 0) or 0),
+         "real_time_factor": run.timing.get("real_time_factor"),
+         "static_wheel_load_n": fw0, **s}
+    m["complete"] = s["missing_ticks"] == 0 and s["ticks"] == s["expected_ticks"]
+    (path / "metrics.json").write_text(json.dumps(m, indent=2), encoding="utf-8")
+    return m
 
 
 def main(argv: list[str] | None = None) -> int:
