@@ -92,3 +92,33 @@ def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
     batches = acc[: acc.size // 10 * 10].reshape(10, -1).std(axis=1)
     se = batches.std(ddof=1) / math.sqrt(10)
     assert abs(m["body_acc_std_mps2"] - expected) < 4 * se + 1e-9
+
+
+def test_exported_h2_controller_runs_in_the_node_as_in_the_reference(tmp_path: Path) -> None:
+    """The discretized free H2 controller, loaded from its YAML by the controller node, gives
+    the offline reference's actuator commands to 1e-9 (the state-space path of the node)."""
+    from hil_tools.orchestrator import Run
+    from hil_tools.scenario import apply_overrides, named
+    from suspension_controller.control import ControllerParams
+    from suspension_controller.design import DESIGN_MEAS, export_state_space
+    from suspension_controller.node import load_state_space
+    from suspension_controller.reference import GraphConfig, simulate
+    from hil_tools.bagio import read_topics
+
+    k, _ = free_h2(1.0)
+    f = tmp_path / "h2.yaml"
+    export_state_space(k, list(DESIGN_MEAS[:4]), str(f))
+    sc = apply_overrides(named("bump-passive-sim"),
+                         ["duration_s=1.5", "controller.controller=state_space",
+                          f"controller.state_space_file={f}", "controller.u_max=100000.0"])
+    res = Run(sc, tmp_path / "run", progress=False).execute()
+    assert res.ok, res.reason
+    bag = read_topics(tmp_path / "run")
+    ref = simulate(GraphConfig(road="bump", controller="state_space", mode="sim",
+                               controller_params=ControllerParams(
+                                   state_space=load_state_space(str(f)), u_max=1e5)),
+                   sc.n_ticks)
+    got = bag.topics["actuator/command"]
+    u = got["u_act"][np.argsort(got["tick"])]
+    assert np.max(np.abs(u)) > 1.0          # the controller acted
+    np.testing.assert_allclose(u, ref["actuator/command"]["u_act"], rtol=0, atol=1e-9)

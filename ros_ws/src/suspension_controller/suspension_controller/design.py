@@ -145,13 +145,16 @@ class Sigmas:
         return dict(self.__dict__)
 
 
-def _closed_loop_sigmas(acl: np.ndarray, bcl: np.ndarray, c_out: np.ndarray, f_w0: float
-                        ) -> Sigmas:
+def _closed_loop_sigmas(acl: np.ndarray, bcl: np.ndarray, c_out: np.ndarray, f_w0: float,
+                        band: bool = True) -> Sigmas:
     if np.max(np.linalg.eigvals(acl).real) >= 0:
         raise ParameterError("the closed loop is unstable")
     p = linalg.solve_continuous_lyapunov(acl, -bcl @ bcl.T)
     var = np.einsum("ij,jk,ik->i", c_out, p, c_out)
     sd = np.sqrt(np.clip(var, 0.0, None))
+    if not band:   # inside an optimization: the band integral is not needed there
+        return Sigmas(float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[4]),
+                      math.nan, float(sd[3]))
     # band 0.1-1 Hz of ddz_b by integrating the PSD
     f = np.linspace(0.1, 1.0, 400)
     eye = np.eye(acl.shape[0])
@@ -161,7 +164,8 @@ def _closed_loop_sigmas(acl: np.ndarray, bcl: np.ndarray, c_out: np.ndarray, f_w
                   float(sd[3]))
 
 
-def evaluate(gains: dict[str, float], model: DesignModel | None = None) -> Sigmas:
+def evaluate(gains: dict[str, float], model: DesignModel | None = None,
+             band: bool = True) -> Sigmas:
     """Sigma of the design model closed with static gains ``u = sum k_i m_i`` (N)."""
     m = model or design_model()
     kvec = np.zeros(len(DESIGN_MEAS) + 1)
@@ -174,7 +178,7 @@ def evaluate(gains: dict[str, float], model: DesignModel | None = None) -> Sigma
     ku = (kvec @ m.c_meas) / denom
     acl = m.a + np.outer(m.bu[:, 0], ku)
     c_out = np.vstack([m.c_perf + np.outer(m.d_perf_u, ku), ku, m.c_force + m.d_force_u * ku])
-    return _closed_loop_sigmas(acl, m.bn, c_out, m.f_w0)
+    return _closed_loop_sigmas(acl, m.bn, c_out, m.f_w0, band)
 
 
 def cost(s: Sigmas, alpha_f: float) -> float:
@@ -194,7 +198,7 @@ def optimize_static(structure: str, alpha_f: float, model: DesignModel | None = 
     def f(xs: np.ndarray) -> float:
         gains = dict(zip(names, xs * scale))
         try:
-            s = evaluate(gains, m)
+            s = evaluate(gains, m, band=False)
         except ParameterError:
             return 1e6
         pen = max(0.0, s.compression_std_m / SIGMA_Z_MAX - 1) ** 2 + \
@@ -243,8 +247,8 @@ def free_h2(alpha_f: float, model: DesignModel | None = None, preview: bool = Fa
         d = np.block([[np.zeros((4, 1 + ny)), dzu], [d21, dm[:, None]]])
         plant = control.ss(m.a, b, c, d)
         k = control.h2syn(plant, ny, 1)
-        s = _with_dynamic(m, k, cm, dm)
-        result = (k, s)
+        s = _with_dynamic(m, k, cm, dm, band=False)
+        result = (k, cm, dm)
         ok_z = s.compression_std_m <= SIGMA_Z_MAX * 1.001
         ok_u = s.actuator_command_std_n <= SIGMA_U_MAX * 1.001
         if ok_z and ok_u:
@@ -254,10 +258,12 @@ def free_h2(alpha_f: float, model: DesignModel | None = None, preview: bool = Fa
         if not ok_u:
             alpha_u *= (s.actuator_command_std_n / SIGMA_U_MAX) ** 2
     assert result is not None
-    return result
+    k, cm, dm = result
+    return k, _with_dynamic(m, k, cm, dm)
 
 
-def _with_dynamic(m: DesignModel, k: object, cm: np.ndarray, dm: np.ndarray) -> Sigmas:
+def _with_dynamic(m: DesignModel, k: object, cm: np.ndarray, dm: np.ndarray,
+                  band: bool = True) -> Sigmas:
     ak, bk, ck, dk = (np.atleast_2d(np.asarray(x)) for x in (k.A, k.B, k.C, k.D))  # type: ignore[attr-defined]
     nk = ak.shape[0]
     # u = Ck xk + Dk y, y = Cm x + Dm u  ->  u = (1 - Dk Dm)^-1 (Ck xk + Dk Cm x)
@@ -270,7 +276,7 @@ def _with_dynamic(m: DesignModel, k: object, cm: np.ndarray, dm: np.ndarray) -> 
     u_row = np.concatenate([ux, uk])
     c_perf = np.hstack([m.c_perf, np.zeros((3, nk))]) + np.outer(m.d_perf_u, u_row)
     c_force = np.concatenate([m.c_force, np.zeros(nk)]) + m.d_force_u * u_row
-    return _closed_loop_sigmas(acl, bcl, np.vstack([c_perf, u_row, c_force]), m.f_w0)
+    return _closed_loop_sigmas(acl, bcl, np.vstack([c_perf, u_row, c_force]), m.f_w0, band)
 
 
 def pareto(kind: str, alphas: np.ndarray, ideal_actuator: bool = False) -> list[Sigmas]:
