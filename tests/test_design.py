@@ -122,3 +122,17 @@ def test_exported_h2_controller_runs_in_the_node_as_in_the_reference(tmp_path: P
     u = got["u_act"][np.argsort(got["tick"])]
     assert np.max(np.abs(u)) > 1.0          # the controller acted
     np.testing.assert_allclose(u, ref["actuator/command"]["u_act"], rtol=0, atol=1e-9)
+
+
+def test_weak_integral_action_in_the_design_model() -> None:
+    """A small k_I barely changes sigma (as the paper says) and the structure can use it."""
+    base = {"dz_b": -1750.0, "z_r": -3860.0, "dz_r": -1016.0, "ddz_r": -18.29}
+    s0 = evaluate(base)
+    s1 = evaluate({**base, "int_z": 500.0})
+    assert s1.body_acc_std_mps2 == pytest.approx(s0.body_acc_std_mps2, rel=0.05)
+    with pytest.raises(Exception, match="unstable"):
+        evaluate({**base, "int_z": -5e4})            # the wrong sign destabilizes
+    gains, s = optimize_static("preview_integral", 1.0)
+    _, s_prev = optimize_static("preview", 1.0)
+    assert "int_z" in gains
+    assert cost(s, 1.0) <= cost(s_prev, 1.0) * 1.001   # one more freedom, not worse

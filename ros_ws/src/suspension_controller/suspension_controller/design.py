@@ -33,11 +33,13 @@ from scipy import linalg, optimize, signal
 DESIGN_MEAS = ("z_b", "dz_b", "z_w", "dz_w", "z_r", "dz_r", "ddz_r")
 #: the paper's scaling of structured gains [N per unit of the variable]
 SCALE = {"z_b": 1000 / 0.01, "dz_b": 1000 / 0.1, "z_w": 1000 / 0.01, "dz_w": 1000 / 0.1,
-         "z": 1000 / 0.01, "z_r": 1000 / 0.01, "dz_r": 1000 / 0.1, "ddz_r": 1000 / 10.0}
+         "z": 1000 / 0.01, "z_r": 1000 / 0.01, "dz_r": 1000 / 0.1, "ddz_r": 1000 / 10.0,
+         "int_z": 1000 / 0.01}   # int_z: the integral of the compression [m s] (node: k_i)
 STRUCTURES = {
     "state": ("z_b", "dz_b", "z_w", "dz_w"),
     "skyhook": ("dz_b",),
     "preview": ("dz_b", "z", "z_r", "dz_r", "ddz_r"),
+    "preview_integral": ("dz_b", "z", "z_r", "dz_r", "ddz_r", "int_z"),
 }
 Z_MAX = 0.070
 SIGMA_Z_MAX = Z_MAX / 3
@@ -169,16 +171,32 @@ def evaluate(gains: dict[str, float], model: DesignModel | None = None,
     """Sigma of the design model closed with static gains ``u = sum k_i m_i`` (N)."""
     m = model or design_model()
     kvec = np.zeros(len(DESIGN_MEAS) + 1)
+    k_int = 0.0
     for name, g in gains.items():
         if name not in SCALE:
             raise ParameterError(f"unknown measurement {name!r}")
-        kvec[_meas_index(name)] = g
-    # u = K (Cm x + Dm u)  ->  u = (1 - K Dm)^-1 K Cm x
+        if name == "int_z":
+            k_int = g
+        else:
+            kvec[_meas_index(name)] = g
+    # u = K (Cm x + Dm u) + k_int x_I  ->  u = (K Cm x + k_int x_I) / (1 - K Dm)
     denom = 1.0 - float(kvec @ m.d_meas_u)
     ku = (kvec @ m.c_meas) / denom
-    acl = m.a + np.outer(m.bu[:, 0], ku)
-    c_out = np.vstack([m.c_perf + np.outer(m.d_perf_u, ku), ku, m.c_force + m.d_force_u * ku])
-    return _closed_loop_sigmas(acl, m.bn, c_out, m.f_w0, band)
+    if k_int == 0.0:
+        acl = m.a + np.outer(m.bu[:, 0], ku)
+        c_out = np.vstack([m.c_perf + np.outer(m.d_perf_u, ku), ku,
+                           m.c_force + m.d_force_u * ku])
+        return _closed_loop_sigmas(acl, m.bn, c_out, m.f_w0, band)
+    # the weak integral action: x_I' = z, augmented as one more state
+    ki = k_int / denom
+    zrow, zd = m.c_meas[_meas_index("z")], float(m.d_meas_u[_meas_index("z")])
+    u_row = np.concatenate([ku, [ki]])
+    acl = np.block([[m.a + np.outer(m.bu[:, 0], ku), m.bu * ki],
+                    [(zrow + zd * ku)[None, :], np.array([[zd * ki]])]])
+    bcl = np.vstack([m.bn, [[0.0]]])
+    c_perf = np.hstack([m.c_perf, np.zeros((3, 1))]) + np.outer(m.d_perf_u, u_row)
+    c_force = np.concatenate([m.c_force, [0.0]]) + m.d_force_u * u_row
+    return _closed_loop_sigmas(acl, bcl, np.vstack([c_perf, u_row, c_force]), m.f_w0, band)
 
 
 def cost(s: Sigmas, alpha_f: float) -> float:
@@ -299,7 +317,8 @@ def export_static(gains: dict[str, float], path: str) -> None:
     """A params file for the controller node (``--params-file`` or a scenario's nodes)."""
     import yaml
 
-    params = {"controller": "static", **{f"k_{k}": float(v) for k, v in gains.items()}}
+    params = {"controller": "static",
+              **{("k_i" if k == "int_z" else f"k_{k}"): float(v) for k, v in gains.items()}}
     with open(path, "w", encoding="utf-8") as fh:
         yaml.safe_dump({"/**": {"ros__parameters": params}}, fh, sort_keys=True)
 
