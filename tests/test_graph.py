@@ -4,8 +4,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +14,9 @@ from hil_tools.reference import graph_config
 from hil_tools.scenario import apply_overrides, named
 from suspension_controller.reference import simulate
 
+from graphutil import children as _children
+from graphutil import run_in_thread, wait_progress
+
 FIELDS = {
     "road/preview": ("z_r", "dz_r", "ddz_r"),
     "quarter_car/state": ("z_b", "dz_b", "ddz_b", "z_w", "dz_w", "z", "dz", "f_w", "f_strut"),
@@ -24,16 +25,6 @@ FIELDS = {
     "rig/command": ("z_set", "dz_set"),
     "rig/feedback": ("z_meas", "f_meas", "f_static", "status", "fault_code"),
 }
-
-
-def _children(pid: int) -> list[int]:
-    out: list[int] = []
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        try:
-            out += [int(c) for c in (task / "children").read_text().split()]
-        except OSError:
-            pass
-    return out
 
 
 @pytest.mark.parametrize("mode", ["sim", "hil"])
@@ -74,15 +65,8 @@ def test_watchdog_brings_the_rig_to_its_safe_state_when_the_controller_dies(
                          ["duration_s=4.0", "transient_s=0.0", "bridge.hold_ticks=100",
                           "bridge.ramp_speed_mps=0.05"])
     run = Run(sc, tmp_path / "run", progress=False, stop_on_node_exit=False)
-    box: dict[str, object] = {}
-    th = threading.Thread(target=lambda: box.setdefault("result", run.execute()))
-    th.start()
-    clock_log = tmp_path / "run" / "logs" / "sim_clock.log"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:           # wait until the run is well under way
-        if clock_log.exists() and "progress tick=" in clock_log.read_text():
-            break
-        time.sleep(0.05)
+    th, box = run_in_thread(run)
+    wait_progress(run)                           # the run is well under way
     ctrl = next(p for p in run.procs if p.name == "controller")
     for child in _children(ctrl.popen.pid):      # the node itself, below our ros2 run
         os.kill(child, signal.SIGKILL)
@@ -110,3 +94,49 @@ def test_watchdog_brings_the_rig_to_its_safe_state_when_the_controller_dies(
     assert any(k.startswith("rig_status:SAFE_HOLD") for k in keys)
     status_file = json.loads((tmp_path / "run" / "status.json").read_text())
     assert status_file["status"] == "failed"
+
+
+ESTOP = """
+import sys, time, rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy, HistoryPolicy
+from std_msgs.msg import Bool
+rclpy.init()
+n = Node('estop_button')
+qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+p = n.create_publisher(Bool, 'rig/estop', qos)
+end = time.monotonic() + 20
+while p.get_subscription_count() < 1 and time.monotonic() < end:
+    rclpy.spin_once(n, timeout_sec=0.05)
+p.publish(Bool(data=True))
+time.sleep(2.0)
+"""
+
+
+def test_emergency_stop_topic_stops_the_rig(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    from hil_tools.orchestrator import ros_env
+
+    sc = apply_overrides(named("stochastic-passive-hil"),
+                         ["duration_s=6.0", "transient_s=0.0", "bridge.hold_ticks=50",
+                          "bridge.ramp_speed_mps=0.05"])
+    run = Run(sc, tmp_path / "run", progress=False)
+    th, box = run_in_thread(run)
+    wait_progress(run)
+    domain = json.loads((tmp_path / "run" / "manifest.json").read_text())["ros_domain_id"]
+    button = subprocess.run([sys.executable, "-c", ESTOP], env=ros_env(domain),
+                            capture_output=True, text=True, timeout=60)
+    assert button.returncode == 0, button.stderr
+    th.join(timeout=120)
+    assert box["result"].ok        # the graph ran on; the rig went safe
+    fb = read_topics(tmp_path / "run").topics["rig/feedback"]
+    order = np.argsort(fb["tick"])
+    status, fault, z = fb["status"][order], fb["fault_code"][order], fb["z_meas"][order]
+    first = int(np.argmax(status != 0))
+    assert 0 < first < sc.n_ticks
+    assert fault[first] == 5                                   # FAULT_EMERGENCY_STOP
+    assert status[-1] == 3 and z[-1] == 0.0                    # stopped at zero compression
+    assert np.all(status[first:] != 0)                         # latched

@@ -18,34 +18,11 @@ from hil_tools.reference import graph_config
 from hil_tools.scenario import ScenarioError, apply_overrides, load, named
 from suspension_controller.reference import simulate
 
+from graphutil import children as _children
+from graphutil import run_in_thread as _run_in_thread
+from graphutil import wait_progress as _wait_progress
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _children(pid: int) -> list[int]:
-    out: list[int] = []
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        try:
-            out += [int(c) for c in (task / "children").read_text().split()]
-        except OSError:
-            pass
-    return out
-
-
-def _run_in_thread(run: Run) -> tuple[threading.Thread, dict]:
-    box: dict = {}
-    th = threading.Thread(target=lambda: box.setdefault("result", run.execute()))
-    th.start()
-    return th, box
-
-
-def _wait_progress(run: Run, timeout: float = 60.0) -> None:
-    log = run.out / "logs" / "sim_clock.log"
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if log.exists() and "progress tick=" in log.read_text():
-            return
-        time.sleep(0.05)
-    raise AssertionError("the run did not start")
 
 
 @pytest.mark.parametrize("text, match", [

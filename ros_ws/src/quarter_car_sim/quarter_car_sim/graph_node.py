@@ -436,11 +436,16 @@ def quiet_gc() -> None:
     gc.disable()
 
 
-def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) -> int:
-    """``main`` of every node: init, build, run, clean up; 0 on a clean stop, 1 on bad input."""
-    from rclpy.executors import ExternalShutdownException
+def run_node(factory: Callable[[], Any], args: list[str] | None = None,
+             interrupted_rc: int = 0) -> int:
+    """``main`` of every node: init, build, run, clean up.
 
+    Returns what ``node.run()`` returns (None counts as 0), 1 on bad parameters, and
+    ``interrupted_rc`` when the run is ended by SIGINT/SIGTERM (0 for the loop nodes, whose
+    normal end that is).
+    """
     from rclpy.exceptions import ParameterException
+    from rclpy.executors import ExternalShutdownException
 
     rclpy.init(args=args)
     try:
@@ -450,11 +455,12 @@ def run_node(factory: Callable[[], GraphNode], args: list[str] | None = None) ->
         print(f"error: {exc}", flush=True)
         rclpy.try_shutdown()
         return 1
+    rc = 1
     try:
-        node.run()
+        rc = node.run() or 0
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        rc = interrupted_rc
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return rc

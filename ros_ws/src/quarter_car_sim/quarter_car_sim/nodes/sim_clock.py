@@ -30,8 +30,8 @@ from rosgraph_msgs.msg import Clock
 
 from ..cdr import header_tick
 from ..graph_node import (CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS, DeclareMixin,
-                          apply_realtime, quiet_gc, stamp_of)
-from ..models import SAMPLE_TIME_S, ParameterError
+                          apply_realtime, quiet_gc, run_node, stamp_of)
+from ..models import SAMPLE_TIME_S
 from ..ticks import RunningStats
 
 #: (topic, type) of every loop topic: each carries a header and the tick.
@@ -375,27 +375,7 @@ class SimClockNode(DeclareMixin, Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    from rclpy.executors import ExternalShutdownException
-
-    from rclpy.exceptions import ParameterException
-
-    rclpy.init(args=args)
-    try:
-        node = SimClockNode()
-        node.reject_undeclared_parameters()
-    except (ParameterError, ParameterException) as exc:
-        print(f"error: {exc}", flush=True)
-        rclpy.try_shutdown()
-        return 1
-    rc = 1
-    try:
-        rc = node.run()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        rc = 130
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return rc
+    return run_node(SimClockNode, args, interrupted_rc=130)
 
 
 if __name__ == "__main__":
