@@ -13,8 +13,9 @@ from .scenario import CONTROLLERS, ROADS, ScenarioError, apply_overrides, named
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="demo", description=__doc__)
-    ap.add_argument("--out", type=Path, default=Path("runs/demo"),
-                    help="folder for the six run folders and the report (default runs/demo)")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="folder for the six run folders and the report (default: runs/demo "
+                         "in the repository, or runs/demo-<time> when that is taken)")
     ap.add_argument("--spring", choices=("thermo", "linear"), default="thermo",
                     help="air spring of the virtual rig: 'thermo' (physical model with heat "
                          "exchange and bellows friction, standing in for the real spring) or "
@@ -23,6 +24,11 @@ def main(argv: list[str] | None = None) -> int:
                     metavar="KEY=VALUE", help="override for every scenario (see run_scenario)")
     args = ap.parse_args(argv)
     out: Path = args.out
+    if out is None:
+        root = Path(__file__).resolve().parents[1] / "runs"
+        out = root / "demo"
+        if out.exists() and any(out.iterdir()):     # an earlier demo: keep it, use a new one
+            out = root / time.strftime("demo-%Y%m%d-%H%M%S")
     if out.exists() and any(out.iterdir()):
         print(f"demo: error: {out} exists and is not empty; choose another --out "
               "(nothing was overwritten)", file=sys.stderr)
