@@ -95,7 +95,7 @@ def main() -> None:
         "about 100-130 us per tick in compute() (of which the Python message objects are about "
         "10 us, numpy a few us, and the Fast DDS publish to 2-3 readers over shared memory the "
         "rest: sem_post and condition signalling per reader), plus the wait-set wake-up and "
-        "take. A lone Fast DDS hop between two idle processes takes about 250 us here; in the "
+        "take. A lone Fast DDS hop between two idle processes takes 240-290 us here (half a measured ping-pong round trip); in the "
         "full graph each hop is the critical path of one tick. SCHED_FIFO removes the "
         "run-queue wait behind other threads (compare the two lockstep rows). Real-time mode suffers from the same "
         "CPU load: ticks arrive in bursts, so inputs are late and the recorder's clock pacing "

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,12 +15,22 @@ from typing import Any
 import numpy as np
 import yaml
 
+from quarter_car_sim.cdr import LOOP_TOPICS
+
 from .bagio import BagData, read_topics, tick_report
 from .scenario import Scenario, from_dict
 from .signals import band_std, h1_estimate, wk_rms
 
 DT = 1e-3
-G = 9.80665
+
+
+def static_wheel_load(sc: Scenario) -> float:
+    """F_W0 = (m_B + m_W) g of the scenario's plant [N]."""
+    from quarter_car_sim.models.quarter_car import QuarterCarParams
+
+    plant = sc.nodes.get("plant", {})
+    return QuarterCarParams(**{k: float(plant[k]) for k in ("m_b", "m_w")
+                               if k in plant}).static_wheel_load_n
 
 
 @dataclass
@@ -83,10 +92,7 @@ def metrics(run: RunData) -> dict[str, Any]:
     k0, k1 = window(run)
     report = tick_report(run.bag, run.n_ticks)
     missing = sum(r["missing"] for r in report.values())
-    missing += sum(run.n_ticks + 1 for t in ("road/preview", "quarter_car/state",
-                                             "actuator/command", "actuator/state",
-                                             "rig/command", "rig/feedback")
-                   if t not in report)
+    missing += sum(run.n_ticks + 1 for t, _ in LOOP_TOPICS if t not in report)
 
     def win(topic: str, field: str) -> np.ndarray:
         ticks, x = _series(run, topic, field)
@@ -97,8 +103,7 @@ def metrics(run: RunData) -> dict[str, Any]:
     z = win("quarter_car/state", "z")
     dfa = win("actuator/state", "delta_f_act")
     sat = win("actuator/state", "saturated")
-    plant = run.scenario.nodes.get("plant", {})
-    fw0 = (float(plant.get("m_b", 290.0)) + float(plant.get("m_w", 40.0))) * G
+    fw0 = static_wheel_load(run.scenario)
     expected = k1 - k0 + 1
     complete = acc.size == expected and missing == 0 and not run.bag.truncated
 
@@ -158,6 +163,7 @@ def export_csv(run: RunData) -> Path:
 def model_prediction(sc: Scenario) -> dict[str, Any]:
     """The linear model of the same configuration: analytic sigma (Lyapunov) for the stochastic
     road, the offline reference's peaks for the bump; None where the model does not apply."""
+    from quarter_car_sim.models import ParameterError
     from suspension_controller.analysis import band_std as model_band
     from suspension_controller.analysis import graph_matrices, stationary_std
     from suspension_controller.reference import simulate
@@ -176,7 +182,7 @@ def model_prediction(sc: Scenario) -> dict[str, Any]:
                                   linear_geometry=True)
     try:
         lti = graph_matrices(cfg)
-    except Exception as exc:  # noqa: BLE001 - reported in the output, not hidden
+    except ParameterError as exc:   # e.g. an unstable loop: reported in the output, not hidden
         return {"error": str(exc)}
     fw0 = cfg.quarter_car.static_wheel_load_n
     if sc.road == "stochastic":
@@ -270,8 +276,6 @@ def model_frf_from_zr(lti: Any, f: np.ndarray) -> dict[str, np.ndarray]:
 
 
 # ------------------------------------------------------------------------------------ report
-PAPER = {"skyhook": {"body_acc_std": -23.0, "bump_peak": -10.0},
-         "preview": {"body_acc_std": -36.0, "bump_peak": -50.0}}
 
 
 def _rel(v: float | None, b: float | None) -> str:
@@ -292,6 +296,7 @@ def write_report(out_dir: Path, runs: list[RunData], results: list[dict[str, Any
                  models: list[dict[str, Any]]) -> Path:
     plt = _plt()
     from suspension_controller.analysis import form_filter_response
+    from suspension_controller.paper import PAPER_HIL
 
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = ["# Active air spring HiL: reproduction report", ""]
@@ -319,7 +324,8 @@ def write_report(out_dir: Path, runs: list[RunData], results: list[dict[str, Any
         for r, m, mo in group:
             c = r.scenario.controller
             pk = "body_acc_std" if road == "stochastic" else "bump_peak"
-            paper = PAPER.get(c, {}).get(pk)
+            paper = PAPER_HIL.get(c, {}).get(pk)
+            paper = None if paper is None else paper * 100
             ptxt = "reference" if c == "passive" else (
                 (f"{paper:+.0f} %" if pk == "body_acc_std" else f"about {paper:+.0f} %")
                 if c != "preview" or pk != "bump_peak" else "more than -50 %")
@@ -474,8 +480,7 @@ def _analyze_streaming(path: Path) -> dict[str, Any]:
 
     run = load_run(path, read_bag=False)
     k0, k1 = window(run)
-    plant = run.scenario.nodes.get("plant", {})
-    fw0 = (float(plant.get("m_b", 290.0)) + float(plant.get("m_w", 40.0))) * G
+    fw0 = static_wheel_load(run.scenario)
     s = stream_metrics(path / "bag", run.n_ticks, k0, fw0)
     m = {"scenario": run.scenario.name, "controller": run.scenario.controller,
          "mode": run.scenario.mode, "road": run.scenario.road, "seed": run.scenario.seed,

@@ -17,29 +17,12 @@ import numpy as np
 
 def typestore() -> Any:
     """A Jazzy typestore with the airspring_msgs definitions registered from the .msg files."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from quarter_car_sim.cdr import airspring_types
+    from rosbags.typesys import Stores, get_typestore
 
     ts = get_typestore(Stores.ROS2_JAZZY)
-    ts.register(_airspring_types(get_types_from_msg))
+    ts.register(airspring_types())
     return ts
-
-
-def _msg_dir() -> Path:
-    """The airspring_msgs .msg files: installed share/ when sourced, else the source tree."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        return Path(get_package_share_directory("airspring_msgs")) / "msg"
-    except Exception:  # noqa: BLE001 - no ROS environment: fall back to the source tree
-        return Path(__file__).resolve().parents[1] / "ros_ws" / "src" / "airspring_msgs" / "msg"
-
-
-def _airspring_types(get_types_from_msg: Any) -> dict[str, Any]:
-    types: dict[str, Any] = {}
-    for f in sorted(_msg_dir().glob("*.msg")):
-        types.update(get_types_from_msg(f.read_text(encoding="utf-8"),
-                                        f"airspring_msgs/msg/{f.stem}"))
-    return types
 
 
 @dataclass

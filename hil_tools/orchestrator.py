@@ -11,7 +11,7 @@ A run folder (``--out DIR``) holds::
     status.json          "completed" or "failed", with the reason and every exit code
 
 Shutdown order: the sim_clock (recorder) first, so the bag is closed, then the five nodes with
-SIGINT, SIGTERM after ``TERM_AFTER_S`` and SIGKILL after ``KILL_AFTER_S`` more.
+SIGINT, SIGTERM after ``INT_WAIT_S`` and SIGKILL after ``KILL_AFTER_S`` more.
 """
 from __future__ import annotations
 
@@ -36,7 +36,6 @@ from .scenario import NODES, Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 INT_WAIT_S = 3.0      # after SIGINT, before SIGTERM
-TERM_AFTER_S = 3.0    # kept for the docstring's name
 KILL_AFTER_S = 2.0    # after SIGTERM, before SIGKILL
 DOMAIN_RANGE = range(1, 101)
 

@@ -16,6 +16,8 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from quarter_car_sim.cdr import tick_offset
+
 from .signals import wk_response
 
 DT = 1e-3
@@ -33,13 +35,11 @@ FLOATS = {
 
 
 def decode(buf: bytes | memoryview, n_floats: int) -> tuple[int, tuple[float, ...], int]:
-    """``(tick, floats, offset_after)`` of a flat airspring message (little-endian XCDR1)."""
-    order = "<" if buf[1] == 1 else ">"
-    (n,) = struct.unpack_from(order + "I", buf, 12)
-    off = ((8 + 4 + n) + 7) & ~7
-    (tick,) = struct.unpack_from(order + "Q", buf, 4 + off)
-    vals = struct.unpack_from(order + f"{n_floats}d", buf, 4 + off + 8)
-    return int(tick), vals, 4 + off + 8 + 8 * n_floats
+    """``(tick, floats, offset_after)`` of a flat airspring message (XCDR1)."""
+    order, off = tick_offset(buf)
+    (tick,) = struct.unpack_from(order + "Q", buf, off)
+    vals = struct.unpack_from(order + f"{n_floats}d", buf, off + 8)
+    return int(tick), vals, off + 8 + 8 * n_floats
 
 
 class Running:

@@ -13,7 +13,7 @@ from quarter_car_sim.models.air_spring import (GAMMA_AIR, ThermodynamicAirSpring
 from quarter_car_sim.models.quarter_car import (QuarterCar, QuarterCarParams, StrutMode,
                                                 natural_frequencies_hz)
 from quarter_car_sim.models.road import (FORM_FILTER_DEN, FORM_FILTER_GAIN_M, BumpRoad,
-                                         BumpSpec, CsvRoad, FilteredNoiseRoad, ISO8608_N0,
+                                         BumpSpec, CsvRoad, ISO8608_N0,
                                          SweepRoad, SweepSpec, covariance_matched_discretization,
                                          iso8608_gd, iso8608_matrices, paper_road,
                                          white_noise_filter_road_matrices)

@@ -5,7 +5,6 @@ import json
 import os
 import signal
 import subprocess
-import threading
 import time
 from pathlib import Path
 
@@ -112,11 +111,12 @@ def test_a_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path: Path) ->
     th, box = _run_in_thread(run)
     _wait_progress(run)
     time.sleep(1.5)
+    log = (tmp_path / "r" / "logs" / "sim_clock.log").read_text()
+    # every loop topic had delivered this sample before the kill (the recorder's own report)
+    reported = int(log.rsplit("progress tick=", 1)[1].split()[0])
     clock = next(p for p in run.procs if p.name == "sim_clock")
-    kids = _children(clock.popen.pid)
-    for c in kids:
+    for c in _children(clock.popen.pid):
         os.kill(c, signal.SIGKILL)
-    t_kill = time.monotonic()
     th.join(timeout=120)
     assert box["result"].status == "failed"
     bag_dir = tmp_path / "r" / "bag"
@@ -125,11 +125,12 @@ def test_a_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path: Path) ->
     assert bag.truncated
     ticks = bag.topics["quarter_car/state"]["tick"]
     assert ticks.size > 500
-    # what is there is contiguous from 0: only the open chunk (<= 0.25 s of sim time) is lost
+    # what is there is contiguous from 0, and only the open chunk is lost: at most
+    # flush_period_s (0.25 s = 250 samples) before what the recorder had already reported
     assert np.array_equal(np.sort(ticks), np.arange(ticks.size))
+    assert ticks.max() >= reported - 250
     m = metrics(load_run(tmp_path / "r"))
     assert m["bag_truncated"] and not m["complete"]
-    assert t_kill > 0
 
 
 def test_two_runs_in_parallel_do_not_see_each_other(tmp_path: Path) -> None:

@@ -146,13 +146,6 @@ class DeclareMixin:
             raise ParameterError(f"{self.get_name()}: parameter {name}={value!r} must be a bool")
         return value
 
-    def declare_float_list(self, name: str, default: list[float], description: str,
-                           unit: str) -> list[float]:
-        value = self.declare_parameter(name, default, self._descriptor(description, unit)).value
-        if not all(isinstance(v, float) and math.isfinite(v) for v in value):
-            raise ParameterError(f"{self.get_name()}: parameter {name} must be finite numbers")
-        return list(value)
-
 
 
 class GraphNode(DeclareMixin, Node):

@@ -7,7 +7,6 @@ late (the k-1 sample had not arrived and an older one was used).
 """
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Generic, TypeVar
@@ -62,11 +61,6 @@ class TickInput(Generic[T]):
         if tick >= 0:
             self.late += 1
         return Selected(self._initial, -1, tick + 1)
-
-
-def all_finite(values: object) -> bool:
-    """True when every float in a flat iterable is finite."""
-    return all(math.isfinite(v) for v in values)  # type: ignore[union-attr]
 
 
 class RunningStats:

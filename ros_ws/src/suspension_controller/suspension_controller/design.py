@@ -29,6 +29,8 @@ from quarter_car_sim.models.road import (FORM_FILTER_DEN, FORM_FILTER_GAIN_M,
                                          white_noise_filter_road_matrices)
 from scipy import linalg, optimize, signal
 
+from .control import PAPER_PREVIEW_GAINS, ControllerParams
+
 #: measurement variables of the design model, in order
 DESIGN_MEAS = ("z_b", "dz_b", "z_w", "dz_w", "z_r", "dz_r", "ddz_r")
 #: the paper's scaling of structured gains [N per unit of the variable]
@@ -342,18 +344,15 @@ def h2_norm(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
 
 
 # ------------------------------------------------------------------------------------ CLI
-PAPER_HIL_GAINS = {"dz_b": -1750.0, "z": 0.0, "z_r": -3860.0, "dz_r": -1016.0, "ddz_r": -18.29}
 LINES = ("free", "free_preview", "state", "skyhook", "preview")
 
 
 def _controller_gains(name: str, extra: list[str]) -> dict[str, float]:
-    gains: dict[str, float] = {}
-    if name == "skyhook":
-        gains = {"dz_b": -1750.0}
-    elif name == "preview":
-        gains = dict(PAPER_HIL_GAINS)
-    elif name not in ("passive", "static"):
+    """The controller node's gains for ``name`` (passive, skyhook, preview, static), with
+    ``--gain NAME=N`` overrides."""
+    if name not in ("passive", "skyhook", "preview", "static"):
         raise ParameterError(f"controller must be passive, skyhook, preview or static, got {name!r}")
+    gains = dict(ControllerParams.of_kind(name).gains)
     for item in extra:
         key, _, val = item.partition("=")
         key = key[2:] if key.startswith("k_") else key
@@ -401,7 +400,6 @@ def main(argv: list[str] | None = None) -> int:
             gains = _controller_gains(args.controller, args.gain)
             if args.graph:
                 from .analysis import band_std, graph_matrices, stationary_std
-                from .control import ControllerParams
                 from .reference import GraphConfig
                 cfg = GraphConfig(road="stochastic", controller="static", mode=args.graph,
                                   ideal_actuator=args.ideal_actuator,
@@ -467,7 +465,7 @@ def plot_pareto(path: str, points: int = 8) -> dict[str, list[Sigmas]]:
                     label=f"{kind} ({'ideal' if ideal else 'identified'} actuator)")
     m = design_model()
     p0 = evaluate({}, m)
-    ph = evaluate(PAPER_HIL_GAINS, m)
+    ph = evaluate(PAPER_PREVIEW_GAINS, m)
     ax.plot(p0.wheel_load_std_rel, p0.body_acc_std_mps2, "o", mfc="none", color="k", ms=9,
             label="passive")
     ax.plot(ph.wheel_load_std_rel, ph.body_acc_std_mps2, "s", color="k", ms=8,

@@ -14,9 +14,6 @@ from quarter_car_sim.models import ParameterError
 from .control import (MEASUREMENTS, Controller, ControllerKind, ControllerParams,
                       StateSpaceController)
 
-_STATE_FIELDS = ("z_b", "dz_b", "z_w", "dz_w", "z", "dz")
-
-
 def load_state_space(path: str) -> StateSpaceController:
     """Read a discrete state-space controller from YAML (keys a, b, c, d, inputs, dt)."""
     p = Path(path)

@@ -124,11 +124,6 @@ class ActuatorOutput:
     saturated: bool
 
 
-def g_act_transfer() -> signal.TransferFunction:
-    """Eq. (8) as a continuous transfer function (u_Act [N] -> dF_Act [N])."""
-    return signal.TransferFunction(G_ACT_NUM, G_ACT_DEN)
-
-
 class HydraulicActuator:
     """Discrete actuator: ``G_Act`` by zero-order hold at ``dt``, then the geometric chain.
 
@@ -187,7 +182,3 @@ class HydraulicActuator:
         return ActuatorOutput(delta_f_act=d_f, y_act=y, r_p1=r1, r_p2=r2, a_l=a_l,
                               saturated=abs(y_unsat) > g.y_max)
 
-
-def g_act_poles() -> np.ndarray:
-    """Poles of eq. (8) [rad/s]."""
-    return np.roots(G_ACT_DEN)

@@ -29,7 +29,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 
 from . import SAMPLE_TIME_S, ParameterError, require_positive
 from .actuator import AirSpringGeometry
@@ -160,8 +159,3 @@ def small_signal_stiffness(spring: ThermodynamicAirSpring, amplitude_m: float = 
     f_minus = spring.force(-amplitude_m, area)
     return (f_plus - f_minus) / (2 * amplitude_m)
 
-
-def linear_force_array(z: np.ndarray, delta_f: np.ndarray, stiffness: float, f0: float
-                       ) -> np.ndarray:
-    """Vectorized eq. (7)."""
-    return f0 + stiffness * z + delta_f

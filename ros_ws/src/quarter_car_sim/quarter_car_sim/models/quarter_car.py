@@ -25,7 +25,7 @@ from enum import Enum
 
 import numpy as np
 
-from . import SAMPLE_TIME_S, ParameterError, require_positive, zoh
+from . import SAMPLE_TIME_S, require_positive, zoh
 
 STANDARD_GRAVITY_MPS2 = 9.80665
 
@@ -139,9 +139,3 @@ class QuarterCar:
         """Outputs :data:`OUTPUT_NAMES` at a sample: ``C @ x + D @ u`` (shape (9,))."""
         return self.c @ x + self.d @ u
 
-
-def check_state(x: np.ndarray) -> None:
-    """Raise :class:`ParameterError` if a state vector is not 4 finite numbers."""
-    if x.shape != (4,) or not np.all(np.isfinite(x)):
-        msg = f"quarter-car state must be 4 finite numbers, got {x!r}"
-        raise ParameterError(msg)

@@ -28,21 +28,12 @@ from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerGuardCondition
 from rosgraph_msgs.msg import Clock
 
-from ..cdr import header_tick
+from ..cdr import LOOP_TOPICS, airspring_types, header_tick
 from ..graph_node import (CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS, DeclareMixin,
                           apply_realtime, quiet_gc, run_node, stamp_of)
 from ..models import SAMPLE_TIME_S
 from ..ticks import RunningStats
 
-#: (topic, type) of every loop topic: each carries a header and the tick.
-LOOP_TOPICS: tuple[tuple[str, str], ...] = (
-    ("road/preview", "airspring_msgs/msg/RoadPreview"),
-    ("quarter_car/state", "airspring_msgs/msg/QuarterCarState"),
-    ("actuator/command", "airspring_msgs/msg/ActuatorCommand"),
-    ("actuator/state", "airspring_msgs/msg/ActuatorState"),
-    ("rig/command", "airspring_msgs/msg/RigCommand"),
-    ("rig/feedback", "airspring_msgs/msg/RigFeedback"),
-)
 #: Other topics of the graph, recorded with the time of arrival mapped to the last tick.
 AUX_TOPICS: tuple[tuple[str, str, Any], ...] = (
     ("diagnostics", "diagnostic_msgs/msg/DiagnosticArray", DIAG_QOS),
@@ -70,7 +61,7 @@ class BagRecorder:
 
     def __init__(self, path: Path, topics: list[tuple[str, str]]) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
-        from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+        from rosbags.typesys import Stores, get_typestore
 
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self.typestore.register(airspring_types())
@@ -96,19 +87,6 @@ class BagRecorder:
 
     def close(self) -> None:
         self.writer.close()
-
-
-def airspring_types() -> dict[str, Any]:
-    """The airspring_msgs definitions for a rosbags typestore, from the installed .msg files."""
-    from ament_index_python.packages import get_package_share_directory
-    from rosbags.typesys import get_types_from_msg
-
-    share = Path(get_package_share_directory("airspring_msgs")) / "msg"
-    types: dict[str, Any] = {}
-    for f in sorted(share.glob("*.msg")):
-        types.update(get_types_from_msg(f.read_text(encoding="utf-8"),
-                                        f"airspring_msgs/msg/{f.stem}"))
-    return types
 
 
 class SimClockNode(DeclareMixin, Node):
