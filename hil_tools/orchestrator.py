@@ -160,8 +160,11 @@ class Run:
     def __init__(self, scenario: Scenario, out: Path, *, rt_priority: int = 20,
                  progress: bool = True, wait_timeout_s: float = 60.0,
                  extra_clock_params: dict[str, Any] | None = None,
-                 stop_on_node_exit: bool = True) -> None:
+                 stop_on_node_exit: bool = True, lease: DomainLease | None = None) -> None:
         self.sc = scenario
+        # a domain leased by the caller (who releases it), e.g. to start a process of its own
+        # on the run's domain before the run
+        self.lease = lease
         self.out = out
         self.rt_priority = rt_priority
         self.progress = progress
@@ -221,7 +224,7 @@ class Run:
     def execute(self) -> RunResult:
         prepare_out(self.out)
         t0 = time.monotonic()
-        lease = DomainLease()
+        lease = self.lease if self.lease is not None else DomainLease()
         rt = realtime_allowed(self.rt_priority)
         env = ros_env(lease.domain_id)
         status, reason = "failed", "not started"
@@ -254,7 +257,8 @@ class Run:
                 clock.returncode = clock.popen.poll()
             for s, h in old.items():
                 signal.signal(s, h)
-            lease.release()
+            if lease is not self.lease:
+                lease.release()
             codes = {p.name: p.returncode for p in self.procs}
             result = RunResult(self.out, status, reason, codes, time.monotonic() - t0)
             self._write_status(result)

@@ -106,10 +106,14 @@ n = Node('estop_button')
 qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50, reliability=ReliabilityPolicy.RELIABLE,
                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
 p = n.create_publisher(Bool, 'rig/estop', qos)
-end = time.monotonic() + 20
+print('up', flush=True)
+end = time.monotonic() + 60
 while p.get_subscription_count() < 1 and time.monotonic() < end:
     rclpy.spin_once(n, timeout_sec=0.05)
+print('matched' if p.get_subscription_count() else 'unmatched', flush=True)
+sys.stdin.readline()               # the test says when: the run is under way
 p.publish(Bool(data=True))
+print('pressed', flush=True)
 time.sleep(2.0)
 """
 
@@ -118,19 +122,38 @@ def test_emergency_stop_topic_stops_the_rig(tmp_path: Path) -> None:
     import subprocess
     import sys
 
-    from hil_tools.orchestrator import ros_env
+    from hil_tools.orchestrator import DomainLease, ros_env
 
     sc = apply_overrides(named("stochastic-passive-hil"),
                          ["duration_s=6.0", "transient_s=0.0", "bridge.hold_ticks=50",
                           "bridge.ramp_speed_mps=0.05"])
-    run = Run(sc, tmp_path / "run", progress=False)
-    th, box = run_in_thread(run)
-    wait_progress(run)
-    domain = json.loads((tmp_path / "run" / "manifest.json").read_text())["ros_domain_id"]
-    button = subprocess.run([sys.executable, "-c", ESTOP], env=ros_env(domain),
-                            capture_output=True, text=True, timeout=60)
-    assert button.returncode == 0, button.stderr
-    th.join(timeout=120)
+    # the button is up (and discovering) before the graph starts, so that pressing it once the
+    # run is under way is a single matched publish, not a process start racing the run
+    lease = DomainLease()
+    domain = lease.domain_id
+    run = Run(sc, tmp_path / "run", progress=False, lease=lease)
+    button = subprocess.Popen([sys.executable, "-c", ESTOP], env=ros_env(domain),
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    th = None
+    try:
+        assert button.stdout is not None and button.stdin is not None
+        assert button.stdout.readline().strip() == "up"
+        th, box = run_in_thread(run)
+        assert button.stdout.readline().strip() == "matched"
+        wait_progress(run)
+        button.stdin.write("go\n")
+        button.stdin.flush()
+        assert button.stdout.readline().strip() == "pressed"
+        assert th.is_alive(), "the run ended before the button was pressed"
+        assert button.wait(timeout=30) == 0
+    finally:
+        if button.poll() is None:
+            button.kill()
+            button.wait()
+        if th is not None:
+            th.join(timeout=120)
+        lease.release()
     assert box["result"].ok        # the graph ran on; the rig went safe
     fb = read_topics(tmp_path / "run").topics["rig/feedback"]
     order = np.argsort(fb["tick"])
