@@ -197,7 +197,14 @@ class Run:
         if proc.popen.poll() is None:
             proc.signals_sent.append(sig.name)
             try:
-                proc.popen.send_signal(sig)
+                if sig == signal.SIGKILL:
+                    # the whole process group we started (its id is our child's pid): a
+                    # SIGKILL cannot be forwarded by `ros2 run`, and a node killed only in
+                    # its wrapper would live on as an orphan (seen: a node stuck in
+                    # rclpy's destroy_node, ignoring SIGINT and SIGTERM)
+                    os.killpg(proc.popen.pid, sig)
+                else:
+                    proc.popen.send_signal(sig)
             except ProcessLookupError:
                 pass
 

@@ -58,3 +58,109 @@ def airspring_types() -> dict[str, Any]:
         types.update(get_types_from_msg(f.read_text(encoding="utf-8"),
                                         f"airspring_msgs/msg/{f.stem}"))
     return types
+
+
+#: rosidl field types of the loop messages -> (struct code, size = CDR alignment)
+_PRIMITIVES: dict[str, tuple[str, int]] = {
+    "double": ("d", 8), "float": ("f", 4), "uint64": ("Q", 8), "int64": ("q", 8),
+    "uint32": ("I", 4), "int32": ("i", 4), "uint16": ("H", 2), "int16": ("h", 2),
+    "uint8": ("B", 1), "octet": ("B", 1), "int8": ("b", 1), "boolean": ("?", 1),
+}
+#: encapsulation (CDR little endian), stamp sec / nanosec, frame_id "" (length 1, the NUL),
+#: padding to the 8-aligned tick: 20 bytes in all, the tick at payload offset 16
+_HEAD = struct.Struct("<4siII B3x")
+_CDR_LE = b"\x00\x01\x00\x00"
+
+
+class LoopCodec:
+    """CDR encoding and decoding of one loop message type without rclpy's message objects.
+
+    Measured here: taking a message as a Python object costs about 19 us and building plus
+    publishing one about 23 us, against about 2 us and 10 us as bytes (bench/RESULTS.md),
+    and the loop does this about 20 times per tick. The layout (XCDR1, what rmw_fastrtps writes
+    and reads) is derived from the message class's field list, so it follows the .msg files; the
+    tests check both directions against rclpy's own (de)serialization for every loop type. The
+    bytes equal ``serialize_message``'s except that padding is zero here (Fast CDR leaves
+    whatever was in its buffer).
+
+    Supported: ``std_msgs/Header header`` and ``uint64 tick`` first, then primitive fields, then
+    ``float64[]`` sequences (as in all airspring_msgs loop types). ``decode`` returns a named
+    tuple with the fields after the header (tick first); the header stamp is not decoded (every
+    loop message's stamp is its tick times the sample time).
+    """
+
+    def __init__(self, msg_type: Any) -> None:
+        from collections import namedtuple
+
+        fields = list(msg_type.get_fields_and_field_types().items())
+        if [f for f, _ in fields[:2]] != ["header", "tick"] or fields[1][1] != "uint64":
+            raise ValueError(f"{msg_type.__name__}: a loop message starts with header and tick")
+        fmt, pos = "Q", 8
+        self.scalars: list[str] = []
+        self.sequences: list[str] = []
+        for name, typ in fields[2:]:
+            if typ.startswith("sequence<"):
+                if typ != "sequence<double>":
+                    raise ValueError(f"{msg_type.__name__}.{name}: {typ} is not supported")
+                self.sequences.append(name)
+                continue
+            if self.sequences:
+                raise ValueError(f"{msg_type.__name__}.{name}: scalar after a sequence")
+            if typ not in _PRIMITIVES:
+                raise ValueError(f"{msg_type.__name__}.{name}: {typ} is not supported")
+            code, size = _PRIMITIVES[typ]
+            pad = (-pos) % size
+            fmt += "x" * pad + code
+            pos += pad + size
+            self.scalars.append(name)
+        self.name = msg_type.__name__
+        self._fixed = {"<": struct.Struct("<" + fmt), ">": struct.Struct(">" + fmt)}
+        self._fixed_len = pos
+        self.tuple_type = namedtuple(self.name + "Fields", ["tick", *self.scalars,
+                                                            *self.sequences])
+
+    def decode(self, buf: bytes) -> Any:
+        order, off = tick_offset(buf)
+        vals = self._fixed[order].unpack_from(buf, off)
+        if self.sequences:
+            pos = self._fixed_len          # relative to the tick, which is 8-aligned
+            seqs = []
+            for _ in self.sequences:
+                pos += (-pos) % 4
+                (n,) = struct.unpack_from(order + "I", buf, off + pos)
+                pos += 4
+                if n:
+                    pos += (-pos) % 8
+                    seqs.append(struct.unpack_from(f"{order}{n}d", buf, off + pos))
+                    pos += 8 * n
+                else:
+                    seqs.append(())
+            vals = (*vals, *seqs)
+        return self.tuple_type._make(vals)
+
+    def encode(self, tick: int, stamp_ns: int, **fields: Any) -> bytes:
+        """The serialized message (little endian, empty frame_id); every scalar field must be
+        given, sequences default to empty."""
+        try:
+            vals = [fields.pop(n) for n in self.scalars]
+        except KeyError as exc:
+            raise ValueError(f"{self.name}: field {exc.args[0]} not given") from None
+        seqs = [fields.pop(n, ()) for n in self.sequences]
+        if fields:
+            raise ValueError(f"{self.name}: unknown field(s) {sorted(fields)}")
+        sec, nsec = divmod(stamp_ns, 1_000_000_000)
+        out = _HEAD.pack(_CDR_LE, sec, nsec, 1, 0) + self._fixed["<"].pack(tick, *vals)
+        if not seqs:
+            return out
+        parts = [out]
+        pos = self._fixed_len
+        for s in seqs:
+            n = len(s)
+            pad = (-pos) % 4
+            parts.append(b"\x00" * pad + struct.pack("<I", n))
+            pos += pad + 4
+            if n:
+                pad = (-pos) % 8
+                parts.append(b"\x00" * pad + struct.pack(f"<{n}d", *s))
+                pos += pad + 8 * n
+        return b"".join(parts)

@@ -23,6 +23,8 @@ When a node may compute sample k (README, "Timing"):
 from __future__ import annotations
 
 import math
+import struct
+import threading
 import time
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -37,6 +39,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from rclpy.signals import SignalHandlerGuardCondition
 from rosgraph_msgs.msg import Clock
 
+from .cdr import LoopCodec
 from .models import SAMPLE_TIME_S, ParameterError
 from .ticks import RunningStats, TickInput
 
@@ -70,9 +73,15 @@ def stamp_of(tick: int, dt: float = SAMPLE_TIME_S) -> TimeMsg:
     return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def tick_of_clock(msg: Clock, dt: float = SAMPLE_TIME_S) -> int:
-    ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-    return int(round(ns / (dt * 1e9)))
+_CLOCK = {"<": struct.Struct("<iI"), ">": struct.Struct(">iI")}
+
+
+def tick_of_clock_cdr(buf: bytes, dt: float = SAMPLE_TIME_S) -> int:
+    """The tick of a CDR-serialized ``rosgraph_msgs/Clock`` (taken as bytes: no message object)."""
+    if len(buf) < 12:
+        raise ValueError(f"serialized Clock too short ({len(buf)} bytes)")
+    sec, nsec = _CLOCK["<" if buf[1] == 1 else ">"].unpack_from(buf, 4)
+    return int(round((sec * 1_000_000_000 + nsec) / (dt * 1e9)))
 
 
 @dataclass
@@ -80,7 +89,21 @@ class _Input:
     tick_input: TickInput[Any]
     subscription: Any
     convert: Callable[[Any], tuple[int, Any]]
+    decode: Callable[[bytes], Any]
     missing: bool = False
+
+
+class LoopPublisher:
+    """Publishes one loop topic as CDR bytes (:class:`~quarter_car_sim.cdr.LoopCodec`)."""
+
+    def __init__(self, publisher: Any, codec: LoopCodec, dt: float) -> None:
+        self.publisher = publisher
+        self.codec = codec
+        self.dt_ns = int(round(dt * 1e9))
+
+    def publish(self, tick: int, **fields: Any) -> None:
+        """Sample ``tick`` (stamp ``tick * dt``) with every scalar field given by name."""
+        self.publisher.publish(self.codec.encode(tick, tick * self.dt_ns, **fields))
 
 
 class DeclareMixin:
@@ -186,7 +209,8 @@ class GraphNode(DeclareMixin, Node):
         self._wait_started = time.monotonic()
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DIAG_QOS)
         self.pub_events = self.create_publisher(DiagnosticStatus, "events", EVENT_QOS)
-        self._clock_sub = self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
+        self._clock_sub = self.create_subscription(Clock, "/clock", lambda _m: None, CLOCK_QOS,
+                                                   raw=True)
         # timing
         self.compute_time = RunningStats()
         self.period = RunningStats()
@@ -199,11 +223,19 @@ class GraphNode(DeclareMixin, Node):
     def add_input(self, msg_type: Any, topic: str, initial: Any,
                   convert: Callable[[Any], tuple[int, Any]], qos: QoSProfile = LOOP_QOS
                   ) -> TickInput[Any]:
-        """Subscribe to ``topic``; ``convert(msg) -> (tick, value)`` runs on every message."""
+        """Subscribe to the loop topic ``topic``; ``convert(fields) -> (tick, value)`` runs on
+        every message, with its fields as a named tuple (taken as bytes and decoded by
+        :class:`~quarter_car_sim.cdr.LoopCodec`, not as an rclpy message object)."""
         ti: TickInput[Any] = TickInput(topic, initial, depth=qos.depth)
-        sub = self.create_subscription(msg_type, topic, lambda _m: None, qos)
-        self._inputs.append(_Input(ti, sub, convert))
+        sub = self.create_subscription(msg_type, topic, lambda _m: None, qos, raw=True)
+        self._inputs.append(_Input(ti, sub, convert, LoopCodec(msg_type).decode))
         return ti
+
+    def create_loop_publisher(self, msg_type: Any, topic: str,
+                              qos: QoSProfile = LOOP_QOS) -> LoopPublisher:
+        """A publisher of a loop topic that takes the fields by name."""
+        return LoopPublisher(self.create_publisher(msg_type, topic, qos), LoopCodec(msg_type),
+                             self.dt)
 
     def add_aux_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None],
                              qos: QoSProfile = EVENT_QOS) -> None:
@@ -211,8 +243,8 @@ class GraphNode(DeclareMixin, Node):
         sub = self.create_subscription(msg_type, topic, lambda _m: None, qos)
         self._aux.append((sub, callback))
 
-    def _on_clock(self, msg: Clock) -> None:
-        self.clock_tick = max(self.clock_tick, tick_of_clock(msg, self.dt))
+    def _on_clock(self, tick: int) -> None:
+        self.clock_tick = max(self.clock_tick, tick)
         if not self._started:
             self._started = True
             self._wait_started = time.monotonic()
@@ -295,12 +327,21 @@ class GraphNode(DeclareMixin, Node):
         return any(not i.missing and not i.tick_input.has(k - 1) for i in self._inputs)
 
     def _take(self, inp: _Input) -> None:
-        sub = inp.subscription
+        handle, msg_type, decode, convert = (inp.subscription.handle, inp.subscription.msg_type,
+                                             inp.decode, inp.convert)
         while True:
-            info = sub.handle.take_message(sub.msg_type, sub.raw)
+            info = handle.take_message(msg_type, True)
             if info is None:
                 return
-            tick, value = inp.convert(info[0])
+            try:
+                fields = decode(info[0])
+            except (ValueError, struct.error) as exc:
+                # not a message of this type (a foreign publisher): dropped, reported once
+                self.event(f"undecodable:{inp.tick_input.name}", DiagnosticStatus.ERROR,
+                           f"dropped an undecodable message on '{inp.tick_input.name}': {exc}",
+                           self.next_tick)
+                continue
+            tick, value = convert(fields)
             inp.tick_input.add(tick, value)
             inp.missing = False
 
@@ -364,10 +405,15 @@ class GraphNode(DeclareMixin, Node):
                             acb(info[0])
                 if sub_ptrs[-1] in ready:
                     while True:
-                        info = clock_sub.handle.take_message(clock_msg_type, False)
+                        info = clock_sub.handle.take_message(clock_msg_type, True)
                         if info is None:
                             break
-                        self._on_clock(info[0])
+                        try:
+                            self._on_clock(tick_of_clock_cdr(info[0], self.dt))
+                        except (ValueError, struct.error) as exc:
+                            self.event("undecodable:/clock", DiagnosticStatus.ERROR,
+                                       f"dropped an undecodable /clock message: {exc}",
+                                       self.next_tick)
                 ready_srv = ws.get_ready_entities("service")
                 for srv, ptr in zip(services, srv_ptrs):
                     if ptr in ready_srv:
@@ -454,6 +500,39 @@ def run_node(factory: Callable[[], Any], args: list[str] | None = None,
     except (KeyboardInterrupt, ExternalShutdownException):
         rc = interrupted_rc
     finally:
+        # the run is over: no real-time priority for the clean-up (a clean-up that waits on
+        # another thread must not be able to starve a core), and a bounded one: seen once
+        # here, rclpy's destroy_node spun in Fast DDS and never returned
+        drop_realtime()
+        watchdog = threading.Timer(SHUTDOWN_TIMEOUT_S, _exit_stuck, (rc,))
+        watchdog.daemon = True
+        watchdog.start()
         node.destroy_node()
         rclpy.try_shutdown()
+        watchdog.cancel()
     return rc
+
+
+#: Wall time the node's clean-up (destroy_node, shutdown) may take before the process exits.
+SHUTDOWN_TIMEOUT_S = 3.0
+
+
+def _exit_stuck(rc: int) -> None:
+    import os
+    import sys
+
+    sys.stderr.write(f"clean-up took longer than {SHUTDOWN_TIMEOUT_S} s; exiting\n")
+    sys.stderr.flush()
+    os._exit(rc)
+
+
+def drop_realtime() -> None:
+    """Every thread of this process back to normal scheduling (SCHED_OTHER)."""
+    import os
+
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            if os.sched_getscheduler(int(tid)) != os.SCHED_OTHER:
+                os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass

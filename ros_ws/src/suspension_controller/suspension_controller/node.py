@@ -8,7 +8,7 @@ import numpy as np
 import yaml
 from airspring_msgs.msg import ActuatorCommand, QuarterCarState, RoadPreview
 from diagnostic_msgs.msg import DiagnosticStatus
-from quarter_car_sim.graph_node import LOOP_QOS, GraphNode, run_node, stamp_of
+from quarter_car_sim.graph_node import GraphNode, run_node
 from quarter_car_sim.models import ParameterError
 
 from .control import (MEASUREMENTS, Controller, ControllerKind, ControllerParams,
@@ -62,29 +62,29 @@ class ControllerNode(GraphNode):
             lambda m: (m.tick, (m.z_b, m.dz_b, m.z_w, m.dz_w, m.z, m.dz)))
         self.road = self.add_input(RoadPreview, "road/preview", (0.0, 0.0, 0.0),
                                    lambda m: (m.tick, (m.z_r, m.dz_r, m.ddz_r)))
-        self.pub = self.create_publisher(ActuatorCommand, "actuator/command", LOOP_QOS)
+        self.pub = self.create_loop_publisher(ActuatorCommand, "actuator/command")
 
     def compute(self, k: int) -> None:
         st = self.state.select(k - 1)
         rd = self.road.select(k - 1)
         m = np.array(st.value + rd.value)
-        msg = ActuatorCommand()
-        msg.header.stamp = stamp_of(k, self.dt)
-        msg.tick = k
+        u_act, u_unsat, saturated = 0.0, 0.0, False
+        status = ActuatorCommand.STATUS_OK
         age = max(st.age, rd.age)
         if age > self.watchdog_ticks:
-            msg.status = ActuatorCommand.STATUS_WATCHDOG
+            status = ActuatorCommand.STATUS_WATCHDOG
             self.event("watchdog", DiagnosticStatus.ERROR,
                        f"controller input {age} samples old (limit {self.watchdog_ticks}): "
                        "u_Act = 0", k, age=age)
         elif not all(math.isfinite(v) for v in m):
-            msg.status = ActuatorCommand.STATUS_INVALID_INPUT
+            status = ActuatorCommand.STATUS_INVALID_INPUT
             self.event("invalid_input", DiagnosticStatus.ERROR,
                        "non-finite controller input: u_Act = 0", k)
         else:
             out = self.law.step(m)
-            msg.u_act, msg.u_unsat, msg.saturated = out.u_act, out.u_unsat, out.saturated
-        self.pub.publish(msg)
+            u_act, u_unsat, saturated = out.u_act, out.u_unsat, out.saturated
+        self.pub.publish(k, u_act=float(u_act), u_unsat=float(u_unsat),
+                         saturated=bool(saturated), status=int(status))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -9,7 +9,7 @@ import math
 
 from airspring_msgs.msg import ActuatorState, RigCommand, RigFeedback
 from diagnostic_msgs.msg import DiagnosticStatus
-from quarter_car_sim.graph_node import LOOP_QOS, GraphNode, run_node, stamp_of
+from quarter_car_sim.graph_node import GraphNode, run_node
 from quarter_car_sim.models.air_spring import ThermoParams
 from std_msgs.msg import Bool
 
@@ -64,7 +64,7 @@ class BridgeNode(GraphNode):
             ActuatorState, "actuator/state", (0.0, self.rig_a_l0(thermo), ActuatorState.STATUS_OK),
             lambda m: (m.tick, (m.delta_f_act, m.a_l, m.status)))
         self.add_aux_subscription(Bool, "rig/estop", self._on_estop)
-        self.pub = self.create_publisher(RigFeedback, "rig/feedback", LOOP_QOS)
+        self.pub = self.create_loop_publisher(RigFeedback, "rig/feedback")
         self._last_status = RigStatus.RUNNING
 
     @staticmethod
@@ -89,15 +89,10 @@ class BridgeNode(GraphNode):
             self.event(f"rig_status:{out.status.name}", level,
                        f"rig {out.status.name} (fault {out.fault.name})", k,
                        fault=int(out.fault), status=int(out.status))
-        msg = RigFeedback()
-        msg.header.stamp = stamp_of(k, self.dt)
-        msg.tick = k
-        msg.z_meas = out.z_meas
-        msg.f_meas = out.f_meas if math.isfinite(out.f_meas) else 0.0
-        msg.f_static = out.f_static
-        msg.status = int(out.status)
-        msg.fault_code = int(out.fault)
-        self.pub.publish(msg)
+        self.pub.publish(k, z_meas=float(out.z_meas),
+                         f_meas=float(out.f_meas) if math.isfinite(out.f_meas) else 0.0,
+                         f_static=float(out.f_static), status=int(out.status),
+                         fault_code=int(out.fault))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -7,7 +7,7 @@ from airspring_msgs.msg import ActuatorCommand, ActuatorState
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from ..cores import ActuatorCore
-from ..graph_node import LOOP_QOS, GraphNode, run_node, stamp_of
+from ..graph_node import GraphNode, run_node
 from ..models.actuator import AirSpringGeometry
 
 
@@ -31,7 +31,7 @@ class ActuatorValveNode(GraphNode):
         self.cmd = self.add_input(ActuatorCommand, "actuator/command",
                                   (0.0, ActuatorCommand.STATUS_OK),
                                   lambda m: (m.tick, (m.u_act, m.status)))
-        self.pub = self.create_publisher(ActuatorState, "actuator/state", LOOP_QOS)
+        self.pub = self.create_loop_publisher(ActuatorState, "actuator/state")
 
     def compute(self, k: int) -> None:
         sel = self.cmd.select(k - 1)
@@ -51,17 +51,10 @@ class ActuatorValveNode(GraphNode):
         if status != ActuatorState.STATUS_OK:
             u = 0.0
         out = self.core.step(u)
-        msg = ActuatorState()
-        msg.header.stamp = stamp_of(k, self.dt)
-        msg.tick = k
-        msg.delta_f_act = out["delta_f_act"]
-        msg.y_act = out["y_act"]
-        msg.r_p1 = out["r_p1"]
-        msg.r_p2 = out["r_p2"]
-        msg.a_l = out["a_l"]
-        msg.saturated = bool(out["saturated"])
-        msg.status = status
-        self.pub.publish(msg)
+        self.pub.publish(k, delta_f_act=float(out["delta_f_act"]), y_act=float(out["y_act"]),
+                         r_p1=float(out["r_p1"]), r_p2=float(out["r_p2"]),
+                         a_l=float(out["a_l"]), saturated=bool(out["saturated"]),
+                         status=int(status))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -8,7 +8,7 @@ from airspring_msgs.msg import (ActuatorState, QuarterCarState, RigCommand, RigF
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from ..cores import DDZ_B, DZ, DZ_B, DZ_W, F_STRUT, F_W, Z, Z_B, Z_W, PlantCore
-from ..graph_node import LOOP_QOS, GraphNode, run_node, stamp_of
+from ..graph_node import GraphNode, run_node
 from ..models.quarter_car import QuarterCarParams, StrutMode
 
 
@@ -37,8 +37,8 @@ class PlantNode(GraphNode):
         else:
             self.force = self.add_input(RigFeedback, "rig/feedback", 0.0,
                                         lambda m: (m.tick, m.f_meas - m.f_static))
-        self.pub_state = self.create_publisher(QuarterCarState, "quarter_car/state", LOOP_QOS)
-        self.pub_cmd = self.create_publisher(RigCommand, "rig/command", LOOP_QOS)
+        self.pub_state = self.create_loop_publisher(QuarterCarState, "quarter_car/state")
+        self.pub_cmd = self.create_loop_publisher(RigCommand, "rig/command")
 
     def compute(self, k: int) -> None:
         road = self.road.select(k - 1)
@@ -51,19 +51,11 @@ class PlantNode(GraphNode):
             z_r, dz_r, f = (v if math.isfinite(v) else 0.0 for v in (z_r, dz_r, f))
         out = self.core.step(z_r, dz_r, f)
         y = out.y
-        stamp = stamp_of(k, self.dt)
-        st = QuarterCarState()
-        st.header.stamp = stamp
-        st.tick = k
-        st.z_b, st.dz_b, st.ddz_b = float(y[Z_B]), float(y[DZ_B]), float(y[DDZ_B])
-        st.z_w, st.dz_w = float(y[Z_W]), float(y[DZ_W])
-        st.z, st.dz, st.f_w, st.f_strut = float(y[Z]), float(y[DZ]), float(y[F_W]), float(y[F_STRUT])
-        cmd = RigCommand()
-        cmd.header.stamp = stamp
-        cmd.tick = k
-        cmd.z_set, cmd.dz_set = out.z_set, out.dz_set
-        self.pub_cmd.publish(cmd)
-        self.pub_state.publish(st)
+        self.pub_cmd.publish(k, z_set=float(out.z_set), dz_set=float(out.dz_set))
+        self.pub_state.publish(
+            k, z_b=float(y[Z_B]), dz_b=float(y[DZ_B]), ddz_b=float(y[DDZ_B]), z_w=float(y[Z_W]),
+            dz_w=float(y[DZ_W]), z=float(y[Z]), dz=float(y[DZ]), f_w=float(y[F_W]),
+            f_strut=float(y[F_STRUT]))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -4,7 +4,7 @@ from __future__ import annotations
 from airspring_msgs.msg import RoadPreview
 
 from ..cores import RoadStream
-from ..graph_node import LOOP_QOS, GraphNode, run_node, stamp_of
+from ..graph_node import GraphNode, run_node
 from ..models.road import ROAD_TYPES, BumpSpec, SweepSpec, make_road
 
 
@@ -40,20 +40,17 @@ class RoadPreviewNode(GraphNode):
         self.stream = RoadStream(make_road(road, seed=seed, iso_class=iso_class,
                                            speed_mps=speed, bump=bump, sweep=sweep,
                                            csv_path=csv_path))
-        self.pub = self.create_publisher(RoadPreview, "road/preview", LOOP_QOS)
+        self.pub = self.create_loop_publisher(RoadPreview, "road/preview")
 
     def compute(self, k: int) -> None:
         rows = self.stream.samples(k, 1 + self.preview_ticks)
-        msg = RoadPreview()
-        msg.header.stamp = stamp_of(k, self.dt)
-        msg.tick = k
-        msg.z_r, msg.dz_r, msg.ddz_r = (float(v) for v in rows[0])
+        z_r, dz_r, ddz_r = (float(v) for v in rows[0])
         if self.preview_ticks:
-            msg.preview_dt = self.dt
-            msg.z_r_ahead = rows[1:, 0].tolist()
-            msg.dz_r_ahead = rows[1:, 1].tolist()
-            msg.ddz_r_ahead = rows[1:, 2].tolist()
-        self.pub.publish(msg)
+            self.pub.publish(k, z_r=z_r, dz_r=dz_r, ddz_r=ddz_r, preview_dt=self.dt,
+                             z_r_ahead=rows[1:, 0].tolist(), dz_r_ahead=rows[1:, 1].tolist(),
+                             ddz_r_ahead=rows[1:, 2].tolist())
+        else:
+            self.pub.publish(k, z_r=z_r, dz_r=dz_r, ddz_r=ddz_r, preview_dt=0.0)
 
 
 def main(args: list[str] | None = None) -> int:
