@@ -21,6 +21,7 @@ import os
 import platform
 import random
 import signal
+import struct
 import subprocess
 import sys
 import tempfile
@@ -82,6 +83,48 @@ def realtime_allowed(priority: int) -> int:
     probe = ("import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(%d))" % priority)
     ok = subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
     return priority if ok else 0
+
+
+class CpuLatencyRequest:
+    """A PM QoS request for 0 us CPU wake-up latency (``/dev/cpu_dma_latency``), held while
+    the graph runs: idle CPUs poll instead of halting.
+
+    Why: on this virtual machine (cpuidle driver haltpoll) a halted vCPU that is woken pays
+    about 40 us before the woken thread runs at speed, and the graph wakes threads some 15 times
+    per sample. Measured (bench/RESULTS.md): a Fast DDS publish to one reader in another process
+    took 110 us at the median with idle CPUs halting and 29 us with this request. It is what
+    cyclictest and other real-time test tools do. The kernel drops the request when the file is
+    closed, also when the process dies. Needs root; without it the run goes on as before.
+    """
+
+    PATH = "/dev/cpu_dma_latency"
+
+    def __init__(self, enabled: bool = True) -> None:
+        self.fd: int | None = None
+        self.reason = "not requested"
+        if not enabled:
+            return
+        try:
+            fd = os.open(self.PATH, os.O_WRONLY)
+        except OSError as exc:
+            self.reason = f"not available ({exc})"
+            return
+        try:
+            os.write(fd, struct.pack("i", 0))
+        except OSError as exc:
+            os.close(fd)
+            self.reason = f"not accepted ({exc})"
+            return
+        self.fd, self.reason = fd, "held: 0 us"
+
+    @property
+    def held(self) -> bool:
+        return self.fd is not None
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
 
 
 def ros_env(domain_id: int) -> dict[str, str]:
@@ -160,11 +203,13 @@ class Run:
     def __init__(self, scenario: Scenario, out: Path, *, rt_priority: int = 20,
                  progress: bool = True, wait_timeout_s: float = 60.0,
                  extra_clock_params: dict[str, Any] | None = None,
-                 stop_on_node_exit: bool = True, lease: DomainLease | None = None) -> None:
+                 stop_on_node_exit: bool = True, lease: DomainLease | None = None,
+                 cpu_latency: bool = True) -> None:
         self.sc = scenario
         # a domain leased by the caller (who releases it), e.g. to start a process of its own
         # on the run's domain before the run
         self.lease = lease
+        self.cpu_latency = cpu_latency
         self.out = out
         self.rt_priority = rt_priority
         self.progress = progress
@@ -233,6 +278,7 @@ class Run:
         t0 = time.monotonic()
         lease = self.lease if self.lease is not None else DomainLease()
         rt = realtime_allowed(self.rt_priority)
+        latency = CpuLatencyRequest(self.cpu_latency)
         env = ros_env(lease.domain_id)
         status, reason = "failed", "not started"
         clock: Proc | None = None
@@ -245,7 +291,12 @@ class Run:
             for name, (pkg, exe) in NODES.items():
                 self._start(name, pkg, exe, {**self.sc.node_parameters(name), "rt_priority": rt},
                             env)
+            # /clock in steps of half the smallest lookahead: never holds a node back, and
+            # cuts the /clock deliveries (lockstep only; real time is paced every sample)
+            lookahead = min(int(self.sc.node_parameters(n).get("lookahead_ticks", 10))
+                            for n in NODES)
             clock_params = {"clock_mode": self.sc.clock_mode, "mode": self.sc.mode,
+                            "clock_stride_ticks": max(1, lookahead // 2),
                             "rt_priority": rt,
                             "duration_s": float(self.sc.duration_s),
                             "bag_path": str(self.out / "bag"),
@@ -253,7 +304,7 @@ class Run:
                             "wait_timeout_s": float(self.wait_timeout_s),
                             **self.extra_clock_params}
             clock = self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)
-            self._write_manifest(lease.domain_id, rt)
+            self._write_manifest(lease.domain_id, rt, latency.reason)
             status, reason = self._supervise(clock)
         finally:
             nodes = [p for p in self.procs if p is not clock]
@@ -264,6 +315,7 @@ class Run:
                 clock.returncode = clock.popen.poll()
             for s, h in old.items():
                 signal.signal(s, h)
+            latency.release()
             if lease is not self.lease:
                 lease.release()
             codes = {p.name: p.returncode for p in self.procs}
@@ -306,10 +358,10 @@ class Run:
                     sys.stderr.flush()
             time.sleep(0.1)
 
-    def _write_manifest(self, domain_id: int, rt_priority: int) -> None:
+    def _write_manifest(self, domain_id: int, rt_priority: int, cpu_latency: str) -> None:
         data = {
             "scenario": self.sc.name, "seed": self.sc.seed, "ros_domain_id": domain_id,
-            "rt_priority": rt_priority, "git": _git_commit(), "versions": _versions(),
+            "rt_priority": rt_priority, "cpu_dma_latency": cpu_latency, "git": _git_commit(), "versions": _versions(),
             "host": {"machine": platform.machine(), "cpus": os.cpu_count(),
                      "system": platform.platform()},
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

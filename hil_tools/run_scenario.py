@@ -22,6 +22,9 @@ def main(argv: list[str] | None = None) -> int:
                          "(controller.k_dz_b=-2000); repeatable")
     ap.add_argument("--rt-priority", type=int, default=20,
                     help="SCHED_FIFO priority of the processes where permitted (0: off)")
+    ap.add_argument("--cpu-idle", action="store_true",
+                    help="let idle CPUs halt (no 0 us /dev/cpu_dma_latency request during the "
+                         "run): slower, but the machine's idle CPU time stays idle")
     ap.add_argument("--list", action="store_true", help="list the named scenarios")
     args = ap.parse_args(argv)
     if args.list:
@@ -31,7 +34,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("SCENARIO and --out are required")
     try:
         sc = apply_overrides(load(args.scenario), args.overrides)
-        result = Run(sc, args.out, rt_priority=args.rt_priority).execute()
+        result = Run(sc, args.out, rt_priority=args.rt_priority,
+                     cpu_latency=not args.cpu_idle).execute()
     except (ScenarioError, RunError) as exc:
         print(f"run_scenario: error: {exc}", file=sys.stderr)
         return 2

@@ -3,9 +3,9 @@ diagnostics and events.
 
 Why not ``rclpy.spin``: the stock executors cost several hundred microseconds per callback here
 (measured: a 1-to-5 fan-out lockstep reached 294 ticks/s with ``SingleThreadedExecutor``), far
-from a 1 kHz loop. :class:`GraphNode` waits on one ``WaitSet`` holding its subscriptions, its
-services (so parameter services still answer) and the SIGINT/SIGTERM guard condition, takes
-every ready message directly, and computes a tick as soon as it may. No busy polling: the only
+from a 1 kHz loop. :class:`GraphNode` waits on one ``WaitSet`` holding its subscriptions and
+the SIGINT/SIGTERM guard condition (the parameter services are answered by a thread of their
+own), takes every ready message directly, and computes a tick as soon as it may. No busy polling: the only
 timeout is the next diagnostics report or an input deadline.
 
 When a node may compute sample k (README, "Timing"):
@@ -364,11 +364,15 @@ class GraphNode(DeclareMixin, Node):
         subs += [a[0] for a in aux]
         clock_sub = self._clock_sub
         subs.append(clock_sub)
-        services = list(self.services)
-        ws = _rclpy.WaitSet(len(subs), 1, 0, 0, len(services), 0, self.context.handle)
+        ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, self.context.handle)
         sub_ptrs = [s.handle.pointer for s in subs]
-        srv_ptrs = [s.handle.pointer for s in services]
         clock_msg_type = Clock
+        # the parameter services are answered by a thread of their own (it waits with the GIL
+        # released): kept out of the loop's wait set, they cost nothing per sample
+        stop = self.create_guard_condition(lambda: None)
+        server = threading.Thread(target=self._serve_services, args=(stop, guard),
+                                  name="services", daemon=True)
+        server.start()
         try:
             while rclpy.ok(context=self.context):
                 now = time.monotonic()
@@ -388,8 +392,6 @@ class GraphNode(DeclareMixin, Node):
                 ws.clear_entities()
                 for s in subs:
                     ws.add_subscription(s.handle)
-                for s in services:
-                    ws.add_service(s.handle)
                 ws.add_guard_condition(guard.handle)
                 ws.wait(max(0, int(timeout * 1e9)))
                 ready = ws.get_ready_entities("subscription")
@@ -414,14 +416,31 @@ class GraphNode(DeclareMixin, Node):
                             self.event("undecodable:/clock", DiagnosticStatus.ERROR,
                                        f"dropped an undecodable /clock message: {exc}",
                                        self.next_tick)
-                ready_srv = ws.get_ready_entities("service")
-                for srv, ptr in zip(services, srv_ptrs):
-                    if ptr in ready_srv:
-                        self._serve(srv)
         finally:
+            stop.trigger()
+            server.join(timeout=2.0)
             if rclpy.ok(context=self.context):
                 self._publish_diagnostics()
             guard.destroy()
+
+    def _serve_services(self, stop: Any, guard: Any) -> None:
+        services = list(self.services)
+        ptrs = [s.handle.pointer for s in services]
+        ws = _rclpy.WaitSet(0, 2, 0, 0, len(services), 0, self.context.handle)
+        stop_ptr = stop.handle.pointer
+        while rclpy.ok(context=self.context):
+            ws.clear_entities()
+            for s in services:
+                ws.add_service(s.handle)
+            ws.add_guard_condition(stop.handle)
+            ws.add_guard_condition(guard.handle)
+            ws.wait(int(0.5e9))
+            if stop_ptr in ws.get_ready_entities("guard_condition"):
+                return
+            ready = ws.get_ready_entities("service")
+            for srv, ptr in zip(services, ptrs):
+                if ptr in ready:
+                    self._serve(srv)
 
     def _run_compute(self, now: float) -> None:
         k = self.next_tick

@@ -1,7 +1,10 @@
 """sim_clock: the graph's clock and recorder.
 
 * ``lockstep``: publishes ``/clock`` = k dt as soon as every loop topic has delivered its sample
-  k-1 (so /clock is never ahead of any node's output), and stops after ``duration_s``.
+  k-1 (so /clock is never ahead of any node's output), and stops after ``duration_s``. With
+  ``clock_stride_ticks`` s > 1 it publishes only when /clock can advance by s samples (and at
+  the end): the nodes run up to their lookahead ahead of /clock anyway, so this changes no
+  value, only the number of /clock deliveries (5 per sample with s = 1).
 * ``realtime``: publishes ``/clock`` every 1 ms of wall time (the pacing of the paper's dSPACE),
   whatever the nodes do; it measures its own period jitter and the loop latency from the
   plant's set-point (rig/command k) to the force that answers it (rig/feedback k+1).
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 import time
 from pathlib import Path
 from typing import Any
@@ -24,15 +28,17 @@ from typing import Any
 import rclpy
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerGuardCondition
 from rosgraph_msgs.msg import Clock
 
 from ..cdr import LOOP_TOPICS, airspring_types, header_tick
 from ..graph_node import (CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS, DeclareMixin,
-                          apply_realtime, quiet_gc, run_node, stamp_of)
+                          apply_realtime, quiet_gc, run_node)
 from ..models import SAMPLE_TIME_S
 from ..ticks import RunningStats
+
+#: encapsulation, int32 sec, uint32 nanosec
+_CLOCK_CDR = struct.Struct("<4siI")
 
 #: Other topics of the graph, recorded with the time of arrival mapped to the last tick.
 AUX_TOPICS: tuple[tuple[str, str, Any], ...] = (
@@ -117,6 +123,10 @@ class SimClockNode(DeclareMixin, Node):
         self.rt_priority = self.declare_int(
             "rt_priority", 0, "SCHED_FIFO priority of the process during the run (0: off)",
             "", 0, 98)
+        self.clock_stride = self.declare_int(
+            "clock_stride_ticks", 1, "lockstep: /clock advances in steps of this many samples "
+            "(fewer deliveries per sample); must not exceed the nodes' lookahead_ticks "
+            "(the orchestrator passes half of it)", "samples", 1, 50)
         self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         self.subs = []
         for topic, msgtype in LOOP_TOPICS:
@@ -145,12 +155,13 @@ class SimClockNode(DeclareMixin, Node):
 
     # -------------------------------------------------------------------------------- helpers
     def _publish_clock(self, k: int) -> None:
-        msg = Clock()
-        msg.clock = stamp_of(k, self.dt)
-        self.pub_clock.publish(msg)
+        # CDR of rosgraph_msgs/Clock (builtin_interfaces/Time: int32 sec, uint32 nanosec)
+        sec, nsec = divmod(k * int(round(self.dt * 1e9)), 1_000_000_000)
+        data = _CLOCK_CDR.pack(b"\x00\x01\x00\x00", sec, nsec)
+        self.pub_clock.publish(data)
         self.clock = k
         if self.recorder is not None:
-            self.recorder.write("/clock", k * int(round(self.dt * 1e9)), serialize_message(msg))
+            self.recorder.write("/clock", k * int(round(self.dt * 1e9)), data)
 
     def _missing_matches(self) -> list[str]:
         missing = []
@@ -280,8 +291,10 @@ class SimClockNode(DeclareMixin, Node):
                     continue
                 timeout = max(0.0, deadline - now) if k_next <= self.n_ticks else 0.1
             else:
-                if done + 1 > self.clock and self.clock < self.n_ticks:
-                    self._publish_clock(min(done + 1, self.n_ticks))
+                nxt = min(done + 1, self.n_ticks)
+                if nxt > self.clock and (nxt - self.clock >= self.clock_stride
+                                         or nxt == self.n_ticks):
+                    self._publish_clock(nxt)
                 timeout = 0.1
             if done != progress:
                 progress = done
