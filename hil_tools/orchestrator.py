@@ -297,7 +297,9 @@ class Run:
                             for n in NODES)
             clock_params = {"clock_mode": self.sc.clock_mode, "mode": self.sc.mode,
                             "clock_stride_ticks": max(1, lookahead // 2),
-                            "rt_priority": rt,
+                            # above the nodes: its pacing wake-up (real time) must not
+                            # queue behind a node's running thread of equal priority
+                            "rt_priority": min(rt + 10, 98) if rt else 0,
                             "duration_s": float(self.sc.duration_s),
                             "bag_path": str(self.out / "bag"),
                             "timing_path": str(self.out / "timing.json"),
@@ -361,7 +363,8 @@ class Run:
     def _write_manifest(self, domain_id: int, rt_priority: int, cpu_latency: str) -> None:
         data = {
             "scenario": self.sc.name, "seed": self.sc.seed, "ros_domain_id": domain_id,
-            "rt_priority": rt_priority, "cpu_dma_latency": cpu_latency, "git": _git_commit(), "versions": _versions(),
+            "rt_priority": rt_priority, "cpu_dma_latency": cpu_latency, "git": _git_commit(),
+            "versions": _versions(),
             "host": {"machine": platform.machine(), "cpus": os.cpu_count(),
                      "system": platform.platform()},
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

@@ -45,3 +45,63 @@ def test_decode_matches_rclpy_serialization() -> None:
     tick, vals, _ = decode(serialize_message(m), 9)
     assert tick == 123456789
     assert vals[0] == 0.25 and vals[7] == -12.5 and vals[8] == 3.0
+
+
+def _random_fields(msg_type: type, rng: np.random.Generator, n_seq: int) -> dict:
+    out: dict = {}
+    for name, typ in msg_type.get_fields_and_field_types().items():  # type: ignore[attr-defined]
+        if name in ("header", "tick"):
+            continue
+        if typ == "double":
+            out[name] = float(rng.normal())
+        elif typ == "boolean":
+            out[name] = bool(rng.integers(2))
+        elif typ in ("uint8", "octet"):
+            out[name] = int(rng.integers(256))
+        elif typ == "uint16":
+            out[name] = int(rng.integers(65536))
+        elif typ == "sequence<double>":
+            out[name] = [float(v) for v in rng.normal(size=n_seq)]
+        else:
+            raise AssertionError(f"a field type the test does not know: {typ}")
+    return out
+
+
+@pytest.mark.parametrize("n_seq", [0, 1, 7])
+def test_loop_codec_agrees_with_rclpy_both_ways(n_seq: int) -> None:
+    """The nodes publish and take the loop topics as bytes: what they write must deserialize
+    with rclpy to the same values, and what rclpy writes (also with a frame_id, which shifts
+    the alignment) must decode to the same values."""
+    from airspring_msgs import msg as am
+    from quarter_car_sim.cdr import LoopCodec
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    rng = np.random.default_rng(n_seq)
+    for msg_type in (am.RoadPreview, am.QuarterCarState, am.ActuatorCommand,
+                     am.ActuatorState, am.RigCommand, am.RigFeedback):
+        codec = LoopCodec(msg_type)
+        fields = _random_fields(msg_type, rng, n_seq)
+        tick = int(rng.integers(2**40))
+        data = codec.encode(tick, tick * 1_000_000, **dict(fields))
+        back = deserialize_message(data, msg_type)
+        assert back.tick == tick and back.header.frame_id == ""
+        assert back.header.stamp.sec * 10**9 + back.header.stamp.nanosec == tick * 1_000_000
+        for name, v in fields.items():
+            got = getattr(back, name)
+            assert (list(got) == v) if isinstance(v, list) else got == v, (msg_type, name)
+        m = msg_type()
+        m.header.frame_id = "frame with 17 ch"[: 1 + n_seq]
+        m.tick = tick
+        for name, v in fields.items():
+            setattr(m, name, v)
+        dec = codec.decode(serialize_message(m))
+        assert dec.tick == tick
+        for name, v in fields.items():
+            got = getattr(dec, name)
+            assert (list(got) == v) if isinstance(v, list) else got == v, (msg_type, name)
+    with pytest.raises(ValueError, match="not given"):
+        LoopCodec(am.RigCommand).encode(1, 1, z_set=0.0)
+    with pytest.raises(ValueError, match="unknown field"):
+        LoopCodec(am.RigCommand).encode(1, 1, z_set=0.0, dz_set=0.0, zset=1.0)
+    with pytest.raises(ValueError, match="too short"):
+        LoopCodec(am.RigCommand).decode(b"\x00\x01\x00\x00")
