@@ -297,9 +297,7 @@ class Run:
                             for n in NODES)
             clock_params = {"clock_mode": self.sc.clock_mode, "mode": self.sc.mode,
                             "clock_stride_ticks": max(1, lookahead // 2),
-                            # above the nodes: its pacing wake-up (real time) must not
-                            # queue behind a node's running thread of equal priority
-                            "rt_priority": min(rt + 10, 98) if rt else 0,
+                            "rt_priority": rt,
                             "duration_s": float(self.sc.duration_s),
                             "bag_path": str(self.out / "bag"),
                             "timing_path": str(self.out / "timing.json"),
