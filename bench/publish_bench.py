@@ -1,0 +1,105 @@
+"""Cost of one Fast DDS publish (reliable, transient local, keep-last 1000, as the loop topics)
+from one rclpy process to N reader processes, at about 1 kHz with the publisher sleeping in
+between, as a node does. Run with and without a 0 us /dev/cpu_dma_latency request.
+
+    python bench/publish_bench.py [--readers 0 1 3] [--cpu-latency]
+prints one JSON line per reader count: median and mean publish time [us].
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+SUB_S = 8.0
+
+
+def _qos():  # noqa: ANN202
+    from quarter_car_sim.graph_node import LOOP_QOS
+    return LOOP_QOS
+
+
+def reader() -> None:
+    import rclpy
+    from airspring_msgs.msg import RigCommand
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    from rclpy.node import Node
+
+    rclpy.init()
+    node = Node(f"reader_{os.getpid()}")
+    sub = node.create_subscription(RigCommand, "bench", lambda _m: None, _qos(), raw=True)
+    ws = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+    end = time.monotonic() + SUB_S
+    while time.monotonic() < end:
+        ws.clear_entities()
+        ws.add_subscription(sub.handle)
+        ws.wait(int(0.1e9))
+        while sub.handle.take_message(RigCommand, True) is not None:
+            pass
+
+
+def publisher(n_readers: int, samples: int = 3000) -> dict:
+    import rclpy
+    from airspring_msgs.msg import RigCommand
+    from quarter_car_sim.cdr import LoopCodec
+    from rclpy.node import Node
+
+    procs = [subprocess.Popen([sys.executable, __file__, "--reader"]) for _ in range(n_readers)]
+    try:
+        rclpy.init()
+        node = Node("bench_publisher")
+        pub = node.create_publisher(RigCommand, "bench", _qos())
+        end = time.monotonic() + 5.0
+        while pub.get_subscription_count() < n_readers and time.monotonic() < end:
+            time.sleep(0.05)
+        time.sleep(0.5)
+        codec = LoopCodec(RigCommand)
+        ts = []
+        for k in range(samples):
+            data = codec.encode(k, k * 1_000_000, z_set=0.0, dz_set=0.0)
+            t0 = time.perf_counter()
+            pub.publish(data)
+            ts.append(time.perf_counter() - t0)
+            time.sleep(0.0008)
+        rclpy.shutdown()
+    finally:
+        for p in procs:
+            p.wait(timeout=SUB_S + 10)
+    return {"readers": n_readers, "median_us": round(statistics.median(ts) * 1e6, 1),
+            "mean_us": round(statistics.mean(ts) * 1e6, 1)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--reader", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--readers", type=int, nargs="+", default=[0, 1, 3])
+    ap.add_argument("--cpu-latency", action="store_true",
+                    help="hold a 0 us /dev/cpu_dma_latency request while measuring")
+    args = ap.parse_args()
+    if args.reader:
+        reader()
+        return
+    from hil_tools.orchestrator import CpuLatencyRequest
+
+    req = CpuLatencyRequest(args.cpu_latency)
+    try:
+        for n in args.readers:
+            # each count in a fresh process (rclpy is initialised once per process)
+            out = subprocess.run([sys.executable, "-c",
+                                  "import json, sys; sys.path.insert(0, %r); import publish_bench"
+                                  " as b; print(json.dumps(b.publisher(%d)))"
+                                  % (os.path.dirname(os.path.abspath(__file__)), n)],
+                                 capture_output=True, text=True, check=True)
+            row = json.loads(out.stdout.strip().splitlines()[-1])
+            row["cpu_dma_latency"] = req.reason
+            print(json.dumps(row), flush=True)
+    finally:
+        req.release()
+
+
+if __name__ == "__main__":
+    main()
