@@ -107,29 +107,48 @@ def _profile(r: Run, window_s: float = 8.0) -> dict:
     return prof
 
 
+def _cpu_stat() -> list[int]:
+    """The machine's CPU time counters (/proc/stat: user nice system idle iowait irq softirq
+    steal), in clock ticks."""
+    return [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]]
+
+
 def run(name: str, overrides: list[str], out: Path, rt: int, cpu_latency: bool = True,
         profile: float = 0.0) -> dict:
     sc = apply_overrides(named(name), overrides)
     t0 = time.monotonic()
     r = Run(sc, out, rt_priority=rt, progress=False, cpu_latency=cpu_latency)
     box: dict = {}
+    stat0 = _cpu_stat()
     th = threading.Thread(target=lambda: box.setdefault("res", r.execute()))
     th.start()
     prof = _profile(r, profile) if profile else None
     th.join()
+    stat1 = _cpu_stat()
     res = box["res"]
     wall = time.monotonic() - t0
+    d_stat = [b - a for a, b in zip(stat0, stat1)]
+    cpu = {"busy_s": round((d_stat[0] + d_stat[1] + d_stat[2] + d_stat[5] + d_stat[6]) / HZ, 1),
+           "steal_s": round(d_stat[7] / HZ, 2), "wall_s": round(wall, 1)}
     timing = json.loads((out / "timing.json").read_text())
     bag = read_topics(out)
     late = {}
     overruns = {}
+    last: dict = {}
     for d in bag.diagnostics:
         late[d["name"]] = max(late.get(d["name"], 0), int(d.get("late_inputs", 0)))
         overruns[d["name"]] = max(overruns.get(d["name"], 0), int(d.get("overruns", 0)))
+        last[d["name"]] = d
+    release = {n: {q: float(d[f"release_{q}_us"]) for q in ("p50", "p99", "max")}
+               for n, d in last.items() if "release_p50_us" in d}
+    plant = last.get("/plant", {})
+    loop = ({q: float(plant[f"loop_latency_{q}_us"]) for q in ("p50", "p99", "max")}
+            if "loop_latency_p50_us" in plant else None)
     manifest = json.loads((out / "manifest.json").read_text())
     return {"scenario": sc.name, "overrides": overrides, "status": res.status,
             "wall_incl_startup_s": round(wall, 1), "timing": timing,
-            "node_late_inputs": late, "node_overruns": overruns,
+            "node_late_inputs": late, "node_overruns": overruns, "cpu": cpu,
+            "release_us": release, "plant_loop_latency_us": loop,
             "rt_priority": manifest["rt_priority"],
             "cpu_dma_latency": manifest["cpu_dma_latency"], "profile": prof}
 
@@ -206,11 +225,21 @@ def main() -> None:
         f"* clock overruns (a /clock more than 1 ms late): {t['clock_overruns']}",
         f"* node overruns: {r['node_overruns']}",
         f"* late inputs per node: {r['node_late_inputs']}",
-        f"* clock period jitter |T - 1 ms| [us]: p50 {t['jitter_us']['p50']:.0f}, "
-        f"p99 {t['jitter_us']['p99']:.0f}, max {t['jitter_us']['max']:.0f}",
-        f"* loop latency rig/command k -> rig/feedback k+1 [us]: "
-        f"p50 {t['loop_latency_us']['p50']:.0f}, p99 {t['loop_latency_us']['p99']:.0f}, "
-        f"max {t['loop_latency_us']['max']:.0f}", "",
+        "* release delay of each node (start of computing sample k minus its due time "
+        "epoch + k x 1 ms) [us], p50 / p99 / max: " + "; ".join(
+            f"{n.strip('/')} {v['p50']:.0f} / {v['p99']:.0f} / {v['max']:.0f}"
+            for n, v in r["release_us"].items()),
+        "* loop latency rig/command k -> rig/feedback k+1 on the plant's clock [us]: " + (
+            f"p50 {r['plant_loop_latency_us']['p50']:.0f}, "
+            f"p99 {r['plant_loop_latency_us']['p99']:.0f}, "
+            f"max {r['plant_loop_latency_us']['max']:.0f}" if r["plant_loop_latency_us"]
+            else "not reported"),
+        f"* the recorder's /clock pacing (every {r['timing'].get('clock_stride', 5)} samples), "
+        f"jitter [us]: p50 {t['jitter_us']['p50']:.0f}, p99 {t['jitter_us']['p99']:.0f}, "
+        f"max {t['jitter_us']['max']:.0f}",
+        f"* the machine during the run (/proc/stat): {r['cpu']['busy_s']} CPU-seconds busy and "
+        f"{r['cpu']['steal_s']} s stolen by the host in {r['cpu']['wall_s']} s of wall time "
+        "(2 vCPUs)", "",
         "## One Fast DDS publish (bench/publish_bench.py)", "",
         "Reliable, transient local, keep-last 1000, one rclpy process to N reader processes, "
         "the publisher sleeping 0.8 ms between samples as a node does.", "",
@@ -234,11 +263,18 @@ def main() -> None:
         "and not kept: best-effort QoS, UDP instead of shared memory, asynchronous publishing, "
         "a history depth of 100, Fast DDS heartbeat tuning by XML profile, lookahead 20, the "
         "recorder at a higher priority than the nodes (it then woke for every message: 0.7x). "
-        "Real time at 1 kHz needs about as much CPU per sample as lockstep, which leaves no margin "
-        "on two cores: samples arrive in bursts, inputs are late and the pacing wake-up of the "
-        "recorder (a timed wait in Python) waits behind running threads. The recorder also "
-        "writes the bag in its loop (about 8 us per message with rosbags) and closes an MCAP "
-        "chunk every 0.25 s (1-2 ms).",
+        "Real time: the nodes pace themselves by the wall clock (time-triggered from the "
+        "epoch that /clock gives them), so /clock is delivered only every 5 samples. All "
+        "five are due at the same instant and queue on two cores, hence the release delays at "
+        "the median. The tails come from two things this code cannot remove: the graph needs "
+        "more CPU per sample in real time than in lockstep (every wake-up is a separate, cold "
+        "event, where lockstep batches), and the host takes the vCPUs away for tens of "
+        "milliseconds at a time (the steal time above; a node's compute() was seen taking "
+        "30-40 ms, which is the process not running). A sample the recorder could not keep "
+        "up with is still recorded (reliable, keep-last 1000); with the recorder below the "
+        "nodes' priority it fell behind and the writers' publish stalled for 40-60 ms, so it "
+        "runs at their priority. The recorder also writes the bag in its loop (about 8 us per "
+        "message with rosbags) and closes an MCAP chunk every 0.25 s (1-2 ms).",
     ]
     old = (HERE / "RESULTS.md").read_text() if (HERE / "RESULTS.md").exists() else ""
     tail = old[old.index("\n## Long bag"):] if "\n## Long bag" in old else ""

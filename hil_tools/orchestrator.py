@@ -38,6 +38,7 @@ from .scenario import NODES, Scenario
 ROOT = Path(__file__).resolve().parents[1]
 INT_WAIT_S = 3.0      # after SIGINT, before SIGTERM
 KILL_AFTER_S = 2.0    # after SIGTERM, before SIGKILL
+WALL_PER_SIM_S = 10.0  # a run is stopped as hung after this much wall time per sim second
 DOMAIN_RANGE = range(1, 101)
 
 
@@ -291,12 +292,16 @@ class Run:
             for name, (pkg, exe) in NODES.items():
                 self._start(name, pkg, exe, {**self.sc.node_parameters(name), "rt_priority": rt},
                             env)
-            # /clock in steps of half the smallest lookahead: never holds a node back, and
-            # cuts the /clock deliveries (lockstep only; real time is paced every sample)
+            # /clock in steps of half the smallest lookahead: in lockstep it never holds a
+            # node back; in real time the nodes pace themselves by the wall clock and need
+            # /clock only for their epoch. Either way it cuts the /clock deliveries.
             lookahead = min(int(self.sc.node_parameters(n).get("lookahead_ticks", 10))
                             for n in NODES)
             clock_params = {"clock_mode": self.sc.clock_mode, "mode": self.sc.mode,
                             "clock_stride_ticks": max(1, lookahead // 2),
+                            # the nodes' priority: below them the recorder lags behind,
+                            # and the readers' backlog then stalls the writers' publish
+                            # (measured: 40-60 ms stalls in real time)
                             "rt_priority": rt,
                             "duration_s": float(self.sc.duration_s),
                             "bag_path": str(self.out / "bag"),
@@ -327,9 +332,18 @@ class Run:
         last_line = ""
         last_print = 0.0
         tty = sys.stderr.isatty()
+        # a backstop for a graph that neither finishes nor fails (sim_clock has its own stall
+        # timeout; this catches a recorder starved or hung beyond it)
+        limit_s = self.wait_timeout_s + 60.0 + WALL_PER_SIM_S * self.sc.duration_s
+        deadline = time.monotonic() + limit_s
         while True:
             if self._stop_requested:
                 return "failed", "interrupted by a signal to the orchestrator"
+            if time.monotonic() > deadline:
+                return "failed", (f"the run took longer than {limit_s:.0f} s of wall time "
+                                  f"({WALL_PER_SIM_S:.0f} s per second of sim time, plus "
+                                  f"start-up); stopped. sim_clock's last output:\n"
+                                  f"{_tail(clock.log)}")
             rc = clock.popen.poll()
             for p in self.procs:
                 if p is not clock and p.popen.poll() is not None and self.node_died is None:

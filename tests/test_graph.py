@@ -163,3 +163,35 @@ def test_emergency_stop_topic_stops_the_rig(tmp_path: Path) -> None:
     assert fault[first] == 5                                   # FAULT_EMERGENCY_STOP
     assert status[-1] == 3 and z[-1] == 0.0                    # stopped at zero compression
     assert np.all(status[first:] != 0)                         # latched
+
+
+def test_realtime_mode_is_paced_by_the_wall_clock_and_records_every_sample(
+        tmp_path: Path) -> None:
+    """Real time: the nodes pace themselves by the wall clock (never faster than real time),
+    every sample still reaches the bag, and every node reports its release delay, overruns and
+    late inputs; the plant reports the set-point -> force loop latency on its own clock, which
+    in real time cannot be shorter than the bridge's wait for its next due sample."""
+    sc = apply_overrides(named("bump-preview-hil"), ["duration_s=2.0", "clock_mode=realtime"])
+    result = Run(sc, tmp_path / "run", progress=False).execute()
+    assert result.ok, result.reason
+    timing = json.loads((tmp_path / "run" / "timing.json").read_text())
+    assert timing["clock_mode"] == "realtime"
+    assert timing["wall_time_s"] >= 0.95 * timing["sim_time_s"]
+    bag = read_topics(tmp_path / "run")
+    report = tick_report(bag, sc.n_ticks)
+    assert all(r["missing"] == 0 for r in report.values()), report
+    last: dict = {}
+    for d in bag.diagnostics:
+        last[d["name"]] = d
+    assert set(last) == {"/road_preview", "/plant", "/controller", "/actuator_valve", "/bridge"}
+    for name, d in last.items():
+        assert d["clock_mode"] == "realtime", name
+        assert int(d["tick"]) > 0, name     # (the last report before the recorder stopped)
+        for key in ("release_p50_us", "release_p99_us", "release_max_us", "overruns",
+                    "late_inputs"):
+            assert key in d, (name, key)
+        assert 0.0 <= float(d["release_p50_us"]) <= float(d["release_max_us"])
+    assert int(last["/road_preview"]["late_inputs"]) == 0          # it has no inputs
+    plant = last["/plant"]
+    assert int(plant["loop_latency_n"]) > 100
+    assert 300.0 <= float(plant["loop_latency_p50_us"]) <= float(plant["loop_latency_max_us"])

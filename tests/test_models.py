@@ -274,3 +274,21 @@ def test_rig_travel_limit_trips_and_clips() -> None:
     out = rig.step(RigInputs(0.09, 0, 0.0, 0.0, False, False))
     assert out.fault.name == "TRAVEL_LIMIT" and out.status is RigStatus.SAFE_HOLD
     assert abs(out.z_meas) <= 0.070
+
+
+def test_histogram_percentiles_against_numpy() -> None:
+    from quarter_car_sim.ticks import Histogram
+
+    rng = np.random.default_rng(3)
+    x = rng.exponential(200e-6, size=50_000)
+    x[:10] = [0.2, 0.0, 1e-7, 0.049, 0.051, 3e-3, 4e-3, 5e-3, 6e-3, 0.1]  # overflow and edges
+    h = Histogram(bin_s=5e-6, limit_s=0.05)
+    for v in x:
+        h.add(float(v))
+    assert h.n == x.size and h.max == x.max() and h.min == x.min()
+    for q in (50, 90, 99, 99.9):
+        # a bin's upper edge: never below the true percentile, at most one bin above
+        exact = float(np.percentile(x, q, method="inverted_cdf"))
+        assert exact <= h.percentile(q) <= exact + 5e-6, q
+    assert h.percentile(100) == x.max()
+    assert Histogram().percentile(50) == 0.0

@@ -16,9 +16,15 @@ When a node may compute sample k (README, "Timing"):
   silent for ``input_timeout_s`` of wall time (plus a start-up grace before its first sample):
   it is then marked missing and not waited for again until it speaks; the samples it misses
   are counted as late and age towards the watchdog.
-* ``realtime``: when ``/clock`` (paced at 1 kHz by the sim_clock node) reaches k; inputs that
-  have not brought sample k-1 by then are used at their newest older sample and counted late.
-  Reaching k while k-1 is still pending is an overrun.
+* ``realtime``: when the wall clock reaches the time of sample k, ``epoch + k dt`` on
+  CLOCK_MONOTONIC (time-triggered, as the boards of a dSPACE system share one clock). The
+  epoch is the wall time of ``/clock`` 0, estimated from every ``/clock`` received as
+  ``t_received - tick dt`` (the smallest such value: the one with the least delivery delay),
+  so /clock is needed only now and then (the sim_clock publishes it every
+  ``clock_stride_ticks``), not once per sample per node. Inputs that have not brought sample
+  k-1 by then are used at their newest older sample and counted late; computing k after k+1
+  was due is an overrun; the delay from the due time to the start of the computation is
+  reported as the release delay.
 """
 from __future__ import annotations
 
@@ -41,7 +47,7 @@ from rosgraph_msgs.msg import Clock
 
 from .cdr import LoopCodec
 from .models import SAMPLE_TIME_S, ParameterError
-from .ticks import RunningStats, TickInput
+from .ticks import Histogram, RunningStats, TickInput
 
 #: The loop topics: reliable (a lost sample would break the lockstep and the bag), keep-last
 #: 1000 (1 s): far above the lookahead, so that a reader a few ticks behind loses nothing,
@@ -206,6 +212,10 @@ class GraphNode(DeclareMixin, Node):
         self._started = False
         self.clock_tick = -1
         self.next_tick = 0
+        self.dt_ns = int(round(self.dt * 1e9))
+        # realtime: the estimated CLOCK_MONOTONIC time of /clock 0 [ns]
+        self._epoch_ns: int | None = None
+        self.release_delay = Histogram()
         self._wait_started = time.monotonic()
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DIAG_QOS)
         self.pub_events = self.create_publisher(DiagnosticStatus, "events", EVENT_QOS)
@@ -245,6 +255,10 @@ class GraphNode(DeclareMixin, Node):
 
     def _on_clock(self, tick: int) -> None:
         self.clock_tick = max(self.clock_tick, tick)
+        if self.clock_mode == "realtime":
+            epoch = time.monotonic_ns() - tick * self.dt_ns
+            if self._epoch_ns is None or epoch < self._epoch_ns:
+                self._epoch_ns = epoch
         if not self._started:
             self._started = True
             self._wait_started = time.monotonic()
@@ -280,7 +294,20 @@ class GraphNode(DeclareMixin, Node):
             "overruns": self.overruns,
             "late_inputs": sum(i.tick_input.late for i in self._inputs),
             **late,
+            **self.release_values(),
+            **self.extra_timing(),
         }
+
+    def release_values(self) -> dict[str, Any]:
+        if self.clock_mode != "realtime" or not self.release_delay.n:
+            return {}
+        return {"release_p50_us": round(self.release_delay.percentile(50) * 1e6, 1),
+                "release_p99_us": round(self.release_delay.percentile(99) * 1e6, 1),
+                "release_max_us": round(self.release_delay.max * 1e6, 1)}
+
+    def extra_timing(self) -> dict[str, Any]:
+        """More timing values of a node (published with its diagnostics)."""
+        return {}
 
     def _publish_diagnostics(self) -> None:
         st = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(),
@@ -299,7 +326,8 @@ class GraphNode(DeclareMixin, Node):
         if not self._started or 0 <= self.end_tick < k:
             return False
         if self.clock_mode == "realtime":
-            return self.clock_tick >= k
+            return (self._epoch_ns is not None
+                    and time.monotonic_ns() >= self._epoch_ns + k * self.dt_ns)
         if self.clock_tick < k - self.lookahead_ticks:
             return False
         waiting = [i for i in self._inputs if not i.missing and not i.tick_input.has(k - 1)]
@@ -383,6 +411,11 @@ class GraphNode(DeclareMixin, Node):
                     self._publish_diagnostics()
                     self._next_diag = now + self.diagnostics_period_s
                 timeout = self._next_diag - now
+                if (self._epoch_ns is not None and self.clock_mode == "realtime"
+                        and not 0 <= self.end_tick < self.next_tick):
+                    # the next sample's due time (the loop never waits past it)
+                    due = (self._epoch_ns + self.next_tick * self.dt_ns - time.monotonic_ns())
+                    timeout = min(timeout, max(due, 0) * 1e-9)
                 if self._waiting_for_inputs():
                     # wake up when the input deadline passes (never a busy loop: after the
                     # deadline _may_compute marks the inputs missing and restarts the wait)
@@ -444,8 +477,11 @@ class GraphNode(DeclareMixin, Node):
 
     def _run_compute(self, now: float) -> None:
         k = self.next_tick
-        if self.clock_mode == "realtime" and self.clock_tick > k:
-            self.overruns += 1
+        if self.clock_mode == "realtime" and self._epoch_ns is not None:
+            late_ns = time.monotonic_ns() - (self._epoch_ns + k * self.dt_ns)
+            self.release_delay.add(late_ns * 1e-9)
+            if late_ns >= self.dt_ns:
+                self.overruns += 1
         t0 = time.perf_counter()
         self.compute(k)
         t1 = time.perf_counter()

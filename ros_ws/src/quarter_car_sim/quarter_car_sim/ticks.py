@@ -7,6 +7,7 @@ late (the k-1 sample had not arrived and an older one was used).
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Generic, TypeVar
@@ -89,3 +90,38 @@ class RunningStats:
     @property
     def mean(self) -> float:
         return self.total / self.n if self.n else 0.0
+
+
+class Histogram:
+    """Whole-run distribution of a timing series [s] in fixed bins (``bin_s`` wide up to
+    ``limit_s``, one overflow bin): O(1) to add, O(bins) for a percentile, so it can be read in
+    the 1 ms loop without sorting anything. Percentiles are bin upper edges (resolution
+    ``bin_s``); the maximum is exact."""
+
+    def __init__(self, bin_s: float = 5e-6, limit_s: float = 0.05) -> None:
+        self.bin_s = bin_s
+        self.n_bins = int(round(limit_s / bin_s))
+        self.counts = [0] * (self.n_bins + 1)
+        self.n = 0
+        self.max = 0.0
+        self.min = math.inf
+
+    def add(self, x: float) -> None:
+        i = int(x / self.bin_s) if x > 0 else 0
+        self.counts[i if i < self.n_bins else self.n_bins] += 1
+        self.n += 1
+        if x > self.max:
+            self.max = x
+        if x < self.min:
+            self.min = x
+
+    def percentile(self, q: float) -> float:
+        if not self.n:
+            return 0.0
+        target = q / 100.0 * self.n
+        acc = 0
+        for i, c in enumerate(self.counts):
+            acc += c
+            if acc >= target and c:
+                return self.max if i == self.n_bins else min((i + 1) * self.bin_s, self.max)
+        return self.max

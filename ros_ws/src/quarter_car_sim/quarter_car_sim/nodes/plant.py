@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+import time
+from typing import Any
 
 from airspring_msgs.msg import (ActuatorState, QuarterCarState, RigCommand, RigFeedback,
                                 RoadPreview)
@@ -9,6 +11,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from ..cores import DDZ_B, DZ, DZ_B, DZ_W, F_STRUT, F_W, Z, Z_B, Z_W, PlantCore
 from ..graph_node import GraphNode, run_node
+from ..ticks import Histogram
 from ..models.quarter_car import QuarterCarParams, StrutMode
 
 
@@ -35,10 +38,28 @@ class PlantNode(GraphNode):
             self.force = self.add_input(ActuatorState, "actuator/state", 0.0,
                                         lambda m: (m.tick, m.delta_f_act))
         else:
-            self.force = self.add_input(RigFeedback, "rig/feedback", 0.0,
-                                        lambda m: (m.tick, m.f_meas - m.f_static))
+            self.force = self.add_input(RigFeedback, "rig/feedback", 0.0, self._on_feedback)
+        # hil: the loop latency from our set-point k to the rig's force k+1 that answers it,
+        # both ends on this process's clock (wall time of the publish, of the take)
+        self._cmd_sent: dict[int, float] = {}
+        self.loop_latency = Histogram()
         self.pub_state = self.create_loop_publisher(QuarterCarState, "quarter_car/state")
         self.pub_cmd = self.create_loop_publisher(RigCommand, "rig/command")
+
+    def _on_feedback(self, m: Any) -> tuple[int, float]:
+        sent = self._cmd_sent.pop(m.tick - 1, None)
+        if sent is not None:
+            self.loop_latency.add(time.monotonic() - sent)
+        return m.tick, m.f_meas - m.f_static
+
+    def extra_timing(self) -> dict[str, Any]:
+        if self.mode is StrutMode.INTERNAL or not self.loop_latency.n:
+            return {}
+        h = self.loop_latency
+        return {"loop_latency_p50_us": round(h.percentile(50) * 1e6, 1),
+                "loop_latency_p99_us": round(h.percentile(99) * 1e6, 1),
+                "loop_latency_max_us": round(h.max * 1e6, 1),
+                "loop_latency_n": h.n}
 
     def compute(self, k: int) -> None:
         road = self.road.select(k - 1)
@@ -52,6 +73,9 @@ class PlantNode(GraphNode):
         out = self.core.step(z_r, dz_r, f)
         y = out.y
         self.pub_cmd.publish(k, z_set=float(out.z_set), dz_set=float(out.dz_set))
+        if self.mode is not StrutMode.INTERNAL:
+            self._cmd_sent[k] = time.monotonic()
+            self._cmd_sent.pop(k - 1000, None)      # answers that never came
         self.pub_state.publish(
             k, z_b=float(y[Z_B]), dz_b=float(y[DZ_B]), ddz_b=float(y[DDZ_B]), z_w=float(y[Z_W]),
             dz_w=float(y[DZ_W]), z=float(y[Z]), dz=float(y[DZ]), f_w=float(y[F_W]),

@@ -5,9 +5,11 @@
   ``clock_stride_ticks`` s > 1 it publishes only when /clock can advance by s samples (and at
   the end): the nodes run up to their lookahead ahead of /clock anyway, so this changes no
   value, only the number of /clock deliveries (5 per sample with s = 1).
-* ``realtime``: publishes ``/clock`` every 1 ms of wall time (the pacing of the paper's dSPACE),
-  whatever the nodes do; it measures its own period jitter and the loop latency from the
-  plant's set-point (rig/command k) to the force that answers it (rig/feedback k+1).
+* ``realtime``: publishes ``/clock`` = k dt at wall time ``start + k dt``, whatever the nodes
+  do, every ``clock_stride_ticks`` samples; the nodes pace themselves by the wall clock from
+  the epoch these messages give them (graph_node). It measures its own pacing jitter and, as
+  received here, the loop latency from the plant's set-point (rig/command k) to the force that
+  answers it (rig/feedback k+1); the plant measures the same latency on its own clock.
 
 It records every topic of the graph (serialized, as received, no deserialization) into one
 rosbag2 bag in MCAP storage with the message definitions embedded, log time = sim time of the
@@ -124,8 +126,8 @@ class SimClockNode(DeclareMixin, Node):
             "rt_priority", 0, "SCHED_FIFO priority of the process during the run (0: off)",
             "", 0, 98)
         self.clock_stride = self.declare_int(
-            "clock_stride_ticks", 1, "lockstep: /clock advances in steps of this many samples "
-            "(fewer deliveries per sample); must not exceed the nodes' lookahead_ticks "
+            "clock_stride_ticks", 1, "/clock advances in steps of this many samples (fewer "
+            "deliveries per sample); lockstep: must not exceed the nodes' lookahead_ticks "
             "(the orchestrator passes half of it)", "samples", 1, 50)
         self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         self.subs = []
@@ -278,7 +280,10 @@ class SimClockNode(DeclareMixin, Node):
             if done >= self.n_ticks:
                 break
             if realtime:
-                k_next = self.clock + 1
+                # the next stride, the last one cut at the end (after it, nothing more)
+                k_next = min(self.clock + self.clock_stride, self.n_ticks)
+                if k_next <= self.clock:
+                    k_next = self.n_ticks + 1
                 deadline = t_start + k_next * self.dt
                 now = time.perf_counter()
                 if k_next <= self.n_ticks and now >= deadline:
@@ -345,7 +350,8 @@ class SimClockNode(DeclareMixin, Node):
             "sim_time_s": sim, "wall_time_s": wall,
             "real_time_factor": sim / wall if wall and math.isfinite(wall) else None,
             "received": self.counts, "gaps": self.gaps, "last_tick": self.last_tick,
-            "clock_overruns": self.overruns, "missing_topics": sorted(self.missing),
+            "clock_overruns": self.overruns, "clock_stride": self.clock_stride,
+            "missing_topics": sorted(self.missing),
             "missing_topic_events": self.missing_events,
         }
         us = 1e6
@@ -353,7 +359,9 @@ class SimClockNode(DeclareMixin, Node):
             data["period_us"] = {"p50": self.period.percentile(50) * us,
                                  "p99": self.period.percentile(99) * us,
                                  "max": self.period.max * us}
-            jit = [abs(p - self.dt) for p in self.period._recent]
+            # the nominal period: one stride of samples in real time, as paced
+            nominal = self.dt * (self.clock_stride if self.clock_mode == "realtime" else 1)
+            jit = [abs(p - nominal) for p in self.period._recent]
             jit.sort()
             data["jitter_us"] = {"p50": jit[len(jit) // 2] * us,
                                  "p99": jit[int(0.99 * (len(jit) - 1))] * us,
