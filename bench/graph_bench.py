@@ -173,6 +173,10 @@ def main() -> None:
         base = [f"duration_s={lock_s + 5}", "transient_s=5"]
         results["lockstep_fifo"] = run("stochastic-preview-hil", base, tmp_p / "ls_fifo", 20,
                                        profile=2.0 if args.quick else 8.0)
+        # the same run twice more: this VM's speed varies from minute to minute
+        results["lockstep_repeats"] = [
+            run("stochastic-preview-hil", base, tmp_p / f"ls_rep{i}", 20)["timing"]
+            ["real_time_factor"] for i in range(2)]
         results["lockstep_fifo_halt"] = run("stochastic-preview-hil", base, tmp_p / "ls_halt",
                                             20, cpu_latency=False)
         results["lockstep_plain"] = run("stochastic-preview-hil", base, tmp_p / "ls_plain", 0,
@@ -213,6 +217,8 @@ def main() -> None:
         "---|---|---",
         f"SCHED_FIFO, CPU latency request 0 us (the orchestrator's default; {f['cpu_dma_latency']}) "
         f"| {rtf(f)} | {f['wall_incl_startup_s']} s",
+        "the same, run twice more right after | " + " and ".join(
+            f"{x:.2f}" for x in results["lockstep_repeats"]) + " | ",
         f"SCHED_FIFO, idle CPUs halt (`--cpu-idle`) | {rtf(h)} | {h['wall_incl_startup_s']} s",
         f"normal scheduling, idle CPUs halt | {rtf(p)} | {p['wall_incl_startup_s']} s", "",
         f"CPU time per sample in the first run ({prof['samples']} samples measured; "
