@@ -195,3 +195,36 @@ def test_realtime_mode_is_paced_by_the_wall_clock_and_records_every_sample(
     plant = last["/plant"]
     assert int(plant["loop_latency_n"]) > 100
     assert 300.0 <= float(plant["loop_latency_p50_us"]) <= float(plant["loop_latency_max_us"])
+
+
+def test_realtime_catch_up_after_a_stall_drops_and_counts_the_stale_samples(
+        tmp_path: Path) -> None:
+    """With ``catchup_ticks`` set, a node stopped for 300 ms (SIGSTOP, then SIGCONT) computes
+    the samples it missed without publishing them: the event says so, the bag is missing them,
+    and its readers count them as late inputs instead of receiving a burst of stale samples."""
+    sc = apply_overrides(named("stochastic-passive-hil"),
+                         ["duration_s=4.0", "transient_s=0.0", "clock_mode=realtime",
+                          "controller.catchup_ticks=5"])
+    run = Run(sc, tmp_path / "run", progress=False)
+    th, box = run_in_thread(run)
+    wait_progress(run)
+    ctrl = next(p for p in run.procs if p.name == "controller")
+    (pid,) = _children(ctrl.popen.pid)
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        import time
+        time.sleep(0.3)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    th.join(timeout=120)
+    assert box["result"].ok, box["result"].reason
+    bag = read_topics(tmp_path / "run")
+    report = tick_report(bag, sc.n_ticks)
+    assert report["actuator/command"]["missing"] >= 200, report["actuator/command"]
+    assert any(e["key"] == "catching_up" and "controller" in e.get("name", "")
+               for e in bag.events), bag.events
+    last: dict = {}
+    for d in bag.diagnostics:
+        last[d["name"]] = d
+    assert int(last["/controller"]["dropped_outputs"]) >= 200
+    assert int(last["/actuator_valve"]["late_inputs"]) >= 200

@@ -106,9 +106,15 @@ class LoopPublisher:
         self.publisher = publisher
         self.codec = codec
         self.dt_ns = int(round(dt * 1e9))
+        #: set by the node while it catches up in real time: samples computed, not sent
+        self.hold = False
+        self.dropped = 0
 
     def publish(self, tick: int, **fields: Any) -> None:
         """Sample ``tick`` (stamp ``tick * dt``) with every scalar field given by name."""
+        if self.hold:
+            self.dropped += 1
+            return
         self.publisher.publish(self.codec.encode(tick, tick * self.dt_ns, **fields))
 
 
@@ -196,6 +202,12 @@ class GraphNode(DeclareMixin, Node):
         self.lookahead_ticks = self.declare_int(
             "lookahead_ticks", 10, "lockstep: samples a /clock-gated node may run ahead of "
             "/clock", "samples", 1, 50)
+        self.catchup_ticks = self.declare_int(
+            "catchup_ticks", 100_000, "realtime: a node this many samples or more behind its due "
+            "time (after a stall) computes the missed samples without publishing them, so that "
+            "its readers get the current one at once instead of a burst of stale ones; the "
+            "samples not sent are counted (dropped_outputs) and are missing in the bag; "
+            "100000 (default): never, every sample is sent", "samples", 1, 100_000)
         self.diagnostics_period_s = self.declare_float(
             "diagnostics_period_s", 1.0, "period of the timing report on 'diagnostics'", "s",
             0.05, 60.0)
@@ -206,6 +218,7 @@ class GraphNode(DeclareMixin, Node):
             "end_tick", -1, "stop computing after this sample (-1: run until shut down)",
             "samples", -1, 2**62)
         self._inputs: list[_Input] = []
+        self._loop_pubs: list[LoopPublisher] = []
         self._aux: list[tuple[Any, Callable[[Any], None]]] = []
         # Every node waits for the first /clock before computing sample 0, so that no output is
         # published before the sim_clock node has seen the whole graph matched.
@@ -216,6 +229,7 @@ class GraphNode(DeclareMixin, Node):
         # realtime: the estimated CLOCK_MONOTONIC time of /clock 0 [ns]
         self._epoch_ns: int | None = None
         self.release_delay = Histogram()
+        self._holding = False
         self._wait_started = time.monotonic()
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DIAG_QOS)
         self.pub_events = self.create_publisher(DiagnosticStatus, "events", EVENT_QOS)
@@ -244,8 +258,10 @@ class GraphNode(DeclareMixin, Node):
     def create_loop_publisher(self, msg_type: Any, topic: str,
                               qos: QoSProfile = LOOP_QOS) -> LoopPublisher:
         """A publisher of a loop topic that takes the fields by name."""
-        return LoopPublisher(self.create_publisher(msg_type, topic, qos), LoopCodec(msg_type),
-                             self.dt)
+        pub = LoopPublisher(self.create_publisher(msg_type, topic, qos), LoopCodec(msg_type),
+                            self.dt)
+        self._loop_pubs.append(pub)
+        return pub
 
     def add_aux_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None],
                              qos: QoSProfile = EVENT_QOS) -> None:
@@ -292,6 +308,7 @@ class GraphNode(DeclareMixin, Node):
             "period_p99_us": round(self.period.percentile(99) * 1e6, 1),
             "period_max_us": round(self.period.max * 1e6, 1),
             "overruns": self.overruns,
+            "dropped_outputs": sum(p.dropped for p in self._loop_pubs),
             "late_inputs": sum(i.tick_input.late for i in self._inputs),
             **late,
             **self.release_values(),
@@ -477,11 +494,22 @@ class GraphNode(DeclareMixin, Node):
 
     def _run_compute(self, now: float) -> None:
         k = self.next_tick
+        hold = False
         if self.clock_mode == "realtime" and self._epoch_ns is not None:
             late_ns = time.monotonic_ns() - (self._epoch_ns + k * self.dt_ns)
             self.release_delay.add(late_ns * 1e-9)
             if late_ns >= self.dt_ns:
                 self.overruns += 1
+            if late_ns >= self.catchup_ticks * self.dt_ns:
+                hold = True
+                self.event("catching_up", DiagnosticStatus.WARN,
+                           f"{late_ns * 1e-6:.1f} ms behind the wall clock: computing the "
+                           "missed samples without publishing them (counted as "
+                           "dropped_outputs)", k)
+        if hold != self._holding:
+            self._holding = hold
+            for pub in self._loop_pubs:
+                pub.hold = hold
         t0 = time.perf_counter()
         self.compute(k)
         t1 = time.perf_counter()

@@ -73,7 +73,7 @@ class PlantNode(GraphNode):
         out = self.core.step(z_r, dz_r, f)
         y = out.y
         self.pub_cmd.publish(k, z_set=float(out.z_set), dz_set=float(out.dz_set))
-        if self.mode is not StrutMode.INTERNAL:
+        if self.mode is not StrutMode.INTERNAL and not self.pub_cmd.hold:
             self._cmd_sent[k] = time.monotonic()
             self._cmd_sent.pop(k - 1000, None)      # answers that never came
         self.pub_state.publish(
