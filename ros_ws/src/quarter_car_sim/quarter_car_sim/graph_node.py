@@ -524,9 +524,9 @@ class GraphNode(DeclareMixin, Node):
 def apply_realtime(priority: int, logger: Any) -> bool:
     """Run every thread of this process (the node's and Fast DDS's) under SCHED_FIFO.
 
-    Measured here: lockstep 0.74x real time instead of 0.42x (bench/RESULTS.md), because a
-    woken node no longer waits behind other runnable threads. Needs CAP_SYS_NICE (root); without it a warning is logged and the node
-    runs as before. The loop never spins (it blocks in the wait set), so a FIFO node cannot
+    Measured here (bench/RESULTS.md, idle CPUs halting): lockstep about twice as fast as with
+    normal scheduling, because a woken node no longer waits behind other runnable threads.
+    Needs CAP_SYS_NICE (root); without it a warning is logged and the node runs as before. The loop never spins (it blocks in the wait set), so a FIFO node cannot
     starve the machine; the kernel's RT throttling (sched_rt_runtime_us) remains the backstop.
     """
     import os
