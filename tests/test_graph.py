@@ -61,8 +61,10 @@ def test_two_runs_with_the_same_seed_are_identical(tmp_path: Path) -> None:
 
 def test_watchdog_brings_the_rig_to_its_safe_state_when_the_controller_dies(
         tmp_path: Path) -> None:
+    # long enough that the kill lands mid-run even when this (normally scheduled) test process
+    # gets little CPU beside the SCHED_FIFO graph, which runs at about 2x real time
     sc = apply_overrides(named("stochastic-skyhook-hil"),
-                         ["duration_s=4.0", "transient_s=0.0", "bridge.hold_ticks=100",
+                         ["duration_s=12.0", "transient_s=0.0", "bridge.hold_ticks=100",
                           "bridge.ramp_speed_mps=0.05"])
     run = Run(sc, tmp_path / "run", progress=False, stop_on_node_exit=False)
     th, box = run_in_thread(run)
@@ -125,7 +127,7 @@ def test_emergency_stop_topic_stops_the_rig(tmp_path: Path) -> None:
     from hil_tools.orchestrator import DomainLease, ros_env
 
     sc = apply_overrides(named("stochastic-passive-hil"),
-                         ["duration_s=6.0", "transient_s=0.0", "bridge.hold_ticks=50",
+                         ["duration_s=15.0", "transient_s=0.0", "bridge.hold_ticks=50",
                           "bridge.ramp_speed_mps=0.05"])
     # the button is up (and discovering) before the graph starts, so that pressing it once the
     # run is under way is a single matched publish, not a process start racing the run
