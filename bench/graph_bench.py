@@ -164,6 +164,8 @@ def publish_costs(cpu_latency: bool) -> list[dict]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
+    ap.add_argument("--keep-other-sections", action="store_true",
+                    help="keep the sections the other benches appended to RESULTS.md")
     args = ap.parse_args()
     lock_s, rt_s = (5, 10) if args.quick else (20, 60)
     results: dict = {"host": {"cpus": __import__("os").cpu_count(),
@@ -261,7 +263,8 @@ def main() -> None:
         "notification per reader), in the wait-set wake-up and take, and in Python glue; the "
         "models themselves take 5-12 us per sample (PlantCore, ActuatorCore). Measured fixes, "
         "each in the code: messages taken and published as CDR bytes instead of rclpy message "
-        "objects (a take costs about 2 us instead of 19 us); /clock in strides of half the "
+        "objects (a take and decode 3-5 us instead of 12-18 us, bench/codec_bench.py); /clock in "
+        "strides of half the "
         "lookahead in lockstep (5 deliveries per sample before); parameter services served by a "
         "thread of their own, not in the loop's wait set; SCHED_FIFO; and, the largest, the 0 us "
         "CPU latency request: this VM's cpuidle driver (haltpoll) halts an idle vCPU, and the "
@@ -276,14 +279,17 @@ def main() -> None:
         "more CPU per sample in real time than in lockstep (every wake-up is a separate, cold "
         "event, where lockstep batches), and the host takes the vCPUs away for tens of "
         "milliseconds at a time (the steal time above; a node's compute() was seen taking "
-        "30-40 ms, which is the process not running). A sample the recorder could not keep "
-        "up with is still recorded (reliable, keep-last 1000); with the recorder below the "
+        "30-40 ms, which is the process not running). A recorder up to 1000 samples "
+        "behind still records every sample (reliable, keep-last 1000); with the recorder below the "
         "nodes' priority it fell behind and the writers' publish stalled for 40-60 ms, so it "
         "runs at their priority. The recorder also writes the bag in its loop (about 8 us per "
         "message with rosbags) and closes an MCAP chunk every 0.25 s (1-2 ms).",
     ]
+    # bench/run_bench appends the other sections after this; run alone, keep the old ones
     old = (HERE / "RESULTS.md").read_text() if (HERE / "RESULTS.md").exists() else ""
-    tail = old[old.index("\n## Long bag"):] if "\n## Long bag" in old else ""
+    tail = ""
+    if args.keep_other_sections and "\n## Long bag" in old:
+        tail = old[old.index("\n## Long bag"):]
     (HERE / "RESULTS.md").write_text("\n".join(lines) + "\n" + tail)
     print("\n".join(lines))
 

@@ -419,17 +419,13 @@ def write_report(out_dir: Path, runs: list[RunData], results: list[dict[str, Any
                 ax.plot(mo["wheel_load_std_rel"], mo["body_acc_std_mps2"], mk, ms=6, color="gray",
                         label=f"{r.scenario.controller} (model)")
         # Pareto lines of the design model (paper section 4), identified actuator
-        from suspension_controller.design import pareto
+        from suspension_controller.design import pareto, style_conflict_axes
         alphas = np.logspace(-1, 2.3, 6)
         for kind, style in (("free", "k-"), ("state", "k-."), ("skyhook", "kx:")):
             pts = pareto(kind, alphas)
             ax.plot([p.wheel_load_std_rel for p in pts], [p.body_acc_std_mps2 for p in pts],
                     style, lw=1, label=f"Pareto: {kind} (design model)")
-        ax.set_xlabel("sigma F_W / F_W0 [-]")
-        ax.set_ylabel("sigma ddz_B [m/s^2]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
-        ax.set_title("Conflict diagram (cf. paper Fig. 8)")
+        style_conflict_axes(ax, "Conflict diagram (cf. paper Fig. 8)")
         fig.tight_layout()
         figs.append(("Conflict diagram (Fig. 8)", "fig8_conflict.png"))
         fig.savefig(out_dir / figs[-1][1], dpi=110)

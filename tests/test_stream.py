@@ -105,3 +105,18 @@ def test_loop_codec_agrees_with_rclpy_both_ways(n_seq: int) -> None:
         LoopCodec(am.RigCommand).encode(1, 1, z_set=0.0, dz_set=0.0, zset=1.0)
     with pytest.raises(ValueError, match="too short"):
         LoopCodec(am.RigCommand).decode(b"\x00\x01\x00\x00")
+
+
+def test_clock_cdr_agrees_with_rclpy() -> None:
+    from quarter_car_sim.cdr import clock_stamp_ns, encode_clock
+    from rclpy.serialization import deserialize_message, serialize_message
+    from rosgraph_msgs.msg import Clock
+
+    for ns in (0, 999_999, 1_000_000, 12_345_000_000, 3_600_000_000_000):
+        back = deserialize_message(encode_clock(ns), Clock)
+        assert back.clock.sec * 10**9 + back.clock.nanosec == ns
+        m = Clock()
+        m.clock.sec, m.clock.nanosec = divmod(ns, 10**9)
+        assert clock_stamp_ns(serialize_message(m)) == ns
+    with pytest.raises(ValueError, match="too short"):
+        clock_stamp_ns(b"\x00\x01\x00\x00")

@@ -10,6 +10,9 @@ import struct
 from pathlib import Path
 from typing import Any
 
+#: encapsulation header of CDR little endian (XCDR1), options 0
+_CDR_LE = b"\x00\x01\x00\x00"
+
 #: (topic, type) of every loop topic, in the order of the loop.
 LOOP_TOPICS: tuple[tuple[str, str], ...] = (
     ("road/preview", "airspring_msgs/msg/RoadPreview"),
@@ -60,6 +63,24 @@ def airspring_types() -> dict[str, Any]:
     return types
 
 
+#: rosgraph_msgs/Clock after the encapsulation: builtin_interfaces/Time (int32 sec, uint32 ns)
+_CLOCK = {"<": struct.Struct("<iI"), ">": struct.Struct(">iI")}
+
+
+def encode_clock(stamp_ns: int) -> bytes:
+    """A serialized ``rosgraph_msgs/Clock`` (little endian) for ``stamp_ns`` of sim time."""
+    sec, nsec = divmod(stamp_ns, 1_000_000_000)
+    return _CDR_LE + _CLOCK["<"].pack(sec, nsec)
+
+
+def clock_stamp_ns(buf: bytes) -> int:
+    """The time of a serialized ``rosgraph_msgs/Clock`` [ns], without deserializing it."""
+    if len(buf) < 12:
+        raise ValueError(f"serialized Clock too short ({len(buf)} bytes)")
+    sec, nsec = _CLOCK["<" if buf[1] == 1 else ">"].unpack_from(buf, 4)
+    return sec * 1_000_000_000 + nsec
+
+
 #: rosidl field types of the loop messages -> (struct code, size = CDR alignment)
 _PRIMITIVES: dict[str, tuple[str, int]] = {
     "double": ("d", 8), "float": ("f", 4), "uint64": ("Q", 8), "int64": ("q", 8),
@@ -69,15 +90,14 @@ _PRIMITIVES: dict[str, tuple[str, int]] = {
 #: encapsulation (CDR little endian), stamp sec / nanosec, frame_id "" (length 1, the NUL),
 #: padding to the 8-aligned tick: 20 bytes in all, the tick at payload offset 16
 _HEAD = struct.Struct("<4siII B3x")
-_CDR_LE = b"\x00\x01\x00\x00"
 
 
 class LoopCodec:
     """CDR encoding and decoding of one loop message type without rclpy's message objects.
 
-    Measured here: taking a message as a Python object costs about 19 us and building plus
-    publishing one about 23 us, against about 2 us and 10 us as bytes (bench/RESULTS.md),
-    and the loop does this about 20 times per tick. The layout (XCDR1, what rmw_fastrtps writes
+    Measured here (``python bench/codec_bench.py``, in bench/RESULTS.md): taking a message as
+    a Python object costs several times as much as taking it as bytes and decoding it here, and
+    the loop takes and publishes about 20 messages per sample. The layout (XCDR1, what rmw_fastrtps writes
     and reads) is derived from the message class's field list, so it follows the .msg files; the
     tests check both directions against rclpy's own (de)serialization for every loop type. The
     bytes equal ``serialize_message``'s except that padding is zero here (Fast CDR leaves

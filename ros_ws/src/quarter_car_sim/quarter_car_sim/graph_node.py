@@ -5,8 +5,9 @@ Why not ``rclpy.spin``: the stock executors cost several hundred microseconds pe
 (measured: a 1-to-5 fan-out lockstep reached 294 ticks/s with ``SingleThreadedExecutor``), far
 from a 1 kHz loop. :class:`GraphNode` waits on one ``WaitSet`` holding its subscriptions and
 the SIGINT/SIGTERM guard condition (the parameter services are answered by a thread of their
-own), takes every ready message directly, and computes a tick as soon as it may. No busy polling: the only
-timeout is the next diagnostics report or an input deadline.
+own), takes every ready message directly, and computes a tick as soon as it may. No busy
+polling: the only timeouts are the next diagnostics report, an input deadline and (real time)
+the next sample's due time.
 
 When a node may compute sample k (README, "Timing"):
 
@@ -45,7 +46,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from rclpy.signals import SignalHandlerGuardCondition
 from rosgraph_msgs.msg import Clock
 
-from .cdr import LoopCodec
+from .cdr import LoopCodec, clock_stamp_ns
 from .models import SAMPLE_TIME_S, ParameterError
 from .ticks import Histogram, RunningStats, TickInput
 
@@ -79,15 +80,6 @@ def stamp_of(tick: int, dt: float = SAMPLE_TIME_S) -> TimeMsg:
     return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-_CLOCK = {"<": struct.Struct("<iI"), ">": struct.Struct(">iI")}
-
-
-def tick_of_clock_cdr(buf: bytes, dt: float = SAMPLE_TIME_S) -> int:
-    """The tick of a CDR-serialized ``rosgraph_msgs/Clock`` (taken as bytes: no message object)."""
-    if len(buf) < 12:
-        raise ValueError(f"serialized Clock too short ({len(buf)} bytes)")
-    sec, nsec = _CLOCK["<" if buf[1] == 1 else ">"].unpack_from(buf, 4)
-    return int(round((sec * 1_000_000_000 + nsec) / (dt * 1e9)))
 
 
 @dataclass
@@ -175,6 +167,11 @@ class DeclareMixin:
                                  f"of {choices}")
         return value
 
+    def declare_rt_priority(self) -> int:
+        """``rt_priority``: applied by :func:`apply_realtime` when the run starts."""
+        return self.declare_int("rt_priority", 0, "SCHED_FIFO priority of the process during "
+                                "the run (0: off)", "", 0, 98)
+
     def declare_bool(self, name: str, default: bool, description: str) -> bool:
         value = self.declare_parameter(name, default, self._descriptor(description, "")).value
         if not isinstance(value, bool):
@@ -211,9 +208,7 @@ class GraphNode(DeclareMixin, Node):
         self.diagnostics_period_s = self.declare_float(
             "diagnostics_period_s", 1.0, "period of the timing report on 'diagnostics'", "s",
             0.05, 60.0)
-        self.rt_priority = self.declare_int(
-            "rt_priority", 0, "SCHED_FIFO priority of the process during the run (0: off)",
-            "", 0, 98)
+        self.rt_priority = self.declare_rt_priority()
         self.end_tick = self.declare_int(
             "end_tick", -1, "stop computing after this sample (-1: run until shut down)",
             "samples", -1, 2**62)
@@ -461,7 +456,7 @@ class GraphNode(DeclareMixin, Node):
                         if info is None:
                             break
                         try:
-                            self._on_clock(tick_of_clock_cdr(info[0], self.dt))
+                            self._on_clock(round(clock_stamp_ns(info[0]) / self.dt_ns))
                         except (ValueError, struct.error) as exc:
                             self.event("undecodable:/clock", DiagnosticStatus.ERROR,
                                        f"dropped an undecodable /clock message: {exc}",
@@ -526,8 +521,9 @@ def apply_realtime(priority: int, logger: Any) -> bool:
 
     Measured here (bench/RESULTS.md, idle CPUs halting): lockstep about twice as fast as with
     normal scheduling, because a woken node no longer waits behind other runnable threads.
-    Needs CAP_SYS_NICE (root); without it a warning is logged and the node runs as before. The loop never spins (it blocks in the wait set), so a FIFO node cannot
-    starve the machine; the kernel's RT throttling (sched_rt_runtime_us) remains the backstop.
+    Needs CAP_SYS_NICE (root); without it a warning is logged and the node runs as before.
+    The loop never spins (it blocks in the wait set), so a FIFO node cannot starve the machine;
+    the kernel's RT throttling (sched_rt_runtime_us) remains the backstop.
     """
     import os
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from quarter_car_sim.models import ParameterError
@@ -444,6 +445,15 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def style_conflict_axes(ax: Any, title: str) -> None:
+    """The axes of a conflict diagram (paper Fig. 8): labels, grid, legend, title."""
+    ax.set_xlabel("sigma F_W / F_W0 [-]")
+    ax.set_ylabel("sigma ddz_B [m/s^2]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title)
+
+
 def plot_pareto(path: str, points: int = 8) -> dict[str, list[Sigmas]]:
     """Fig. 8: Pareto lines for the configurations, passive and the paper's HiL controller."""
     import matplotlib
@@ -470,11 +480,7 @@ def plot_pareto(path: str, points: int = 8) -> dict[str, list[Sigmas]]:
             label="passive")
     ax.plot(ph.wheel_load_std_rel, ph.body_acc_std_mps2, "s", color="k", ms=8,
             label="paper's HiL controller")
-    ax.set_xlabel("sigma F_W / F_W0 [-]")
-    ax.set_ylabel("sigma ddz_B [m/s^2]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    ax.set_title("Pareto lines (cf. paper Fig. 8), road eq. (9) at 100 km/h")
+    style_conflict_axes(ax, "Pareto lines (cf. paper Fig. 8), road eq. (9) at 100 km/h")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import json
 import math
-import struct
 import time
 from pathlib import Path
 from typing import Any
@@ -33,14 +32,11 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerGuardCondition
 from rosgraph_msgs.msg import Clock
 
-from ..cdr import LOOP_TOPICS, airspring_types, header_tick
+from ..cdr import LOOP_TOPICS, airspring_types, encode_clock, header_tick
 from ..graph_node import (CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS, DeclareMixin,
                           apply_realtime, quiet_gc, run_node)
 from ..models import SAMPLE_TIME_S
 from ..ticks import RunningStats
-
-#: encapsulation, int32 sec, uint32 nanosec
-_CLOCK_CDR = struct.Struct("<4siI")
 
 #: Other topics of the graph, recorded with the time of arrival mapped to the last tick.
 AUX_TOPICS: tuple[tuple[str, str, Any], ...] = (
@@ -122,9 +118,7 @@ class SimClockNode(DeclareMixin, Node):
         self.stall_timeout_s = self.declare_float(
             "stall_timeout_s", 5.0, "lockstep: wall time without progress before giving up",
             "s", 0.1, 600.0)
-        self.rt_priority = self.declare_int(
-            "rt_priority", 0, "SCHED_FIFO priority of the process during the run (0: off)",
-            "", 0, 98)
+        self.rt_priority = self.declare_rt_priority()
         self.clock_stride = self.declare_int(
             "clock_stride_ticks", 1, "/clock advances in steps of this many samples (fewer "
             "deliveries per sample); lockstep: must not exceed the nodes' lookahead_ticks "
@@ -157,9 +151,7 @@ class SimClockNode(DeclareMixin, Node):
 
     # -------------------------------------------------------------------------------- helpers
     def _publish_clock(self, k: int) -> None:
-        # CDR of rosgraph_msgs/Clock (builtin_interfaces/Time: int32 sec, uint32 nanosec)
-        sec, nsec = divmod(k * int(round(self.dt * 1e9)), 1_000_000_000)
-        data = _CLOCK_CDR.pack(b"\x00\x01\x00\x00", sec, nsec)
+        data = encode_clock(k * int(round(self.dt * 1e9)))
         self.pub_clock.publish(data)
         self.clock = k
         if self.recorder is not None:
