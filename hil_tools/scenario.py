@@ -35,6 +35,14 @@ NODES: dict[str, tuple[str, str]] = {
     "controller": ("suspension_controller", "controller"),
     "bridge": ("test_rig_bridge", "bridge"),
 }
+#: Real time: each node's release offset within the 1 ms period (``release_offset_us``), so that
+#: the five do not queue for the two cores at one instant; the recorder (sim_clock) wakes at
+#: offset 0. In this order the smallest slack of a hop (the time between a sample's release and
+#: the release of the sample that uses it, less its compute time) is plant -> controller:
+#: 1000 + 250 - 700 = 550 us; every other hop has 850 us or more.
+RELEASE_OFFSETS_US: dict[str, float] = {
+    "road_preview": 100.0, "controller": 250.0, "actuator_valve": 400.0, "bridge": 550.0,
+    "plant": 700.0}
 ROADS = ("stochastic", "bump")
 CONTROLLERS = ("passive", "skyhook", "preview")
 MODES = ("sim", "hil")
@@ -70,6 +78,8 @@ class Scenario:
             params["mode"] = self.mode
         if node == "road_preview":
             params.setdefault("seed", self.seed)
+        if self.clock_mode == "realtime":
+            params.setdefault("release_offset_us", RELEASE_OFFSETS_US[node])
         return params
 
     def to_dict(self) -> dict[str, Any]:

@@ -14,7 +14,7 @@ from hil_tools.analysis import load_run, metrics
 from hil_tools.bagio import read_topics, tick_report
 from hil_tools.orchestrator import Run
 from hil_tools.reference import graph_config
-from hil_tools.scenario import ScenarioError, apply_overrides, load, named
+from hil_tools.scenario import NODES, ScenarioError, apply_overrides, load, named
 from suspension_controller.reference import simulate
 
 from graphutil import children as _children
@@ -50,6 +50,27 @@ def test_named_scenarios_and_overrides() -> None:
         apply_overrides(sc, ["contoller.k_i=1"])
     with pytest.raises(ScenarioError, match="unknown scenario"):
         named("gravel-preview-hil")
+
+
+def test_realtime_scenarios_stagger_the_nodes_within_the_period() -> None:
+    """Real time: each node gets its own release offset, after the recorder's (0) and inside
+    the period, and every hop of the graph keeps at least half a period between the release
+    of a sample and the release of the sample that uses it; lockstep passes no offsets."""
+    rt = apply_overrides(named("stochastic-preview-hil"), ["clock_mode=realtime"])
+    offsets = {n: rt.node_parameters(n)["release_offset_us"] for n in NODES}
+    assert len(set(offsets.values())) == len(NODES)
+    assert all(0.0 < o < 1000.0 for o in offsets.values())
+    # producer -> consumer of every loop topic (README, "Topics"), both modes
+    hops = [("road_preview", "plant"), ("road_preview", "controller"), ("plant", "controller"),
+            ("plant", "bridge"), ("controller", "actuator_valve"), ("actuator_valve", "bridge"),
+            ("actuator_valve", "plant"), ("bridge", "plant")]
+    slack = {h: 1000.0 + offsets[h[1]] - offsets[h[0]] for h in hops}
+    assert min(slack.values()) >= 500.0, slack
+    ls = named("stochastic-preview-hil")
+    assert all("release_offset_us" not in ls.node_parameters(n) for n in NODES)
+    pinned = apply_overrides(named("bump-passive-sim"),
+                             ["clock_mode=realtime", "plant.release_offset_us=0"])
+    assert pinned.node_parameters("plant")["release_offset_us"] == 0
 
 
 def test_run_folder_is_never_overwritten(tmp_path: Path) -> None:

@@ -17,15 +17,18 @@ When a node may compute sample k (README, "Timing"):
   silent for ``input_timeout_s`` of wall time (plus a start-up grace before its first sample):
   it is then marked missing and not waited for again until it speaks; the samples it misses
   are counted as late and age towards the watchdog.
-* ``realtime``: when the wall clock reaches the time of sample k, ``epoch + k dt`` on
-  CLOCK_MONOTONIC (time-triggered, as the boards of a dSPACE system share one clock). The
+* ``realtime``: when the wall clock reaches the time of sample k, ``epoch + k dt + offset``
+  on CLOCK_MONOTONIC (time-triggered, as the boards of a dSPACE system share one clock;
+  ``release_offset_us`` staggers the nodes within the period). The
   epoch is the wall time of ``/clock`` 0, estimated from every ``/clock`` received as
   ``t_received - tick dt`` (the smallest such value: the one with the least delivery delay),
   so /clock is needed only now and then (the sim_clock publishes it every
   ``clock_stride_ticks``), not once per sample per node. Inputs that have not brought sample
   k-1 by then are used at their newest older sample and counted late; computing k after k+1
   was due is an overrun; the delay from the due time to the start of the computation is
-  reported as the release delay.
+  reported as the release delay. The loop sleeps from one due time to the next: its inputs
+  are taken when a sample is due, not when they arrive (one wake-up per sample instead of
+  one per input message), except an ``eager`` input whose arrival time is measured.
 """
 from __future__ import annotations
 
@@ -89,6 +92,9 @@ class _Input:
     convert: Callable[[Any], tuple[int, Any]]
     decode: Callable[[bytes], Any]
     missing: bool = False
+    #: realtime: wake the loop when a message arrives (to time its arrival); otherwise the
+    #: input is taken only when a sample is due
+    eager: bool = False
 
 
 class LoopPublisher:
@@ -208,11 +214,18 @@ class GraphNode(DeclareMixin, Node):
         self.diagnostics_period_s = self.declare_float(
             "diagnostics_period_s", 1.0, "period of the timing report on 'diagnostics'", "s",
             0.05, 60.0)
+        self.release_offset_us = self.declare_float(
+            "release_offset_us", 0.0, "realtime: sample k is due at epoch + k dt + this "
+            "offset; the orchestrator staggers the nodes within the period so that they do not "
+            "all queue for the two cores at the same instant (each hop still adds one sample: "
+            "an input is due one period after the sample it answers)", "us", 0.0, 900.0)
+        self._offset_ns = int(round(self.release_offset_us * 1e3))
         self.rt_priority = self.declare_rt_priority()
         self.end_tick = self.declare_int(
             "end_tick", -1, "stop computing after this sample (-1: run until shut down)",
             "samples", -1, 2**62)
         self._inputs: list[_Input] = []
+        self._lazy_inputs: list[_Input] = []
         self._loop_pubs: list[LoopPublisher] = []
         self._aux: list[tuple[Any, Callable[[Any], None]]] = []
         # Every node waits for the first /clock before computing sample 0, so that no output is
@@ -240,14 +253,16 @@ class GraphNode(DeclareMixin, Node):
 
     # ------------------------------------------------------------------ inputs
     def add_input(self, msg_type: Any, topic: str, initial: Any,
-                  convert: Callable[[Any], tuple[int, Any]], qos: QoSProfile = LOOP_QOS
-                  ) -> TickInput[Any]:
+                  convert: Callable[[Any], tuple[int, Any]], qos: QoSProfile = LOOP_QOS,
+                  eager: bool = False) -> TickInput[Any]:
         """Subscribe to the loop topic ``topic``; ``convert(fields) -> (tick, value)`` runs on
         every message, with its fields as a named tuple (taken as bytes and decoded by
-        :class:`~quarter_car_sim.cdr.LoopCodec`, not as an rclpy message object)."""
+        :class:`~quarter_car_sim.cdr.LoopCodec`, not as an rclpy message object). In real
+        time the input is taken when a sample is due, or, ``eager``, as soon as it arrives
+        (for a node that times the arrival)."""
         ti: TickInput[Any] = TickInput(topic, initial, depth=qos.depth)
         sub = self.create_subscription(msg_type, topic, lambda _m: None, qos, raw=True)
-        self._inputs.append(_Input(ti, sub, convert, LoopCodec(msg_type).decode))
+        self._inputs.append(_Input(ti, sub, convert, LoopCodec(msg_type).decode, eager=eager))
         return ti
 
     def create_loop_publisher(self, msg_type: Any, topic: str,
@@ -334,12 +349,16 @@ class GraphNode(DeclareMixin, Node):
         """Compute and publish sample ``k`` from the inputs' samples ``k-1``."""
         raise NotImplementedError
 
+    def _due_ns(self, k: int) -> int:
+        """realtime: CLOCK_MONOTONIC time at which sample ``k`` is due (epoch known)."""
+        assert self._epoch_ns is not None
+        return self._epoch_ns + k * self.dt_ns + self._offset_ns
+
     def _may_compute(self, k: int, now: float) -> bool:
         if not self._started or 0 <= self.end_tick < k:
             return False
         if self.clock_mode == "realtime":
-            return (self._epoch_ns is not None
-                    and time.monotonic_ns() >= self._epoch_ns + k * self.dt_ns)
+            return self._epoch_ns is not None and time.monotonic_ns() >= self._due_ns(k)
         if self.clock_tick < k - self.lookahead_ticks:
             return False
         waiting = [i for i in self._inputs if not i.missing and not i.tick_input.has(k - 1)]
@@ -398,7 +417,9 @@ class GraphNode(DeclareMixin, Node):
         guard = SignalHandlerGuardCondition(self.context)
         quiet_gc()
         apply_realtime(self.rt_priority, self.get_logger())
-        inputs = list(self._inputs)
+        # real time: only eager inputs wake the loop; the others are taken when a sample is due
+        inputs = [i for i in self._inputs if i.eager or self.clock_mode != "realtime"]
+        self._lazy_inputs = [i for i in self._inputs if i not in inputs]
         subs = [i.subscription for i in inputs]
         aux = list(self._aux)
         subs += [a[0] for a in aux]
@@ -426,7 +447,7 @@ class GraphNode(DeclareMixin, Node):
                 if (self._epoch_ns is not None and self.clock_mode == "realtime"
                         and not 0 <= self.end_tick < self.next_tick):
                     # the next sample's due time (the loop never waits past it)
-                    due = (self._epoch_ns + self.next_tick * self.dt_ns - time.monotonic_ns())
+                    due = self._due_ns(self.next_tick) - time.monotonic_ns()
                     timeout = min(timeout, max(due, 0) * 1e-9)
                 if self._waiting_for_inputs():
                     # wake up when the input deadline passes (never a busy loop: after the
@@ -491,7 +512,10 @@ class GraphNode(DeclareMixin, Node):
         k = self.next_tick
         hold = False
         if self.clock_mode == "realtime" and self._epoch_ns is not None:
-            late_ns = time.monotonic_ns() - (self._epoch_ns + k * self.dt_ns)
+            late_ns = time.monotonic_ns() - self._due_ns(k)
+            # the inputs that do not wake the loop: whatever has arrived by now
+            for inp in self._lazy_inputs:
+                self._take(inp)
             self.release_delay.add(late_ns * 1e-9)
             if late_ns >= self.dt_ns:
                 self.overruns += 1

@@ -38,9 +38,11 @@ class PlantNode(GraphNode):
             self.force = self.add_input(ActuatorState, "actuator/state", 0.0,
                                         lambda m: (m.tick, m.delta_f_act))
         else:
-            self.force = self.add_input(RigFeedback, "rig/feedback", 0.0, self._on_feedback)
+            # eager: taken on arrival also in real time, to time it
+            self.force = self.add_input(RigFeedback, "rig/feedback", 0.0, self._on_feedback,
+                                        eager=True)
         # hil: the loop latency from our set-point k to the rig's force k+1 that answers it,
-        # both ends on this process's clock (wall time of the publish, of the take)
+        # both ends on this process's clock (wall time of the publish, of the arrival)
         self._cmd_sent: dict[int, float] = {}
         self.loop_latency = Histogram()
         self.pub_state = self.create_loop_publisher(QuarterCarState, "quarter_car/state")

@@ -7,9 +7,10 @@
   value, only the number of /clock deliveries (5 per sample with s = 1).
 * ``realtime``: publishes ``/clock`` = k dt at wall time ``start + k dt``, whatever the nodes
   do, every ``clock_stride_ticks`` samples; the nodes pace themselves by the wall clock from
-  the epoch these messages give them (graph_node). It measures its own pacing jitter and, as
-  received here, the loop latency from the plant's set-point (rig/command k) to the force that
-  answers it (rig/feedback k+1); the plant measures the same latency on its own clock.
+  the epoch these messages give them (graph_node). It wakes once per sample, at
+  ``start + k dt``, and records whatever has arrived (not once per message: the nodes are
+  staggered after it within the period), and measures its own pacing jitter. The loop latency
+  is measured by the plant, on its own clock.
 
 It records every topic of the graph (serialized, as received, no deserialization) into one
 rosbag2 bag in MCAP storage with the message definitions embedded, log time = sim time of the
@@ -143,10 +144,8 @@ class SimClockNode(DeclareMixin, Node):
         self.counts = {t: 0 for t, _ in LOOP_TOPICS}
         self.clock = -1
         self.period = RunningStats(keep=200_000)
-        self.latency = RunningStats(keep=200_000)
         self.overruns = 0
         self.missing_events = 0
-        self._cmd_wall: dict[int, float] = {}
         self.status = "starting"
 
     # -------------------------------------------------------------------------------- helpers
@@ -208,11 +207,11 @@ class SimClockNode(DeclareMixin, Node):
             self._write_timing()
             guard.destroy()
 
-    def _take_all(self, ready: list[Any], ptrs: list[Any]) -> None:
+    def _take_all(self, ready: list[Any] | None, ptrs: list[Any]) -> None:
+        """Take (and record) every message of the subscriptions in ``ready`` (None: all)."""
         rec = self.recorder
-        now = time.perf_counter()
         for (topic, is_loop, sub), ptr in zip(self.subs, ptrs):
-            if ptr not in ready:
+            if ready is not None and ptr not in ready:
                 continue
             while True:
                 info = sub.handle.take_message(sub.msg_type, True)
@@ -230,13 +229,6 @@ class SimClockNode(DeclareMixin, Node):
                     if topic in self.missing:
                         self.missing.discard(topic)
                         self.get_logger().warning(f"loop topic {topic} is back at sample {tick}")
-                    if self.clock_mode == "realtime":
-                        if topic == "rig/command":
-                            self._cmd_wall[tick] = now
-                        elif topic == "rig/feedback":
-                            t_cmd = self._cmd_wall.pop(tick - 1, None)
-                            if t_cmd is not None:
-                                self.latency.add(now - t_cmd)
                     t_ns = tick * int(round(self.dt * 1e9))
                 else:
                     t_ns = max(self.clock, 0) * int(round(self.dt * 1e9))
@@ -260,6 +252,7 @@ class SimClockNode(DeclareMixin, Node):
         last_pub = t_start
         last_progress = time.monotonic()
         progress = -1
+        drain_k = 1     # realtime: the next sample time at which the recorder takes its inputs
         next_report = last_progress + 1.0
         while rclpy.ok(context=self.context):
             done = self._done()
@@ -286,7 +279,13 @@ class SimClockNode(DeclareMixin, Node):
                         self.overruns += 1
                     last_pub = t
                     continue
-                timeout = max(0.0, deadline - now) if k_next <= self.n_ticks else 0.1
+                drain_at = t_start + drain_k * self.dt
+                if now >= drain_at:
+                    self._take_all(None, ptrs)
+                    drain_k = int((time.perf_counter() - t_start) / self.dt) + 1
+                    continue
+                wake = min(deadline, drain_at) if k_next <= self.n_ticks else drain_at
+                timeout = max(0.0, wake - now)
             else:
                 nxt = min(done + 1, self.n_ticks)
                 if nxt > self.clock and (nxt - self.clock >= self.clock_stride
@@ -306,11 +305,13 @@ class SimClockNode(DeclareMixin, Node):
                 self.recorder.flush()
                 next_flush = done + flush_every
             ws.clear_entities()
-            for s in subs:
-                ws.add_subscription(s.handle)
+            if not realtime:
+                for s in subs:
+                    ws.add_subscription(s.handle)
             ws.add_guard_condition(guard.handle)
             ws.wait(int(timeout * 1e9))
-            self._take_all(ws.get_ready_entities("subscription"), ptrs)
+            if not realtime:
+                self._take_all(ws.get_ready_entities("subscription"), ptrs)
         else:
             self.status = "interrupted"
             return 130
@@ -358,10 +359,6 @@ class SimClockNode(DeclareMixin, Node):
             data["jitter_us"] = {"p50": jit[len(jit) // 2] * us,
                                  "p99": jit[int(0.99 * (len(jit) - 1))] * us,
                                  "max": jit[-1] * us}
-        if self.latency.n:
-            data["loop_latency_us"] = {"p50": self.latency.percentile(50) * us,
-                                       "p99": self.latency.percentile(99) * us,
-                                       "max": self.latency.max * us, "n": self.latency.n}
         Path(self.timing_path).write_text(json.dumps(data, indent=2), encoding="utf-8")
 
 
