@@ -4,10 +4,14 @@
   hil mode: as the orchestrator runs it (SCHED_FIFO and a 0 us CPU latency request), without
   the latency request, and with neither; for the first, the CPU time per sample of every
   thread of every node process (from /proc) and its voluntary context switches;
-* realtime: 60 s paced at 1 kHz: ticks, clock overruns, node overruns and late inputs, and
-  p50 / p99 / max of the clock's period jitter and of the loop latency from the plant's
-  set-point (rig/command k) to the force that answers it (rig/feedback k+1), both measured in
-  the recorder process;
+* realtime: 60 s paced at 1 kHz: ticks, clock overruns, node overruns and late inputs,
+  p50 / p99 / max of every node's release delay (its period jitter: start of computing sample
+  k minus its due time) and of the loop latency from the plant's set-point (rig/command k) to
+  the force that answers it (rig/feedback k+1, on the plant's clock), and the CPU time per
+  sample of every thread; right before it, the machine's own floor for the same quantity: an
+  empty 1 kHz SCHED_FIFO loop that only sleeps to its due times (bench/machine_latency.py);
+* a speed index of the machine before each run (us per step of the plant's core model): this
+  VM's speed varies from minute to minute;
 * analysis: wall time of analysing the 25 s run (metrics, CSV, plots);
 * the cost of one Fast DDS publish to 0, 1 and 3 reader processes (bench/publish_bench.py),
   with and without the CPU latency request.
@@ -29,11 +33,13 @@ import time
 from pathlib import Path
 
 from hil_tools.analysis import analyze
-from hil_tools.bagio import read_topics
+from hil_tools.bagio import read_topics, tick_report
 from hil_tools.orchestrator import Run
 from hil_tools.scenario import apply_overrides, named
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import machine_latency  # noqa: E402
 
 
 HZ = os.sysconf("SC_CLK_TCK")
@@ -116,6 +122,7 @@ def _cpu_stat() -> list[int]:
 def run(name: str, overrides: list[str], out: Path, rt: int, cpu_latency: bool = True,
         profile: float = 0.0) -> dict:
     sc = apply_overrides(named(name), overrides)
+    speed = machine_latency.speed_index()
     t0 = time.monotonic()
     r = Run(sc, out, rt_priority=rt, progress=False, cpu_latency=cpu_latency)
     box: dict = {}
@@ -132,6 +139,7 @@ def run(name: str, overrides: list[str], out: Path, rt: int, cpu_latency: bool =
            "steal_s": round(d_stat[7] / HZ, 2), "wall_s": round(wall, 1)}
     timing = json.loads((out / "timing.json").read_text())
     bag = read_topics(out)
+    missing = {t: v["missing"] for t, v in tick_report(bag, sc.n_ticks).items()}
     late = {}
     overruns = {}
     last: dict = {}
@@ -139,7 +147,8 @@ def run(name: str, overrides: list[str], out: Path, rt: int, cpu_latency: bool =
         late[d["name"]] = max(late.get(d["name"], 0), int(d.get("late_inputs", 0)))
         overruns[d["name"]] = max(overruns.get(d["name"], 0), int(d.get("overruns", 0)))
         last[d["name"]] = d
-    release = {n: {q: float(d[f"release_{q}_us"]) for q in ("p50", "p99", "max")}
+    release = {n: {**{q: float(d[f"release_{q}_us"]) for q in ("p50", "p99", "max")},
+                   "n": int(d["release_n"]), "ge_200us": int(d["release_200us_or_more"])}
                for n, d in last.items() if "release_p50_us" in d}
     plant = last.get("/plant", {})
     loop = ({q: float(plant[f"loop_latency_{q}_us"]) for q in ("p50", "p99", "max")}
@@ -148,8 +157,10 @@ def run(name: str, overrides: list[str], out: Path, rt: int, cpu_latency: bool =
     return {"scenario": sc.name, "overrides": overrides, "status": res.status,
             "wall_incl_startup_s": round(wall, 1), "timing": timing,
             "node_late_inputs": late, "node_overruns": overruns, "cpu": cpu,
+            "missing_in_bag": missing,
+            "dropped_outputs": {n: int(d.get("dropped_outputs", 0)) for n, d in last.items()},
             "release_us": release, "plant_loop_latency_us": loop,
-            "rt_priority": manifest["rt_priority"],
+            "rt_priority": manifest["rt_priority"], "speed_index_us": round(speed, 2),
             "cpu_dma_latency": manifest["cpu_dma_latency"], "profile": prof}
 
 
@@ -161,15 +172,40 @@ def publish_costs(cpu_latency: bool) -> list[dict]:
     return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
 
 
+def _profile_rows(prof: dict) -> tuple[int, list[str]]:
+    total = sum(v["cpu_us"] for name, kinds in prof.items() if name != "samples"
+                for v in kinds.values())
+    rows = []
+    for name, kinds in prof.items():
+        if name == "samples":
+            continue
+        rows.append(f"{name} | {sum(v['cpu_us'] for v in kinds.values())} | " + ", ".join(
+            f"{k} {v['cpu_us']} us ({v['wakeups']} wake-ups)" for k, v in kinds.items()))
+    return total, rows
+
+
+def floor(seconds: float) -> dict:
+    """The empty 1 kHz loop (bench/machine_latency.py) under the orchestrator's conditions."""
+    from hil_tools.orchestrator import CpuLatencyRequest
+
+    req = CpuLatencyRequest()
+    try:
+        r = machine_latency.measure(seconds, 20)
+    finally:
+        req.release()
+    r["cpu_dma_latency"] = req.reason
+    r["spin"] = [machine_latency.spin_gaps(min(seconds, 10.0), cpu) for cpu in (0, 1)]
+    return r
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
     ap.add_argument("--keep-other-sections", action="store_true",
                     help="keep the sections the other benches appended to RESULTS.md")
     args = ap.parse_args()
-    lock_s, rt_s = (5, 10) if args.quick else (20, 60)
-    results: dict = {"host": {"cpus": __import__("os").cpu_count(),
-                              "platform": platform.platform()}}
+    lock_s, rt_s = (15, 10) if args.quick else (20, 60)
+    results: dict = {"host": {"cpus": os.cpu_count(), "platform": platform.platform()}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp_p = Path(tmp)
         base = [f"duration_s={lock_s + 5}", "transient_s=5"]
@@ -177,8 +213,7 @@ def main() -> None:
                                        profile=2.0 if args.quick else 8.0)
         # the same run twice more: this VM's speed varies from minute to minute
         results["lockstep_repeats"] = [
-            run("stochastic-preview-hil", base, tmp_p / f"ls_rep{i}", 20)["timing"]
-            ["real_time_factor"] for i in range(2)]
+            run("stochastic-preview-hil", base, tmp_p / f"ls_rep{i}", 20) for i in range(2)]
         results["lockstep_fifo_halt"] = run("stochastic-preview-hil", base, tmp_p / "ls_halt",
                                             20, cpu_latency=False)
         results["lockstep_plain"] = run("stochastic-preview-hil", base, tmp_p / "ls_plain", 0,
@@ -186,68 +221,109 @@ def main() -> None:
         t0 = time.monotonic()
         analyze([tmp_p / "ls_fifo"])
         results["analysis_20s_run_s"] = round(time.monotonic() - t0, 2)
-        results["realtime"] = run("stochastic-preview-hil",
-                                  [f"duration_s={rt_s}", "transient_s=1",
-                                   "clock_mode=realtime"], tmp_p / "rt", 20)
+        results["floor"] = floor(rt_s)
+        rt_base = [f"duration_s={rt_s}", "transient_s=1", "clock_mode=realtime"]
+        results["realtime"] = run("stochastic-preview-hil", rt_base, tmp_p / "rt", 20,
+                                  profile=2.0 if args.quick else 8.0)
+        # the option: after a stall of 10 samples or more, compute without publishing
+        results["realtime_catchup"] = run(
+            "stochastic-preview-hil",
+            rt_base + [f"{n}.catchup_ticks=10" for n in
+                       ("road_preview", "plant", "controller", "actuator_valve", "bridge")],
+            tmp_p / "rt_catchup", 20)
     results["publish_halt"] = publish_costs(False)
     results["publish_poll"] = publish_costs(True)
     (HERE / "results.json").write_text(json.dumps(results, indent=2))
-    f, h, p, r = (results[k] for k in ("lockstep_fifo", "lockstep_fifo_halt", "lockstep_plain",
-                                       "realtime"))
+    f, h, p, r, fl = (results[k] for k in ("lockstep_fifo", "lockstep_fifo_halt",
+                                           "lockstep_plain", "realtime", "floor"))
     t = r["timing"]
-    prof = f["profile"]
-    total = sum(v["cpu_us"] for name, kinds in prof.items() if name != "samples"
-                for v in kinds.values())
-    prof_rows = []
-    for name, kinds in prof.items():
-        if name == "samples":
-            continue
-        prof_rows.append(f"{name} | {sum(v['cpu_us'] for v in kinds.values())} | " + ", ".join(
-            f"{k} {v['cpu_us']} us ({v['wakeups']} wake-ups)" for k, v in kinds.items()))
+    total, prof_rows = _profile_rows(f["profile"])
+    rt_total, rt_rows = _profile_rows(r["profile"])
     pub_rows = [f"{a['readers']} | {a['median_us']} | {b['median_us']}"
                 for a, b in zip(results["publish_halt"], results["publish_poll"])]
 
     def rtf(x: dict) -> str:
         return f"{x['timing']['real_time_factor']:.2f}"
 
+    def pct(n: int, d: int) -> str:
+        return f"{100.0 * n / d:.1f} %" if d else "-"
+
+    ticks = t["ticks"]
+    rel_rows = [f"empty loop, right before (the machine's floor) | {fl['p50_us']:.0f} | "
+                f"{fl['p99_us']:.0f} | {fl['max_us']:.0f} | {pct(fl['over_200us'], fl['samples'])}"
+                f" | {pct(fl['over_1ms'], fl['samples'])}"]
+    for n, v in r["release_us"].items():
+        rel_rows.append(f"{n.strip('/')} | {v['p50']:.0f} | {v['p99']:.0f} | {v['max']:.0f} | "
+                        f"{pct(v['ge_200us'], v['n'])} | "
+                        f"{pct(r['node_overruns'].get(n, 0), v['n'])}")
+    loop = r["plant_loop_latency_us"]
+    c = results["realtime_catchup"]
+    c_loop = c["plant_loop_latency_us"]
+    c_rel = max(v["p99"] for v in c["release_us"].values())
+    c_over = max(c["node_overruns"].values())
+    c_miss = max(c["missing_in_bag"].values())
     lines = [
         "# Benchmark results", "",
         f"Command: `bench/run_bench{' --quick' if args.quick else ''}` "
         f"({results['host']['cpus']} cores, {results['host']['platform']}).", "",
+        "The machine's speed index before each run is the time of one step of the plant's "
+        "core model in a plain loop (us; lower is faster): this VM's speed changes from minute "
+        "to minute, and the graph's speed with it.", "",
         "## Lockstep (goal: at least 2x real time)", "",
-        "run (stochastic-preview-hil, " f"{lock_s + 5} s) | real-time factor | wall time incl. start-up",
-        "---|---|---",
-        f"SCHED_FIFO, CPU latency request 0 us (the orchestrator's default; {f['cpu_dma_latency']}) "
-        f"| {rtf(f)} | {f['wall_incl_startup_s']} s",
-        "the same, run twice more right after | " + " and ".join(
-            f"{x:.2f}" for x in results["lockstep_repeats"]) + " | ",
-        f"SCHED_FIFO, idle CPUs halt (`--cpu-idle`) | {rtf(h)} | {h['wall_incl_startup_s']} s",
-        f"normal scheduling, idle CPUs halt | {rtf(p)} | {p['wall_incl_startup_s']} s", "",
-        f"CPU time per sample in the first run ({prof['samples']} samples measured; "
+        f"run (stochastic-preview-hil, {lock_s + 5} s) | real-time factor | wall time incl. "
+        "start-up | speed index [us]",
+        "---|---|---|---",
+        f"SCHED_FIFO, CPU latency request 0 us (the orchestrator's default; "
+        f"{f['cpu_dma_latency']}) | {rtf(f)} | {f['wall_incl_startup_s']} s | "
+        f"{f['speed_index_us']}",
+        *[f"the same, run again right after | {rtf(x)} | {x['wall_incl_startup_s']} s | "
+          f"{x['speed_index_us']}" for x in results["lockstep_repeats"]],
+        f"SCHED_FIFO, idle CPUs halt (`--cpu-idle`) | {rtf(h)} | {h['wall_incl_startup_s']} s "
+        f"| {h['speed_index_us']}",
+        f"normal scheduling, idle CPUs halt | {rtf(p)} | {p['wall_incl_startup_s']} s | "
+        f"{p['speed_index_us']}", "",
+        f"CPU time per sample in the first run ({f['profile']['samples']} samples measured; "
         f"total {total} us per sample on 2 cores):", "",
         "process | us per sample | threads: CPU per sample (voluntary context switches per sample)",
         "---|---|---", *prof_rows, "",
         f"## Real time, {rt_s} s at 1 kHz (goal: no overrun, p99 jitter under 200 us)", "",
-        f"SCHED_FIFO and the CPU latency request ({r['cpu_dma_latency']}).", "",
-        f"* ticks: {t['ticks']}, received per topic: {t['received']}",
+        f"SCHED_FIFO and the CPU latency request ({r['cpu_dma_latency']}); the nodes "
+        "staggered within the period (README, \"Timing\"); speed index "
+        f"{r['speed_index_us']} us.", "",
+        f"* ticks: {ticks}, received per topic: {t['received']}",
         f"* clock overruns (a /clock more than 1 ms late): {t['clock_overruns']}",
         f"* node overruns: {r['node_overruns']}",
         f"* late inputs per node: {r['node_late_inputs']}",
-        "* release delay of each node (start of computing sample k minus its due time "
-        "epoch + k x 1 ms) [us], p50 / p99 / max: " + "; ".join(
-            f"{n.strip('/')} {v['p50']:.0f} / {v['p99']:.0f} / {v['max']:.0f}"
-            for n, v in r["release_us"].items()),
         "* loop latency rig/command k -> rig/feedback k+1 on the plant's clock [us]: " + (
-            f"p50 {r['plant_loop_latency_us']['p50']:.0f}, "
-            f"p99 {r['plant_loop_latency_us']['p99']:.0f}, "
-            f"max {r['plant_loop_latency_us']['max']:.0f}" if r["plant_loop_latency_us"]
-            else "not reported"),
-        f"* the recorder's /clock pacing (every {r['timing'].get('clock_stride', 5)} samples), "
-        f"jitter [us]: p50 {t['jitter_us']['p50']:.0f}, p99 {t['jitter_us']['p99']:.0f}, "
-        f"max {t['jitter_us']['max']:.0f}",
+            f"p50 {loop['p50']:.0f}, p99 {loop['p99']:.0f}, max {loop['max']:.0f}"
+            if loop else "not reported"),
         f"* the machine during the run (/proc/stat): {r['cpu']['busy_s']} CPU-seconds busy and "
         f"{r['cpu']['steal_s']} s stolen by the host in {r['cpu']['wall_s']} s of wall time "
         "(2 vCPUs)", "",
+        "Period jitter: the release delay of each node (start of computing sample k minus its "
+        "due time), against the same quantity of an empty SCHED_FIFO loop that only sleeps to "
+        f"its 1 kHz due times, measured for {rt_s} s right before the graph "
+        f"(bench/machine_latency.py; {fl['cpu_dma_latency']}; meanwhile {fl['steal_s']:.2f} s "
+        "stolen by the host). A thread that only reads the clock in a loop, on an otherwise "
+        "idle machine, right after: " + "; ".join(
+            f"vCPU {g['cpu']}: {g['gaps']} gaps of 200 us or more in {g['seconds']:.0f} s, "
+            f"{g['gaps_over_10ms']} of 10 ms or more, {g['lost_s']:.2f} s lost, the longest "
+            f"{g['max_gap_us'] / 1e3:.1f} ms" for g in fl["spin"]) + ".", "",
+        "loop | p50 [us] | p99 [us] | max [us] | 200 us or later | 1 ms or later (overrun)",
+        "---|---|---|---|---|---", *rel_rows, "",
+        "The same run with `catchup_ticks` = 10 on every node (a node 10 or more samples "
+        "behind computes without publishing, README \"Timing\"): "
+        f"overruns at most {c_over} per node ({pct(c_over, ticks)}), release p99 at most "
+        f"{c_rel:.0f} us, loop latency p50 / p99 / max "
+        + (f"{c_loop['p50']:.0f} / {c_loop['p99']:.0f} / {c_loop['max']:.0f} us"
+           if c_loop else "not reported")
+        + f", and up to {c_miss} samples ({pct(c_miss, ticks)}) missing from the bag on a "
+        f"topic (dropped outputs per node: {c['dropped_outputs']}); the default run above "
+        f"misses {max(r['missing_in_bag'].values())}.", "",
+        f"CPU time per sample in real time ({r['profile']['samples']} samples measured; total "
+        f"{rt_total} us per sample on 2 cores):", "",
+        "process | us per sample | threads: CPU per sample (voluntary context switches per sample)",
+        "---|---|---", *rt_rows, "",
         "## One Fast DDS publish (bench/publish_bench.py)", "",
         "Reliable, transient local, keep-last 1000, one rclpy process to N reader processes, "
         "the publisher sleeping 0.8 ms between samples as a node does.", "",
@@ -256,34 +332,7 @@ def main() -> None:
         "## Analysis", "",
         f"* analysing the {lock_s + 5} s run (metrics, CSV, plots): "
         f"{results['analysis_20s_run_s']} s (goal for 20 s: under 5 s)", "",
-        "## What limits it", "",
-        "Six Python processes on two cores, and the machine is CPU-bound in lockstep: the "
-        "table above adds up to about two cores' worth of CPU per wall second. The main thread of a node "
-        "spends its time in the Fast DDS publish (native: shared-memory transport, one "
-        "notification per reader), in the wait-set wake-up and take, and in Python glue; the "
-        "models themselves take 5-12 us per sample (PlantCore, ActuatorCore). Measured fixes, "
-        "each in the code: messages taken and published as CDR bytes instead of rclpy message "
-        "objects (a take and decode 3-5 us instead of 12-18 us, bench/codec_bench.py); /clock in "
-        "strides of half the "
-        "lookahead in lockstep (5 deliveries per sample before); parameter services served by a "
-        "thread of their own, not in the loop's wait set; SCHED_FIFO; and, the largest, the 0 us "
-        "CPU latency request: this VM's cpuidle driver (haltpoll) halts an idle vCPU, and the "
-        "woken thread then runs slowly for tens of microseconds (see the publish table). Tried "
-        "and not kept: best-effort QoS, UDP instead of shared memory, asynchronous publishing, "
-        "a history depth of 100, Fast DDS heartbeat tuning by XML profile, lookahead 20, the "
-        "recorder at a higher priority than the nodes (it then woke for every message: 0.7x). "
-        "Real time: the nodes pace themselves by the wall clock (time-triggered from the "
-        "epoch that /clock gives them), so /clock is delivered only every 5 samples. All "
-        "five are due at the same instant and queue on two cores, hence the release delays at "
-        "the median. The tails come from two things this code cannot remove: the graph needs "
-        "more CPU per sample in real time than in lockstep (every wake-up is a separate, cold "
-        "event, where lockstep batches), and the host takes the vCPUs away for tens of "
-        "milliseconds at a time (the steal time above; a node's compute() was seen taking "
-        "30-40 ms, which is the process not running). A recorder up to 1000 samples "
-        "behind still records every sample (reliable, keep-last 1000); with the recorder below the "
-        "nodes' priority it fell behind and the writers' publish stalled for 40-60 ms, so it "
-        "runs at their priority. The recorder also writes the bag in its loop (about 8 us per "
-        "message with rosbags) and closes an MCAP chunk every 0.25 s (1-2 ms).",
+        "## What limits it", "", *LIMITS,
     ]
     # bench/run_bench appends the other sections after this; run alone, keep the old ones
     old = (HERE / "RESULTS.md").read_text() if (HERE / "RESULTS.md").exists() else ""
@@ -292,6 +341,48 @@ def main() -> None:
         tail = old[old.index("\n## Long bag"):]
     (HERE / "RESULTS.md").write_text("\n".join(lines) + "\n" + tail)
     print("\n".join(lines))
+
+
+#: The analysis of the numbers above (what they have shown in every run of this bench so far).
+LIMITS = [
+    "* **The machine's floor.** Even the empty loop, alone on the idle machine, wakes a whole "
+    "period late or more for several per cent of its samples, and its p99 is in the "
+    "milliseconds: the host takes the vCPUs away for 10-100 ms at a time (the spinning "
+    "thread's gaps). No program on this VM can meet \"no overrun, p99 under 200 us\". The "
+    "graph's tail is these stalls, amplified: after one, every node computes each sample it "
+    "missed, and with the CPU per sample of the real-time table on two cores it catches up at "
+    "not much more than real time, so a stall costs a few times its length in late samples "
+    "(the overrun column: the graph against the floor). At the median the graph is within "
+    "about 100 us of the floor. `catchup_ticks` trades bag completeness for a faster "
+    "recovery (the paragraph above the table).",
+    "* **Lockstep is CPU-bound.** The CPU per sample adds up to about two cores' worth per "
+    "wall second. A node's main thread spends it in the Fast DDS publish (native: "
+    "shared-memory transport, about 20 us per reader), in the wait-set wake-up and take, "
+    "and in Python glue; the models take 5-12 us per sample. The real-time factor follows the "
+    "machine's speed index.",
+    "* **Real time costs more CPU per sample than lockstep** (the tables): every wake-up is a "
+    "separate, cold event where lockstep batches several samples per wake-up, and the "
+    "interpreter runs cold after each 1 ms sleep. The graph then keeps the two vCPUs "
+    "mostly busy, so any stall of the host queues every node behind it.",
+    "* **Measured fixes, each in the code:** messages taken and published as CDR bytes "
+    "instead of rclpy message objects (a take and decode 3-5 us instead of 12-18 us, "
+    "bench/codec_bench.py); /clock in strides of half the lookahead (5 deliveries per sample "
+    "before); parameter services served by a thread of their own; SCHED_FIFO; the 0 us CPU "
+    "latency request (this VM's cpuidle driver, haltpoll, halts an idle vCPU and the woken "
+    "thread then runs slowly: see the publish table); in real time, time-triggered nodes "
+    "(/clock only every 5 samples, for the epoch), staggered release offsets (all five were "
+    "due at one instant and queued on two cores: release p50 100-300 us before, about 100 us "
+    "after), and inputs taken when a sample is due rather than on arrival (one wake-up per "
+    "sample and node).",
+    "* **Tried and not kept (measured):** best-effort QoS, UDP instead of shared memory, "
+    "asynchronous publishing, a history depth of 100, Fast DDS heartbeat tuning by XML "
+    "profile, lookahead 20, the recorder above the nodes' priority (it then woke for every "
+    "message: 0.7x), the recorder below it (it fell behind and the writers' publish stalled "
+    "for 40-60 ms), each node process pinned to one vCPU (lockstep 1.8-2.05x against "
+    "1.8-2.2x unpinned, no gain).",
+    "* **Left as it is:** the recorder writes the bag in its loop (about 8 us per message "
+    "with rosbags) and closes an MCAP chunk every 0.25 s (1-2 ms).",
+]
 
 
 if __name__ == "__main__":

@@ -36,6 +36,49 @@ def _stat() -> tuple[int, int]:
     return user + nice + system + irq + softirq, steal
 
 
+def speed_index(steps: int = 20_000) -> float:
+    """The machine's speed right now: microseconds per step of the plant's core model (pure
+    Python and numpy, single-threaded; lower is faster). This VM's speed varies from minute to
+    minute, and the graph's real-time factor with it."""
+    from quarter_car_sim.cores import PlantCore
+    from quarter_car_sim.models.quarter_car import QuarterCarParams, StrutMode
+
+    core = PlantCore(QuarterCarParams(), StrutMode("hil"))
+    for k in range(2000):                 # warm-up
+        core.step(1e-3 * (k % 7), 0.0, 0.0)
+    times = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for k in range(steps // 5):
+            core.step(1e-3 * (k % 7), 0.0, 0.0)
+        times.append((time.perf_counter() - t0) / (steps // 5) * 1e6)
+    return sorted(times)[2]
+
+
+def spin_gaps(seconds: float, cpu: int = 0, gap_ns: int = 200_000) -> dict:
+    """A thread that only reads CLOCK_MONOTONIC in a loop (normal scheduling, pinned to
+    ``cpu``) on an otherwise idle machine: every gap of ``gap_ns`` or more between two reads is
+    time the vCPU did not run this thread (with nothing else runnable: the host's doing)."""
+    old = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {cpu})
+    gaps = []
+    try:
+        now = time.monotonic_ns
+        last = now()
+        end = last + int(seconds * 1e9)
+        while last < end:
+            t = now()
+            if t - last >= gap_ns:
+                gaps.append(t - last)
+            last = t
+    finally:
+        os.sched_setaffinity(0, old)
+    g = np.array(gaps, dtype=np.float64) / 1e3
+    return {"seconds": seconds, "cpu": cpu, "gaps": int(g.size),
+            "lost_s": float(g.sum() / 1e6), "max_gap_us": float(g.max()) if g.size else 0.0,
+            "gaps_over_10ms": int((g >= 10_000).sum())}
+
+
 def measure(seconds: float, priority: int, period_ns: int = 1_000_000) -> dict:
     libc = ctypes.CDLL("libc.so.6", use_errno=True)
     sleep = libc.clock_nanosleep
@@ -69,7 +112,7 @@ def measure(seconds: float, priority: int, period_ns: int = 1_000_000) -> dict:
     return {"samples": n, "sched_fifo": fifo, "priority": priority,
             "p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)),
             "p999_us": float(np.percentile(us, 99.9)), "max_us": float(us.max()),
-            "over_200us": int((us > 200).sum()), "over_1ms": int((us > 1000).sum()),
+            "over_200us": int((us >= 200).sum()), "over_1ms": int((us >= 1000).sum()),
             "wall_s": time.monotonic() - wall0,
             "busy_cpu_s": (busy1 - busy0) / hz, "steal_s": (steal1 - steal0) / hz}
 
@@ -92,14 +135,18 @@ def main() -> int:
         req.release()
     r["cpu_dma_latency"] = held
     print(r)
+    spin = spin_gaps(min(args.seconds, 10.0))
+    print(spin)
     if args.out:
         text = (f"\n* {args.seconds:.0f} s, SCHED_FIFO {r['sched_fifo']} (priority "
                 f"{args.priority}), CPU latency request: {held}: wake-up late by p50 "
                 f"{r['p50_us']:.0f} / p99 {r['p99_us']:.0f} / p99.9 {r['p999_us']:.0f} / max "
-                f"{r['max_us']:.0f} us; {r['over_200us']} wake-ups over 200 us, "
-                f"{r['over_1ms']} over 1 ms (of {r['samples']}); the machine meanwhile: "
+                f"{r['max_us']:.0f} us; {r['over_200us']} wake-ups 200 us or more late, "
+                f"{r['over_1ms']} 1 ms or more (of {r['samples']}); the machine meanwhile: "
                 f"{r['busy_cpu_s']:.1f} CPU-s busy, {r['steal_s']:.2f} s stolen in "
-                f"{r['wall_s']:.1f} s\n")
+                f"{r['wall_s']:.1f} s. A spinning thread on vCPU 0 for {spin['seconds']:.0f} s: "
+                f"{spin['gaps']} gaps of 200 us or more, {spin['gaps_over_10ms']} of 10 ms or "
+                f"more, {spin['lost_s']:.2f} s lost, the longest {spin['max_gap_us']:.0f} us\n")
         with open(args.out, "a", encoding="utf-8") as fh:
             fh.write(text)
     return 0

@@ -292,3 +292,7 @@ def test_histogram_percentiles_against_numpy() -> None:
         assert exact <= h.percentile(q) <= exact + 5e-6, q
     assert h.percentile(100) == x.max()
     assert Histogram().percentile(50) == 0.0
+    for edge in (0.0, 200e-6, 1e-3, 0.05):
+        assert h.count_at_least(edge) == int((x >= edge).sum()), edge
+    with pytest.raises(ValueError, match="limit"):
+        h.count_at_least(0.051)

@@ -330,7 +330,10 @@ class GraphNode(DeclareMixin, Node):
             return {}
         return {"release_p50_us": round(self.release_delay.percentile(50) * 1e6, 1),
                 "release_p99_us": round(self.release_delay.percentile(99) * 1e6, 1),
-                "release_max_us": round(self.release_delay.max * 1e6, 1)}
+                "release_max_us": round(self.release_delay.max * 1e6, 1),
+                # the issue's jitter bound, and a whole period (an overrun)
+                "release_200us_or_more": self.release_delay.count_at_least(200e-6),
+                "release_n": self.release_delay.n}
 
     def extra_timing(self) -> dict[str, Any]:
         """More timing values of a node (published with its diagnostics)."""

@@ -115,6 +115,15 @@ class Histogram:
         if x < self.min:
             self.min = x
 
+    def count_at_least(self, x: float) -> int:
+        """Samples of ``x`` or more, ``x`` rounded down to a bin edge (exact at bin edges);
+        ``x`` at most the histogram's limit (above it the bins cannot tell)."""
+        i = int(x / self.bin_s + 1e-9) if x > 0 else 0
+        if i > self.n_bins:
+            raise ValueError(f"count_at_least({x}): above the histogram's limit "
+                             f"{self.n_bins * self.bin_s}")
+        return sum(self.counts[i:])
+
     def percentile(self, q: float) -> float:
         if not self.n:
             return 0.0
