@@ -268,7 +268,7 @@ def main() -> None:
         f"({results['host']['cpus']} cores, {results['host']['platform']}).", "",
         "The machine's speed index before each run is the time of one step of the plant's "
         "core model in a plain loop (us; lower is faster): this VM's speed changes from minute "
-        "to minute, and the graph's speed with it.", "",
+        "to minute (measured once, right before the run, it is only a hint).", "",
         "## Lockstep (goal: at least 2x real time)", "",
         f"run (stochastic-preview-hil, {lock_s + 5} s) | real-time factor | wall time incl. "
         "start-up | speed index [us]",
@@ -358,8 +358,8 @@ LIMITS = [
     "* **Lockstep is CPU-bound.** The CPU per sample adds up to about two cores' worth per "
     "wall second. A node's main thread spends it in the Fast DDS publish (native: "
     "shared-memory transport, about 20 us per reader), in the wait-set wake-up and take, "
-    "and in Python glue; the models take 5-12 us per sample. The real-time factor follows the "
-    "machine's speed index.",
+    "and in Python glue; the models take 5-12 us per sample. With the same code the real-time factor "
+    "has ranged from 1.5x to 2.2x between runs of this bench and single runs on this VM.",
     "* **Real time costs more CPU per sample than lockstep** (the tables): every wake-up is a "
     "separate, cold event where lockstep batches several samples per wake-up, and the "
     "interpreter runs cold after each 1 ms sleep. The graph then keeps the two vCPUs "

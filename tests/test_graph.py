@@ -190,9 +190,12 @@ def test_realtime_mode_is_paced_by_the_wall_clock_and_records_every_sample(
         assert d["clock_mode"] == "realtime", name
         assert int(d["tick"]) > 0, name     # (the last report before the recorder stopped)
         for key in ("release_p50_us", "release_p99_us", "release_max_us", "overruns",
-                    "late_inputs"):
+                    "late_inputs", "release_200us_or_more", "release_n"):
             assert key in d, (name, key)
         assert 0.0 <= float(d["release_p50_us"]) <= float(d["release_max_us"])
+        # every sample computed so far has a release delay; overruns are among the late ones
+        assert int(d["release_n"]) >= int(d["tick"])
+        assert int(d["overruns"]) <= int(d["release_200us_or_more"]) <= int(d["release_n"])
     assert int(last["/road_preview"]["late_inputs"]) == 0          # it has no inputs
     plant = last["/plant"]
     assert int(plant["loop_latency_n"]) > 100
