@@ -119,8 +119,27 @@ def _cpu_stat() -> list[int]:
     return [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]]
 
 
+#: A Fast DDS default profile that changes nothing (Fast DDS's own writer defaults), to
+#: measure the run without config/fastdds_profile.xml.
+PLAIN_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <data_writer profile_name="plain_writer" is_default_profile="true">
+    <qos><disable_heartbeat_piggyback>false</disable_heartbeat_piggyback></qos>
+  </data_writer>
+</profiles>
+"""
+
+
 def run(name: str, overrides: list[str], out: Path, rt: int, cpu_latency: bool = True,
-        profile: float = 0.0) -> dict:
+        profile: float = 0.0, fastdds_profile: Path | None = None) -> dict:
+    """One run as the orchestrator makes it; ``fastdds_profile`` replaces the run's Fast DDS
+    profile."""
+    if fastdds_profile is not None:
+        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(fastdds_profile)
+        try:
+            return run(name, overrides, out, rt, cpu_latency, profile)
+        finally:
+            del os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]
     sc = apply_overrides(named(name), overrides)
     speed = machine_latency.speed_index()
     t0 = time.monotonic()
@@ -218,6 +237,11 @@ def main() -> None:
                                             20, cpu_latency=False)
         results["lockstep_plain"] = run("stochastic-preview-hil", base, tmp_p / "ls_plain", 0,
                                         cpu_latency=False)
+        plain_xml = tmp_p / "plain_profile.xml"
+        plain_xml.write_text(PLAIN_PROFILE, encoding="utf-8")
+        results["lockstep_no_profile"] = [
+            run("stochastic-preview-hil", base, tmp_p / f"ls_noprof{i}", 20,
+                fastdds_profile=plain_xml) for i in range(2)]
         t0 = time.monotonic()
         analyze([tmp_p / "ls_fifo"])
         results["analysis_20s_run_s"] = round(time.monotonic() - t0, 2)
@@ -278,6 +302,9 @@ def main() -> None:
         f"{f['speed_index_us']}",
         *[f"the same, run again right after | {rtf(x)} | {x['wall_incl_startup_s']} s | "
           f"{x['speed_index_us']}" for x in results["lockstep_repeats"]],
+        *[f"the same without config/fastdds_profile.xml (Fast DDS's writer defaults) | {rtf(x)} "
+          f"| {x['wall_incl_startup_s']} s | {x['speed_index_us']}"
+          for x in results["lockstep_no_profile"]],
         f"SCHED_FIFO, idle CPUs halt (`--cpu-idle`) | {rtf(h)} | {h['wall_incl_startup_s']} s "
         f"| {h['speed_index_us']}",
         f"normal scheduling, idle CPUs halt | {rtf(p)} | {p['wall_incl_startup_s']} s | "
@@ -325,7 +352,7 @@ def main() -> None:
         "process | us per sample | threads: CPU per sample (voluntary context switches per sample)",
         "---|---|---", *rt_rows, "",
         "## One Fast DDS publish (bench/publish_bench.py)", "",
-        "Reliable, transient local, keep-last 1000, one rclpy process to N reader processes, "
+        "Reliable, transient local, keep-last 1000, the run's Fast DDS profile, one rclpy process to N reader processes, "
         "the publisher sleeping 0.8 ms between samples as a node does.", "",
         "readers | median [us], idle CPUs halt | median [us], CPU latency request 0 us",
         "---|---|---", *pub_rows, "",
@@ -367,7 +394,11 @@ LIMITS = [
     "* **Measured fixes, each in the code:** messages taken and published as CDR bytes "
     "instead of rclpy message objects (a take and decode 3-5 us instead of 12-18 us, "
     "bench/codec_bench.py); /clock in strides of half the lookahead (5 deliveries per sample "
-    "before); parameter services served by a thread of their own; SCHED_FIFO; the 0 us CPU "
+    "before); parameter services served by a thread of their own; SCHED_FIFO; a Fast DDS "
+    "profile for the run's writers (config/fastdds_profile.xml: no heartbeat piggybacked on "
+    "the data, a heartbeat every 100 ms; in a lockstep A/B of 4 + 4 alternating 40 s runs, "
+    "692-965 us of CPU per sample and 2.13-2.52x against 920-1047 us and 1.77-2.15x; the "
+    "rows above repeat it; the A/B was a script of its own, not this bench); the 0 us CPU "
     "latency request (this VM's cpuidle driver, haltpoll, halts an idle vCPU and the woken "
     "thread then runs slowly: see the publish table); in real time, time-triggered nodes "
     "(/clock only every 5 samples, for the epoch), staggered release offsets (all five were "
@@ -375,8 +406,8 @@ LIMITS = [
     "after), and inputs taken when a sample is due rather than on arrival (one wake-up per "
     "sample and node).",
     "* **Tried and not kept (measured):** best-effort QoS, UDP instead of shared memory, "
-    "asynchronous publishing, a history depth of 100, Fast DDS heartbeat tuning by XML "
-    "profile, lookahead 20, the recorder above the nodes' priority (it then woke for every "
+    "asynchronous publishing, a history depth of 100, a shorter heartbeat period alone "
+    "(piggybacked heartbeats left on: 1.95x in two runs of the A/B above), lookahead 20, the recorder above the nodes' priority (it then woke for every "
     "message: 0.7x), the recorder below it (it fell behind and the writers' publish stalled "
     "for 40-60 ms), each node process pinned to one vCPU (lockstep 1.8-2.05x against "
     "1.8-2.2x unpinned, no gain).",

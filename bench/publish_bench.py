@@ -1,6 +1,7 @@
 """Cost of one Fast DDS publish (reliable, transient local, keep-last 1000, as the loop topics)
 from one rclpy process to N reader processes, at about 1 kHz with the publisher sleeping in
-between, as a node does. Run with and without a 0 us /dev/cpu_dma_latency request.
+between, as a node does, with the run's Fast DDS profile (config/fastdds_profile.xml). Run with
+and without a 0 us /dev/cpu_dma_latency request.
 
     python bench/publish_bench.py [--readers 0 1 3] [--cpu-latency]
 prints one JSON line per reader count: median and mean publish time [us].
@@ -83,8 +84,10 @@ def main() -> None:
     if args.reader:
         reader()
         return
-    from hil_tools.orchestrator import CpuLatencyRequest
+    from hil_tools.orchestrator import FASTDDS_PROFILE, CpuLatencyRequest
 
+    # the Fast DDS profile the orchestrator gives a run (unless the user has one)
+    os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
     req = CpuLatencyRequest(args.cpu_latency)
     try:
         for n in args.readers:

@@ -128,9 +128,15 @@ class CpuLatencyRequest:
             self.fd = None
 
 
+#: The Fast DDS default profile of a run (config/fastdds_profile.xml: why, in the file).
+FASTDDS_PROFILE = ROOT / "config" / "fastdds_profile.xml"
+
+
 def ros_env(domain_id: int) -> dict[str, str]:
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
+    # the user's own Fast DDS profile wins
+    env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     env["PYTHONUNBUFFERED"] = "1"
@@ -219,6 +225,7 @@ class Run:
         self.stop_on_node_exit = stop_on_node_exit
         self.node_died: str | None = None
         self.procs: list[Proc] = []
+        self._env: dict[str, str] = {}
         self._stop_requested = False
 
     # ---------------------------------------------------------------- process control
@@ -281,6 +288,7 @@ class Run:
         rt = realtime_allowed(self.rt_priority)
         latency = CpuLatencyRequest(self.cpu_latency)
         env = ros_env(lease.domain_id)
+        self._env = env
         status, reason = "failed", "not started"
         clock: Proc | None = None
         old = {}
@@ -375,7 +383,9 @@ class Run:
     def _write_manifest(self, domain_id: int, rt_priority: int, cpu_latency: str) -> None:
         data = {
             "scenario": self.sc.name, "seed": self.sc.seed, "ros_domain_id": domain_id,
-            "rt_priority": rt_priority, "cpu_dma_latency": cpu_latency, "git": _git_commit(),
+            "rt_priority": rt_priority, "cpu_dma_latency": cpu_latency,
+            "fastdds_profile": self._env.get("FASTRTPS_DEFAULT_PROFILES_FILE", ""),
+            "git": _git_commit(),
             "versions": _versions(),
             "host": {"machine": platform.machine(), "cpus": os.cpu_count(),
                      "system": platform.platform()},

@@ -5,6 +5,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -71,6 +72,49 @@ def test_realtime_scenarios_stagger_the_nodes_within_the_period() -> None:
     pinned = apply_overrides(named("bump-passive-sim"),
                              ["clock_mode=realtime", "plant.release_offset_us=0"])
     assert pinned.node_parameters("plant")["release_offset_us"] == 0
+
+
+def _fastdds_output(profile: Path) -> str:
+    """What a process that builds a publisher prints with ``profile`` as its Fast DDS
+    default profile."""
+    from hil_tools.orchestrator import DomainLease, ros_env
+
+    lease = DomainLease()
+    try:
+        env = ros_env(lease.domain_id)
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
+        code = ("import rclpy; from std_msgs.msg import String; rclpy.init(); "
+                "n = rclpy.create_node('profile_check'); n.create_publisher(String, 't', 10); "
+                "print('built'); n.destroy_node(); rclpy.shutdown()")
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, timeout=60)
+    finally:
+        lease.release()
+    return out.stdout + out.stderr
+
+
+def test_the_runs_fastdds_profile_is_given_to_every_node_and_parses(tmp_path: Path) -> None:
+    """The orchestrator's Fast DDS profile (config/fastdds_profile.xml) reaches the nodes'
+    environment, Fast DDS reads it without an error, and the check would see one: a copy
+    with a misspelt element is reported by Fast DDS's XML parser."""
+    from hil_tools.orchestrator import FASTDDS_PROFILE, ros_env
+
+    assert FASTDDS_PROFILE.is_file()
+    env_before = os.environ.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
+    try:
+        assert ros_env(0)["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(FASTDDS_PROFILE)
+        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = "/somewhere/mine.xml"   # the user's wins
+        assert ros_env(0)["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/somewhere/mine.xml"
+    finally:
+        os.environ.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
+        if env_before is not None:
+            os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = env_before
+    good = _fastdds_output(FASTDDS_PROFILE)
+    assert "built" in good and "XMLPARSER" not in good and "Error" not in good, good
+    bad = tmp_path / "bad.xml"
+    bad.write_text(FASTDDS_PROFILE.read_text().replace("<disable_heartbeat_piggyback>",
+                                                       "<disable_heartbeat_pigyback>", 1))
+    assert "XMLPARSER" in _fastdds_output(bad)
 
 
 def test_run_folder_is_never_overwritten(tmp_path: Path) -> None:
