@@ -148,8 +148,10 @@ def run(name: str, overrides: list[str], out: Path, rt: int, cpu_latency: bool =
     stat0 = _cpu_stat()
     th = threading.Thread(target=lambda: box.setdefault("res", r.execute()))
     th.start()
-    prof = _profile(r, profile) if profile else None
-    th.join()
+    try:
+        prof = _profile(r, profile) if profile else None
+    finally:
+        th.join()
     stat1 = _cpu_stat()
     res = box["res"]
     wall = time.monotonic() - t0
@@ -223,7 +225,7 @@ def main() -> None:
     ap.add_argument("--keep-other-sections", action="store_true",
                     help="keep the sections the other benches appended to RESULTS.md")
     args = ap.parse_args()
-    lock_s, rt_s = (15, 10) if args.quick else (20, 60)
+    lock_s, rt_s = (15, 10) if args.quick else (35, 60)
     results: dict = {"host": {"cpus": os.cpu_count(), "platform": platform.platform()}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp_p = Path(tmp)
@@ -242,8 +244,10 @@ def main() -> None:
         results["lockstep_no_profile"] = [
             run("stochastic-preview-hil", base, tmp_p / f"ls_noprof{i}", 20,
                 fastdds_profile=plain_xml) for i in range(2)]
+        # the analysis goal is for a 20 s run
+        run("stochastic-preview-hil", ["duration_s=20", "transient_s=5"], tmp_p / "an", 20)
         t0 = time.monotonic()
-        analyze([tmp_p / "ls_fifo"])
+        analyze([tmp_p / "an"])
         results["analysis_20s_run_s"] = round(time.monotonic() - t0, 2)
         results["floor"] = floor(rt_s)
         rt_base = [f"duration_s={rt_s}", "transient_s=1", "clock_mode=realtime"]
@@ -277,7 +281,9 @@ def main() -> None:
                 f"{fl['p99_us']:.0f} | {fl['max_us']:.0f} | {pct(fl['over_200us'], fl['samples'])}"
                 f" | {pct(fl['over_1ms'], fl['samples'])}"]
     for n, v in r["release_us"].items():
-        rel_rows.append(f"{n.strip('/')} | {v['p50']:.0f} | {v['p99']:.0f} | {v['max']:.0f} | "
+        # a percentile in the histogram's overflow bin (50 ms or more) is reported as the max
+        p99 = "50000 or more" if v["p99"] >= 50_000 else f"{v['p99']:.0f}"
+        rel_rows.append(f"{n.strip('/')} | {v['p50']:.0f} | {p99} | {v['max']:.0f} | "
                         f"{pct(v['ge_200us'], v['n'])} | "
                         f"{pct(r['node_overruns'].get(n, 0), v['n'])}")
     loop = r["plant_loop_latency_us"]
@@ -357,7 +363,7 @@ def main() -> None:
         "readers | median [us], idle CPUs halt | median [us], CPU latency request 0 us",
         "---|---|---", *pub_rows, "",
         "## Analysis", "",
-        f"* analysing the {lock_s + 5} s run (metrics, CSV, plots): "
+        "* analysing a 20 s run (metrics, CSV, plots): "
         f"{results['analysis_20s_run_s']} s (goal for 20 s: under 5 s)", "",
         "## What limits it", "", *LIMITS,
     ]
@@ -385,8 +391,9 @@ LIMITS = [
     "* **Lockstep is CPU-bound.** The CPU per sample adds up to about two cores' worth per "
     "wall second. A node's main thread spends it in the Fast DDS publish (native: "
     "shared-memory transport, about 20 us per reader), in the wait-set wake-up and take, "
-    "and in Python glue; the models take 5-12 us per sample. With the same code the real-time factor "
-    "has ranged from 1.5x to 2.2x between runs of this bench and single runs on this VM.",
+    "and in Python glue; the models take 5-12 us per sample. Before the Fast DDS profile (below) "
+    "the same code ranged from 1.5x to 2.2x between runs of this bench and single runs on "
+    "this VM; the rows with and without it above show what it changes.",
     "* **Real time costs more CPU per sample than lockstep** (the tables): every wake-up is a "
     "separate, cold event where lockstep batches several samples per wake-up, and the "
     "interpreter runs cold after each 1 ms sleep. The graph then keeps the two vCPUs "
