@@ -17,6 +17,27 @@ N = 5000
 REPEATS = 5
 
 
+def bag_write_us(data: bytes) -> float:
+    """Microseconds per ``BagRecorder.write`` of ``data`` (the recorder's bag writer)."""
+    import tempfile
+    from pathlib import Path
+
+    from quarter_car_sim.cdr import LOOP_TOPICS
+    from quarter_car_sim.nodes.sim_clock import BagRecorder
+
+    times = []
+    for _rep in range(REPEATS):
+        with tempfile.TemporaryDirectory() as tmp:
+            rec = BagRecorder(Path(tmp) / "bag", list(LOOP_TOPICS))
+            topics = [t for t, _ in LOOP_TOPICS]
+            t0 = time.perf_counter()
+            for k in range(N):
+                rec.write(topics[k % len(topics)], k * 1_000_000, data)
+            times.append((time.perf_counter() - t0) / N * 1e6)
+            rec.close()
+    return statistics.median(times)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--no-write", action="store_true", help="print only")
@@ -86,6 +107,9 @@ def main() -> None:
              "form | build + publish [us] | take (+ decode) [us] | taken",
              "---|---|---|---"]
     lines += [f"{k} | {a:.1f} | {b:.1f} | {n:.0f}" for k, (a, b, n) in rows.items()]
+    lines += ["", f"Writing one such sample into a bag as the recorder does (rosbags MCAP, "
+                  f"serialized bytes, {N} samples over the 6 loop topics, the median of {REPEATS}): "
+                  f"{bag_write_us(codec.encode(1, 1_000_000, **vals)):.1f} us"]
     text = "\n".join(lines) + "\n"
     print(text)
     if not args.no_write:

@@ -418,8 +418,8 @@ LIMITS = [
     "message: 0.7x), the recorder below it (it fell behind and the writers' publish stalled "
     "for 40-60 ms), each node process pinned to one vCPU (lockstep 1.8-2.05x against "
     "1.8-2.2x unpinned, no gain).",
-    "* **Left as it is:** the recorder writes the bag in its loop (about 8 us per message "
-    "with rosbags) and closes an MCAP chunk every 0.25 s (1-2 ms).",
+    "* **Left as it is:** the recorder writes the bag in its loop (rosbags: a few us per "
+    "message, bench/codec_bench.py) and closes an MCAP chunk every 0.25 s (1-2 ms).",
 ]
 
 
