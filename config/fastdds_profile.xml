@@ -8,10 +8,13 @@
   * no heartbeat piggybacked on the data: otherwise the writers' heartbeats make the readers
     answer with ACKNACKs and re-arm the writers' heartbeat timer about once per sample, which
     wakes the Fast DDS event and shared-memory threads of both processes (measured, README
-    "Performance": lockstep about 10-25 % less CPU per sample without it);
-  * a periodic heartbeat every 100 ms instead of 3 s: the readers' acknowledgements keep each
-    writer's per-reader state short, and a sample a reader has lost (a full shared-memory port)
-    is repaired within about 0.1 s instead of 3 s.
+    "Performance": lockstep about 18 % less CPU per sample without it, the mean of an
+    A/B of 4 + 4 alternating runs: 793 against 972 us);
+  * a periodic heartbeat every 100 ms instead of 3 s: a sample a reader has lost (a full
+    shared-memory port) is repaired within about 0.1 s instead of 3 s; in the same A/B it was
+    a little faster than piggyback off alone (a mean of 2.37x against 2.18x over 4 runs
+    each, with overlapping ranges), probably because
+    the readers' acknowledgements keep each writer's per-reader state short.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <data_writer profile_name="airspring_writer" is_default_profile="true">
