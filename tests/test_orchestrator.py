@@ -151,10 +151,13 @@ def test_scenario_end_to_end_records_every_topic_at_1khz(tmp_path: Path) -> None
 
 
 def test_a_node_killed_mid_run_fails_the_run_and_keeps_the_bag(tmp_path: Path) -> None:
-    sc = apply_overrides(named("stochastic-passive-sim"), ["duration_s=20", "transient_s=0"])
+    # long enough that the run is still going when a test process starved by the FIFO graph
+    # (about 2.4x real time) gets to the kill; the kill ends it early
+    sc = apply_overrides(named("stochastic-passive-sim"), ["duration_s=60", "transient_s=0"])
     run = Run(sc, tmp_path / "r", progress=False)
     th, box = _run_in_thread(run)
     _wait_progress(run)
+    assert th.is_alive(), "the run ended before the kill"
     plant = next(p for p in run.procs if p.name == "plant")
     for c in _children(plant.popen.pid):
         os.kill(c, signal.SIGKILL)
@@ -171,11 +174,12 @@ def test_a_node_killed_mid_run_fails_the_run_and_keeps_the_bag(tmp_path: Path) -
 
 
 def test_a_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path: Path) -> None:
-    sc = apply_overrides(named("stochastic-skyhook-sim"), ["duration_s=20", "transient_s=0"])
+    sc = apply_overrides(named("stochastic-skyhook-sim"), ["duration_s=60", "transient_s=0"])
     run = Run(sc, tmp_path / "r", progress=False)
     th, box = _run_in_thread(run)
     _wait_progress(run)
     time.sleep(1.5)
+    assert th.is_alive(), "the run ended before the kill"
     log = (tmp_path / "r" / "logs" / "sim_clock.log").read_text()
     # every loop topic had delivered this sample before the kill (the recorder's own report)
     reported = int(log.rsplit("progress tick=", 1)[1].split()[0])
