@@ -113,12 +113,6 @@ def _profile(r: Run, window_s: float = 8.0) -> dict:
     return prof
 
 
-def _cpu_stat() -> list[int]:
-    """The machine's CPU time counters (/proc/stat: user nice system idle iowait irq softirq
-    steal), in clock ticks."""
-    return [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]]
-
-
 #: A Fast DDS default profile that changes nothing (Fast DDS's own writer defaults), to
 #: measure the run without config/fastdds_profile.xml.
 PLAIN_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
@@ -145,19 +139,18 @@ def run(name: str, overrides: list[str], out: Path, rt: int, cpu_latency: bool =
     t0 = time.monotonic()
     r = Run(sc, out, rt_priority=rt, progress=False, cpu_latency=cpu_latency)
     box: dict = {}
-    stat0 = _cpu_stat()
+    busy0, steal0 = machine_latency.cpu_seconds()
     th = threading.Thread(target=lambda: box.setdefault("res", r.execute()))
     th.start()
     try:
         prof = _profile(r, profile) if profile else None
     finally:
         th.join()
-    stat1 = _cpu_stat()
+    busy1, steal1 = machine_latency.cpu_seconds()
     res = box["res"]
     wall = time.monotonic() - t0
-    d_stat = [b - a for a, b in zip(stat0, stat1)]
-    cpu = {"busy_s": round((d_stat[0] + d_stat[1] + d_stat[2] + d_stat[5] + d_stat[6]) / HZ, 1),
-           "steal_s": round(d_stat[7] / HZ, 2), "wall_s": round(wall, 1)}
+    cpu = {"busy_s": round(busy1 - busy0, 1), "steal_s": round(steal1 - steal0, 2),
+           "wall_s": round(wall, 1)}
     timing = json.loads((out / "timing.json").read_text())
     bag = read_topics(out)
     missing = {t: v["missing"] for t, v in tick_report(bag, sc.n_ticks).items()}
@@ -403,7 +396,7 @@ LIMITS = [
     "bench/codec_bench.py); /clock in strides of half the lookahead (5 deliveries per sample "
     "before); parameter services served by a thread of their own; SCHED_FIFO; a Fast DDS "
     "profile for the run's writers (config/fastdds_profile.xml: no heartbeat piggybacked on "
-    "the data, a heartbeat every 100 ms; in a lockstep A/B of 4 + 4 alternating 40 s runs, "
+    "the data, a heartbeat every 100 ms; in 4 + 4 lockstep runs of 40 s with and without it, in alternating rounds, "
     "692-965 us of CPU per sample and 2.13-2.52x against 920-1047 us and 1.77-2.15x; the "
     "rows above repeat it; the A/B was a script of its own, not this bench); the 0 us CPU "
     "latency request (this VM's cpuidle driver, haltpoll, halts an idle vCPU and the woken "

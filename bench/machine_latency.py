@@ -28,12 +28,14 @@ class _Timespec(ctypes.Structure):
     _fields_ = [("tv_sec", ctypes.c_long), ("tv_nsec", ctypes.c_long)]
 
 
-def _stat() -> tuple[int, int]:
-    """(busy, steal) jiffies of all CPUs."""
+def cpu_seconds() -> tuple[float, float]:
+    """(busy, stolen) CPU-seconds of all CPUs since boot (/proc/stat: user + nice + system +
+    irq + softirq, and steal)."""
     with open("/proc/stat", encoding="ascii") as fh:
         f = [int(x) for x in fh.readline().split()[1:]]
-    user, nice, system, idle, iowait, irq, softirq, steal = f[:8]
-    return user + nice + system + irq + softirq, steal
+    user, nice, system, _idle, _iowait, irq, softirq, steal = f[:8]
+    hz = os.sysconf("SC_CLK_TCK")
+    return (user + nice + system + irq + softirq) / hz, steal / hz
 
 
 def speed_index(steps: int = 20_000) -> float:
@@ -94,7 +96,7 @@ def measure(seconds: float, priority: int, period_ns: int = 1_000_000) -> dict:
     n = int(round(seconds * 1e9 / period_ns))
     late = np.empty(n, dtype=np.int64)
     ts = _Timespec()
-    busy0, steal0 = _stat()
+    busy0, steal0 = cpu_seconds()
     wall0 = time.monotonic()
     t0 = time.monotonic_ns() + 10 * period_ns
     try:
@@ -106,15 +108,14 @@ def measure(seconds: float, priority: int, period_ns: int = 1_000_000) -> dict:
     finally:
         if fifo:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-    busy1, steal1 = _stat()
-    hz = os.sysconf("SC_CLK_TCK")
+    busy1, steal1 = cpu_seconds()
     us = late / 1e3
     return {"samples": n, "sched_fifo": fifo, "priority": priority,
             "p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)),
             "p999_us": float(np.percentile(us, 99.9)), "max_us": float(us.max()),
             "over_200us": int((us >= 200).sum()), "over_1ms": int((us >= 1000).sum()),
             "wall_s": time.monotonic() - wall0,
-            "busy_cpu_s": (busy1 - busy0) / hz, "steal_s": (steal1 - steal0) / hz}
+            "busy_cpu_s": busy1 - busy0, "steal_s": steal1 - steal0}
 
 
 def main() -> int:

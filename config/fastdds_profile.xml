@@ -9,7 +9,7 @@
     answer with ACKNACKs and re-arm the writers' heartbeat timer about once per sample, which
     wakes the Fast DDS event and shared-memory threads of both processes (measured, README
     "Performance": lockstep about 18 % less CPU per sample without it, the mean of an
-    A/B of 4 + 4 alternating runs: 793 against 972 us);
+    4 + 4 runs with and without it, in alternating rounds: 793 against 972 us);
   * a periodic heartbeat every 100 ms instead of 3 s: a sample a reader has lost (a full
     shared-memory port) is repaired within about 0.1 s instead of 3 s; in the same A/B it was
     a little faster than piggyback off alone (a mean of 2.37x against 2.18x over 4 runs

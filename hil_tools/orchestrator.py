@@ -118,10 +118,6 @@ class CpuLatencyRequest:
             return
         self.fd, self.reason = fd, "held: 0 us"
 
-    @property
-    def held(self) -> bool:
-        return self.fd is not None
-
     def release(self) -> None:
         if self.fd is not None:
             os.close(self.fd)

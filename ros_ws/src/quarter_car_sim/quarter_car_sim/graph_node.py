@@ -83,8 +83,6 @@ def stamp_of(tick: int, dt: float = SAMPLE_TIME_S) -> TimeMsg:
     return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-
-
 @dataclass
 class _Input:
     tick_input: TickInput[Any]
@@ -100,10 +98,10 @@ class _Input:
 class LoopPublisher:
     """Publishes one loop topic as CDR bytes (:class:`~quarter_car_sim.cdr.LoopCodec`)."""
 
-    def __init__(self, publisher: Any, codec: LoopCodec, dt: float) -> None:
+    def __init__(self, publisher: Any, codec: LoopCodec, dt_ns: int) -> None:
         self.publisher = publisher
         self.codec = codec
-        self.dt_ns = int(round(dt * 1e9))
+        self.dt_ns = dt_ns
         #: set by the node while it catches up in real time: samples computed, not sent
         self.hold = False
         self.dropped = 0
@@ -237,7 +235,6 @@ class GraphNode(DeclareMixin, Node):
         # realtime: the estimated CLOCK_MONOTONIC time of /clock 0 [ns]
         self._epoch_ns: int | None = None
         self.release_delay = Histogram()
-        self._holding = False
         self._wait_started = time.monotonic()
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DIAG_QOS)
         self.pub_events = self.create_publisher(DiagnosticStatus, "events", EVENT_QOS)
@@ -269,7 +266,7 @@ class GraphNode(DeclareMixin, Node):
                               qos: QoSProfile = LOOP_QOS) -> LoopPublisher:
         """A publisher of a loop topic that takes the fields by name."""
         pub = LoopPublisher(self.create_publisher(msg_type, topic, qos), LoopCodec(msg_type),
-                            self.dt)
+                            self.dt_ns)
         self._loop_pubs.append(pub)
         return pub
 
@@ -441,7 +438,7 @@ class GraphNode(DeclareMixin, Node):
             while rclpy.ok(context=self.context):
                 now = time.monotonic()
                 while self._may_compute(self.next_tick, now):
-                    self._run_compute(now)
+                    self._run_compute()
                     now = time.monotonic()
                 if now >= self._next_diag:
                     self._publish_diagnostics()
@@ -511,7 +508,7 @@ class GraphNode(DeclareMixin, Node):
                 if ptr in ready:
                     self._serve(srv)
 
-    def _run_compute(self, now: float) -> None:
+    def _run_compute(self) -> None:
         k = self.next_tick
         hold = False
         if self.clock_mode == "realtime" and self._epoch_ns is not None:
@@ -528,10 +525,8 @@ class GraphNode(DeclareMixin, Node):
                            f"{late_ns * 1e-6:.1f} ms behind the wall clock: computing the "
                            "missed samples without publishing them (counted as "
                            "dropped_outputs)", k)
-        if hold != self._holding:
-            self._holding = hold
-            for pub in self._loop_pubs:
-                pub.hold = hold
+        for pub in self._loop_pubs:
+            pub.hold = hold
         t0 = time.perf_counter()
         self.compute(k)
         t1 = time.perf_counter()

@@ -98,6 +98,7 @@ class SimClockNode(DeclareMixin, Node):
     def __init__(self) -> None:
         super().__init__("sim_clock")
         self.dt = SAMPLE_TIME_S
+        self.dt_ns = int(round(self.dt * 1e9))
         self.clock_mode = self.declare_str("clock_mode", "lockstep", "lockstep or realtime",
                                            choices=("lockstep", "realtime"))
         self.mode = self.declare_str("mode", "sim", "graph mode (sets the expected subscribers)",
@@ -150,11 +151,11 @@ class SimClockNode(DeclareMixin, Node):
 
     # -------------------------------------------------------------------------------- helpers
     def _publish_clock(self, k: int) -> None:
-        data = encode_clock(k * int(round(self.dt * 1e9)))
+        data = encode_clock(k * self.dt_ns)
         self.pub_clock.publish(data)
         self.clock = k
         if self.recorder is not None:
-            self.recorder.write("/clock", k * int(round(self.dt * 1e9)), data)
+            self.recorder.write("/clock", k * self.dt_ns, data)
 
     def _missing_matches(self) -> list[str]:
         missing = []
@@ -229,9 +230,9 @@ class SimClockNode(DeclareMixin, Node):
                     if topic in self.missing:
                         self.missing.discard(topic)
                         self.get_logger().warning(f"loop topic {topic} is back at sample {tick}")
-                    t_ns = tick * int(round(self.dt * 1e9))
+                    t_ns = tick * self.dt_ns
                 else:
-                    t_ns = max(self.clock, 0) * int(round(self.dt * 1e9))
+                    t_ns = max(self.clock, 0) * self.dt_ns
                 if rec is not None:
                     rec.write(topic, t_ns, data)
 
