@@ -4,6 +4,7 @@ messages, written as CDR through the rosbags writer.
 
 Usage: python bench/analysis_bench.py [--minutes 60]   (results appended to bench/RESULTS.md)
 """
+
 from __future__ import annotations
 
 import argparse
@@ -18,33 +19,52 @@ import numpy as np
 import yaml
 
 HERE = Path(__file__).resolve().parent
-TYPES = {"road/preview": ("RoadPreview", 3), "quarter_car/state": ("QuarterCarState", 9),
-         "actuator/command": ("ActuatorCommand", 2), "actuator/state": ("ActuatorState", 5),
-         "rig/command": ("RigCommand", 2), "rig/feedback": ("RigFeedback", 3)}
-TAILS = {"road/preview": struct.pack("<d", 0.0) + struct.pack("<I", 0) * 3,
-         "actuator/command": b"\x00\x00", "actuator/state": b"\x00\x00",
-         "rig/feedback": b"\x00\x00\x00\x00"}
+TYPES = {
+    "road/preview": ("RoadPreview", 3),
+    "quarter_car/state": ("QuarterCarState", 9),
+    "actuator/command": ("ActuatorCommand", 2),
+    "actuator/state": ("ActuatorState", 5),
+    "rig/command": ("RigCommand", 2),
+    "rig/feedback": ("RigFeedback", 3),
+}
+TAILS = {
+    "road/preview": struct.pack("<d", 0.0) + struct.pack("<I", 0) * 3,
+    "actuator/command": b"\x00\x00",
+    "actuator/state": b"\x00\x00",
+    "rig/feedback": b"\x00\x00\x00\x00",
+}
 
 
 def cdr(tick: int, vals: np.ndarray, tail: bytes) -> bytes:
-    head = struct.pack("<4siIIxxxx", b"\x00\x01\x00\x00", tick // 1000,
-                       (tick % 1000) * 1_000_000, 1)
+    head = struct.pack(
+        "<4siIIxxxx", b"\x00\x01\x00\x00", tick // 1000, (tick % 1000) * 1_000_000, 1
+    )
     return head + struct.pack("<Q", tick) + vals.tobytes() + tail
 
 
 def write_long_bag(path: Path, n: int) -> None:
-    from hil_tools.bagio import typestore
     from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from hil_tools.bagio import typestore
 
     ts = typestore()
     path.mkdir(parents=True)
-    (path / "scenario.yaml").write_text(yaml.safe_dump(
-        {"name": "long-synthetic", "duration_s": (n - 1) * 1e-3, "transient_s": 0.0,
-         "nodes": {"road_preview": {"road": "stochastic"}}}))
+    (path / "scenario.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "name": "long-synthetic",
+                "duration_s": (n - 1) * 1e-3,
+                "transient_s": 0.0,
+                "nodes": {"road_preview": {"road": "stochastic"}},
+            }
+        )
+    )
     w = Writer(path / "bag", version=9, storage_plugin=StoragePlugin.MCAP)
     w.open()
-    conns = {t: w.add_connection("/" + t, f"airspring_msgs/msg/{m}", typestore=ts)
-             for t, (m, _) in TYPES.items()}
+    conns = {
+        t: w.add_connection("/" + t, f"airspring_msgs/msg/{m}", typestore=ts)
+        for t, (m, _) in TYPES.items()
+    }
     rng = np.random.default_rng(0)
     block = 10_000
     for k0 in range(0, n, block):
@@ -74,17 +94,22 @@ def main() -> None:
         m = analyze([run], plots=False)[0]
         t_an = time.monotonic() - t0
         rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    lines = ["", f"## Long bag, streamed ({args.minutes:g} min at 1 kHz, six loop topics)", "",
-             f"Command: `bench/run_bench --long` (python bench/analysis_bench.py --minutes "
-             f"{args.minutes:g})", "",
-             f"* bag: {6 * n:,} messages, {size / 2**20:.0f} MiB (written in {t_write:.0f} s)",
-             f"* analysis (streamed: {m.get('streamed', False)}): {t_an:.1f} s, "
-             f"{6 * n / t_an / 1e6:.2f} M messages/s",
-             f"* peak RSS of the process: {rss0 / 1024:.0f} MiB before, {rss1 / 1024:.0f} MiB "
-             f"after (the bag is {size / 2**20:.0f} MiB; tick bitmaps take "
-             f"{6 * n / 2**20:.0f} MiB)",
-             f"* result: {m['ticks']} ticks, missing {m['missing_ticks']}, "
-             f"sigma ddz_B {m['body_acc_std_mps2']:.4f} (white noise of unit variance: 1)"]
+    lines = [
+        "",
+        f"## Long bag, streamed ({args.minutes:g} min at 1 kHz, six loop topics)",
+        "",
+        f"Command: `bench/run_bench --long` (python bench/analysis_bench.py --minutes "
+        f"{args.minutes:g})",
+        "",
+        f"* bag: {6 * n:,} messages, {size / 2**20:.0f} MiB (written in {t_write:.0f} s)",
+        f"* analysis (streamed: {m.get('streamed', False)}): {t_an:.1f} s, "
+        f"{6 * n / t_an / 1e6:.2f} M messages/s",
+        f"* peak RSS of the process: {rss0 / 1024:.0f} MiB before, {rss1 / 1024:.0f} MiB "
+        f"after (the bag is {size / 2**20:.0f} MiB; tick bitmaps take "
+        f"{6 * n / 2**20:.0f} MiB)",
+        f"* result: {m['ticks']} ticks, missing {m['missing_ticks']}, "
+        f"sigma ddz_B {m['body_acc_std_mps2']:.4f} (white noise of unit variance: 1)",
+    ]
     text = "\n".join(lines) + "\n"
     with open(HERE / "RESULTS.md", "a") as fh:
         fh.write(text)

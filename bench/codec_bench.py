@@ -4,6 +4,7 @@ its own, QuarterCarState). Appends a section to bench/RESULTS.md.
 
     python bench/codec_bench.py [--no-write]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,19 +45,22 @@ def main() -> None:
     args = ap.parse_args()
     import rclpy
     from airspring_msgs.msg import QuarterCarState
+    from rclpy.node import Node
+
     from quarter_car_sim.cdr import LoopCodec
     from quarter_car_sim.graph_node import LOOP_QOS
-    from rclpy.node import Node
 
     rclpy.init()
     node = Node("codec_bench")
     pub = node.create_publisher(QuarterCarState, "codec_bench", LOOP_QOS)
-    sub = node.create_subscription(QuarterCarState, "codec_bench", lambda _m: None, LOOP_QOS,
-                                   raw=True)
+    sub = node.create_subscription(
+        QuarterCarState, "codec_bench", lambda _m: None, LOOP_QOS, raw=True
+    )
     time.sleep(1.0)
     codec = LoopCodec(QuarterCarState)
-    vals = dict(z_b=0.1, dz_b=0.2, ddz_b=0.3, z_w=0.4, dz_w=0.5, z=0.6, dz=0.7, f_w=8.0,
-                f_strut=9.0)
+    vals = dict(
+        z_b=0.1, dz_b=0.2, ddz_b=0.3, z_w=0.4, dz_w=0.5, z=0.6, dz=0.7, f_w=8.0, f_strut=9.0
+    )
 
     def as_message(k: int) -> QuarterCarState:
         m = QuarterCarState()
@@ -82,7 +86,7 @@ def main() -> None:
         raw = label.startswith("CDR")
         t0 = time.perf_counter()
         taken = 0
-        while taken < 1000:   # take (and for bytes: decode) what arrived, up to 1000
+        while taken < 1000:  # take (and for bytes: decode) what arrived, up to 1000
             info = sub.handle.take_message(QuarterCarState, raw)
             if info is None:
                 break
@@ -92,30 +96,41 @@ def main() -> None:
         take = (time.perf_counter() - t0) / max(taken, 1)
         return build_pub * 1e6, take * 1e6, taken
 
-    forms = (("rclpy message object", as_message),
-             ("CDR bytes (LoopCodec)", lambda k: codec.encode(k, k * 1_000_000, **vals)))
+    forms = (
+        ("rclpy message object", as_message),
+        ("CDR bytes (LoopCodec)", lambda k: codec.encode(k, k * 1_000_000, **vals)),
+    )
     runs: dict[str, list[tuple[float, float, int]]] = {label: [] for label, _ in forms}
-    for _rep in range(REPEATS):            # alternating, the median of each (a noisy VM)
+    for _rep in range(REPEATS):  # alternating, the median of each (a noisy VM)
         for label, make in forms:
             runs[label].append(measure(label, make))
-    rows = {label: tuple(statistics.median(r[i] for r in rs) for i in range(3))
-            for label, rs in runs.items()}
+    rows = {
+        label: tuple(statistics.median(r[i] for r in rs) for i in range(3))
+        for label, rs in runs.items()
+    }
     rclpy.shutdown()
-    lines = ["", "## Message codec (bench/codec_bench.py)", "",
-             f"One process, QuarterCarState, {N} publishes to a local subscription; then up "
-             f"to 1000 takes; the median of {REPEATS} alternating repetitions.", "",
-             "form | build + publish [us] | take (+ decode) [us] | taken",
-             "---|---|---|---"]
+    lines = [
+        "",
+        "## Message codec (bench/codec_bench.py)",
+        "",
+        f"One process, QuarterCarState, {N} publishes to a local subscription; then up "
+        f"to 1000 takes; the median of {REPEATS} alternating repetitions.",
+        "",
+        "form | build + publish [us] | take (+ decode) [us] | taken",
+        "---|---|---|---",
+    ]
     lines += [f"{k} | {a:.1f} | {b:.1f} | {n:.0f}" for k, (a, b, n) in rows.items()]
-    lines += ["", f"Writing one such sample into a bag as the recorder does (rosbags MCAP, "
-                  f"serialized bytes, {N} samples over the 6 loop topics, the median of {REPEATS}): "
-                  f"{bag_write_us(codec.encode(1, 1_000_000, **vals)):.1f} us"]
+    lines += [
+        "",
+        f"Writing one such sample into a bag as the recorder does (rosbags MCAP, "
+        f"serialized bytes, {N} samples over the 6 loop topics, the median of {REPEATS}): "
+        f"{bag_write_us(codec.encode(1, 1_000_000, **vals)):.1f} us",
+    ]
     text = "\n".join(lines) + "\n"
     print(text)
     if not args.no_write:
         with open(HERE / "RESULTS.md", "a") as fh:
             fh.write(text)
-
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """Time of the whole set of Fig. 8's Pareto lines (free and free-with-preview for both
 actuators, static state feedback, skyhook, skyhook with preview), appended to RESULTS.md."""
+
 from __future__ import annotations
 
 import tempfile
@@ -17,9 +18,11 @@ def main() -> None:
         lines = plot_pareto(str(Path(tmp) / "pareto.png"), points=8)
         dt = time.monotonic() - t0
     n = sum(len(v) for v in lines.values())
-    text = (f"\n## Controller design (Fig. 8)\n\nCommand: `bench/run_bench --design`\n\n"
-            f"* {len(lines)} Pareto lines, {n} optimal designs in all: {dt:.1f} s "
-            f"(goal: under 60 s)\n")
+    text = (
+        f"\n## Controller design (Fig. 8)\n\nCommand: `bench/run_bench --design`\n\n"
+        f"* {len(lines)} Pareto lines, {n} optimal designs in all: {dt:.1f} s "
+        f"(goal: under 60 s)\n"
+    )
     with open(HERE / "RESULTS.md", "a") as fh:
         fh.write(text)
     print(text)

@@ -18,6 +18,7 @@
 
 Writes bench/RESULTS.md (and bench/results.json). Usage: bench/run_bench [--quick]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -41,7 +42,6 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import machine_latency  # noqa: E402
 
-
 HZ = os.sysconf("SC_CLK_TCK")
 
 
@@ -58,9 +58,12 @@ def _threads(pid: int) -> dict[tuple[int, str], tuple[float, int]]:
             status = (t / "status").read_text()
         except OSError:
             continue
-        f = st[st.rindex(")") + 2:].split()
-        cs = next(int(line.split()[1]) for line in status.splitlines()
-                  if line.startswith("voluntary_ctxt_switches"))
+        f = st[st.rindex(")") + 2 :].split()
+        cs = next(
+            int(line.split()[1])
+            for line in status.splitlines()
+            if line.startswith("voluntary_ctxt_switches")
+        )
         out[(int(t.name), comm)] = ((int(f[11]) + int(f[12])) / HZ, cs)
     return out
 
@@ -108,8 +111,11 @@ def _profile(r: Run, window_s: float = 8.0) -> dict:
             acc = kinds.setdefault(kind, [0.0, 0.0])
             acc[0] += (cpu - c0) / n * 1e6
             acc[1] += (cs - s0) / n
-        prof[name] = {k: {"cpu_us": round(v[0]), "wakeups": round(v[1], 2)}
-                      for k, v in kinds.items() if v[0] >= 0.5 or v[1] >= 0.005}
+        prof[name] = {
+            k: {"cpu_us": round(v[0]), "wakeups": round(v[1], 2)}
+            for k, v in kinds.items()
+            if v[0] >= 0.5 or v[1] >= 0.005
+        }
     return prof
 
 
@@ -124,8 +130,15 @@ PLAIN_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 """
 
 
-def run(name: str, overrides: list[str], out: Path, rt: int, cpu_latency: bool = True,
-        profile: float = 0.0, fastdds_profile: Path | None = None) -> dict:
+def run(
+    name: str,
+    overrides: list[str],
+    out: Path,
+    rt: int,
+    cpu_latency: bool = True,
+    profile: float = 0.0,
+    fastdds_profile: Path | None = None,
+) -> dict:
     """One run as the orchestrator makes it; ``fastdds_profile`` replaces the run's Fast DDS
     profile."""
     if fastdds_profile is not None:
@@ -149,8 +162,11 @@ def run(name: str, overrides: list[str], out: Path, rt: int, cpu_latency: bool =
     busy1, steal1 = machine_latency.cpu_seconds()
     res = box["res"]
     wall = time.monotonic() - t0
-    cpu = {"busy_s": round(busy1 - busy0, 1), "steal_s": round(steal1 - steal0, 2),
-           "wall_s": round(wall, 1)}
+    cpu = {
+        "busy_s": round(busy1 - busy0, 1),
+        "steal_s": round(steal1 - steal0, 2),
+        "wall_s": round(wall, 1),
+    }
     timing = json.loads((out / "timing.json").read_text())
     bag = read_topics(out)
     missing = {t: v["missing"] for t, v in tick_report(bag, sc.n_ticks).items()}
@@ -161,21 +177,40 @@ def run(name: str, overrides: list[str], out: Path, rt: int, cpu_latency: bool =
         late[d["name"]] = max(late.get(d["name"], 0), int(d.get("late_inputs", 0)))
         overruns[d["name"]] = max(overruns.get(d["name"], 0), int(d.get("overruns", 0)))
         last[d["name"]] = d
-    release = {n: {**{q: float(d[f"release_{q}_us"]) for q in ("p50", "p99", "max")},
-                   "n": int(d["release_n"]), "ge_200us": int(d["release_200us_or_more"])}
-               for n, d in last.items() if "release_p50_us" in d}
+    release = {
+        n: {
+            **{q: float(d[f"release_{q}_us"]) for q in ("p50", "p99", "max")},
+            "n": int(d["release_n"]),
+            "ge_200us": int(d["release_200us_or_more"]),
+        }
+        for n, d in last.items()
+        if "release_p50_us" in d
+    }
     plant = last.get("/plant", {})
-    loop = ({q: float(plant[f"loop_latency_{q}_us"]) for q in ("p50", "p99", "max")}
-            if "loop_latency_p50_us" in plant else None)
+    loop = (
+        {q: float(plant[f"loop_latency_{q}_us"]) for q in ("p50", "p99", "max")}
+        if "loop_latency_p50_us" in plant
+        else None
+    )
     manifest = json.loads((out / "manifest.json").read_text())
-    return {"scenario": sc.name, "overrides": overrides, "status": res.status,
-            "wall_incl_startup_s": round(wall, 1), "timing": timing,
-            "node_late_inputs": late, "node_overruns": overruns, "cpu": cpu,
-            "missing_in_bag": missing,
-            "dropped_outputs": {n: int(d.get("dropped_outputs", 0)) for n, d in last.items()},
-            "release_us": release, "plant_loop_latency_us": loop,
-            "rt_priority": manifest["rt_priority"], "speed_index_us": round(speed, 2),
-            "cpu_dma_latency": manifest["cpu_dma_latency"], "profile": prof}
+    return {
+        "scenario": sc.name,
+        "overrides": overrides,
+        "status": res.status,
+        "wall_incl_startup_s": round(wall, 1),
+        "timing": timing,
+        "node_late_inputs": late,
+        "node_overruns": overruns,
+        "cpu": cpu,
+        "missing_in_bag": missing,
+        "dropped_outputs": {n: int(d.get("dropped_outputs", 0)) for n, d in last.items()},
+        "release_us": release,
+        "plant_loop_latency_us": loop,
+        "rt_priority": manifest["rt_priority"],
+        "speed_index_us": round(speed, 2),
+        "cpu_dma_latency": manifest["cpu_dma_latency"],
+        "profile": prof,
+    }
 
 
 def publish_costs(cpu_latency: bool) -> list[dict]:
@@ -187,14 +222,17 @@ def publish_costs(cpu_latency: bool) -> list[dict]:
 
 
 def _profile_rows(prof: dict) -> tuple[int, list[str]]:
-    total = sum(v["cpu_us"] for name, kinds in prof.items() if name != "samples"
-                for v in kinds.values())
+    total = sum(
+        v["cpu_us"] for name, kinds in prof.items() if name != "samples" for v in kinds.values()
+    )
     rows = []
     for name, kinds in prof.items():
         if name == "samples":
             continue
-        rows.append(f"{name} | {sum(v['cpu_us'] for v in kinds.values())} | " + ", ".join(
-            f"{k} {v['cpu_us']} us ({v['wakeups']} wake-ups)" for k, v in kinds.items()))
+        rows.append(
+            f"{name} | {sum(v['cpu_us'] for v in kinds.values())} | "
+            + ", ".join(f"{k} {v['cpu_us']} us ({v['wakeups']} wake-ups)" for k, v in kinds.items())
+        )
     return total, rows
 
 
@@ -215,28 +253,46 @@ def floor(seconds: float) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
-    ap.add_argument("--keep-other-sections", action="store_true",
-                    help="keep the sections the other benches appended to RESULTS.md")
+    ap.add_argument(
+        "--keep-other-sections",
+        action="store_true",
+        help="keep the sections the other benches appended to RESULTS.md",
+    )
     args = ap.parse_args()
     lock_s, rt_s = (15, 10) if args.quick else (35, 60)
     results: dict = {"host": {"cpus": os.cpu_count(), "platform": platform.platform()}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp_p = Path(tmp)
         base = [f"duration_s={lock_s + 5}", "transient_s=5"]
-        results["lockstep_fifo"] = run("stochastic-preview-hil", base, tmp_p / "ls_fifo", 20,
-                                       profile=2.0 if args.quick else 8.0)
+        results["lockstep_fifo"] = run(
+            "stochastic-preview-hil",
+            base,
+            tmp_p / "ls_fifo",
+            20,
+            profile=2.0 if args.quick else 8.0,
+        )
         # the same run twice more: this VM's speed varies from minute to minute
         results["lockstep_repeats"] = [
-            run("stochastic-preview-hil", base, tmp_p / f"ls_rep{i}", 20) for i in range(2)]
-        results["lockstep_fifo_halt"] = run("stochastic-preview-hil", base, tmp_p / "ls_halt",
-                                            20, cpu_latency=False)
-        results["lockstep_plain"] = run("stochastic-preview-hil", base, tmp_p / "ls_plain", 0,
-                                        cpu_latency=False)
+            run("stochastic-preview-hil", base, tmp_p / f"ls_rep{i}", 20) for i in range(2)
+        ]
+        results["lockstep_fifo_halt"] = run(
+            "stochastic-preview-hil", base, tmp_p / "ls_halt", 20, cpu_latency=False
+        )
+        results["lockstep_plain"] = run(
+            "stochastic-preview-hil", base, tmp_p / "ls_plain", 0, cpu_latency=False
+        )
         plain_xml = tmp_p / "plain_profile.xml"
         plain_xml.write_text(PLAIN_PROFILE, encoding="utf-8")
         results["lockstep_no_profile"] = [
-            run("stochastic-preview-hil", base, tmp_p / f"ls_noprof{i}", 20,
-                fastdds_profile=plain_xml) for i in range(2)]
+            run(
+                "stochastic-preview-hil",
+                base,
+                tmp_p / f"ls_noprof{i}",
+                20,
+                fastdds_profile=plain_xml,
+            )
+            for i in range(2)
+        ]
         # the analysis goal is for a 20 s run
         run("stochastic-preview-hil", ["duration_s=20", "transient_s=5"], tmp_p / "an", 20)
         t0 = time.monotonic()
@@ -244,24 +300,34 @@ def main() -> None:
         results["analysis_20s_run_s"] = round(time.monotonic() - t0, 2)
         results["floor"] = floor(rt_s)
         rt_base = [f"duration_s={rt_s}", "transient_s=1", "clock_mode=realtime"]
-        results["realtime"] = run("stochastic-preview-hil", rt_base, tmp_p / "rt", 20,
-                                  profile=2.0 if args.quick else 8.0)
+        results["realtime"] = run(
+            "stochastic-preview-hil", rt_base, tmp_p / "rt", 20, profile=2.0 if args.quick else 8.0
+        )
         # the option: after a stall of 10 samples or more, compute without publishing
         results["realtime_catchup"] = run(
             "stochastic-preview-hil",
-            rt_base + [f"{n}.catchup_ticks=10" for n in
-                       ("road_preview", "plant", "controller", "actuator_valve", "bridge")],
-            tmp_p / "rt_catchup", 20)
+            rt_base
+            + [
+                f"{n}.catchup_ticks=10"
+                for n in ("road_preview", "plant", "controller", "actuator_valve", "bridge")
+            ],
+            tmp_p / "rt_catchup",
+            20,
+        )
     results["publish_halt"] = publish_costs(False)
     results["publish_poll"] = publish_costs(True)
     (HERE / "results.json").write_text(json.dumps(results, indent=2))
-    f, h, p, r, fl = (results[k] for k in ("lockstep_fifo", "lockstep_fifo_halt",
-                                           "lockstep_plain", "realtime", "floor"))
+    f, h, p, r, fl = (
+        results[k]
+        for k in ("lockstep_fifo", "lockstep_fifo_halt", "lockstep_plain", "realtime", "floor")
+    )
     t = r["timing"]
     total, prof_rows = _profile_rows(f["profile"])
     rt_total, rt_rows = _profile_rows(r["profile"])
-    pub_rows = [f"{a['readers']} | {a['median_us']} | {b['median_us']}"
-                for a, b in zip(results["publish_halt"], results["publish_poll"])]
+    pub_rows = [
+        f"{a['readers']} | {a['median_us']} | {b['median_us']}"
+        for a, b in zip(results["publish_halt"], results["publish_poll"])
+    ]
 
     def rtf(x: dict) -> str:
         return f"{x['timing']['real_time_factor']:.2f}"
@@ -270,15 +336,19 @@ def main() -> None:
         return f"{100.0 * n / d:.1f} %" if d else "-"
 
     ticks = t["ticks"]
-    rel_rows = [f"empty loop, right before (the machine's floor) | {fl['p50_us']:.0f} | "
-                f"{fl['p99_us']:.0f} | {fl['max_us']:.0f} | {pct(fl['over_200us'], fl['samples'])}"
-                f" | {pct(fl['over_1ms'], fl['samples'])}"]
+    rel_rows = [
+        f"empty loop, right before (the machine's floor) | {fl['p50_us']:.0f} | "
+        f"{fl['p99_us']:.0f} | {fl['max_us']:.0f} | {pct(fl['over_200us'], fl['samples'])}"
+        f" | {pct(fl['over_1ms'], fl['samples'])}"
+    ]
     for n, v in r["release_us"].items():
         # a percentile in the histogram's overflow bin (50 ms or more) is reported as the max
         p99 = "50000 or more" if v["p99"] >= 50_000 else f"{v['p99']:.0f}"
-        rel_rows.append(f"{n.strip('/')} | {v['p50']:.0f} | {p99} | {v['max']:.0f} | "
-                        f"{pct(v['ge_200us'], v['n'])} | "
-                        f"{pct(r['node_overruns'].get(n, 0), v['n'])}")
+        rel_rows.append(
+            f"{n.strip('/')} | {v['p50']:.0f} | {p99} | {v['max']:.0f} | "
+            f"{pct(v['ge_200us'], v['n'])} | "
+            f"{pct(r['node_overruns'].get(n, 0), v['n'])}"
+        )
     loop = r["plant_loop_latency_us"]
     c = results["realtime_catchup"]
     c_loop = c["plant_loop_latency_us"]
@@ -286,85 +356,126 @@ def main() -> None:
     c_over = max(c["node_overruns"].values())
     c_miss = max(c["missing_in_bag"].values())
     lines = [
-        "# Benchmark results", "",
+        "# Benchmark results",
+        "",
         f"Command: `bench/run_bench{' --quick' if args.quick else ''}` "
-        f"({results['host']['cpus']} cores, {results['host']['platform']}).", "",
+        f"({results['host']['cpus']} cores, {results['host']['platform']}).",
+        "",
         "The machine's speed index before each run is the time of one step of the plant's "
         "core model in a plain loop (us; lower is faster): this VM's speed changes from minute "
-        "to minute (measured once, right before the run, it is only a hint).", "",
-        "## Lockstep (goal: at least 2x real time)", "",
+        "to minute (measured once, right before the run, it is only a hint).",
+        "",
+        "## Lockstep (goal: at least 2x real time)",
+        "",
         f"run (stochastic-preview-hil, {lock_s + 5} s) | real-time factor | wall time incl. "
         "start-up | speed index [us]",
         "---|---|---|---",
         f"SCHED_FIFO, CPU latency request 0 us (the orchestrator's default; "
         f"{f['cpu_dma_latency']}) | {rtf(f)} | {f['wall_incl_startup_s']} s | "
         f"{f['speed_index_us']}",
-        *[f"the same, run again right after | {rtf(x)} | {x['wall_incl_startup_s']} s | "
-          f"{x['speed_index_us']}" for x in results["lockstep_repeats"]],
-        *[f"the same without config/fastdds_profile.xml (Fast DDS's writer defaults) | {rtf(x)} "
-          f"| {x['wall_incl_startup_s']} s | {x['speed_index_us']}"
-          for x in results["lockstep_no_profile"]],
+        *[
+            f"the same, run again right after | {rtf(x)} | {x['wall_incl_startup_s']} s | "
+            f"{x['speed_index_us']}"
+            for x in results["lockstep_repeats"]
+        ],
+        *[
+            f"the same without config/fastdds_profile.xml (Fast DDS's writer defaults) | {rtf(x)} "
+            f"| {x['wall_incl_startup_s']} s | {x['speed_index_us']}"
+            for x in results["lockstep_no_profile"]
+        ],
         f"SCHED_FIFO, idle CPUs halt (`--cpu-idle`) | {rtf(h)} | {h['wall_incl_startup_s']} s "
         f"| {h['speed_index_us']}",
         f"normal scheduling, idle CPUs halt | {rtf(p)} | {p['wall_incl_startup_s']} s | "
-        f"{p['speed_index_us']}", "",
+        f"{p['speed_index_us']}",
+        "",
         f"CPU time per sample in the first run ({f['profile']['samples']} samples measured; "
-        f"total {total} us per sample on 2 cores):", "",
+        f"total {total} us per sample on 2 cores):",
+        "",
         "process | us per sample | threads: CPU per sample (voluntary context switches per sample)",
-        "---|---|---", *prof_rows, "",
-        f"## Real time, {rt_s} s at 1 kHz (goal: no overrun, p99 jitter under 200 us)", "",
+        "---|---|---",
+        *prof_rows,
+        "",
+        f"## Real time, {rt_s} s at 1 kHz (goal: no overrun, p99 jitter under 200 us)",
+        "",
         f"SCHED_FIFO and the CPU latency request ({r['cpu_dma_latency']}); the nodes "
-        "staggered within the period (README, \"Timing\"); speed index "
-        f"{r['speed_index_us']} us.", "",
+        'staggered within the period (README, "Timing"); speed index '
+        f"{r['speed_index_us']} us.",
+        "",
         f"* ticks: {ticks}, received per topic: {t['received']}",
         f"* clock overruns (a /clock more than 1 ms late): {t['clock_overruns']}",
         f"* node overruns: {r['node_overruns']}",
         f"* late inputs per node: {r['node_late_inputs']}",
-        "* loop latency rig/command k -> rig/feedback k+1 on the plant's clock [us]: " + (
+        "* loop latency rig/command k -> rig/feedback k+1 on the plant's clock [us]: "
+        + (
             f"p50 {loop['p50']:.0f}, p99 {loop['p99']:.0f}, max {loop['max']:.0f}"
-            if loop else "not reported"),
+            if loop
+            else "not reported"
+        ),
         f"* the machine during the run (/proc/stat): {r['cpu']['busy_s']} CPU-seconds busy and "
         f"{r['cpu']['steal_s']} s stolen by the host in {r['cpu']['wall_s']} s of wall time "
-        "(2 vCPUs)", "",
+        "(2 vCPUs)",
+        "",
         "Period jitter: the release delay of each node (start of computing sample k minus its "
         "due time), against the same quantity of an empty SCHED_FIFO loop that only sleeps to "
         f"its 1 kHz due times, measured for {rt_s} s right before the graph "
         f"(bench/machine_latency.py; {fl['cpu_dma_latency']}; meanwhile {fl['steal_s']:.2f} s "
         "stolen by the host). A thread that only reads the clock in a loop, on an otherwise "
-        "idle machine, right after: " + "; ".join(
+        "idle machine, right after: "
+        + "; ".join(
             f"vCPU {g['cpu']}: {g['gaps']} gaps of 200 us or more in {g['seconds']:.0f} s, "
             f"{g['gaps_over_10ms']} of 10 ms or more, {g['lost_s']:.2f} s lost, the longest "
-            f"{g['max_gap_us'] / 1e3:.1f} ms" for g in fl["spin"]) + ".", "",
+            f"{g['max_gap_us'] / 1e3:.1f} ms"
+            for g in fl["spin"]
+        )
+        + ".",
+        "",
         "loop | p50 [us] | p99 [us] | max [us] | 200 us or later | 1 ms or later (overrun)",
-        "---|---|---|---|---|---", *rel_rows, "",
+        "---|---|---|---|---|---",
+        *rel_rows,
+        "",
         "The same run with `catchup_ticks` = 10 on every node (a node 10 or more samples "
-        "behind computes without publishing, README \"Timing\"): "
+        'behind computes without publishing, README "Timing"): '
         f"overruns at most {c_over} per node ({pct(c_over, ticks)}), release p99 at most "
         f"{c_rel:.0f} us, loop latency p50 / p99 / max "
-        + (f"{c_loop['p50']:.0f} / {c_loop['p99']:.0f} / {c_loop['max']:.0f} us"
-           if c_loop else "not reported")
+        + (
+            f"{c_loop['p50']:.0f} / {c_loop['p99']:.0f} / {c_loop['max']:.0f} us"
+            if c_loop
+            else "not reported"
+        )
         + f", and up to {c_miss} samples ({pct(c_miss, ticks)}) missing from the bag on a "
         f"topic (dropped outputs per node: {c['dropped_outputs']}); the default run above "
-        f"misses {max(r['missing_in_bag'].values())}.", "",
+        f"misses {max(r['missing_in_bag'].values())}.",
+        "",
         f"CPU time per sample in real time ({r['profile']['samples']} samples measured; total "
-        f"{rt_total} us per sample on 2 cores):", "",
+        f"{rt_total} us per sample on 2 cores):",
+        "",
         "process | us per sample | threads: CPU per sample (voluntary context switches per sample)",
-        "---|---|---", *rt_rows, "",
-        "## One Fast DDS publish (bench/publish_bench.py)", "",
+        "---|---|---",
+        *rt_rows,
+        "",
+        "## One Fast DDS publish (bench/publish_bench.py)",
+        "",
         "Reliable, transient local, keep-last 1000, the run's Fast DDS profile, one rclpy process to N reader processes, "
-        "the publisher sleeping 0.8 ms between samples as a node does.", "",
+        "the publisher sleeping 0.8 ms between samples as a node does.",
+        "",
         "readers | median [us], idle CPUs halt | median [us], CPU latency request 0 us",
-        "---|---|---", *pub_rows, "",
-        "## Analysis", "",
+        "---|---|---",
+        *pub_rows,
+        "",
+        "## Analysis",
+        "",
         "* analysing a 20 s run (metrics, CSV, plots): "
-        f"{results['analysis_20s_run_s']} s (goal for 20 s: under 5 s)", "",
-        "## What limits it", "", *LIMITS,
+        f"{results['analysis_20s_run_s']} s (goal for 20 s: under 5 s)",
+        "",
+        "## What limits it",
+        "",
+        *LIMITS,
     ]
     # bench/run_bench appends the other sections after this; run alone, keep the old ones
     old = (HERE / "RESULTS.md").read_text() if (HERE / "RESULTS.md").exists() else ""
     tail = ""
     if args.keep_other_sections and "\n## Long bag" in old:
-        tail = old[old.index("\n## Long bag"):]
+        tail = old[old.index("\n## Long bag") :]
     (HERE / "RESULTS.md").write_text("\n".join(lines) + "\n" + tail)
     print("\n".join(lines))
 
@@ -374,7 +485,7 @@ LIMITS = [
     "* **The machine's floor.** Even the empty loop, alone on the idle machine, wakes a whole "
     "period late or more for several per cent of its samples, and its p99 is in the "
     "milliseconds: the host takes the vCPUs away for 10-100 ms at a time (the spinning "
-    "thread's gaps). No program on this VM can meet \"no overrun, p99 under 200 us\". The "
+    'thread\'s gaps). No program on this VM can meet "no overrun, p99 under 200 us". The '
     "graph's tail is these stalls, amplified: after one, every node computes each sample it "
     "missed, and with the CPU per sample of the real-time table on two cores it catches up at "
     "not much more than real time, so a stall costs a few times its length in late samples "

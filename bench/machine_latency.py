@@ -7,6 +7,7 @@ below it no node can go. Also the CPU time the host stole during the run (/proc/
 
     python bench/machine_latency.py [--seconds 60] [--priority 20] [--cpu-latency] [--out F]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -46,7 +47,7 @@ def speed_index(steps: int = 20_000) -> float:
     from quarter_car_sim.models.quarter_car import QuarterCarParams, StrutMode
 
     core = PlantCore(QuarterCarParams(), StrutMode("hil"))
-    for k in range(2000):                 # warm-up
+    for k in range(2000):  # warm-up
         core.step(1e-3 * (k % 7), 0.0, 0.0)
     times = []
     for _ in range(5):
@@ -76,16 +77,25 @@ def spin_gaps(seconds: float, cpu: int = 0, gap_ns: int = 200_000) -> dict:
     finally:
         os.sched_setaffinity(0, old)
     g = np.array(gaps, dtype=np.float64) / 1e3
-    return {"seconds": seconds, "cpu": cpu, "gaps": int(g.size),
-            "lost_s": float(g.sum() / 1e6), "max_gap_us": float(g.max()) if g.size else 0.0,
-            "gaps_over_10ms": int((g >= 10_000).sum())}
+    return {
+        "seconds": seconds,
+        "cpu": cpu,
+        "gaps": int(g.size),
+        "lost_s": float(g.sum() / 1e6),
+        "max_gap_us": float(g.max()) if g.size else 0.0,
+        "gaps_over_10ms": int((g >= 10_000).sum()),
+    }
 
 
 def measure(seconds: float, priority: int, period_ns: int = 1_000_000) -> dict:
     libc = ctypes.CDLL("libc.so.6", use_errno=True)
     sleep = libc.clock_nanosleep
-    sleep.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(_Timespec),
-                      ctypes.POINTER(_Timespec)]
+    sleep.argtypes = [
+        ctypes.c_int,
+        ctypes.c_int,
+        ctypes.POINTER(_Timespec),
+        ctypes.POINTER(_Timespec),
+    ]
     fifo = False
     if priority > 0:
         try:
@@ -93,7 +103,7 @@ def measure(seconds: float, priority: int, period_ns: int = 1_000_000) -> dict:
             fifo = True
         except OSError as exc:
             print(f"SCHED_FIFO not applied: {exc}", file=sys.stderr)
-    n = int(round(seconds * 1e9 / period_ns))
+    n = round(seconds * 1e9 / period_ns)
     late = np.empty(n, dtype=np.int64)
     ts = _Timespec()
     busy0, steal0 = cpu_seconds()
@@ -110,20 +120,31 @@ def measure(seconds: float, priority: int, period_ns: int = 1_000_000) -> dict:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     busy1, steal1 = cpu_seconds()
     us = late / 1e3
-    return {"samples": n, "sched_fifo": fifo, "priority": priority,
-            "p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)),
-            "p999_us": float(np.percentile(us, 99.9)), "max_us": float(us.max()),
-            "over_200us": int((us >= 200).sum()), "over_1ms": int((us >= 1000).sum()),
-            "wall_s": time.monotonic() - wall0,
-            "busy_cpu_s": busy1 - busy0, "steal_s": steal1 - steal0}
+    return {
+        "samples": n,
+        "sched_fifo": fifo,
+        "priority": priority,
+        "p50_us": float(np.percentile(us, 50)),
+        "p99_us": float(np.percentile(us, 99)),
+        "p999_us": float(np.percentile(us, 99.9)),
+        "max_us": float(us.max()),
+        "over_200us": int((us >= 200).sum()),
+        "over_1ms": int((us >= 1000).sum()),
+        "wall_s": time.monotonic() - wall0,
+        "busy_cpu_s": busy1 - busy0,
+        "steal_s": steal1 - steal0,
+    }
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--priority", type=int, default=20)
-    ap.add_argument("--cpu-latency", action="store_true",
-                    help="hold a 0 us /dev/cpu_dma_latency request, as the orchestrator does")
+    ap.add_argument(
+        "--cpu-latency",
+        action="store_true",
+        help="hold a 0 us /dev/cpu_dma_latency request, as the orchestrator does",
+    )
     ap.add_argument("--out", type=Path, help="append a section to this Markdown file")
     args = ap.parse_args()
     from hil_tools.orchestrator import CpuLatencyRequest
@@ -139,15 +160,17 @@ def main() -> int:
     spin = spin_gaps(min(args.seconds, 10.0))
     print(spin)
     if args.out:
-        text = (f"\n* {args.seconds:.0f} s, SCHED_FIFO {r['sched_fifo']} (priority "
-                f"{args.priority}), CPU latency request: {held}: wake-up late by p50 "
-                f"{r['p50_us']:.0f} / p99 {r['p99_us']:.0f} / p99.9 {r['p999_us']:.0f} / max "
-                f"{r['max_us']:.0f} us; {r['over_200us']} wake-ups 200 us or more late, "
-                f"{r['over_1ms']} 1 ms or more (of {r['samples']}); the machine meanwhile: "
-                f"{r['busy_cpu_s']:.1f} CPU-s busy, {r['steal_s']:.2f} s stolen in "
-                f"{r['wall_s']:.1f} s. A spinning thread on vCPU 0 for {spin['seconds']:.0f} s: "
-                f"{spin['gaps']} gaps of 200 us or more, {spin['gaps_over_10ms']} of 10 ms or "
-                f"more, {spin['lost_s']:.2f} s lost, the longest {spin['max_gap_us']:.0f} us\n")
+        text = (
+            f"\n* {args.seconds:.0f} s, SCHED_FIFO {r['sched_fifo']} (priority "
+            f"{args.priority}), CPU latency request: {held}: wake-up late by p50 "
+            f"{r['p50_us']:.0f} / p99 {r['p99_us']:.0f} / p99.9 {r['p999_us']:.0f} / max "
+            f"{r['max_us']:.0f} us; {r['over_200us']} wake-ups 200 us or more late, "
+            f"{r['over_1ms']} 1 ms or more (of {r['samples']}); the machine meanwhile: "
+            f"{r['busy_cpu_s']:.1f} CPU-s busy, {r['steal_s']:.2f} s stolen in "
+            f"{r['wall_s']:.1f} s. A spinning thread on vCPU 0 for {spin['seconds']:.0f} s: "
+            f"{spin['gaps']} gaps of 200 us or more, {spin['gaps_over_10ms']} of 10 ms or "
+            f"more, {spin['lost_s']:.2f} s lost, the longest {spin['max_gap_us']:.0f} us\n"
+        )
         with open(args.out, "a", encoding="utf-8") as fh:
             fh.write(text)
     return 0

@@ -6,6 +6,7 @@ and without a 0 us /dev/cpu_dma_latency request.
     python bench/publish_bench.py [--readers 0 1 3] [--cpu-latency]
 prints one JSON line per reader count: median and mean publish time [us].
 """
+
 from __future__ import annotations
 
 import argparse
@@ -19,8 +20,9 @@ import time
 SUB_S = 8.0
 
 
-def _qos():  # noqa: ANN202
+def _qos():
     from quarter_car_sim.graph_node import LOOP_QOS
+
     return LOOP_QOS
 
 
@@ -46,8 +48,9 @@ def reader() -> None:
 def publisher(n_readers: int, samples: int = 3000) -> dict:
     import rclpy
     from airspring_msgs.msg import RigCommand
-    from quarter_car_sim.cdr import LoopCodec
     from rclpy.node import Node
+
+    from quarter_car_sim.cdr import LoopCodec
 
     procs = [subprocess.Popen([sys.executable, __file__, "--reader"]) for _ in range(n_readers)]
     try:
@@ -70,16 +73,22 @@ def publisher(n_readers: int, samples: int = 3000) -> dict:
     finally:
         for p in procs:
             p.wait(timeout=SUB_S + 10)
-    return {"readers": n_readers, "median_us": round(statistics.median(ts) * 1e6, 1),
-            "mean_us": round(statistics.mean(ts) * 1e6, 1)}
+    return {
+        "readers": n_readers,
+        "median_us": round(statistics.median(ts) * 1e6, 1),
+        "mean_us": round(statistics.mean(ts) * 1e6, 1),
+    }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--reader", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--readers", type=int, nargs="+", default=[0, 1, 3])
-    ap.add_argument("--cpu-latency", action="store_true",
-                    help="hold a 0 us /dev/cpu_dma_latency request while measuring")
+    ap.add_argument(
+        "--cpu-latency",
+        action="store_true",
+        help="hold a 0 us /dev/cpu_dma_latency request while measuring",
+    )
     args = ap.parse_args()
     if args.reader:
         reader()
@@ -92,11 +101,18 @@ def main() -> None:
     try:
         for n in args.readers:
             # each count in a fresh process (rclpy is initialised once per process)
-            out = subprocess.run([sys.executable, "-c",
-                                  "import json, sys; sys.path.insert(0, %r); import publish_bench"
-                                  " as b; print(json.dumps(b.publisher(%d)))"
-                                  % (os.path.dirname(os.path.abspath(__file__)), n)],
-                                 capture_output=True, text=True, check=True)
+            out = subprocess.run(
+                [
+                    sys.executable,
+                    "-c",
+                    "import json, sys; sys.path.insert(0, %r); import publish_bench"
+                    " as b; print(json.dumps(b.publisher(%d)))"
+                    % (os.path.dirname(os.path.abspath(__file__)), n),
+                ],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             row = json.loads(out.stdout.strip().splitlines()[-1])
             row["cpu_dma_latency"] = req.reason
             print(json.dumps(row), flush=True)

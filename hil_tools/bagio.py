@@ -5,20 +5,23 @@ killed has no ``metadata.yaml`` and ends in the middle of a chunk; it is then re
 from the MCAP records up to the last complete one (:func:`read_mcap_stream`) and reported as
 ``truncated``, never silently as complete.
 """
+
 from __future__ import annotations
 
 import struct
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
 
 def typestore() -> Any:
     """A Jazzy typestore with the airspring_msgs definitions registered from the .msg files."""
-    from quarter_car_sim.cdr import airspring_types
     from rosbags.typesys import Stores, get_typestore
+
+    from quarter_car_sim.cdr import airspring_types
 
     ts = get_typestore(Stores.ROS2_JAZZY)
     ts.register(airspring_types())
@@ -38,14 +41,38 @@ class BagData:
 
 _SCALAR_FIELDS: dict[str, tuple[str, ...]] = {
     "airspring_msgs/msg/RoadPreview": ("tick", "z_r", "dz_r", "ddz_r"),
-    "airspring_msgs/msg/QuarterCarState": ("tick", "z_b", "dz_b", "ddz_b", "z_w", "dz_w", "z",
-                                           "dz", "f_w", "f_strut"),
+    "airspring_msgs/msg/QuarterCarState": (
+        "tick",
+        "z_b",
+        "dz_b",
+        "ddz_b",
+        "z_w",
+        "dz_w",
+        "z",
+        "dz",
+        "f_w",
+        "f_strut",
+    ),
     "airspring_msgs/msg/ActuatorCommand": ("tick", "u_act", "u_unsat", "saturated", "status"),
-    "airspring_msgs/msg/ActuatorState": ("tick", "delta_f_act", "y_act", "r_p1", "r_p2", "a_l",
-                                         "saturated", "status"),
+    "airspring_msgs/msg/ActuatorState": (
+        "tick",
+        "delta_f_act",
+        "y_act",
+        "r_p1",
+        "r_p2",
+        "a_l",
+        "saturated",
+        "status",
+    ),
     "airspring_msgs/msg/RigCommand": ("tick", "z_set", "dz_set"),
-    "airspring_msgs/msg/RigFeedback": ("tick", "z_meas", "f_meas", "f_static", "status",
-                                       "fault_code"),
+    "airspring_msgs/msg/RigFeedback": (
+        "tick",
+        "z_meas",
+        "f_meas",
+        "f_static",
+        "status",
+        "fault_code",
+    ),
 }
 
 
@@ -101,16 +128,21 @@ def read_topics(path: str | Path) -> BagData:
             rows.setdefault(topic, []).append(tuple(getattr(msg, f) for f in fields))
         elif msgtype == "diagnostic_msgs/msg/DiagnosticStatus":
             msg = ts.deserialize_cdr(raw, msgtype)
-            data.events.append({"level": int.from_bytes(bytes(msg.level), "little")
-                                if isinstance(msg.level, (bytes, bytearray)) else int(msg.level),
-                                "name": msg.name, "message": msg.message,
-                                "key": msg.hardware_id,
-                                **{kv.key: kv.value for kv in msg.values}})
+            data.events.append(
+                {
+                    "level": int.from_bytes(bytes(msg.level), "little")
+                    if isinstance(msg.level, (bytes, bytearray))
+                    else int(msg.level),
+                    "name": msg.name,
+                    "message": msg.message,
+                    "key": msg.hardware_id,
+                    **{kv.key: kv.value for kv in msg.values},
+                }
+            )
         elif msgtype == "diagnostic_msgs/msg/DiagnosticArray":
             msg = ts.deserialize_cdr(raw, msgtype)
             for st in msg.status:
-                data.diagnostics.append({"name": st.name,
-                                         **{kv.key: kv.value for kv in st.values}})
+                data.diagnostics.append({"name": st.name, **{kv.key: kv.value for kv in st.values}})
 
     if truncated:
         for topic, msgtype, _t, raw in read_mcap_stream(_mcap_file(path)):
@@ -139,7 +171,11 @@ def tick_report(data: BagData, expected_ticks: int | None = None) -> dict[str, A
         uniq = np.unique(ticks)
         expected = np.arange(0, last + 1)
         missing = np.setdiff1d(expected, uniq)
-        out[topic] = {"samples": int(ticks.size), "first": int(ticks.min()),
-                      "last": int(ticks.max()), "missing": int(missing.size),
-                      "duplicates": int(ticks.size - uniq.size)}
+        out[topic] = {
+            "samples": int(ticks.size),
+            "first": int(ticks.min()),
+            "last": int(ticks.max()),
+            "missing": int(missing.size),
+            "duplicates": int(ticks.size - uniq.size),
+        }
     return out

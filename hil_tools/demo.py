@@ -1,4 +1,5 @@
 """scripts/demo: the paper's six HiL scenarios through the real node graph, then the report."""
+
 from __future__ import annotations
 
 import argparse
@@ -13,25 +14,42 @@ from .scenario import CONTROLLERS, ROADS, ScenarioError, apply_overrides, named
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="demo", description=__doc__)
-    ap.add_argument("--out", type=Path, default=None,
-                    help="folder for the six run folders and the report (default: runs/demo "
-                         "in the repository, or runs/demo-<time> when that is taken)")
-    ap.add_argument("--spring", choices=("thermo", "linear"), default="thermo",
-                    help="air spring of the virtual rig: 'thermo' (physical model with heat "
-                         "exchange and bellows friction, standing in for the real spring) or "
-                         "'linear' (eq. 7, the model's own)")
-    ap.add_argument("--set", dest="overrides", action="append", default=[],
-                    metavar="KEY=VALUE", help="override for every scenario (see run_scenario)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="folder for the six run folders and the report (default: runs/demo "
+        "in the repository, or runs/demo-<time> when that is taken)",
+    )
+    ap.add_argument(
+        "--spring",
+        choices=("thermo", "linear"),
+        default="thermo",
+        help="air spring of the virtual rig: 'thermo' (physical model with heat "
+        "exchange and bellows friction, standing in for the real spring) or "
+        "'linear' (eq. 7, the model's own)",
+    )
+    ap.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override for every scenario (see run_scenario)",
+    )
     args = ap.parse_args(argv)
     out: Path = args.out
     if out is None:
         root = Path(__file__).resolve().parents[1] / "runs"
         out = root / "demo"
-        if out.exists() and any(out.iterdir()):     # an earlier demo: keep it, use a new one
+        if out.exists() and any(out.iterdir()):  # an earlier demo: keep it, use a new one
             out = root / time.strftime("demo-%Y%m%d-%H%M%S")
     if out.exists() and any(out.iterdir()):
-        print(f"demo: error: {out} exists and is not empty; choose another --out "
-              "(nothing was overwritten)", file=sys.stderr)
+        print(
+            f"demo: error: {out} exists and is not empty; choose another --out "
+            "(nothing was overwritten)",
+            file=sys.stderr,
+        )
         return 2
     t0 = time.monotonic()
     runs = []
@@ -40,8 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         for ctrl in CONTROLLERS:
             name = f"{road}-{ctrl}-hil"
             try:
-                sc = apply_overrides(named(name), [f"bridge.spring={args.spring}",
-                                                   *args.overrides])
+                sc = apply_overrides(named(name), [f"bridge.spring={args.spring}", *args.overrides])
                 result = Run(sc, out / name).execute()
             except (ScenarioError, RunError) as exc:
                 print(f"demo: error: {exc}", file=sys.stderr)

@@ -13,6 +13,7 @@ A run folder (``--out DIR``) holds::
 Shutdown order: the sim_clock (recorder) first, so the bag is closed, then the five nodes with
 SIGINT, SIGTERM after ``INT_WAIT_S`` and SIGKILL after ``KILL_AFTER_S`` more.
 """
+
 from __future__ import annotations
 
 import fcntl
@@ -36,8 +37,8 @@ import yaml
 from .scenario import NODES, Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-INT_WAIT_S = 3.0      # after SIGINT, before SIGTERM
-KILL_AFTER_S = 2.0    # after SIGTERM, before SIGKILL
+INT_WAIT_S = 3.0  # after SIGINT, before SIGTERM
+KILL_AFTER_S = 2.0  # after SIGTERM, before SIGKILL
 WALL_PER_SIM_S = 10.0  # a run is stopped as hung after this much wall time per sim second
 DOMAIN_RANGE = range(1, 101)
 
@@ -81,7 +82,7 @@ def realtime_allowed(priority: int) -> int:
     """``priority`` when this user may use SCHED_FIFO (tried in a child process), else 0."""
     if priority <= 0:
         return 0
-    probe = ("import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(%d))" % priority)
+    probe = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(%d))" % priority
     ok = subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
     return priority if ok else 0
 
@@ -140,8 +141,9 @@ def ros_env(domain_id: int) -> dict[str, str]:
 
 
 def _params_file(path: Path, params: dict[str, Any]) -> None:
-    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}, sort_keys=True),
-                    encoding="utf-8")
+    path.write_text(
+        yaml.safe_dump({"/**": {"ros__parameters": params}}, sort_keys=True), encoding="utf-8"
+    )
 
 
 def _versions() -> dict[str, str]:
@@ -159,11 +161,19 @@ def _versions() -> dict[str, str]:
 
 def _git_commit() -> dict[str, Any]:
     try:
-        rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True,
-                             text=True, check=True).stdout.strip()
-        dirty = bool(subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain",
-                                     "--untracked-files=no"], capture_output=True,
-                                    text=True).stdout.strip())
+        rev = subprocess.run(
+            ["git", "-C", str(ROOT), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        dirty = bool(
+            subprocess.run(
+                ["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
+                capture_output=True,
+                text=True,
+            ).stdout.strip()
+        )
         return {"commit": rev, "dirty": dirty}
     except (OSError, subprocess.CalledProcessError):
         return {"commit": None, "dirty": None}
@@ -194,8 +204,10 @@ class RunResult:
 
 def prepare_out(out: Path) -> None:
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise RunError(f"run folder {out} exists and is not empty; choose another --out "
-                       "(nothing was overwritten)")
+        raise RunError(
+            f"run folder {out} exists and is not empty; choose another --out "
+            "(nothing was overwritten)"
+        )
     (out / "params").mkdir(parents=True, exist_ok=True)
     (out / "logs").mkdir(exist_ok=True)
 
@@ -203,11 +215,19 @@ def prepare_out(out: Path) -> None:
 class Run:
     """One scenario through the real node graph."""
 
-    def __init__(self, scenario: Scenario, out: Path, *, rt_priority: int = 20,
-                 progress: bool = True, wait_timeout_s: float = 60.0,
-                 extra_clock_params: dict[str, Any] | None = None,
-                 stop_on_node_exit: bool = True, lease: DomainLease | None = None,
-                 cpu_latency: bool = True) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        out: Path,
+        *,
+        rt_priority: int = 20,
+        progress: bool = True,
+        wait_timeout_s: float = 60.0,
+        extra_clock_params: dict[str, Any] | None = None,
+        stop_on_node_exit: bool = True,
+        lease: DomainLease | None = None,
+        cpu_latency: bool = True,
+    ) -> None:
         self.sc = scenario
         # a domain leased by the caller (who releases it), e.g. to start a process of its own
         # on the run's domain before the run
@@ -225,8 +245,9 @@ class Run:
         self._stop_requested = False
 
     # ---------------------------------------------------------------- process control
-    def _start(self, name: str, package: str, executable: str, params: dict[str, Any],
-               env: dict[str, str]) -> Proc:
+    def _start(
+        self, name: str, package: str, executable: str, params: dict[str, Any], env: dict[str, str]
+    ) -> Proc:
         pfile = self.out / "params" / f"{name}.yaml"
         _params_file(pfile, params)
         cmd = ["ros2", "run", package, executable, "--ros-args", "--params-file", str(pfile)]
@@ -234,8 +255,14 @@ class Run:
         fh = open(log, "wb")
         # own session: a Ctrl-C in the terminal reaches only the orchestrator, which then
         # stops the graph in order
-        popen = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, env=env,
-                                 start_new_session=True, stdin=subprocess.DEVNULL)
+        popen = subprocess.Popen(
+            cmd,
+            stdout=fh,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,
+            stdin=subprocess.DEVNULL,
+        )
         fh.close()
         proc = Proc(name, cmd, popen, log)
         self.procs.append(proc)
@@ -292,33 +319,39 @@ class Run:
             old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
             (self.out / "scenario.yaml").write_text(
-                yaml.safe_dump(self.sc.to_dict(), sort_keys=False), encoding="utf-8")
+                yaml.safe_dump(self.sc.to_dict(), sort_keys=False), encoding="utf-8"
+            )
             for name, (pkg, exe) in NODES.items():
-                self._start(name, pkg, exe, {**self.sc.node_parameters(name), "rt_priority": rt},
-                            env)
+                self._start(
+                    name, pkg, exe, {**self.sc.node_parameters(name), "rt_priority": rt}, env
+                )
             # /clock in steps of half the smallest lookahead: in lockstep it never holds a
             # node back; in real time the nodes pace themselves by the wall clock and need
             # /clock only for their epoch. Either way it cuts the /clock deliveries.
-            lookahead = min(int(self.sc.node_parameters(n).get("lookahead_ticks", 10))
-                            for n in NODES)
-            clock_params = {"clock_mode": self.sc.clock_mode, "mode": self.sc.mode,
-                            "clock_stride_ticks": max(1, lookahead // 2),
-                            # the nodes' priority: below them the recorder lags behind,
-                            # and the readers' backlog then stalls the writers' publish
-                            # (measured: 40-60 ms stalls in real time)
-                            "rt_priority": rt,
-                            "duration_s": float(self.sc.duration_s),
-                            "bag_path": str(self.out / "bag"),
-                            "timing_path": str(self.out / "timing.json"),
-                            "wait_timeout_s": float(self.wait_timeout_s),
-                            **self.extra_clock_params}
+            lookahead = min(
+                int(self.sc.node_parameters(n).get("lookahead_ticks", 10)) for n in NODES
+            )
+            clock_params = {
+                "clock_mode": self.sc.clock_mode,
+                "mode": self.sc.mode,
+                "clock_stride_ticks": max(1, lookahead // 2),
+                # the nodes' priority: below them the recorder lags behind,
+                # and the readers' backlog then stalls the writers' publish
+                # (measured: 40-60 ms stalls in real time)
+                "rt_priority": rt,
+                "duration_s": float(self.sc.duration_s),
+                "bag_path": str(self.out / "bag"),
+                "timing_path": str(self.out / "timing.json"),
+                "wait_timeout_s": float(self.wait_timeout_s),
+                **self.extra_clock_params,
+            }
             clock = self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)
             self._write_manifest(lease.domain_id, rt, latency.reason)
             status, reason = self._supervise(clock)
         finally:
             nodes = [p for p in self.procs if p is not clock]
             if clock is not None and clock.popen.poll() is None:
-                self._stop([clock])       # the recorder first: it closes the bag
+                self._stop([clock])  # the recorder first: it closes the bag
             self._stop(nodes)
             if clock is not None and clock.returncode is None:
                 clock.returncode = clock.popen.poll()
@@ -344,16 +377,20 @@ class Run:
             if self._stop_requested:
                 return "failed", "interrupted by a signal to the orchestrator"
             if time.monotonic() > deadline:
-                return "failed", (f"the run took longer than {limit_s:.0f} s of wall time "
-                                  f"({WALL_PER_SIM_S:.0f} s per second of sim time, plus "
-                                  f"start-up); stopped. sim_clock's last output:\n"
-                                  f"{_tail(clock.log)}")
+                return "failed", (
+                    f"the run took longer than {limit_s:.0f} s of wall time "
+                    f"({WALL_PER_SIM_S:.0f} s per second of sim time, plus "
+                    f"start-up); stopped. sim_clock's last output:\n"
+                    f"{_tail(clock.log)}"
+                )
             rc = clock.popen.poll()
             for p in self.procs:
                 if p is not clock and p.popen.poll() is not None and self.node_died is None:
                     tail = _tail(p.log)
-                    self.node_died = (f"node '{p.name}' exited with code {p.popen.returncode} "
-                                      f"during the run; last output:\n{tail}")
+                    self.node_died = (
+                        f"node '{p.name}' exited with code {p.popen.returncode} "
+                        f"during the run; last output:\n{tail}"
+                    )
                     if self.stop_on_node_exit:
                         # a node died while the run was on: stop the rest, keep the bag
                         return "failed", self.node_died
@@ -378,13 +415,19 @@ class Run:
 
     def _write_manifest(self, domain_id: int, rt_priority: int, cpu_latency: str) -> None:
         data = {
-            "scenario": self.sc.name, "seed": self.sc.seed, "ros_domain_id": domain_id,
-            "rt_priority": rt_priority, "cpu_dma_latency": cpu_latency,
+            "scenario": self.sc.name,
+            "seed": self.sc.seed,
+            "ros_domain_id": domain_id,
+            "rt_priority": rt_priority,
+            "cpu_dma_latency": cpu_latency,
             "fastdds_profile": self._env.get("FASTRTPS_DEFAULT_PROFILES_FILE", ""),
             "git": _git_commit(),
             "versions": _versions(),
-            "host": {"machine": platform.machine(), "cpus": os.cpu_count(),
-                     "system": platform.platform()},
+            "host": {
+                "machine": platform.machine(),
+                "cpus": os.cpu_count(),
+                "system": platform.platform(),
+            },
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "commands": {p.name: p.cmd for p in self.procs},
             "pids": {p.name: p.popen.pid for p in self.procs},
@@ -392,10 +435,14 @@ class Run:
         (self.out / "manifest.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
 
     def _write_status(self, result: RunResult) -> None:
-        data = {"status": result.status, "reason": result.reason,
-                "returncodes": result.returncodes, "wall_time_s": round(result.wall_s, 3),
-                "signals_sent": {p.name: p.signals_sent for p in self.procs},
-                "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        data = {
+            "status": result.status,
+            "reason": result.reason,
+            "returncodes": result.returncodes,
+            "wall_time_s": round(result.wall_s, 3),
+            "signals_sent": {p.name: p.signals_sent for p in self.procs},
+            "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        }
         (self.out / "status.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
         if self.progress and sys.stderr.isatty():
             sys.stderr.write("\n")

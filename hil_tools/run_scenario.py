@@ -1,4 +1,5 @@
 """scripts/run_scenario SCENARIO --out DIR [--set key=value ...]"""
+
 from __future__ import annotations
 
 import argparse
@@ -12,19 +13,35 @@ from .scenario import ScenarioError, all_named, apply_overrides, load
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="run_scenario",
-        description="Run one HiL scenario through the real node graph and record it.")
-    ap.add_argument("scenario", nargs="?",
-                    help="a named scenario ROAD-CONTROLLER-MODE (see --list) or a YAML file")
+        description="Run one HiL scenario through the real node graph and record it.",
+    )
+    ap.add_argument(
+        "scenario",
+        nargs="?",
+        help="a named scenario ROAD-CONTROLLER-MODE (see --list) or a YAML file",
+    )
     ap.add_argument("--out", type=Path, help="run folder to create (must not exist or be empty)")
-    ap.add_argument("--set", dest="overrides", action="append", default=[],
-                    metavar="KEY=VALUE",
-                    help="override a field (duration_s=10) or a node parameter "
-                         "(controller.k_dz_b=-2000); repeatable")
-    ap.add_argument("--rt-priority", type=int, default=20,
-                    help="SCHED_FIFO priority of the processes where permitted (0: off)")
-    ap.add_argument("--cpu-idle", action="store_true",
-                    help="let idle CPUs halt (no 0 us /dev/cpu_dma_latency request during the "
-                         "run): slower, but the machine's idle CPU time stays idle")
+    ap.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a field (duration_s=10) or a node parameter "
+        "(controller.k_dz_b=-2000); repeatable",
+    )
+    ap.add_argument(
+        "--rt-priority",
+        type=int,
+        default=20,
+        help="SCHED_FIFO priority of the processes where permitted (0: off)",
+    )
+    ap.add_argument(
+        "--cpu-idle",
+        action="store_true",
+        help="let idle CPUs halt (no 0 us /dev/cpu_dma_latency request during the "
+        "run): slower, but the machine's idle CPU time stays idle",
+    )
     ap.add_argument("--list", action="store_true", help="list the named scenarios")
     args = ap.parse_args(argv)
     if args.list:
@@ -34,8 +51,9 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("SCENARIO and --out are required")
     try:
         sc = apply_overrides(load(args.scenario), args.overrides)
-        result = Run(sc, args.out, rt_priority=args.rt_priority,
-                     cpu_latency=not args.cpu_idle).execute()
+        result = Run(
+            sc, args.out, rt_priority=args.rt_priority, cpu_latency=not args.cpu_idle
+        ).execute()
     except (ScenarioError, RunError) as exc:
         print(f"run_scenario: error: {exc}", file=sys.stderr)
         return 2

@@ -18,6 +18,7 @@ A scenario file::
 
 Every key is checked; an unknown or mistyped key is an error that names it.
 """
+
 from __future__ import annotations
 
 import copy
@@ -41,13 +42,25 @@ NODES: dict[str, tuple[str, str]] = {
 #: the release of the sample that uses it, less its compute time) is plant -> controller:
 #: 1000 + 250 - 700 = 550 us; every other hop has 850 us or more.
 RELEASE_OFFSETS_US: dict[str, float] = {
-    "road_preview": 100.0, "controller": 250.0, "actuator_valve": 400.0, "bridge": 550.0,
-    "plant": 700.0}
+    "road_preview": 100.0,
+    "controller": 250.0,
+    "actuator_valve": 400.0,
+    "bridge": 550.0,
+    "plant": 700.0,
+}
 ROADS = ("stochastic", "bump")
 CONTROLLERS = ("passive", "skyhook", "preview")
 MODES = ("sim", "hil")
-TOP_KEYS = {"name", "description", "duration_s", "clock_mode", "mode", "seed", "transient_s",
-            "nodes"}
+TOP_KEYS = {
+    "name",
+    "description",
+    "duration_s",
+    "clock_mode",
+    "mode",
+    "seed",
+    "transient_s",
+    "nodes",
+}
 
 
 class ScenarioError(ValueError):
@@ -67,7 +80,7 @@ class Scenario:
 
     @property
     def n_ticks(self) -> int:
-        return int(round(self.duration_s / 1e-3))
+        return round(self.duration_s / 1e-3)
 
     def node_parameters(self, node: str) -> dict[str, Any]:
         """The node's parameters with what the orchestrator sets for every node."""
@@ -83,10 +96,16 @@ class Scenario:
         return params
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "description": self.description,
-                "duration_s": self.duration_s, "clock_mode": self.clock_mode,
-                "mode": self.mode, "seed": self.seed, "transient_s": self.transient_s,
-                "nodes": copy.deepcopy(self.nodes)}
+        return {
+            "name": self.name,
+            "description": self.description,
+            "duration_s": self.duration_s,
+            "clock_mode": self.clock_mode,
+            "mode": self.mode,
+            "seed": self.seed,
+            "transient_s": self.transient_s,
+            "nodes": copy.deepcopy(self.nodes),
+        }
 
     @property
     def road(self) -> str:
@@ -100,26 +119,48 @@ class Scenario:
 def named(name: str) -> Scenario:
     """The paper's scenarios: ``stochastic|bump`` - ``passive|skyhook|preview`` - ``sim|hil``."""
     parts = name.split("-")
-    if len(parts) != 3 or parts[0] not in ROADS or parts[1] not in CONTROLLERS or \
-            parts[2] not in MODES:
-        msg = (f"unknown scenario {name!r}: a named scenario is ROAD-CONTROLLER-MODE with ROAD in "
-               f"{ROADS}, CONTROLLER in {CONTROLLERS}, MODE in {MODES}, or give a YAML file")
+    if (
+        len(parts) != 3
+        or parts[0] not in ROADS
+        or parts[1] not in CONTROLLERS
+        or parts[2] not in MODES
+    ):
+        msg = (
+            f"unknown scenario {name!r}: a named scenario is ROAD-CONTROLLER-MODE with ROAD in "
+            f"{ROADS}, CONTROLLER in {CONTROLLERS}, MODE in {MODES}, or give a YAML file"
+        )
         raise ScenarioError(msg)
     road, ctrl, mode = parts
     if road == "stochastic":
-        desc = ("eq. (9): 'Bundesstrasse' at 100 km/h; 25 s, the first 5 s (transient) are "
-                "left out of the analysis, leaving the paper's 20 s")
+        desc = (
+            "eq. (9): 'Bundesstrasse' at 100 km/h; 25 s, the first 5 s (transient) are "
+            "left out of the analysis, leaving the paper's 20 s"
+        )
         nodes: dict[str, dict[str, Any]] = {"road_preview": {"road": "stochastic"}}
         duration, transient = 25.0, 5.0
     else:
         desc = "cosine speed bump 1 m long, 50 mm high, at 10 km/h, reached at t = 0.5 s"
-        nodes = {"road_preview": {"road": "bump", "bump_length_m": 1.0, "bump_height_m": 0.05,
-                                  "bump_speed_mps": 10 / 3.6, "bump_start_s": 0.5}}
+        nodes = {
+            "road_preview": {
+                "road": "bump",
+                "bump_length_m": 1.0,
+                "bump_height_m": 0.05,
+                "bump_speed_mps": 10 / 3.6,
+                "bump_start_s": 0.5,
+            }
+        }
         duration, transient = 3.0, 0.0
     nodes["controller"] = {"controller": ctrl}
     nodes.update({"plant": {}, "actuator_valve": {}, "bridge": {}})
-    return Scenario(name=name, duration_s=duration, mode=mode, seed=0, transient_s=transient,
-                    description=f"{desc}; {ctrl} control; {mode} mode", nodes=nodes)
+    return Scenario(
+        name=name,
+        duration_s=duration,
+        mode=mode,
+        seed=0,
+        transient_s=transient,
+        description=f"{desc}; {ctrl} control; {mode} mode",
+        nodes=nodes,
+    )
 
 
 def all_named() -> list[str]:
@@ -131,18 +172,26 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(f"{source}: a scenario must be a mapping, got {type(data).__name__}")
     unknown = set(data) - TOP_KEYS
     if unknown:
-        raise ScenarioError(f"{source}: unknown field(s) {sorted(unknown)}; allowed: "
-                            f"{sorted(TOP_KEYS)}")
+        raise ScenarioError(
+            f"{source}: unknown field(s) {sorted(unknown)}; allowed: {sorted(TOP_KEYS)}"
+        )
     for key in ("name", "duration_s"):
         if key not in data:
             raise ScenarioError(f"{source}: missing field '{key}'")
 
     def num(key: str, default: float, lo: float = 0.0, strict: bool = False) -> float:
         v = data.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-                or v < lo or (strict and v <= lo):
-            raise ScenarioError(f"{source}: field '{key}' must be a number "
-                                f"{'>' if strict else '>='} {lo}, got {v!r}")
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float))
+            or not math.isfinite(v)
+            or v < lo
+            or (strict and v <= lo)
+        ):
+            raise ScenarioError(
+                f"{source}: field '{key}' must be a number "
+                f"{'>' if strict else '>='} {lo}, got {v!r}"
+            )
         return float(v)
 
     def choice(key: str, default: str, options: tuple[str, ...]) -> str:
@@ -159,33 +208,43 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(f"{source}: field 'nodes' must be a mapping of node -> parameters")
     for node, params in nodes.items():
         if node not in NODES:
-            raise ScenarioError(f"{source}: unknown node 'nodes.{node}'; nodes are "
-                                f"{sorted(NODES)}")
+            raise ScenarioError(f"{source}: unknown node 'nodes.{node}'; nodes are {sorted(NODES)}")
         if params is None:
             nodes[node] = {}
         elif not isinstance(params, dict):
-            raise ScenarioError(f"{source}: field 'nodes.{node}' must be a mapping of "
-                                "parameter -> value")
+            raise ScenarioError(
+                f"{source}: field 'nodes.{node}' must be a mapping of parameter -> value"
+            )
         for pname, value in (params or {}).items():
             if not isinstance(value, (bool, int, float, str, list)):
-                raise ScenarioError(f"{source}: field 'nodes.{node}.{pname}' has an "
-                                    f"unsupported value {value!r}")
+                raise ScenarioError(
+                    f"{source}: field 'nodes.{node}.{pname}' has an unsupported value {value!r}"
+                )
             if pname in ("clock_mode", "end_tick") or (node == "plant" and pname == "mode"):
-                raise ScenarioError(f"{source}: field 'nodes.{node}.{pname}' is set by the "
-                                    "scenario's top-level fields; set it there")
+                raise ScenarioError(
+                    f"{source}: field 'nodes.{node}.{pname}' is set by the "
+                    "scenario's top-level fields; set it there"
+                )
     duration = num("duration_s", 0.0, strict=True)
     transient = num("transient_s", 0.0)
     if transient >= duration:
-        raise ScenarioError(f"{source}: field 'transient_s' ({transient}) must be shorter "
-                            f"than 'duration_s' ({duration})")
+        raise ScenarioError(
+            f"{source}: field 'transient_s' ({transient}) must be shorter "
+            f"than 'duration_s' ({duration})"
+        )
     name = data["name"]
     if not isinstance(name, str) or not name:
         raise ScenarioError(f"{source}: field 'name' must be a non-empty string")
-    return Scenario(name=name, duration_s=duration,
-                    clock_mode=choice("clock_mode", "lockstep", ("lockstep", "realtime")),
-                    mode=choice("mode", "hil", MODES), seed=seed, transient_s=transient,
-                    description=str(data.get("description", "")),
-                    nodes={k: dict(v or {}) for k, v in nodes.items()})
+    return Scenario(
+        name=name,
+        duration_s=duration,
+        clock_mode=choice("clock_mode", "lockstep", ("lockstep", "realtime")),
+        mode=choice("mode", "hil", MODES),
+        seed=seed,
+        transient_s=transient,
+        description=str(data.get("description", "")),
+        nodes={k: dict(v or {}) for k, v in nodes.items()},
+    )
 
 
 def load(spec: str) -> Scenario:
@@ -216,8 +275,9 @@ def apply_overrides(sc: Scenario, overrides: list[str]) -> Scenario:
         if "." in key:
             node, pname = key.split(".", 1)
             if node not in NODES:
-                raise ScenarioError(f"--set {item!r}: unknown node '{node}'; nodes are "
-                                    f"{sorted(NODES)}")
+                raise ScenarioError(
+                    f"--set {item!r}: unknown node '{node}'; nodes are {sorted(NODES)}"
+                )
             data["nodes"].setdefault(node, {})[pname] = value
         else:
             if key not in TOP_KEYS - {"nodes"}:

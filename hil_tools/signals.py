@@ -1,5 +1,6 @@
 """Signal processing for the bag analysis: band-limited sigma, ISO 2631-1 W_k weighting, and
 the H1 frequency-response estimate with coherence (pure numpy/scipy)."""
+
 from __future__ import annotations
 
 import math
@@ -48,8 +49,9 @@ def wk_rms(x: np.ndarray, dt: float) -> float:
     return float(np.sqrt(np.mean(np.fft.irfft(spec * w, n=x.size) ** 2)))
 
 
-def h1_estimate(u: np.ndarray, y: np.ndarray, dt: float, nperseg: int = 4096
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def h1_estimate(
+    u: np.ndarray, y: np.ndarray, dt: float, nperseg: int = 4096
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """H1 estimator ``H = P_uy / P_uu`` with Welch averaging (Hann, 50 % overlap) and the
     coherence ``|P_uy|^2 / (P_uu P_yy)``. Returns ``(f, H, coherence)``."""
     fs = 1.0 / dt

@@ -7,12 +7,14 @@ bitmap per topic (1 byte per sample) for missing and duplicated samples, and Wel
 spectra (Hann, 65 536 samples, 50 % overlap) for the band-limited sigma and the W_k r.m.s.
 Memory is the bitmaps plus a few segments, whatever the length of the bag.
 """
+
 from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -71,7 +73,7 @@ class WelchPSD:
     def __init__(self, nseg: int = SEGMENT) -> None:
         self.nseg = nseg
         self.win = np.hanning(nseg)
-        self.scale = 1.0 / (np.sum(self.win ** 2) / DT)
+        self.scale = 1.0 / (np.sum(self.win**2) / DT)
         self.buf: list[float] = []
         self.acc = np.zeros(nseg // 2 + 1)
         self.count = 0
@@ -85,7 +87,7 @@ class WelchPSD:
             p[1:-1] *= 2.0
             self.acc += p
             self.count += 1
-            self.buf = self.buf[self.nseg // 2:]
+            self.buf = self.buf[self.nseg // 2 :]
 
     def psd(self) -> tuple[np.ndarray, np.ndarray] | None:
         if not self.count:
@@ -139,7 +141,7 @@ def stream_metrics(bag: str | Path, n_ticks: int, k0: int, f_w0: float) -> dict[
             dfa.add(vals[0])
             n_act += 1
             sat += raw[end] != 0
-    missing = {t: int(np.sum(s[:n_ticks + 1] == 0)) for t, s in seen.items()}
+    missing = {t: int(np.sum(s[: n_ticks + 1] == 0)) for t, s in seen.items()}
     dups = {t: int(np.sum(np.clip(s.astype(int) - 1, 0, None))) for t, s in seen.items()}
     spec = psd.psd()
     band = wk = None
@@ -152,13 +154,18 @@ def stream_metrics(bag: str | Path, n_ticks: int, k0: int, f_w0: float) -> dict[
         w[1:] = np.abs(wk_response(f[1:])) ** 2
         wk = float(math.sqrt(np.sum(p * w) * df))
     return {
-        "ticks": acc.n, "expected_ticks": n_ticks - k0 + 1,
-        "missing_ticks": sum(missing.values()), "missing_by_topic": missing,
-        "duplicate_ticks": sum(dups.values()), "samples_beyond_end": sum(beyond.values()),
-        "body_acc_std_mps2": acc.std, "body_acc_std_0p1_1hz_mps2": band,
+        "ticks": acc.n,
+        "expected_ticks": n_ticks - k0 + 1,
+        "missing_ticks": sum(missing.values()),
+        "missing_by_topic": missing,
+        "duplicate_ticks": sum(dups.values()),
+        "samples_beyond_end": sum(beyond.values()),
+        "body_acc_std_mps2": acc.std,
+        "body_acc_std_0p1_1hz_mps2": band,
         "body_acc_wk_rms_mps2": wk,
         "wheel_load_std_rel": fw.std / f_w0 if fw.std is not None else None,
-        "compression_std_m": z.std, "actuator_force_std_n": dfa.std,
+        "compression_std_m": z.std,
+        "actuator_force_std_n": dfa.std,
         "body_acc_peak_mps2": acc.peak if acc.n else None,
         "wheel_load_peak_n": fw.peak if fw.n else None,
         "compression_peak_m": z.peak if z.n else None,

@@ -13,6 +13,7 @@ A sweep file::
 Writes DIR/<run name>/ for every combination (run folder + metrics.json) and
 DIR/results.csv, DIR/results.md.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,9 +31,18 @@ from .analysis import analyze
 from .orchestrator import Run, RunError
 from .scenario import ScenarioError, apply_overrides, load
 
-COLUMNS = ("body_acc_std_mps2", "body_acc_std_0p1_1hz_mps2", "body_acc_wk_rms_mps2",
-           "wheel_load_std_rel", "compression_std_m", "actuator_force_std_n",
-           "body_acc_peak_mps2", "missing_ticks", "overruns", "complete")
+COLUMNS = (
+    "body_acc_std_mps2",
+    "body_acc_std_0p1_1hz_mps2",
+    "body_acc_wk_rms_mps2",
+    "wheel_load_std_rel",
+    "compression_std_m",
+    "actuator_force_std_n",
+    "body_acc_peak_mps2",
+    "missing_ticks",
+    "overruns",
+    "complete",
+)
 
 
 def combinations(spec: dict[str, Any]) -> list[list[str]]:
@@ -51,8 +61,10 @@ def combinations(spec: dict[str, Any]) -> list[list[str]]:
         for k in keys:
             if not isinstance(grid[k], list) or not grid[k]:
                 raise ScenarioError(f"sweep: grid.{k} must be a non-empty list")
-        return [[f"{k}={v}" for k, v in zip(keys, vals)]
-                for vals in itertools.product(*(grid[k] for k in keys))]
+        return [
+            [f"{k}={v}" for k, v in zip(keys, vals)]
+            for vals in itertools.product(*(grid[k] for k in keys))
+        ]
     items = spec["list"]
     if not isinstance(items, list) or not all(isinstance(i, list) for i in items):
         raise ScenarioError("sweep: 'list' must be a list of lists of key=value overrides")
@@ -63,9 +75,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="run_sweep", description=__doc__.split("\n\n")[0])
     ap.add_argument("sweep", type=Path)
     ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--jobs", type=int, default=max(1, (os.cpu_count() or 2) // 2),
-                    help="graphs at once (default: one per two cores; each graph is six "
-                         "processes that keep about two cores busy)")
+    ap.add_argument(
+        "--jobs",
+        type=int,
+        default=max(1, (os.cpu_count() or 2) // 2),
+        help="graphs at once (default: one per two cores; each graph is six "
+        "processes that keep about two cores busy)",
+    )
     args = ap.parse_args(argv)
     try:
         spec = yaml.safe_load(args.sweep.read_text())
@@ -94,8 +110,14 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for sc, combo, res in results:
         m = analyze([res.out], plots=False)[0] if (res.out / "bag").exists() else {}
-        rows.append({"run": sc.name, "overrides": " ".join(combo), "status": res.status,
-                     **{c: m.get(c) for c in COLUMNS}})
+        rows.append(
+            {
+                "run": sc.name,
+                "overrides": " ".join(combo),
+                "status": res.status,
+                **{c: m.get(c) for c in COLUMNS},
+            }
+        )
         print(f"run_sweep: {sc.name} [{' '.join(combo)}]: {res.status}")
     with open(args.out / "results.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -103,8 +125,11 @@ def main(argv: list[str] | None = None) -> int:
         w.writerows(rows)
     md = ["| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
     for r in rows:
-        md.append("| " + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v)
-                                    for v in r.values()) + " |")
+        md.append(
+            "| "
+            + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in r.values())
+            + " |"
+        )
     (args.out / "results.md").write_text("\n".join(md) + "\n")
     print(f"run_sweep: {len(rows)} runs -> {args.out / 'results.md'}")
     return 0 if all(r["status"] == "completed" for r in rows) else 1

@@ -1,4 +1,5 @@
 """Shared fixtures. The tests run in the environment of env.sh (scripts/test sets it up)."""
+
 from __future__ import annotations
 
 import os

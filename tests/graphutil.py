@@ -1,4 +1,5 @@
 """Helpers of the graph tests: the processes below our own ``ros2 run``, runs in a thread."""
+
 from __future__ import annotations
 
 import threading

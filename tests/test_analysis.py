@@ -1,4 +1,5 @@
 """Bag analysis on bags the tests make themselves from known signals."""
+
 from __future__ import annotations
 
 import math
@@ -7,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+
 from hil_tools.analysis import frf, load_run, metrics
 from hil_tools.bagio import read_topics, typestore
 from hil_tools.signals import band_std, wk_response, wk_rms
@@ -14,24 +16,46 @@ from hil_tools.signals import band_std, wk_response, wk_rms
 DT = 1e-3
 
 
-def make_run(path: Path, n: int, signals: dict[str, dict[str, np.ndarray]],
-             drop: set[int] | None = None, transient_s: float = 0.0) -> Path:
+def make_run(
+    path: Path,
+    n: int,
+    signals: dict[str, dict[str, np.ndarray]],
+    drop: set[int] | None = None,
+    transient_s: float = 0.0,
+) -> Path:
     """A run folder with a bag of the six loop topics; unspecified fields are 0."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     ts = typestore()
-    types = {"road/preview": "RoadPreview", "quarter_car/state": "QuarterCarState",
-             "actuator/command": "ActuatorCommand", "actuator/state": "ActuatorState",
-             "rig/command": "RigCommand", "rig/feedback": "RigFeedback"}
+    types = {
+        "road/preview": "RoadPreview",
+        "quarter_car/state": "QuarterCarState",
+        "actuator/command": "ActuatorCommand",
+        "actuator/state": "ActuatorState",
+        "rig/command": "RigCommand",
+        "rig/feedback": "RigFeedback",
+    }
     path.mkdir(parents=True)
-    (path / "scenario.yaml").write_text(yaml.safe_dump(
-        {"name": "synthetic", "duration_s": (n - 1) * DT, "transient_s": transient_s,
-         "mode": "hil", "nodes": {"controller": {"controller": "passive"},
-                                  "road_preview": {"road": "stochastic"}}}))
+    (path / "scenario.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "name": "synthetic",
+                "duration_s": (n - 1) * DT,
+                "transient_s": transient_s,
+                "mode": "hil",
+                "nodes": {
+                    "controller": {"controller": "passive"},
+                    "road_preview": {"road": "stochastic"},
+                },
+            }
+        )
+    )
     w = Writer(path / "bag", version=9, storage_plugin=StoragePlugin.MCAP)
     w.open()
-    conns = {t: w.add_connection("/" + t, f"airspring_msgs/msg/{m}", typestore=ts)
-             for t, m in types.items()}
+    conns = {
+        t: w.add_connection("/" + t, f"airspring_msgs/msg/{m}", typestore=ts)
+        for t, m in types.items()
+    }
     header_t = ts.types["std_msgs/msg/Header"]
     time_t = ts.types["builtin_interfaces/msg/Time"]
     for k in range(n):
@@ -42,9 +66,9 @@ def make_run(path: Path, n: int, signals: dict[str, dict[str, np.ndarray]],
             kwargs = {}
             for fname, ftype in cls.__dataclass_fields__.items():
                 if fname == "header":
-                    kwargs[fname] = header_t(stamp=time_t(sec=k // 1000,
-                                                          nanosec=(k % 1000) * 1_000_000),
-                                             frame_id="")
+                    kwargs[fname] = header_t(
+                        stamp=time_t(sec=k // 1000, nanosec=(k % 1000) * 1_000_000), frame_id=""
+                    )
                 elif fname == "tick":
                     kwargs[fname] = k
                 elif fname.endswith("_ahead"):
@@ -70,7 +94,7 @@ def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:
     n = 20_001
     t = np.arange(n) * DT
     amp = 0.8
-    acc = amp * np.sin(2 * math.pi * 0.5 * t)            # inside the 0.1-1 Hz band
+    acc = amp * np.sin(2 * math.pi * 0.5 * t)  # inside the 0.1-1 Hz band
     run = load_run(make_run(tmp_path / "r", n, {"quarter_car/state": {"ddz_b": acc}}))
     m = metrics(run)
     assert m["complete"] and m["missing_ticks"] == 0 and m["ticks"] == n
@@ -86,8 +110,18 @@ def test_band_sigma_excludes_out_of_band_sine() -> None:
     assert band_std(x, DT, 4.0, 6.0) == pytest.approx(1 / math.sqrt(2), rel=1e-3)
 
 
-@pytest.mark.parametrize("f, weight", [(0.5, 0.418), (1.0, 0.482), (2.0, 0.531), (4.0, 0.967),
-                                       (6.3, 1.054), (10.0, 0.988), (20.0, 0.636)])
+@pytest.mark.parametrize(
+    "f, weight",
+    [
+        (0.5, 0.418),
+        (1.0, 0.482),
+        (2.0, 0.531),
+        (4.0, 0.967),
+        (6.3, 1.054),
+        (10.0, 0.988),
+        (20.0, 0.636),
+    ],
+)
 def test_wk_weighting_matches_the_standards_table(f: float, weight: float) -> None:
     # ISO 2631-1:1997, Table 3, W_k
     assert abs(wk_response(np.array([f]))[0]) == pytest.approx(weight, abs=0.002)
@@ -107,8 +141,9 @@ def test_frf_of_white_noise_through_a_known_filter(tmp_path: Path) -> None:
     a, b = 2.0, -1.5
     y = np.zeros(n)
     y[2:] = a * u[1:-1] + b * u[:-2]
-    run = load_run(make_run(tmp_path / "r", n, {"road/preview": {"z_r": u},
-                                                "quarter_car/state": {"ddz_b": y}}))
+    run = load_run(
+        make_run(tmp_path / "r", n, {"road/preview": {"z_r": u}, "quarter_car/state": {"ddz_b": y}})
+    )
     est = frf(run)
     assert est is not None
     for f0 in (2.0, 50.0, 200.0):
@@ -134,7 +169,7 @@ def test_truncated_bag_is_read_and_flagged(tmp_path: Path) -> None:
     (path / "bag" / "metadata.yaml").unlink()
     mcap = next((path / "bag").glob("*.mcap"))
     data = mcap.read_bytes()
-    mcap.write_bytes(data[: int(len(data) * 0.6)])        # cut in the middle of a chunk
+    mcap.write_bytes(data[: int(len(data) * 0.6)])  # cut in the middle of a chunk
     bag = read_topics(path / "bag")
     assert bag.truncated
     ticks = bag.topics["quarter_car/state"]["tick"]

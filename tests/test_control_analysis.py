@@ -1,16 +1,27 @@
 """Controllers, the offline reference and the linear analysis."""
+
 from __future__ import annotations
 
 import math
 
 import numpy as np
 import pytest
+
 from quarter_car_sim.models import ParameterError
-from suspension_controller.analysis import (band_std, graph_matrices, response_to_noise,
-                                            stationary_std)
-from suspension_controller.control import (MEASUREMENTS, PAPER_PREVIEW_GAINS, Controller,
-                                           ControllerParams, StateSpaceController)
-from suspension_controller.reference import GraphConfig, simulate
+from airspring_graph.analysis import (
+    band_std,
+    graph_matrices,
+    response_to_noise,
+    stationary_std,
+)
+from suspension_controller.control import (
+    MEASUREMENTS,
+    PAPER_PREVIEW_GAINS,
+    Controller,
+    ControllerParams,
+    StateSpaceController,
+)
+from airspring_graph.reference import GraphConfig, simulate
 
 
 def m_vec(**vals: float) -> np.ndarray:
@@ -22,7 +33,7 @@ def test_skyhook_and_preview_laws() -> None:
     assert sky.step(m_vec(dz_b=0.1)).u_act == pytest.approx(-175.0)
     prev = Controller(ControllerParams.of_kind("preview"))
     m = m_vec(dz_b=0.1, z=0.01, z_r=0.01, dz_r=0.2, ddz_r=3.0)
-    expected = (-1750 * 0.1 + 0 * 0.01 - 3860 * 0.01 - 1016 * 0.2 - 18.29 * 3.0)
+    expected = -1750 * 0.1 + 0 * 0.01 - 3860 * 0.01 - 1016 * 0.2 - 18.29 * 3.0
     assert prev.step(m).u_act == pytest.approx(expected)
     assert PAPER_PREVIEW_GAINS["ddz_r"] == -18.29
 
@@ -31,7 +42,7 @@ def test_saturation_with_anti_windup() -> None:
     c = Controller(ControllerParams(gains={"dz_b": -1750.0}, k_i=1000.0, u_max=100.0))
     out = c.step(m_vec(dz_b=1.0, z=0.01))
     assert out.saturated and out.u_act == -100.0 and out.u_unsat < -100.0
-    assert c.integral == 0.0           # frozen while saturated
+    assert c.integral == 0.0  # frozen while saturated
     out = c.step(m_vec(z=0.01))
     assert not out.saturated and c.integral == pytest.approx(1e-5)
     assert out.u_act == pytest.approx(1000.0 * 1e-5)
@@ -39,19 +50,34 @@ def test_saturation_with_anti_windup() -> None:
 
 def test_state_space_controller_rejects_unstable_and_bad_shapes() -> None:
     with pytest.raises(ParameterError, match="unstable"):
-        StateSpaceController(a=np.array([[1.5]]), b=np.array([[1.0]]), c=np.array([[1.0]]),
-                             d=np.array([[0.0]]), inputs=("dz_b",))
+        StateSpaceController(
+            a=np.array([[1.5]]),
+            b=np.array([[1.0]]),
+            c=np.array([[1.0]]),
+            d=np.array([[0.0]]),
+            inputs=("dz_b",),
+        )
     with pytest.raises(ParameterError, match="shapes"):
-        StateSpaceController(a=np.eye(2) * 0.5, b=np.ones((2, 2)), c=np.ones((1, 2)),
-                             d=np.zeros((1, 1)), inputs=("dz_b",))
+        StateSpaceController(
+            a=np.eye(2) * 0.5,
+            b=np.ones((2, 2)),
+            c=np.ones((1, 2)),
+            d=np.zeros((1, 1)),
+            inputs=("dz_b",),
+        )
     with pytest.raises(ParameterError, match="unknown measurement"):
         ControllerParams(gains={"speed": 1.0})
 
 
 def test_state_space_static_equivalent() -> None:
     """A state-space controller with only D = k equals the static law."""
-    ss = StateSpaceController(a=np.zeros((1, 1)), b=np.zeros((1, 1)), c=np.zeros((1, 1)),
-                              d=np.array([[-1750.0]]), inputs=("dz_b",))
+    ss = StateSpaceController(
+        a=np.zeros((1, 1)),
+        b=np.zeros((1, 1)),
+        c=np.zeros((1, 1)),
+        d=np.array([[-1750.0]]),
+        inputs=("dz_b",),
+    )
     a = Controller(ControllerParams(state_space=ss))
     b = Controller(ControllerParams.of_kind("skyhook"))
     for v in (0.1, -0.3, 0.05):
@@ -67,12 +93,15 @@ def test_linear_tick_map_equals_reference_loop(mode: str, controller: str) -> No
     lti = graph_matrices(cfg)
     road = np.column_stack([ref["road/preview"][k] for k in ("z_r", "dz_r", "ddz_r")])
     out = lti.simulate(road)
-    np.testing.assert_allclose(out[:, lti.output_index("ddz_b")],
-                               ref["quarter_car/state"]["ddz_b"], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(out[:, lti.output_index("f_w")],
-                               ref["quarter_car/state"]["f_w"], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(out[:, lti.output_index("u_act")],
-                               ref["actuator/command"]["u_act"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(
+        out[:, lti.output_index("ddz_b")], ref["quarter_car/state"]["ddz_b"], rtol=0, atol=1e-9
+    )
+    np.testing.assert_allclose(
+        out[:, lti.output_index("f_w")], ref["quarter_car/state"]["f_w"], rtol=0, atol=1e-9
+    )
+    np.testing.assert_allclose(
+        out[:, lti.output_index("u_act")], ref["actuator/command"]["u_act"], rtol=0, atol=1e-9
+    )
     dev = ref["rig/feedback"]["f_meas"] - ref["rig/feedback"]["f_static"]
     np.testing.assert_allclose(out[:, lti.output_index("f_meas_dev")], dev, rtol=0, atol=1e-9)
 
@@ -81,16 +110,20 @@ def test_lyapunov_sigma_matches_long_seeded_simulation() -> None:
     cfg = GraphConfig(road="stochastic", controller="skyhook", mode="hil", seed=11)
     lti = graph_matrices(cfg)
     expected = stationary_std(lti)
-    n = 200_000   # 200 s
+    n = 200_000  # 200 s
     ref = simulate(cfg, n - 1)
     st = ref["quarter_car/state"]
     start = 5000  # 5 s fade-in of the loop (the road itself starts stationary)
-    series = {"ddz_b": st["ddz_b"][start:], "f_w": st["f_w"][start:], "z": st["z"][start:],
-              "u_act": ref["actuator/command"]["u_act"][start:]}
+    series = {
+        "ddz_b": st["ddz_b"][start:],
+        "f_w": st["f_w"][start:],
+        "z": st["z"][start:],
+        "u_act": ref["actuator/command"]["u_act"][start:],
+    }
     for name, x in series.items():
         nb = 20
         batches = x[: len(x) // nb * nb].reshape(nb, -1).std(axis=1)
-        se = batches.std(ddof=1) / math.sqrt(nb)     # standard error from the data itself
+        se = batches.std(ddof=1) / math.sqrt(nb)  # standard error from the data itself
         assert abs(x.std() - expected[name]) < 4 * se, (name, x.std(), expected[name], se)
 
 
@@ -98,7 +131,7 @@ def test_band_sigma_is_part_of_the_total() -> None:
     lti = graph_matrices(GraphConfig(road="stochastic", controller="passive", mode="sim"))
     total = stationary_std(lti)["ddz_b"]
     full = band_std(lti, "ddz_b", 1e-3, 499.0, n=40_000)
-    assert full == pytest.approx(total, rel=0.02)    # Parseval: PSD integral = variance
+    assert full == pytest.approx(total, rel=0.02)  # Parseval: PSD integral = variance
     assert band_std(lti, "ddz_b", 0.1, 1.0) < total
 
 
@@ -107,12 +140,16 @@ def test_frf_of_passive_car_at_low_frequency_follows_the_road() -> None:
     lti = graph_matrices(GraphConfig(road="stochastic", controller="passive", mode="sim"))
     f = np.array([0.05])
     h = response_to_noise(lti, f)[0, lti.output_index("ddz_b")]
-    from suspension_controller.analysis import form_filter_response
+    from airspring_graph.analysis import form_filter_response
+
     assert abs(h) == pytest.approx(abs(form_filter_response(f)[0, 2]), rel=0.02)
 
 
 def test_unstable_loop_is_reported() -> None:
-    cfg = GraphConfig(controller="static", mode="sim",
-                      controller_params=ControllerParams(gains={"z": 2e6}, u_max=1e9))
+    cfg = GraphConfig(
+        controller="static",
+        mode="sim",
+        controller_params=ControllerParams(gains={"z": 2e6}, u_max=1e9),
+    )
     with pytest.raises(ParameterError, match="unstable"):
         graph_matrices(cfg)

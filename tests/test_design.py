@@ -1,4 +1,5 @@
 """Controller design: H2 norms, free vs structured optima, export into the controller node."""
+
 from __future__ import annotations
 
 import math
@@ -7,25 +8,36 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from suspension_controller.design import (SIGMA_U_MAX, SIGMA_Z_MAX, cost, design_model,
-                                          evaluate, export_static, free_h2, h2_norm,
-                                          optimize_static)
+
+from suspension_controller.design import (
+    SIGMA_U_MAX,
+    SIGMA_Z_MAX,
+    cost,
+    design_model,
+    evaluate,
+    export_static,
+    free_h2,
+    h2_norm,
+    optimize_static,
+)
 
 
 def test_h2_norm_closed_forms() -> None:
-    a = 3.0   # 1/(s+a): ||H||_2 = 1/sqrt(2a)
-    assert h2_norm(np.array([[-a]]), np.array([[1.0]]), np.array([[1.0]])) == \
-        pytest.approx(1 / math.sqrt(2 * a), rel=1e-12)
-    z, w = 0.3, 7.0   # 1/(s^2 + 2 z w s + w^2): ||H||_2^2 = 1/(4 z w^3)
+    a = 3.0  # 1/(s+a): ||H||_2 = 1/sqrt(2a)
+    assert h2_norm(np.array([[-a]]), np.array([[1.0]]), np.array([[1.0]])) == pytest.approx(
+        1 / math.sqrt(2 * a), rel=1e-12
+    )
+    z, w = 0.3, 7.0  # 1/(s^2 + 2 z w s + w^2): ||H||_2^2 = 1/(4 z w^3)
     A = np.array([[0.0, 1.0], [-w * w, -2 * z * w]])
-    assert h2_norm(A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])) == \
-        pytest.approx(math.sqrt(1 / (4 * z * w**3)), rel=1e-12)
+    assert h2_norm(A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])) == pytest.approx(
+        math.sqrt(1 / (4 * z * w**3)), rel=1e-12
+    )
 
 
 def test_design_model_passive_matches_the_graph_model() -> None:
     """The continuous design model and the 1 ms graph model (sim mode) agree on passive."""
-    from suspension_controller.analysis import graph_matrices, stationary_std
-    from suspension_controller.reference import GraphConfig
+    from airspring_graph.analysis import graph_matrices, stationary_std
+    from airspring_graph.reference import GraphConfig
 
     s = evaluate({})
     g = stationary_std(graph_matrices(GraphConfig(road="stochastic", controller="passive")))
@@ -44,7 +56,7 @@ def test_no_structured_design_beats_the_free_one(alpha_f: float) -> None:
         assert cost(free, alpha_f) <= cost(s, alpha_f) * 1.001, structure
     _, state = optimize_static("state", alpha_f, m)
     _, sky = optimize_static("skyhook", alpha_f, m)
-    assert cost(state, alpha_f) <= cost(sky, alpha_f) * 1.001   # more freedom, not worse
+    assert cost(state, alpha_f) <= cost(sky, alpha_f) * 1.001  # more freedom, not worse
 
 
 def test_ideal_actuator_line_is_not_worse() -> None:
@@ -68,9 +80,9 @@ def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
     from hil_tools.analysis import load_run, metrics
     from hil_tools.orchestrator import Run
     from hil_tools.scenario import apply_overrides, named
-    from suspension_controller.analysis import graph_matrices, stationary_std
+    from airspring_graph.analysis import graph_matrices, stationary_std
     from suspension_controller.control import ControllerParams
-    from suspension_controller.reference import GraphConfig
+    from airspring_graph.reference import GraphConfig
 
     gains, _ = optimize_static("skyhook", 2.0)
     f = tmp_path / "skyhook.yaml"
@@ -78,17 +90,25 @@ def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
     params = yaml.safe_load(f.read_text())["/**"]["ros__parameters"]
     assert params["controller"] == "static"
     sets = [f"controller.{k}={v}" for k, v in params.items()]
-    sc = apply_overrides(named("stochastic-passive-sim"), sets + ["seed=3"])
+    sc = apply_overrides(named("stochastic-passive-sim"), [*sets, "seed=3"])
     res = Run(sc, tmp_path / "run", progress=False).execute()
     assert res.ok, res.reason
     run = load_run(tmp_path / "run")
     m = metrics(run)
-    expected = stationary_std(graph_matrices(GraphConfig(
-        road="stochastic", controller="static", mode="sim",
-        controller_params=ControllerParams(gains=gains))))["ddz_b"]
+    expected = stationary_std(
+        graph_matrices(
+            GraphConfig(
+                road="stochastic",
+                controller="static",
+                mode="sim",
+                controller_params=ControllerParams(gains=gains),
+            )
+        )
+    )["ddz_b"]
     k0 = int(sc.transient_s / 1e-3)
-    acc = run.bag.topics["quarter_car/state"]["ddz_b"][np.argsort(
-        run.bag.topics["quarter_car/state"]["tick"])][k0:]
+    acc = run.bag.topics["quarter_car/state"]["ddz_b"][
+        np.argsort(run.bag.topics["quarter_car/state"]["tick"])
+    ][k0:]
     batches = acc[: acc.size // 10 * 10].reshape(10, -1).std(axis=1)
     se = batches.std(ddof=1) / math.sqrt(10)
     assert abs(m["body_acc_std_mps2"] - expected) < 4 * se + 1e-9
@@ -97,30 +117,41 @@ def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
 def test_exported_h2_controller_runs_in_the_node_as_in_the_reference(tmp_path: Path) -> None:
     """The discretized free H2 controller, loaded from its YAML by the controller node, gives
     the offline reference's actuator commands to 1e-9 (the state-space path of the node)."""
+    from hil_tools.bagio import read_topics
     from hil_tools.orchestrator import Run
     from hil_tools.scenario import apply_overrides, named
     from suspension_controller.control import ControllerParams
     from suspension_controller.design import DESIGN_MEAS, export_state_space
     from suspension_controller.node import load_state_space
-    from suspension_controller.reference import GraphConfig, simulate
-    from hil_tools.bagio import read_topics
+    from airspring_graph.reference import GraphConfig, simulate
 
     k, _ = free_h2(1.0)
     f = tmp_path / "h2.yaml"
     export_state_space(k, list(DESIGN_MEAS[:4]), str(f))
-    sc = apply_overrides(named("bump-passive-sim"),
-                         ["duration_s=1.5", "controller.controller=state_space",
-                          f"controller.state_space_file={f}", "controller.u_max=100000.0"])
+    sc = apply_overrides(
+        named("bump-passive-sim"),
+        [
+            "duration_s=1.5",
+            "controller.controller=state_space",
+            f"controller.state_space_file={f}",
+            "controller.u_max=100000.0",
+        ],
+    )
     res = Run(sc, tmp_path / "run", progress=False).execute()
     assert res.ok, res.reason
     bag = read_topics(tmp_path / "run")
-    ref = simulate(GraphConfig(road="bump", controller="state_space", mode="sim",
-                               controller_params=ControllerParams(
-                                   state_space=load_state_space(str(f)), u_max=1e5)),
-                   sc.n_ticks)
+    ref = simulate(
+        GraphConfig(
+            road="bump",
+            controller="state_space",
+            mode="sim",
+            controller_params=ControllerParams(state_space=load_state_space(str(f)), u_max=1e5),
+        ),
+        sc.n_ticks,
+    )
     got = bag.topics["actuator/command"]
     u = got["u_act"][np.argsort(got["tick"])]
-    assert np.max(np.abs(u)) > 1.0          # the controller acted
+    assert np.max(np.abs(u)) > 1.0  # the controller acted
     np.testing.assert_allclose(u, ref["actuator/command"]["u_act"], rtol=0, atol=1e-9)
 
 
@@ -131,8 +162,8 @@ def test_weak_integral_action_in_the_design_model() -> None:
     s1 = evaluate({**base, "int_z": 500.0})
     assert s1.body_acc_std_mps2 == pytest.approx(s0.body_acc_std_mps2, rel=0.05)
     with pytest.raises(Exception, match="unstable"):
-        evaluate({**base, "int_z": -5e4})            # the wrong sign destabilizes
+        evaluate({**base, "int_z": -5e4})  # the wrong sign destabilizes
     gains, s = optimize_static("preview_integral", 1.0)
     _, s_prev = optimize_static("preview", 1.0)
     assert "int_z" in gains
-    assert cost(s, 1.0) <= cost(s_prev, 1.0) * 1.001   # one more freedom, not worse
+    assert cost(s, 1.0) <= cost(s_prev, 1.0) * 1.001  # one more freedom, not worse

@@ -1,4 +1,5 @@
 """ros2 run, the message package over real DDS, and clean signal handling."""
+
 from __future__ import annotations
 
 import json
@@ -9,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+
 from hil_tools.orchestrator import DomainLease, ros_env
 
 HERE = Path(__file__).resolve().parent
@@ -30,8 +32,14 @@ class Procs:
         self.procs: list[subprocess.Popen[str]] = []
 
     def start(self, cmd: list[str]) -> subprocess.Popen[str]:
-        p = subprocess.Popen(cmd, env=self.env, stdout=subprocess.PIPE,
-                             stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        p = subprocess.Popen(
+            cmd,
+            env=self.env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
         self.procs.append(p)
         return p
 
@@ -75,8 +83,19 @@ def test_ros2_run_unknown_package_and_executable() -> None:
 def test_ros2_run_passes_arguments_prefix_and_exit_code(tmp_path: Path) -> None:
     marker = tmp_path / "prefix-ran"
     # --prefix runs before the executable; a bad parameter is passed through and rejected
-    out = run(["ros2", "run", "--prefix", f"sh -c 'touch {marker}; exec \"$0\" \"$@\"'",
-               "quarter_car_sim", "sim_clock", "--ros-args", "-p", "duration_s:=-5.0"])
+    out = run(
+        [
+            "ros2",
+            "run",
+            "--prefix",
+            f'sh -c \'touch {marker}; exec "$0" "$@"\'',
+            "quarter_car_sim",
+            "sim_clock",
+            "--ros-args",
+            "-p",
+            "duration_s:=-5.0",
+        ]
+    )
     assert marker.exists()
     assert out.returncode == 1, out.stdout + out.stderr
     assert "duration_s" in out.stdout
@@ -87,27 +106,43 @@ def test_ros2_run_passes_arguments_prefix_and_exit_code(tmp_path: Path) -> None:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_nodes_stop_cleanly_within_a_second(procs: Procs, sig: signal.Signals) -> None:
     p = procs.start(["ros2", "run", "suspension_controller", "controller"])
-    time.sleep(4.0)                     # imported and spinning
+    time.sleep(4.0)  # imported and spinning
     assert p.poll() is None
     t0 = time.monotonic()
-    p.send_signal(sig)                  # to our ros2 run, which forwards it to the node
+    p.send_signal(sig)  # to our ros2 run, which forwards it to the node
     rc = p.wait(timeout=5)
     assert time.monotonic() - t0 < 1.0
     assert rc == 0, p.stdout.read() if p.stdout else ""
 
 
 def test_two_nodes_started_by_ros2_run_deliver_over_dds(procs: Procs) -> None:
-    procs.start(["ros2", "run", "quarter_car_sim", "road_preview", "--ros-args",
-                 "-p", "road:=bump", "-p", "bump_start_s:=0.0", "-p", "preview_ticks:=3"])
+    procs.start(
+        [
+            "ros2",
+            "run",
+            "quarter_car_sim",
+            "road_preview",
+            "--ros-args",
+            "-p",
+            "road:=bump",
+            "-p",
+            "bump_start_s:=0.0",
+            "-p",
+            "preview_ticks:=3",
+        ]
+    )
     procs.start(["ros2", "run", "quarter_car_sim", "actuator_valve"])
-    rx = procs.start([sys.executable, str(HELPER), "receive", "road/preview,actuator/state",
-                      "5"])
+    rx = procs.start([sys.executable, str(HELPER), "receive", "road/preview,actuator/state", "5"])
     out, _ = rx.communicate(timeout=60)
-    got = {json.loads(line)["topic"]: json.loads(line)["messages"]
-           for line in out.splitlines() if line.startswith("{")}
+    got = {
+        json.loads(line)["topic"]: json.loads(line)["messages"]
+        for line in out.splitlines()
+        if line.startswith("{")
+    }
     road = {m["tick"]: m for m in got["road/preview"]}
     assert {0, 1, 2} <= set(road)
     import math
+
     # bump from t = 0: z_R(t) = h/2 (1 - cos(2 pi v t / L)), at tick 2 (t = 2 ms)
     v, length, h = 10 / 3.6, 1.0, 0.05
     expect = h / 2 * (1 - math.cos(2 * math.pi * v * 0.002 / length))
@@ -121,12 +156,14 @@ def test_two_nodes_started_by_ros2_run_deliver_over_dds(procs: Procs) -> None:
 
 def test_every_message_type_crosses_dds_intact(procs: Procs) -> None:
     procs.start([sys.executable, str(HELPER), "publish", "20"])
-    topics = "road/preview,quarter_car/state,actuator/command,actuator/state,rig/command," \
-             "rig/feedback"
+    topics = (
+        "road/preview,quarter_car/state,actuator/command,actuator/state,rig/command,rig/feedback"
+    )
     rx = procs.start([sys.executable, str(HELPER), "receive", topics])
     out, _ = rx.communicate(timeout=60)
     sys.path.insert(0, str(HERE / "helpers"))
     import msg_roundtrip as mr
+
     lines = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
     assert len(lines) == 6
     for item in lines:

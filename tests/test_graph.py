@@ -1,4 +1,5 @@
 """The five nodes as real processes over real DDS, through the orchestrator."""
+
 from __future__ import annotations
 
 import json
@@ -8,14 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from graphutil import children as _children
+from graphutil import run_in_thread, wait_progress
+
 from hil_tools.bagio import read_topics, tick_report
 from hil_tools.orchestrator import Run
 from hil_tools.reference import graph_config
 from hil_tools.scenario import apply_overrides, named
-from suspension_controller.reference import simulate
-
-from graphutil import children as _children
-from graphutil import run_in_thread, wait_progress
+from airspring_graph.reference import simulate
 
 FIELDS = {
     "road/preview": ("z_r", "dz_r", "ddz_r"),
@@ -42,15 +43,21 @@ def test_lockstep_graph_equals_offline_reference(tmp_path: Path, mode: str) -> N
         order = np.argsort(got["tick"])
         np.testing.assert_array_equal(got["tick"][order], ref[topic]["tick"])
         for f in fields:
-            np.testing.assert_allclose(got[f][order].astype(float), ref[topic][f].astype(float),
-                                       rtol=0, atol=1e-9, err_msg=f"{topic}.{f}")
+            np.testing.assert_allclose(
+                got[f][order].astype(float),
+                ref[topic][f].astype(float),
+                rtol=0,
+                atol=1e-9,
+                err_msg=f"{topic}.{f}",
+            )
     # the bump really moved the car, so the comparison is not one of zeros
     assert np.max(np.abs(ref["quarter_car/state"]["ddz_b"])) > 0.3
 
 
 def test_two_runs_with_the_same_seed_are_identical(tmp_path: Path) -> None:
-    sc = apply_overrides(named("stochastic-skyhook-hil"),
-                         ["duration_s=1.0", "transient_s=0.0", "seed=7"])
+    sc = apply_overrides(
+        named("stochastic-skyhook-hil"), ["duration_s=1.0", "transient_s=0.0", "seed=7"]
+    )
     a = read_topics(Run(sc, tmp_path / "a", progress=False).execute().out)
     b = read_topics(Run(sc, tmp_path / "b", progress=False).execute().out)
     for topic, fields in FIELDS.items():
@@ -59,27 +66,31 @@ def test_two_runs_with_the_same_seed_are_identical(tmp_path: Path) -> None:
             np.testing.assert_array_equal(a.topics[topic][f][ia], b.topics[topic][f][ib])
 
 
-def test_watchdog_brings_the_rig_to_its_safe_state_when_the_controller_dies(
-        tmp_path: Path) -> None:
+def test_watchdog_brings_the_rig_to_its_safe_state_when_the_controller_dies(tmp_path: Path) -> None:
     # long enough that the kill lands mid-run even when this (normally scheduled) test process
     # gets little CPU beside the SCHED_FIFO graph, which runs at about 2x real time
-    sc = apply_overrides(named("stochastic-skyhook-hil"),
-                         ["duration_s=12.0", "transient_s=0.0", "bridge.hold_ticks=100",
-                          "bridge.ramp_speed_mps=0.05"])
+    sc = apply_overrides(
+        named("stochastic-skyhook-hil"),
+        [
+            "duration_s=12.0",
+            "transient_s=0.0",
+            "bridge.hold_ticks=100",
+            "bridge.ramp_speed_mps=0.05",
+        ],
+    )
     run = Run(sc, tmp_path / "run", progress=False, stop_on_node_exit=False)
     th, box = run_in_thread(run)
-    wait_progress(run)                           # the run is well under way
+    wait_progress(run)  # the run is well under way
     ctrl = next(p for p in run.procs if p.name == "controller")
-    for child in _children(ctrl.popen.pid):      # the node itself, below our ros2 run
+    for child in _children(ctrl.popen.pid):  # the node itself, below our ros2 run
         os.kill(child, signal.SIGKILL)
     th.join(timeout=120)
     result = box["result"]
-    assert result.status == "failed" and "controller" in result.reason   # a node died
+    assert result.status == "failed" and "controller" in result.reason  # a node died
     bag = read_topics(tmp_path / "run")
-    cmd, act, fb = (bag.topics[t] for t in ("actuator/command", "actuator/state",
-                                             "rig/feedback"))
+    cmd, act, fb = (bag.topics[t] for t in ("actuator/command", "actuator/state", "rig/feedback"))
     last_cmd = int(cmd["tick"].max())
-    assert last_cmd < sc.n_ticks - 500                          # it did die mid-run
+    assert last_cmd < sc.n_ticks - 500  # it did die mid-run
     # the actuator's watchdog fires 20 samples after the last command, not later
     wd = act["tick"][act["status"] == 1]
     assert wd.size and last_cmd < wd.min() <= last_cmd + 25
@@ -88,7 +99,7 @@ def test_watchdog_brings_the_rig_to_its_safe_state_when_the_controller_dies(
     assert {1, 2, 3} <= set(status.tolist())
     first_safe = int(np.argmax(status != 0))
     assert first_safe <= wd.min() + 5
-    assert fb["fault_code"][np.argsort(fb["tick"])][-1] == 6      # FAULT_ACTUATOR
+    assert fb["fault_code"][np.argsort(fb["tick"])][-1] == 6  # FAULT_ACTUATOR
     assert abs(fb["z_meas"][np.argsort(fb["tick"])][-1]) == 0.0
     # each event once, not once per sample
     keys = [e["key"] for e in bag.events]
@@ -126,17 +137,28 @@ def test_emergency_stop_topic_stops_the_rig(tmp_path: Path) -> None:
 
     from hil_tools.orchestrator import DomainLease, ros_env
 
-    sc = apply_overrides(named("stochastic-passive-hil"),
-                         ["duration_s=15.0", "transient_s=0.0", "bridge.hold_ticks=50",
-                          "bridge.ramp_speed_mps=0.05"])
+    sc = apply_overrides(
+        named("stochastic-passive-hil"),
+        [
+            "duration_s=15.0",
+            "transient_s=0.0",
+            "bridge.hold_ticks=50",
+            "bridge.ramp_speed_mps=0.05",
+        ],
+    )
     # the button is up (and discovering) before the graph starts, so that pressing it once the
     # run is under way is a single matched publish, not a process start racing the run
     lease = DomainLease()
     domain = lease.domain_id
     run = Run(sc, tmp_path / "run", progress=False, lease=lease)
-    button = subprocess.Popen([sys.executable, "-c", ESTOP], env=ros_env(domain),
-                              stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True)
+    button = subprocess.Popen(
+        [sys.executable, "-c", ESTOP],
+        env=ros_env(domain),
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     th = None
     try:
         assert button.stdout is not None and button.stdin is not None
@@ -156,19 +178,18 @@ def test_emergency_stop_topic_stops_the_rig(tmp_path: Path) -> None:
         if th is not None:
             th.join(timeout=120)
         lease.release()
-    assert box["result"].ok        # the graph ran on; the rig went safe
+    assert box["result"].ok  # the graph ran on; the rig went safe
     fb = read_topics(tmp_path / "run").topics["rig/feedback"]
     order = np.argsort(fb["tick"])
     status, fault, z = fb["status"][order], fb["fault_code"][order], fb["z_meas"][order]
     first = int(np.argmax(status != 0))
     assert 0 < first < sc.n_ticks
-    assert fault[first] == 5                                   # FAULT_EMERGENCY_STOP
-    assert status[-1] == 3 and z[-1] == 0.0                    # stopped at zero compression
-    assert np.all(status[first:] != 0)                         # latched
+    assert fault[first] == 5  # FAULT_EMERGENCY_STOP
+    assert status[-1] == 3 and z[-1] == 0.0  # stopped at zero compression
+    assert np.all(status[first:] != 0)  # latched
 
 
-def test_realtime_mode_is_paced_by_the_wall_clock_and_records_every_sample(
-        tmp_path: Path) -> None:
+def test_realtime_mode_is_paced_by_the_wall_clock_and_records_every_sample(tmp_path: Path) -> None:
     """Real time: the nodes pace themselves by the wall clock (never faster than real time),
     every sample still reaches the bag, and every node reports its release delay, overruns and
     late inputs; the plant reports the set-point -> force loop latency on its own clock, which
@@ -188,28 +209,35 @@ def test_realtime_mode_is_paced_by_the_wall_clock_and_records_every_sample(
     assert set(last) == {"/road_preview", "/plant", "/controller", "/actuator_valve", "/bridge"}
     for name, d in last.items():
         assert d["clock_mode"] == "realtime", name
-        assert int(d["tick"]) > 0, name     # (the last report before the recorder stopped)
-        for key in ("release_p50_us", "release_p99_us", "release_max_us", "overruns",
-                    "late_inputs", "release_200us_or_more", "release_n"):
+        assert int(d["tick"]) > 0, name  # (the last report before the recorder stopped)
+        for key in (
+            "release_p50_us",
+            "release_p99_us",
+            "release_max_us",
+            "overruns",
+            "late_inputs",
+            "release_200us_or_more",
+            "release_n",
+        ):
             assert key in d, (name, key)
         assert 0.0 <= float(d["release_p50_us"]) <= float(d["release_max_us"])
         # every sample computed so far has a release delay; overruns are among the late ones
         assert int(d["release_n"]) >= int(d["tick"])
         assert int(d["overruns"]) <= int(d["release_200us_or_more"]) <= int(d["release_n"])
-    assert int(last["/road_preview"]["late_inputs"]) == 0          # it has no inputs
+    assert int(last["/road_preview"]["late_inputs"]) == 0  # it has no inputs
     plant = last["/plant"]
     assert int(plant["loop_latency_n"]) > 100
     assert 300.0 <= float(plant["loop_latency_p50_us"]) <= float(plant["loop_latency_max_us"])
 
 
-def test_realtime_catch_up_after_a_stall_drops_and_counts_the_stale_samples(
-        tmp_path: Path) -> None:
+def test_realtime_catch_up_after_a_stall_drops_and_counts_the_stale_samples(tmp_path: Path) -> None:
     """With ``catchup_ticks`` set, a node stopped for 300 ms (SIGSTOP, then SIGCONT) computes
     the samples it missed without publishing them: the event says so, the bag is missing them,
     and its readers count them as late inputs instead of receiving a burst of stale samples."""
-    sc = apply_overrides(named("stochastic-passive-hil"),
-                         ["duration_s=4.0", "transient_s=0.0", "clock_mode=realtime",
-                          "controller.catchup_ticks=5"])
+    sc = apply_overrides(
+        named("stochastic-passive-hil"),
+        ["duration_s=4.0", "transient_s=0.0", "clock_mode=realtime", "controller.catchup_ticks=5"],
+    )
     run = Run(sc, tmp_path / "run", progress=False)
     th, box = run_in_thread(run)
     wait_progress(run)
@@ -218,6 +246,7 @@ def test_realtime_catch_up_after_a_stall_drops_and_counts_the_stale_samples(
     os.kill(pid, signal.SIGSTOP)
     try:
         import time
+
         time.sleep(0.3)
     finally:
         os.kill(pid, signal.SIGCONT)
@@ -226,8 +255,9 @@ def test_realtime_catch_up_after_a_stall_drops_and_counts_the_stale_samples(
     bag = read_topics(tmp_path / "run")
     report = tick_report(bag, sc.n_ticks)
     assert report["actuator/command"]["missing"] >= 200, report["actuator/command"]
-    assert any(e["key"] == "catching_up" and "controller" in e.get("name", "")
-               for e in bag.events), bag.events
+    assert any(
+        e["key"] == "catching_up" and "controller" in e.get("name", "") for e in bag.events
+    ), bag.events
     last: dict = {}
     for d in bag.diagnostics:
         last[d["name"]] = d

@@ -1,25 +1,56 @@
 """Physical facts of the pure models, each computed independently of the code under test."""
+
 from __future__ import annotations
 
 import math
 
 import numpy as np
 import pytest
-from quarter_car_sim.models import ParameterError
-from quarter_car_sim.models.actuator import (G_ACT_DEN, G_ACT_NUM, AirSpringGeometry,
-                                             HydraulicActuator)
-from quarter_car_sim.models.air_spring import (GAMMA_AIR, ThermodynamicAirSpring, ThermoParams,
-                                               small_signal_stiffness)
-from quarter_car_sim.models.quarter_car import (QuarterCar, QuarterCarParams, StrutMode,
-                                                natural_frequencies_hz)
-from quarter_car_sim.models.road import (FORM_FILTER_DEN, FORM_FILTER_GAIN_M, BumpRoad,
-                                         BumpSpec, CsvRoad, ISO8608_N0,
-                                         SweepRoad, SweepSpec, covariance_matched_discretization,
-                                         iso8608_gd, iso8608_matrices, paper_road,
-                                         white_noise_filter_road_matrices)
 from scipy import linalg
-from test_rig_bridge.rig import (Biquad, DelayLine, RigInputs, RigParams, RigStatus,
-                                 TestRig, butterworth_coefficients)
+
+from quarter_car_sim.models import ParameterError
+from quarter_car_sim.models.actuator import (
+    G_ACT_DEN,
+    G_ACT_NUM,
+    AirSpringGeometry,
+    HydraulicActuator,
+)
+from quarter_car_sim.models.air_spring import (
+    GAMMA_AIR,
+    ThermodynamicAirSpring,
+    ThermoParams,
+    small_signal_stiffness,
+)
+from quarter_car_sim.models.quarter_car import (
+    QuarterCar,
+    QuarterCarParams,
+    StrutMode,
+    natural_frequencies_hz,
+)
+from quarter_car_sim.models.road import (
+    FORM_FILTER_DEN,
+    FORM_FILTER_GAIN_M,
+    ISO8608_N0,
+    BumpRoad,
+    BumpSpec,
+    CsvRoad,
+    SweepRoad,
+    SweepSpec,
+    covariance_matched_discretization,
+    iso8608_gd,
+    iso8608_matrices,
+    paper_road,
+    white_noise_filter_road_matrices,
+)
+from test_rig_bridge.rig import (
+    Biquad,
+    DelayLine,
+    RigInputs,
+    RigParams,
+    RigStatus,
+    TestRig,
+    butterworth_coefficients,
+)
 
 
 def test_undamped_natural_frequencies_match_two_mass_formula() -> None:
@@ -59,8 +90,11 @@ def test_g_act_dc_gain_and_poles() -> None:
     assert dc_disc == pytest.approx(dc_cont, rel=1e-9)
     assert dc_cont == pytest.approx(0.99127, rel=1e-4)
     poles_c = np.roots(G_ACT_DEN)
-    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(act.ad)),
-                               np.sort_complex(np.exp(poles_c * 1e-3)), rtol=1e-9)
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(act.ad)),
+        np.sort_complex(np.exp(poles_c * 1e-3)),
+        rtol=1e-9,
+    )
     # the paper's "edge frequency of 5 Hz" and more: all poles in the left half plane,
     # the slowest near 5 Hz... check the -3 dB bandwidth is between 5 and 40 Hz
     w = np.logspace(0, 3, 4000)
@@ -100,7 +134,8 @@ def test_thermodynamic_spring_small_signal_stiffness_is_eq4() -> None:
     assert small_signal_stiffness(spring) == pytest.approx(c_eq4, rel=2e-3)
     # static force: eq. (1) at z = 0
     assert ThermodynamicAirSpring(params).force(0.0, g.a_l0) == pytest.approx(
-        (g.p0_abs - g.p_amb) * g.a_l0, rel=1e-12)
+        (g.p0_abs - g.p_amb) * g.a_l0, rel=1e-12
+    )
 
 
 def test_thermodynamic_spring_slow_compression_is_isothermal() -> None:
@@ -128,7 +163,7 @@ def test_bellows_friction_makes_stiffness_amplitude_dependent() -> None:
         return float(np.dot(zz, ff) / np.dot(zz, zz))
 
     small, large = dynamic_stiffness(0.5e-3), dynamic_stiffness(20e-3)
-    assert small == pytest.approx(15_000.0, rel=0.03)   # c + k_fric below the slip amplitude
+    assert small == pytest.approx(15_000.0, rel=0.03)  # c + k_fric below the slip amplitude
     assert 10_000.0 < large < 11_500.0
 
 
@@ -137,7 +172,7 @@ def test_form_filter_discretization_preserves_stationary_covariance() -> None:
     p_cont = linalg.solve_continuous_lyapunov(a, -b @ b.T)
     ad, l_fac = covariance_matched_discretization(a, b, 1e-3)
     p_disc = linalg.solve_discrete_lyapunov(ad, l_fac @ l_fac.T)
-    scale = np.diag(1 / np.sqrt(np.diag(p_cont)))   # compare as correlation-scaled matrices
+    scale = np.diag(1 / np.sqrt(np.diag(p_cont)))  # compare as correlation-scaled matrices
     np.testing.assert_allclose(scale @ p_disc @ scale, scale @ p_cont @ scale, atol=1e-7)
 
 
@@ -151,13 +186,13 @@ def test_paper_road_sampled_std_equals_h2() -> None:
     np.testing.assert_array_less(np.abs(x.std(axis=0) - expected), 4 * se + 1e-12)
     # and the H2 norm itself against the closed-form variance of 1/(a3 s^3 + a2 s^2 + a1 s + 1)
     a3, a2, a1, _ = FORM_FILTER_DEN
-    var_q = a2 / (2 * (a1 * a2 - a3))     # Routh-Hurwitz integral I_3 for unit white noise
+    var_q = a2 / (2 * (a1 * a2 - a3))  # Routh-Hurwitz integral I_3 for unit white noise
     assert expected[0] == pytest.approx(FORM_FILTER_GAIN_M * math.sqrt(var_q), rel=1e-7)
 
 
 def test_iso8608_psd_level() -> None:
     a, b, c = iso8608_matrices("B", 20.0)
-    f = 2.0   # Hz, well inside the band (cut-off 0.2 Hz, low pass 25 Hz)
+    f = 2.0  # Hz, well inside the band (cut-off 0.2 Hz, low pass 25 Hz)
     h = c[0] @ np.linalg.solve(2j * math.pi * f * np.eye(3) - a, b)
     one_sided = 2 * abs(h[0]) ** 2
     expected = iso8608_gd("B") * ISO8608_N0**2 * 20.0 / f**2
@@ -199,13 +234,16 @@ def test_csv_road(tmp_path) -> None:
     assert np.all(x[1001:] == 0)
 
 
-@pytest.mark.parametrize("body, match", [
-    ("t,z_r\n0,0\n0.001,0\n0.005,0\n0.006,0\n", "gap"),
-    ("t,z_r\n0,0\n0.001,nan\n", "NaN"),
-    ("t,z\n0,0\n0.001,0\n", "header"),
-    ("t,z_r\n0,0\n0.001,0,3\n", "expected 2 values"),
-    ("t,z_r\n0.5,0\n0.501,0\n", "start at 0"),
-])
+@pytest.mark.parametrize(
+    "body, match",
+    [
+        ("t,z_r\n0,0\n0.001,0\n0.005,0\n0.006,0\n", "gap"),
+        ("t,z_r\n0,0\n0.001,nan\n", "NaN"),
+        ("t,z\n0,0\n0.001,0\n", "header"),
+        ("t,z_r\n0,0\n0.001,0,3\n", "expected 2 values"),
+        ("t,z_r\n0.5,0\n0.501,0\n", "start at 0"),
+    ],
+)
 def test_csv_road_rejects_bad_files(tmp_path, body: str, match: str) -> None:
     p = tmp_path / "bad.csv"
     p.write_text(body)
@@ -229,8 +267,9 @@ def test_butterworth_minus_3db_at_170_hz() -> None:
     x = np.sin(2 * math.pi * 170.0 * t)
     y = np.array([filt(float(v)) for v in x])[2000:]
     # amplitude by least squares on sin/cos at 170 Hz (independent of scipy's freqz)
-    basis = np.column_stack([np.sin(2 * math.pi * 170 * t[2000:]),
-                             np.cos(2 * math.pi * 170 * t[2000:])])
+    basis = np.column_stack(
+        [np.sin(2 * math.pi * 170 * t[2000:]), np.cos(2 * math.pi * 170 * t[2000:])]
+    )
     coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
     assert float(np.hypot(*coef)) == pytest.approx(1 / math.sqrt(2), rel=1e-3)
     # DC passes unchanged, and the filter starts in steady state
@@ -254,7 +293,7 @@ def test_rig_safe_state_hold_then_ramp() -> None:
     rig = TestRig(RigParams(hold_ticks=50, ramp_speed_mps=0.02, delay_ticks=0))
     for _ in range(20):
         rig.step(RigInputs(0.01, 0, 0.0, 0.0, False, False))
-    out = rig.step(RigInputs(0.01, 0, 0.0, 0.0, False, True))   # emergency stop
+    out = rig.step(RigInputs(0.01, 0, 0.0, 0.0, False, True))  # emergency stop
     assert out.status is RigStatus.SAFE_HOLD and out.z_meas == pytest.approx(0.01)
     statuses, zs = [], []
     for _ in range(1000):

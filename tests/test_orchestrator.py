@@ -1,4 +1,5 @@
 """The orchestrator: scenarios, failure handling, crash safety, isolation of parallel runs."""
+
 from __future__ import annotations
 
 import json
@@ -11,30 +12,33 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from graphutil import children as _children
+from graphutil import run_in_thread as _run_in_thread
+from graphutil import wait_progress as _wait_progress
+
 from hil_tools.analysis import load_run, metrics
 from hil_tools.bagio import read_topics, tick_report
 from hil_tools.orchestrator import Run
 from hil_tools.reference import graph_config
 from hil_tools.scenario import NODES, ScenarioError, apply_overrides, load, named
-from suspension_controller.reference import simulate
-
-from graphutil import children as _children
-from graphutil import run_in_thread as _run_in_thread
-from graphutil import wait_progress as _wait_progress
+from airspring_graph.reference import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("text, match", [
-    ("name: x\nduration_s: -1\n", "duration_s"),
-    ("name: x\ndurration_s: 2\n", "durration_s"),
-    ("name: x\nduration_s: 2\nnodes:\n  plnat: {}\n", "nodes.plnat"),
-    ("name: x\nduration_s: 2\nmode: simulation\n", "'mode'"),
-    ("name: x\nduration_s: 2\nnodes:\n  plant: {mode: hil}\n", "nodes.plant.mode"),
-    ("duration_s: 2\n", "'name'"),
-    ("name: x\nduration_s: 2\ntransient_s: 5\n", "transient_s"),
-    ("[1, 2\n", "not valid YAML"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("name: x\nduration_s: -1\n", "duration_s"),
+        ("name: x\ndurration_s: 2\n", "durration_s"),
+        ("name: x\nduration_s: 2\nnodes:\n  plnat: {}\n", "nodes.plnat"),
+        ("name: x\nduration_s: 2\nmode: simulation\n", "'mode'"),
+        ("name: x\nduration_s: 2\nnodes:\n  plant: {mode: hil}\n", "nodes.plant.mode"),
+        ("duration_s: 2\n", "'name'"),
+        ("name: x\nduration_s: 2\ntransient_s: 5\n", "transient_s"),
+        ("[1, 2\n", "not valid YAML"),
+    ],
+)
 def test_malformed_scenario_files_name_the_field(tmp_path: Path, text: str, match: str) -> None:
     p = tmp_path / "s.yaml"
     p.write_text(text)
@@ -43,8 +47,9 @@ def test_malformed_scenario_files_name_the_field(tmp_path: Path, text: str, matc
 
 
 def test_named_scenarios_and_overrides() -> None:
-    sc = apply_overrides(named("stochastic-preview-sim"),
-                         ["duration_s=10", "controller.k_dz_b=-2000"])
+    sc = apply_overrides(
+        named("stochastic-preview-sim"), ["duration_s=10", "controller.k_dz_b=-2000"]
+    )
     assert sc.duration_s == 10.0 and sc.mode == "sim" and sc.transient_s == 5.0
     assert sc.nodes["controller"] == {"controller": "preview", "k_dz_b": -2000}
     with pytest.raises(ScenarioError, match="unknown node 'contoller'"):
@@ -62,15 +67,23 @@ def test_realtime_scenarios_stagger_the_nodes_within_the_period() -> None:
     assert len(set(offsets.values())) == len(NODES)
     assert all(0.0 < o < 1000.0 for o in offsets.values())
     # producer -> consumer of every loop topic (README, "Topics"), both modes
-    hops = [("road_preview", "plant"), ("road_preview", "controller"), ("plant", "controller"),
-            ("plant", "bridge"), ("controller", "actuator_valve"), ("actuator_valve", "bridge"),
-            ("actuator_valve", "plant"), ("bridge", "plant")]
+    hops = [
+        ("road_preview", "plant"),
+        ("road_preview", "controller"),
+        ("plant", "controller"),
+        ("plant", "bridge"),
+        ("controller", "actuator_valve"),
+        ("actuator_valve", "bridge"),
+        ("actuator_valve", "plant"),
+        ("bridge", "plant"),
+    ]
     slack = {h: 1000.0 + offsets[h[1]] - offsets[h[0]] for h in hops}
     assert min(slack.values()) >= 500.0, slack
     ls = named("stochastic-preview-hil")
     assert all("release_offset_us" not in ls.node_parameters(n) for n in NODES)
-    pinned = apply_overrides(named("bump-passive-sim"),
-                             ["clock_mode=realtime", "plant.release_offset_us=0"])
+    pinned = apply_overrides(
+        named("bump-passive-sim"), ["clock_mode=realtime", "plant.release_offset_us=0"]
+    )
     assert pinned.node_parameters("plant")["release_offset_us"] == 0
 
 
@@ -83,11 +96,14 @@ def _fastdds_output(profile: Path) -> str:
     try:
         env = ros_env(lease.domain_id)
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
-        code = ("import rclpy; from std_msgs.msg import String; rclpy.init(); "
-                "n = rclpy.create_node('profile_check'); n.create_publisher(String, 't', 10); "
-                "print('built'); n.destroy_node(); rclpy.shutdown()")
-        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                             text=True, timeout=60)
+        code = (
+            "import rclpy; from std_msgs.msg import String; rclpy.init(); "
+            "n = rclpy.create_node('profile_check'); n.create_publisher(String, 't', 10); "
+            "print('built'); n.destroy_node(); rclpy.shutdown()"
+        )
+        out = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60
+        )
     finally:
         lease.release()
     return out.stdout + out.stderr
@@ -103,7 +119,7 @@ def test_the_runs_fastdds_profile_is_given_to_every_node_and_parses(tmp_path: Pa
     env_before = os.environ.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
     try:
         assert ros_env(0)["FASTRTPS_DEFAULT_PROFILES_FILE"] == str(FASTDDS_PROFILE)
-        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = "/somewhere/mine.xml"   # the user's wins
+        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = "/somewhere/mine.xml"  # the user's wins
         assert ros_env(0)["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/somewhere/mine.xml"
     finally:
         os.environ.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
@@ -112,15 +128,22 @@ def test_the_runs_fastdds_profile_is_given_to_every_node_and_parses(tmp_path: Pa
     good = _fastdds_output(FASTDDS_PROFILE)
     assert "built" in good and "XMLPARSER" not in good and "Error" not in good, good
     bad = tmp_path / "bad.xml"
-    bad.write_text(FASTDDS_PROFILE.read_text().replace("<disable_heartbeat_piggyback>",
-                                                       "<disable_heartbeat_pigyback>", 1))
+    bad.write_text(
+        FASTDDS_PROFILE.read_text().replace(
+            "<disable_heartbeat_piggyback>", "<disable_heartbeat_pigyback>", 1
+        )
+    )
     assert "XMLPARSER" in _fastdds_output(bad)
 
 
 def test_run_folder_is_never_overwritten(tmp_path: Path) -> None:
     (tmp_path / "keep.txt").write_text("data")
-    out = subprocess.run([str(ROOT / "scripts" / "run_scenario"), "bump-passive-sim", "--out",
-                          str(tmp_path)], capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [str(ROOT / "scripts" / "run_scenario"), "bump-passive-sim", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 2 and "not empty" in out.stderr
     assert (tmp_path / "keep.txt").read_text() == "data"
 
@@ -129,25 +152,38 @@ def test_scenario_end_to_end_records_every_topic_at_1khz(tmp_path: Path) -> None
     sc = apply_overrides(named("bump-skyhook-hil"), ["duration_s=1.5"])
     res = Run(sc, tmp_path / "r", progress=False).execute()
     assert res.ok, res.reason
-    for name in ("scenario.yaml", "manifest.json", "timing.json", "status.json",
-                 "params/controller.yaml", "logs/plant.log"):
+    for name in (
+        "scenario.yaml",
+        "manifest.json",
+        "timing.json",
+        "status.json",
+        "params/controller.yaml",
+        "logs/plant.log",
+    ):
         assert (tmp_path / "r" / name).is_file(), name
     bag = read_topics(tmp_path / "r")
     rep = tick_report(bag, sc.n_ticks)
-    assert set(rep) == {"road/preview", "quarter_car/state", "actuator/command",
-                        "actuator/state", "rig/command", "rig/feedback"}
+    assert set(rep) == {
+        "road/preview",
+        "quarter_car/state",
+        "actuator/command",
+        "actuator/state",
+        "rig/command",
+        "rig/feedback",
+    }
     for topic, r in rep.items():
         assert r["samples"] == sc.n_ticks + 1 and r["missing"] == 0, (topic, r)
     # 1 kHz: stamps are tick x 1 ms of sim time, and the bag holds /clock and diagnostics too
     assert bag.counts.get("clock", 0) > 100 and bag.counts.get("diagnostics", 0) >= 5
     # the mcap library reads the bag too (with its embedded schemas)
     from mcap.reader import make_reader
+
     mcap_file = next((tmp_path / "r" / "bag").glob("*.mcap"))
     with open(mcap_file, "rb") as fh:
         summary = make_reader(fh).get_summary()
     names = {s.name for s in summary.schemas.values()}
     assert "airspring_msgs/msg/RigFeedback" in names
-    assert all(s.data for s in summary.schemas.values())   # definitions embedded
+    assert all(s.data for s in summary.schemas.values())  # definitions embedded
 
 
 def test_a_node_killed_mid_run_fails_the_run_and_keeps_the_bag(tmp_path: Path) -> None:
@@ -164,10 +200,10 @@ def test_a_node_killed_mid_run_fails_the_run_and_keeps_the_bag(tmp_path: Path) -
     th.join(timeout=120)
     res = box["result"]
     assert res.status == "failed" and "plant" in res.reason
-    assert all(p.popen.poll() is not None for p in run.procs)     # everything stopped
+    assert all(p.popen.poll() is not None for p in run.procs)  # everything stopped
     assert json.loads((tmp_path / "r" / "status.json").read_text())["status"] == "failed"
     bag = read_topics(tmp_path / "r")
-    assert not bag.truncated                                      # closed by the recorder
+    assert not bag.truncated  # closed by the recorder
     assert 0 < bag.topics["quarter_car/state"]["tick"].size < sc.n_ticks
     m = metrics(load_run(tmp_path / "r"))
     assert m["complete"] is False and m["missing_ticks"] > 0
@@ -203,10 +239,12 @@ def test_a_recorder_killed_with_sigkill_leaves_a_readable_bag(tmp_path: Path) ->
 
 
 def test_two_runs_in_parallel_do_not_see_each_other(tmp_path: Path) -> None:
-    a = Run(apply_overrides(named("bump-passive-sim"), ["duration_s=2"]), tmp_path / "a",
-            progress=False)
-    b = Run(apply_overrides(named("bump-preview-sim"), ["duration_s=2"]), tmp_path / "b",
-            progress=False)
+    a = Run(
+        apply_overrides(named("bump-passive-sim"), ["duration_s=2"]), tmp_path / "a", progress=False
+    )
+    b = Run(
+        apply_overrides(named("bump-preview-sim"), ["duration_s=2"]), tmp_path / "b", progress=False
+    )
     (ta, ra), (tb, rb) = _run_in_thread(a), _run_in_thread(b)
     ta.join(timeout=180)
     tb.join(timeout=180)
@@ -218,28 +256,45 @@ def test_two_runs_in_parallel_do_not_see_each_other(tmp_path: Path) -> None:
         bag = read_topics(run.out)
         ref = simulate(graph_config(run.sc), run.sc.n_ticks)
         got = bag.topics["actuator/command"]
-        assert got["tick"].size == run.sc.n_ticks + 1      # no sample of the other run
-        np.testing.assert_allclose(got["u_act"][np.argsort(got["tick"])],
-                                   ref["actuator/command"]["u_act"], atol=1e-9)
+        assert got["tick"].size == run.sc.n_ticks + 1  # no sample of the other run
+        np.testing.assert_allclose(
+            got["u_act"][np.argsort(got["tick"])], ref["actuator/command"]["u_act"], atol=1e-9
+        )
 
 
 def test_sweep_runs_a_grid_and_writes_one_table(tmp_path: Path) -> None:
     spec = tmp_path / "sweep.yaml"
-    spec.write_text("base: bump-skyhook-sim\nset: [duration_s=1.0]\n"
-                    "grid:\n  controller.k_dz_b: [-1000, -2500]\n")
-    out = subprocess.run([str(ROOT / "scripts" / "run_sweep"), str(spec), "--out",
-                          str(tmp_path / "out"), "--jobs", "2"],
-                         capture_output=True, text=True, timeout=300)
+    spec.write_text(
+        "base: bump-skyhook-sim\nset: [duration_s=1.0]\n"
+        "grid:\n  controller.k_dz_b: [-1000, -2500]\n"
+    )
+    out = subprocess.run(
+        [
+            str(ROOT / "scripts" / "run_sweep"),
+            str(spec),
+            "--out",
+            str(tmp_path / "out"),
+            "--jobs",
+            "2",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stdout + out.stderr
     import csv
+
     rows = list(csv.DictReader(open(tmp_path / "out" / "results.csv")))
-    assert [r["overrides"] for r in rows] == ["controller.k_dz_b=-1000",
-                                              "controller.k_dz_b=-2500"]
+    assert [r["overrides"] for r in rows] == ["controller.k_dz_b=-1000", "controller.k_dz_b=-2500"]
     assert all(r["status"] == "completed" and r["complete"] == "True" for r in rows)
     # more skyhook gain, less body motion over the bump's tail: the runs really differ
     assert rows[0]["body_acc_std_mps2"] != rows[1]["body_acc_std_mps2"]
     bad = tmp_path / "bad.yaml"
     bad.write_text("base: bump-skyhook-sim\ngrid: {}\n")
-    out = subprocess.run([str(ROOT / "scripts" / "run_sweep"), str(bad), "--out",
-                          str(tmp_path / "o2")], capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [str(ROOT / "scripts" / "run_sweep"), str(bad), "--out", str(tmp_path / "o2")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 2 and "grid" in out.stderr

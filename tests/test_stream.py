@@ -1,4 +1,5 @@
 """The streaming metrics agree with the in-memory ones on the same bag."""
+
 from __future__ import annotations
 
 import math
@@ -6,31 +7,46 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_analysis import make_run
+
 from hil_tools.analysis import load_run, metrics
 from hil_tools.stream import decode, stream_metrics
 
-from test_analysis import make_run
-
 
 def test_streaming_metrics_equal_in_memory_metrics(tmp_path: Path) -> None:
-    n = 140_001   # long enough for two PSD segments
+    n = 140_001  # long enough for two PSD segments
     rng = np.random.default_rng(2)
     t = np.arange(n) * 1e-3
     acc = 0.3 * np.sin(2 * math.pi * 0.5 * t) + 0.1 * rng.standard_normal(n)
     fw = 50 * rng.standard_normal(n)
     sat = (rng.random(n) < 0.1).astype(int)
-    run = load_run(make_run(tmp_path / "r", n, {
-        "quarter_car/state": {"ddz_b": acc, "f_w": fw},
-        "actuator/state": {"delta_f_act": fw / 10, "saturated": sat}}, drop={5, 6}))
+    run = load_run(
+        make_run(
+            tmp_path / "r",
+            n,
+            {
+                "quarter_car/state": {"ddz_b": acc, "f_w": fw},
+                "actuator/state": {"delta_f_act": fw / 10, "saturated": sat},
+            },
+            drop={5, 6},
+        )
+    )
     full = metrics(run)
     s = stream_metrics(run.path / "bag", run.n_ticks, 0, full["static_wheel_load_n"])
-    for key in ("body_acc_std_mps2", "wheel_load_std_rel", "compression_std_m",
-                "actuator_force_std_n", "body_acc_peak_mps2", "actuator_saturated_fraction"):
+    for key in (
+        "body_acc_std_mps2",
+        "wheel_load_std_rel",
+        "compression_std_m",
+        "actuator_force_std_n",
+        "body_acc_peak_mps2",
+        "actuator_saturated_fraction",
+    ):
         assert s[key] == pytest.approx(full[key], rel=1e-9, abs=1e-12), key
     assert s["missing_ticks"] == full["missing_ticks"] == 12
     # spectral estimates: Welch vs one FFT of the whole window
-    assert s["body_acc_std_0p1_1hz_mps2"] == pytest.approx(full["body_acc_std_0p1_1hz_mps2"],
-                                                           rel=0.05)
+    assert s["body_acc_std_0p1_1hz_mps2"] == pytest.approx(
+        full["body_acc_std_0p1_1hz_mps2"], rel=0.05
+    )
     assert s["body_acc_wk_rms_mps2"] == pytest.approx(full["body_acc_wk_rms_mps2"], rel=0.03)
 
 
@@ -39,7 +55,7 @@ def test_decode_matches_rclpy_serialization() -> None:
     from rclpy.serialization import serialize_message
 
     m = QuarterCarState()
-    m.header.frame_id = "abc"          # a non-empty frame id shifts the alignment
+    m.header.frame_id = "abc"  # a non-empty frame id shifts the alignment
     m.tick = 123456789
     m.z_b, m.f_w, m.f_strut = 0.25, -12.5, 3.0
     tick, vals, _ = decode(serialize_message(m), 9)
@@ -73,12 +89,19 @@ def test_loop_codec_agrees_with_rclpy_both_ways(n_seq: int) -> None:
     with rclpy to the same values, and what rclpy writes (also with a frame_id, which shifts
     the alignment) must decode to the same values."""
     from airspring_msgs import msg as am
-    from quarter_car_sim.cdr import LoopCodec
     from rclpy.serialization import deserialize_message, serialize_message
 
+    from quarter_car_sim.cdr import LoopCodec
+
     rng = np.random.default_rng(n_seq)
-    for msg_type in (am.RoadPreview, am.QuarterCarState, am.ActuatorCommand,
-                     am.ActuatorState, am.RigCommand, am.RigFeedback):
+    for msg_type in (
+        am.RoadPreview,
+        am.QuarterCarState,
+        am.ActuatorCommand,
+        am.ActuatorState,
+        am.RigCommand,
+        am.RigFeedback,
+    ):
         codec = LoopCodec(msg_type)
         fields = _random_fields(msg_type, rng, n_seq)
         tick = int(rng.integers(2**40))
@@ -108,9 +131,10 @@ def test_loop_codec_agrees_with_rclpy_both_ways(n_seq: int) -> None:
 
 
 def test_clock_cdr_agrees_with_rclpy() -> None:
-    from quarter_car_sim.cdr import clock_stamp_ns, encode_clock
     from rclpy.serialization import deserialize_message, serialize_message
     from rosgraph_msgs.msg import Clock
+
+    from quarter_car_sim.cdr import clock_stamp_ns, encode_clock
 
     for ns in (0, 999_999, 1_000_000, 12_345_000_000, 3_600_000_000_000):
         back = deserialize_message(encode_clock(ns), Clock)

@@ -16,6 +16,7 @@ This script rewrites those paths to this interpreter's include directory, numpy'
 directory and the virtual environment prefix. It is idempotent: a second run changes nothing.
 Usage: ``python tools/fix_ros_wheels.py PREFIX`` (the virtual environment).
 """
+
 from __future__ import annotations
 
 import re
@@ -26,7 +27,8 @@ from pathlib import Path
 _BUILD_PREFIX = re.compile(r"/opt/python/cp3\d+-cp3\d+")
 _PY_INCLUDE = re.compile(r"/opt/python/cp3\d+-cp3\d+/include/python3\.\d+")
 _NP_INCLUDE = re.compile(
-    r"/opt/python/cp3\d+-cp3\d+/lib/python3\.\d+/site-packages/numpy/_core/include")
+    r"/opt/python/cp3\d+-cp3\d+/lib/python3\.\d+/site-packages/numpy/_core/include"
+)
 
 
 def fix_prefix(prefix: Path) -> int:
@@ -38,7 +40,8 @@ def fix_prefix(prefix: Path) -> int:
     if not Path(py_include, "Python.h").is_file():
         raise SystemExit(
             f"error: Python headers not found in {py_include}; install the Python 3.11 "
-            "development headers (Debian: apt-get install python3.11-dev)")
+            "development headers (Debian: apt-get install python3.11-dev)"
+        )
     changed = 0
     share = prefix / "share"
     for path in share.rglob("*.cmake"):

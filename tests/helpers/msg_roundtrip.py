@@ -1,5 +1,6 @@
 """Helper process for the DDS tests: ``publish`` every airspring_msgs type with known values,
 or ``receive`` them (and optionally drive /clock) and print what arrived as JSON lines."""
+
 from __future__ import annotations
 
 import json
@@ -12,12 +13,21 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                 reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 
-TYPES = {"road/preview": am.RoadPreview, "quarter_car/state": am.QuarterCarState,
-         "actuator/command": am.ActuatorCommand, "actuator/state": am.ActuatorState,
-         "rig/command": am.RigCommand, "rig/feedback": am.RigFeedback}
+TYPES = {
+    "road/preview": am.RoadPreview,
+    "quarter_car/state": am.QuarterCarState,
+    "actuator/command": am.ActuatorCommand,
+    "actuator/state": am.ActuatorState,
+    "rig/command": am.RigCommand,
+    "rig/feedback": am.RigFeedback,
+}
 
 
 def fields_of(msg: object) -> dict[str, object]:

@@ -3,7 +3,7 @@
 <package format="3">
   <name>suspension_controller</name>
   <version>0.1.0</version>
-  <description>Skyhook / preview / static / state-space controllers of the active air spring (paper eq. 12), closed-loop linear analysis, offline reference and H2 design.</description>
+  <description>Skyhook / preview / static / state-space controllers of the active air spring (paper eq. 12) and their H2 design (section 4).</description>
   <maintainer email="maintainers@airspring-hil.org">airspring-hil maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,7 +12,6 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>airspring_msgs</exec_depend>
   <exec_depend>quarter_car_sim</exec_depend>
-  <exec_depend>test_rig_bridge</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
 

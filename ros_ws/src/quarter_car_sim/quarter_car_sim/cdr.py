@@ -4,6 +4,7 @@ Shared by the recorder (sim_clock) and the bag tools: which topics the loop has,
 airspring_msgs definitions for a rosbags typestore, and where the tick and the fields sit in a
 CDR-serialized loop message (all start ``std_msgs/Header header; uint64 tick``).
 """
+
 from __future__ import annotations
 
 import struct
@@ -58,8 +59,9 @@ def airspring_types() -> dict[str, Any]:
 
     types: dict[str, Any] = {}
     for f in sorted(msg_dir().glob("*.msg")):
-        types.update(get_types_from_msg(f.read_text(encoding="utf-8"),
-                                        f"airspring_msgs/msg/{f.stem}"))
+        types.update(
+            get_types_from_msg(f.read_text(encoding="utf-8"), f"airspring_msgs/msg/{f.stem}")
+        )
     return types
 
 
@@ -83,9 +85,18 @@ def clock_stamp_ns(buf: bytes) -> int:
 
 #: rosidl field types of the loop messages -> (struct code, size = CDR alignment)
 _PRIMITIVES: dict[str, tuple[str, int]] = {
-    "double": ("d", 8), "float": ("f", 4), "uint64": ("Q", 8), "int64": ("q", 8),
-    "uint32": ("I", 4), "int32": ("i", 4), "uint16": ("H", 2), "int16": ("h", 2),
-    "uint8": ("B", 1), "octet": ("B", 1), "int8": ("b", 1), "boolean": ("?", 1),
+    "double": ("d", 8),
+    "float": ("f", 4),
+    "uint64": ("Q", 8),
+    "int64": ("q", 8),
+    "uint32": ("I", 4),
+    "int32": ("i", 4),
+    "uint16": ("H", 2),
+    "int16": ("h", 2),
+    "uint8": ("B", 1),
+    "octet": ("B", 1),
+    "int8": ("b", 1),
+    "boolean": ("?", 1),
 }
 #: encapsulation (CDR little endian), stamp sec / nanosec, frame_id "" (length 1, the NUL),
 #: padding to the 8-aligned tick: 20 bytes in all, the tick at payload offset 16
@@ -136,14 +147,13 @@ class LoopCodec:
         self.name = msg_type.__name__
         self._fixed = {"<": struct.Struct("<" + fmt), ">": struct.Struct(">" + fmt)}
         self._fixed_len = pos
-        self.tuple_type = namedtuple(self.name + "Fields", ["tick", *self.scalars,
-                                                            *self.sequences])
+        self.tuple_type = namedtuple(self.name + "Fields", ["tick", *self.scalars, *self.sequences])
 
     def decode(self, buf: bytes) -> Any:
         order, off = tick_offset(buf)
         vals = self._fixed[order].unpack_from(buf, off)
         if self.sequences:
-            pos = self._fixed_len          # relative to the tick, which is 8-aligned
+            pos = self._fixed_len  # relative to the tick, which is 8-aligned
             seqs = []
             for _ in self.sequences:
                 pos += (-pos) % 4

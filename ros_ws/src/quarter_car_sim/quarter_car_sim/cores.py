@@ -2,9 +2,10 @@
 
 A core's ``step(k, ...)`` receives the inputs of sample k-1 and returns the node's output for
 sample k. The nodes call exactly these functions, and so does the offline reference simulation
-(:mod:`suspension_controller.reference`), which is why the graph and the reference agree to the
+(:mod:`airspring_graph.reference`), which is why the graph and the reference agree to the
 last bit when no sample is late.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -36,7 +37,7 @@ class RoadStream:
             raise ParameterError(f"road sample {k} was already discarded")
         drop = k - self._first
         if drop > 0:
-            self._buf = self._buf[min(drop, self._buf.shape[0]):]
+            self._buf = self._buf[min(drop, self._buf.shape[0]) :]
             self._first = k
         while self._buf.shape[0] < n:
             self._buf = np.vstack([self._buf, self.road.sample_block(self.BLOCK)])
@@ -45,9 +46,9 @@ class RoadStream:
 
 @dataclass(frozen=True)
 class PlantOutput:
-    y: np.ndarray        # quarter-car outputs at sample k (OUTPUT_NAMES)
-    z_set: float         # rig set-point: compression [m]
-    dz_set: float        # rig set-point: compression rate [m/s]
+    y: np.ndarray  # quarter-car outputs at sample k (OUTPUT_NAMES)
+    z_set: float  # rig set-point: compression [m]
+    dz_set: float  # rig set-point: compression rate [m/s]
 
 
 class PlantCore:
@@ -58,8 +59,9 @@ class PlantCore:
     ``f`` is dF_Act of the actuator (mode ``sim``) or ``F_meas - F_0`` of the rig (``hil``).
     """
 
-    def __init__(self, params: QuarterCarParams | None = None,
-                 mode: StrutMode = StrutMode.INTERNAL) -> None:
+    def __init__(
+        self, params: QuarterCarParams | None = None, mode: StrutMode = StrutMode.INTERNAL
+    ) -> None:
         self.model = QuarterCar(params, mode)
         self.x = np.zeros(4)
 
@@ -73,8 +75,12 @@ class PlantCore:
 class ActuatorCore:
     """The actuator valve node's core: command of sample k-1 in, actuator state of k out."""
 
-    def __init__(self, geometry: AirSpringGeometry | None = None, ideal: bool = False,
-                 linear_geometry: bool = True) -> None:
+    def __init__(
+        self,
+        geometry: AirSpringGeometry | None = None,
+        ideal: bool = False,
+        linear_geometry: bool = True,
+    ) -> None:
         self.model = HydraulicActuator(geometry, ideal=ideal)
         self.linear_geometry = linear_geometry
         self.x = self.model.initial_state()
@@ -82,5 +88,11 @@ class ActuatorCore:
     def step(self, u_act: float) -> dict[str, float | bool]:
         self.x = self.model.step(self.x, u_act)
         out = self.model.output(self.x, linear_geometry=self.linear_geometry)
-        return {"delta_f_act": out.delta_f_act, "y_act": out.y_act, "r_p1": out.r_p1,
-                "r_p2": out.r_p2, "a_l": out.a_l, "saturated": out.saturated}
+        return {
+            "delta_f_act": out.delta_f_act,
+            "y_act": out.y_act,
+            "r_p1": out.r_p1,
+            "r_p2": out.r_p2,
+            "a_l": out.a_l,
+            "saturated": out.saturated,
+        }

@@ -30,14 +30,16 @@ When a node may compute sample k (README, "Timing"):
   are taken when a sample is due, not when they arrive (one wake-up per sample instead of
   one per input message), except an ``eager`` input whose arrival time is measured.
 """
+
 from __future__ import annotations
 
 import math
 import struct
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
@@ -45,7 +47,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerGuardCondition
 from rosgraph_msgs.msg import Clock
 
@@ -57,20 +59,29 @@ from .ticks import Histogram, RunningStats, TickInput
 #: 1000 (1 s): far above the lookahead, so that a reader a few ticks behind loses nothing,
 #: and transient local: a reader whose DDS match completes a moment after the writer's first
 #: samples (discovery is asynchronous; seen at start-up here) still receives them.
-LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LOOP_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: /clock: the same, so that no tick is skipped by a node that is triggered by it.
 CLOCK_QOS = LOOP_QOS
 #: Events (watchdog, faults) and emergency stop: reliable and transient local, so that a
 #: recorder or monitor that joins late still sees them.
-EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
-                       reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+EVENT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=50,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: Diagnostics at 1 Hz: keep-last 10, reliable.
-DIAG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+DIAG_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
 
 CLOCK_MODES = ("lockstep", "realtime")
 #: Lockstep: extra wall time an input that has not delivered any sample yet may take.
@@ -79,7 +90,7 @@ STARTUP_GRACE_S = 10.0
 
 def stamp_of(tick: int, dt: float = SAMPLE_TIME_S) -> TimeMsg:
     """Header stamp of a tick: ``tick * dt`` of sim time, computed exactly in nanoseconds."""
-    ns = tick * int(round(dt * 1e9))
+    ns = tick * round(dt * 1e9)
     return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
@@ -128,16 +139,25 @@ class DeclareMixin:
         declared = set(getattr(self, "_parameters", {}))
         unknown = sorted(given - declared)
         if unknown:
-            raise ParameterError(f"{self.get_name()}: unknown parameter(s) {unknown}; "
-                                 f"declared: {sorted(declared)}")
+            raise ParameterError(
+                f"{self.get_name()}: unknown parameter(s) {unknown}; declared: {sorted(declared)}"
+            )
 
-    def _descriptor(self, description: str, unit: str, read_only: bool = True,
-                    **ranges: Any) -> ParameterDescriptor:
+    def _descriptor(
+        self, description: str, unit: str, read_only: bool = True, **ranges: Any
+    ) -> ParameterDescriptor:
         text = f"{description} [{unit}]" if unit else description
         return ParameterDescriptor(description=text, read_only=read_only, **ranges)
 
-    def declare_float(self, name: str, default: float, description: str, unit: str,
-                      lo: float = -math.inf, hi: float = math.inf) -> float:
+    def declare_float(
+        self,
+        name: str,
+        default: float,
+        description: str,
+        unit: str,
+        lo: float = -math.inf,
+        hi: float = math.inf,
+    ) -> float:
         rng = []
         if math.isfinite(lo) and math.isfinite(hi):
             rng = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
@@ -148,40 +168,53 @@ class DeclareMixin:
         if isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if not isinstance(value, float) or not math.isfinite(value) or not lo <= value <= hi:
-            raise ParameterError(f"{self.get_name()}: parameter {name}={value!r} must be a "
-                                 f"finite number in [{lo}, {hi}] {unit}")
+            raise ParameterError(
+                f"{self.get_name()}: parameter {name}={value!r} must be a "
+                f"finite number in [{lo}, {hi}] {unit}"
+            )
         return value
 
-    def declare_int(self, name: str, default: int, description: str, unit: str,
-                    lo: int, hi: int) -> int:
-        desc = self._descriptor(description, unit,
-                                integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])
+    def declare_int(
+        self, name: str, default: int, description: str, unit: str, lo: int, hi: int
+    ) -> int:
+        desc = self._descriptor(
+            description, unit, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)]
+        )
         value = self.declare_parameter(name, int(default), desc).value
         if not isinstance(value, int) or not lo <= value <= hi:
-            raise ParameterError(f"{self.get_name()}: parameter {name}={value!r} must be an "
-                                 f"integer in [{lo}, {hi}] {unit}")
+            raise ParameterError(
+                f"{self.get_name()}: parameter {name}={value!r} must be an "
+                f"integer in [{lo}, {hi}] {unit}"
+            )
         return value
 
-    def declare_str(self, name: str, default: str, description: str,
-                    choices: tuple[str, ...] | None = None) -> str:
+    def declare_str(
+        self, name: str, default: str, description: str, choices: tuple[str, ...] | None = None
+    ) -> str:
         text = description + (f" (one of: {', '.join(choices)})" if choices else "")
         value = self.declare_parameter(name, default, self._descriptor(text, "")).value
         if not isinstance(value, str) or (choices and value not in choices):
-            raise ParameterError(f"{self.get_name()}: parameter {name}={value!r} must be one "
-                                 f"of {choices}")
+            raise ParameterError(
+                f"{self.get_name()}: parameter {name}={value!r} must be one of {choices}"
+            )
         return value
 
     def declare_rt_priority(self) -> int:
         """``rt_priority``: applied by :func:`apply_realtime` when the run starts."""
-        return self.declare_int("rt_priority", 0, "SCHED_FIFO priority of the process during "
-                                "the run (0: off)", "", 0, 98)
+        return self.declare_int(
+            "rt_priority",
+            0,
+            "SCHED_FIFO priority of the process during the run (0: off)",
+            "",
+            0,
+            98,
+        )
 
     def declare_bool(self, name: str, default: bool, description: str) -> bool:
         value = self.declare_parameter(name, default, self._descriptor(description, "")).value
         if not isinstance(value, bool):
             raise ParameterError(f"{self.get_name()}: parameter {name}={value!r} must be a bool")
         return value
-
 
 
 class GraphNode(DeclareMixin, Node):
@@ -191,37 +224,79 @@ class GraphNode(DeclareMixin, Node):
         super().__init__(name)
         self.dt = SAMPLE_TIME_S
         self.clock_mode = self.declare_str(
-            "clock_mode", "lockstep", "lockstep: advance as fast as the graph allows; "
-            "realtime: follow /clock paced at 1 kHz by the wall clock", choices=CLOCK_MODES)
+            "clock_mode",
+            "lockstep",
+            "lockstep: advance as fast as the graph allows; "
+            "realtime: follow /clock paced at 1 kHz by the wall clock",
+            choices=CLOCK_MODES,
+        )
         self.watchdog_ticks = self.declare_int(
-            "watchdog_ticks", 20, "an input older than this many samples trips the watchdog",
-            "samples", 1, 100_000)
+            "watchdog_ticks",
+            20,
+            "an input older than this many samples trips the watchdog",
+            "samples",
+            1,
+            100_000,
+        )
         self.input_timeout_s = self.declare_float(
-            "input_timeout_s", 2.0, "lockstep: wall time an input may stay silent before it "
+            "input_timeout_s",
+            2.0,
+            "lockstep: wall time an input may stay silent before it "
             "is treated as missing (long enough that a node starved by the scheduler on a "
-            "loaded machine is not taken for dead)", "s", 0.001, 60.0)
+            "loaded machine is not taken for dead)",
+            "s",
+            0.001,
+            60.0,
+        )
         self.lookahead_ticks = self.declare_int(
-            "lookahead_ticks", 10, "lockstep: samples a /clock-gated node may run ahead of "
-            "/clock", "samples", 1, 50)
+            "lookahead_ticks",
+            10,
+            "lockstep: samples a /clock-gated node may run ahead of /clock",
+            "samples",
+            1,
+            50,
+        )
         self.catchup_ticks = self.declare_int(
-            "catchup_ticks", 100_000, "realtime: a node this many samples or more behind its due "
+            "catchup_ticks",
+            100_000,
+            "realtime: a node this many samples or more behind its due "
             "time (after a stall) computes the missed samples without publishing them, so that "
             "its readers get the current one at once instead of a burst of stale ones; the "
             "samples not sent are counted (dropped_outputs) and are missing in the bag; "
-            "100000 (default): never, every sample is sent", "samples", 1, 100_000)
+            "100000 (default): never, every sample is sent",
+            "samples",
+            1,
+            100_000,
+        )
         self.diagnostics_period_s = self.declare_float(
-            "diagnostics_period_s", 1.0, "period of the timing report on 'diagnostics'", "s",
-            0.05, 60.0)
+            "diagnostics_period_s",
+            1.0,
+            "period of the timing report on 'diagnostics'",
+            "s",
+            0.05,
+            60.0,
+        )
         self.release_offset_us = self.declare_float(
-            "release_offset_us", 0.0, "realtime: sample k is due at epoch + k dt + this "
+            "release_offset_us",
+            0.0,
+            "realtime: sample k is due at epoch + k dt + this "
             "offset; the orchestrator staggers the nodes within the period so that they do not "
             "all queue for the two cores at the same instant (each hop still adds one sample: "
-            "an input is due one period after the sample it answers)", "us", 0.0, 900.0)
-        self._offset_ns = int(round(self.release_offset_us * 1e3))
+            "an input is due one period after the sample it answers)",
+            "us",
+            0.0,
+            900.0,
+        )
+        self._offset_ns = round(self.release_offset_us * 1e3)
         self.rt_priority = self.declare_rt_priority()
         self.end_tick = self.declare_int(
-            "end_tick", -1, "stop computing after this sample (-1: run until shut down)",
-            "samples", -1, 2**62)
+            "end_tick",
+            -1,
+            "stop computing after this sample (-1: run until shut down)",
+            "samples",
+            -1,
+            2**62,
+        )
         self._inputs: list[_Input] = []
         self._lazy_inputs: list[_Input] = []
         self._loop_pubs: list[LoopPublisher] = []
@@ -231,15 +306,16 @@ class GraphNode(DeclareMixin, Node):
         self._started = False
         self.clock_tick = -1
         self.next_tick = 0
-        self.dt_ns = int(round(self.dt * 1e9))
+        self.dt_ns = round(self.dt * 1e9)
         # realtime: the estimated CLOCK_MONOTONIC time of /clock 0 [ns]
         self._epoch_ns: int | None = None
         self.release_delay = Histogram()
         self._wait_started = time.monotonic()
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DIAG_QOS)
         self.pub_events = self.create_publisher(DiagnosticStatus, "events", EVENT_QOS)
-        self._clock_sub = self.create_subscription(Clock, "/clock", lambda _m: None, CLOCK_QOS,
-                                                   raw=True)
+        self._clock_sub = self.create_subscription(
+            Clock, "/clock", lambda _m: None, CLOCK_QOS, raw=True
+        )
         # timing
         self.compute_time = RunningStats()
         self.period = RunningStats()
@@ -249,9 +325,15 @@ class GraphNode(DeclareMixin, Node):
         self._events_sent: set[str] = set()
 
     # ------------------------------------------------------------------ inputs
-    def add_input(self, msg_type: Any, topic: str, initial: Any,
-                  convert: Callable[[Any], tuple[int, Any]], qos: QoSProfile = LOOP_QOS,
-                  eager: bool = False) -> TickInput[Any]:
+    def add_input(
+        self,
+        msg_type: Any,
+        topic: str,
+        initial: Any,
+        convert: Callable[[Any], tuple[int, Any]],
+        qos: QoSProfile = LOOP_QOS,
+        eager: bool = False,
+    ) -> TickInput[Any]:
         """Subscribe to the loop topic ``topic``; ``convert(fields) -> (tick, value)`` runs on
         every message, with its fields as a named tuple (taken as bytes and decoded by
         :class:`~quarter_car_sim.cdr.LoopCodec`, not as an rclpy message object). In real
@@ -262,16 +344,23 @@ class GraphNode(DeclareMixin, Node):
         self._inputs.append(_Input(ti, sub, convert, LoopCodec(msg_type).decode, eager=eager))
         return ti
 
-    def create_loop_publisher(self, msg_type: Any, topic: str,
-                              qos: QoSProfile = LOOP_QOS) -> LoopPublisher:
+    def create_loop_publisher(
+        self, msg_type: Any, topic: str, qos: QoSProfile = LOOP_QOS
+    ) -> LoopPublisher:
         """A publisher of a loop topic that takes the fields by name."""
-        pub = LoopPublisher(self.create_publisher(msg_type, topic, qos), LoopCodec(msg_type),
-                            self.dt_ns)
+        pub = LoopPublisher(
+            self.create_publisher(msg_type, topic, qos), LoopCodec(msg_type), self.dt_ns
+        )
         self._loop_pubs.append(pub)
         return pub
 
-    def add_aux_subscription(self, msg_type: Any, topic: str, callback: Callable[[Any], None],
-                             qos: QoSProfile = EVENT_QOS) -> None:
+    def add_aux_subscription(
+        self,
+        msg_type: Any,
+        topic: str,
+        callback: Callable[[Any], None],
+        qos: QoSProfile = EVENT_QOS,
+    ) -> None:
         """A subscription outside the tick semantics (e.g. the emergency stop)."""
         sub = self.create_subscription(msg_type, topic, lambda _m: None, qos)
         self._aux.append((sub, callback))
@@ -292,10 +381,12 @@ class GraphNode(DeclareMixin, Node):
         if key in self._events_sent:
             return
         self._events_sent.add(key)
-        st = DiagnosticStatus(level=level, name=self.get_fully_qualified_name(),
-                              message=message, hardware_id=key)
+        st = DiagnosticStatus(
+            level=level, name=self.get_fully_qualified_name(), message=message, hardware_id=key
+        )
         st.values = [KeyValue(key="tick", value=str(tick))] + [
-            KeyValue(key=k, value=str(v)) for k, v in values.items()]
+            KeyValue(key=k, value=str(v)) for k, v in values.items()
+        ]
         self.pub_events.publish(st)
         # (rclpy binds a severity to each call site, so one call per severity)
         if level >= DiagnosticStatus.ERROR:
@@ -304,8 +395,9 @@ class GraphNode(DeclareMixin, Node):
             self.get_logger().warning(f"[tick {tick}] {message}")
 
     def timing_values(self) -> dict[str, Any]:
-        late = {f"late_{i.tick_input.name.replace('/', '_')}": i.tick_input.late
-                for i in self._inputs}
+        late = {
+            f"late_{i.tick_input.name.replace('/', '_')}": i.tick_input.late for i in self._inputs
+        }
         return {
             "tick": self.next_tick - 1,
             "clock_mode": self.clock_mode,
@@ -325,20 +417,26 @@ class GraphNode(DeclareMixin, Node):
     def release_values(self) -> dict[str, Any]:
         if self.clock_mode != "realtime" or not self.release_delay.n:
             return {}
-        return {"release_p50_us": round(self.release_delay.percentile(50) * 1e6, 1),
-                "release_p99_us": round(self.release_delay.percentile(99) * 1e6, 1),
-                "release_max_us": round(self.release_delay.max * 1e6, 1),
-                # the issue's jitter bound, and a whole period (an overrun)
-                "release_200us_or_more": self.release_delay.count_at_least(200e-6),
-                "release_n": self.release_delay.n}
+        return {
+            "release_p50_us": round(self.release_delay.percentile(50) * 1e6, 1),
+            "release_p99_us": round(self.release_delay.percentile(99) * 1e6, 1),
+            "release_max_us": round(self.release_delay.max * 1e6, 1),
+            # the issue's jitter bound, and a whole period (an overrun)
+            "release_200us_or_more": self.release_delay.count_at_least(200e-6),
+            "release_n": self.release_delay.n,
+        }
 
     def extra_timing(self) -> dict[str, Any]:
         """More timing values of a node (published with its diagnostics)."""
         return {}
 
     def _publish_diagnostics(self) -> None:
-        st = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(),
-                              message="timing", hardware_id="timing")
+        st = DiagnosticStatus(
+            level=DiagnosticStatus.OK,
+            name=self.get_fully_qualified_name(),
+            message="timing",
+            hardware_id="timing",
+        )
         st.values = [KeyValue(key=k, value=str(v)) for k, v in self.timing_values().items()]
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = stamp_of(max(self.next_tick - 1, 0), self.dt)
@@ -370,9 +468,13 @@ class GraphNode(DeclareMixin, Node):
         if now - self._wait_started > limit:
             for i in waiting:
                 i.missing = True
-                self.event(f"missing:{i.tick_input.name}", DiagnosticStatus.WARN,
-                           f"input '{i.tick_input.name}' silent for {self.input_timeout_s} s "
-                           f"of wall time; continuing without it", k)
+                self.event(
+                    f"missing:{i.tick_input.name}",
+                    DiagnosticStatus.WARN,
+                    f"input '{i.tick_input.name}' silent for {self.input_timeout_s} s "
+                    f"of wall time; continuing without it",
+                    k,
+                )
             return True
         return False
 
@@ -386,8 +488,12 @@ class GraphNode(DeclareMixin, Node):
         return any(not i.missing and not i.tick_input.has(k - 1) for i in self._inputs)
 
     def _take(self, inp: _Input) -> None:
-        handle, msg_type, decode, convert = (inp.subscription.handle, inp.subscription.msg_type,
-                                             inp.decode, inp.convert)
+        handle, msg_type, decode, convert = (
+            inp.subscription.handle,
+            inp.subscription.msg_type,
+            inp.decode,
+            inp.convert,
+        )
         while True:
             info = handle.take_message(msg_type, True)
             if info is None:
@@ -396,9 +502,12 @@ class GraphNode(DeclareMixin, Node):
                 fields = decode(info[0])
             except (ValueError, struct.error) as exc:
                 # not a message of this type (a foreign publisher): dropped, reported once
-                self.event(f"undecodable:{inp.tick_input.name}", DiagnosticStatus.ERROR,
-                           f"dropped an undecodable message on '{inp.tick_input.name}': {exc}",
-                           self.next_tick)
+                self.event(
+                    f"undecodable:{inp.tick_input.name}",
+                    DiagnosticStatus.ERROR,
+                    f"dropped an undecodable message on '{inp.tick_input.name}': {exc}",
+                    self.next_tick,
+                )
                 continue
             tick, value = convert(fields)
             inp.tick_input.add(tick, value)
@@ -431,8 +540,9 @@ class GraphNode(DeclareMixin, Node):
         # the parameter services are answered by a thread of their own (it waits with the GIL
         # released): kept out of the loop's wait set, they cost nothing per sample
         stop = self.create_guard_condition(lambda: None)
-        server = threading.Thread(target=self._serve_services, args=(stop, guard),
-                                  name="services", daemon=True)
+        server = threading.Thread(
+            target=self._serve_services, args=(stop, guard), name="services", daemon=True
+        )
         server.start()
         try:
             while rclpy.ok(context=self.context):
@@ -444,16 +554,20 @@ class GraphNode(DeclareMixin, Node):
                     self._publish_diagnostics()
                     self._next_diag = now + self.diagnostics_period_s
                 timeout = self._next_diag - now
-                if (self._epoch_ns is not None and self.clock_mode == "realtime"
-                        and not 0 <= self.end_tick < self.next_tick):
+                if (
+                    self._epoch_ns is not None
+                    and self.clock_mode == "realtime"
+                    and not 0 <= self.end_tick < self.next_tick
+                ):
                     # the next sample's due time (the loop never waits past it)
                     due = self._due_ns(self.next_tick) - time.monotonic_ns()
                     timeout = min(timeout, max(due, 0) * 1e-9)
                 if self._waiting_for_inputs():
                     # wake up when the input deadline passes (never a busy loop: after the
                     # deadline _may_compute marks the inputs missing and restarts the wait)
-                    timeout = min(timeout, max(0.0, self._wait_started + self.input_timeout_s
-                                               - now) + 1e-3)
+                    timeout = min(
+                        timeout, max(0.0, self._wait_started + self.input_timeout_s - now) + 1e-3
+                    )
                     timeout = max(timeout, 1e-3)
                 ws.clear_entities()
                 for s in subs:
@@ -464,7 +578,7 @@ class GraphNode(DeclareMixin, Node):
                 for inp, ptr in zip(inputs, sub_ptrs):
                     if ptr in ready:
                         self._take(inp)
-                for (asub, acb), ptr in zip(aux, sub_ptrs[len(inputs):]):
+                for (asub, acb), ptr in zip(aux, sub_ptrs[len(inputs) :]):
                     if ptr in ready:
                         while True:
                             info = asub.handle.take_message(asub.msg_type, asub.raw)
@@ -479,9 +593,12 @@ class GraphNode(DeclareMixin, Node):
                         try:
                             self._on_clock(round(clock_stamp_ns(info[0]) / self.dt_ns))
                         except (ValueError, struct.error) as exc:
-                            self.event("undecodable:/clock", DiagnosticStatus.ERROR,
-                                       f"dropped an undecodable /clock message: {exc}",
-                                       self.next_tick)
+                            self.event(
+                                "undecodable:/clock",
+                                DiagnosticStatus.ERROR,
+                                f"dropped an undecodable /clock message: {exc}",
+                                self.next_tick,
+                            )
         finally:
             stop.trigger()
             server.join(timeout=2.0)
@@ -521,10 +638,14 @@ class GraphNode(DeclareMixin, Node):
                 self.overruns += 1
             if late_ns >= self.catchup_ticks * self.dt_ns:
                 hold = True
-                self.event("catching_up", DiagnosticStatus.WARN,
-                           f"{late_ns * 1e-6:.1f} ms behind the wall clock: computing the "
-                           "missed samples without publishing them (counted as "
-                           "dropped_outputs)", k)
+                self.event(
+                    "catching_up",
+                    DiagnosticStatus.WARN,
+                    f"{late_ns * 1e-6:.1f} ms behind the wall clock: computing the "
+                    "missed samples without publishing them (counted as "
+                    "dropped_outputs)",
+                    k,
+                )
         for pub in self._loop_pubs:
             pub.hold = hold
         t0 = time.perf_counter()
@@ -576,8 +697,9 @@ def quiet_gc() -> None:
     gc.disable()
 
 
-def run_node(factory: Callable[[], Any], args: list[str] | None = None,
-             interrupted_rc: int = 0) -> int:
+def run_node(
+    factory: Callable[[], Any], args: list[str] | None = None, interrupted_rc: int = 0
+) -> int:
     """``main`` of every node: init, build, run, clean up.
 
     Returns what ``node.run()`` returns (None counts as 0), 1 on bad parameters, and

@@ -5,6 +5,7 @@ from the outputs of its inputs for sample k-1. :class:`TickInput` keeps the newe
 samples of one input by tick and answers "the value for k-1", with its age and whether it was
 late (the k-1 sample had not arrived and an older one was used).
 """
+
 from __future__ import annotations
 
 import math
@@ -18,8 +19,8 @@ T = TypeVar("T")
 @dataclass
 class Selected(Generic[T]):
     value: T
-    tick: int        # tick of the sample used (-1: the initial value)
-    age: int         # wanted tick minus used tick (0: fresh)
+    tick: int  # tick of the sample used (-1: the initial value)
+    age: int  # wanted tick minus used tick (0: fresh)
 
 
 class TickInput(Generic[T]):
@@ -84,7 +85,7 @@ class RunningStats:
         if not self._recent:
             return 0.0
         s = sorted(self._recent)
-        i = min(len(s) - 1, max(0, int(round(q / 100.0 * (len(s) - 1)))))
+        i = min(len(s) - 1, max(0, round(q / 100.0 * (len(s) - 1))))
         return s[i]
 
     @property
@@ -100,7 +101,7 @@ class Histogram:
 
     def __init__(self, bin_s: float = 5e-6, limit_s: float = 0.05) -> None:
         self.bin_s = bin_s
-        self.n_bins = int(round(limit_s / bin_s))
+        self.n_bins = round(limit_s / bin_s)
         self.counts = [0] * (self.n_bins + 1)
         self.n = 0
         self.max = 0.0
@@ -120,8 +121,9 @@ class Histogram:
         ``x`` at most the histogram's limit (above it the bins cannot tell)."""
         i = int(x / self.bin_s + 1e-9) if x > 0 else 0
         if i > self.n_bins:
-            raise ValueError(f"count_at_least({x}): above the histogram's limit "
-                             f"{self.n_bins * self.bin_s}")
+            raise ValueError(
+                f"count_at_least({x}): above the histogram's limit {self.n_bins * self.bin_s}"
+            )
         return sum(self.counts[i:])
 
     def percentile(self, q: float) -> float:

@@ -17,6 +17,7 @@ Saturation at ``+-u_max`` with anti-windup by conditional integration: while the
 saturated, the integrator and the state-space controller's state are not advanced in the
 direction that would deepen the saturation (both are frozen for that sample).
 """
+
 from __future__ import annotations
 
 import math
@@ -28,13 +29,17 @@ import numpy as np
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError, require_positive
 
 #: Measured variables available to a controller, in this order (m, m/s, m/s^2).
-MEASUREMENTS: tuple[str, ...] = ("z_b", "dz_b", "z_w", "dz_w", "z", "dz",
-                                 "z_r", "dz_r", "ddz_r")
+MEASUREMENTS: tuple[str, ...] = ("z_b", "dz_b", "z_w", "dz_w", "z", "dz", "z_r", "dz_r", "ddz_r")
 
 #: The paper's HiL gains (section 4, "filled square" of Fig. 8).
 PAPER_SKYHOOK_GAIN_NS_PER_M = -1_750.0
 PAPER_PREVIEW_GAINS: dict[str, float] = {
-    "dz_b": -1_750.0, "z": 0.0, "z_r": -3_860.0, "dz_r": -1_016.0, "ddz_r": -18.29}
+    "dz_b": -1_750.0,
+    "z": 0.0,
+    "z_r": -3_860.0,
+    "dz_r": -1_016.0,
+    "ddz_r": -18.29,
+}
 
 
 class ControllerKind(Enum):
@@ -57,12 +62,15 @@ class StateSpaceController:
     dt: float = SAMPLE_TIME_S
 
     def __post_init__(self) -> None:
-        a, b, c, d = (np.atleast_2d(np.asarray(m, dtype=float)) for m in
-                      (self.a, self.b, self.c, self.d))
+        a, b, c, d = (
+            np.atleast_2d(np.asarray(m, dtype=float)) for m in (self.a, self.b, self.c, self.d)
+        )
         n, m = a.shape[0], len(self.inputs)
         if a.shape != (n, n) or b.shape != (n, m) or c.shape != (1, n) or d.shape != (1, m):
-            msg = (f"state-space controller shapes A{a.shape} B{b.shape} C{c.shape} D{d.shape} "
-                   f"do not fit {n} states and {m} inputs {self.inputs}")
+            msg = (
+                f"state-space controller shapes A{a.shape} B{b.shape} C{c.shape} D{d.shape} "
+                f"do not fit {n} states and {m} inputs {self.inputs}"
+            )
             raise ParameterError(msg)
         unknown = set(self.inputs) - set(MEASUREMENTS)
         if unknown:
@@ -83,9 +91,9 @@ class StateSpaceController:
 class ControllerParams:
     """A controller configuration; see the module docstring for the law."""
 
-    gains: dict[str, float] = field(default_factory=dict)   # static gains on MEASUREMENTS
-    k_i: float = 0.0            # integral gain on the compression [N/(m s)]
-    u_max: float = 1_180.0      # output limit [N] (Table 1 force range)
+    gains: dict[str, float] = field(default_factory=dict)  # static gains on MEASUREMENTS
+    k_i: float = 0.0  # integral gain on the compression [N/(m s)]
+    u_max: float = 1_180.0  # output limit [N] (Table 1 force range)
     state_space: StateSpaceController | None = None
     dt: float = SAMPLE_TIME_S
 
@@ -137,7 +145,7 @@ class Controller:
         self.params = params
         self._k = params.gain_vector()
         self._iz = MEASUREMENTS.index("z")
-        self.integral = 0.0   # I = int z dt [m s]
+        self.integral = 0.0  # I = int z dt [m s]
         ss = params.state_space
         self._ss_idx = [MEASUREMENTS.index(n) for n in ss.inputs] if ss else []
         self.xc = np.zeros(ss.a.shape[0]) if ss else np.zeros(0)

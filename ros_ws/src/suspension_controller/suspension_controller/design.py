@@ -16,6 +16,7 @@ G_Act = 1), no rig, no sampling. Scaled units of the paper for structured gains:
   penalty;
 * :func:`pareto` - the lines of Fig. 8 by sweeping alpha_F.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,21 +24,33 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy import linalg, optimize, signal
+
 from quarter_car_sim.models import ParameterError
 from quarter_car_sim.models.actuator import G_ACT_DEN, G_ACT_NUM, TABLE1_FORCE_RANGE_N
 from quarter_car_sim.models.quarter_car import QuarterCarParams, StrutMode, continuous_matrices
-from quarter_car_sim.models.road import (FORM_FILTER_DEN, FORM_FILTER_GAIN_M,
-                                         white_noise_filter_road_matrices)
-from scipy import linalg, optimize, signal
+from quarter_car_sim.models.road import (
+    FORM_FILTER_DEN,
+    FORM_FILTER_GAIN_M,
+    white_noise_filter_road_matrices,
+)
 
 from .control import PAPER_PREVIEW_GAINS, ControllerParams
 
 #: measurement variables of the design model, in order
 DESIGN_MEAS = ("z_b", "dz_b", "z_w", "dz_w", "z_r", "dz_r", "ddz_r")
 #: the paper's scaling of structured gains [N per unit of the variable]
-SCALE = {"z_b": 1000 / 0.01, "dz_b": 1000 / 0.1, "z_w": 1000 / 0.01, "dz_w": 1000 / 0.1,
-         "z": 1000 / 0.01, "z_r": 1000 / 0.01, "dz_r": 1000 / 0.1, "ddz_r": 1000 / 10.0,
-         "int_z": 1000 / 0.01}   # int_z: the integral of the compression [m s] (node: k_i)
+SCALE = {
+    "z_b": 1000 / 0.01,
+    "dz_b": 1000 / 0.1,
+    "z_w": 1000 / 0.01,
+    "dz_w": 1000 / 0.1,
+    "z": 1000 / 0.01,
+    "z_r": 1000 / 0.01,
+    "dz_r": 1000 / 0.1,
+    "ddz_r": 1000 / 10.0,
+    "int_z": 1000 / 0.01,
+}  # int_z: the integral of the compression [m s] (node: k_i)
 STRUCTURES = {
     "state": ("z_b", "dz_b", "z_w", "dz_w"),
     "skyhook": ("dz_b",),
@@ -56,12 +69,12 @@ class DesignModel:
     a: np.ndarray
     bn: np.ndarray
     bu: np.ndarray
-    c_perf: np.ndarray      # rows: ddz_b, f_w, z, (u added separately)
+    c_perf: np.ndarray  # rows: ddz_b, f_w, z, (u added separately)
     d_perf_u: np.ndarray
-    c_meas: np.ndarray      # rows: DESIGN_MEAS plus "z"
+    c_meas: np.ndarray  # rows: DESIGN_MEAS plus "z"
     d_meas_u: np.ndarray
     f_w0: float
-    c_force: np.ndarray     # actuating force dF_Act = c_force x + d_force_u u
+    c_force: np.ndarray  # actuating force dF_Act = c_force x + d_force_u u
     d_force_u: float
 
     @property
@@ -69,8 +82,9 @@ class DesignModel:
         return self.a.shape[0]
 
 
-def design_model(ideal_actuator: bool = False,
-                 params: QuarterCarParams | None = None) -> DesignModel:
+def design_model(
+    ideal_actuator: bool = False, params: QuarterCarParams | None = None
+) -> DesignModel:
     p = params or QuarterCarParams()
     ar, br, cr = white_noise_filter_road_matrices(FORM_FILTER_GAIN_M, FORM_FILTER_DEN)
     aq, bq, cq, dq = continuous_matrices(p, StrutMode.INTERNAL)
@@ -91,7 +105,7 @@ def design_model(ideal_actuator: bool = False,
     a[r, r] = ar
     bn[r] = br
     # quarter car inputs: [z_R, dz_R] from the road states, F_act from the actuator
-    road_to_q = cr[0:2]                        # (2, nr)
+    road_to_q = cr[0:2]  # (2, nr)
     a[q, q] = aq
     a[q, r] = bq[:, 0:2] @ road_to_q
     a[q, s] = np.outer(bq[:, 2], ca[0]) if na else 0.0
@@ -99,6 +113,7 @@ def design_model(ideal_actuator: bool = False,
     if na:
         a[s, s] = aa
         bu[s] = ba
+
     # outputs of the quarter car: y = Cq xq + Dq [z_R, dz_R, F]
     def qc_row(name_idx: int) -> tuple[np.ndarray, float]:
         row = np.zeros(n)
@@ -109,6 +124,7 @@ def design_model(ideal_actuator: bool = False,
         return row, float(dq[name_idx, 2] * da[0, 0])
 
     from quarter_car_sim.models.quarter_car import OUTPUT_NAMES
+
     idx = {k: i for i, k in enumerate(OUTPUT_NAMES)}
     perf = [qc_row(idx[k]) for k in ("ddz_b", "f_w", "z")]
     meas_rows, meas_d = [], []
@@ -128,13 +144,22 @@ def design_model(ideal_actuator: bool = False,
     c_force = np.zeros(n)
     if na:
         c_force[s] = ca[0]
-    return DesignModel(a, bn, bu, np.array([x[0] for x in perf]),
-                       np.array([x[1] for x in perf]), np.array(meas_rows), np.array(meas_d),
-                       p.static_wheel_load_n, c_force, float(da[0, 0]))
+    return DesignModel(
+        a,
+        bn,
+        bu,
+        np.array([x[0] for x in perf]),
+        np.array([x[1] for x in perf]),
+        np.array(meas_rows),
+        np.array(meas_d),
+        p.static_wheel_load_n,
+        c_force,
+        float(da[0, 0]),
+    )
 
 
 def _meas_index(name: str) -> int:
-    return (DESIGN_MEAS + ("z",)).index(name)
+    return ((*DESIGN_MEAS, "z")).index(name)
 
 
 @dataclass(frozen=True)
@@ -142,35 +167,37 @@ class Sigmas:
     body_acc_std_mps2: float
     wheel_load_std_rel: float
     compression_std_m: float
-    actuator_force_std_n: float      # sigma of dF_Act
+    actuator_force_std_n: float  # sigma of dF_Act
     body_acc_std_0p1_1hz_mps2: float
-    actuator_command_std_n: float    # sigma of u_Act (eq. 10's constraint)
+    actuator_command_std_n: float  # sigma of u_Act (eq. 10's constraint)
 
     def as_dict(self) -> dict[str, float]:
         return dict(self.__dict__)
 
 
-def _closed_loop_sigmas(acl: np.ndarray, bcl: np.ndarray, c_out: np.ndarray, f_w0: float,
-                        band: bool = True) -> Sigmas:
+def _closed_loop_sigmas(
+    acl: np.ndarray, bcl: np.ndarray, c_out: np.ndarray, f_w0: float, band: bool = True
+) -> Sigmas:
     if np.max(np.linalg.eigvals(acl).real) >= 0:
         raise ParameterError("the closed loop is unstable")
     p = linalg.solve_continuous_lyapunov(acl, -bcl @ bcl.T)
     var = np.einsum("ij,jk,ik->i", c_out, p, c_out)
     sd = np.sqrt(np.clip(var, 0.0, None))
-    if not band:   # inside an optimization: the band integral is not needed there
-        return Sigmas(float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[4]),
-                      math.nan, float(sd[3]))
+    if not band:  # inside an optimization: the band integral is not needed there
+        return Sigmas(
+            float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[4]), math.nan, float(sd[3])
+        )
     # band 0.1-1 Hz of ddz_b by integrating the PSD
     f = np.linspace(0.1, 1.0, 400)
     eye = np.eye(acl.shape[0])
     h = np.array([c_out[0] @ np.linalg.solve(2j * np.pi * fi * eye - acl, bcl[:, 0]) for fi in f])
     band = float(np.sqrt(np.trapezoid(2 * np.abs(h) ** 2, f)))
-    return Sigmas(float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[4]), band,
-                  float(sd[3]))
+    return Sigmas(float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[4]), band, float(sd[3]))
 
 
-def evaluate(gains: dict[str, float], model: DesignModel | None = None,
-             band: bool = True) -> Sigmas:
+def evaluate(
+    gains: dict[str, float], model: DesignModel | None = None, band: bool = True
+) -> Sigmas:
     """Sigma of the design model closed with static gains ``u = sum k_i m_i`` (N)."""
     m = model or design_model()
     kvec = np.zeros(len(DESIGN_MEAS) + 1)
@@ -187,15 +214,18 @@ def evaluate(gains: dict[str, float], model: DesignModel | None = None,
     ku = (kvec @ m.c_meas) / denom
     if k_int == 0.0:
         acl = m.a + np.outer(m.bu[:, 0], ku)
-        c_out = np.vstack([m.c_perf + np.outer(m.d_perf_u, ku), ku,
-                           m.c_force + m.d_force_u * ku])
+        c_out = np.vstack([m.c_perf + np.outer(m.d_perf_u, ku), ku, m.c_force + m.d_force_u * ku])
         return _closed_loop_sigmas(acl, m.bn, c_out, m.f_w0, band)
     # the weak integral action: x_I' = z, augmented as one more state
     ki = k_int / denom
     zrow, zd = m.c_meas[_meas_index("z")], float(m.d_meas_u[_meas_index("z")])
     u_row = np.concatenate([ku, [ki]])
-    acl = np.block([[m.a + np.outer(m.bu[:, 0], ku), m.bu * ki],
-                    [(zrow + zd * ku)[None, :], np.array([[zd * ki]])]])
+    acl = np.block(
+        [
+            [m.a + np.outer(m.bu[:, 0], ku), m.bu * ki],
+            [(zrow + zd * ku)[None, :], np.array([[zd * ki]])],
+        ]
+    )
     bcl = np.vstack([m.bn, [[0.0]]])
     c_perf = np.hstack([m.c_perf, np.zeros((3, 1))]) + np.outer(m.d_perf_u, u_row)
     c_force = np.concatenate([m.c_force, [0.0]]) + m.d_force_u * u_row
@@ -204,11 +234,12 @@ def evaluate(gains: dict[str, float], model: DesignModel | None = None,
 
 def cost(s: Sigmas, alpha_f: float) -> float:
     """Eq. (10) objective, with sigma_FW in N (alpha_F in (m/s^2)/N)."""
-    return s.body_acc_std_mps2 ** 2 + (alpha_f * s.wheel_load_std_rel) ** 2
+    return s.body_acc_std_mps2**2 + (alpha_f * s.wheel_load_std_rel) ** 2
 
 
-def optimize_static(structure: str, alpha_f: float, model: DesignModel | None = None,
-                    x0: np.ndarray | None = None) -> tuple[dict[str, float], Sigmas]:
+def optimize_static(
+    structure: str, alpha_f: float, model: DesignModel | None = None, x0: np.ndarray | None = None
+) -> tuple[dict[str, float], Sigmas]:
     """Eq. (10) over static gains of ``structure`` (scaled gains in [-1, 1])."""
     if structure not in STRUCTURES:
         raise ParameterError(f"structure must be one of {sorted(STRUCTURES)}")
@@ -222,13 +253,20 @@ def optimize_static(structure: str, alpha_f: float, model: DesignModel | None = 
             s = evaluate(gains, m, band=False)
         except ParameterError:
             return 1e6
-        pen = max(0.0, s.compression_std_m / SIGMA_Z_MAX - 1) ** 2 + \
-            max(0.0, s.actuator_command_std_n / SIGMA_U_MAX - 1) ** 2
+        pen = (
+            max(0.0, s.compression_std_m / SIGMA_Z_MAX - 1) ** 2
+            + max(0.0, s.actuator_command_std_n / SIGMA_U_MAX - 1) ** 2
+        )
         return cost(s, alpha_f) + 1e3 * pen
 
     start = np.zeros(len(names)) if x0 is None else x0
-    best = optimize.minimize(f, start, method="Powell", bounds=[(-1, 1)] * len(names),
-                             options={"xtol": 1e-4, "ftol": 1e-10, "maxfev": 4000})
+    best = optimize.minimize(
+        f,
+        start,
+        method="Powell",
+        bounds=[(-1, 1)] * len(names),
+        options={"xtol": 1e-4, "ftol": 1e-10, "maxfev": 4000},
+    )
     # Powell keeps the best point it saw; on a rugged boundary of the stable region that may
     # still be an unstable one, so fall back to the start (stable by construction, or zero)
     for cand in (best.x, start, np.zeros(len(names))):
@@ -240,8 +278,13 @@ def optimize_static(structure: str, alpha_f: float, model: DesignModel | None = 
     raise ParameterError(f"no stable gains found for structure {structure!r}")
 
 
-def free_h2(alpha_f: float, model: DesignModel | None = None, preview: bool = False,
-            noise: float = 1e-4, iterations: int = 20) -> tuple[object, Sigmas]:
+def free_h2(
+    alpha_f: float,
+    model: DesignModel | None = None,
+    preview: bool = False,
+    noise: float = 1e-4,
+    iterations: int = 20,
+) -> tuple[object, Sigmas]:
     """Free H2 synthesis of eq. (11); returns the controller (python-control StateSpace,
     measurements -> u) and the closed loop's sigma (from n only)."""
     import control
@@ -251,14 +294,21 @@ def free_h2(alpha_f: float, model: DesignModel | None = None, preview: bool = Fa
     cm = m.c_meas[[_meas_index(k) for k in meas]]
     dm = m.d_meas_u[[_meas_index(k) for k in meas]]
     ny = len(meas)
-    alpha_z, alpha_u = 1e-2, 1e-4   # small start; raised only while a constraint is violated
+    alpha_z, alpha_u = 1e-2, 1e-4  # small start; raised only while a constraint is violated
     result = None
     for _ in range(iterations):
         # outputs z = [ddz_b, alpha_F F_W/F_W0 ... in N: alpha_f * F_W / F_W0, alpha_z z, alpha_u u]
-        cz = np.vstack([m.c_perf[0], alpha_f * m.c_perf[1] / m.f_w0, alpha_z * m.c_perf[2],
-                        np.zeros(m.n)])
-        dzu = np.array([[m.d_perf_u[0]], [alpha_f * m.d_perf_u[1] / m.f_w0],
-                        [alpha_z * m.d_perf_u[2]], [alpha_u]])
+        cz = np.vstack(
+            [m.c_perf[0], alpha_f * m.c_perf[1] / m.f_w0, alpha_z * m.c_perf[2], np.zeros(m.n)]
+        )
+        dzu = np.array(
+            [
+                [m.d_perf_u[0]],
+                [alpha_f * m.d_perf_u[1] / m.f_w0],
+                [alpha_z * m.d_perf_u[2]],
+                [alpha_u],
+            ]
+        )
         # measurement noise scaled to each variable's unit
         nscale = np.array([1 / SCALE.get(k, 1.0) * 1000 for k in meas]) * noise
         b1 = np.hstack([m.bn, np.zeros((m.n, ny))])
@@ -283,16 +333,21 @@ def free_h2(alpha_f: float, model: DesignModel | None = None, preview: bool = Fa
     return k, _with_dynamic(m, k, cm, dm)
 
 
-def _with_dynamic(m: DesignModel, k: object, cm: np.ndarray, dm: np.ndarray,
-                  band: bool = True) -> Sigmas:
+def _with_dynamic(
+    m: DesignModel, k: object, cm: np.ndarray, dm: np.ndarray, band: bool = True
+) -> Sigmas:
     ak, bk, ck, dk = (np.atleast_2d(np.asarray(x)) for x in (k.A, k.B, k.C, k.D))  # type: ignore[attr-defined]
     nk = ak.shape[0]
     # u = Ck xk + Dk y, y = Cm x + Dm u  ->  u = (1 - Dk Dm)^-1 (Ck xk + Dk Cm x)
     denom = 1.0 - float(dk[0] @ dm)
     ux = (dk[0] @ cm) / denom
     uk = ck[0] / denom
-    acl = np.block([[m.a + np.outer(m.bu[:, 0], ux), np.outer(m.bu[:, 0], uk)],
-                    [bk @ cm + np.outer(bk @ dm, ux), ak + np.outer(bk @ dm, uk)]])
+    acl = np.block(
+        [
+            [m.a + np.outer(m.bu[:, 0], ux), np.outer(m.bu[:, 0], uk)],
+            [bk @ cm + np.outer(bk @ dm, ux), ak + np.outer(bk @ dm, uk)],
+        ]
+    )
     bcl = np.vstack([m.bn, np.zeros((nk, 1))])
     u_row = np.concatenate([ux, uk])
     c_perf = np.hstack([m.c_perf, np.zeros((3, nk))]) + np.outer(m.d_perf_u, u_row)
@@ -320,8 +375,10 @@ def export_static(gains: dict[str, float], path: str) -> None:
     """A params file for the controller node (``--params-file`` or a scenario's nodes)."""
     import yaml
 
-    params = {"controller": "static",
-              **{("k_i" if k == "int_z" else f"k_{k}"): float(v) for k, v in gains.items()}}
+    params = {
+        "controller": "static",
+        **{("k_i" if k == "int_z" else f"k_{k}"): float(v) for k, v in gains.items()},
+    }
     with open(path, "w", encoding="utf-8") as fh:
         yaml.safe_dump({"/**": {"ros__parameters": params}}, fh, sort_keys=True)
 
@@ -332,8 +389,16 @@ def export_state_space(k: object, inputs: list[str], path: str, dt: float = 1e-3
 
     ak, bk, ck, dk = (np.atleast_2d(np.asarray(x)) for x in (k.A, k.B, k.C, k.D))  # type: ignore[attr-defined]
     ad, bd, cd, dd, _ = signal.cont2discrete((ak, bk, ck, dk), dt, method="zoh")
-    data = {"state_space": {"a": ad.tolist(), "b": bd.tolist(), "c": cd.tolist(),
-                            "d": dd.tolist(), "inputs": list(inputs), "dt": dt}}
+    data = {
+        "state_space": {
+            "a": ad.tolist(),
+            "b": bd.tolist(),
+            "c": cd.tolist(),
+            "d": dd.tolist(),
+            "inputs": list(inputs),
+            "dt": dt,
+        }
+    }
     with open(path, "w", encoding="utf-8") as fh:
         yaml.safe_dump(data, fh)
 
@@ -352,7 +417,9 @@ def _controller_gains(name: str, extra: list[str]) -> dict[str, float]:
     """The controller node's gains for ``name`` (passive, skyhook, preview, static), with
     ``--gain NAME=N`` overrides."""
     if name not in ("passive", "skyhook", "preview", "static"):
-        raise ParameterError(f"controller must be passive, skyhook, preview or static, got {name!r}")
+        raise ParameterError(
+            f"controller must be passive, skyhook, preview or static, got {name!r}"
+        )
     gains = dict(ControllerParams.of_kind(name).gains)
     for item in extra:
         key, _, val = item.partition("=")
@@ -372,13 +439,22 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="design_controller", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     ev = sub.add_parser("evaluate", help="sigma of a controller configuration")
-    ev.add_argument("--controller", default="skyhook",
-                    choices=("passive", "skyhook", "preview", "static"))
-    ev.add_argument("--gain", action="append", default=[], metavar="NAME=N",
-                    help="static gain, e.g. dz_b=-1750 (N per unit)")
+    ev.add_argument(
+        "--controller", default="skyhook", choices=("passive", "skyhook", "preview", "static")
+    )
+    ev.add_argument(
+        "--gain",
+        action="append",
+        default=[],
+        metavar="NAME=N",
+        help="static gain, e.g. dz_b=-1750 (N per unit)",
+    )
     ev.add_argument("--ideal-actuator", action="store_true")
-    ev.add_argument("--graph", choices=("sim", "hil"),
-                    help="evaluate the node graph's discrete model instead of the design model")
+    ev.add_argument(
+        "--graph",
+        choices=("sim", "hil"),
+        help="evaluate the node graph's discrete model instead of the design model",
+    )
     ev.add_argument("--json", action="store_true")
     op = sub.add_parser("optimize", help="eq. (10) over a static structure")
     op.add_argument("--structure", choices=sorted(STRUCTURES), default="skyhook")
@@ -402,31 +478,48 @@ def main(argv: list[str] | None = None) -> int:
             if args.graph:
                 from .analysis import band_std, graph_matrices, stationary_std
                 from .reference import GraphConfig
-                cfg = GraphConfig(road="stochastic", controller="static", mode=args.graph,
-                                  ideal_actuator=args.ideal_actuator,
-                                  controller_params=ControllerParams(gains=gains, u_max=1e9))
+
+                cfg = GraphConfig(
+                    road="stochastic",
+                    controller="static",
+                    mode=args.graph,
+                    ideal_actuator=args.ideal_actuator,
+                    controller_params=ControllerParams(gains=gains, u_max=1e9),
+                )
                 lti = graph_matrices(cfg)
                 st = stationary_std(lti)
-                out = {"body_acc_std_mps2": st["ddz_b"],
-                       "body_acc_std_0p1_1hz_mps2": band_std(lti, "ddz_b", 0.1, 1.0),
-                       "wheel_load_std_rel": st["f_w"] / cfg.quarter_car.static_wheel_load_n,
-                       "compression_std_m": st["z"], "actuator_force_std_n": st["delta_f_act"]}
+                out = {
+                    "body_acc_std_mps2": st["ddz_b"],
+                    "body_acc_std_0p1_1hz_mps2": band_std(lti, "ddz_b", 0.1, 1.0),
+                    "wheel_load_std_rel": st["f_w"] / cfg.quarter_car.static_wheel_load_n,
+                    "compression_std_m": st["z"],
+                    "actuator_force_std_n": st["delta_f_act"],
+                }
             else:
                 out = evaluate(gains, design_model(args.ideal_actuator)).as_dict()
             out = {**out, "controller": args.controller, "gains": gains}
         elif args.cmd == "optimize":
-            gains, s = optimize_static(args.structure, args.alpha_f,
-                                       design_model(args.ideal_actuator))
-            out = {"structure": args.structure, "alpha_f": args.alpha_f, "gains": gains,
-                   **s.as_dict()}
+            gains, s = optimize_static(
+                args.structure, args.alpha_f, design_model(args.ideal_actuator)
+            )
+            out = {
+                "structure": args.structure,
+                "alpha_f": args.alpha_f,
+                "gains": gains,
+                **s.as_dict(),
+            }
             if args.structure == "skyhook":
                 out["paper_k_dz_b"] = -1750.0
             if args.export:
                 export_static(gains, args.export)
         elif args.cmd == "free":
             k, s = free_h2(args.alpha_f, design_model(args.ideal_actuator), args.preview)
-            out = {"alpha_f": args.alpha_f, "preview": args.preview,
-                   "controller_order": int(np.asarray(k.A).shape[0]), **s.as_dict()}  # type: ignore[attr-defined]
+            out = {
+                "alpha_f": args.alpha_f,
+                "preview": args.preview,
+                "controller_order": int(np.asarray(k.A).shape[0]),
+                **s.as_dict(),
+            }  # type: ignore[attr-defined]
             if args.export:
                 inputs = list(DESIGN_MEAS if args.preview else DESIGN_MEAS[:4])
                 export_state_space(k, inputs, args.export)
@@ -470,16 +563,33 @@ def plot_pareto(path: str, points: int = 8) -> dict[str, list[Sigmas]]:
         for kind in kinds:
             pts = pareto(kind, alphas, ideal_actuator=ideal)
             lines[f"{kind}{'_ideal' if ideal else ''}"] = pts
-            ax.plot([p.wheel_load_std_rel for p in pts], [p.body_acc_std_mps2 for p in pts],
-                    style[kind], color="0.6" if ideal else "k",
-                    label=f"{kind} ({'ideal' if ideal else 'identified'} actuator)")
+            ax.plot(
+                [p.wheel_load_std_rel for p in pts],
+                [p.body_acc_std_mps2 for p in pts],
+                style[kind],
+                color="0.6" if ideal else "k",
+                label=f"{kind} ({'ideal' if ideal else 'identified'} actuator)",
+            )
     m = design_model()
     p0 = evaluate({}, m)
     ph = evaluate(PAPER_PREVIEW_GAINS, m)
-    ax.plot(p0.wheel_load_std_rel, p0.body_acc_std_mps2, "o", mfc="none", color="k", ms=9,
-            label="passive")
-    ax.plot(ph.wheel_load_std_rel, ph.body_acc_std_mps2, "s", color="k", ms=8,
-            label="paper's HiL controller")
+    ax.plot(
+        p0.wheel_load_std_rel,
+        p0.body_acc_std_mps2,
+        "o",
+        mfc="none",
+        color="k",
+        ms=9,
+        label="passive",
+    )
+    ax.plot(
+        ph.wheel_load_std_rel,
+        ph.body_acc_std_mps2,
+        "s",
+        color="k",
+        ms=8,
+        label="paper's HiL controller",
+    )
     style_conflict_axes(ax, "Pareto lines (cf. paper Fig. 8), road eq. (9) at 100 km/h")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -16,6 +16,7 @@ or non-finite set-point, an actuator reporting a watchdog, or an emergency stop 
 its safe state: hold the last applied position for ``hold_ticks``, then ramp to zero compression
 at ``ramp_speed_mps``, then stop. The safe state is latched; the first fault is reported.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,8 +28,7 @@ import numpy as np
 from scipy import signal
 
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError, require_positive
-from quarter_car_sim.models.air_spring import (LinearAirSpring, ThermodynamicAirSpring,
-                                               ThermoParams)
+from quarter_car_sim.models.air_spring import LinearAirSpring, ThermodynamicAirSpring, ThermoParams
 
 
 class RigStatus(IntEnum):
@@ -52,19 +52,19 @@ class RigFault(IntEnum):
 class RigParams:
     """Parameters of the virtual rig, SI; defaults are the paper's."""
 
-    delay_ticks: int = 10              # position control as a delay (paper: 10 ms)
-    filter_cutoff_hz: float = 170.0    # force filter (paper: 2nd-order Butterworth, 170 Hz)
+    delay_ticks: int = 10  # position control as a delay (paper: 10 ms)
+    filter_cutoff_hz: float = 170.0  # force filter (paper: 2nd-order Butterworth, 170 Hz)
     dt: float = SAMPLE_TIME_S
-    spring: str = "linear"             # "linear" (eq. 7) or "thermo" (section 3)
+    spring: str = "linear"  # "linear" (eq. 7) or "thermo" (section 3)
     stiffness_n_per_m: float = 10_000.0
-    static_force_n: float = 290.0 * 9.80665   # F_0 of the linear spring: the body's weight
-    travel_limit_m: float = 0.070      # Table 1: +-70 mm
-    force_limit_n: float = 6_000.0     # |F - F_0| above this trips the rig
-    noise_std_n: float = 0.0           # force-sensor noise (white, before the filter)
+    static_force_n: float = 290.0 * 9.80665  # F_0 of the linear spring: the body's weight
+    travel_limit_m: float = 0.070  # Table 1: +-70 mm
+    force_limit_n: float = 6_000.0  # |F - F_0| above this trips the rig
+    noise_std_n: float = 0.0  # force-sensor noise (white, before the filter)
     noise_seed: int = 1
-    hold_ticks: int = 200              # safe state: hold before ramping [samples]
-    ramp_speed_mps: float = 0.02       # safe state: speed of the ramp to z = 0
-    watchdog_ticks: int = 20           # a set-point older than this is stale
+    hold_ticks: int = 200  # safe state: hold before ramping [samples]
+    ramp_speed_mps: float = 0.02  # safe state: speed of the ramp to z = 0
+    watchdog_ticks: int = 20  # a set-point older than this is stale
 
     def __post_init__(self) -> None:
         if self.delay_ticks < 0:
@@ -131,12 +131,12 @@ class DelayLine:
 class RigInputs:
     """What the rig received for sample k-1 (the newest it has)."""
 
-    z_set: float              # compression set-point [m]
-    command_age_ticks: int    # k-1 minus the tick of that set-point (0 when fresh)
-    delta_f_act: float        # actuating force [N] (linear spring)
-    a_l: float                # load-carrying area [m^2] (thermodynamic spring)
-    actuator_fault: bool      # the actuator reported a watchdog / invalid input
-    estop: bool               # emergency stop requested
+    z_set: float  # compression set-point [m]
+    command_age_ticks: int  # k-1 minus the tick of that set-point (0 when fresh)
+    delta_f_act: float  # actuating force [N] (linear spring)
+    a_l: float  # load-carrying area [m^2] (thermodynamic spring)
+    actuator_fault: bool  # the actuator reported a watchdog / invalid input
+    estop: bool  # emergency stop requested
 
 
 @dataclass(frozen=True)
@@ -153,8 +153,7 @@ class TestRig:
 
     __test__ = False  # not a pytest class
 
-    def __init__(self, params: RigParams | None = None,
-                 thermo: ThermoParams | None = None) -> None:
+    def __init__(self, params: RigParams | None = None, thermo: ThermoParams | None = None) -> None:
         self.params = p = params or RigParams()
         if p.spring == "linear":
             self._linear = LinearAirSpring(p.stiffness_n_per_m, p.static_force_n)
@@ -185,8 +184,9 @@ class TestRig:
         p = self.params
         if inp.estop:
             self.trip(RigFault.EMERGENCY_STOP)
-        if not (math.isfinite(inp.z_set) and math.isfinite(inp.delta_f_act)
-                and math.isfinite(inp.a_l)):
+        if not (
+            math.isfinite(inp.z_set) and math.isfinite(inp.delta_f_act) and math.isfinite(inp.a_l)
+        ):
             self.trip(RigFault.INVALID_COMMAND)
             z_cmd = self._z_applied
         else:
@@ -223,5 +223,6 @@ class TestRig:
         f_meas = self._filter(force)
         if abs(f_meas - self.f_static) > p.force_limit_n:
             self.trip(RigFault.FORCE_LIMIT)
-        return RigOutput(z_meas=z, f_meas=f_meas, f_static=self.f_static,
-                         status=self.status, fault=self.fault)
+        return RigOutput(
+            z_meas=z, f_meas=f_meas, f_static=self.f_static, status=self.status, fault=self.fault
+        )

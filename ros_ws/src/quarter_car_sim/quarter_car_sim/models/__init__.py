@@ -1,4 +1,5 @@
 """Pure, typed models of the paper's active air spring HiL system (no rclpy import here)."""
+
 from __future__ import annotations
 
 

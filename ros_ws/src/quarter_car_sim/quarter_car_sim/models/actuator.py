@@ -22,6 +22,7 @@ than the table's ``+-910 mm^2`` and ``+-1 180 N`` (eq. (5) is an approximation; 
 ``A_L2`` range of ``-+340 mm^2`` is smaller than eq. (5)'s ``-+434 mm^2``). The force range used
 for the paper's constraint ``sigma_u <= F_max / 3`` is the table's 1 180 N.
 """
+
 from __future__ import annotations
 
 import math
@@ -44,20 +45,30 @@ TABLE1_FORCE_RANGE_N = 1_180.0
 class AirSpringGeometry:
     """Geometry and operating point of the double-bellows active air spring (Table 1), SI."""
 
-    p0_abs: float = 14.0e5        # static pressure at z = 0, absolute [Pa]
-    p_amb: float = 1.01325e5      # ambient pressure [Pa]
-    r_o1: float = 0.070           # outer guide radius, upper bellows [m]
-    r_p1_0: float = 0.0525        # upper rolling piston radius at y_Act = 0 [m]
-    dr_p1: float = 0.003          # upper piston radius range (+-) [m]
-    r_l2: float = 0.0635          # outer radius, lower bellows [m]
-    r_p2_0: float = 0.047         # lower rolling piston radius at y_Act = 0 [m]
-    dr_p2: float = 0.0025         # lower piston radius range (-+) [m]
-    v0: float = 2.8e-3            # air spring volume at z = 0 [m^3]
-    z_max: float = 0.070          # maximal suspension travel (+-) [m]
+    p0_abs: float = 14.0e5  # static pressure at z = 0, absolute [Pa]
+    p_amb: float = 1.01325e5  # ambient pressure [Pa]
+    r_o1: float = 0.070  # outer guide radius, upper bellows [m]
+    r_p1_0: float = 0.0525  # upper rolling piston radius at y_Act = 0 [m]
+    dr_p1: float = 0.003  # upper piston radius range (+-) [m]
+    r_l2: float = 0.0635  # outer radius, lower bellows [m]
+    r_p2_0: float = 0.047  # lower rolling piston radius at y_Act = 0 [m]
+    dr_p2: float = 0.0025  # lower piston radius range (-+) [m]
+    v0: float = 2.8e-3  # air spring volume at z = 0 [m^3]
+    z_max: float = 0.070  # maximal suspension travel (+-) [m]
 
     def __post_init__(self) -> None:
-        for name in ("p0_abs", "p_amb", "r_o1", "r_p1_0", "dr_p1", "r_l2", "r_p2_0",
-                     "dr_p2", "v0", "z_max"):
+        for name in (
+            "p0_abs",
+            "p_amb",
+            "r_o1",
+            "r_p1_0",
+            "dr_p1",
+            "r_l2",
+            "r_p2_0",
+            "dr_p2",
+            "v0",
+            "z_max",
+        ):
             require_positive(name, getattr(self, name))
         if self.p0_abs <= self.p_amb:
             msg = f"p0_abs ({self.p0_abs} Pa) must exceed p_amb ({self.p_amb} Pa)"
@@ -108,19 +119,23 @@ class AirSpringGeometry:
     def force_gain_n_per_m(self) -> float:
         """``K_F = d dF_Act / d y_Act`` at 0 [N/m] (the product K_S K_AS (p_0 - p_a))."""
         k = self.dr_p2 / self.dr_p1
-        return self.p0_gauge * 0.5 * math.pi * ((self.r_p1_0 + self.r_o1)
-                                                + k * (self.r_p2_0 + self.r_l2))
+        return (
+            self.p0_gauge
+            * 0.5
+            * math.pi
+            * ((self.r_p1_0 + self.r_o1) + k * (self.r_p2_0 + self.r_l2))
+        )
 
 
 @dataclass(frozen=True)
 class ActuatorOutput:
     """Actuator state at one sample."""
 
-    delta_f_act: float   # [N]
-    y_act: float         # [m]
-    r_p1: float          # [m]
-    r_p2: float          # [m]
-    a_l: float           # [m^2]
+    delta_f_act: float  # [N]
+    y_act: float  # [m]
+    r_p1: float  # [m]
+    r_p2: float  # [m]
+    a_l: float  # [m^2]
     saturated: bool
 
 
@@ -131,8 +146,12 @@ class HydraulicActuator:
     proper, so the output at sample k depends on ``u`` up to sample k-1 only.
     """
 
-    def __init__(self, geometry: AirSpringGeometry | None = None,
-                 dt: float = SAMPLE_TIME_S, ideal: bool = False) -> None:
+    def __init__(
+        self,
+        geometry: AirSpringGeometry | None = None,
+        dt: float = SAMPLE_TIME_S,
+        ideal: bool = False,
+    ) -> None:
         require_positive("dt", dt)
         self.geometry = geometry or AirSpringGeometry()
         self.dt = dt
@@ -179,6 +198,6 @@ class HydraulicActuator:
         else:
             d_f = g.delta_force(y)
             a_l = g.area_total(y)
-        return ActuatorOutput(delta_f_act=d_f, y_act=y, r_p1=r1, r_p2=r2, a_l=a_l,
-                              saturated=abs(y_unsat) > g.y_max)
-
+        return ActuatorOutput(
+            delta_f_act=d_f, y_act=y, r_p1=r1, r_p2=r2, a_l=a_l, saturated=abs(y_unsat) > g.y_max
+        )

@@ -24,17 +24,17 @@ amplitude-dependent stiffness the paper observed in its HiL results (section 5).
 The compression is taken as linear between two samples (first-order hold), so ``dV/dt`` is
 constant within a step; the step is integrated with ``n_sub`` classical Runge-Kutta substeps.
 """
+
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-
 from . import SAMPLE_TIME_S, ParameterError, require_positive
 from .actuator import AirSpringGeometry
 
-GAS_CONSTANT_AIR = 287.05   # specific gas constant of dry air [J/(kg K)]
-GAMMA_AIR = 1.4             # isentropic exponent of air [-]
+GAS_CONSTANT_AIR = 287.05  # specific gas constant of dry air [J/(kg K)]
+GAMMA_AIR = 1.4  # isentropic exponent of air [-]
 
 
 @dataclass(frozen=True)
@@ -57,12 +57,12 @@ class ThermoParams:
     """Parameters of the thermodynamic air spring, SI."""
 
     geometry: AirSpringGeometry = AirSpringGeometry()
-    stiffness_n_per_m: float = 10_000.0   # eq. (4) c, sets A_D0 [N/m]
-    t_wall_k: float = 293.15              # wall (ambient) temperature [K]
-    tau_th_s: float = 3.0                 # thermal time constant m c_v / h_A [s]; inf: adiabatic
-    k_fric_n_per_m: float = 0.0           # friction element stiffness [N/m]
-    f_fric_n: float = 0.0                 # Coulomb friction force of the bellows [N]
-    n_sub: int = 2                        # RK4 substeps per sample
+    stiffness_n_per_m: float = 10_000.0  # eq. (4) c, sets A_D0 [N/m]
+    t_wall_k: float = 293.15  # wall (ambient) temperature [K]
+    tau_th_s: float = 3.0  # thermal time constant m c_v / h_A [s]; inf: adiabatic
+    k_fric_n_per_m: float = 0.0  # friction element stiffness [N/m]
+    f_fric_n: float = 0.0  # Coulomb friction force of the bellows [N]
+    n_sub: int = 2  # RK4 substeps per sample
 
     def __post_init__(self) -> None:
         require_positive("stiffness_n_per_m", self.stiffness_n_per_m)
@@ -95,7 +95,7 @@ class ThermodynamicAirSpring:
         self.density_kgpm3 = g.p0_abs / (GAS_CONSTANT_AIR * self.temperature_k)
         self.mass_kg = self.density_kgpm3 * g.v0
         self._z_prev = 0.0
-        self._fric_spring_defl = 0.0   # deflection of the friction element's spring [m]
+        self._fric_spring_defl = 0.0  # deflection of the friction element's spring [m]
         tau = self.params.tau_th_s
         self._h_a = 0.0 if math.isinf(tau) else self.mass_kg * self._cv / tau
 
@@ -150,12 +150,12 @@ class ThermodynamicAirSpring:
         return k * self._fric_spring_defl
 
 
-def small_signal_stiffness(spring: ThermodynamicAirSpring, amplitude_m: float = 1e-5,
-                           a_l: float | None = None) -> float:
+def small_signal_stiffness(
+    spring: ThermodynamicAirSpring, amplitude_m: float = 1e-5, a_l: float | None = None
+) -> float:
     """Numerical ``dF/dz`` of a fresh spring from a fast symmetric step (for tests)."""
     g = spring.params.geometry
     area = g.a_l0 if a_l is None else a_l
     f_plus = spring.force(amplitude_m, area)
     f_minus = spring.force(-amplitude_m, area)
     return (f_plus - f_minus) / (2 * amplitude_m)
-

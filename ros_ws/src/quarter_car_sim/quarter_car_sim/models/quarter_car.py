@@ -18,6 +18,7 @@ Discretization: zero-order hold of the inputs over each step, ``x_{k+1} = Ad x_k
 piecewise-constant inputs. Holding ``z_R`` and ``dz_R`` over a step acts on average like a delay
 of half a sample (0.5 ms) of the road input: 1.8 degrees of phase at the 10 Hz wheel mode.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -30,27 +31,26 @@ from . import SAMPLE_TIME_S, require_positive, zoh
 STANDARD_GRAVITY_MPS2 = 9.80665
 
 #: Names of the outputs of :meth:`QuarterCar.output`, in order.
-OUTPUT_NAMES: tuple[str, ...] = (
-    "z_b", "dz_b", "ddz_b", "z_w", "dz_w", "z", "dz", "f_w", "f_strut")
+OUTPUT_NAMES: tuple[str, ...] = ("z_b", "dz_b", "ddz_b", "z_w", "dz_w", "z", "dz", "f_w", "f_strut")
 
 
 class StrutMode(Enum):
     """Where the strut force comes from."""
 
-    INTERNAL = "sim"   # c_S z + d_S dz + dF_Act computed in the model
-    EXTERNAL = "hil"   # measured air-spring force from the rig, d_S still simulated
+    INTERNAL = "sim"  # c_S z + d_S dz + dF_Act computed in the model
+    EXTERNAL = "hil"  # measured air-spring force from the rig, d_S still simulated
 
 
 @dataclass(frozen=True)
 class QuarterCarParams:
     """Quarter-car parameters, SI units; defaults are the paper's Table 2."""
 
-    m_b: float = 290.0      # body mass [kg]
-    m_w: float = 40.0       # wheel mass [kg]
-    c_s: float = 10_000.0   # suspension (air spring) stiffness [N/m]
-    d_s: float = 1_140.0    # suspension damping [N s/m]
+    m_b: float = 290.0  # body mass [kg]
+    m_w: float = 40.0  # wheel mass [kg]
+    c_s: float = 10_000.0  # suspension (air spring) stiffness [N/m]
+    d_s: float = 1_140.0  # suspension damping [N s/m]
     c_t: float = 200_000.0  # tyre stiffness [N/m]
-    d_t: float = 566.0      # tyre damping [N s/m]
+    d_t: float = 566.0  # tyre damping [N s/m]
     g: float = STANDARD_GRAVITY_MPS2  # gravity, for the static loads [m/s^2]
 
     def __post_init__(self) -> None:
@@ -73,8 +73,9 @@ class QuarterCarParams:
         return (self.m_b + self.m_w) * self.g
 
 
-def continuous_matrices(p: QuarterCarParams, mode: StrutMode = StrutMode.INTERNAL
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def continuous_matrices(
+    p: QuarterCarParams, mode: StrutMode = StrutMode.INTERNAL
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Continuous state space ``(A, B, C, D)``; ``C, D`` give :data:`OUTPUT_NAMES`.
 
     Shapes: ``A (4, 4)``, ``B (4, 3)``, ``C (9, 4)``, ``D (9, 3)``.
@@ -111,8 +112,7 @@ def natural_frequencies_hz(p: QuarterCarParams) -> np.ndarray:
     """Damped natural frequencies of the passive quarter car [Hz], ascending (body, wheel)."""
     a, _, _, _ = continuous_matrices(p, StrutMode.INTERNAL)
     ev = np.linalg.eigvals(a)
-    freqs = np.sort(np.abs(ev[ev.imag > 0].imag)) / (2 * np.pi)
-    return freqs
+    return np.sort(np.abs(ev[ev.imag > 0].imag)) / (2 * np.pi)
 
 
 class QuarterCar:
@@ -122,8 +122,12 @@ class QuarterCar:
     m, m/s, N. The instance holds no state: :meth:`step` is pure.
     """
 
-    def __init__(self, params: QuarterCarParams | None = None,
-                 mode: StrutMode = StrutMode.INTERNAL, dt: float = SAMPLE_TIME_S) -> None:
+    def __init__(
+        self,
+        params: QuarterCarParams | None = None,
+        mode: StrutMode = StrutMode.INTERNAL,
+        dt: float = SAMPLE_TIME_S,
+    ) -> None:
         require_positive("dt", dt)
         self.params = params or QuarterCarParams()
         self.mode = mode
@@ -138,4 +142,3 @@ class QuarterCar:
     def output(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Outputs :data:`OUTPUT_NAMES` at a sample: ``C @ x + D @ u`` (shape (9,))."""
         return self.c @ x + self.d @ u
-

@@ -5,6 +5,7 @@ Every road yields, sample by sample from tick 0, the triple ``(z_R, dz_R, ddz_R)
 m, m/s, m/s^2 through :meth:`Road.sample_block`. Stochastic roads draw their white noise from a
 ``numpy.random.Generator`` seeded by the caller; nothing else is random.
 """
+
 from __future__ import annotations
 
 import csv
@@ -39,8 +40,9 @@ class Road(Protocol):
         ...
 
 
-def white_noise_filter_road_matrices(gain: float, den: tuple[float, ...]
-                                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def white_noise_filter_road_matrices(
+    gain: float, den: tuple[float, ...]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """State space of ``gain / den(s) [1 s s^2]^T`` driven by unit white noise.
 
     With ``q`` the output of ``1 / den(s)`` and state ``x = [q, dq, ddq]``:
@@ -58,8 +60,9 @@ def white_noise_filter_road_matrices(gain: float, den: tuple[float, ...]
     return a, b, c
 
 
-def covariance_matched_discretization(a: np.ndarray, b: np.ndarray, dt: float
-                                      ) -> tuple[np.ndarray, np.ndarray]:
+def covariance_matched_discretization(
+    a: np.ndarray, b: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Discretize ``dx = A x dt + B dW`` (unit-intensity white noise) exactly.
 
     Returns ``(Ad, L)`` with ``x_{k+1} = Ad x_k + L w_k``, ``w_k ~ N(0, I)``, where
@@ -94,8 +97,14 @@ class FilteredNoiseRoad:
     start-up transient has to be faded out of the road itself.
     """
 
-    def __init__(self, a: np.ndarray, b: np.ndarray, c: np.ndarray,
-                 rng: np.random.Generator, dt: float = SAMPLE_TIME_S) -> None:
+    def __init__(
+        self,
+        a: np.ndarray,
+        b: np.ndarray,
+        c: np.ndarray,
+        rng: np.random.Generator,
+        dt: float = SAMPLE_TIME_S,
+    ) -> None:
         require_positive("dt", dt)
         self.dt = dt
         self.a, self.b, self.c = a, b, c
@@ -135,8 +144,9 @@ def iso8608_gd(road_class: str) -> float:
     return ISO8608_CLASS_A_GD * 4.0 ** ISO8608_CLASSES.index(road_class.upper())
 
 
-def iso8608_matrices(road_class: str, speed_mps: float, *, n_cut: float = 0.01,
-                     lowpass_hz: float = 25.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def iso8608_matrices(
+    road_class: str, speed_mps: float, *, n_cut: float = 0.01, lowpass_hz: float = 25.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Form filter of an ISO 8608 road (waviness w = 2) at ``speed_mps``, eq. (9)'s structure.
 
     The one-sided temporal PSD ``G(f) = G_d(n0) n0^2 v / f^2`` is that of
@@ -159,8 +169,9 @@ def iso8608_matrices(road_class: str, speed_mps: float, *, n_cut: float = 0.01,
     return white_noise_filter_road_matrices(gain / wc, den)
 
 
-def iso8608_road(road_class: str, speed_mps: float, rng: np.random.Generator,
-                 dt: float = SAMPLE_TIME_S) -> FilteredNoiseRoad:
+def iso8608_road(
+    road_class: str, speed_mps: float, rng: np.random.Generator, dt: float = SAMPLE_TIME_S
+) -> FilteredNoiseRoad:
     """An ISO 8608 class road at a speed; see :func:`iso8608_matrices`."""
     a, b, c = iso8608_matrices(road_class, speed_mps)
     return FilteredNoiseRoad(a, b, c, rng, dt)
@@ -283,17 +294,11 @@ class CsvRoad:
         self.path = Path(path)
         self._k = 0
         t, cols = self._read(self.path)
-        n_out = int(math.floor(t[-1] / dt + 1e-9)) + 1
+        n_out = math.floor(t[-1] / dt + 1e-9) + 1
         tq = np.arange(n_out) * dt
         z = np.interp(tq, t, cols["z_r"])
-        if "dz_r" in cols:
-            dz = np.interp(tq, t, cols["dz_r"])
-        else:
-            dz = np.gradient(z, dt)
-        if "ddz_r" in cols:
-            ddz = np.interp(tq, t, cols["ddz_r"])
-        else:
-            ddz = np.gradient(dz, dt)
+        dz = np.interp(tq, t, cols["dz_r"]) if "dz_r" in cols else np.gradient(z, dt)
+        ddz = np.interp(tq, t, cols["ddz_r"]) if "ddz_r" in cols else np.gradient(dz, dt)
         self._data = np.column_stack([z, dz, ddz])
 
     @staticmethod
@@ -314,7 +319,9 @@ class CsvRoad:
                 if not row or all(not c.strip() for c in row):
                     continue
                 if len(row) != len(header):
-                    msg = f"road CSV {path}:{line_no}: expected {len(header)} values, got {len(row)}"
+                    msg = (
+                        f"road CSV {path}:{line_no}: expected {len(header)} values, got {len(row)}"
+                    )
                     raise ParameterError(msg)
                 try:
                     vals = [float(c) for c in row]
@@ -340,8 +347,10 @@ class CsvRoad:
         bad = np.abs(steps - median) > 0.01 * median
         if np.any(bad):
             i = int(np.argmax(bad))
-            msg = (f"road CSV {path}: gap between t={t[i]:g} s and t={t[i + 1]:g} s "
-                   f"(step {steps[i]:g} s, nominal {median:g} s)")
+            msg = (
+                f"road CSV {path}: gap between t={t[i]:g} s and t={t[i + 1]:g} s "
+                f"(step {steps[i]:g} s, nominal {median:g} s)"
+            )
             raise ParameterError(msg)
         return t, cols
 
@@ -354,7 +363,7 @@ class CsvRoad:
         k0 = self._k
         avail = max(0, min(n, self._data.shape[0] - k0))
         if avail:
-            out[:avail] = self._data[k0:k0 + avail]
+            out[:avail] = self._data[k0 : k0 + avail]
         self._k += n
         return out
 
@@ -373,10 +382,17 @@ class ZeroRoad(_TimeFunctionRoad):
 ROAD_TYPES = ("stochastic", "iso8608", "bump", "sweep", "csv", "flat")
 
 
-def make_road(kind: str, *, seed: int = 0, dt: float = SAMPLE_TIME_S,
-              iso_class: str = "B", speed_mps: float = 100 / 3.6,
-              bump: BumpSpec | None = None, sweep: SweepSpec | None = None,
-              csv_path: str = "") -> Road:
+def make_road(
+    kind: str,
+    *,
+    seed: int = 0,
+    dt: float = SAMPLE_TIME_S,
+    iso_class: str = "B",
+    speed_mps: float = 100 / 3.6,
+    bump: BumpSpec | None = None,
+    sweep: SweepSpec | None = None,
+    csv_path: str = "",
+) -> Road:
     """Build a road by name (the road_preview node's ``road`` parameter)."""
     rng = np.random.default_rng(seed)
     if kind == "stochastic":

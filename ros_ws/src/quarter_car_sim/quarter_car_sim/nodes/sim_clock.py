@@ -19,6 +19,7 @@ recorder killed with SIGKILL loses at most that much. Before starting it waits u
 loop topic has its publisher and all its subscribers matched (``wait_timeout_s``, with a
 message naming what is missing), so that no sample is lost at the start.
 """
+
 from __future__ import annotations
 
 import json
@@ -34,8 +35,16 @@ from rclpy.signals import SignalHandlerGuardCondition
 from rosgraph_msgs.msg import Clock
 
 from ..cdr import LOOP_TOPICS, airspring_types, encode_clock, header_tick
-from ..graph_node import (CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS, DeclareMixin,
-                          apply_realtime, quiet_gc, run_node)
+from ..graph_node import (
+    CLOCK_QOS,
+    DIAG_QOS,
+    EVENT_QOS,
+    LOOP_QOS,
+    DeclareMixin,
+    apply_realtime,
+    quiet_gc,
+    run_node,
+)
 from ..models import SAMPLE_TIME_S
 from ..ticks import RunningStats
 
@@ -49,10 +58,15 @@ AUX_TOPICS: tuple[tuple[str, str, Any], ...] = (
 
 def expected_subscribers(mode: str, clock_mode: str) -> dict[str, int]:
     """Subscribers each topic must have matched before the run starts (recorder included)."""
-    exp = {"road/preview": 3, "quarter_car/state": 2, "actuator/command": 2,
-           "actuator/state": 3 if mode == "sim" else 2, "rig/command": 2,
-           "rig/feedback": 2 if mode == "hil" else 1, "/clock": 5}
-    return exp
+    return {
+        "road/preview": 3,
+        "quarter_car/state": 2,
+        "actuator/command": 2,
+        "actuator/state": 3 if mode == "sim" else 2,
+        "rig/command": 2,
+        "rig/feedback": 2 if mode == "hil" else 1,
+        "/clock": 5,
+    }
 
 
 def _import_type(name: str) -> Any:
@@ -75,8 +89,7 @@ class BagRecorder:
         self.conns = {}
         for topic, msgtype in topics:
             name = topic if topic.startswith("/") else "/" + topic
-            self.conns[topic] = self.writer.add_connection(name, msgtype,
-                                                           typestore=self.typestore)
+            self.conns[topic] = self.writer.add_connection(name, msgtype, typestore=self.typestore)
         self.count = 0
 
     def write(self, topic: str, t_ns: int, data: bytes) -> None:
@@ -98,41 +111,75 @@ class SimClockNode(DeclareMixin, Node):
     def __init__(self) -> None:
         super().__init__("sim_clock")
         self.dt = SAMPLE_TIME_S
-        self.dt_ns = int(round(self.dt * 1e9))
-        self.clock_mode = self.declare_str("clock_mode", "lockstep", "lockstep or realtime",
-                                           choices=("lockstep", "realtime"))
-        self.mode = self.declare_str("mode", "sim", "graph mode (sets the expected subscribers)",
-                                     choices=("sim", "hil"))
+        self.dt_ns = round(self.dt * 1e9)
+        self.clock_mode = self.declare_str(
+            "clock_mode", "lockstep", "lockstep or realtime", choices=("lockstep", "realtime")
+        )
+        self.mode = self.declare_str(
+            "mode", "sim", "graph mode (sets the expected subscribers)", choices=("sim", "hil")
+        )
         duration = self.declare_float("duration_s", 2.0, "sim time to run", "s", 0.001, 1e6)
-        self.n_ticks = int(round(duration / self.dt))
+        self.n_ticks = round(duration / self.dt)
         self.bag_path = self.declare_str("bag_path", "", "rosbag2 folder to write ('' = none)")
-        self.timing_path = self.declare_str("timing_path", "",
-                                            "JSON file for the timing summary ('' = none)")
-        self.flush_period_s = self.declare_float("flush_period_s", 0.25,
-                                                 "sim time between bag flushes", "s", 0.01, 10.0)
-        self.wait_timeout_s = self.declare_float("wait_timeout_s", 30.0,
-                                                 "time allowed for the graph to match", "s",
-                                                 0.1, 600.0)
+        self.timing_path = self.declare_str(
+            "timing_path", "", "JSON file for the timing summary ('' = none)"
+        )
+        self.flush_period_s = self.declare_float(
+            "flush_period_s", 0.25, "sim time between bag flushes", "s", 0.01, 10.0
+        )
+        self.wait_timeout_s = self.declare_float(
+            "wait_timeout_s", 30.0, "time allowed for the graph to match", "s", 0.1, 600.0
+        )
         self.topic_timeout_s = self.declare_float(
-            "topic_timeout_s", 3.0, "lockstep: wall time a loop topic may lag behind the others "
-            "before /clock advances without it (a dead node; counted as missing)", "s",
-            0.01, 600.0)
+            "topic_timeout_s",
+            3.0,
+            "lockstep: wall time a loop topic may lag behind the others "
+            "before /clock advances without it (a dead node; counted as missing)",
+            "s",
+            0.01,
+            600.0,
+        )
         self.stall_timeout_s = self.declare_float(
-            "stall_timeout_s", 5.0, "lockstep: wall time without progress before giving up",
-            "s", 0.1, 600.0)
+            "stall_timeout_s",
+            5.0,
+            "lockstep: wall time without progress before giving up",
+            "s",
+            0.1,
+            600.0,
+        )
         self.rt_priority = self.declare_rt_priority()
         self.clock_stride = self.declare_int(
-            "clock_stride_ticks", 1, "/clock advances in steps of this many samples (fewer "
+            "clock_stride_ticks",
+            1,
+            "/clock advances in steps of this many samples (fewer "
             "deliveries per sample); lockstep: must not exceed the nodes' lookahead_ticks "
-            "(the orchestrator passes half of it)", "samples", 1, 50)
+            "(the orchestrator passes half of it)",
+            "samples",
+            1,
+            50,
+        )
         self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
         self.subs = []
         for topic, msgtype in LOOP_TOPICS:
-            self.subs.append((topic, True, self.create_subscription(
-                _import_type(msgtype), topic, lambda _m: None, LOOP_QOS, raw=True)))
+            self.subs.append(
+                (
+                    topic,
+                    True,
+                    self.create_subscription(
+                        _import_type(msgtype), topic, lambda _m: None, LOOP_QOS, raw=True
+                    ),
+                )
+            )
         for topic, msgtype, qos in AUX_TOPICS:
-            self.subs.append((topic, False, self.create_subscription(
-                _import_type(msgtype), topic, lambda _m: None, qos, raw=True)))
+            self.subs.append(
+                (
+                    topic,
+                    False,
+                    self.create_subscription(
+                        _import_type(msgtype), topic, lambda _m: None, qos, raw=True
+                    ),
+                )
+            )
         self.recorder: BagRecorder | None = None
         if self.bag_path:
             topics = [(t, m) for t, m in LOOP_TOPICS] + [(t, m) for t, m, _ in AUX_TOPICS]
@@ -170,7 +217,7 @@ class SimClockNode(DeclareMixin, Node):
         if n < exp["/clock"]:
             missing.append(f"subscribers of /clock ({n}/{exp['/clock']})")
         # matched at the DDS level too: each loop publisher must see our reader
-        for topic, _, sub in self.subs[:len(LOOP_TOPICS)]:
+        for topic, _, sub in self.subs[: len(LOOP_TOPICS)]:
             if sub.get_publisher_count() < 1:
                 missing.append(f"recorder matched to {topic}")
         return missing
@@ -184,8 +231,9 @@ class SimClockNode(DeclareMixin, Node):
                 if not self._missing_matches():
                     return True
             if time.monotonic() > deadline:
-                self.get_logger().error("graph not ready after "
-                                        f"{self.wait_timeout_s} s; missing: {', '.join(missing)}")
+                self.get_logger().error(
+                    f"graph not ready after {self.wait_timeout_s} s; missing: {', '.join(missing)}"
+                )
                 self.status = "graph_not_ready: " + "; ".join(missing)
                 return False
             time.sleep(0.05)
@@ -197,11 +245,11 @@ class SimClockNode(DeclareMixin, Node):
         try:
             if not self.wait_for_graph(guard):
                 return 2
-            self.get_logger().info(f"graph ready; running {self.n_ticks} samples "
-                                   f"({self.clock_mode})")
+            self.get_logger().info(
+                f"graph ready; running {self.n_ticks} samples ({self.clock_mode})"
+            )
             self.status = "running"
-            rc = self._loop(guard)
-            return rc
+            return self._loop(guard)
         finally:
             if self.recorder is not None:
                 self.recorder.close()
@@ -242,7 +290,7 @@ class SimClockNode(DeclareMixin, Node):
         ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, self.context.handle)
         quiet_gc()
         apply_realtime(self.rt_priority, self.get_logger())
-        flush_every = max(1, int(round(self.flush_period_s / self.dt)))
+        flush_every = max(1, round(self.flush_period_s / self.dt))
         next_flush = flush_every
         realtime = self.clock_mode == "realtime"
         t_start = time.perf_counter()
@@ -253,7 +301,7 @@ class SimClockNode(DeclareMixin, Node):
         last_pub = t_start
         last_progress = time.monotonic()
         progress = -1
-        drain_k = 1     # realtime: the next sample time at which the recorder takes its inputs
+        drain_k = 1  # realtime: the next sample time at which the recorder takes its inputs
         next_report = last_progress + 1.0
         while rclpy.ok(context=self.context):
             done = self._done()
@@ -262,7 +310,8 @@ class SimClockNode(DeclareMixin, Node):
                 el = time.perf_counter() - t_start
                 self.get_logger().info(
                     f"progress tick={max(done, 0)} of {self.n_ticks} rtf={done * self.dt / el:.2f} "
-                    f"overruns={self.overruns} gaps={sum(self.gaps.values())}")
+                    f"overruns={self.overruns} gaps={sum(self.gaps.values())}"
+                )
             if done >= self.n_ticks:
                 break
             if realtime:
@@ -289,8 +338,9 @@ class SimClockNode(DeclareMixin, Node):
                 timeout = max(0.0, wake - now)
             else:
                 nxt = min(done + 1, self.n_ticks)
-                if nxt > self.clock and (nxt - self.clock >= self.clock_stride
-                                         or nxt == self.n_ticks):
+                if nxt > self.clock and (
+                    nxt - self.clock >= self.clock_stride or nxt == self.n_ticks
+                ):
                     self._publish_clock(nxt)
                 timeout = 0.1
             if done != progress:
@@ -298,8 +348,10 @@ class SimClockNode(DeclareMixin, Node):
                 last_progress = time.monotonic()
             elif time.monotonic() - last_progress > self.stall_timeout_s:
                 lag = {t: v for t, v in self.last_tick.items() if v == done}
-                self.get_logger().error(f"no progress for {self.stall_timeout_s} s at sample "
-                                        f"{done}; waiting for {sorted(lag)}")
+                self.get_logger().error(
+                    f"no progress for {self.stall_timeout_s} s at sample "
+                    f"{done}; waiting for {sorted(lag)}"
+                )
                 self.status = f"stalled at {done}: " + ", ".join(sorted(lag))
                 return 3
             if self.recorder is not None and done >= next_flush:
@@ -329,8 +381,10 @@ class SimClockNode(DeclareMixin, Node):
             if t not in self.missing and v < lead and now - self.last_rx[t] > self.topic_timeout_s:
                 self.missing.add(t)
                 self.missing_events += 1
-                self.get_logger().error(f"loop topic {t} silent for {self.topic_timeout_s} s at "
-                                        f"sample {v}; /clock continues without it")
+                self.get_logger().error(
+                    f"loop topic {t} silent for {self.topic_timeout_s} s at "
+                    f"sample {v}; /clock continues without it"
+                )
         live = [v for t, v in self.last_tick.items() if t not in self.missing]
         return min(live) if live else lead
 
@@ -340,26 +394,36 @@ class SimClockNode(DeclareMixin, Node):
         wall = getattr(self, "wall_s", float("nan"))
         sim = self.n_ticks * self.dt
         data = {
-            "status": self.status, "clock_mode": self.clock_mode, "ticks": self.n_ticks,
-            "sim_time_s": sim, "wall_time_s": wall,
+            "status": self.status,
+            "clock_mode": self.clock_mode,
+            "ticks": self.n_ticks,
+            "sim_time_s": sim,
+            "wall_time_s": wall,
             "real_time_factor": sim / wall if wall and math.isfinite(wall) else None,
-            "received": self.counts, "gaps": self.gaps, "last_tick": self.last_tick,
-            "clock_overruns": self.overruns, "clock_stride": self.clock_stride,
+            "received": self.counts,
+            "gaps": self.gaps,
+            "last_tick": self.last_tick,
+            "clock_overruns": self.overruns,
+            "clock_stride": self.clock_stride,
             "missing_topics": sorted(self.missing),
             "missing_topic_events": self.missing_events,
         }
         us = 1e6
         if self.period.n:
-            data["period_us"] = {"p50": self.period.percentile(50) * us,
-                                 "p99": self.period.percentile(99) * us,
-                                 "max": self.period.max * us}
+            data["period_us"] = {
+                "p50": self.period.percentile(50) * us,
+                "p99": self.period.percentile(99) * us,
+                "max": self.period.max * us,
+            }
             # the nominal period: one stride of samples in real time, as paced
             nominal = self.dt * (self.clock_stride if self.clock_mode == "realtime" else 1)
             jit = [abs(p - nominal) for p in self.period._recent]
             jit.sort()
-            data["jitter_us"] = {"p50": jit[len(jit) // 2] * us,
-                                 "p99": jit[int(0.99 * (len(jit) - 1))] * us,
-                                 "max": jit[-1] * us}
+            data["jitter_us"] = {
+                "p50": jit[len(jit) // 2] * us,
+                "p99": jit[int(0.99 * (len(jit) - 1))] * us,
+                "max": jit[-1] * us,
+            }
         Path(self.timing_path).write_text(json.dumps(data, indent=2), encoding="utf-8")
 
 

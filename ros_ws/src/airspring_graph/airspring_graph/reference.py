@@ -10,11 +10,13 @@ Usage::
     ref = simulate(cfg, n_ticks=2000)
     ref["quarter_car/state"]["ddz_b"]      # body acceleration, shape (2001,)
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from quarter_car_sim.cores import ActuatorCore, PlantCore, RoadStream
 from quarter_car_sim.models import ParameterError
 from quarter_car_sim.models.air_spring import ThermoParams
@@ -22,7 +24,7 @@ from quarter_car_sim.models.quarter_car import OUTPUT_NAMES, QuarterCarParams, S
 from quarter_car_sim.models.road import BumpSpec, SweepSpec, make_road
 from test_rig_bridge.rig import RigInputs, RigParams, TestRig
 
-from .control import Controller, ControllerKind, ControllerParams
+from suspension_controller.control import Controller, ControllerKind, ControllerParams
 
 
 @dataclass(frozen=True)
@@ -43,8 +45,9 @@ class GraphConfig:
     ideal_actuator: bool = False
     linear_geometry: bool = True
     rig: RigParams = RigParams()
-    thermo: ThermoParams = field(default_factory=lambda: ThermoParams(
-        k_fric_n_per_m=5000.0, f_fric_n=20.0))
+    thermo: ThermoParams = field(
+        default_factory=lambda: ThermoParams(k_fric_n_per_m=5000.0, f_fric_n=20.0)
+    )
 
     def control(self) -> ControllerParams:
         if self.controller_params is not None:
@@ -65,9 +68,17 @@ def simulate(cfg: GraphConfig, n_ticks: int) -> dict[str, dict[str, np.ndarray]]
     if n_ticks < 0:
         raise ParameterError("n_ticks must be >= 0")
     mode = StrutMode(cfg.mode)
-    road = RoadStream(make_road(cfg.road, seed=cfg.seed, iso_class=cfg.iso_class,
-                                speed_mps=cfg.speed_mps, bump=cfg.bump, sweep=cfg.sweep,
-                                csv_path=cfg.csv_path))
+    road = RoadStream(
+        make_road(
+            cfg.road,
+            seed=cfg.seed,
+            iso_class=cfg.iso_class,
+            speed_mps=cfg.speed_mps,
+            bump=cfg.bump,
+            sweep=cfg.sweep,
+            csv_path=cfg.csv_path,
+        )
+    )
     plant = PlantCore(cfg.quarter_car, mode)
     law = Controller(cfg.control())
     act = ActuatorCore(ideal=cfg.ideal_actuator, linear_geometry=cfg.linear_geometry)
@@ -75,10 +86,10 @@ def simulate(cfg: GraphConfig, n_ticks: int) -> dict[str, dict[str, np.ndarray]]
     n = n_ticks + 1
     out_road = np.zeros((n, 3))
     out_state = np.zeros((n, len(_STATE_KEYS)))
-    out_cmd = np.zeros((n, 3))         # u_act, u_unsat, saturated
+    out_cmd = np.zeros((n, 3))  # u_act, u_unsat, saturated
     out_act = np.zeros((n, len(_ACT_KEYS)))
     out_rigcmd = np.zeros((n, 2))
-    out_fb = np.zeros((n, 5))          # z_meas, f_meas, f_static, status, fault
+    out_fb = np.zeros((n, 5))  # z_meas, f_meas, f_static, status, fault
     # values of sample -1 (the nodes' initial values)
     road_prev = (0.0, 0.0, 0.0)
     state_prev = (0.0,) * 6
@@ -93,36 +104,62 @@ def simulate(cfg: GraphConfig, n_ticks: int) -> dict[str, dict[str, np.ndarray]]
         p_out = plant.step(road_prev[0], road_prev[1], f_in)
         c_out = law.step(np.array(state_prev + road_prev))
         a_out = act.step(u_prev)
-        r_out = rig.step(RigInputs(z_set=zset_prev, command_age_ticks=0,
-                                   delta_f_act=act_prev[0], a_l=act_prev[1],
-                                   actuator_fault=False, estop=False))
+        r_out = rig.step(
+            RigInputs(
+                z_set=zset_prev,
+                command_age_ticks=0,
+                delta_f_act=act_prev[0],
+                a_l=act_prev[1],
+                actuator_fault=False,
+                estop=False,
+            )
+        )
         y = p_out.y
         out_road[k] = road_k
         out_state[k] = y
         out_cmd[k] = (c_out.u_act, c_out.u_unsat, c_out.saturated)
         out_act[k] = [a_out[key] for key in _ACT_KEYS]
         out_rigcmd[k] = (p_out.z_set, p_out.dz_set)
-        out_fb[k] = (r_out.z_meas, r_out.f_meas, r_out.f_static, int(r_out.status),
-                     int(r_out.fault))
+        out_fb[k] = (
+            r_out.z_meas,
+            r_out.f_meas,
+            r_out.f_static,
+            int(r_out.status),
+            int(r_out.fault),
+        )
         # hand over: what was published for k is the input of k+1
         road_prev = (float(road_k[0]), float(road_k[1]), float(road_k[2]))
-        state_prev = (float(y[0]), float(y[1]), float(y[3]), float(y[4]), float(y[5]),
-                      float(y[6]))
+        state_prev = (float(y[0]), float(y[1]), float(y[3]), float(y[4]), float(y[5]), float(y[6]))
         u_prev = c_out.u_act
         act_prev = (float(a_out["delta_f_act"]), float(a_out["a_l"]))
         zset_prev = p_out.z_set
         fb_prev = r_out.f_meas - r_out.f_static
     ticks = np.arange(n)
     return {
-        "road/preview": {"tick": ticks, "z_r": out_road[:, 0], "dz_r": out_road[:, 1],
-                         "ddz_r": out_road[:, 2]},
-        "quarter_car/state": {"tick": ticks, **{k: out_state[:, i]
-                                                 for i, k in enumerate(_STATE_KEYS)}},
-        "actuator/command": {"tick": ticks, "u_act": out_cmd[:, 0], "u_unsat": out_cmd[:, 1],
-                             "saturated": out_cmd[:, 2].astype(bool)},
+        "road/preview": {
+            "tick": ticks,
+            "z_r": out_road[:, 0],
+            "dz_r": out_road[:, 1],
+            "ddz_r": out_road[:, 2],
+        },
+        "quarter_car/state": {
+            "tick": ticks,
+            **{k: out_state[:, i] for i, k in enumerate(_STATE_KEYS)},
+        },
+        "actuator/command": {
+            "tick": ticks,
+            "u_act": out_cmd[:, 0],
+            "u_unsat": out_cmd[:, 1],
+            "saturated": out_cmd[:, 2].astype(bool),
+        },
         "actuator/state": {"tick": ticks, **{k: out_act[:, i] for i, k in enumerate(_ACT_KEYS)}},
         "rig/command": {"tick": ticks, "z_set": out_rigcmd[:, 0], "dz_set": out_rigcmd[:, 1]},
-        "rig/feedback": {"tick": ticks, "z_meas": out_fb[:, 0], "f_meas": out_fb[:, 1],
-                         "f_static": out_fb[:, 2], "status": out_fb[:, 3].astype(int),
-                         "fault_code": out_fb[:, 4].astype(int)},
+        "rig/feedback": {
+            "tick": ticks,
+            "z_meas": out_fb[:, 0],
+            "f_meas": out_fb[:, 1],
+            "f_static": out_fb[:, 2],
+            "status": out_fb[:, 3].astype(int),
+            "fault_code": out_fb[:, 4].astype(int),
+        },
     }

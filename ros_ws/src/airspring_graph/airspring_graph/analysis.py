@@ -11,21 +11,26 @@ sample k,
 (see :func:`graph_matrices` for the blocks). It holds for the linear configurations: linear air
 spring, linear actuator geometry, no saturation reached.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import linalg
+
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
 from quarter_car_sim.models.actuator import HydraulicActuator
 from quarter_car_sim.models.quarter_car import OUTPUT_NAMES, QuarterCar, StrutMode
-from quarter_car_sim.models.road import (FORM_FILTER_DEN, FORM_FILTER_GAIN_M,
-                                         covariance_matched_discretization,
-                                         white_noise_filter_road_matrices)
-from scipy import linalg
+from quarter_car_sim.models.road import (
+    FORM_FILTER_DEN,
+    FORM_FILTER_GAIN_M,
+    covariance_matched_discretization,
+    white_noise_filter_road_matrices,
+)
 from test_rig_bridge.rig import butterworth_coefficients
 
-from .control import MEASUREMENTS
+from suspension_controller.control import MEASUREMENTS
 from .reference import GraphConfig
 
 #: Outputs of the analysis (metric names of metrics.json where they exist).
@@ -97,8 +102,18 @@ def graph_matrices(cfg: GraphConfig) -> GraphLTI:
     a_f = a_f / a_f[0]
     c_spring = cfg.rig.stiffness_n_per_m
 
-    sizes = [("x", 4), ("y", 9), ("i", 1), ("xc", nc), ("u", 1), ("xa", na), ("f", 1),
-             ("dl", d_ticks), ("bq", 2), ("g", 1)]
+    sizes = [
+        ("x", 4),
+        ("y", 9),
+        ("i", 1),
+        ("xc", nc),
+        ("u", 1),
+        ("xa", na),
+        ("f", 1),
+        ("dl", d_ticks),
+        ("bq", 2),
+        ("g", 1),
+    ]
     idx: dict[str, slice] = {}
     pos = 0
     for name, n in sizes:
