@@ -186,7 +186,7 @@ def model_prediction(sc: Scenario) -> dict[str, Any]:
     import dataclasses
 
     from quarter_car_sim.models import ParameterError
-    from airspring_graph.analysis import band_std as model_band
+    from airspring_graph.analysis import model_band_std as model_band
     from airspring_graph.analysis import graph_matrices, stationary_std
     from airspring_graph.reference import simulate
 

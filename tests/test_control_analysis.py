@@ -9,7 +9,7 @@ import pytest
 
 from quarter_car_sim.models import ParameterError
 from airspring_graph.analysis import (
-    band_std,
+    model_band_std,
     graph_matrices,
     response_to_noise,
     stationary_std,
@@ -130,9 +130,9 @@ def test_lyapunov_sigma_matches_long_seeded_simulation() -> None:
 def test_band_sigma_is_part_of_the_total() -> None:
     lti = graph_matrices(GraphConfig(road="stochastic", controller="passive", mode="sim"))
     total = stationary_std(lti)["ddz_b"]
-    full = band_std(lti, "ddz_b", 1e-3, 499.0, n=40_000)
+    full = model_band_std(lti, "ddz_b", 1e-3, 499.0, n=40_000)
     assert full == pytest.approx(total, rel=0.02)  # Parseval: PSD integral = variance
-    assert band_std(lti, "ddz_b", 0.1, 1.0) < total
+    assert model_band_std(lti, "ddz_b", 0.1, 1.0) < total
 
 
 def test_frf_of_passive_car_at_low_frequency_follows_the_road() -> None:

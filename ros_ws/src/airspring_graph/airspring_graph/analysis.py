@@ -247,7 +247,7 @@ def response_to_noise(lti: GraphLTI, f_hz: np.ndarray) -> np.ndarray:
     return np.einsum("fyr,fr->fy", h, fr)
 
 
-def band_std(lti: GraphLTI, output: str, f_lo: float, f_hi: float, n: int = 2000) -> float:
+def model_band_std(lti: GraphLTI, output: str, f_lo: float, f_hi: float, n: int = 2000) -> float:
     """Standard deviation of an output within ``[f_lo, f_hi]`` Hz under eq. (9)'s road:
     ``sigma^2 = int 2 |H(j 2 pi f)|^2 df`` (one-sided, unit white noise)."""
     f = np.linspace(f_lo, f_hi, n)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .analysis import band_std, graph_matrices, stationary_std
+from .analysis import graph_matrices, model_band_std, stationary_std
 from .reference import GraphConfig, simulate
 
 #: Section 6 of the paper: HiL changes relative to the passive air spring.
@@ -43,7 +43,7 @@ def model_rows(mode: str = "hil", bump_ticks: int = 3000) -> list[ModelRow]:
             ModelRow(
                 ctrl,
                 s["ddz_b"],
-                band_std(lti, "ddz_b", 0.1, 1.0),
+                model_band_std(lti, "ddz_b", 0.1, 1.0),
                 s["f_w"] / fw0,
                 s["z"],
                 s["u_act"],

@@ -476,8 +476,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.cmd == "evaluate":
             gains = _controller_gains(args.controller, args.gain)
             if args.graph:
-                from .analysis import band_std, graph_matrices, stationary_std
-                from .reference import GraphConfig
+                from airspring_graph.analysis import graph_matrices, model_band_std, stationary_std
+                from airspring_graph.reference import GraphConfig
 
                 cfg = GraphConfig(
                     road="stochastic",
@@ -490,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
                 st = stationary_std(lti)
                 out = {
                     "body_acc_std_mps2": st["ddz_b"],
-                    "body_acc_std_0p1_1hz_mps2": band_std(lti, "ddz_b", 0.1, 1.0),
+                    "body_acc_std_0p1_1hz_mps2": model_band_std(lti, "ddz_b", 0.1, 1.0),
                     "wheel_load_std_rel": st["f_w"] / cfg.quarter_car.static_wheel_load_n,
                     "compression_std_m": st["z"],
                     "actuator_force_std_n": st["delta_f_act"],

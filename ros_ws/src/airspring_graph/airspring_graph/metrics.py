@@ -1,0 +1,81 @@
+"""The metric schema: every number a run, the linear model or the design tools report.
+
+One home for the names (the keys of ``metrics.json``, the columns of a sweep's table, the
+rows of the report), their units and what they mean. Code refers to ``BODY_ACC_STD.name``
+(or the module constants below), never to the string itself.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One reported number.
+
+    Attributes
+    ----------
+    name : str
+        Key in ``metrics.json`` and column of a sweep's table.
+    unit : str
+        SI unit ("" for a ratio or a count).
+    description : str
+        What it is, with the paper's symbol.
+    """
+
+    name: str
+    unit: str
+    description: str
+
+
+# --- the paper's performance figures (section 4 and 6; Table 3, Figs. 8-10) ----------------------
+BODY_ACC_STD = Metric("body_acc_std_mps2", "m/s^2", "sigma of the body acceleration ddz_B")
+BODY_ACC_STD_0P1_1HZ = Metric(
+    "body_acc_std_0p1_1hz_mps2", "m/s^2", "sigma of ddz_B within 0.1-1 Hz (the paper's band)"
+)
+BODY_ACC_WK_RMS = Metric(
+    "body_acc_wk_rms_mps2", "m/s^2", "r.m.s. of ddz_B weighted by ISO 2631-1 W_k"
+)
+WHEEL_LOAD_STD_REL = Metric(
+    "wheel_load_std_rel", "", "sigma of the dynamic wheel load over the static one, F_W/F_W0"
+)
+COMPRESSION_STD = Metric("compression_std_m", "m", "sigma of the suspension compression z")
+ACTUATOR_FORCE_STD = Metric("actuator_force_std_n", "N", "sigma of the actuator force dF_Act")
+BODY_ACC_PEAK = Metric("body_acc_peak_mps2", "m/s^2", "peak |ddz_B| (bump)")
+WHEEL_LOAD_PEAK = Metric("wheel_load_peak_n", "N", "peak |F_W| (bump)")
+COMPRESSION_PEAK = Metric("compression_peak_m", "m", "peak |z| (bump)")
+ACTUATOR_SATURATED = Metric(
+    "actuator_saturated_fraction", "", "share of samples with the actuator at its force limit"
+)
+STATIC_WHEEL_LOAD = Metric("static_wheel_load_n", "N", "static wheel load F_W0 = (m_B + m_W) g")
+
+#: The sigma of the stochastic road, in the order of the paper's tables.
+SIGMAS: tuple[Metric, ...] = (
+    BODY_ACC_STD,
+    BODY_ACC_STD_0P1_1HZ,
+    WHEEL_LOAD_STD_REL,
+    COMPRESSION_STD,
+    ACTUATOR_FORCE_STD,
+)
+#: The peaks of the bump.
+PEAKS: tuple[Metric, ...] = (BODY_ACC_PEAK, WHEEL_LOAD_PEAK, COMPRESSION_PEAK)
+
+# --- the run's own quality --------------------------------------------------------------------
+COMPLETE = Metric("complete", "", "every sample of the window recorded, the bag intact")
+MISSING_TICKS = Metric("missing_ticks", "", "loop samples missing from the bag")
+OVERRUNS = Metric("overruns", "", "samples computed a period or more after they were due")
+WATCHDOG_EVENTS = Metric("watchdog_events", "", "watchdog events of any node")
+REAL_TIME_FACTOR = Metric("real_time_factor", "", "sim time over wall time")
+
+PERFORMANCE: tuple[Metric, ...] = (*SIGMAS, BODY_ACC_WK_RMS, *PEAKS, ACTUATOR_SATURATED)
+ALL: tuple[Metric, ...] = (
+    *PERFORMANCE,
+    STATIC_WHEEL_LOAD,
+    COMPLETE,
+    MISSING_TICKS,
+    OVERRUNS,
+    WATCHDOG_EVENTS,
+    REAL_TIME_FACTOR,
+)
+BY_NAME: dict[str, Metric] = {m.name: m for m in ALL}
