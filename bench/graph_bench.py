@@ -236,6 +236,32 @@ def _profile_rows(prof: dict) -> tuple[int, list[str]]:
     return total, rows
 
 
+def _rtf(x: dict) -> str:
+    return f"{x['timing']['real_time_factor']:.2f}"
+
+
+def _pct(n: int, d: int) -> str:
+    return f"{100.0 * n / d:.1f} %" if d else "-"
+
+
+def _release_rows(r: dict, fl: dict) -> list[str]:
+    """Release delay rows of the real-time run ``r``, the machine's floor ``fl`` first."""
+    rows = [
+        f"empty loop, right before (the machine's floor) | {fl['p50_us']:.0f} | "
+        f"{fl['p99_us']:.0f} | {fl['max_us']:.0f} | {_pct(fl['over_200us'], fl['samples'])}"
+        f" | {_pct(fl['over_1ms'], fl['samples'])}"
+    ]
+    for n, v in r["release_us"].items():
+        # a percentile in the histogram's overflow bin (50 ms or more) is reported as the max
+        p99 = "50000 or more" if v["p99"] >= 50_000 else f"{v['p99']:.0f}"
+        rows.append(
+            f"{n.strip('/')} | {v['p50']:.0f} | {p99} | {v['max']:.0f} | "
+            f"{_pct(v['ge_200us'], v['n'])} | "
+            f"{_pct(r['node_overruns'].get(n, 0), v['n'])}"
+        )
+    return rows
+
+
 def floor(seconds: float) -> dict:
     """The empty 1 kHz loop (bench/machine_latency.py) under the orchestrator's conditions."""
     from hil_tools.orchestrator import CpuLatencyRequest
@@ -326,29 +352,10 @@ def main() -> None:
     rt_total, rt_rows = _profile_rows(r["profile"])
     pub_rows = [
         f"{a['readers']} | {a['median_us']} | {b['median_us']}"
-        for a, b in zip(results["publish_halt"], results["publish_poll"])
+        for a, b in zip(results["publish_halt"], results["publish_poll"], strict=True)
     ]
-
-    def rtf(x: dict) -> str:
-        return f"{x['timing']['real_time_factor']:.2f}"
-
-    def pct(n: int, d: int) -> str:
-        return f"{100.0 * n / d:.1f} %" if d else "-"
-
     ticks = t["ticks"]
-    rel_rows = [
-        f"empty loop, right before (the machine's floor) | {fl['p50_us']:.0f} | "
-        f"{fl['p99_us']:.0f} | {fl['max_us']:.0f} | {pct(fl['over_200us'], fl['samples'])}"
-        f" | {pct(fl['over_1ms'], fl['samples'])}"
-    ]
-    for n, v in r["release_us"].items():
-        # a percentile in the histogram's overflow bin (50 ms or more) is reported as the max
-        p99 = "50000 or more" if v["p99"] >= 50_000 else f"{v['p99']:.0f}"
-        rel_rows.append(
-            f"{n.strip('/')} | {v['p50']:.0f} | {p99} | {v['max']:.0f} | "
-            f"{pct(v['ge_200us'], v['n'])} | "
-            f"{pct(r['node_overruns'].get(n, 0), v['n'])}"
-        )
+    rel_rows = _release_rows(r, fl)
     loop = r["plant_loop_latency_us"]
     c = results["realtime_catchup"]
     c_loop = c["plant_loop_latency_us"]
@@ -371,21 +378,21 @@ def main() -> None:
         "start-up | speed index [us]",
         "---|---|---|---",
         f"SCHED_FIFO, CPU latency request 0 us (the orchestrator's default; "
-        f"{f['cpu_dma_latency']}) | {rtf(f)} | {f['wall_incl_startup_s']} s | "
+        f"{f['cpu_dma_latency']}) | {_rtf(f)} | {f['wall_incl_startup_s']} s | "
         f"{f['speed_index_us']}",
         *[
-            f"the same, run again right after | {rtf(x)} | {x['wall_incl_startup_s']} s | "
+            f"the same, run again right after | {_rtf(x)} | {x['wall_incl_startup_s']} s | "
             f"{x['speed_index_us']}"
             for x in results["lockstep_repeats"]
         ],
         *[
-            f"the same without config/fastdds_profile.xml (Fast DDS's writer defaults) | {rtf(x)} "
+            f"the same without config/fastdds_profile.xml (Fast DDS's writer defaults) | {_rtf(x)} "
             f"| {x['wall_incl_startup_s']} s | {x['speed_index_us']}"
             for x in results["lockstep_no_profile"]
         ],
-        f"SCHED_FIFO, idle CPUs halt (`--cpu-idle`) | {rtf(h)} | {h['wall_incl_startup_s']} s "
+        f"SCHED_FIFO, idle CPUs halt (`--cpu-idle`) | {_rtf(h)} | {h['wall_incl_startup_s']} s "
         f"| {h['speed_index_us']}",
-        f"normal scheduling, idle CPUs halt | {rtf(p)} | {p['wall_incl_startup_s']} s | "
+        f"normal scheduling, idle CPUs halt | {_rtf(p)} | {p['wall_incl_startup_s']} s | "
         f"{p['speed_index_us']}",
         "",
         f"CPU time per sample in the first run ({f['profile']['samples']} samples measured; "
@@ -435,14 +442,14 @@ def main() -> None:
         "",
         "The same run with `catchup_ticks` = 10 on every node (a node 10 or more samples "
         'behind computes without publishing, README "Timing"): '
-        f"overruns at most {c_over} per node ({pct(c_over, ticks)}), release p99 at most "
+        f"overruns at most {c_over} per node ({_pct(c_over, ticks)}), release p99 at most "
         f"{c_rel:.0f} us, loop latency p50 / p99 / max "
         + (
             f"{c_loop['p50']:.0f} / {c_loop['p99']:.0f} / {c_loop['max']:.0f} us"
             if c_loop
             else "not reported"
         )
-        + f", and up to {c_miss} samples ({pct(c_miss, ticks)}) missing from the bag on a "
+        + f", and up to {c_miss} samples ({_pct(c_miss, ticks)}) missing from the bag on a "
         f"topic (dropped outputs per node: {c['dropped_outputs']}); the default run above "
         f"misses {max(r['missing_in_bag'].values())}.",
         "",
@@ -455,8 +462,9 @@ def main() -> None:
         "",
         "## One Fast DDS publish (bench/publish_bench.py)",
         "",
-        "Reliable, transient local, keep-last 1000, the run's Fast DDS profile, one rclpy process to N reader processes, "
-        "the publisher sleeping 0.8 ms between samples as a node does.",
+        "Reliable, transient local, keep-last 1000, the run's Fast DDS profile, one rclpy "
+        "process to N reader processes, the publisher sleeping 0.8 ms between samples as a "
+        "node does.",
         "",
         "readers | median [us], idle CPUs halt | median [us], CPU latency request 0 us",
         "---|---|---",
@@ -507,9 +515,10 @@ LIMITS = [
     "bench/codec_bench.py); /clock in strides of half the lookahead (5 deliveries per sample "
     "before); parameter services served by a thread of their own; SCHED_FIFO; a Fast DDS "
     "profile for the run's writers (config/fastdds_profile.xml: no heartbeat piggybacked on "
-    "the data, a heartbeat every 100 ms; in 4 + 4 lockstep runs of 40 s with and without it, in alternating rounds, "
-    "692-965 us of CPU per sample and 2.13-2.52x against 920-1047 us and 1.77-2.15x; the "
-    "rows above repeat it; the A/B was a script of its own, not this bench); the 0 us CPU "
+    "the data, a heartbeat every 100 ms; in 4 + 4 lockstep runs of 40 s with and without it, "
+    "in alternating rounds, 692-965 us of CPU per sample and 2.13-2.52x against 920-1047 us "
+    "and 1.77-2.15x; the rows above repeat it; the A/B was a script of its own, not this "
+    "bench); the 0 us CPU "
     "latency request (this VM's cpuidle driver, haltpoll, halts an idle vCPU and the woken "
     "thread then runs slowly: see the publish table); in real time, time-triggered nodes "
     "(/clock only every 5 samples, for the epoch), staggered release offsets (all five were "
@@ -518,7 +527,8 @@ LIMITS = [
     "sample and node).",
     "* **Tried and not kept (measured):** best-effort QoS, UDP instead of shared memory, "
     "asynchronous publishing, a history depth of 100, a shorter heartbeat period alone "
-    "(piggybacked heartbeats left on: 1.95x in two runs of the A/B above), lookahead 20, the recorder above the nodes' priority (it then woke for every "
+    "(piggybacked heartbeats left on: 1.95x in two runs of the A/B above), lookahead 20, the "
+    "recorder above the nodes' priority (it then woke for every "
     "message: 0.7x), the recorder below it (it fell behind and the writers' publish stalled "
     "for 40-60 ms), each node process pinned to one vCPU (lockstep 1.8-2.05x against "
     "1.8-2.2x unpinned, no gain).",

@@ -16,12 +16,15 @@ import statistics
 import subprocess
 import sys
 import time
+from pathlib import Path
+from typing import Any
 
+HERE = Path(__file__).resolve().parent
 SUB_S = 8.0
 
 
-def _qos():
-    from quarter_car_sim.graph_node import LOOP_QOS
+def _qos() -> Any:
+    from quarter_car_sim.runtime.qos import LOOP_QOS
 
     return LOOP_QOS
 
@@ -45,7 +48,7 @@ def reader() -> None:
             pass
 
 
-def publisher(n_readers: int, samples: int = 3000) -> dict:
+def publisher(n_readers: int, samples: int = 3000) -> dict[str, Any]:
     import rclpy
     from airspring_msgs.msg import RigCommand
     from rclpy.node import Node
@@ -105,9 +108,8 @@ def main() -> None:
                 [
                     sys.executable,
                     "-c",
-                    "import json, sys; sys.path.insert(0, %r); import publish_bench"
-                    " as b; print(json.dumps(b.publisher(%d)))"
-                    % (os.path.dirname(os.path.abspath(__file__)), n),
+                    f"import json, sys; sys.path.insert(0, {str(HERE)!r}); import publish_bench"
+                    f" as b; print(json.dumps(b.publisher({n:d})))",
                 ],
                 capture_output=True,
                 text=True,

@@ -16,13 +16,15 @@ from typing import Any
 import numpy as np
 import yaml
 
+from airspring_graph import metrics as schema
 from quarter_car_sim.cdr import LOOP_TOPICS
+from quarter_car_sim.models import SAMPLE_TIME_S
 
 from .bagio import BagData, read_topics, tick_report
 from .scenario import Scenario, from_dict
 from .signals import band_std, h1_estimate, wk_rms
 
-DT = 1e-3
+DT = SAMPLE_TIME_S
 
 
 def static_wheel_load(sc: Scenario) -> float:
@@ -94,7 +96,39 @@ def window(run: RunData) -> tuple[int, int]:
     return round(run.scenario.transient_s / DT), run.n_ticks
 
 
+def _describe(run: RunData) -> dict[str, Any]:
+    """What ran: the first keys of ``metrics.json``."""
+    sc = run.scenario
+    return {
+        "scenario": sc.name,
+        "controller": sc.controller,
+        "mode": sc.mode,
+        "road": sc.road,
+        "seed": sc.seed,
+        "clock_mode": sc.clock_mode,
+        "run_status": run.status.get("status"),
+    }
+
+
+def _overruns(run: RunData) -> int:
+    """The clock's overruns and, per node, the largest overrun count it reported."""
+    node_overruns: dict[str, int] = {}
+    for d in run.bag.diagnostics:
+        if "overruns" in d:
+            node_overruns[d["name"]] = max(node_overruns.get(d["name"], 0), int(d["overruns"]))
+    return int(run.timing.get("clock_overruns", 0) or 0) + sum(node_overruns.values())
+
+
+def _std(x: np.ndarray) -> float | None:
+    return float(np.std(x)) if x.size > 1 else None
+
+
+def _peak(x: np.ndarray) -> float | None:
+    return float(np.max(np.abs(x))) if x.size else None
+
+
 def metrics(run: RunData) -> dict[str, Any]:
+    """``metrics.json`` of a run read into memory (names: :mod:`airspring_graph.metrics`)."""
     k0, k1 = window(run)
     report = tick_report(run.bag, run.n_ticks)
     missing = sum(r["missing"] for r in report.values())
@@ -111,49 +145,32 @@ def metrics(run: RunData) -> dict[str, Any]:
     sat = win("actuator/state", "saturated")
     fw0 = static_wheel_load(run.scenario)
     expected = k1 - k0 + 1
-    complete = acc.size == expected and missing == 0 and not run.bag.truncated
-
-    def std(x: np.ndarray) -> float | None:
-        return float(np.std(x)) if x.size > 1 else None
-
-    def peak(x: np.ndarray) -> float | None:
-        return float(np.max(np.abs(x))) if x.size else None
-
-    overruns = int(run.timing.get("clock_overruns", 0) or 0)
-    node_overruns = {}
-    for d in run.bag.diagnostics:
-        if "overruns" in d:
-            node_overruns[d["name"]] = max(node_overruns.get(d["name"], 0), int(d["overruns"]))
     events = run.bag.events
     return {
-        "scenario": run.scenario.name,
-        "controller": run.scenario.controller,
-        "mode": run.scenario.mode,
-        "road": run.scenario.road,
-        "seed": run.scenario.seed,
-        "clock_mode": run.scenario.clock_mode,
-        "run_status": run.status.get("status"),
-        "bag_truncated": run.bag.truncated,
-        "complete": complete,
+        **_describe(run),
+        schema.BAG_TRUNCATED.name: run.bag.truncated,
+        schema.COMPLETE.name: acc.size == expected and missing == 0 and not run.bag.truncated,
         "window_s": [k0 * DT, k1 * DT],
-        "ticks": int(acc.size),
-        "expected_ticks": int(expected),
-        "missing_ticks": int(missing),
-        "overruns": overruns + sum(node_overruns.values()),
-        "watchdog_events": sum(1 for e in events if str(e.get("key", "")).startswith("watchdog")),
-        "events": len(events),
-        "body_acc_std_mps2": std(acc),
-        "body_acc_std_0p1_1hz_mps2": band_std(acc, DT, 0.1, 1.0) if acc.size > 1 else None,
-        "body_acc_wk_rms_mps2": wk_rms(acc, DT) if acc.size > 1 else None,
-        "wheel_load_std_rel": (float(np.std(fw)) / fw0) if fw.size > 1 else None,
-        "compression_std_m": std(z),
-        "actuator_force_std_n": std(dfa),
-        "body_acc_peak_mps2": peak(acc),
-        "wheel_load_peak_n": peak(fw),
-        "compression_peak_m": peak(z),
-        "actuator_saturated_fraction": float(np.mean(sat)) if sat.size else None,
-        "real_time_factor": run.timing.get("real_time_factor"),
-        "static_wheel_load_n": fw0,
+        schema.TICKS.name: int(acc.size),
+        schema.EXPECTED_TICKS.name: int(expected),
+        schema.MISSING_TICKS.name: int(missing),
+        schema.OVERRUNS.name: _overruns(run),
+        schema.WATCHDOG_EVENTS.name: sum(
+            1 for e in events if str(e.get("key", "")).startswith("watchdog")
+        ),
+        schema.EVENTS.name: len(events),
+        schema.BODY_ACC_STD.name: _std(acc),
+        schema.BODY_ACC_STD_0P1_1HZ.name: band_std(acc, DT, 0.1, 1.0) if acc.size > 1 else None,
+        schema.BODY_ACC_WK_RMS.name: wk_rms(acc, DT) if acc.size > 1 else None,
+        schema.WHEEL_LOAD_STD_REL.name: (float(np.std(fw)) / fw0) if fw.size > 1 else None,
+        schema.COMPRESSION_STD.name: _std(z),
+        schema.ACTUATOR_FORCE_STD.name: _std(dfa),
+        schema.BODY_ACC_PEAK.name: _peak(acc),
+        schema.WHEEL_LOAD_PEAK.name: _peak(fw),
+        schema.COMPRESSION_PEAK.name: _peak(z),
+        schema.ACTUATOR_SATURATED.name: float(np.mean(sat)) if sat.size else None,
+        schema.REAL_TIME_FACTOR.name: run.timing.get("real_time_factor"),
+        schema.STATIC_WHEEL_LOAD.name: fw0,
     }
 
 
@@ -183,12 +200,9 @@ def export_csv(run: RunData) -> Path:
 def model_prediction(sc: Scenario) -> dict[str, Any]:
     """The linear model of the same configuration: analytic sigma (Lyapunov) for the stochastic
     road, the offline reference's peaks for the bump; None where the model does not apply."""
-    import dataclasses
-
+    from airspring_graph.analysis import graph_matrices, model_band_std, stationary_std
+    from airspring_graph.reference import GraphConfig, simulate
     from quarter_car_sim.models import ParameterError
-    from airspring_graph.analysis import model_band_std as model_band
-    from airspring_graph.analysis import graph_matrices, stationary_std
-    from airspring_graph.reference import simulate
 
     from .reference import graph_config
 
@@ -199,9 +213,10 @@ def model_prediction(sc: Scenario) -> dict[str, Any]:
         out["model_note"] = f"linear model; the run used the '{cfg.rig.spring}' air spring" + (
             "" if cfg.linear_geometry else " and eqs. (5), (6)"
         )
-        cfg = dataclasses.replace(
-            cfg, rig=dataclasses.replace(cfg.rig, spring="linear"), linear_geometry=True
-        )
+        nodes = {n: dict(v) for n, v in cfg.params.items()}
+        nodes["bridge"]["spring"] = "linear"
+        nodes["actuator_valve"]["linear_geometry"] = True
+        cfg = GraphConfig(nodes=nodes, controller_params=cfg.controller_params)
     try:
         lti = graph_matrices(cfg)
     except ParameterError as exc:  # e.g. an unstable loop: reported in the output, not hidden
@@ -210,19 +225,23 @@ def model_prediction(sc: Scenario) -> dict[str, Any]:
     if sc.road == "stochastic":
         s = stationary_std(lti)
         out.update(
-            body_acc_std_mps2=s["ddz_b"],
-            body_acc_std_0p1_1hz_mps2=model_band(lti, "ddz_b", 0.1, 1.0),
-            wheel_load_std_rel=s["f_w"] / fw0,
-            compression_std_m=s["z"],
-            actuator_force_std_n=s["delta_f_act"],
+            {
+                schema.BODY_ACC_STD.name: s["ddz_b"],
+                schema.BODY_ACC_STD_0P1_1HZ.name: model_band_std(lti, "ddz_b", 0.1, 1.0),
+                schema.WHEEL_LOAD_STD_REL.name: s["f_w"] / fw0,
+                schema.COMPRESSION_STD.name: s["z"],
+                schema.ACTUATOR_FORCE_STD.name: s["delta_f_act"],
+            }
         )
     ref = simulate(cfg, sc.n_ticks)
     k0 = round(sc.transient_s / DT)
     st = ref["quarter_car/state"]
     out.update(
-        body_acc_peak_mps2=float(np.max(np.abs(st["ddz_b"][k0:]))),
-        wheel_load_peak_n=float(np.max(np.abs(st["f_w"][k0:]))),
-        compression_peak_m=float(np.max(np.abs(st["z"][k0:]))),
+        {
+            schema.BODY_ACC_PEAK.name: float(np.max(np.abs(st["ddz_b"][k0:]))),
+            schema.WHEEL_LOAD_PEAK.name: float(np.max(np.abs(st["f_w"][k0:]))),
+            schema.COMPRESSION_PEAK.name: float(np.max(np.abs(st["z"][k0:]))),
+        }
     )
     out["_reference"] = ref
     out["_lti"] = lti
@@ -319,209 +338,260 @@ def _fmt(v: Any, nd: int = 3) -> str:
     return str(v)
 
 
-def write_report(
-    out_dir: Path, runs: list[RunData], results: list[dict[str, Any]], models: list[dict[str, Any]]
-) -> Path:
-    plt = _plt()
-    from airspring_graph.analysis import form_filter_response
-    from airspring_graph.paper import PAPER_HIL
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    lines = ["# Active air spring HiL: reproduction report", ""]
-    lines += ["Runs: " + ", ".join(f"`{r.scenario.name}`" for r in runs), ""]
-    lines += [
+def _runs_table(results: list[dict[str, Any]]) -> list[str]:
+    """The report's section "Runs": status and quality of every run."""
+    lines = [
         "## Runs",
         "",
         "scenario | status | complete | ticks | missing | overruns | "
         "watchdog events | real-time factor",
         "---|---|---|---|---|---|---|---",
     ]
-    for run, m in zip(runs, results):
+    for m in results:
         lines.append(
-            f"{m['scenario']} | {m['run_status']} | {m['complete']} | {m['ticks']} | "
-            f"{m['missing_ticks']} | {m['overruns']} | {m['watchdog_events']} | "
-            f"{_fmt(m['real_time_factor'], 2)}"
+            f"{m['scenario']} | {m['run_status']} | {m[schema.COMPLETE.name]} | "
+            f"{m[schema.TICKS.name]} | {m[schema.MISSING_TICKS.name]} | "
+            f"{m[schema.OVERRUNS.name]} | {m[schema.WATCHDOG_EVENTS.name]} | "
+            f"{_fmt(m[schema.REAL_TIME_FACTOR.name], 2)}"
         )
-    # --- comparison tables
-    for road, key, label in (
-        ("stochastic", "body_acc_std_mps2", "sigma of ddz_B [m/s^2]"),
-        ("bump", "body_acc_peak_mps2", "peak |ddz_B| [m/s^2]"),
-    ):
-        group = [(r, m, mo) for r, m, mo in zip(runs, results, models) if r.scenario.road == road]
-        if not group:
+    return lines
+
+
+#: The report's comparison tables: (road, the metric compared, its label).
+_COMPARISONS = (
+    ("stochastic", schema.BODY_ACC_STD, "sigma of ddz_B [m/s^2]"),
+    ("bump", schema.BODY_ACC_PEAK, "peak |ddz_B| [m/s^2]"),
+)
+
+
+def _paper_text(controller: str, key: str) -> str:
+    """The paper's HiL change of the metric ``key`` against passive, as the report states it."""
+    from airspring_graph.paper import PAPER_HIL
+
+    if controller == "passive":
+        return "reference"
+    if controller == "preview" and key == schema.BODY_ACC_PEAK.name:
+        return "more than -50 %"
+    paper = PAPER_HIL.get(controller, {}).get(key)
+    if paper is None:
+        return "n/a"
+    return (
+        f"{paper * 100:+.0f} %"
+        if key == schema.BODY_ACC_STD.name
+        else f"about {paper * 100:+.0f} %"
+    )
+
+
+def _comparison_table(
+    road: str,
+    metric: schema.Metric,
+    label: str,
+    group: list[tuple[RunData, dict[str, Any], dict[str, Any]]],
+) -> list[str]:
+    """One comparison table: run, linear model and paper for the runs of one road."""
+    key = metric.name
+    wl, band = schema.WHEEL_LOAD_STD_REL.name, schema.BODY_ACC_STD_0P1_1HZ.name
+    by_ctrl = {r.scenario.controller: (m, mo) for r, m, mo in group}
+    base_run, base_mod = by_ctrl.get("passive", (None, None))
+    lines = [
+        "",
+        f"## {road} road: {label}",
+        "",
+        "controller | mode | this run | vs passive | linear model | vs passive | "
+        "paper HiL vs passive | wheel load sigma/F_W0 run (model) | "
+        "0.1-1 Hz sigma run (model) | W_k r.m.s. run",
+        "---|---|---|---|---|---|---|---|---|---",
+    ]
+    for r, m, mo in group:
+        c = r.scenario.controller
+        lines.append(
+            f"{c} | {r.scenario.mode} | {_fmt(m.get(key))} | "
+            f"{_rel(m.get(key), base_run.get(key) if base_run else None)} | "
+            f"{_fmt(mo.get(key))} | "
+            f"{_rel(mo.get(key), base_mod.get(key) if base_mod else None)} | "
+            f"{_paper_text(c, key)} | {_fmt(m.get(wl), 4)} ({_fmt(mo.get(wl), 4)}) | "
+            f"{_fmt(m.get(band), 4)} ({_fmt(mo.get(band), 4)}) | "
+            f"{_fmt(m.get(schema.BODY_ACC_WK_RMS.name))}"
+        )
+    return lines
+
+
+def _save(plt: Any, fig: Any, out_dir: Path, title: str, name: str) -> tuple[str, str]:
+    fig.tight_layout()
+    fig.savefig(out_dir / name, dpi=110)
+    plt.close(fig)
+    return title, name
+
+
+def _fig9_frf(
+    plt: Any, out_dir: Path, stoch: list[tuple[RunData, dict[str, Any]]]
+) -> tuple[str, str]:
+    """Fig. 9: recorded (H1) and model frequency responses from the road's white noise."""
+    from airspring_graph.analysis import form_filter_response
+
+    fig, ax = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    for r, mo in stoch:
+        est = frf(r)
+        if est is None:
             continue
-        by_ctrl = {r.scenario.controller: (m, mo) for r, m, mo in group}
-        base_run = by_ctrl.get("passive", (None, None))[0]
-        base_mod = by_ctrl.get("passive", (None, None))[1]
-        lines += [
-            "",
-            f"## {road} road: {label}",
-            "",
-            "controller | mode | this run | vs passive | linear model | vs passive | "
-            "paper HiL vs passive | wheel load sigma/F_W0 run (model) | "
-            "0.1-1 Hz sigma run (model) | W_k r.m.s. run",
-            "---|---|---|---|---|---|---|---|---|---",
-        ]
-        for r, m, mo in group:
-            c = r.scenario.controller
-            pk = "body_acc_std" if road == "stochastic" else "bump_peak"
-            paper = PAPER_HIL.get(c, {}).get(pk)
-            paper = None if paper is None else paper * 100
-            ptxt = (
-                "reference"
-                if c == "passive"
-                else (
-                    (f"{paper:+.0f} %" if pk == "body_acc_std" else f"about {paper:+.0f} %")
-                    if c != "preview" or pk != "bump_peak"
-                    else "more than -50 %"
-                )
+        f = est["f"]
+        keep = (f >= 0.5) & (f <= 20)
+        fr = form_filter_response(f[keep])[:, 0]  # n -> z_R: the road model included
+        (line,) = ax[0, 0].semilogx(
+            f[keep], np.abs(est["acc"][keep] * fr), "-", label=f"{r.scenario.controller} (run)"
+        )
+        if "_lti" in mo:
+            mf = model_frf_from_zr(mo["_lti"], f[keep])
+            ax[0, 0].semilogx(
+                f[keep],
+                np.abs(mf["acc"] * fr),
+                "--",
+                color=line.get_color(),
+                label=f"{r.scenario.controller} (model)",
             )
-            lines.append(
-                f"{c} | {r.scenario.mode} | {_fmt(m.get(key))} | "
-                f"{_rel(m.get(key), base_run.get(key) if base_run else None)} | "
-                f"{_fmt(mo.get(key))} | {_rel(mo.get(key), base_mod.get(key) if base_mod else None)} | "
-                f"{ptxt} | {_fmt(m.get('wheel_load_std_rel'), 4)} "
-                f"({_fmt(mo.get('wheel_load_std_rel'), 4)}) | "
-                f"{_fmt(m.get('body_acc_std_0p1_1hz_mps2'), 4)} "
-                f"({_fmt(mo.get('body_acc_std_0p1_1hz_mps2'), 4)}) | "
-                f"{_fmt(m.get('body_acc_wk_rms_mps2'))}"
+            ax[0, 1].semilogx(f[keep], np.abs(mf["fw"] * fr), "--", color=line.get_color())
+        ax[0, 1].semilogx(f[keep], np.abs(est["fw"][keep] * fr), "-", color=line.get_color())
+        ax[1, 0].semilogx(f[keep], est["acc_coh"][keep], color=line.get_color())
+        ax[1, 1].semilogx(f[keep], est["fw_coh"][keep], color=line.get_color())
+    ax[0, 0].set_ylabel("|ddz_B / n| [m/s^2]")
+    ax[0, 1].set_ylabel("|F_W / n| [N]")
+    ax[1, 0].set_ylabel("coherence z_R -> ddz_B")
+    ax[1, 1].set_ylabel("coherence z_R -> F_W")
+    for a in ax.flat:
+        a.grid(True, which="both", alpha=0.3)
+    ax[1, 0].set_xlabel("f [Hz]")
+    ax[1, 1].set_xlabel("f [Hz]")
+    ax[0, 0].legend(fontsize=7)
+    fig.suptitle("Frequency responses (cf. paper Fig. 9): solid recorded (H1, Welch), dashed model")
+    return _save(plt, fig, out_dir, "Frequency responses (Fig. 9)", "fig9_frf.png")
+
+
+def _fig10_bump(
+    plt: Any, out_dir: Path, bumps: list[tuple[RunData, dict[str, Any]]]
+) -> tuple[str, str]:
+    """Fig. 10: recorded and model time responses over the bump."""
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for r, mo in bumps:
+        t, z_r = _series(r, "road/preview", "z_r")
+        tk, z_b = _series(r, "quarter_car/state", "z_b")
+        _, acc = _series(r, "quarter_car/state", "ddz_b")
+        if r is bumps[0][0]:
+            ax[0].plot(t * DT, z_r * 1e3, "k")
+        (line,) = ax[1].plot(tk * DT, z_b * 1e3, label=f"{r.scenario.controller} (run)")
+        ax[2].plot(tk * DT, acc, color=line.get_color())
+        ref = mo.get("_reference")
+        if ref is not None:
+            rt = ref["quarter_car/state"]["tick"] * DT
+            ax[1].plot(
+                rt,
+                ref["quarter_car/state"]["z_b"] * 1e3,
+                "--",
+                color=line.get_color(),
+                label=f"{r.scenario.controller} (model)",
             )
-    # --- Fig. 9: frequency responses
-    stoch = [(r, mo) for r, mo in zip(runs, models) if r.scenario.road == "stochastic"]
+            ax[2].plot(rt, ref["quarter_car/state"]["ddz_b"], "--", color=line.get_color())
+    ax[0].set_ylabel("z_R [mm]")
+    ax[1].set_ylabel("z_B [mm]")
+    ax[2].set_ylabel("ddz_B [m/s^2]")
+    ax[2].set_xlabel("t [s]")
+    ax[1].legend(fontsize=7)
+    for a in ax:
+        a.grid(True, alpha=0.3)
+    fig.suptitle("Speed bump 1 m x 50 mm at 10 km/h (cf. paper Fig. 10)")
+    return _save(plt, fig, out_dir, "Time responses over the bump (Fig. 10)", "fig10_bump.png")
+
+
+def _fig8_conflict(
+    plt: Any, out_dir: Path, stoch: list[tuple[RunData, dict[str, Any], dict[str, Any]]]
+) -> tuple[str, str]:
+    """Fig. 8: runs and model in the conflict diagram, with the design model's Pareto lines."""
+    from suspension_controller.design import pareto, style_conflict_axes
+
+    acc_k, wl_k = schema.BODY_ACC_STD.name, schema.WHEEL_LOAD_STD_REL.name
+    fig, ax = plt.subplots(figsize=(6, 5))
+    for r, m, mo in stoch:
+        if m[wl_k] is None:
+            continue
+        c = r.scenario.controller
+        mk = {"passive": "o", "skyhook": "s", "preview": "^"}.get(c, "x")
+        ax.plot(
+            m[wl_k],
+            m[acc_k],
+            mk,
+            ms=9,
+            mfc="none" if c == "passive" else None,
+            label=f"{c} (run)",
+        )
+        if wl_k in mo:
+            ax.plot(mo[wl_k], mo[acc_k], mk, ms=6, color="gray", label=f"{c} (model)")
+    # Pareto lines of the design model (paper section 4), identified actuator
+    alphas = np.logspace(-1, 2.3, 6)
+    for kind, style in (("free", "k-"), ("state", "k-."), ("skyhook", "kx:")):
+        pts = pareto(kind, alphas)
+        ax.plot(
+            [p.wheel_load_std_rel for p in pts],
+            [p.body_acc_std_mps2 for p in pts],
+            style,
+            lw=1,
+            label=f"Pareto: {kind} (design model)",
+        )
+    style_conflict_axes(ax, "Conflict diagram (cf. paper Fig. 8)")
+    return _save(plt, fig, out_dir, "Conflict diagram (Fig. 8)", "fig8_conflict.png")
+
+
+def _figures(
+    out_dir: Path, runs: list[RunData], results: list[dict[str, Any]], models: list[dict[str, Any]]
+) -> list[tuple[str, str]]:
+    """The report's figures (Figs. 9, 10, 8 of the paper, those the runs have roads for), saved
+    in ``out_dir``: their (title, file name)."""
+    plt = _plt()
+    both = list(zip(runs, results, models, strict=True))
+    stoch = [(r, m, mo) for r, m, mo in both if r.scenario.road == "stochastic"]
+    bumps = [(r, mo) for r, _, mo in both if r.scenario.road == "bump"]
     figs = []
     if stoch:
-        fig, ax = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
-        for r, mo in stoch:
-            est = frf(r)
-            if est is None:
-                continue
-            f = est["f"]
-            keep = (f >= 0.5) & (f <= 20)
-            fr = form_filter_response(f[keep])[:, 0]  # n -> z_R: the road model included
-            (line,) = ax[0, 0].semilogx(
-                f[keep], np.abs(est["acc"][keep] * fr), "-", label=f"{r.scenario.controller} (run)"
-            )
-            if "_lti" in mo:
-                mf = model_frf_from_zr(mo["_lti"], f[keep])
-                ax[0, 0].semilogx(
-                    f[keep],
-                    np.abs(mf["acc"] * fr),
-                    "--",
-                    color=line.get_color(),
-                    label=f"{r.scenario.controller} (model)",
-                )
-                ax[0, 1].semilogx(f[keep], np.abs(mf["fw"] * fr), "--", color=line.get_color())
-            ax[0, 1].semilogx(f[keep], np.abs(est["fw"][keep] * fr), "-", color=line.get_color())
-            ax[1, 0].semilogx(f[keep], est["acc_coh"][keep], color=line.get_color())
-            ax[1, 1].semilogx(f[keep], est["fw_coh"][keep], color=line.get_color())
-        ax[0, 0].set_ylabel("|ddz_B / n| [m/s^2]")
-        ax[0, 1].set_ylabel("|F_W / n| [N]")
-        ax[1, 0].set_ylabel("coherence z_R -> ddz_B")
-        ax[1, 1].set_ylabel("coherence z_R -> F_W")
-        for a in ax.flat:
-            a.grid(True, which="both", alpha=0.3)
-        ax[1, 0].set_xlabel("f [Hz]")
-        ax[1, 1].set_xlabel("f [Hz]")
-        ax[0, 0].legend(fontsize=7)
-        fig.suptitle(
-            "Frequency responses (cf. paper Fig. 9): solid recorded (H1, Welch), dashed model"
-        )
-        fig.tight_layout()
-        figs.append(("Frequency responses (Fig. 9)", "fig9_frf.png"))
-        fig.savefig(out_dir / figs[-1][1], dpi=110)
-        plt.close(fig)
-    bumps = [(r, mo) for r, mo in zip(runs, models) if r.scenario.road == "bump"]
+        figs.append(_fig9_frf(plt, out_dir, [(r, mo) for r, _, mo in stoch]))
     if bumps:
-        fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-        for r, mo in bumps:
-            t, z_r = _series(r, "road/preview", "z_r")
-            tk, z_b = _series(r, "quarter_car/state", "z_b")
-            _, acc = _series(r, "quarter_car/state", "ddz_b")
-            if r is bumps[0][0]:
-                ax[0].plot(t * DT, z_r * 1e3, "k")
-            (line,) = ax[1].plot(tk * DT, z_b * 1e3, label=f"{r.scenario.controller} (run)")
-            ax[2].plot(tk * DT, acc, color=line.get_color())
-            ref = mo.get("_reference")
-            if ref is not None:
-                rt = ref["quarter_car/state"]["tick"] * DT
-                ax[1].plot(
-                    rt,
-                    ref["quarter_car/state"]["z_b"] * 1e3,
-                    "--",
-                    color=line.get_color(),
-                    label=f"{r.scenario.controller} (model)",
-                )
-                ax[2].plot(rt, ref["quarter_car/state"]["ddz_b"], "--", color=line.get_color())
-        ax[0].set_ylabel("z_R [mm]")
-        ax[1].set_ylabel("z_B [mm]")
-        ax[2].set_ylabel("ddz_B [m/s^2]")
-        ax[2].set_xlabel("t [s]")
-        ax[1].legend(fontsize=7)
-        for a in ax:
-            a.grid(True, alpha=0.3)
-        fig.suptitle("Speed bump 1 m x 50 mm at 10 km/h (cf. paper Fig. 10)")
-        fig.tight_layout()
-        figs.append(("Time responses over the bump (Fig. 10)", "fig10_bump.png"))
-        fig.savefig(out_dir / figs[-1][1], dpi=110)
-        plt.close(fig)
+        figs.append(_fig10_bump(plt, out_dir, bumps))
     if stoch:
-        fig, ax = plt.subplots(figsize=(6, 5))
-        for (r, mo), m in zip(
-            stoch, [m for r, m in zip(runs, results) if r.scenario.road == "stochastic"]
-        ):
-            if m["wheel_load_std_rel"] is None:
-                continue
-            mk = {"passive": "o", "skyhook": "s", "preview": "^"}.get(r.scenario.controller, "x")
-            ax.plot(
-                m["wheel_load_std_rel"],
-                m["body_acc_std_mps2"],
-                mk,
-                ms=9,
-                mfc="none" if r.scenario.controller == "passive" else None,
-                label=f"{r.scenario.controller} (run)",
-            )
-            if "wheel_load_std_rel" in mo:
-                ax.plot(
-                    mo["wheel_load_std_rel"],
-                    mo["body_acc_std_mps2"],
-                    mk,
-                    ms=6,
-                    color="gray",
-                    label=f"{r.scenario.controller} (model)",
-                )
-        # Pareto lines of the design model (paper section 4), identified actuator
-        from suspension_controller.design import pareto, style_conflict_axes
+        figs.append(_fig8_conflict(plt, out_dir, stoch))
+    return figs
 
-        alphas = np.logspace(-1, 2.3, 6)
-        for kind, style in (("free", "k-"), ("state", "k-."), ("skyhook", "kx:")):
-            pts = pareto(kind, alphas)
-            ax.plot(
-                [p.wheel_load_std_rel for p in pts],
-                [p.body_acc_std_mps2 for p in pts],
-                style,
-                lw=1,
-                label=f"Pareto: {kind} (design model)",
-            )
-        style_conflict_axes(ax, "Conflict diagram (cf. paper Fig. 8)")
-        fig.tight_layout()
-        figs.append(("Conflict diagram (Fig. 8)", "fig8_conflict.png"))
-        fig.savefig(out_dir / figs[-1][1], dpi=110)
-        plt.close(fig)
-    for title, name in figs:
+
+_HOW_TO_READ = [
+    "",
+    "## How to read this",
+    "",
+    "* *this run*: computed from the recorded bag over the analysis window "
+    "(stochastic road: after the 5 s transient, 20 s as in the paper; bump: whole run).",
+    "* *linear model*: the same discrete system (1 ms, hops, rig delay and filter) "
+    "analysed without simulation (Lyapunov) for sigma; the offline reference for peaks.",
+    "* *paper HiL*: section 6 of the paper, measured with the real air spring.",
+    "* The run and the model agree when the rig's spring is linear; where the paper's "
+    "measurements differ from the model, README section 'Model vs paper' says why.",
+    "",
+]
+
+
+def write_report(
+    out_dir: Path, runs: list[RunData], results: list[dict[str, Any]], models: list[dict[str, Any]]
+) -> Path:
+    """``out_dir/report.md`` (runs, comparison tables, figures) and ``out_dir/metrics.json``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lines = ["# Active air spring HiL: reproduction report", ""]
+    lines += ["Runs: " + ", ".join(f"`{r.scenario.name}`" for r in runs), ""]
+    lines += _runs_table(results)
+    for road, metric, label in _COMPARISONS:
+        group = [
+            (r, m, mo)
+            for r, m, mo in zip(runs, results, models, strict=True)
+            if r.scenario.road == road
+        ]
+        if group:
+            lines += _comparison_table(road, metric, label, group)
+    for title, name in _figures(out_dir, runs, results, models):
         lines += ["", f"## {title}", "", f"![{title}]({name})"]
-    lines += [
-        "",
-        "## How to read this",
-        "",
-        "* *this run*: computed from the recorded bag over the analysis window "
-        "(stochastic road: after the 5 s transient, 20 s as in the paper; bump: whole run).",
-        "* *linear model*: the same discrete system (1 ms, hops, rig delay and filter) "
-        "analysed without simulation (Lyapunov) for sigma; the offline reference for peaks.",
-        "* *paper HiL*: section 6 of the paper, measured with the real air spring.",
-        "* The run and the model agree when the rig's spring is linear; where the paper's "
-        "measurements differ from the model, README section 'Model vs paper' says why.",
-        "",
-    ]
+    lines += _HOW_TO_READ
     path = out_dir / "report.md"
     path.write_text("\n".join(lines), encoding="utf-8")
     (out_dir / "metrics.json").write_text(json.dumps(results, indent=2), encoding="utf-8")
@@ -562,22 +632,18 @@ def _analyze_streaming(path: Path) -> dict[str, Any]:
     fw0 = static_wheel_load(run.scenario)
     s = stream_metrics(path / "bag", run.n_ticks, k0, fw0)
     m = {
-        "scenario": run.scenario.name,
-        "controller": run.scenario.controller,
-        "mode": run.scenario.mode,
-        "road": run.scenario.road,
-        "seed": run.scenario.seed,
-        "clock_mode": run.scenario.clock_mode,
-        "run_status": run.status.get("status"),
-        "bag_truncated": False,
+        **_describe(run),
+        schema.BAG_TRUNCATED.name: False,
         "window_s": [k0 * DT, k1 * DT],
         "streamed": True,
-        "overruns": int(run.timing.get("clock_overruns", 0) or 0),
-        "real_time_factor": run.timing.get("real_time_factor"),
-        "static_wheel_load_n": fw0,
+        schema.OVERRUNS.name: int(run.timing.get("clock_overruns", 0) or 0),
+        schema.REAL_TIME_FACTOR.name: run.timing.get("real_time_factor"),
+        schema.STATIC_WHEEL_LOAD.name: fw0,
         **s,
     }
-    m["complete"] = s["missing_ticks"] == 0 and s["ticks"] == s["expected_ticks"]
+    m[schema.COMPLETE.name] = (
+        s[schema.MISSING_TICKS.name] == 0 and s[schema.TICKS.name] == s[schema.EXPECTED_TICKS.name]
+    )
     (path / "metrics.json").write_text(json.dumps(m, indent=2), encoding="utf-8")
     return m
 
@@ -599,11 +665,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"analyze_bag: error: {exc}", file=sys.stderr)
         return 2
     for m in results:
-        flag = "" if m["complete"] else "  [INCOMPLETE: see missing_ticks / bag_truncated]"
+        flag = (
+            ""
+            if m[schema.COMPLETE.name]
+            else f"  [INCOMPLETE: see {schema.MISSING_TICKS.name} / {schema.BAG_TRUNCATED.name}]"
+        )
         print(
-            f"{m['scenario']}: sigma ddz_B {_fmt(m['body_acc_std_mps2'])} m/s^2, peak "
-            f"{_fmt(m['body_acc_peak_mps2'])} m/s^2, sigma F_W/F_W0 "
-            f"{_fmt(m['wheel_load_std_rel'], 4)}{flag}"
+            f"{m['scenario']}: sigma ddz_B {_fmt(m[schema.BODY_ACC_STD.name])} m/s^2, peak "
+            f"{_fmt(m[schema.BODY_ACC_PEAK.name])} m/s^2, sigma F_W/F_W0 "
+            f"{_fmt(m[schema.WHEEL_LOAD_STD_REL.name], 4)}{flag}"
         )
     if args.report:
         print(f"report: {args.report / 'report.md'}")

@@ -8,6 +8,7 @@ from the MCAP records up to the last complete one (:func:`read_mcap_stream`) and
 
 from __future__ import annotations
 
+import functools
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -16,12 +17,12 @@ from typing import Any
 
 import numpy as np
 
+from quarter_car_sim.cdr import LOOP_TOPICS, LoopCodec, airspring_types
+
 
 def typestore() -> Any:
     """A Jazzy typestore with the airspring_msgs definitions registered from the .msg files."""
     from rosbags.typesys import Stores, get_typestore
-
-    from quarter_car_sim.cdr import airspring_types
 
     ts = get_typestore(Stores.ROS2_JAZZY)
     ts.register(airspring_types())
@@ -39,41 +40,40 @@ class BagData:
     msgtypes: dict[str, str] = field(default_factory=dict)
 
 
-_SCALAR_FIELDS: dict[str, tuple[str, ...]] = {
-    "airspring_msgs/msg/RoadPreview": ("tick", "z_r", "dz_r", "ddz_r"),
-    "airspring_msgs/msg/QuarterCarState": (
-        "tick",
-        "z_b",
-        "dz_b",
-        "ddz_b",
-        "z_w",
-        "dz_w",
-        "z",
-        "dz",
-        "f_w",
-        "f_strut",
-    ),
-    "airspring_msgs/msg/ActuatorCommand": ("tick", "u_act", "u_unsat", "saturated", "status"),
-    "airspring_msgs/msg/ActuatorState": (
-        "tick",
-        "delta_f_act",
-        "y_act",
-        "r_p1",
-        "r_p2",
-        "a_l",
-        "saturated",
-        "status",
-    ),
-    "airspring_msgs/msg/RigCommand": ("tick", "z_set", "dz_set"),
-    "airspring_msgs/msg/RigFeedback": (
-        "tick",
-        "z_meas",
-        "f_meas",
-        "f_static",
-        "status",
-        "fault_code",
-    ),
-}
+#: ROS .msg base types that rosidl (and so :class:`~quarter_car_sim.cdr.LoopCodec`) spells
+#: otherwise; the other base types have the same name in both
+_ROSIDL_NAMES = {"float64": "double", "float32": "float", "bool": "boolean", "byte": "octet"}
+
+
+def _rosidl_type(node: tuple[Any, Any]) -> str:
+    """A rosbags field type (parsed .msg text) as ``get_fields_and_field_types`` spells it."""
+    from rosbags.interfaces import Nodetype
+
+    kind, arg = node
+    if kind == Nodetype.BASE and not arg[1]:
+        return _ROSIDL_NAMES.get(arg[0], str(arg[0]))
+    if kind == Nodetype.NAME:
+        return str(arg).replace("/msg/", "/")
+    if kind == Nodetype.SEQUENCE and not arg[1]:
+        return f"sequence<{_rosidl_type(arg[0])}>"
+    return f"{kind.name.lower()} {arg}"  # arrays, bounded types: LoopCodec rejects them
+
+
+@functools.cache
+def loop_codecs() -> dict[str, LoopCodec]:
+    """topic -> :class:`~quarter_car_sim.cdr.LoopCodec` of every loop topic, from the installed
+    .msg files (no rclpy: the codec is given a stand-in for the message class)."""
+    defs = airspring_types()
+    codecs = {}
+    for topic, msgtype in LOOP_TOPICS:
+        fields = {name: _rosidl_type(node) for name, node in defs[msgtype][1]}
+        stand_in = type(
+            msgtype.rsplit("/", 1)[-1],
+            (),
+            {"get_fields_and_field_types": staticmethod(lambda f=fields: dict(f))},
+        )
+        codecs[topic] = LoopCodec(stand_in)
+    return codecs
 
 
 def _mcap_file(path: Path) -> Path:
@@ -110,35 +110,25 @@ def read_mcap_stream(path: Path) -> Iterator[tuple[str, str, int, bytes]]:
 
 
 def read_topics(path: str | Path) -> BagData:
-    """All loop topics as column arrays keyed by field name, plus events and diagnostics."""
+    """All loop topics as column arrays keyed by field name (the tick and the scalar fields of
+    the .msg file), plus events and diagnostics."""
     path = Path(path)
     if (path / "bag").is_dir():
         path = path / "bag"
     ts = typestore()
     truncated = not (path / "metadata.yaml").is_file() if path.is_dir() else False
+    codecs = {msgtype: loop_codecs()[topic] for topic, msgtype in LOOP_TOPICS}
     rows: dict[str, list[tuple[Any, ...]]] = {}
     data = BagData(path=path, truncated=truncated)
 
     def handle(topic: str, msgtype: str, raw: bytes) -> None:
         data.counts[topic] = data.counts.get(topic, 0) + 1
         data.msgtypes[topic] = msgtype
-        fields = _SCALAR_FIELDS.get(msgtype)
-        if fields is not None:
-            msg = ts.deserialize_cdr(raw, msgtype)
-            rows.setdefault(topic, []).append(tuple(getattr(msg, f) for f in fields))
+        codec = codecs.get(msgtype)
+        if codec is not None:
+            rows.setdefault(topic, []).append(codec.decode(raw)[: 1 + len(codec.scalars)])
         elif msgtype == "diagnostic_msgs/msg/DiagnosticStatus":
-            msg = ts.deserialize_cdr(raw, msgtype)
-            data.events.append(
-                {
-                    "level": int.from_bytes(bytes(msg.level), "little")
-                    if isinstance(msg.level, (bytes, bytearray))
-                    else int(msg.level),
-                    "name": msg.name,
-                    "message": msg.message,
-                    "key": msg.hardware_id,
-                    **{kv.key: kv.value for kv in msg.values},
-                }
-            )
+            data.events.append(_event(ts.deserialize_cdr(raw, msgtype)))
         elif msgtype == "diagnostic_msgs/msg/DiagnosticArray":
             msg = ts.deserialize_cdr(raw, msgtype)
             for st in msg.status:
@@ -154,10 +144,23 @@ def read_topics(path: str | Path) -> BagData:
             for conn, _t, raw in reader.messages():
                 handle(conn.topic.lstrip("/"), conn.msgtype, raw)
     for topic, r in rows.items():
-        fields = _SCALAR_FIELDS[data.msgtypes[topic]]
-        cols = list(zip(*r))
-        data.topics[topic] = {f: np.asarray(c) for f, c in zip(fields, cols)}
+        fields = ("tick", *codecs[data.msgtypes[topic]].scalars)
+        cols = list(zip(*r, strict=True))
+        data.topics[topic] = {f: np.asarray(c) for f, c in zip(fields, cols, strict=True)}
     return data
+
+
+def _event(msg: Any) -> dict[str, Any]:
+    """A ``diagnostic_msgs/DiagnosticStatus`` event as a dict (its key values included)."""
+    return {
+        "level": int.from_bytes(bytes(msg.level), "little")
+        if isinstance(msg.level, (bytes, bytearray))
+        else int(msg.level),
+        "name": msg.name,
+        "message": msg.message,
+        "key": msg.hardware_id,
+        **{kv.key: kv.value for kv in msg.values},
+    }
 
 
 def tick_report(data: BagData, expected_ticks: int | None = None) -> dict[str, Any]:

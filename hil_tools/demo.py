@@ -12,7 +12,7 @@ from .orchestrator import Run, RunError
 from .scenario import CONTROLLERS, ROADS, ScenarioError, apply_overrides, named
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="demo", description=__doc__)
     ap.add_argument(
         "--out",
@@ -37,13 +37,21 @@ def main(argv: list[str] | None = None) -> int:
         metavar="KEY=VALUE",
         help="override for every scenario (see run_scenario)",
     )
-    args = ap.parse_args(argv)
-    out: Path = args.out
-    if out is None:
-        root = Path(__file__).resolve().parents[1] / "runs"
-        out = root / "demo"
-        if out.exists() and any(out.iterdir()):  # an earlier demo: keep it, use a new one
-            out = root / time.strftime("demo-%Y%m%d-%H%M%S")
+    return ap
+
+
+def _default_out() -> Path:
+    """runs/demo in the repository, or runs/demo-<time> when an earlier demo is there."""
+    root = Path(__file__).resolve().parents[1] / "runs"
+    out = root / "demo"
+    if out.exists() and any(out.iterdir()):  # an earlier demo: keep it, use a new one
+        out = root / time.strftime("demo-%Y%m%d-%H%M%S")
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    out: Path = _default_out() if args.out is None else args.out
     if out.exists() and any(out.iterdir()):
         print(
             f"demo: error: {out} exists and is not empty; choose another --out "

@@ -29,28 +29,15 @@ from typing import Any
 
 import yaml
 
-NODES: dict[str, tuple[str, str]] = {
-    "road_preview": ("quarter_car_sim", "road_preview"),
-    "plant": ("quarter_car_sim", "plant"),
-    "actuator_valve": ("quarter_car_sim", "actuator_valve"),
-    "controller": ("suspension_controller", "controller"),
-    "bridge": ("test_rig_bridge", "bridge"),
-}
-#: Real time: each node's release offset within the 1 ms period (``release_offset_us``), so that
-#: the five do not queue for the two cores at one instant; the recorder (sim_clock) wakes at
-#: offset 0. In this order the smallest slack of a hop (the time between a sample's release and
-#: the release of the sample that uses it, less its compute time) is plant -> controller:
-#: 1000 + 250 - 700 = 550 us; every other hop has 850 us or more.
-RELEASE_OFFSETS_US: dict[str, float] = {
-    "road_preview": 100.0,
-    "controller": 250.0,
-    "actuator_valve": 400.0,
-    "bridge": 550.0,
-    "plant": 700.0,
-}
+from airspring_graph import spec as graph_spec
+from quarter_car_sim import wiring
+from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
+
+#: node name -> (package, executable), from the wiring
+NODES: dict[str, tuple[str, str]] = {n.name: (n.package, n.executable) for n in wiring.NODES}
 ROADS = ("stochastic", "bump")
 CONTROLLERS = ("passive", "skyhook", "preview")
-MODES = ("sim", "hil")
+MODES = wiring.MODES
 TOP_KEYS = {
     "name",
     "description",
@@ -80,7 +67,7 @@ class Scenario:
 
     @property
     def n_ticks(self) -> int:
-        return round(self.duration_s / 1e-3)
+        return round(self.duration_s / SAMPLE_TIME_S)
 
     def node_parameters(self, node: str) -> dict[str, Any]:
         """The node's parameters with what the orchestrator sets for every node."""
@@ -92,7 +79,7 @@ class Scenario:
         if node == "road_preview":
             params.setdefault("seed", self.seed)
         if self.clock_mode == "realtime":
-            params.setdefault("release_offset_us", RELEASE_OFFSETS_US[node])
+            params.setdefault("release_offset_us", wiring.node(node).release_offset_us)
         return params
 
     def to_dict(self) -> dict[str, Any]:
@@ -140,15 +127,7 @@ def named(name: str) -> Scenario:
         duration, transient = 25.0, 5.0
     else:
         desc = "cosine speed bump 1 m long, 50 mm high, at 10 km/h, reached at t = 0.5 s"
-        nodes = {
-            "road_preview": {
-                "road": "bump",
-                "bump_length_m": 1.0,
-                "bump_height_m": 0.05,
-                "bump_speed_mps": 10 / 3.6,
-                "bump_start_s": 0.5,
-            }
-        }
+        nodes = {"road_preview": {"road": "bump"}}  # the bump of the road table's defaults
         duration, transient = 3.0, 0.0
     nodes["controller"] = {"controller": ctrl}
     nodes.update({"plant": {}, "actuator_valve": {}, "bridge": {}})
@@ -220,7 +199,7 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
                 raise ScenarioError(
                     f"{source}: field 'nodes.{node}.{pname}' has an unsupported value {value!r}"
                 )
-            if pname in ("clock_mode", "end_tick") or (node == "plant" and pname == "mode"):
+            if pname in graph_spec.ORCHESTRATED[node]:
                 raise ScenarioError(
                     f"{source}: field 'nodes.{node}.{pname}' is set by the "
                     "scenario's top-level fields; set it there"
@@ -235,16 +214,27 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
     name = data["name"]
     if not isinstance(name, str) or not name:
         raise ScenarioError(f"{source}: field 'name' must be a non-empty string")
-    return Scenario(
+    sc = Scenario(
         name=name,
         duration_s=duration,
-        clock_mode=choice("clock_mode", "lockstep", ("lockstep", "realtime")),
+        clock_mode=choice("clock_mode", "lockstep", wiring.CLOCK_MODES),
         mode=choice("mode", "hil", MODES),
         seed=seed,
         transient_s=transient,
         description=str(data.get("description", "")),
         nodes={k: dict(v or {}) for k, v in nodes.items()},
     )
+    validate(sc, source)
+    return sc
+
+
+def validate(sc: Scenario, source: str) -> None:
+    """Every node's parameters checked against its table (name, type, range) before a run."""
+    for node in NODES:
+        try:
+            graph_spec.resolve(node, sc.node_parameters(node))
+        except ParameterError as exc:
+            raise ScenarioError(f"{source}: nodes.{exc}") from None
 
 
 def load(spec: str) -> Scenario:

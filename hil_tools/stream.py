@@ -1,47 +1,34 @@
 """Metrics of long bags in one streaming pass with bounded memory.
 
 A one-hour run is 21.6 million loop messages; :func:`read_topics` would hold them all. Here
-every message is decoded from its CDR bytes at fixed offsets (the loop messages are flat:
-header, tick, float64 fields), accumulated into running sums (Welford) and peaks, a tick
-bitmap per topic (1 byte per sample) for missing and duplicated samples, and Welch-averaged
-spectra (Hann, 65 536 samples, 50 % overlap) for the band-limited sigma and the W_k r.m.s.
-Memory is the bitmaps plus a few segments, whatever the length of the bag.
+every message is decoded straight from its CDR bytes (the :class:`~quarter_car_sim.cdr.LoopCodec`
+of its .msg file; only the tick of the topics no metric reads), accumulated into running sums
+(Welford) and peaks, a tick bitmap per topic (1 byte per sample) for missing and duplicated
+samples, and Welch-averaged spectra (Hann, :data:`SEGMENT` samples, 50 % overlap) for the
+band-limited sigma and the W_k r.m.s. Memory is the bitmaps plus a few segments, whatever the
+length of the bag.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from quarter_car_sim.cdr import tick_offset
+from airspring_graph import metrics
+from quarter_car_sim.cdr import LOOP_TOPICS, header_tick
+from quarter_car_sim.models import SAMPLE_TIME_S
 
+from .bagio import loop_codecs
 from .signals import wk_response
 
-DT = 1e-3
+DT = SAMPLE_TIME_S
 SEGMENT = 65_536
-
-#: (topic) -> names of the float64 fields that follow the tick, in message order
-FLOATS = {
-    "road/preview": ("z_r", "dz_r", "ddz_r"),
-    "quarter_car/state": ("z_b", "dz_b", "ddz_b", "z_w", "dz_w", "z", "dz", "f_w", "f_strut"),
-    "actuator/command": ("u_act", "u_unsat"),
-    "actuator/state": ("delta_f_act", "y_act", "r_p1", "r_p2", "a_l"),
-    "rig/command": ("z_set", "dz_set"),
-    "rig/feedback": ("z_meas", "f_meas", "f_static"),
-}
-
-
-def decode(buf: bytes | memoryview, n_floats: int) -> tuple[int, tuple[float, ...], int]:
-    """``(tick, floats, offset_after)`` of a flat airspring message (XCDR1)."""
-    order, off = tick_offset(buf)
-    (tick,) = struct.unpack_from(order + "Q", buf, off)
-    vals = struct.unpack_from(order + f"{n_floats}d", buf, off + 8)
-    return int(tick), vals, off + 8 + 8 * n_floats
+#: the loop topics, in the order of the loop
+TOPICS = tuple(t for t, _ in LOOP_TOPICS)
 
 
 class Running:
@@ -102,28 +89,71 @@ def _messages(bag: Path) -> Iterator[tuple[str, bytes]]:
 
     if (bag / "metadata.yaml").is_file():
         with Reader(bag) as reader:
-            conns = [c for c in reader.connections if c.topic.lstrip("/") in FLOATS]
+            conns = [c for c in reader.connections if c.topic.lstrip("/") in TOPICS]
             for conn, _t, raw in reader.messages(connections=conns):
                 yield conn.topic.lstrip("/"), raw
     else:
         for topic, _m, _t, raw in read_mcap_stream(_mcap_file(bag)):
             t = topic.lstrip("/")
-            if t in FLOATS:
+            if t in TOPICS:
                 yield t, raw
+
+
+class _Accumulators:
+    """The running statistics of the window: what :func:`stream_metrics` reports."""
+
+    def __init__(self) -> None:
+        self.acc, self.fw, self.z, self.dfa = Running(), Running(), Running(), Running()
+        self.sat = 0
+        self.psd = WelchPSD()
+
+    def spectral(self) -> tuple[float | None, float | None]:
+        """(sigma of ddz_B within 0.1-1 Hz, W_k r.m.s.) from the Welch PSD."""
+        spec = self.psd.psd()
+        if spec is None:
+            return None, None
+        f, p = spec
+        df = f[1] - f[0]
+        sel = (f >= 0.1) & (f <= 1.0)
+        w = np.zeros_like(f)
+        w[1:] = np.abs(wk_response(f[1:])) ** 2
+        return float(math.sqrt(np.sum(p[sel]) * df)), float(math.sqrt(np.sum(p * w) * df))
+
+    def result(self, f_w0: float) -> dict[str, Any]:
+        band, wk = self.spectral()
+        acc, fw, z, dfa = self.acc, self.fw, self.z, self.dfa
+        return {
+            metrics.BODY_ACC_STD.name: acc.std,
+            metrics.BODY_ACC_STD_0P1_1HZ.name: band,
+            metrics.BODY_ACC_WK_RMS.name: wk,
+            metrics.WHEEL_LOAD_STD_REL.name: fw.std / f_w0 if fw.std is not None else None,
+            metrics.COMPRESSION_STD.name: z.std,
+            metrics.ACTUATOR_FORCE_STD.name: dfa.std,
+            metrics.BODY_ACC_PEAK.name: acc.peak if acc.n else None,
+            metrics.WHEEL_LOAD_PEAK.name: fw.peak if fw.n else None,
+            metrics.COMPRESSION_PEAK.name: z.peak if z.n else None,
+            metrics.ACTUATOR_SATURATED.name: self.sat / dfa.n if dfa.n else None,
+            metrics.PSD_SEGMENTS.name: self.psd.count,
+        }
 
 
 def stream_metrics(bag: str | Path, n_ticks: int, k0: int, f_w0: float) -> dict[str, Any]:
     """The metrics of :func:`hil_tools.analysis.metrics` in one pass (see module doc)."""
-    bag = Path(bag)
-    seen = {t: np.zeros(n_ticks + 1, dtype=np.uint8) for t in FLOATS}
-    beyond = {t: 0 for t in FLOATS}
-    acc, fw, z, dfa = Running(), Running(), Running(), Running()
-    sat = 0
-    n_act = 0
-    psd = WelchPSD()
-    qi = {n: i for i, n in enumerate(FLOATS["quarter_car/state"])}
-    for topic, raw in _messages(bag):
-        tick, vals, end = decode(raw, len(FLOATS[topic]))
+    seen = {t: np.zeros(n_ticks + 1, dtype=np.uint8) for t in TOPICS}
+    beyond = dict.fromkeys(TOPICS, 0)
+    st = _Accumulators()
+    codecs = loop_codecs()
+    decode_state = codecs["quarter_car/state"].decode
+    decode_act = codecs["actuator/state"].decode
+    for topic, raw in _messages(Path(bag)):
+        if topic == "quarter_car/state":
+            vals = decode_state(raw)
+            tick = vals.tick
+        elif topic == "actuator/state":
+            vals = decode_act(raw)
+            tick = vals.tick
+        else:
+            tick = header_tick(raw)
         if tick > n_ticks:
             beyond[topic] += 1
             continue
@@ -132,43 +162,22 @@ def stream_metrics(bag: str | Path, n_ticks: int, k0: int, f_w0: float) -> dict[
         if tick < k0:
             continue
         if topic == "quarter_car/state":
-            a = vals[qi["ddz_b"]]
-            acc.add(a)
-            psd.add(a)
-            fw.add(vals[qi["f_w"]])
-            z.add(vals[qi["z"]])
+            st.acc.add(vals.ddz_b)
+            st.psd.add(vals.ddz_b)
+            st.fw.add(vals.f_w)
+            st.z.add(vals.z)
         elif topic == "actuator/state":
-            dfa.add(vals[0])
-            n_act += 1
-            sat += raw[end] != 0
+            st.dfa.add(vals.delta_f_act)
+            st.sat += vals.saturated
     missing = {t: int(np.sum(s[: n_ticks + 1] == 0)) for t, s in seen.items()}
     dups = {t: int(np.sum(np.clip(s.astype(int) - 1, 0, None))) for t, s in seen.items()}
-    spec = psd.psd()
-    band = wk = None
-    if spec is not None:
-        f, p = spec
-        df = f[1] - f[0]
-        sel = (f >= 0.1) & (f <= 1.0)
-        band = float(math.sqrt(np.sum(p[sel]) * df))
-        w = np.zeros_like(f)
-        w[1:] = np.abs(wk_response(f[1:])) ** 2
-        wk = float(math.sqrt(np.sum(p * w) * df))
+    m = st.result(f_w0)
     return {
-        "ticks": acc.n,
-        "expected_ticks": n_ticks - k0 + 1,
-        "missing_ticks": sum(missing.values()),
+        metrics.TICKS.name: st.acc.n,
+        metrics.EXPECTED_TICKS.name: n_ticks - k0 + 1,
+        metrics.MISSING_TICKS.name: sum(missing.values()),
         "missing_by_topic": missing,
-        "duplicate_ticks": sum(dups.values()),
-        "samples_beyond_end": sum(beyond.values()),
-        "body_acc_std_mps2": acc.std,
-        "body_acc_std_0p1_1hz_mps2": band,
-        "body_acc_wk_rms_mps2": wk,
-        "wheel_load_std_rel": fw.std / f_w0 if fw.std is not None else None,
-        "compression_std_m": z.std,
-        "actuator_force_std_n": dfa.std,
-        "body_acc_peak_mps2": acc.peak if acc.n else None,
-        "wheel_load_peak_n": fw.peak if fw.n else None,
-        "compression_peak_m": z.peak if z.n else None,
-        "actuator_saturated_fraction": sat / n_act if n_act else None,
-        "psd_segments": psd.count,
+        metrics.DUPLICATE_TICKS.name: sum(dups.values()),
+        metrics.SAMPLES_BEYOND_END.name: sum(beyond.values()),
+        **m,
     }

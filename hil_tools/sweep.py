@@ -27,21 +27,27 @@ from typing import Any
 
 import yaml
 
+from airspring_graph import metrics
+
 from .analysis import analyze
 from .orchestrator import Run, RunError
 from .scenario import ScenarioError, apply_overrides, load
 
-COLUMNS = (
-    "body_acc_std_mps2",
-    "body_acc_std_0p1_1hz_mps2",
-    "body_acc_wk_rms_mps2",
-    "wheel_load_std_rel",
-    "compression_std_m",
-    "actuator_force_std_n",
-    "body_acc_peak_mps2",
-    "missing_ticks",
-    "overruns",
-    "complete",
+#: The metrics of the results table, after run, overrides and status.
+COLUMNS = tuple(
+    m.name
+    for m in (
+        metrics.BODY_ACC_STD,
+        metrics.BODY_ACC_STD_0P1_1HZ,
+        metrics.BODY_ACC_WK_RMS,
+        metrics.WHEEL_LOAD_STD_REL,
+        metrics.COMPRESSION_STD,
+        metrics.ACTUATOR_FORCE_STD,
+        metrics.BODY_ACC_PEAK,
+        metrics.MISSING_TICKS,
+        metrics.OVERRUNS,
+        metrics.COMPLETE,
+    )
 )
 
 
@@ -62,13 +68,46 @@ def combinations(spec: dict[str, Any]) -> list[list[str]]:
             if not isinstance(grid[k], list) or not grid[k]:
                 raise ScenarioError(f"sweep: grid.{k} must be a non-empty list")
         return [
-            [f"{k}={v}" for k, v in zip(keys, vals)]
+            [f"{k}={v}" for k, v in zip(keys, vals, strict=True)]
             for vals in itertools.product(*(grid[k] for k in keys))
         ]
     items = spec["list"]
     if not isinstance(items, list) or not all(isinstance(i, list) for i in items):
         raise ScenarioError("sweep: 'list' must be a list of lists of key=value overrides")
     return [[str(x) for x in i] for i in items]
+
+
+def _scenarios(sweep: Path, out: Path) -> list[tuple[Any, list[str]]]:
+    """The sweep's scenarios with their overrides; checks that ``out`` is free."""
+    spec = yaml.safe_load(sweep.read_text())
+    if not isinstance(spec, dict):
+        raise ScenarioError("sweep: the file must be a mapping")
+    combos = combinations(spec)
+    base = apply_overrides(load(str(spec["base"])), [str(s) for s in spec.get("set", [])])
+    scenarios = []
+    for i, combo in enumerate(combos):
+        sc = apply_overrides(base, combo)
+        sc.name = f"{base.name}--{i:03d}"
+        scenarios.append((sc, combo))
+    if out.exists() and any(out.iterdir()):
+        raise RunError(f"{out} exists and is not empty (nothing was overwritten)")
+    return scenarios
+
+
+def _write_tables(out: Path, rows: list[dict[str, Any]]) -> None:
+    """``out/results.csv`` and ``out/results.md``: one row per run."""
+    with open(out / "results.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    md = ["| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
+    for r in rows:
+        md.append(
+            "| "
+            + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in r.values())
+            + " |"
+        )
+    (out / "results.md").write_text("\n".join(md) + "\n")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -79,23 +118,12 @@ def main(argv: list[str] | None = None) -> int:
         "--jobs",
         type=int,
         default=max(1, (os.cpu_count() or 2) // 2),
-        help="graphs at once (default: one per two cores; each graph is six "
-        "processes that keep about two cores busy)",
+        help="graphs at once (default: one per two cores; each graph is six processes, "
+        "their CPU load: bench/RESULTS.md)",
     )
     args = ap.parse_args(argv)
     try:
-        spec = yaml.safe_load(args.sweep.read_text())
-        if not isinstance(spec, dict):
-            raise ScenarioError("sweep: the file must be a mapping")
-        combos = combinations(spec)
-        base = apply_overrides(load(str(spec["base"])), [str(s) for s in spec.get("set", [])])
-        scenarios = []
-        for i, combo in enumerate(combos):
-            sc = apply_overrides(base, combo)
-            sc.name = f"{base.name}--{i:03d}"
-            scenarios.append((sc, combo))
-        if args.out.exists() and any(args.out.iterdir()):
-            raise RunError(f"{args.out} exists and is not empty (nothing was overwritten)")
+        scenarios = _scenarios(args.sweep, args.out)
     except (ScenarioError, RunError, OSError, yaml.YAMLError) as exc:
         print(f"run_sweep: error: {exc}", file=sys.stderr)
         return 2
@@ -119,18 +147,7 @@ def main(argv: list[str] | None = None) -> int:
             }
         )
         print(f"run_sweep: {sc.name} [{' '.join(combo)}]: {res.status}")
-    with open(args.out / "results.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    md = ["| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
-    for r in rows:
-        md.append(
-            "| "
-            + " | ".join(f"{v:.4g}" if isinstance(v, float) else str(v) for v in r.values())
-            + " |"
-        )
-    (args.out / "results.md").write_text("\n".join(md) + "\n")
+    _write_tables(args.out, rows)
     print(f"run_sweep: {len(rows)} runs -> {args.out / 'results.md'}")
     return 0 if all(r["status"] == "completed" for r in rows) else 1
 

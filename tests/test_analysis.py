@@ -9,9 +9,12 @@ import numpy as np
 import pytest
 import yaml
 
-from hil_tools.analysis import frf, load_run, metrics
+from airspring_graph import metrics
+from hil_tools.analysis import frf, load_run
+from hil_tools.analysis import metrics as run_metrics
 from hil_tools.bagio import read_topics, typestore
 from hil_tools.signals import band_std, wk_response, wk_rms
+from quarter_car_sim.cdr import LOOP_TOPICS
 
 DT = 1e-3
 
@@ -27,14 +30,7 @@ def make_run(
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     ts = typestore()
-    types = {
-        "road/preview": "RoadPreview",
-        "quarter_car/state": "QuarterCarState",
-        "actuator/command": "ActuatorCommand",
-        "actuator/state": "ActuatorState",
-        "rig/command": "RigCommand",
-        "rig/feedback": "RigFeedback",
-    }
+    types = dict(LOOP_TOPICS)
     path.mkdir(parents=True)
     (path / "scenario.yaml").write_text(
         yaml.safe_dump(
@@ -52,17 +48,14 @@ def make_run(
     )
     w = Writer(path / "bag", version=9, storage_plugin=StoragePlugin.MCAP)
     w.open()
-    conns = {
-        t: w.add_connection("/" + t, f"airspring_msgs/msg/{m}", typestore=ts)
-        for t, m in types.items()
-    }
+    conns = {t: w.add_connection("/" + t, msgtype, typestore=ts) for t, msgtype in types.items()}
     header_t = ts.types["std_msgs/msg/Header"]
     time_t = ts.types["builtin_interfaces/msg/Time"]
     for k in range(n):
         if drop and k in drop:
             continue
-        for topic, mname in types.items():
-            cls = ts.types[f"airspring_msgs/msg/{mname}"]
+        for topic, msgtype in types.items():
+            cls = ts.types[msgtype]
             kwargs = {}
             for fname, ftype in cls.__dataclass_fields__.items():
                 if fname == "header":
@@ -96,11 +89,12 @@ def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:
     amp = 0.8
     acc = amp * np.sin(2 * math.pi * 0.5 * t)  # inside the 0.1-1 Hz band
     run = load_run(make_run(tmp_path / "r", n, {"quarter_car/state": {"ddz_b": acc}}))
-    m = metrics(run)
-    assert m["complete"] and m["missing_ticks"] == 0 and m["ticks"] == n
-    assert m["body_acc_std_mps2"] == pytest.approx(amp / math.sqrt(2), rel=1e-3)
-    assert m["body_acc_peak_mps2"] == pytest.approx(amp, rel=1e-6)
-    assert m["body_acc_std_0p1_1hz_mps2"] == pytest.approx(amp / math.sqrt(2), rel=1e-2)
+    m = run_metrics(run)
+    assert m[metrics.COMPLETE.name] and m[metrics.MISSING_TICKS.name] == 0
+    assert m[metrics.TICKS.name] == n
+    assert m[metrics.BODY_ACC_STD.name] == pytest.approx(amp / math.sqrt(2), rel=1e-3)
+    assert m[metrics.BODY_ACC_PEAK.name] == pytest.approx(amp, rel=1e-6)
+    assert m[metrics.BODY_ACC_STD_0P1_1HZ.name] == pytest.approx(amp / math.sqrt(2), rel=1e-2)
 
 
 def test_band_sigma_excludes_out_of_band_sine() -> None:
@@ -157,9 +151,9 @@ def test_frf_of_white_noise_through_a_known_filter(tmp_path: Path) -> None:
 def test_missing_ticks_are_reported_not_averaged(tmp_path: Path) -> None:
     n = 5001
     run = load_run(make_run(tmp_path / "r", n, {}, drop={100, 101, 2500}))
-    m = metrics(run)
-    assert m["missing_ticks"] == 3 * 6 and m["complete"] is False
-    assert m["ticks"] == n - 3
+    m = run_metrics(run)
+    assert m[metrics.MISSING_TICKS.name] == 3 * 6 and m[metrics.COMPLETE.name] is False
+    assert m[metrics.TICKS.name] == n - 3
 
 
 def test_truncated_bag_is_read_and_flagged(tmp_path: Path) -> None:
@@ -174,5 +168,6 @@ def test_truncated_bag_is_read_and_flagged(tmp_path: Path) -> None:
     assert bag.truncated
     ticks = bag.topics["quarter_car/state"]["tick"]
     assert 0 < ticks.size < n
-    m = metrics(load_run(path))
-    assert m["bag_truncated"] and not m["complete"] and m["missing_ticks"] > 0
+    m = run_metrics(load_run(path))
+    assert m[metrics.BAG_TRUNCATED.name] and not m[metrics.COMPLETE.name]
+    assert m[metrics.MISSING_TICKS.name] > 0

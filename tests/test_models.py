@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -168,7 +169,7 @@ def test_bellows_friction_makes_stiffness_amplitude_dependent() -> None:
 
 
 def test_form_filter_discretization_preserves_stationary_covariance() -> None:
-    a, b, c = white_noise_filter_road_matrices(FORM_FILTER_GAIN_M, FORM_FILTER_DEN)
+    a, b, _ = white_noise_filter_road_matrices(FORM_FILTER_GAIN_M, FORM_FILTER_DEN)
     p_cont = linalg.solve_continuous_lyapunov(a, -b @ b.T)
     ad, l_fac = covariance_matched_discretization(a, b, 1e-3)
     p_disc = linalg.solve_discrete_lyapunov(ad, l_fac @ l_fac.T)
@@ -223,7 +224,7 @@ def test_sweep_derivatives() -> None:
     np.testing.assert_allclose(np.gradient(x[:, 1], 1e-3)[10:-10], x[10:-10, 2], atol=0.02)
 
 
-def test_csv_road(tmp_path) -> None:
+def test_csv_road(tmp_path: Path) -> None:
     p = tmp_path / "road.csv"
     t = np.arange(0, 1.0001, 0.002)
     p.write_text("t,z_r\n" + "\n".join(f"{a:.6f},{0.01 * a:.8f}" for a in t))
@@ -244,7 +245,7 @@ def test_csv_road(tmp_path) -> None:
         ("t,z_r\n0.5,0\n0.501,0\n", "start at 0"),
     ],
 )
-def test_csv_road_rejects_bad_files(tmp_path, body: str, match: str) -> None:
+def test_csv_road_rejects_bad_files(tmp_path: Path, body: str, match: str) -> None:
     p = tmp_path / "bad.csv"
     p.write_text(body)
     with pytest.raises(ParameterError, match=match):

@@ -9,8 +9,11 @@ import numpy as np
 import pytest
 from test_analysis import make_run
 
-from hil_tools.analysis import load_run, metrics
-from hil_tools.stream import decode, stream_metrics
+from airspring_graph import metrics
+from hil_tools.analysis import load_run
+from hil_tools.analysis import metrics as run_metrics
+from hil_tools.bagio import loop_codecs
+from hil_tools.stream import stream_metrics
 
 
 def test_streaming_metrics_equal_in_memory_metrics(tmp_path: Path) -> None:
@@ -31,36 +34,50 @@ def test_streaming_metrics_equal_in_memory_metrics(tmp_path: Path) -> None:
             drop={5, 6},
         )
     )
-    full = metrics(run)
-    s = stream_metrics(run.path / "bag", run.n_ticks, 0, full["static_wheel_load_n"])
-    for key in (
-        "body_acc_std_mps2",
-        "wheel_load_std_rel",
-        "compression_std_m",
-        "actuator_force_std_n",
-        "body_acc_peak_mps2",
-        "actuator_saturated_fraction",
+    full = run_metrics(run)
+    s = stream_metrics(run.path / "bag", run.n_ticks, 0, full[metrics.STATIC_WHEEL_LOAD.name])
+    for metric in (
+        metrics.BODY_ACC_STD,
+        metrics.WHEEL_LOAD_STD_REL,
+        metrics.COMPRESSION_STD,
+        metrics.ACTUATOR_FORCE_STD,
+        metrics.BODY_ACC_PEAK,
+        metrics.WHEEL_LOAD_PEAK,
+        metrics.COMPRESSION_PEAK,
+        metrics.ACTUATOR_SATURATED,
+        metrics.TICKS,
+        metrics.EXPECTED_TICKS,
     ):
+        key = metric.name
         assert s[key] == pytest.approx(full[key], rel=1e-9, abs=1e-12), key
-    assert s["missing_ticks"] == full["missing_ticks"] == 12
+    assert s[metrics.MISSING_TICKS.name] == full[metrics.MISSING_TICKS.name] == 12
     # spectral estimates: Welch vs one FFT of the whole window
-    assert s["body_acc_std_0p1_1hz_mps2"] == pytest.approx(
-        full["body_acc_std_0p1_1hz_mps2"], rel=0.05
-    )
-    assert s["body_acc_wk_rms_mps2"] == pytest.approx(full["body_acc_wk_rms_mps2"], rel=0.03)
+    band = metrics.BODY_ACC_STD_0P1_1HZ.name
+    assert s[band] == pytest.approx(full[band], rel=0.05)
+    wk = metrics.BODY_ACC_WK_RMS.name
+    assert s[wk] == pytest.approx(full[wk], rel=0.03)
 
 
-def test_decode_matches_rclpy_serialization() -> None:
-    from airspring_msgs.msg import QuarterCarState
+def test_codecs_from_the_msg_files_decode_rclpy_serialization() -> None:
+    """The bag tools' codecs come from the .msg text (no rclpy): the same layout as the
+    message classes', and they read what rclpy writes (a frame id shifts the alignment)."""
+    from airspring_msgs import msg as am
     from rclpy.serialization import serialize_message
 
-    m = QuarterCarState()
-    m.header.frame_id = "abc"  # a non-empty frame id shifts the alignment
+    from quarter_car_sim.cdr import LOOP_TOPICS, LoopCodec
+
+    codecs = loop_codecs()
+    assert list(codecs) == [t for t, _ in LOOP_TOPICS]
+    for topic, msgtype in LOOP_TOPICS:
+        ref = LoopCodec(getattr(am, msgtype.rsplit("/", 1)[-1]))
+        assert codecs[topic].tuple_type._fields == ref.tuple_type._fields, topic
+    m = am.QuarterCarState()
+    m.header.frame_id = "abc"
     m.tick = 123456789
     m.z_b, m.f_w, m.f_strut = 0.25, -12.5, 3.0
-    tick, vals, _ = decode(serialize_message(m), 9)
-    assert tick == 123456789
-    assert vals[0] == 0.25 and vals[7] == -12.5 and vals[8] == 3.0
+    dec = codecs["quarter_car/state"].decode(serialize_message(m))
+    assert dec.tick == 123456789
+    assert dec.z_b == 0.25 and dec.f_w == -12.5 and dec.f_strut == 3.0
 
 
 def _random_fields(msg_type: type, rng: np.random.Generator, n_seq: int) -> dict:

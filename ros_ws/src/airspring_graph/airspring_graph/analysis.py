@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 from scipy import linalg
 
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
@@ -28,9 +29,9 @@ from quarter_car_sim.models.road import (
     covariance_matched_discretization,
     white_noise_filter_road_matrices,
 )
+from suspension_controller.control import MEASUREMENTS, ControllerParams
 from test_rig_bridge.rig import butterworth_coefficients
 
-from suspension_controller.control import MEASUREMENTS
 from .reference import GraphConfig
 
 #: Outputs of the analysis (metric names of metrics.json where they exist).
@@ -79,133 +80,228 @@ class GraphLTI:
         return h
 
 
+#: The road vector r, in order (the columns of E).
+ROAD_VECTOR = ("z_r", "dz_r", "ddz_r")
+
+
+@dataclass
+class _TickMap:
+    """The tick map ``S_k = A S_{k-1} + E r_{k-1}`` under assembly.
+
+    Attributes
+    ----------
+    a : np.ndarray
+        ``A``, shape (ns, ns).
+    e : np.ndarray
+        ``E``, shape (ns, 3); columns :data:`ROAD_VECTOR`.
+    blocks : dict[str, slice]
+        Where every block of ``S`` sits, by name.
+    """
+
+    a: np.ndarray
+    e: np.ndarray
+    blocks: dict[str, slice]
+
+    @classmethod
+    def empty(cls, sizes: list[tuple[str, int]]) -> _TickMap:
+        """Zero ``A``, ``E`` for the blocks ``sizes`` (name, length), stacked in that order."""
+        blocks: dict[str, slice] = {}
+        pos = 0
+        for name, n in sizes:
+            blocks[name] = slice(pos, pos + n)
+            pos += n
+        return cls(np.zeros((pos, pos)), np.zeros((pos, len(ROAD_VECTOR))), blocks)
+
+    @property
+    def ns(self) -> int:
+        return int(self.a.shape[0])
+
+    def col(self, name: str, i: int = 0) -> int:
+        """Index of element ``i`` of block ``name`` in ``S``."""
+        return int(self.blocks[name].start) + i
+
+    def unit(self, name: str, i: int = 0) -> np.ndarray:
+        """The row vector (ns,) that picks element ``i`` of block ``name`` out of ``S``."""
+        v = np.zeros(self.ns)
+        v[self.col(name, i)] = 1.0
+        return v
+
+
+def _add_plant(tm: _TickMap, qc: QuarterCar, f_src: str) -> None:
+    """Plant x (4) and its outputs y (9, :data:`OUTPUT_NAMES`).
+
+    ``x_k = Ad x_{k-1} + Bd [z_R, dz_R, F]_{k-1}``, ``y_k = C x_k + D [z_R, dz_R, F]_{k-1}``,
+    with ``F`` the block ``f_src`` of ``S``: the actuator force "f" (internal strut) or the
+    rig's filtered force deviation "g" (HiL).
+    """
+    x, y, f = tm.blocks["x"], tm.blocks["y"], tm.col(f_src)
+    tm.a[x, x] = qc.ad
+    tm.e[x, 0:2] = qc.bd[:, 0:2]
+    tm.a[x, f] = qc.bd[:, 2]
+    # y_k = C (Ad x + Bd u) + D u
+    tm.a[y, x] = qc.c @ qc.ad
+    tm.e[y, 0:2] = (qc.c @ qc.bd + qc.d)[:, 0:2]
+    tm.a[y, f] = (qc.c @ qc.bd + qc.d)[:, 2]
+
+
+def _measurements(tm: _TickMap) -> tuple[np.ndarray, np.ndarray]:
+    """The controller's measurements :data:`MEASUREMENTS` of sample k-1,
+    ``m_{k-1} = M S_{k-1} + R r_{k-1}``.
+
+    Returns
+    -------
+    m_rows, m_road : np.ndarray
+        ``M`` of shape (nm, ns) (from the plant outputs y) and ``R`` of shape (nm, 3) (the road
+        preview), nm = len(MEASUREMENTS).
+    """
+    m_rows = np.zeros((len(MEASUREMENTS), tm.ns))
+    m_road = np.zeros((len(MEASUREMENTS), len(ROAD_VECTOR)))
+    for j, name in enumerate(MEASUREMENTS):
+        if name in ROAD_VECTOR:
+            m_road[j, ROAD_VECTOR.index(name)] = 1.0
+        else:
+            m_rows[j, tm.col("y", OUTPUT_NAMES.index(name))] = 1.0
+    return m_rows, m_road
+
+
+def _add_controller(tm: _TickMap, ctrl: ControllerParams, dt: float) -> None:
+    """Controller integral I (1), state xc (nc) and output u (1) from the measurements of k-1.
+
+    ``I_k = I_{k-1} + dt z_{k-1}``; ``xc_k = Ac xc_{k-1} + Bc m_{k-1}``;
+    ``u_k = K m_{k-1} + k_I I_k + Cc xc_k + Dc m_{k-1}`` (no saturation).
+    """
+    m_rows, m_road = _measurements(tm)
+    kvec = ctrl.gain_vector()
+    i_col, xc, ss = tm.col("i"), tm.blocks["xc"], ctrl.state_space
+    # left out when k_I = 0: it would be a mode at 1 that no output sees, and the stability
+    # check would flag it
+    if ctrl.k_i != 0.0:
+        tm.a[i_col, i_col] = 1.0
+        tm.a[i_col, tm.col("y", OUTPUT_NAMES.index("z"))] += dt
+    u_row = kvec @ m_rows
+    u_road = kvec @ m_road
+    u_row = u_row + ctrl.k_i * tm.a[i_col]
+    if ss is not None:
+        sel = [MEASUREMENTS.index(n) for n in ss.inputs]
+        ms, mr = m_rows[sel], m_road[sel]
+        tm.a[xc, xc] = ss.a
+        tm.a[xc] += ss.b @ ms
+        tm.e[xc] += ss.b @ mr
+        u_row = u_row + ss.c[0] @ tm.a[xc] + ss.d[0] @ ms
+        u_road = u_road + ss.c[0] @ tm.e[xc] + ss.d[0] @ mr
+    tm.a[tm.col("u")] = u_row
+    tm.e[tm.col("u")] = u_road
+
+
+def _add_actuator(tm: _TickMap, act: HydraulicActuator) -> None:
+    """Actuator state xa (na) and force F (1).
+
+    ``xa_k = Ad xa_{k-1} + Bd u_{k-1}``, ``F_k = Cd xa_k`` (the linear factors K_S K_AS).
+    """
+    xa, u = tm.blocks["xa"], tm.col("u")
+    tm.a[xa, xa] = act.ad
+    tm.a[xa, u] = act.bd[:, 0]
+    tm.a[tm.col("f")] = act.cd[0] @ tm.a[xa]
+
+
+def _add_rig_delay(tm: _TickMap, d_ticks: int) -> np.ndarray:
+    """The rig's position control as a delay line dl (D, oldest first).
+
+    The set-point ``z_{k-1}`` enters the line; the applied compression ``z_app_k`` is its oldest
+    entry (``z_{k-1}`` itself for D = 0).
+
+    Returns
+    -------
+    np.ndarray
+        The row (ns,) with ``z_app_k = row @ S_{k-1}``.
+    """
+    z_cmd = tm.unit("y", OUTPUT_NAMES.index("z"))
+    if d_ticks == 0:
+        return z_cmd
+    for i in range(d_ticks - 1):
+        tm.a[tm.col("dl", i), tm.col("dl", i + 1)] = 1.0
+    tm.a[tm.col("dl", d_ticks - 1)] = z_cmd
+    return tm.unit("dl", 0)
+
+
+def _add_rig_filter(
+    tm: _TickMap, z_app: np.ndarray, c_spring: float, b: np.ndarray, a_f: np.ndarray
+) -> None:
+    """The rig's force filter: biquad states bq (2) and force deviation g = F_meas - F_0 (1).
+
+    The deviation before the filter is ``c z_app + dF_Act_{k-1}``; the biquad (DF-II
+    transposed, ``b``, ``a_f`` of shape (3,), normalized to ``a_f[0] = 1``) runs on it:
+    ``g = b0 x + s1``, ``s1' = b1 x - a1 g + s2``, ``s2' = b2 x - a2 g``.
+    """
+    force = c_spring * z_app
+    force[tm.col("f")] += 1.0
+    g = b[0] * force + tm.unit("bq", 0)
+    tm.a[tm.col("g")] = g
+    tm.a[tm.col("bq", 0)] = b[1] * force - a_f[1] * g + tm.unit("bq", 1)
+    tm.a[tm.col("bq", 1)] = b[2] * force - a_f[2] * g
+
+
+def _output_matrix(tm: _TickMap) -> np.ndarray:
+    """``Cy`` of shape (len(ANALYSIS_OUTPUTS), ns): the outputs as elements of ``S_k``."""
+    y = {n: OUTPUT_NAMES.index(n) for n in ("ddz_b", "f_w", "z", "z_b")}
+    picks = {
+        "ddz_b": ("y", y["ddz_b"]),
+        "f_w": ("y", y["f_w"]),
+        "z": ("y", y["z"]),
+        "u_act": ("u", 0),
+        "z_b": ("y", y["z_b"]),
+        "delta_f_act": ("f", 0),
+        "f_meas_dev": ("g", 0),
+    }
+    return np.array([tm.unit(*picks[name]) for name in ANALYSIS_OUTPUTS])
+
+
 def graph_matrices(cfg: GraphConfig) -> GraphLTI:
     """Assemble the discrete tick map of the graph for ``cfg`` (linear configurations).
 
     State blocks of ``S_k``: plant x (4); plant outputs y (9); controller integral I (1) and
     state xc (nc); controller output u (1); actuator state xa (na) and force F (1); rig delay
     line (D, oldest first), biquad states (2), force deviation g = F_meas - F_0 (1).
+
+    Raises
+    ------
+    ParameterError
+        For a nonlinear spring or geometry, or an unstable closed loop.
     """
     if cfg.rig.spring != "linear" or not cfg.linear_geometry:
         raise ParameterError("the linear analysis needs the linear spring and geometry")
     dt = SAMPLE_TIME_S
     mode = StrutMode(cfg.mode)
-    qc = QuarterCar(cfg.quarter_car, mode, dt)
     act = HydraulicActuator(ideal=cfg.ideal_actuator, dt=dt)
     ctrl = cfg.control()
     ss = ctrl.state_space
-    nc = ss.a.shape[0] if ss is not None else 0
-    na = act.n_states
     d_ticks = cfg.rig.delay_ticks
     b, a_f = butterworth_coefficients(cfg.rig.filter_cutoff_hz, dt)
-    b = b / a_f[0]
-    a_f = a_f / a_f[0]
-    c_spring = cfg.rig.stiffness_n_per_m
-
-    sizes = [
-        ("x", 4),
-        ("y", 9),
-        ("i", 1),
-        ("xc", nc),
-        ("u", 1),
-        ("xa", na),
-        ("f", 1),
-        ("dl", d_ticks),
-        ("bq", 2),
-        ("g", 1),
-    ]
-    idx: dict[str, slice] = {}
-    pos = 0
-    for name, n in sizes:
-        idx[name] = slice(pos, pos + n)
-        pos += n
-    ns = pos
-    A = np.zeros((ns, ns))
-    E = np.zeros((ns, 3))
-
-    def col(name: str, i: int = 0) -> int:
-        return idx[name].start + i
-
-    y_i = {n: i for i, n in enumerate(OUTPUT_NAMES)}
-    # --- plant: x_k = Ad x_{k-1} + Bd [z_r, dz_r, f]_{k-1};  y_k = C x_k + D u_{k-1}
+    tm = _TickMap.empty(
+        [
+            ("x", 4),
+            ("y", len(OUTPUT_NAMES)),
+            ("i", 1),
+            ("xc", ss.a.shape[0] if ss is not None else 0),
+            ("u", 1),
+            ("xa", act.n_states),
+            ("f", 1),
+            ("dl", d_ticks),
+            ("bq", 2),
+            ("g", 1),
+        ]
+    )
     f_src = "f" if mode is StrutMode.INTERNAL else "g"
-    A[idx["x"], idx["x"]] = qc.ad
-    E[idx["x"], 0:2] = qc.bd[:, 0:2]
-    A[idx["x"], col(f_src)] = qc.bd[:, 2]
-    # y_k = C (Ad x + Bd u) + D u
-    A[idx["y"], idx["x"]] = qc.c @ qc.ad
-    E[idx["y"], 0:2] = (qc.c @ qc.bd + qc.d)[:, 0:2]
-    A[idx["y"], col(f_src)] = (qc.c @ qc.bd + qc.d)[:, 2]
-    # --- controller: m_{k-1} from y_{k-1} and r_{k-1}
-    m_rows = np.zeros((len(MEASUREMENTS), ns))
-    m_road = np.zeros((len(MEASUREMENTS), 3))
-    for j, name in enumerate(MEASUREMENTS):
-        if name in ("z_r", "dz_r", "ddz_r"):
-            m_road[j, ("z_r", "dz_r", "ddz_r").index(name)] = 1.0
-        else:
-            m_rows[j, col("y", y_i[name])] = 1.0
-    kvec = ctrl.gain_vector()
-    # I_k = I_{k-1} + dt z_{k-1} (left out when k_I = 0: it would be a mode at 1 that no
-    # output sees, and the stability check would flag it)
-    if ctrl.k_i != 0.0:
-        A[col("i"), col("i")] = 1.0
-        A[col("i"), col("y", y_i["z"])] += dt
-    u_row = kvec @ m_rows
-    u_road = kvec @ m_road
-    u_row = u_row + ctrl.k_i * A[col("i")]
-    if ss is not None:
-        sel = [MEASUREMENTS.index(n) for n in ss.inputs]
-        ms, mr = m_rows[sel], m_road[sel]
-        A[idx["xc"], idx["xc"]] = ss.a
-        A[idx["xc"]] += ss.b @ ms
-        E[idx["xc"]] += ss.b @ mr
-        u_row = u_row + ss.c[0] @ A[idx["xc"]] + ss.d[0] @ ms
-        u_road = u_road + ss.c[0] @ E[idx["xc"]] + ss.d[0] @ mr
-    A[col("u")] = u_row
-    E[col("u")] = u_road
-    # --- actuator: xa_k = Ad xa_{k-1} + Bd u_{k-1};  F_k = Cd xa_k (linear factors K_S K_AS)
-    A[idx["xa"], idx["xa"]] = act.ad
-    A[idx["xa"], col("u")] = act.bd[:, 0]
-    A[col("f")] = act.cd[0] @ A[idx["xa"]]
-    # --- rig: set-point z_{k-1} enters the delay line; z_app_k is its oldest entry
-    z_cmd = np.zeros(ns)
-    z_cmd[col("y", y_i["z"])] = 1.0
-    if d_ticks > 0:
-        z_app = np.zeros(ns)
-        z_app[col("dl", 0)] = 1.0
-        for i in range(d_ticks - 1):
-            A[col("dl", i), col("dl", i + 1)] = 1.0
-        A[col("dl", d_ticks - 1)] = z_cmd
-    else:
-        z_app = z_cmd
-    # force deviation before the filter: c z_app + dF_Act_{k-1}
-    force = c_spring * z_app
-    force[col("f")] += 1.0
-    # biquad (DF-II transposed) on the deviation: g = b0 x + s1; s1' = b1 x - a1 g + s2;
-    # s2' = b2 x - a2 g
-    s1 = np.zeros(ns)
-    s1[col("bq", 0)] = 1.0
-    s2 = np.zeros(ns)
-    s2[col("bq", 1)] = 1.0
-    g = b[0] * force + s1
-    A[col("g")] = g
-    A[col("bq", 0)] = b[1] * force - a_f[1] * g + s2
-    A[col("bq", 1)] = b[2] * force - a_f[2] * g
-    # --- outputs
-    names = ANALYSIS_OUTPUTS
-    cy = np.zeros((len(names), ns))
-    cy[0, col("y", y_i["ddz_b"])] = 1.0
-    cy[1, col("y", y_i["f_w"])] = 1.0
-    cy[2, col("y", y_i["z"])] = 1.0
-    cy[3, col("u")] = 1.0
-    cy[4, col("y", y_i["z_b"])] = 1.0
-    cy[5, col("f")] = 1.0
-    cy[6, col("g")] = 1.0
-    rho = max(abs(np.linalg.eigvals(A)))
+    _add_plant(tm, QuarterCar(cfg.quarter_car, mode, dt), f_src)
+    _add_controller(tm, ctrl, dt)
+    _add_actuator(tm, act)
+    z_app = _add_rig_delay(tm, d_ticks)
+    _add_rig_filter(tm, z_app, cfg.rig.stiffness_n_per_m, b / a_f[0], a_f / a_f[0])
+    rho = max(abs(np.linalg.eigvals(tm.a)))
     if rho >= 1.0:
         msg = f"the closed loop is unstable (spectral radius {rho:.6f} >= 1)"
         raise ParameterError(msg)
-    return GraphLTI(A, E, cy, names, dt)
+    return GraphLTI(tm.a, tm.e, _output_matrix(tm), ANALYSIS_OUTPUTS, dt)
 
 
 def road_model_discrete(dt: float = SAMPLE_TIME_S) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -236,7 +332,8 @@ def form_filter_response(f_hz: np.ndarray) -> np.ndarray:
     s = 2j * np.pi * np.asarray(f_hz)
     den = np.polyval(FORM_FILTER_DEN, s)
     base = FORM_FILTER_GAIN_M / den
-    return np.stack([base, base * s, base * s**2], axis=1)
+    out: npt.NDArray[np.complex128] = np.stack([base, base * s, base * s**2], axis=1)
+    return out
 
 
 def response_to_noise(lti: GraphLTI, f_hz: np.ndarray) -> np.ndarray:
@@ -244,7 +341,8 @@ def response_to_noise(lti: GraphLTI, f_hz: np.ndarray) -> np.ndarray:
     (the paper's Fig. 9: road model included)."""
     h = lti.frequency_response(f_hz)
     fr = form_filter_response(f_hz)
-    return np.einsum("fyr,fr->fy", h, fr)
+    out: npt.NDArray[np.complex128] = np.einsum("fyr,fr->fy", h, fr)
+    return out
 
 
 def model_band_std(lti: GraphLTI, output: str, f_lo: float, f_hi: float, n: int = 2000) -> float:

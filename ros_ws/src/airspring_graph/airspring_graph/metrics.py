@@ -79,3 +79,32 @@ ALL: tuple[Metric, ...] = (
     REAL_TIME_FACTOR,
 )
 BY_NAME: dict[str, Metric] = {m.name: m for m in ALL}
+
+# --- the bag's bookkeeping (appended to ALL and BY_NAME) ---------------------------------------
+TICKS = Metric("ticks", "", "samples of quarter_car/state recorded in the analysis window")
+EXPECTED_TICKS = Metric("expected_ticks", "", "samples the analysis window has")
+EVENTS = Metric("events", "", "events (diagnostic_msgs/DiagnosticStatus) in the bag")
+BAG_TRUNCATED = Metric(
+    "bag_truncated", "", "the bag has no metadata.yaml (recorder killed); read to its last record"
+)
+DUPLICATE_TICKS = Metric("duplicate_ticks", "", "loop samples recorded more than once (streamed)")
+SAMPLES_BEYOND_END = Metric(
+    "samples_beyond_end", "", "loop samples with a tick after the run's last one (streamed)"
+)
+PSD_SEGMENTS = Metric("psd_segments", "", "Welch segments of the spectral metrics (streamed)")
+#: A sigma of the linear model only: the actuator's force demand (airspring_graph.paper).
+ACTUATOR_DEMAND_STD = Metric(
+    "actuator_demand_std_n", "N", "sigma of the actuator force demand u_Act (linear model)"
+)
+
+BOOKKEEPING: tuple[Metric, ...] = (
+    TICKS,
+    EXPECTED_TICKS,
+    EVENTS,
+    BAG_TRUNCATED,
+    DUPLICATE_TICKS,
+    SAMPLES_BEYOND_END,
+    PSD_SEGMENTS,
+)
+ALL = (*ALL, *BOOKKEEPING, ACTUATOR_DEMAND_STD)
+BY_NAME = {m.name: m for m in ALL}

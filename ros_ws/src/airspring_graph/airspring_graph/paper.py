@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
+from . import metrics
 from .analysis import graph_matrices, model_band_std, stationary_std
+from .metrics import Metric
 from .reference import GraphConfig, simulate
 
-#: Section 6 of the paper: HiL changes relative to the passive air spring.
-PAPER_HIL = {
-    "skyhook": {"body_acc_std": -0.23, "bump_peak": -0.10},
-    "preview": {"body_acc_std": -0.36, "bump_peak": -0.50},  # "more than -50 %"
+#: Section 6 of the paper: HiL changes relative to the passive air spring, by metric name (the
+#: sigma on the stochastic road, the peak on the bump).
+PAPER_HIL: dict[str, dict[str, float]] = {
+    "skyhook": {metrics.BODY_ACC_STD.name: -0.23, metrics.BODY_ACC_PEAK.name: -0.10},
+    # preview's bump peak: "more than -50 %"
+    "preview": {metrics.BODY_ACC_STD.name: -0.36, metrics.BODY_ACC_PEAK.name: -0.50},
 }
 
 CONTROLLERS = ("passive", "skyhook", "preview")
@@ -20,13 +25,26 @@ CONTROLLERS = ("passive", "skyhook", "preview")
 
 @dataclass(frozen=True)
 class ModelRow:
+    """The linear model's numbers for one controller: each field after ``controller`` is the
+    metric of :data:`METRICS` of the same name (the sigma on the stochastic road, the peak on
+    the bump)."""
+
     controller: str
     body_acc_std_mps2: float
     body_acc_std_0p1_1hz_mps2: float
     wheel_load_std_rel: float
     compression_std_m: float
-    actuator_force_std_n: float
-    bump_peak_body_acc_mps2: float
+    actuator_demand_std_n: float
+    body_acc_peak_mps2: float
+
+    METRICS: ClassVar[tuple[Metric, ...]] = (
+        metrics.BODY_ACC_STD,
+        metrics.BODY_ACC_STD_0P1_1HZ,
+        metrics.WHEEL_LOAD_STD_REL,
+        metrics.COMPRESSION_STD,
+        metrics.ACTUATOR_DEMAND_STD,
+        metrics.BODY_ACC_PEAK,
+    )
 
 
 def model_rows(mode: str = "hil", bump_ticks: int = 3000) -> list[ModelRow]:
@@ -53,6 +71,17 @@ def model_rows(mode: str = "hil", bump_ticks: int = 3000) -> list[ModelRow]:
     return rows
 
 
+def _paper_text(controller: str) -> str:
+    paper = PAPER_HIL.get(controller)
+    if not paper:
+        return "reference"
+    less = "<" if controller == "preview" else ""
+    return (
+        f"{paper[metrics.BODY_ACC_STD.name] * 100:+.0f} %, "
+        f"{less}{paper[metrics.BODY_ACC_PEAK.name] * 100:+.0f} %"
+    )
+
+
 def format_table(rows: list[ModelRow]) -> str:
     base = rows[0]
 
@@ -66,19 +95,13 @@ def format_table(rows: list[ModelRow]) -> str:
         "---|---|---|---|---|---|---|---",
     ]
     for r in rows:
-        paper = PAPER_HIL.get(r.controller)
-        ptxt = (
-            f"{paper['body_acc_std'] * 100:+.0f} %, "
-            f"{'<' if r.controller == 'preview' else ''}{paper['bump_peak'] * 100:+.0f} %"
-            if paper
-            else "reference"
-        )
+        acc, band, peak = r.body_acc_std_mps2, r.body_acc_std_0p1_1hz_mps2, r.body_acc_peak_mps2
         lines.append(
-            f"{r.controller} | {r.body_acc_std_mps2:.3f} ({rel(r.body_acc_std_mps2, base.body_acc_std_mps2)}) | "
-            f"{r.body_acc_std_0p1_1hz_mps2:.4f} ({rel(r.body_acc_std_0p1_1hz_mps2, base.body_acc_std_0p1_1hz_mps2)}) | "
+            f"{r.controller} | {acc:.3f} ({rel(acc, base.body_acc_std_mps2)}) | "
+            f"{band:.4f} ({rel(band, base.body_acc_std_0p1_1hz_mps2)}) | "
             f"{r.wheel_load_std_rel:.4f} | {r.compression_std_m * 1e3:.2f} | "
-            f"{r.actuator_force_std_n:.0f} | {r.bump_peak_body_acc_mps2:.3f} "
-            f"({rel(r.bump_peak_body_acc_mps2, base.bump_peak_body_acc_mps2)}) | {ptxt}"
+            f"{r.actuator_demand_std_n:.0f} | {peak:.3f} "
+            f"({rel(peak, base.body_acc_peak_mps2)}) | {_paper_text(r.controller)}"
         )
     return "\n".join(lines)
 

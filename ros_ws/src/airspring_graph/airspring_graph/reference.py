@@ -1,8 +1,11 @@
 """Offline reference simulation of the node graph, in one process and without ROS.
 
-It runs the same cores as the five nodes with the graph's semantics: every node computes
-sample k from its inputs' samples k-1, the values of sample -1 being the initial ones. With no
-late sample, the node graph must reproduce these arrays exactly (the tests require 1e-9).
+It runs the nodes' own loop cores (:mod:`quarter_car_sim.loopcore`, built from the same
+parameter tables as the nodes by :mod:`airspring_graph.spec`) along the wiring
+(:mod:`quarter_car_sim.wiring`), each input kept in a :class:`~quarter_car_sim.ticks.TickInput`
+as in the nodes: every node computes sample k from its inputs' samples k-1, the values of
+sample -1 being the inputs' initial ones. With no late sample, the node graph must reproduce
+these arrays exactly (the tests require 1e-9).
 
 Usage::
 
@@ -13,153 +16,199 @@ Usage::
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from functools import cached_property
+from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
-from quarter_car_sim.cores import ActuatorCore, PlantCore, RoadStream
+from quarter_car_sim import wiring
+from quarter_car_sim.loopcore import LoopCore
 from quarter_car_sim.models import ParameterError
+from quarter_car_sim.models.actuator import AirSpringGeometry
 from quarter_car_sim.models.air_spring import ThermoParams
-from quarter_car_sim.models.quarter_car import OUTPUT_NAMES, QuarterCarParams, StrutMode
-from quarter_car_sim.models.road import BumpSpec, SweepSpec, make_road
-from test_rig_bridge.rig import RigInputs, RigParams, TestRig
+from quarter_car_sim.models.quarter_car import QuarterCarParams
+from quarter_car_sim.models.road import BumpSpec, SweepSpec
+from quarter_car_sim.params import Value, actuator_config, plant_config
+from quarter_car_sim.ticks import TickInput
+from suspension_controller.control import ControllerLoop, ControllerParams
+from suspension_controller.params import controller_config
+from test_rig_bridge.params import rig_config
+from test_rig_bridge.rig import RigParams
 
-from suspension_controller.control import Controller, ControllerKind, ControllerParams
+from . import spec
+
+#: The simulated samples of one topic: ``tick`` and every scalar field, shape (n,).
+TopicArrays = dict[str, npt.NDArray[Any]]
 
 
-@dataclass(frozen=True)
 class GraphConfig:
-    """What a run of the graph is made of; mirrors the nodes' parameters."""
+    """What a run of the graph is made of: every node's parameters, resolved by the tables.
 
-    road: str = "bump"
-    seed: int = 0
-    speed_mps: float = 100 / 3.6
-    iso_class: str = "B"
-    bump: BumpSpec = BumpSpec()
-    sweep: SweepSpec = SweepSpec()
-    csv_path: str = ""
-    controller: str = "skyhook"
-    controller_params: ControllerParams | None = None
-    mode: str = "sim"
-    quarter_car: QuarterCarParams = QuarterCarParams()
-    ideal_actuator: bool = False
-    linear_geometry: bool = True
-    rig: RigParams = RigParams()
-    thermo: ThermoParams = field(
-        default_factory=lambda: ThermoParams(k_fric_n_per_m=5000.0, f_fric_n=20.0)
-    )
+    Parameters
+    ----------
+    road, controller, mode, seed, ideal_actuator : optional
+        Shortcuts for ``road_preview.road``, ``controller.controller``, ``plant.mode``,
+        ``road_preview.seed`` and ``actuator_valve.ideal``.
+    controller_params : ControllerParams, optional
+        A controller given as an object (a design's gains, a state-space controller) instead of
+        the controller node's parameters; it is what the controller node would run.
+    nodes : mapping, optional
+        Any other node parameters, ``{node: {parameter: value}}`` as in a scenario file.
+    """
+
+    def __init__(
+        self,
+        road: str | None = None,
+        controller: str | None = None,
+        mode: str | None = None,
+        seed: int | None = None,
+        ideal_actuator: bool | None = None,
+        controller_params: ControllerParams | None = None,
+        nodes: Mapping[str, Mapping[str, Any]] | None = None,
+    ) -> None:
+        given: dict[str, dict[str, Any]] = {n: dict(p) for n, p in (nodes or {}).items()}
+        for node, name, value in (
+            ("road_preview", "road", road),
+            ("controller", "controller", controller),
+            ("plant", "mode", mode),
+            ("road_preview", "seed", seed),
+            ("actuator_valve", "ideal", ideal_actuator),
+        ):
+            if value is not None:
+                given.setdefault(node, {})[name] = value
+        self.params: dict[str, dict[str, Value]] = spec.resolve_graph(given)
+        self.controller_params = controller_params
+
+    # --- the model objects, built as the nodes build them ----------------------------------
+    def _v(self, node: str, name: str) -> Value:
+        return self.params[node][name]
+
+    @property
+    def mode(self) -> str:
+        return str(self._v("plant", "mode"))
+
+    @property
+    def road(self) -> str:
+        return str(self._v("road_preview", "road"))
+
+    @property
+    def seed(self) -> int:
+        return int(self._v("road_preview", "seed"))
+
+    @property
+    def speed_mps(self) -> float:
+        return float(self._v("road_preview", "speed_mps"))
+
+    @property
+    def iso_class(self) -> str:
+        return str(self._v("road_preview", "iso_class"))
+
+    @property
+    def csv_path(self) -> str:
+        return str(self._v("road_preview", "csv_path"))
+
+    @property
+    def bump(self) -> BumpSpec:
+        v = self.params["road_preview"]
+        return BumpSpec(
+            float(v["bump_length_m"]), float(v["bump_height_m"]), float(v["bump_speed_mps"]),
+            float(v["bump_start_s"]),
+        )
+
+    @property
+    def sweep(self) -> SweepSpec:
+        v = self.params["road_preview"]
+        return SweepSpec(
+            float(v["sweep_amplitude_m"]), float(v["sweep_f_start_hz"]),
+            float(v["sweep_f_end_hz"]), float(v["sweep_duration_s"]),
+        )
+
+    @property
+    def quarter_car(self) -> QuarterCarParams:
+        return plant_config(self.params["plant"])[0]
+
+    @property
+    def ideal_actuator(self) -> bool:
+        return actuator_config(self.params["actuator_valve"]).ideal
+
+    @property
+    def linear_geometry(self) -> bool:
+        return actuator_config(self.params["actuator_valve"]).linear_geometry
+
+    @property
+    def geometry(self) -> AirSpringGeometry:
+        return actuator_config(self.params["actuator_valve"]).geometry
+
+    @cached_property
+    def _rig(self) -> Any:
+        v = self.params["bridge"]
+        return rig_config(v, int(v["watchdog_ticks"]))
+
+    @property
+    def rig(self) -> RigParams:
+        return self._rig.rig  # type: ignore[no-any-return]
+
+    @property
+    def thermo(self) -> ThermoParams:
+        return self._rig.thermo  # type: ignore[no-any-return]
 
     def control(self) -> ControllerParams:
+        """The controller the controller node runs."""
         if self.controller_params is not None:
             return self.controller_params
-        kind = ControllerKind(self.controller)
-        if kind in (ControllerKind.STATIC, ControllerKind.STATE_SPACE):
-            msg = f"controller {kind.value!r} needs explicit controller_params"
-            raise ParameterError(msg)
-        return ControllerParams.of_kind(kind)
+        return controller_config(self.params["controller"])
+
+    def loops(self) -> dict[str, LoopCore]:
+        """A fresh loop core of every node, as the nodes build them."""
+        out = {n: spec.build_loop(n, self.params[n]) for n in wiring.NODE_NAMES
+               if n != "controller"}
+        watchdog = int(self.params["controller"]["watchdog_ticks"])
+        out["controller"] = ControllerLoop(self.control(), watchdog)
+        return out
 
 
-_STATE_KEYS = OUTPUT_NAMES
-_ACT_KEYS = ("delta_f_act", "y_act", "r_p1", "r_p2", "a_l", "saturated")
+def simulate(cfg: GraphConfig, n_ticks: int) -> dict[str, TopicArrays]:
+    """Samples 0 .. n_ticks of every loop topic, as the graph would publish them.
 
-
-def simulate(cfg: GraphConfig, n_ticks: int) -> dict[str, dict[str, np.ndarray]]:
-    """Samples 0 .. n_ticks of every loop topic, as the graph would publish them."""
+    Returns ``{topic: {"tick": ..., field: ...}}`` with every scalar field of the topic's
+    message (sequences, the road's preview arrays, are left out).
+    """
     if n_ticks < 0:
         raise ParameterError("n_ticks must be >= 0")
-    mode = StrutMode(cfg.mode)
-    road = RoadStream(
-        make_road(
-            cfg.road,
-            seed=cfg.seed,
-            iso_class=cfg.iso_class,
-            speed_mps=cfg.speed_mps,
-            bump=cfg.bump,
-            sweep=cfg.sweep,
-            csv_path=cfg.csv_path,
-        )
-    )
-    plant = PlantCore(cfg.quarter_car, mode)
-    law = Controller(cfg.control())
-    act = ActuatorCore(ideal=cfg.ideal_actuator, linear_geometry=cfg.linear_geometry)
-    rig = TestRig(cfg.rig, cfg.thermo)
-    n = n_ticks + 1
-    out_road = np.zeros((n, 3))
-    out_state = np.zeros((n, len(_STATE_KEYS)))
-    out_cmd = np.zeros((n, 3))  # u_act, u_unsat, saturated
-    out_act = np.zeros((n, len(_ACT_KEYS)))
-    out_rigcmd = np.zeros((n, 2))
-    out_fb = np.zeros((n, 5))  # z_meas, f_meas, f_static, status, fault
-    # values of sample -1 (the nodes' initial values)
-    road_prev = (0.0, 0.0, 0.0)
-    state_prev = (0.0,) * 6
-    u_prev = 0.0
-    act_prev = (0.0, cfg.thermo.geometry.a_l0)
-    zset_prev = 0.0
-    fb_prev = 0.0
-    for k in range(n):
+    loops = cfg.loops()
+    readers: dict[str, list[tuple[TickInput[Any], Any]]] = {lk.topic: [] for lk in wiring.LOOP}
+    held: dict[str, dict[str, TickInput[Any]]] = {}
+    for node, core in loops.items():
+        held[node] = {}
+        for inp in core.inputs:
+            ti: TickInput[Any] = TickInput(inp.topic, inp.initial, depth=4)
+            held[node][inp.topic] = ti
+            readers[inp.topic].append((ti, inp.convert))
+    rows: dict[str, list[dict[str, Any]]] = {lk.topic: [] for lk in wiring.LOOP}
+    for k in range(n_ticks + 1):
         # every node computes k from the samples k-1 (in the graph: in parallel)
-        road_k = road.samples(k, 1)[0]
-        f_in = act_prev[0] if mode is StrutMode.INTERNAL else fb_prev
-        p_out = plant.step(road_prev[0], road_prev[1], f_in)
-        c_out = law.step(np.array(state_prev + road_prev))
-        a_out = act.step(u_prev)
-        r_out = rig.step(
-            RigInputs(
-                z_set=zset_prev,
-                command_age_ticks=0,
-                delta_f_act=act_prev[0],
-                a_l=act_prev[1],
-                actuator_fault=False,
-                estop=False,
-            )
-        )
-        y = p_out.y
-        out_road[k] = road_k
-        out_state[k] = y
-        out_cmd[k] = (c_out.u_act, c_out.u_unsat, c_out.saturated)
-        out_act[k] = [a_out[key] for key in _ACT_KEYS]
-        out_rigcmd[k] = (p_out.z_set, p_out.dz_set)
-        out_fb[k] = (
-            r_out.z_meas,
-            r_out.f_meas,
-            r_out.f_static,
-            int(r_out.status),
-            int(r_out.fault),
-        )
-        # hand over: what was published for k is the input of k+1
-        road_prev = (float(road_k[0]), float(road_k[1]), float(road_k[2]))
-        state_prev = (float(y[0]), float(y[1]), float(y[3]), float(y[4]), float(y[5]), float(y[6]))
-        u_prev = c_out.u_act
-        act_prev = (float(a_out["delta_f_act"]), float(a_out["a_l"]))
-        zset_prev = p_out.z_set
-        fb_prev = r_out.f_meas - r_out.f_static
-    ticks = np.arange(n)
-    return {
-        "road/preview": {
-            "tick": ticks,
-            "z_r": out_road[:, 0],
-            "dz_r": out_road[:, 1],
-            "ddz_r": out_road[:, 2],
-        },
-        "quarter_car/state": {
-            "tick": ticks,
-            **{k: out_state[:, i] for i, k in enumerate(_STATE_KEYS)},
-        },
-        "actuator/command": {
-            "tick": ticks,
-            "u_act": out_cmd[:, 0],
-            "u_unsat": out_cmd[:, 1],
-            "saturated": out_cmd[:, 2].astype(bool),
-        },
-        "actuator/state": {"tick": ticks, **{k: out_act[:, i] for i, k in enumerate(_ACT_KEYS)}},
-        "rig/command": {"tick": ticks, "z_set": out_rigcmd[:, 0], "dz_set": out_rigcmd[:, 1]},
-        "rig/feedback": {
-            "tick": ticks,
-            "z_meas": out_fb[:, 0],
-            "f_meas": out_fb[:, 1],
-            "f_static": out_fb[:, 2],
-            "status": out_fb[:, 3].astype(int),
-            "fault_code": out_fb[:, 4].astype(int),
-        },
-    }
+        published = [
+            core.compute(k, {t: ti.select(k - 1) for t, ti in held[node].items()})
+            for node, core in loops.items()
+        ]
+        for out in published:
+            for topic, fields in out.items():
+                rows[topic].append(fields)
+                msg = SimpleNamespace(tick=k, **fields)
+                for ti, convert in readers[topic]:
+                    ti.add(k, convert(msg))
+        for core in loops.values():
+            core.take_events()
+    return {topic: _arrays(r) for topic, r in rows.items()}
+
+
+def _arrays(rows: list[dict[str, Any]]) -> TopicArrays:
+    out: TopicArrays = {"tick": np.arange(len(rows))}
+    if rows:
+        for name, value in rows[0].items():
+            if not isinstance(value, (list, tuple)):
+                out[name] = np.array([r[name] for r in rows])
+    return out

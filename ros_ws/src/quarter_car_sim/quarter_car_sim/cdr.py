@@ -7,22 +7,25 @@ CDR-serialized loop message (all start ``std_msgs/Header header; uint64 tick``).
 
 from __future__ import annotations
 
+import importlib
 import struct
 from pathlib import Path
 from typing import Any
 
+from .wiring import LOOP
+
 #: encapsulation header of CDR little endian (XCDR1), options 0
 _CDR_LE = b"\x00\x01\x00\x00"
 
-#: (topic, type) of every loop topic, in the order of the loop.
-LOOP_TOPICS: tuple[tuple[str, str], ...] = (
-    ("road/preview", "airspring_msgs/msg/RoadPreview"),
-    ("quarter_car/state", "airspring_msgs/msg/QuarterCarState"),
-    ("actuator/command", "airspring_msgs/msg/ActuatorCommand"),
-    ("actuator/state", "airspring_msgs/msg/ActuatorState"),
-    ("rig/command", "airspring_msgs/msg/RigCommand"),
-    ("rig/feedback", "airspring_msgs/msg/RigFeedback"),
-)
+#: (topic, type) of every loop topic, in the order of the loop (from the wiring).
+LOOP_TOPICS: tuple[tuple[str, str], ...] = tuple((lk.topic, lk.msg_type) for lk in LOOP)
+
+
+def message_class(msg_type: str) -> Any:
+    """The generated Python class of ``pkg/msg/Name`` (imported on first use)."""
+    pkg, _, cls = msg_type.split("/")
+    module = importlib.import_module(f"{pkg}.msg")
+    return getattr(module, cls)
 
 
 def tick_offset(buf: bytes | memoryview) -> tuple[str, int]:
@@ -106,9 +109,9 @@ _HEAD = struct.Struct("<4siII B3x")
 class LoopCodec:
     """CDR encoding and decoding of one loop message type without rclpy's message objects.
 
-    Measured here (``python bench/codec_bench.py``, in bench/RESULTS.md): taking a message as
-    a Python object costs several times as much as taking it as bytes and decoding it here, and
-    the loop takes and publishes about 20 messages per sample. The layout (XCDR1, what rmw_fastrtps writes
+    Taking a message as a Python object costs several times as much as taking it as bytes and
+    decoding it here (``python bench/codec_bench.py``, bench/RESULTS.md), and the loop takes and
+    publishes about 20 messages per sample. The layout (XCDR1, what rmw_fastrtps writes
     and reads) is derived from the message class's field list, so it follows the .msg files; the
     tests check both directions against rclpy's own (de)serialization for every loop type. The
     bytes equal ``serialize_message``'s except that padding is zero here (Fast CDR leaves

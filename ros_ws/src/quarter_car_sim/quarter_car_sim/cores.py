@@ -1,24 +1,31 @@
 """Sample-by-sample cores of the road, plant and actuator nodes (pure, no rclpy).
 
-A core's ``step(k, ...)`` receives the inputs of sample k-1 and returns the node's output for
-sample k. The nodes call exactly these functions, and so does the offline reference simulation
-(:mod:`airspring_graph.reference`), which is why the graph and the reference agree to the
-last bit when no sample is late.
+The model cores (:class:`RoadStream`, :class:`PlantCore`, :class:`ActuatorCore`) step one
+model; the loop cores (:class:`RoadLoop`, :class:`PlantLoop`, :class:`ActuatorLoop`) are the
+nodes' whole per-sample logic (:mod:`quarter_car_sim.loopcore`), run by the ROS nodes and by
+the offline reference alike.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from .models import ParameterError
-from .models.actuator import AirSpringGeometry, HydraulicActuator
-from .models.quarter_car import QuarterCar, QuarterCarParams, StrutMode
+from .loopcore import Fields, InputSpec, Level, LoopCore, LoopStatus, all_finite, guard_status
+from .models import SAMPLE_TIME_S, ParameterError
+from .models.actuator import ActuatorOutput, AirSpringGeometry, HydraulicActuator
+from .models.quarter_car import OUTPUT_NAMES, QuarterCar, QuarterCarParams, StrutMode
 from .models.road import Road
+from .ticks import Selected
 
-#: Index of the quarter-car outputs in the plant output vector (models.quarter_car.OUTPUT_NAMES)
-Z_B, DZ_B, DDZ_B, Z_W, DZ_W, Z, DZ, F_W, F_STRUT = range(9)
+#: The fields of quarter_car/state: the quarter car's outputs, by name and in order (a test
+#: checks them against the message definition).
+STATE_FIELDS: tuple[str, ...] = OUTPUT_NAMES
+_Z, _DZ = OUTPUT_NAMES.index("z"), OUTPUT_NAMES.index("dz")
 
 
 class RoadStream:
@@ -69,11 +76,11 @@ class PlantCore:
         u = np.array([z_r, dz_r, f])
         self.x = self.model.step(self.x, u)
         y = self.model.output(self.x, u)
-        return PlantOutput(y=y, z_set=float(y[Z]), dz_set=float(y[DZ]))
+        return PlantOutput(y=y, z_set=float(y[_Z]), dz_set=float(y[_DZ]))
 
 
 class ActuatorCore:
-    """The actuator valve node's core: command of sample k-1 in, actuator state of k out."""
+    """The actuator model stepped once per sample: command of sample k-1 in, state of k out."""
 
     def __init__(
         self,
@@ -85,14 +92,105 @@ class ActuatorCore:
         self.linear_geometry = linear_geometry
         self.x = self.model.initial_state()
 
-    def step(self, u_act: float) -> dict[str, float | bool]:
+    def step(self, u_act: float) -> ActuatorOutput:
         self.x = self.model.step(self.x, u_act)
-        out = self.model.output(self.x, linear_geometry=self.linear_geometry)
+        return self.model.output(self.x, linear_geometry=self.linear_geometry)
+
+
+# --- the loop cores of this package's nodes (quarter_car_sim.loopcore) -------------------------
+class RoadLoop(LoopCore):
+    """road_preview: the road now and ``preview_ticks`` samples ahead; no inputs."""
+
+    def __init__(self, road: Road, preview_ticks: int = 0, dt: float = SAMPLE_TIME_S) -> None:
+        super().__init__()
+        self.stream = RoadStream(road)
+        self.preview_ticks = preview_ticks
+        self.dt = dt
+
+    def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
+        rows = self.stream.samples(k, 1 + self.preview_ticks)
+        z_r, dz_r, ddz_r = (float(v) for v in rows[0])
+        fields: Fields = {"z_r": z_r, "dz_r": dz_r, "ddz_r": ddz_r, "preview_dt": 0.0}
+        if self.preview_ticks:
+            fields["preview_dt"] = self.dt
+            fields["z_r_ahead"] = rows[1:, 0].tolist()
+            fields["dz_r_ahead"] = rows[1:, 1].tolist()
+            fields["ddz_r_ahead"] = rows[1:, 2].tolist()
+        return {"road/preview": fields}
+
+
+class PlantLoop(LoopCore):
+    """plant: the quarter car, its state and the rig's compression set-point.
+
+    The strut force input is dF_Act of the actuator (``sim``) or ``F_meas - F_0`` of the rig
+    (``hil``). A non-finite input is replaced by 0 and reported.
+    """
+
+    def __init__(self, params: QuarterCarParams, mode: StrutMode) -> None:
+        super().__init__()
+        self.core = PlantCore(params, mode)
+        self.mode = mode
+        road = InputSpec("road/preview", (0.0, 0.0), lambda m: (m.z_r, m.dz_r))
+        if mode is StrutMode.INTERNAL:
+            force = InputSpec("actuator/state", 0.0, lambda m: m.delta_f_act)
+        else:
+            force = InputSpec("rig/feedback", 0.0, lambda m: m.f_meas - m.f_static)
+        self.force_topic = force.topic
+        self.inputs = (road, force)
+
+    def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
+        z_r, dz_r = inputs["road/preview"].value
+        f = inputs[self.force_topic].value
+        if not all_finite((z_r, dz_r, f)):
+            self.report("invalid_input", Level.ERROR, "non-finite road or force input; using 0")
+            z_r, dz_r, f = (v if math.isfinite(v) else 0.0 for v in (z_r, dz_r, f))
+        out = self.core.step(z_r, dz_r, f)
+        state = {name: float(out.y[i]) for i, name in enumerate(STATE_FIELDS)}
         return {
-            "delta_f_act": out.delta_f_act,
-            "y_act": out.y_act,
-            "r_p1": out.r_p1,
-            "r_p2": out.r_p2,
-            "a_l": out.a_l,
-            "saturated": out.saturated,
+            "quarter_car/state": state,
+            "rig/command": {"z_set": out.z_set, "dz_set": out.dz_set},
+        }
+
+
+class ActuatorLoop(LoopCore):
+    """actuator_valve: G_Act and the chain of Fig. 5, behind its own watchdog.
+
+    The command is used only when it is at most ``watchdog_ticks`` samples old, finite and
+    reported OK by the controller; otherwise the valve gets u = 0 and the status says why.
+    """
+
+    def __init__(
+        self,
+        geometry: AirSpringGeometry | None = None,
+        ideal: bool = False,
+        linear_geometry: bool = True,
+        watchdog_ticks: int = 20,
+    ) -> None:
+        super().__init__()
+        self.core = ActuatorCore(geometry, ideal=ideal, linear_geometry=linear_geometry)
+        self.watchdog_ticks = watchdog_ticks
+        self.inputs = (
+            InputSpec("actuator/command", (0.0, int(LoopStatus.OK)), lambda m: (m.u_act, m.status)),
+        )
+
+    def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
+        sel = inputs["actuator/command"]
+        u, upstream = sel.value
+        status = guard_status(sel.age, self.watchdog_ticks, math.isfinite(u))
+        if status is LoopStatus.WATCHDOG:
+            self.report(
+                "watchdog", Level.ERROR, f"actuator command {sel.age} samples old (limit "
+                f"{self.watchdog_ticks}): valve to u = 0", age=sel.age,
+            )
+        elif status is LoopStatus.INVALID_INPUT:
+            self.report("invalid_input", Level.ERROR, "non-finite actuator command: valve to u = 0")
+        elif upstream != LoopStatus.OK:
+            status = LoopStatus(upstream)  # the controller's own watchdog / invalid input
+        out = self.core.step(u if status is LoopStatus.OK else 0.0)
+        return {
+            "actuator/state": {
+                "delta_f_act": float(out.delta_f_act), "y_act": float(out.y_act),
+                "r_p1": float(out.r_p1), "r_p2": float(out.r_p2), "a_l": float(out.a_l),
+                "saturated": bool(out.saturated), "status": int(status),
+            }
         }

@@ -26,7 +26,21 @@ from enum import Enum
 
 import numpy as np
 
+from collections.abc import Mapping
+from typing import Any
+
+from quarter_car_sim.loopcore import (
+    Fields,
+    InputSpec,
+    Level,
+    LoopCore,
+    LoopStatus,
+    all_finite,
+    guard_status,
+)
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError, require_positive
+from quarter_car_sim.models.actuator import TABLE1_FORCE_RANGE_N
+from quarter_car_sim.ticks import Selected
 
 #: Measured variables available to a controller, in this order (m, m/s, m/s^2).
 MEASUREMENTS: tuple[str, ...] = ("z_b", "dz_b", "z_w", "dz_w", "z", "dz", "z_r", "dz_r", "ddz_r")
@@ -93,7 +107,7 @@ class ControllerParams:
 
     gains: dict[str, float] = field(default_factory=dict)  # static gains on MEASUREMENTS
     k_i: float = 0.0  # integral gain on the compression [N/(m s)]
-    u_max: float = 1_180.0  # output limit [N] (Table 1 force range)
+    u_max: float = TABLE1_FORCE_RANGE_N  # output limit [N] (Table 1 force range)
     state_space: StateSpaceController | None = None
     dt: float = SAMPLE_TIME_S
 
@@ -169,3 +183,57 @@ class Controller:
             self.integral = integral
             self.xc = xc
         return ControllerOutput(u_act=u_out, u_unsat=u, saturated=sat)
+
+
+#: The controller's inputs: the fields of quarter_car/state and road/preview it measures, in
+#: the order of :data:`MEASUREMENTS`.
+STATE_MEASUREMENTS: tuple[str, ...] = MEASUREMENTS[:6]
+ROAD_MEASUREMENTS: tuple[str, ...] = MEASUREMENTS[6:]
+
+
+class ControllerLoop(LoopCore):
+    """The controller node's per-sample logic: the law behind a watchdog and an input check.
+
+    An input older than ``watchdog_ticks`` samples (status WATCHDOG) or a non-finite
+    measurement (INVALID_INPUT) gives u_Act = 0, and the law is not stepped for that sample.
+    """
+
+    def __init__(self, params: ControllerParams, watchdog_ticks: int = 20) -> None:
+        super().__init__()
+        self.law = Controller(params)
+        self.watchdog_ticks = watchdog_ticks
+        self.inputs = (
+            InputSpec(
+                "quarter_car/state",
+                (0.0,) * len(STATE_MEASUREMENTS),
+                lambda m: tuple(getattr(m, n) for n in STATE_MEASUREMENTS),
+            ),
+            InputSpec(
+                "road/preview",
+                (0.0,) * len(ROAD_MEASUREMENTS),
+                lambda m: tuple(getattr(m, n) for n in ROAD_MEASUREMENTS),
+            ),
+        )
+
+    def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
+        st, rd = inputs["quarter_car/state"], inputs["road/preview"]
+        m = st.value + rd.value
+        age = max(st.age, rd.age)
+        status = guard_status(age, self.watchdog_ticks, all_finite(m))
+        u_act, u_unsat, saturated = 0.0, 0.0, False
+        if status is LoopStatus.WATCHDOG:
+            self.report(
+                "watchdog", Level.ERROR, f"controller input {age} samples old (limit "
+                f"{self.watchdog_ticks}): u_Act = 0", age=age,
+            )
+        elif status is LoopStatus.INVALID_INPUT:
+            self.report("invalid_input", Level.ERROR, "non-finite controller input: u_Act = 0")
+        else:
+            out = self.law.step(np.array(m))
+            u_act, u_unsat, saturated = out.u_act, out.u_unsat, out.saturated
+        return {
+            "actuator/command": {
+                "u_act": float(u_act), "u_unsat": float(u_unsat), "saturated": bool(saturated),
+                "status": int(status),
+            }
+        }

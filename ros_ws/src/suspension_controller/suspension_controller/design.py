@@ -15,27 +15,35 @@ G_Act = 1), no rig, no sampling. Scaled units of the paper for structured gains:
   skyhook with static preview = eq. (12)), gains limited to [-1, 1] scaled, constraints by
   penalty;
 * :func:`pareto` - the lines of Fig. 8 by sweeping alpha_F.
+
+The command line ``scripts/design_controller`` is :mod:`hil_tools.design_cli`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
+import numpy.typing as npt
 from scipy import linalg, optimize, signal
 
-from quarter_car_sim.models import ParameterError
+from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
 from quarter_car_sim.models.actuator import G_ACT_DEN, G_ACT_NUM, TABLE1_FORCE_RANGE_N
-from quarter_car_sim.models.quarter_car import QuarterCarParams, StrutMode, continuous_matrices
+from quarter_car_sim.models.quarter_car import (
+    OUTPUT_NAMES,
+    QuarterCarParams,
+    StrutMode,
+    continuous_matrices,
+)
 from quarter_car_sim.models.road import (
     FORM_FILTER_DEN,
     FORM_FILTER_GAIN_M,
     white_noise_filter_road_matrices,
 )
 
-from .control import PAPER_PREVIEW_GAINS, ControllerParams
+from .control import PAPER_PREVIEW_GAINS
 
 #: measurement variables of the design model, in order
 DESIGN_MEAS = ("z_b", "dz_b", "z_w", "dz_w", "z_r", "dz_r", "ddz_r")
@@ -60,102 +68,210 @@ STRUCTURES = {
 Z_MAX = 0.070
 SIGMA_Z_MAX = Z_MAX / 3
 SIGMA_U_MAX = TABLE1_FORCE_RANGE_N / 3
+#: state counts of the road filter eq. (9) and of the quarter car in the design model
+ROAD_STATES, CAR_STATES = 3, 4
+#: the road filter's outputs, in order
+ROAD_OUTPUTS = ("z_r", "dz_r", "ddz_r")
 
 
 @dataclass(frozen=True)
 class DesignModel:
-    """Open loop ``x' = A x + Bn n + Bu u``, performance outputs and measurements."""
+    """Open loop ``x' = A x + Bn n + Bu u``, performance outputs and measurements.
+
+    ``x = [x_R, x_Q, x_A]`` stacks the road filter's states (3), the quarter car's (4) and the
+    actuator's (na, none for the ideal actuator); n is the state count.
+
+    Attributes
+    ----------
+    a, bn, bu : np.ndarray
+        Shapes (n, n), (n, 1), (n, 1).
+    c_perf, d_perf_u : np.ndarray
+        Rows ddz_b, f_w, z: shapes (3, n), (3,); ``u`` itself is added separately.
+    c_meas, d_meas_u : np.ndarray
+        Rows :data:`DESIGN_MEAS` plus "z": shapes (8, n), (8,).
+    f_w0 : float
+        Static wheel load [N].
+    c_force, d_force_u : np.ndarray, float
+        The actuating force ``dF_Act = c_force x + d_force_u u``; c_force of shape (n,).
+    """
 
     a: np.ndarray
     bn: np.ndarray
     bu: np.ndarray
-    c_perf: np.ndarray  # rows: ddz_b, f_w, z, (u added separately)
+    c_perf: np.ndarray
     d_perf_u: np.ndarray
-    c_meas: np.ndarray  # rows: DESIGN_MEAS plus "z"
+    c_meas: np.ndarray
     d_meas_u: np.ndarray
     f_w0: float
-    c_force: np.ndarray  # actuating force dF_Act = c_force x + d_force_u u
+    c_force: np.ndarray
     d_force_u: float
 
     @property
     def n(self) -> int:
-        return self.a.shape[0]
+        return int(self.a.shape[0])
+
+
+def _actuator_matrices(
+    ideal_actuator: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``G_Act`` of eq. (8) in state space.
+
+    Returns
+    -------
+    aa, ba, ca, da : np.ndarray
+        Shapes (na, na), (na, 1), (1, na), (1, 1). The ideal actuator (``G_Act = 1``) has
+        na = 0 and ``da = [[1]]``.
+    """
+    if ideal_actuator:
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
+    aa, ba, ca, da = signal.tf2ss(G_ACT_NUM, G_ACT_DEN)
+    return aa, ba, ca, da
+
+
+@dataclass(frozen=True)
+class _Parts:
+    """The subsystems of the design model; their states are stacked as ``x = [x_R, x_Q, x_A]``.
+
+    Attributes
+    ----------
+    ar, br, cr : np.ndarray
+        Road filter of eq. (9), outputs z_R, dz_R, ddz_R: shapes (3, 3), (3, 1), (3, 3).
+    aq, bq, cq, dq : np.ndarray
+        Quarter car (internal strut), inputs ``[z_R, dz_R, F_Act]``, outputs
+        ``OUTPUT_NAMES``: shapes (4, 4), (4, 3), (9, 4), (9, 3).
+    aa, ba, ca, da : np.ndarray
+        Actuator, see :func:`_actuator_matrices`.
+    """
+
+    ar: np.ndarray
+    br: np.ndarray
+    cr: np.ndarray
+    aq: np.ndarray
+    bq: np.ndarray
+    cq: np.ndarray
+    dq: np.ndarray
+    aa: np.ndarray
+    ba: np.ndarray
+    ca: np.ndarray
+    da: np.ndarray
+
+    @property
+    def na(self) -> int:
+        return int(self.aa.shape[0])
+
+    @property
+    def n(self) -> int:
+        return ROAD_STATES + CAR_STATES + self.na
+
+    @property
+    def road(self) -> slice:
+        return slice(0, ROAD_STATES)
+
+    @property
+    def car(self) -> slice:
+        return slice(ROAD_STATES, ROAD_STATES + CAR_STATES)
+
+    @property
+    def act(self) -> slice:
+        return slice(ROAD_STATES + CAR_STATES, self.n)
+
+    @property
+    def road_to_car(self) -> np.ndarray:
+        """The quarter car's road inputs ``[z_R, dz_R]`` from the road states, shape (2, 3)."""
+        return self.cr[0:2]
+
+    @property
+    def d_act(self) -> float:
+        """The actuator's feedthrough ``u -> F_Act``."""
+        return float(self.da[0, 0])
+
+    def car_row(self, name: str) -> tuple[np.ndarray, float]:
+        """Quarter-car output ``name`` as ``c x + d u``: c of shape (n,), d a float."""
+        i = OUTPUT_NAMES.index(name)
+        row = np.zeros(self.n)
+        row[self.car] = self.cq[i]
+        row[self.road] = self.dq[i, 0:2] @ self.road_to_car
+        if self.na:
+            row[self.act] = self.dq[i, 2] * self.ca[0]
+        return row, float(self.dq[i, 2] * self.da[0, 0])
+
+    def measurement_row(self, name: str) -> tuple[np.ndarray, float]:
+        """Measurement ``name`` (of :data:`DESIGN_MEAS` or "z") as ``c x + d u``."""
+        if name in ROAD_OUTPUTS:
+            row = np.zeros(self.n)
+            row[self.road] = self.cr[ROAD_OUTPUTS.index(name)]
+            return row, 0.0
+        return self.car_row(name)
+
+
+def _open_loop(parts: _Parts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``A, Bn, Bu`` of the road filter, quarter car and actuator in series.
+
+    Returns
+    -------
+    a, bn, bu : np.ndarray
+        Shapes (n, n), (n, 1), (n, 1).
+    """
+    n, r, q, s = parts.n, parts.road, parts.car, parts.act
+    a = np.zeros((n, n))
+    bn = np.zeros((n, 1))
+    bu = np.zeros((n, 1))
+    a[r, r] = parts.ar
+    bn[r] = parts.br
+    # quarter car inputs: [z_R, dz_R] from the road states, F_act from the actuator
+    a[q, q] = parts.aq
+    a[q, r] = parts.bq[:, 0:2] @ parts.road_to_car
+    a[q, s] = np.outer(parts.bq[:, 2], parts.ca[0]) if parts.na else 0.0
+    bu[q, 0] = parts.bq[:, 2] * parts.d_act
+    if parts.na:
+        a[s, s] = parts.aa
+        bu[s] = parts.ba
+    return a, bn, bu
 
 
 def design_model(
     ideal_actuator: bool = False, params: QuarterCarParams | None = None
 ) -> DesignModel:
+    """The paper's design model (Fig. 7) with the identified or the ideal actuator."""
     p = params or QuarterCarParams()
-    ar, br, cr = white_noise_filter_road_matrices(FORM_FILTER_GAIN_M, FORM_FILTER_DEN)
-    aq, bq, cq, dq = continuous_matrices(p, StrutMode.INTERNAL)
-    nr, nq = 3, 4
-    if ideal_actuator:
-        aa = np.zeros((0, 0))
-        ba = np.zeros((0, 1))
-        ca = np.zeros((1, 0))
-        da = np.ones((1, 1))
-    else:
-        aa, ba, ca, da = signal.tf2ss(G_ACT_NUM, G_ACT_DEN)
-    na = aa.shape[0]
-    n = nr + nq + na
-    a = np.zeros((n, n))
-    bn = np.zeros((n, 1))
-    bu = np.zeros((n, 1))
-    r, q, s = slice(0, nr), slice(nr, nr + nq), slice(nr + nq, n)
-    a[r, r] = ar
-    bn[r] = br
-    # quarter car inputs: [z_R, dz_R] from the road states, F_act from the actuator
-    road_to_q = cr[0:2]  # (2, nr)
-    a[q, q] = aq
-    a[q, r] = bq[:, 0:2] @ road_to_q
-    a[q, s] = np.outer(bq[:, 2], ca[0]) if na else 0.0
-    bu[q, 0] = bq[:, 2] * float(da[0, 0])
-    if na:
-        a[s, s] = aa
-        bu[s] = ba
-
-    # outputs of the quarter car: y = Cq xq + Dq [z_R, dz_R, F]
-    def qc_row(name_idx: int) -> tuple[np.ndarray, float]:
-        row = np.zeros(n)
-        row[q] = cq[name_idx]
-        row[r] = dq[name_idx, 0:2] @ road_to_q
-        if na:
-            row[s] = dq[name_idx, 2] * ca[0]
-        return row, float(dq[name_idx, 2] * da[0, 0])
-
-    from quarter_car_sim.models.quarter_car import OUTPUT_NAMES
-
-    idx = {k: i for i, k in enumerate(OUTPUT_NAMES)}
-    perf = [qc_row(idx[k]) for k in ("ddz_b", "f_w", "z")]
-    meas_rows, meas_d = [], []
-    for k in DESIGN_MEAS:
-        if k in ("z_r", "dz_r", "ddz_r"):
-            row = np.zeros(n)
-            row[r] = cr[("z_r", "dz_r", "ddz_r").index(k)]
-            meas_rows.append(row)
-            meas_d.append(0.0)
-        else:
-            row, d = qc_row(idx[k])
-            meas_rows.append(row)
-            meas_d.append(d)
-    zrow, zd = qc_row(idx["z"])
-    meas_rows.append(zrow)
-    meas_d.append(zd)
-    c_force = np.zeros(n)
-    if na:
-        c_force[s] = ca[0]
+    parts = _Parts(
+        *white_noise_filter_road_matrices(FORM_FILTER_GAIN_M, FORM_FILTER_DEN),
+        *continuous_matrices(p, StrutMode.INTERNAL),
+        *_actuator_matrices(ideal_actuator),
+    )
+    a, bn, bu = _open_loop(parts)
+    perf = [parts.car_row(k) for k in ("ddz_b", "f_w", "z")]
+    meas = [parts.measurement_row(k) for k in (*DESIGN_MEAS, "z")]
+    c_force = np.zeros(parts.n)
+    if parts.na:
+        c_force[parts.act] = parts.ca[0]
     return DesignModel(
         a,
         bn,
         bu,
         np.array([x[0] for x in perf]),
         np.array([x[1] for x in perf]),
-        np.array(meas_rows),
-        np.array(meas_d),
+        np.array([x[0] for x in meas]),
+        np.array([x[1] for x in meas]),
         p.static_wheel_load_n,
         c_force,
-        float(da[0, 0]),
+        parts.d_act,
     )
+
+
+class StateSpaceSystem(Protocol):
+    """A continuous state-space system ``(A, B, C, D)`` as python-control's ``StateSpace``."""
+
+    A: npt.NDArray[np.float64]
+    B: npt.NDArray[np.float64]
+    C: npt.NDArray[np.float64]
+    D: npt.NDArray[np.float64]
+
+
+def _abcd(k: StateSpaceSystem) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``A, B, C, D`` of ``k`` as 2-d arrays."""
+    ak, bk, ck, dk = (np.atleast_2d(np.asarray(x)) for x in (k.A, k.B, k.C, k.D))
+    return ak, bk, ck, dk
 
 
 def _meas_index(name: str) -> int:
@@ -191,8 +307,10 @@ def _closed_loop_sigmas(
     f = np.linspace(0.1, 1.0, 400)
     eye = np.eye(acl.shape[0])
     h = np.array([c_out[0] @ np.linalg.solve(2j * np.pi * fi * eye - acl, bcl[:, 0]) for fi in f])
-    band = float(np.sqrt(np.trapezoid(2 * np.abs(h) ** 2, f)))
-    return Sigmas(float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[4]), band, float(sd[3]))
+    band_std = float(np.sqrt(np.trapezoid(2 * np.abs(h) ** 2, f)))
+    return Sigmas(
+        float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[4]), band_std, float(sd[3])
+    )
 
 
 def evaluate(
@@ -248,7 +366,7 @@ def optimize_static(
     scale = np.array([SCALE[n] for n in names])
 
     def f(xs: np.ndarray) -> float:
-        gains = dict(zip(names, xs * scale))
+        gains = dict(zip(names, xs * scale, strict=True))
         try:
             s = evaluate(gains, m, band=False)
         except ParameterError:
@@ -270,7 +388,7 @@ def optimize_static(
     # Powell keeps the best point it saw; on a rugged boundary of the stable region that may
     # still be an unstable one, so fall back to the start (stable by construction, or zero)
     for cand in (best.x, start, np.zeros(len(names))):
-        gains = {n: float(v) for n, v in zip(names, cand * scale)}
+        gains = {n: float(v) for n, v in zip(names, cand * scale, strict=True)}
         try:
             return gains, evaluate(gains, m)
         except ParameterError:
@@ -284,7 +402,7 @@ def free_h2(
     preview: bool = False,
     noise: float = 1e-4,
     iterations: int = 20,
-) -> tuple[object, Sigmas]:
+) -> tuple[StateSpaceSystem, Sigmas]:
     """Free H2 synthesis of eq. (11); returns the controller (python-control StateSpace,
     measurements -> u) and the closed loop's sigma (from n only)."""
     import control
@@ -334,9 +452,9 @@ def free_h2(
 
 
 def _with_dynamic(
-    m: DesignModel, k: object, cm: np.ndarray, dm: np.ndarray, band: bool = True
+    m: DesignModel, k: StateSpaceSystem, cm: np.ndarray, dm: np.ndarray, band: bool = True
 ) -> Sigmas:
-    ak, bk, ck, dk = (np.atleast_2d(np.asarray(x)) for x in (k.A, k.B, k.C, k.D))  # type: ignore[attr-defined]
+    ak, bk, ck, dk = _abcd(k)
     nk = ak.shape[0]
     # u = Ck xk + Dk y, y = Cm x + Dm u  ->  u = (1 - Dk Dm)^-1 (Ck xk + Dk Cm x)
     denom = 1.0 - float(dk[0] @ dm)
@@ -383,11 +501,13 @@ def export_static(gains: dict[str, float], path: str) -> None:
         yaml.safe_dump({"/**": {"ros__parameters": params}}, fh, sort_keys=True)
 
 
-def export_state_space(k: object, inputs: list[str], path: str, dt: float = 1e-3) -> None:
+def export_state_space(
+    k: StateSpaceSystem, inputs: list[str], path: str, dt: float = SAMPLE_TIME_S
+) -> None:
     """Discretize a continuous controller (ZOH at ``dt``) into the node's YAML format."""
     import yaml
 
-    ak, bk, ck, dk = (np.atleast_2d(np.asarray(x)) for x in (k.A, k.B, k.C, k.D))  # type: ignore[attr-defined]
+    ak, bk, ck, dk = _abcd(k)
     ad, bd, cd, dd, _ = signal.cont2discrete((ak, bk, ck, dk), dt, method="zoh")
     data = {
         "state_space": {
@@ -409,133 +529,8 @@ def h2_norm(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
     return float(math.sqrt(np.trace(c @ p @ c.T)))
 
 
-# ------------------------------------------------------------------------------------ CLI
+#: the lines of Fig. 8 for the identified actuator (:func:`pareto` kinds)
 LINES = ("free", "free_preview", "state", "skyhook", "preview")
-
-
-def _controller_gains(name: str, extra: list[str]) -> dict[str, float]:
-    """The controller node's gains for ``name`` (passive, skyhook, preview, static), with
-    ``--gain NAME=N`` overrides."""
-    if name not in ("passive", "skyhook", "preview", "static"):
-        raise ParameterError(
-            f"controller must be passive, skyhook, preview or static, got {name!r}"
-        )
-    gains = dict(ControllerParams.of_kind(name).gains)
-    for item in extra:
-        key, _, val = item.partition("=")
-        key = key[2:] if key.startswith("k_") else key
-        if key not in SCALE:
-            raise ParameterError(f"--gain {item!r}: unknown measurement {key!r}")
-        gains[key] = float(val)
-    return {k: v for k, v in gains.items() if v != 0.0}
-
-
-def main(argv: list[str] | None = None) -> int:
-    import argparse
-    import json
-    import sys
-    import time
-
-    ap = argparse.ArgumentParser(prog="design_controller", description=__doc__.split("\n\n")[0])
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    ev = sub.add_parser("evaluate", help="sigma of a controller configuration")
-    ev.add_argument(
-        "--controller", default="skyhook", choices=("passive", "skyhook", "preview", "static")
-    )
-    ev.add_argument(
-        "--gain",
-        action="append",
-        default=[],
-        metavar="NAME=N",
-        help="static gain, e.g. dz_b=-1750 (N per unit)",
-    )
-    ev.add_argument("--ideal-actuator", action="store_true")
-    ev.add_argument(
-        "--graph",
-        choices=("sim", "hil"),
-        help="evaluate the node graph's discrete model instead of the design model",
-    )
-    ev.add_argument("--json", action="store_true")
-    op = sub.add_parser("optimize", help="eq. (10) over a static structure")
-    op.add_argument("--structure", choices=sorted(STRUCTURES), default="skyhook")
-    op.add_argument("--alpha-f", type=float, default=0.0, help="weight alpha_F [m/s^2]")
-    op.add_argument("--ideal-actuator", action="store_true")
-    op.add_argument("--export", metavar="FILE", help="write the gains as a params file")
-    op.add_argument("--json", action="store_true")
-    fr = sub.add_parser("free", help="free H2 synthesis of eq. (11)")
-    fr.add_argument("--alpha-f", type=float, default=1.0)
-    fr.add_argument("--preview", action="store_true")
-    fr.add_argument("--ideal-actuator", action="store_true")
-    fr.add_argument("--export", metavar="FILE", help="write the discretized controller (YAML)")
-    fr.add_argument("--json", action="store_true")
-    pa = sub.add_parser("pareto", help="the lines of Fig. 8 and its plot")
-    pa.add_argument("--out", default="pareto.png")
-    pa.add_argument("--points", type=int, default=8)
-    args = ap.parse_args(argv)
-    try:
-        if args.cmd == "evaluate":
-            gains = _controller_gains(args.controller, args.gain)
-            if args.graph:
-                from airspring_graph.analysis import graph_matrices, model_band_std, stationary_std
-                from airspring_graph.reference import GraphConfig
-
-                cfg = GraphConfig(
-                    road="stochastic",
-                    controller="static",
-                    mode=args.graph,
-                    ideal_actuator=args.ideal_actuator,
-                    controller_params=ControllerParams(gains=gains, u_max=1e9),
-                )
-                lti = graph_matrices(cfg)
-                st = stationary_std(lti)
-                out = {
-                    "body_acc_std_mps2": st["ddz_b"],
-                    "body_acc_std_0p1_1hz_mps2": model_band_std(lti, "ddz_b", 0.1, 1.0),
-                    "wheel_load_std_rel": st["f_w"] / cfg.quarter_car.static_wheel_load_n,
-                    "compression_std_m": st["z"],
-                    "actuator_force_std_n": st["delta_f_act"],
-                }
-            else:
-                out = evaluate(gains, design_model(args.ideal_actuator)).as_dict()
-            out = {**out, "controller": args.controller, "gains": gains}
-        elif args.cmd == "optimize":
-            gains, s = optimize_static(
-                args.structure, args.alpha_f, design_model(args.ideal_actuator)
-            )
-            out = {
-                "structure": args.structure,
-                "alpha_f": args.alpha_f,
-                "gains": gains,
-                **s.as_dict(),
-            }
-            if args.structure == "skyhook":
-                out["paper_k_dz_b"] = -1750.0
-            if args.export:
-                export_static(gains, args.export)
-        elif args.cmd == "free":
-            k, s = free_h2(args.alpha_f, design_model(args.ideal_actuator), args.preview)
-            out = {
-                "alpha_f": args.alpha_f,
-                "preview": args.preview,
-                "controller_order": int(np.asarray(k.A).shape[0]),
-                **s.as_dict(),
-            }  # type: ignore[attr-defined]
-            if args.export:
-                inputs = list(DESIGN_MEAS if args.preview else DESIGN_MEAS[:4])
-                export_state_space(k, inputs, args.export)
-        else:
-            t0 = time.monotonic()
-            plot_pareto(args.out, args.points)
-            out = {"plot": args.out, "seconds": round(time.monotonic() - t0, 1)}
-    except ParameterError as exc:
-        print(f"design_controller: error: {exc}", file=sys.stderr)
-        return 2
-    if getattr(args, "json", False):
-        print(json.dumps(out, indent=2))
-    else:
-        for key, val in out.items():
-            print(f"{key:28s} {val}")
-    return 0
 
 
 def style_conflict_axes(ax: Any, title: str) -> None:
@@ -595,7 +590,3 @@ def plot_pareto(path: str, points: int = 8) -> dict[str, list[Sigmas]]:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return lines
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

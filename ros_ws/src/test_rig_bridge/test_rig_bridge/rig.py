@@ -25,9 +25,11 @@ from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import signal
 
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError, require_positive
+from quarter_car_sim.models.actuator import AirSpringGeometry
 from quarter_car_sim.models.air_spring import LinearAirSpring, ThermodynamicAirSpring, ThermoParams
 
 
@@ -56,9 +58,9 @@ class RigParams:
     filter_cutoff_hz: float = 170.0  # force filter (paper: 2nd-order Butterworth, 170 Hz)
     dt: float = SAMPLE_TIME_S
     spring: str = "linear"  # "linear" (eq. 7) or "thermo" (section 3)
-    stiffness_n_per_m: float = 10_000.0
-    static_force_n: float = 290.0 * 9.80665  # F_0 of the linear spring: the body's weight
-    travel_limit_m: float = 0.070  # Table 1: +-70 mm
+    stiffness_n_per_m: float = LinearAirSpring.stiffness_n_per_m
+    static_force_n: float = LinearAirSpring.static_force_n  # F_0 of the linear spring: m_B g
+    travel_limit_m: float = AirSpringGeometry.z_max  # Table 1: maximal suspension travel (+-)
     force_limit_n: float = 6_000.0  # |F - F_0| above this trips the rig
     noise_std_n: float = 0.0  # force-sensor noise (white, before the filter)
     noise_seed: int = 1
@@ -90,7 +92,9 @@ class RigParams:
 class Biquad:
     """A second-order IIR section (direct form II transposed) with a steady-state start."""
 
-    def __init__(self, b: np.ndarray, a: np.ndarray, initial_value: float = 0.0) -> None:
+    def __init__(
+        self, b: NDArray[np.float64], a: NDArray[np.float64], initial_value: float = 0.0
+    ) -> None:
         self.b0, self.b1, self.b2 = (float(v) for v in b / a[0])
         _, self.a1, self.a2 = (float(v) for v in a / a[0])
         dc = (self.b0 + self.b1 + self.b2) / (1 + self.a1 + self.a2)
@@ -106,10 +110,12 @@ class Biquad:
         return y
 
 
-def butterworth_coefficients(cutoff_hz: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def butterworth_coefficients(
+    cutoff_hz: float, dt: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(b, a)`` of the rig's 2nd-order Butterworth low pass."""
     b, a = signal.butter(2, cutoff_hz, btype="low", fs=1.0 / dt)
-    return np.asarray(b), np.asarray(a)
+    return np.asarray(b, dtype=np.float64), np.asarray(a, dtype=np.float64)
 
 
 class DelayLine:
@@ -155,14 +161,13 @@ class TestRig:
 
     def __init__(self, params: RigParams | None = None, thermo: ThermoParams | None = None) -> None:
         self.params = p = params or RigParams()
+        self._spring: LinearAirSpring | ThermodynamicAirSpring
         if p.spring == "linear":
-            self._linear = LinearAirSpring(p.stiffness_n_per_m, p.static_force_n)
-            self._thermo = None
+            self._spring = LinearAirSpring(p.stiffness_n_per_m, p.static_force_n)
             self.f_static = p.static_force_n
         else:
             tp = thermo or ThermoParams(stiffness_n_per_m=p.stiffness_n_per_m)
-            self._linear = None
-            self._thermo = ThermodynamicAirSpring(tp, p.dt)
+            self._spring = ThermodynamicAirSpring(tp, p.dt)
             self.f_static = tp.geometry.static_force_n
         b, a = butterworth_coefficients(p.filter_cutoff_hz, p.dt)
         self._filter = Biquad(b, a, initial_value=self.f_static)
@@ -182,6 +187,24 @@ class TestRig:
 
     def step(self, inp: RigInputs) -> RigOutput:
         p = self.params
+        z = self._move(self._delay(self._checked_command(inp)))
+        # The actuator belongs to the air spring, not to the rig: its force acts in every state.
+        if isinstance(self._spring, LinearAirSpring):
+            force = self._spring.force(z, inp.delta_f_act)
+        else:
+            force = self._spring.force(z, inp.a_l)
+        if p.noise_std_n > 0.0:
+            force += p.noise_std_n * float(self._rng.standard_normal())
+        f_meas = self._filter(force)
+        if abs(f_meas - self.f_static) > p.force_limit_n:
+            self.trip(RigFault.FORCE_LIMIT)
+        return RigOutput(
+            z_meas=z, f_meas=f_meas, f_static=self.f_static, status=self.status, fault=self.fault
+        )
+
+    def _checked_command(self, inp: RigInputs) -> float:
+        """The set-point for the machine, clipped to the travel limit; trips on every fault."""
+        p = self.params
         if inp.estop:
             self.trip(RigFault.EMERGENCY_STOP)
         if not (
@@ -198,7 +221,11 @@ class TestRig:
         if abs(z_cmd) > p.travel_limit_m:
             self.trip(RigFault.TRAVEL_LIMIT)
             z_cmd = math.copysign(p.travel_limit_m, z_cmd)
-        z_machine = self._delay(z_cmd)
+        return z_cmd
+
+    def _move(self, z_machine: float) -> float:
+        """The applied compression: the machine's position, or the safe state's hold and ramp."""
+        p = self.params
         if self.status is RigStatus.RUNNING:
             self._z_applied = z_machine
         elif self.status is RigStatus.SAFE_HOLD:
@@ -212,17 +239,4 @@ class TestRig:
                 self.status = RigStatus.STOPPED
             else:
                 self._z_applied -= math.copysign(step, self._z_applied)
-        z = self._z_applied
-        # The actuator belongs to the air spring, not to the rig: its force acts in every state.
-        if self._linear is not None:
-            force = self._linear.force(z, inp.delta_f_act)
-        else:
-            force = self._thermo.force(z, inp.a_l)
-        if p.noise_std_n > 0.0:
-            force += p.noise_std_n * float(self._rng.standard_normal())
-        f_meas = self._filter(force)
-        if abs(f_meas - self.f_static) > p.force_limit_n:
-            self.trip(RigFault.FORCE_LIMIT)
-        return RigOutput(
-            z_meas=z, f_meas=f_meas, f_static=self.f_static, status=self.status, fault=self.fault
-        )
+        return self._z_applied

@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import math
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # numpy and scipy are imported where zoh runs: importing the package stays light
+    import numpy as np
+    from numpy.typing import ArrayLike, NDArray
+
 
 class ParameterError(ValueError):
     """A model parameter is outside its physical range."""
@@ -13,8 +20,6 @@ SAMPLE_TIME_S: float = 1e-3
 
 def require_positive(name: str, value: float, *, allow_zero: bool = False) -> None:
     """Raise :class:`ParameterError` unless ``value`` is a finite number > 0 (or >= 0)."""
-    import math
-
     ok = math.isfinite(value) and (value >= 0.0 if allow_zero else value > 0.0)
     if not ok:
         bound = ">= 0" if allow_zero else "> 0"
@@ -22,19 +27,20 @@ def require_positive(name: str, value: float, *, allow_zero: bool = False) -> No
         raise ParameterError(msg)
 
 
-def zoh(a, b, dt: float):
+def zoh(a: ArrayLike, b: ArrayLike, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Zero-order-hold discretization ``(Ad, Bd)`` of ``dx/dt = A x + B u``.
 
-    Exact for inputs held constant over each step: ``[[Ad, Bd], [0, I]] = expm([[A, B], [0, 0]] dt)``.
+    Exact for inputs held constant over each step:
+    ``[[Ad, Bd], [0, I]] = expm([[A, B], [0, 0]] dt)``.
     """
     import numpy as np
     from scipy.linalg import expm
 
-    a = np.atleast_2d(np.asarray(a, dtype=float))
-    b = np.asarray(b, dtype=float).reshape(a.shape[0], -1)
-    n, m = a.shape[0], b.shape[1]
+    a_m = np.atleast_2d(np.asarray(a, dtype=np.float64))
+    b_m = np.asarray(b, dtype=np.float64).reshape(a_m.shape[0], -1)
+    n, m = a_m.shape[0], b_m.shape[1]
     big = np.zeros((n + m, n + m))
-    big[:n, :n] = a
-    big[:n, n:] = b
-    e = expm(big * dt)
+    big[:n, :n] = a_m
+    big[:n, n:] = b_m
+    e: NDArray[np.float64] = expm(big * dt)
     return e[:n, :n], e[:n, n:]

@@ -7,20 +7,19 @@ coupling element ``y_Act`` -> rolling piston radii (factor ``K_S``) -> load-carr
 ``G_Act`` was identified from ``u_Act`` to the actuating force, so it is implemented as
 ``y_Act = (G_Act u_Act) / K_F`` with ``K_F = d dF_Act / d y_Act`` at ``y_Act = 0``. The chain
 back to force is by default the paper's "simple linear factors" ``K_S``, ``K_AS``
-(``dF_Act = K_F y_Act`` exactly); optionally eqs. (5), (6) exactly, whose quadratic term adds
-0.2 % at full stroke.
+(``dF_Act = K_F y_Act`` exactly); optionally eqs. (5), (6) exactly, which add a small quadratic
+term in ``y_Act``.
 
 Assumption (the paper gives no stroke of the coupling element): ``y_Act`` is measured as the
 change of the upper piston radius, ``r_p1 = r_p1,0 + y_Act`` (``K_S1 = 1``), and the lower
-piston moves the opposite way in the ratio of Table 1, ``r_p2 = r_p2,0 - (2.5/3) y_Act``; the
-stroke is therefore ``|y_Act| <= 3 mm``, where the actuator saturates.
+piston moves the opposite way in the ratio of Table 1, ``r_p2 = r_p2,0 - (dr_p2 / dr_p1) y_Act``;
+the stroke is therefore ``|y_Act| <= dr_p1``, where the actuator saturates.
 
-Eq. (5) with the radii of Table 1 gives ``A_L1 = 11 786 mm^2`` (table: 11 740),
-``A_L2 = 9 590 mm^2`` (9 545), ``A_L = 2 196 mm^2`` (2 195), ``F_0 = 2 852 N`` (2 850), but a
-stroke range of ``A_L = 2 196 +1 013 / -1 009 mm^2`` and ``dF_Act = +1 317 / -1 312 N``, wider
-than the table's ``+-910 mm^2`` and ``+-1 180 N`` (eq. (5) is an approximation; the table's
-``A_L2`` range of ``-+340 mm^2`` is smaller than eq. (5)'s ``-+434 mm^2``). The force range used
-for the paper's constraint ``sigma_u <= F_max / 3`` is the table's 1 180 N.
+Eq. (5) with the radii of Table 1 gives areas ``A_L1``, ``A_L2``, ``A_L`` and a force ``F_0``
+close to the table's, but a wider stroke range of ``A_L`` and ``dF_Act`` than the table's
+``+-910 mm^2`` and ``+-1 180 N`` (eq. (5) is an approximation; the table's ``A_L2`` range of
+``-+340 mm^2`` is smaller than eq. (5)'s). The force range used for the paper's constraint
+``sigma_u <= F_max / 3`` is the table's, :data:`TABLE1_FORCE_RANGE_N`.
 """
 
 from __future__ import annotations
@@ -29,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import signal
 
 from . import SAMPLE_TIME_S, ParameterError, require_positive
@@ -156,6 +156,9 @@ class HydraulicActuator:
         self.geometry = geometry or AirSpringGeometry()
         self.dt = dt
         self.ideal = ideal
+        self.ad: NDArray[np.float64]
+        self.bd: NDArray[np.float64]
+        self.cd: NDArray[np.float64]
         if ideal:
             # G_Act = 1 held over one sample: dF_k = u_{k-1} (the paper's "ideal actuator").
             self.ad = np.zeros((1, 1))
@@ -167,26 +170,26 @@ class HydraulicActuator:
             if np.any(np.abs(dd) > 0.0):
                 raise AssertionError("G_Act must be strictly proper")
             self.ad, self.bd, self.cd = ad, bd, cd
-        self.n_states = self.ad.shape[0]
+        self.n_states: int = self.ad.shape[0]
 
-    def initial_state(self) -> np.ndarray:
+    def initial_state(self) -> NDArray[np.float64]:
         return np.zeros(self.n_states)
 
-    def step(self, x: np.ndarray, u_act: float) -> np.ndarray:
+    def step(self, x: NDArray[np.float64], u_act: float) -> NDArray[np.float64]:
         """``x_next = Ad x + Bd u_act`` (u_act in N)."""
         return self.ad @ x + self.bd[:, 0] * u_act
 
-    def linear_force(self, x: np.ndarray) -> float:
+    def linear_force(self, x: NDArray[np.float64]) -> float:
         """``G_Act u`` at this sample [N] (before the stroke limit and geometry)."""
         return float(self.cd[0] @ x)
 
-    def output(self, x: np.ndarray, linear_geometry: bool = True) -> ActuatorOutput:
+    def output(self, x: NDArray[np.float64], linear_geometry: bool = True) -> ActuatorOutput:
         """Actuator state at this sample.
 
         ``linear_geometry=True`` (default, the paper's model): the chain y -> r_p -> A_L -> dF
         is the linear factors ``K_S``, ``K_AS`` of Fig. 5, ``dF_Act = K_F y_Act``, and
-        ``A_L = A_L0 + dF_Act / (p_0 - p_a)``. ``False``: eqs. (5), (6) exactly (0.2 % quadratic
-        term at full stroke).
+        ``A_L = A_L0 + dF_Act / (p_0 - p_a)``. ``False``: eqs. (5), (6) exactly (with their
+        quadratic term).
         """
         g = self.geometry
         y_unsat = self.linear_force(x) / g.force_gain_n_per_m

@@ -14,12 +14,13 @@ Thermodynamic model (per unit time, ideal gas, closed volume so ``dm = 0``)::
     F         = (p - p_a) A_L + F_fric               eq. (1) plus bellows friction
 
 Its small-signal stiffness without heat exchange is ``dF/dz = gamma p_0 A_D0 A_L0 / V_0``,
-eq. (4)'s ``c``; ``A_D0`` is chosen so that this equals the 10 000 N/m the paper measured
-(the paper gives no A_D0). Heat exchange with the wall (time constant ``tau_th``) lowers the
-stiffness towards ``c / gamma`` at slow excitation. The bellows friction is a Maxwell-slip
-element (spring ``k_fric`` in series with Coulomb friction ``f_fric``): stiffer for small
-amplitudes (``c + k_fric`` below ``f_fric / k_fric``), ``c`` plus hysteresis for large ones: the
-amplitude-dependent stiffness the paper observed in its HiL results (section 5).
+eq. (4)'s ``c``; ``A_D0`` is chosen so that this equals the stiffness the paper measured,
+:attr:`ThermoParams.stiffness_n_per_m` (the paper gives no A_D0). Heat exchange with the wall
+(time constant ``tau_th``) lowers the stiffness towards ``c / gamma`` at slow excitation. The
+bellows friction is a Maxwell-slip element (spring ``k_fric`` in series with Coulomb friction
+``f_fric``): stiffer for small amplitudes (``c + k_fric`` below ``f_fric / k_fric``), ``c`` plus
+hysteresis for large ones: the amplitude-dependent stiffness the paper observed in its HiL
+results (section 5).
 
 The compression is taken as linear between two samples (first-order hold), so ``dV/dt`` is
 constant within a step; the step is integrated with ``n_sub`` classical Runge-Kutta substeps.
@@ -28,10 +29,11 @@ constant within a step; the step is integrated with ``n_sub`` classical Runge-Ku
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from . import SAMPLE_TIME_S, ParameterError, require_positive
 from .actuator import AirSpringGeometry
+from .quarter_car import QuarterCarParams
 
 GAS_CONSTANT_AIR = 287.05  # specific gas constant of dry air [J/(kg K)]
 GAMMA_AIR = 1.4  # isentropic exponent of air [-]
@@ -39,10 +41,10 @@ GAMMA_AIR = 1.4  # isentropic exponent of air [-]
 
 @dataclass(frozen=True)
 class LinearAirSpring:
-    """Eq. (7): ``F = F_0 + c z + dF_Act``."""
+    """Eq. (7): ``F = F_0 + c z + dF_Act``; by default ``c = c_S``, ``F_0 = m_B g`` (Table 2)."""
 
-    stiffness_n_per_m: float = 10_000.0
-    static_force_n: float = 290.0 * 9.80665
+    stiffness_n_per_m: float = QuarterCarParams.c_s
+    static_force_n: float = QuarterCarParams.m_b * QuarterCarParams.g
 
     def __post_init__(self) -> None:
         require_positive("stiffness_n_per_m", self.stiffness_n_per_m, allow_zero=True)
@@ -56,8 +58,8 @@ class LinearAirSpring:
 class ThermoParams:
     """Parameters of the thermodynamic air spring, SI."""
 
-    geometry: AirSpringGeometry = AirSpringGeometry()
-    stiffness_n_per_m: float = 10_000.0  # eq. (4) c, sets A_D0 [N/m]
+    geometry: AirSpringGeometry = field(default_factory=AirSpringGeometry)
+    stiffness_n_per_m: float = QuarterCarParams.c_s  # eq. (4) c, sets A_D0 [N/m]
     t_wall_k: float = 293.15  # wall (ambient) temperature [K]
     tau_th_s: float = 3.0  # thermal time constant m c_v / h_A [s]; inf: adiabatic
     k_fric_n_per_m: float = 0.0  # friction element stiffness [N/m]

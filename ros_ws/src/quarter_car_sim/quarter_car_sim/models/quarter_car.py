@@ -1,4 +1,4 @@
-"""Linear quarter car of the paper (Fig. 6, Table 2), exactly discretized for the 1 ms step.
+"""Linear quarter car of the paper (Fig. 6, Table 2), exactly discretized at the sample time.
 
 States ``x = [z_B, dz_B, z_W, dz_W]`` (m, m/s), deviations from the static operating point,
 positive up. The compression is ``z = z_W - z_B`` (positive when the strut is compressed).
@@ -16,7 +16,7 @@ fluctuation ``F_W = c_T (z_R - z_W) + d_T (dz_R - dz_W)``.
 Discretization: zero-order hold of the inputs over each step, ``x_{k+1} = Ad x_k + Bd u_k`` with
 ``(Ad, Bd)`` from the matrix exponential (:func:`quarter_car_sim.models.zoh`). This is exact for
 piecewise-constant inputs. Holding ``z_R`` and ``dz_R`` over a step acts on average like a delay
-of half a sample (0.5 ms) of the road input: 1.8 degrees of phase at the 10 Hz wheel mode.
+of half a sample of the road input: a phase lag of ``pi f dt`` at the frequency ``f``.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
+from numpy.typing import NDArray
 
 from . import SAMPLE_TIME_S, require_positive, zoh
 
@@ -75,7 +76,7 @@ class QuarterCarParams:
 
 def continuous_matrices(
     p: QuarterCarParams, mode: StrutMode = StrutMode.INTERNAL
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Continuous state space ``(A, B, C, D)``; ``C, D`` give :data:`OUTPUT_NAMES`.
 
     Shapes: ``A (4, 4)``, ``B (4, 3)``, ``C (9, 4)``, ``D (9, 3)``.
@@ -108,7 +109,7 @@ def continuous_matrices(
     return a, b, c, d
 
 
-def natural_frequencies_hz(p: QuarterCarParams) -> np.ndarray:
+def natural_frequencies_hz(p: QuarterCarParams) -> NDArray[np.float64]:
     """Damped natural frequencies of the passive quarter car [Hz], ascending (body, wheel)."""
     a, _, _, _ = continuous_matrices(p, StrutMode.INTERNAL)
     ev = np.linalg.eigvals(a)
@@ -135,10 +136,10 @@ class QuarterCar:
         self.a, self.b, self.c, self.d = continuous_matrices(self.params, mode)
         self.ad, self.bd = zoh(self.a, self.b, dt)
 
-    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def step(self, x: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.float64]:
         """Advance one sample: ``x_next = Ad @ x + Bd @ u`` (shapes (4,), (3,) -> (4,))."""
         return self.ad @ x + self.bd @ u
 
-    def output(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def output(self, x: NDArray[np.float64], u: NDArray[np.float64]) -> NDArray[np.float64]:
         """Outputs :data:`OUTPUT_NAMES` at a sample: ``C @ x + D @ u`` (shape (9,))."""
         return self.c @ x + self.d @ u

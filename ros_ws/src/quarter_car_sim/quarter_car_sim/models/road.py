@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import linalg
 
 from . import SAMPLE_TIME_S, ParameterError, require_positive
@@ -35,14 +36,14 @@ class Road(Protocol):
 
     dt: float
 
-    def sample_block(self, n: int) -> np.ndarray:
+    def sample_block(self, n: int) -> NDArray[np.float64]:
         """Return the next ``n`` samples as an array of shape (n, 3): z_R, dz_R, ddz_R."""
         ...
 
 
 def white_noise_filter_road_matrices(
     gain: float, den: tuple[float, ...]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """State space of ``gain / den(s) [1 s s^2]^T`` driven by unit white noise.
 
     With ``q`` the output of ``1 / den(s)`` and state ``x = [q, dq, ddq]``:
@@ -61,8 +62,8 @@ def white_noise_filter_road_matrices(
 
 
 def covariance_matched_discretization(
-    a: np.ndarray, b: np.ndarray, dt: float
-) -> tuple[np.ndarray, np.ndarray]:
+    a: NDArray[np.float64], b: NDArray[np.float64], dt: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Discretize ``dx = A x dt + B dW`` (unit-intensity white noise) exactly.
 
     Returns ``(Ad, L)`` with ``x_{k+1} = Ad x_k + L w_k``, ``w_k ~ N(0, I)``, where
@@ -85,9 +86,10 @@ def covariance_matched_discretization(
     return ad, l_fac
 
 
-def stationary_covariance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def stationary_covariance(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Continuous Lyapunov solution ``A P + P A^T + B B^T = 0``."""
-    return linalg.solve_continuous_lyapunov(a, -b @ b.T)
+    p: NDArray[np.float64] = linalg.solve_continuous_lyapunov(a, -b @ b.T)
+    return p
 
 
 class FilteredNoiseRoad:
@@ -99,9 +101,9 @@ class FilteredNoiseRoad:
 
     def __init__(
         self,
-        a: np.ndarray,
-        b: np.ndarray,
-        c: np.ndarray,
+        a: NDArray[np.float64],
+        b: NDArray[np.float64],
+        c: NDArray[np.float64],
         rng: np.random.Generator,
         dt: float = SAMPLE_TIME_S,
     ) -> None:
@@ -114,12 +116,12 @@ class FilteredNoiseRoad:
         w, v = np.linalg.eigh(0.5 * (p + p.T))
         self._x = v @ (np.sqrt(np.clip(w, 0.0, None)) * rng.standard_normal(a.shape[0]))
 
-    def stationary_std(self) -> np.ndarray:
+    def stationary_std(self) -> NDArray[np.float64]:
         """Continuous (= sampled) standard deviations of z_R, dz_R, ddz_R."""
         p = stationary_covariance(self.a, self.b)
         return np.sqrt(np.diag(self.c @ p @ self.c.T))
 
-    def sample_block(self, n: int) -> np.ndarray:
+    def sample_block(self, n: int) -> NDArray[np.float64]:
         noise = self._rng.standard_normal((n, self.a.shape[0]))
         out = np.empty((n, 3))
         x = self._x
@@ -146,7 +148,7 @@ def iso8608_gd(road_class: str) -> float:
 
 def iso8608_matrices(
     road_class: str, speed_mps: float, *, n_cut: float = 0.01, lowpass_hz: float = 25.0
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Form filter of an ISO 8608 road (waviness w = 2) at ``speed_mps``, eq. (9)'s structure.
 
     The one-sided temporal PSD ``G(f) = G_d(n0) n0^2 v / f^2`` is that of
@@ -183,11 +185,16 @@ class _TimeFunctionRoad:
     dt: float
     _k: int
 
-    def _values(self, t: np.ndarray) -> np.ndarray:
+    def __init__(self, dt: float) -> None:
+        require_positive("dt", dt)
+        self.dt = dt
+        self._k = 0
+
+    def _values(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
         raise NotImplementedError
 
-    def sample_block(self, n: int) -> np.ndarray:
-        t = (self._k + np.arange(n)) * self.dt
+    def sample_block(self, n: int) -> NDArray[np.float64]:
+        t = (self._k + np.arange(n, dtype=np.float64)) * self.dt
         self._k += n
         return self._values(t)
 
@@ -220,12 +227,10 @@ class BumpRoad(_TimeFunctionRoad):
     """
 
     def __init__(self, spec: BumpSpec | None = None, dt: float = SAMPLE_TIME_S) -> None:
-        require_positive("dt", dt)
+        super().__init__(dt)
         self.spec = spec or BumpSpec()
-        self.dt = dt
-        self._k = 0
 
-    def _values(self, t: np.ndarray) -> np.ndarray:
+    def _values(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
         s = self.spec
         period = s.duration_s
         tau = t - s.start_s
@@ -259,12 +264,10 @@ class SweepRoad(_TimeFunctionRoad):
     """Sine sweep with analytic derivatives; zero after the sweep ends."""
 
     def __init__(self, spec: SweepSpec | None = None, dt: float = SAMPLE_TIME_S) -> None:
-        require_positive("dt", dt)
+        super().__init__(dt)
         self.spec = spec or SweepSpec()
-        self.dt = dt
-        self._k = 0
 
-    def _values(self, t: np.ndarray) -> np.ndarray:
+    def _values(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
         s = self.spec
         rate = (s.f_end_hz - s.f_start_hz) / s.duration_s
         phi = 2 * math.pi * (s.f_start_hz * t + 0.5 * rate * t**2)
@@ -299,10 +302,10 @@ class CsvRoad:
         z = np.interp(tq, t, cols["z_r"])
         dz = np.interp(tq, t, cols["dz_r"]) if "dz_r" in cols else np.gradient(z, dt)
         ddz = np.interp(tq, t, cols["ddz_r"]) if "ddz_r" in cols else np.gradient(dz, dt)
-        self._data = np.column_stack([z, dz, ddz])
+        self._data: NDArray[np.float64] = np.column_stack([z, dz, ddz])
 
     @staticmethod
-    def _read(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def _read(path: Path) -> tuple[NDArray[np.float64], dict[str, NDArray[np.float64]]]:
         if not path.is_file():
             raise ParameterError(f"road CSV {path} does not exist")
         with path.open(newline="", encoding="utf-8") as fh:
@@ -314,29 +317,38 @@ class CsvRoad:
             if "t" not in header or "z_r" not in header:
                 msg = f"road CSV {path}: header must name columns 't' and 'z_r', got {header}"
                 raise ParameterError(msg)
-            rows = []
-            for line_no, row in enumerate(reader, start=2):
-                if not row or all(not c.strip() for c in row):
-                    continue
-                if len(row) != len(header):
-                    msg = (
-                        f"road CSV {path}:{line_no}: expected {len(header)} values, got {len(row)}"
-                    )
-                    raise ParameterError(msg)
-                try:
-                    vals = [float(c) for c in row]
-                except ValueError:
-                    msg = f"road CSV {path}:{line_no}: not a number in {row}"
-                    raise ParameterError(msg) from None
-                if not all(math.isfinite(v) for v in vals):
-                    msg = f"road CSV {path}:{line_no}: NaN or infinite value in {row}"
-                    raise ParameterError(msg)
-                rows.append(vals)
+            rows = [
+                CsvRoad._parse_row(path, line_no, row, len(header))
+                for line_no, row in enumerate(reader, start=2)
+                if row and not all(not c.strip() for c in row)
+            ]
         if len(rows) < 2:
             raise ParameterError(f"road CSV {path}: at least two samples are needed")
         arr = np.array(rows)
         cols = {name: arr[:, i] for i, name in enumerate(header)}
         t = cols.pop("t")
+        CsvRoad._check_time(path, t)
+        return t, cols
+
+    @staticmethod
+    def _parse_row(path: Path, line_no: int, row: list[str], n_cols: int) -> list[float]:
+        """The finite values of one data row (line ``line_no`` of the file)."""
+        if len(row) != n_cols:
+            msg = f"road CSV {path}:{line_no}: expected {n_cols} values, got {len(row)}"
+            raise ParameterError(msg)
+        try:
+            vals = [float(c) for c in row]
+        except ValueError:
+            msg = f"road CSV {path}:{line_no}: not a number in {row}"
+            raise ParameterError(msg) from None
+        if not all(math.isfinite(v) for v in vals):
+            msg = f"road CSV {path}:{line_no}: NaN or infinite value in {row}"
+            raise ParameterError(msg)
+        return vals
+
+    @staticmethod
+    def _check_time(path: Path, t: NDArray[np.float64]) -> None:
+        """The time column starts at 0, increases strictly and is uniformly spaced (1 %)."""
         if abs(t[0]) > 1e-12:
             raise ParameterError(f"road CSV {path}: time must start at 0, starts at {t[0]}")
         steps = np.diff(t)
@@ -352,13 +364,12 @@ class CsvRoad:
                 f"(step {steps[i]:g} s, nominal {median:g} s)"
             )
             raise ParameterError(msg)
-        return t, cols
 
     @property
     def duration_s(self) -> float:
-        return (self._data.shape[0] - 1) * self.dt
+        return (len(self._data) - 1) * self.dt
 
-    def sample_block(self, n: int) -> np.ndarray:
+    def sample_block(self, n: int) -> NDArray[np.float64]:
         out = np.zeros((n, 3))
         k0 = self._k
         avail = max(0, min(n, self._data.shape[0] - k0))
@@ -375,7 +386,7 @@ class ZeroRoad(_TimeFunctionRoad):
         self.dt = dt
         self._k = 0
 
-    def _values(self, t: np.ndarray) -> np.ndarray:
+    def _values(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.zeros((t.size, 3))
 
 

@@ -29,23 +29,17 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerGuardCondition
 from rosgraph_msgs.msg import Clock
 
-from ..cdr import LOOP_TOPICS, airspring_types, encode_clock, header_tick
-from ..graph_node import (
-    CLOCK_QOS,
-    DIAG_QOS,
-    EVENT_QOS,
-    LOOP_QOS,
-    DeclareMixin,
-    apply_realtime,
-    quiet_gc,
-    run_node,
-)
+from .. import wiring
+from ..cdr import LOOP_TOPICS, airspring_types, encode_clock, header_tick, message_class
 from ..models import SAMPLE_TIME_S
+from ..params import SIM_CLOCK
+from ..runtime.declare import declare_table
+from ..runtime.lifecycle import apply_realtime, quiet_gc, run_node
+from ..runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
+from ..runtime.waitloop import WaitLoop, Watched, take_all
 from ..ticks import RunningStats
 
 #: Other topics of the graph, recorded with the time of arrival mapped to the last tick.
@@ -54,25 +48,8 @@ AUX_TOPICS: tuple[tuple[str, str, Any], ...] = (
     ("events", "diagnostic_msgs/msg/DiagnosticStatus", EVENT_QOS),
     ("rig/estop", "std_msgs/msg/Bool", EVENT_QOS),
 )
-
-
-def expected_subscribers(mode: str, clock_mode: str) -> dict[str, int]:
-    """Subscribers each topic must have matched before the run starts (recorder included)."""
-    return {
-        "road/preview": 3,
-        "quarter_car/state": 2,
-        "actuator/command": 2,
-        "actuator/state": 3 if mode == "sim" else 2,
-        "rig/command": 2,
-        "rig/feedback": 2 if mode == "hil" else 1,
-        "/clock": 5,
-    }
-
-
-def _import_type(name: str) -> Any:
-    pkg, _, cls = name.split("/")
-    module = __import__(f"{pkg}.msg", fromlist=[cls])
-    return getattr(module, cls)
+#: Lockstep start-up grace: the first samples may take a while (imports, first matches).
+STARTUP_GRACE_S = 10.0
 
 
 class BagRecorder:
@@ -107,82 +84,31 @@ class BagRecorder:
         self.writer.close()
 
 
-class SimClockNode(DeclareMixin, Node):
+class SimClockNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_clock")
         self.dt = SAMPLE_TIME_S
         self.dt_ns = round(self.dt * 1e9)
-        self.clock_mode = self.declare_str(
-            "clock_mode", "lockstep", "lockstep or realtime", choices=("lockstep", "realtime")
-        )
-        self.mode = self.declare_str(
-            "mode", "sim", "graph mode (sets the expected subscribers)", choices=("sim", "hil")
-        )
-        duration = self.declare_float("duration_s", 2.0, "sim time to run", "s", 0.001, 1e6)
-        self.n_ticks = round(duration / self.dt)
-        self.bag_path = self.declare_str("bag_path", "", "rosbag2 folder to write ('' = none)")
-        self.timing_path = self.declare_str(
-            "timing_path", "", "JSON file for the timing summary ('' = none)"
-        )
-        self.flush_period_s = self.declare_float(
-            "flush_period_s", 0.25, "sim time between bag flushes", "s", 0.01, 10.0
-        )
-        self.wait_timeout_s = self.declare_float(
-            "wait_timeout_s", 30.0, "time allowed for the graph to match", "s", 0.1, 600.0
-        )
-        self.topic_timeout_s = self.declare_float(
-            "topic_timeout_s",
-            3.0,
-            "lockstep: wall time a loop topic may lag behind the others "
-            "before /clock advances without it (a dead node; counted as missing)",
-            "s",
-            0.01,
-            600.0,
-        )
-        self.stall_timeout_s = self.declare_float(
-            "stall_timeout_s",
-            5.0,
-            "lockstep: wall time without progress before giving up",
-            "s",
-            0.1,
-            600.0,
-        )
-        self.rt_priority = self.declare_rt_priority()
-        self.clock_stride = self.declare_int(
-            "clock_stride_ticks",
-            1,
-            "/clock advances in steps of this many samples (fewer "
-            "deliveries per sample); lockstep: must not exceed the nodes' lookahead_ticks "
-            "(the orchestrator passes half of it)",
-            "samples",
-            1,
-            50,
-        )
+        v = declare_table(self, SIM_CLOCK)
+        self.clock_mode = str(v["clock_mode"])
+        self.mode = str(v["mode"])
+        self.n_ticks = round(float(v["duration_s"]) / self.dt)
+        self.bag_path = str(v["bag_path"])
+        self.timing_path = str(v["timing_path"])
+        self.flush_period_s = float(v["flush_period_s"])
+        self.wait_timeout_s = float(v["wait_timeout_s"])
+        self.topic_timeout_s = float(v["topic_timeout_s"])
+        self.stall_timeout_s = float(v["stall_timeout_s"])
+        self.rt_priority = int(v["rt_priority"])
+        self.clock_stride = int(v["clock_stride_ticks"])
         self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
-        self.subs = []
-        for topic, msgtype in LOOP_TOPICS:
-            self.subs.append(
-                (
-                    topic,
-                    True,
-                    self.create_subscription(
-                        _import_type(msgtype), topic, lambda _m: None, LOOP_QOS, raw=True
-                    ),
-                )
-            )
-        for topic, msgtype, qos in AUX_TOPICS:
-            self.subs.append(
-                (
-                    topic,
-                    False,
-                    self.create_subscription(
-                        _import_type(msgtype), topic, lambda _m: None, qos, raw=True
-                    ),
-                )
-            )
+        self.loop_subs = {
+            t: self._watch(t, m, LOOP_QOS, self._recorder_of_loop(t)) for t, m in LOOP_TOPICS
+        }
+        self.aux_subs = [self._watch(t, m, q, self._recorder_of_aux(t)) for t, m, q in AUX_TOPICS]
         self.recorder: BagRecorder | None = None
         if self.bag_path:
-            topics = [(t, m) for t, m in LOOP_TOPICS] + [(t, m) for t, m, _ in AUX_TOPICS]
+            topics = [*LOOP_TOPICS, *((t, m) for t, m, _ in AUX_TOPICS)]
             topics.append(("/clock", "rosgraph_msgs/msg/Clock"))
             self.recorder = BagRecorder(Path(self.bag_path), topics)
         self.last_tick = {t: -1 for t, _ in LOOP_TOPICS}
@@ -196,7 +122,37 @@ class SimClockNode(DeclareMixin, Node):
         self.missing_events = 0
         self.status = "starting"
 
-    # -------------------------------------------------------------------------------- helpers
+    def _watch(self, topic: str, msg_type: str, qos: Any, handler: Any) -> Watched:
+        sub = self.create_subscription(
+            message_class(msg_type), topic, lambda _m: None, qos, raw=True
+        )
+        return Watched(sub, handler)
+
+    # -------------------------------------------------------------------------------- recording
+    def _recorder_of_loop(self, topic: str) -> Any:
+        def record(data: bytes) -> None:
+            tick = header_tick(data)
+            last = self.last_tick[topic]
+            if tick != last + 1:
+                self.gaps[topic] += 1
+            self.last_tick[topic] = max(last, tick)
+            self.last_rx[topic] = time.monotonic()
+            self.counts[topic] += 1
+            if topic in self.missing:
+                self.missing.discard(topic)
+                self.get_logger().warning(f"loop topic {topic} is back at sample {tick}")
+            if self.recorder is not None:
+                self.recorder.write(topic, tick * self.dt_ns, data)
+
+        return record
+
+    def _recorder_of_aux(self, topic: str) -> Any:
+        def record(data: bytes) -> None:
+            if self.recorder is not None:
+                self.recorder.write(topic, max(self.clock, 0) * self.dt_ns, data)
+
+        return record
+
     def _publish_clock(self, k: int) -> None:
         data = encode_clock(k * self.dt_ns)
         self.pub_clock.publish(data)
@@ -204,9 +160,10 @@ class SimClockNode(DeclareMixin, Node):
         if self.recorder is not None:
             self.recorder.write("/clock", k * self.dt_ns, data)
 
+    # -------------------------------------------------------------------------------- start-up
     def _missing_matches(self) -> list[str]:
         missing = []
-        exp = expected_subscribers(self.mode, self.clock_mode)
+        exp = wiring.expected_subscribers(self.mode)
         for topic, _ in LOOP_TOPICS:
             if self.count_publishers(topic) < 1:
                 missing.append(f"publisher of {topic}")
@@ -217,12 +174,12 @@ class SimClockNode(DeclareMixin, Node):
         if n < exp["/clock"]:
             missing.append(f"subscribers of /clock ({n}/{exp['/clock']})")
         # matched at the DDS level too: each loop publisher must see our reader
-        for topic, _, sub in self.subs[: len(LOOP_TOPICS)]:
-            if sub.get_publisher_count() < 1:
+        for topic, w in self.loop_subs.items():
+            if w.subscription.get_publisher_count() < 1:
                 missing.append(f"recorder matched to {topic}")
         return missing
 
-    def wait_for_graph(self, guard: Any) -> bool:
+    def wait_for_graph(self) -> bool:
         deadline = time.monotonic() + self.wait_timeout_s
         while rclpy.ok(context=self.context):
             missing = self._missing_matches()
@@ -241,136 +198,54 @@ class SimClockNode(DeclareMixin, Node):
 
     # -------------------------------------------------------------------------------- the loop
     def run(self) -> int:
-        guard = SignalHandlerGuardCondition(self.context)
         try:
-            if not self.wait_for_graph(guard):
+            if not self.wait_for_graph():
                 return 2
             self.get_logger().info(
                 f"graph ready; running {self.n_ticks} samples ({self.clock_mode})"
             )
             self.status = "running"
-            return self._loop(guard)
+            return self._loop()
         finally:
             if self.recorder is not None:
                 self.recorder.close()
             self._write_timing()
-            guard.destroy()
 
-    def _take_all(self, ready: list[Any] | None, ptrs: list[Any]) -> None:
-        """Take (and record) every message of the subscriptions in ``ready`` (None: all)."""
-        rec = self.recorder
-        for (topic, is_loop, sub), ptr in zip(self.subs, ptrs):
-            if ready is not None and ptr not in ready:
-                continue
-            while True:
-                info = sub.handle.take_message(sub.msg_type, True)
-                if info is None:
-                    break
-                data = info[0]
-                if is_loop:
-                    tick = header_tick(data)
-                    last = self.last_tick[topic]
-                    if tick != last + 1:
-                        self.gaps[topic] += 1
-                    self.last_tick[topic] = max(last, tick)
-                    self.last_rx[topic] = time.monotonic()
-                    self.counts[topic] += 1
-                    if topic in self.missing:
-                        self.missing.discard(topic)
-                        self.get_logger().warning(f"loop topic {topic} is back at sample {tick}")
-                    t_ns = tick * self.dt_ns
-                else:
-                    t_ns = max(self.clock, 0) * self.dt_ns
-                if rec is not None:
-                    rec.write(topic, t_ns, data)
-
-    def _loop(self, guard: Any) -> int:
-        subs = [s for _, _, s in self.subs]
-        ptrs = [s.handle.pointer for s in subs]
-        ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, self.context.handle)
+    def _loop(self) -> int:
+        watched = [*self.loop_subs.values(), *self.aux_subs]
+        realtime = self.clock_mode == "realtime"
+        # real time: the recorder wakes once per sample and takes whatever has arrived, so
+        # its wait set holds no subscription; lockstep: it wakes for every message
+        loop = WaitLoop(self, [] if realtime else watched)
         quiet_gc()
         apply_realtime(self.rt_priority, self.get_logger())
+        start = time.monotonic()
+        self.last_rx = {t: start + STARTUP_GRACE_S for t in self.last_rx}
+        pace = _RealtimeClock(self, watched) if realtime else _LockstepClock(self)
+        self._publish_clock(0)
+        self.t_start = pace.t_start
+        progress = _Progress(self)
         flush_every = max(1, round(self.flush_period_s / self.dt))
         next_flush = flush_every
-        realtime = self.clock_mode == "realtime"
-        t_start = time.perf_counter()
-        start = time.monotonic()
-        # start-up grace: the first samples may take a while (imports, first matches)
-        self.last_rx = {t: start + 10.0 for t in self.last_rx}
-        self._publish_clock(0)
-        last_pub = t_start
-        last_progress = time.monotonic()
-        progress = -1
-        drain_k = 1  # realtime: the next sample time at which the recorder takes its inputs
-        next_report = last_progress + 1.0
-        while rclpy.ok(context=self.context):
-            done = self._done()
-            if time.monotonic() >= next_report:
-                next_report += 1.0
-                el = time.perf_counter() - t_start
-                self.get_logger().info(
-                    f"progress tick={max(done, 0)} of {self.n_ticks} rtf={done * self.dt / el:.2f} "
-                    f"overruns={self.overruns} gaps={sum(self.gaps.values())}"
-                )
-            if done >= self.n_ticks:
-                break
-            if realtime:
-                # the next stride, the last one cut at the end (after it, nothing more)
-                k_next = min(self.clock + self.clock_stride, self.n_ticks)
-                if k_next <= self.clock:
-                    k_next = self.n_ticks + 1
-                deadline = t_start + k_next * self.dt
-                now = time.perf_counter()
-                if k_next <= self.n_ticks and now >= deadline:
-                    self._publish_clock(k_next)
-                    t = time.perf_counter()
-                    self.period.add(t - last_pub)
-                    if t - deadline > self.dt:
-                        self.overruns += 1
-                    last_pub = t
-                    continue
-                drain_at = t_start + drain_k * self.dt
-                if now >= drain_at:
-                    self._take_all(None, ptrs)
-                    drain_k = int((time.perf_counter() - t_start) / self.dt) + 1
-                    continue
-                wake = min(deadline, drain_at) if k_next <= self.n_ticks else drain_at
-                timeout = max(0.0, wake - now)
-            else:
-                nxt = min(done + 1, self.n_ticks)
-                if nxt > self.clock and (
-                    nxt - self.clock >= self.clock_stride or nxt == self.n_ticks
-                ):
-                    self._publish_clock(nxt)
-                timeout = 0.1
-            if done != progress:
-                progress = done
-                last_progress = time.monotonic()
-            elif time.monotonic() - last_progress > self.stall_timeout_s:
-                lag = {t: v for t, v in self.last_tick.items() if v == done}
-                self.get_logger().error(
-                    f"no progress for {self.stall_timeout_s} s at sample "
-                    f"{done}; waiting for {sorted(lag)}"
-                )
-                self.status = f"stalled at {done}: " + ", ".join(sorted(lag))
-                return 3
-            if self.recorder is not None and done >= next_flush:
-                self.recorder.flush()
-                next_flush = done + flush_every
-            ws.clear_entities()
-            if not realtime:
-                for s in subs:
-                    ws.add_subscription(s.handle)
-            ws.add_guard_condition(guard.handle)
-            ws.wait(int(timeout * 1e9))
-            if not realtime:
-                self._take_all(ws.get_ready_entities("subscription"), ptrs)
-        else:
+        try:
+            while loop.ok():
+                done = self._done()
+                progress.report(done)
+                if done >= self.n_ticks:
+                    self.wall_s = time.perf_counter() - pace.t_start
+                    self.status = "completed"
+                    return 0
+                timeout_s = pace.step(done)
+                if progress.stalled(done):
+                    return 3
+                if self.recorder is not None and done >= next_flush:
+                    self.recorder.flush()
+                    next_flush = done + flush_every
+                loop.wait(round(timeout_s * 1e9))
             self.status = "interrupted"
             return 130
-        self.wall_s = time.perf_counter() - t_start
-        self.status = "completed"
-        return 0
+        finally:
+            loop.destroy()
 
     def _done(self) -> int:
         """Newest sample that every live loop topic has delivered; a topic lagging for more
@@ -425,6 +300,94 @@ class SimClockNode(DeclareMixin, Node):
                 "max": jit[-1] * us,
             }
         Path(self.timing_path).write_text(json.dumps(data, indent=2), encoding="utf-8")
+
+
+class _LockstepClock:
+    """/clock k as soon as every live loop topic has delivered sample k-1 (in strides)."""
+
+    def __init__(self, node: SimClockNode) -> None:
+        self.node = node
+        self.t_start = time.perf_counter()
+
+    def step(self, done: int) -> float:
+        n = self.node
+        nxt = min(done + 1, n.n_ticks)
+        if nxt > n.clock and (nxt - n.clock >= n.clock_stride or nxt == n.n_ticks):
+            n._publish_clock(nxt)
+        return 0.1
+
+
+class _RealtimeClock:
+    """/clock every stride at ``start + k dt``; the inputs taken once per sample."""
+
+    def __init__(self, node: SimClockNode, watched: list[Watched]) -> None:
+        self.node = node
+        self.watched = watched
+        self.t_start = time.perf_counter()
+        self.last_pub = self.t_start
+        self.drain_k = 1  # the next sample time at which the recorder takes its inputs
+
+    def step(self, done: int) -> float:
+        n = self.node
+        # the next stride, the last one cut at the end (after it, nothing more)
+        k_next = min(n.clock + n.clock_stride, n.n_ticks)
+        if k_next <= n.clock:
+            k_next = n.n_ticks + 1
+        deadline = self.t_start + k_next * n.dt
+        now = time.perf_counter()
+        if k_next <= n.n_ticks and now >= deadline:
+            n._publish_clock(k_next)
+            t = time.perf_counter()
+            n.period.add(t - self.last_pub)
+            if t - deadline > n.dt:
+                n.overruns += 1
+            self.last_pub = t
+            return 0.0
+        drain_at = self.t_start + self.drain_k * n.dt
+        if now >= drain_at:
+            for w in self.watched:
+                take_all(w)
+            self.drain_k = int((time.perf_counter() - self.t_start) / n.dt) + 1
+            return 0.0
+        wake = min(deadline, drain_at) if k_next <= n.n_ticks else drain_at
+        return max(0.0, wake - now)
+
+
+class _Progress:
+    """A progress line every second; the stall check of the lockstep."""
+
+    def __init__(self, node: SimClockNode) -> None:
+        self.node = node
+        self.t_start = time.perf_counter()
+        self.last_change = time.monotonic()
+        self.next_report = self.last_change + 1.0
+        self.done = -1
+
+    def report(self, done: int) -> None:
+        if time.monotonic() < self.next_report:
+            return
+        n = self.node
+        self.next_report += 1.0
+        el = time.perf_counter() - self.t_start
+        n.get_logger().info(
+            f"progress tick={max(done, 0)} of {n.n_ticks} rtf={done * n.dt / el:.2f} "
+            f"overruns={n.overruns} gaps={sum(n.gaps.values())}"
+        )
+
+    def stalled(self, done: int) -> bool:
+        n = self.node
+        if done != self.done:
+            self.done = done
+            self.last_change = time.monotonic()
+            return False
+        if time.monotonic() - self.last_change <= n.stall_timeout_s:
+            return False
+        lag = {t: v for t, v in n.last_tick.items() if v == done}
+        n.get_logger().error(
+            f"no progress for {n.stall_timeout_s} s at sample {done}; waiting for {sorted(lag)}"
+        )
+        n.status = f"stalled at {done}: " + ", ".join(sorted(lag))
+        return True
 
 
 def main(args: list[str] | None = None) -> int:

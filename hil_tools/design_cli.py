@@ -1,0 +1,214 @@
+"""scripts/design_controller evaluate|optimize|free|pareto: the controller design of the paper's
+section 4 (:mod:`suspension_controller.design`) on the command line.
+
+* ``evaluate`` - sigma of a controller configuration on the design model, or with ``--graph``
+  on the node graph's discrete model (:mod:`airspring_graph.analysis`);
+* ``optimize`` - eq. (10) over a static structure, optionally exported as a params file;
+* ``free`` - the free H2 synthesis of eq. (11), optionally exported as the node's YAML;
+* ``pareto`` - the lines of Fig. 8 and their plot.
+
+Run as ``python -m hil_tools.design_cli``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from airspring_graph import metrics
+from quarter_car_sim.models import ParameterError
+from suspension_controller import design
+from suspension_controller.control import PAPER_SKYHOOK_GAIN_NS_PER_M, ControllerParams
+from suspension_controller.design import (
+    DESIGN_MEAS,
+    SCALE,
+    STRUCTURES,
+    design_model,
+    evaluate,
+    export_state_space,
+    export_static,
+    free_h2,
+    optimize_static,
+    plot_pareto,
+)
+
+#: the controller configurations ``evaluate`` takes
+CONTROLLERS = ("passive", "skyhook", "preview", "static")
+#: the output limit of the graph model's controller: far beyond any force, the linear model
+#: has no saturation
+_NO_SATURATION_N = 1e9
+
+#: what a sub-command reports (printed as lines or as JSON)
+Output = dict[str, object]
+Command = Callable[[argparse.Namespace], Output]
+
+
+def _controller_gains(name: str, extra: list[str]) -> dict[str, float]:
+    """The controller node's gains for ``name`` (passive, skyhook, preview, static), with
+    ``--gain NAME=N`` overrides."""
+    if name not in CONTROLLERS:
+        raise ParameterError(
+            f"controller must be passive, skyhook, preview or static, got {name!r}"
+        )
+    gains = dict(ControllerParams.of_kind(name).gains)
+    for item in extra:
+        key, _, val = item.partition("=")
+        key = key[2:] if key.startswith("k_") else key
+        if key not in SCALE:
+            raise ParameterError(f"--gain {item!r}: unknown measurement {key!r}")
+        gains[key] = float(val)
+    return {k: v for k, v in gains.items() if v != 0.0}
+
+
+def _graph_sigmas(mode: str, ideal_actuator: bool, gains: dict[str, float]) -> dict[str, float]:
+    """Sigma of static ``gains`` on the node graph's discrete model (``mode`` sim or hil)."""
+    from airspring_graph.analysis import graph_matrices, model_band_std, stationary_std
+    from airspring_graph.reference import GraphConfig
+
+    cfg = GraphConfig(
+        road="stochastic",
+        controller="static",
+        mode=mode,
+        ideal_actuator=ideal_actuator,
+        controller_params=ControllerParams(gains=gains, u_max=_NO_SATURATION_N),
+    )
+    lti = graph_matrices(cfg)
+    st = stationary_std(lti)
+    return {
+        metrics.BODY_ACC_STD.name: st["ddz_b"],
+        metrics.BODY_ACC_STD_0P1_1HZ.name: model_band_std(lti, "ddz_b", 0.1, 1.0),
+        metrics.WHEEL_LOAD_STD_REL.name: st["f_w"] / cfg.quarter_car.static_wheel_load_n,
+        metrics.COMPRESSION_STD.name: st["z"],
+        metrics.ACTUATOR_FORCE_STD.name: st["delta_f_act"],
+    }
+
+
+def cmd_evaluate(args: argparse.Namespace) -> Output:
+    """``evaluate``: sigma of a controller on the design model or (``--graph``) the graph's."""
+    gains = _controller_gains(args.controller, args.gain)
+    if args.graph:
+        out: Output = {**_graph_sigmas(args.graph, args.ideal_actuator, gains)}
+    else:
+        out = {**evaluate(gains, design_model(args.ideal_actuator)).as_dict()}
+    return {**out, "controller": args.controller, "gains": gains}
+
+
+def cmd_optimize(args: argparse.Namespace) -> Output:
+    """``optimize``: eq. (10) over a static structure; ``--export`` writes a params file."""
+    gains, s = optimize_static(args.structure, args.alpha_f, design_model(args.ideal_actuator))
+    out: Output = {
+        "structure": args.structure,
+        "alpha_f": args.alpha_f,
+        "gains": gains,
+        **s.as_dict(),
+    }
+    if args.structure == "skyhook":
+        out["paper_k_dz_b"] = PAPER_SKYHOOK_GAIN_NS_PER_M
+    if args.export:
+        export_static(gains, args.export)
+    return out
+
+
+def cmd_free(args: argparse.Namespace) -> Output:
+    """``free``: H2 synthesis of eq. (11); ``--export`` writes the discretized controller."""
+    k, s = free_h2(args.alpha_f, design_model(args.ideal_actuator), args.preview)
+    out: Output = {
+        "alpha_f": args.alpha_f,
+        "preview": args.preview,
+        "controller_order": int(np.asarray(k.A).shape[0]),
+        **s.as_dict(),
+    }
+    if args.export:
+        inputs = list(DESIGN_MEAS if args.preview else DESIGN_MEAS[:4])
+        export_state_space(k, inputs, args.export)
+    return out
+
+
+def cmd_pareto(args: argparse.Namespace) -> Output:
+    """``pareto``: the lines of Fig. 8, plotted to ``--out``."""
+    t0 = time.monotonic()
+    plot_pareto(args.out, args.points)
+    return {"plot": args.out, "seconds": round(time.monotonic() - t0, 1)}
+
+
+def _add_evaluate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    ev = sub.add_parser("evaluate", help="sigma of a controller configuration")
+    ev.set_defaults(run=cmd_evaluate)
+    ev.add_argument("--controller", default="skyhook", choices=CONTROLLERS)
+    ev.add_argument(
+        "--gain",
+        action="append",
+        default=[],
+        metavar="NAME=N",
+        help=f"static gain, e.g. dz_b={PAPER_SKYHOOK_GAIN_NS_PER_M:g} (N per unit)",
+    )
+    ev.add_argument("--ideal-actuator", action="store_true")
+    ev.add_argument(
+        "--graph",
+        choices=("sim", "hil"),
+        help="evaluate the node graph's discrete model instead of the design model",
+    )
+    ev.add_argument("--json", action="store_true")
+
+
+def _add_optimize(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    op = sub.add_parser("optimize", help="eq. (10) over a static structure")
+    op.set_defaults(run=cmd_optimize)
+    op.add_argument("--structure", choices=sorted(STRUCTURES), default="skyhook")
+    op.add_argument("--alpha-f", type=float, default=0.0, help="weight alpha_F [m/s^2]")
+    op.add_argument("--ideal-actuator", action="store_true")
+    op.add_argument("--export", metavar="FILE", help="write the gains as a params file")
+    op.add_argument("--json", action="store_true")
+
+
+def _add_free(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    fr = sub.add_parser("free", help="free H2 synthesis of eq. (11)")
+    fr.set_defaults(run=cmd_free)
+    fr.add_argument("--alpha-f", type=float, default=1.0)
+    fr.add_argument("--preview", action="store_true")
+    fr.add_argument("--ideal-actuator", action="store_true")
+    fr.add_argument("--export", metavar="FILE", help="write the discretized controller (YAML)")
+    fr.add_argument("--json", action="store_true")
+
+
+def _add_pareto(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    pa = sub.add_parser("pareto", help="the lines of Fig. 8 and its plot")
+    pa.set_defaults(run=cmd_pareto)
+    pa.add_argument("--out", default="pareto.png")
+    pa.add_argument("--points", type=int, default=8)
+
+
+def parser() -> argparse.ArgumentParser:
+    """The command line: one sub-command per ``cmd_*`` function."""
+    ap = argparse.ArgumentParser(
+        prog="design_controller", description=(design.__doc__ or "").split("\n\n")[0]
+    )
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    for add in (_add_evaluate, _add_optimize, _add_free, _add_pareto):
+        add(sub)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    run: Command = args.run
+    try:
+        out = run(args)
+    except ParameterError as exc:
+        print(f"design_controller: error: {exc}", file=sys.stderr)
+        return 2
+    if getattr(args, "json", False):
+        print(json.dumps(out, indent=2))
+    else:
+        for key, val in out.items():
+            print(f"{key:28s} {val}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,96 @@
+"""What every loop node computes, as a pure object: inputs in, outputs and events out.
+
+A :class:`LoopCore` is a node's whole per-sample logic without ROS: which loop topics it reads
+(with the value of sample -1 and how a message becomes a value), and ``compute(k, inputs)``
+that turns the inputs' samples k-1 (with their age, :class:`~quarter_car_sim.ticks.Selected`)
+into the fields of every topic it publishes for sample k, including the watchdog and the
+input validation. The ROS node feeds it from its subscriptions and publishes what it returns;
+the offline reference (:mod:`airspring_graph.reference`) feeds the same objects from each
+other along the wiring, which is why the graph and the reference agree to the last bit when
+no sample is late.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any
+
+from .ticks import Selected
+
+#: The fields of one published sample, by name (scalars, or tuples for the sequences).
+Fields = dict[str, Any]
+
+
+class LoopStatus(IntEnum):
+    """Status of a controller or actuator sample (``STATUS_*`` of ActuatorCommand/State)."""
+
+    OK = 0  # computed from fresh, valid inputs
+    WATCHDOG = 1  # an input was older than the watchdog allows: output forced to 0
+    INVALID_INPUT = 2  # an input was NaN or infinite: output forced to 0
+
+
+class Level(IntEnum):
+    """Severity of an event (the levels of ``diagnostic_msgs/DiagnosticStatus``)."""
+
+    WARN = 1
+    ERROR = 2
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something a node reports once per ``key`` (not once per sample) on ``events``."""
+
+    key: str
+    level: Level
+    message: str
+    values: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class InputSpec:
+    """A loop topic a core reads: its sample -1 and how a message's fields become a value."""
+
+    topic: str
+    initial: Any
+    convert: Callable[[Any], Any]
+
+
+def all_finite(values: tuple[float, ...] | list[float]) -> bool:
+    """True when every value is a finite number."""
+    return all(math.isfinite(v) for v in values)
+
+
+def guard_status(age: int, watchdog_ticks: int, finite: bool) -> LoopStatus:
+    """The watchdog and input check of a sample: too old first, then not finite."""
+    if age > watchdog_ticks:
+        return LoopStatus.WATCHDOG
+    if not finite:
+        return LoopStatus.INVALID_INPUT
+    return LoopStatus.OK
+
+
+class LoopCore(ABC):
+    """Base of the per-sample logic of a loop node (see the module docstring)."""
+
+    #: the loop topics read, in wiring order
+    inputs: tuple[InputSpec, ...] = ()
+
+    def __init__(self) -> None:
+        self._events: list[Event] = []
+
+    def report(self, key: str, level: Level, message: str, **values: Any) -> None:
+        """Queue an event; the node publishes it once per key."""
+        self._events.append(Event(key, level, message, values))
+
+    def take_events(self) -> list[Event]:
+        """The events queued since the last call."""
+        out, self._events = self._events, []
+        return out
+
+    @abstractmethod
+    def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
+        """Sample ``k`` of every published topic from the inputs' samples ``k-1``."""

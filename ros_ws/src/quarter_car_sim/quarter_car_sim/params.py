@@ -1,0 +1,348 @@
+"""Parameter tables: every parameter of a node written down once, as data (pure, no rclpy).
+
+A :class:`ParamTable` lists a node's parameters (name, type, default, description, unit, range
+or choices, tunable or read-only). From it are derived: the ROS declarations with their
+descriptors (:mod:`quarter_car_sim.runtime.declare`), the validation of a scenario's
+parameters before a run (:mod:`airspring_graph.spec`), the model objects the node and the
+offline reference build (the ``*_config`` functions beside each table), and the README's
+parameter tables. Defaults of physical parameters are read from the model's dataclass, so a
+default has one home.
+
+This module holds the machinery, the parameters every loop node shares (:data:`LOOP`), the
+tables of this package's nodes (road_preview, plant, actuator_valve) and the recorder's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from .models import ParameterError
+from .models.actuator import AirSpringGeometry
+from .models.quarter_car import QuarterCarParams, StrutMode
+from .models.road import ROAD_TYPES, BumpSpec, Road, SweepSpec, make_road
+from .wiring import CLOCK_MODES, MODES
+
+#: A parameter value: what a ROS parameter and a scenario file can hold here.
+Value = bool | int | float | str
+#: A default: a value, or a function of the parameters before it in the table.
+Default = Value | Callable[[Mapping[str, Value]], Value]
+
+_KINDS: dict[type, str] = {bool: "bool", int: "int", float: "float", str: "str"}
+
+
+def field_default(cls: type, name: str) -> Any:
+    """The default of field ``name`` of the dataclass ``cls`` (the model's own value)."""
+    for f in dataclasses.fields(cls):
+        if f.name == name:
+            if f.default is not dataclasses.MISSING:
+                return f.default
+            if f.default_factory is not dataclasses.MISSING:
+                return f.default_factory()
+    raise ParameterError(f"{cls.__name__} has no field {name!r} with a default")
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter of a node.
+
+    Attributes
+    ----------
+    name : str
+        The ROS parameter name.
+    kind : type
+        ``float``, ``int``, ``str`` or ``bool``; an integer is accepted for a float.
+    default : value or callable
+        The default, or a function of the values of the parameters listed before it.
+    description, unit : str
+        For the descriptor, the README and error messages (unit "" for none).
+    lo, hi : float
+        Inclusive range of a number (infinite: open).
+    choices : tuple of str
+        The allowed values of a string ("" in choices or no choices: free text).
+    tunable : bool
+        May change while the node runs (no parameter is tunable yet: a run is configured
+        before it starts); False makes the ROS parameter read-only.
+    """
+
+    name: str
+    kind: type
+    default: Default
+    description: str
+    unit: str = ""
+    lo: float = -math.inf
+    hi: float = math.inf
+    choices: tuple[str, ...] = ()
+    tunable: bool = False
+
+    def __post_init__(self) -> None:
+        if self.kind not in _KINDS:
+            raise ParameterError(f"parameter {self.name}: unsupported type {self.kind!r}")
+
+    def default_for(self, before: Mapping[str, Value]) -> Value:
+        """The default, given the values of the parameters before this one."""
+        value = self.default(before) if callable(self.default) else self.default
+        return self.check(value, "default")
+
+    def check(self, value: Any, owner: str) -> Value:
+        """``value`` converted to this parameter's type, or :class:`ParameterError`."""
+        if self.kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        ok = isinstance(value, self.kind) and (self.kind is not int or not isinstance(value, bool))
+        if ok and self.kind in (int, float):
+            ok = math.isfinite(value) and self.lo <= value <= self.hi
+        if ok and self.choices:
+            ok = value in self.choices
+        if not ok:
+            raise ParameterError(f"{owner}: parameter {self.name}={value!r} must be {self.rule()}")
+        return value  # type: ignore[no-any-return]
+
+    def rule(self) -> str:
+        """What a valid value is, in words."""
+        if self.choices:
+            return f"one of {list(self.choices)}"
+        kind = {"float": "a finite number", "int": "an integer"}.get(_KINDS[self.kind])
+        if kind is None:
+            return f"a {_KINDS[self.kind]}"
+        bounds = [f">= {self.lo:g}"] if math.isfinite(self.lo) else []
+        bounds += [f"<= {self.hi:g}"] if math.isfinite(self.hi) else []
+        unit = f" {self.unit}" if self.unit else ""
+        return f"{kind}{' ' + ' and '.join(bounds) if bounds else ''}{unit}"
+
+    def text(self) -> str:
+        """The description with choices and unit, as the ROS descriptor shows it."""
+        extra = f" (one of: {', '.join(self.choices)})" if self.choices else ""
+        return f"{self.description}{extra}" + (f" [{self.unit}]" if self.unit else "")
+
+
+@dataclass(frozen=True)
+class ParamTable:
+    """The parameters of one node, in declaration order."""
+
+    node: str
+    params: tuple[Param, ...]
+
+    def __post_init__(self) -> None:
+        names = [p.name for p in self.params]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ParameterError(f"{self.node}: parameter(s) {dup} declared twice")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.params)
+
+    def __getitem__(self, name: str) -> Param:
+        for p in self.params:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+    def resolve(self, given: Mapping[str, Any]) -> dict[str, Value]:
+        """Every parameter's value: ``given`` checked, the rest from the defaults.
+
+        Raises :class:`ParameterError` naming an unknown parameter or a bad value.
+        """
+        unknown = sorted(set(given) - set(self.names))
+        if unknown:
+            raise ParameterError(
+                f"{self.node}: unknown parameter(s) {unknown}; declared: {sorted(self.names)}"
+            )
+        values: dict[str, Value] = {}
+        for p in self.params:
+            values[p.name] = (
+                p.check(given[p.name], self.node) if p.name in given else p.default_for(values)
+            )
+        return values
+
+    def __add__(self, other: ParamTable) -> ParamTable:
+        return ParamTable(other.node, self.params + other.params)
+
+
+def param_of(
+    cls: type, name: str, description: str, unit: str = "", *, field: str | None = None,
+    **rest: Any,
+) -> Param:
+    """A parameter whose default is field ``field`` (default: ``name``) of dataclass ``cls``."""
+    default = field_default(cls, field or name)
+    return Param(name, type(default), default, description, unit, **rest)
+
+
+# --- every loop node ------------------------------------------------------------------------
+#: Lockstep: extra wall time an input that has not delivered any sample yet may take.
+STARTUP_GRACE_S = 10.0
+
+LOOP = ParamTable(
+    "loop",
+    (
+        Param(
+            "clock_mode", str, "lockstep",
+            "lockstep: advance as fast as the graph allows; realtime: paced at 1 kHz by the "
+            "wall clock from the /clock epoch", choices=CLOCK_MODES,
+        ),
+        Param(
+            "watchdog_ticks", int, 20, "an input older than this many samples trips the "
+            "watchdog", "samples", 1, 100_000,
+        ),
+        Param(
+            "input_timeout_s", float, 2.0, "lockstep: wall time an input may stay silent "
+            "before it is treated as missing (long enough that a node starved by the scheduler "
+            "on a loaded machine is not taken for dead)", "s", 0.001, 60.0,
+        ),
+        Param(
+            "lookahead_ticks", int, 10, "lockstep: samples a /clock-gated node may run ahead "
+            "of /clock", "samples", 1, 50,
+        ),
+        Param(
+            "catchup_ticks", int, 100_000, "realtime: a node this many samples or more behind "
+            "its due time (after a stall) computes the missed samples without publishing "
+            "them, so that its readers get the current one at once instead of a burst of stale "
+            "ones; the samples not sent are counted (dropped_outputs) and are missing in the "
+            "bag; 100000 (default): never, every sample is sent", "samples", 1, 100_000,
+        ),
+        Param(
+            "diagnostics_period_s", float, 1.0, "period of the timing report on "
+            "'diagnostics'", "s", 0.05, 60.0,
+        ),
+        Param(
+            "release_offset_us", float, 0.0, "realtime: sample k is due at epoch + k dt + "
+            "this offset; the orchestrator staggers the nodes within the period (each hop "
+            "still adds one sample)", "us", 0.0, 900.0,
+        ),
+        Param(
+            "rt_priority", int, 0, "SCHED_FIFO priority of the process during the run "
+            "(0: off)", "", 0, 98,
+        ),
+        Param(
+            "end_tick", int, -1, "stop computing after this sample (-1: run until shut "
+            "down)", "samples", -1, 2**62,
+        ),
+    ),
+)
+
+# --- road_preview ---------------------------------------------------------------------------
+ROAD = ParamTable(
+    "road_preview",
+    (
+        Param("road", str, "stochastic", "road excitation", choices=ROAD_TYPES),
+        Param("seed", int, 0, "seed of the white noise of stochastic roads", "", 0, 2**31 - 1),
+        Param("speed_mps", float, 100 / 3.6, "driving speed (iso8608)", "m/s", 0.1, 100.0),
+        Param("iso_class", str, "B", "ISO 8608 road class", choices=tuple("ABCDEFGH")),
+        param_of(BumpSpec, "bump_length_m", "bump length", "m", field="length_m",
+                 lo=0.01, hi=100.0),
+        param_of(BumpSpec, "bump_height_m", "bump height", "m", field="height_m", lo=0.0, hi=0.5),
+        param_of(BumpSpec, "bump_speed_mps", "speed over the bump", "m/s", field="speed_mps",
+                 lo=0.1, hi=100.0),
+        param_of(BumpSpec, "bump_start_s", "time the wheel reaches the bump", "s",
+                 field="start_s", lo=0.0, hi=1e6),
+        param_of(SweepSpec, "sweep_amplitude_m", "sweep amplitude", "m", field="amplitude_m",
+                 lo=1e-6, hi=0.5),
+        param_of(SweepSpec, "sweep_f_start_hz", "sweep start frequency", "Hz",
+                 field="f_start_hz", lo=0.01, hi=400.0),
+        param_of(SweepSpec, "sweep_f_end_hz", "sweep end frequency", "Hz", field="f_end_hz",
+                 lo=0.01, hi=400.0),
+        param_of(SweepSpec, "sweep_duration_s", "sweep duration", "s", field="duration_s",
+                 lo=0.01, hi=1e6),
+        Param("csv_path", str, "", "road profile CSV (road: csv)"),
+        Param("preview_ticks", int, 0, "samples ahead sent in the *_ahead arrays", "samples",
+              0, 5000),
+    ),
+)
+
+
+def road_config(v: Mapping[str, Value]) -> Road:
+    """The road that road_preview generates from its parameters ``v``."""
+    bump = BumpSpec(
+        length_m=float(v["bump_length_m"]), height_m=float(v["bump_height_m"]),
+        speed_mps=float(v["bump_speed_mps"]), start_s=float(v["bump_start_s"]),
+    )
+    sweep = SweepSpec(
+        amplitude_m=float(v["sweep_amplitude_m"]), f_start_hz=float(v["sweep_f_start_hz"]),
+        f_end_hz=float(v["sweep_f_end_hz"]), duration_s=float(v["sweep_duration_s"]),
+    )
+    return make_road(
+        str(v["road"]), seed=int(v["seed"]), iso_class=str(v["iso_class"]),
+        speed_mps=float(v["speed_mps"]), bump=bump, sweep=sweep, csv_path=str(v["csv_path"]),
+    )
+
+
+# --- plant ----------------------------------------------------------------------------------
+PLANT = ParamTable(
+    "plant",
+    (
+        Param("mode", str, "sim", "sim: strut force computed here (c_S z + d_S dz + dF_Act); "
+              "hil: measured rig force, c_S removed", choices=MODES),
+        param_of(QuarterCarParams, "m_b", "body mass", "kg", lo=1.0, hi=1e5),
+        param_of(QuarterCarParams, "m_w", "wheel mass", "kg", lo=0.1, hi=1e4),
+        param_of(QuarterCarParams, "c_s", "suspension stiffness (sim mode)", "N/m",
+                 lo=0.0, hi=1e7),
+        param_of(QuarterCarParams, "d_s", "suspension damping", "N s/m", lo=0.0, hi=1e6),
+        param_of(QuarterCarParams, "c_t", "tyre stiffness", "N/m", lo=1.0, hi=1e8),
+        param_of(QuarterCarParams, "d_t", "tyre damping", "N s/m", lo=0.0, hi=1e6),
+    ),
+)
+
+
+def plant_config(v: Mapping[str, Value]) -> tuple[QuarterCarParams, StrutMode]:
+    """The quarter car and strut mode of the plant's parameters ``v``."""
+    qc = QuarterCarParams(**{n: float(v[n]) for n in ("m_b", "m_w", "c_s", "d_s", "c_t", "d_t")})
+    return qc, StrutMode(str(v["mode"]))
+
+
+# --- actuator_valve -------------------------------------------------------------------------
+ACTUATOR = ParamTable(
+    "actuator_valve",
+    (
+        Param("ideal", bool, False, "ideal actuator G_Act = 1 instead of eq. (8)"),
+        Param("linear_geometry", bool, True, "linear factors K_S, K_AS (paper) instead of "
+              "eqs. (5), (6) exactly"),
+        param_of(AirSpringGeometry, "p0_abs", "static pressure, absolute", "Pa", lo=2e5, hi=1e7),
+        param_of(AirSpringGeometry, "r_p1_0", "upper piston radius", "m", lo=1e-3, hi=1.0),
+        param_of(AirSpringGeometry, "r_p2_0", "lower piston radius", "m", lo=1e-3, hi=1.0),
+        param_of(AirSpringGeometry, "dr_p1", "upper piston radius range", "m", lo=1e-5, hi=0.1),
+        param_of(AirSpringGeometry, "dr_p2", "lower piston radius range", "m", lo=1e-5, hi=0.1),
+    ),
+)
+
+
+@dataclass(frozen=True)
+class ActuatorConfig:
+    geometry: AirSpringGeometry
+    ideal: bool
+    linear_geometry: bool
+
+
+def actuator_config(v: Mapping[str, Value]) -> ActuatorConfig:
+    """The actuator model of actuator_valve's parameters ``v``."""
+    geometry = AirSpringGeometry(
+        **{n: float(v[n]) for n in ("p0_abs", "r_p1_0", "r_p2_0", "dr_p1", "dr_p2")}
+    )
+    return ActuatorConfig(geometry, bool(v["ideal"]), bool(v["linear_geometry"]))
+
+
+# --- sim_clock (the recorder) ---------------------------------------------------------------
+SIM_CLOCK = ParamTable(
+    "sim_clock",
+    (
+        Param("clock_mode", str, "lockstep", "lockstep or realtime", choices=CLOCK_MODES),
+        Param("mode", str, "sim", "graph mode (sets the expected subscribers)", choices=MODES),
+        Param("duration_s", float, 2.0, "sim time to run", "s", 0.001, 1e6),
+        Param("bag_path", str, "", "rosbag2 folder to write ('' = none)"),
+        Param("timing_path", str, "", "JSON file for the timing summary ('' = none)"),
+        Param("flush_period_s", float, 0.25, "sim time between bag flushes", "s", 0.01, 10.0),
+        Param("wait_timeout_s", float, 30.0, "time allowed for the graph to match", "s",
+              0.1, 600.0),
+        Param("topic_timeout_s", float, 3.0, "lockstep: wall time a loop topic may lag behind "
+              "the others before /clock advances without it (a dead node; counted as missing)",
+              "s", 0.01, 600.0),
+        Param("stall_timeout_s", float, 5.0, "lockstep: wall time without progress before "
+              "giving up", "s", 0.1, 600.0),
+        LOOP["rt_priority"],
+        Param("clock_stride_ticks", int, 1, "/clock advances in steps of this many samples "
+              "(fewer deliveries per sample); lockstep: must not exceed the nodes' "
+              "lookahead_ticks (the orchestrator passes half of it)", "samples", 1, 50),
+    ),
+)

@@ -1,0 +1,74 @@
+"""Events (once per key) and the periodic timing report of a node."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+from ..loopcore import Event, Level
+from ..ticks import Histogram
+
+_LEVELS = {Level.WARN: DiagnosticStatus.WARN, Level.ERROR: DiagnosticStatus.ERROR}
+
+
+def stamp_of(tick: int, dt_ns: int) -> TimeMsg:
+    """Header stamp of a tick: ``tick * dt`` of sim time, exact in nanoseconds."""
+    ns = tick * dt_ns
+    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+class EventSink:
+    """Publishes and logs each event once per key (not once per tick) on ``events``."""
+
+    def __init__(self, node: Any, publisher: Any) -> None:
+        self.node = node
+        self.publisher = publisher
+        self.sent: set[str] = set()
+
+    def emit(self, event: Event, tick: int) -> None:
+        if event.key in self.sent:
+            return
+        self.sent.add(event.key)
+        st = DiagnosticStatus(
+            level=_LEVELS[event.level],
+            name=self.node.get_fully_qualified_name(),
+            message=event.message,
+            hardware_id=event.key,
+        )
+        st.values = [KeyValue(key="tick", value=str(tick))] + [
+            KeyValue(key=k, value=str(v)) for k, v in event.values.items()
+        ]
+        self.publisher.publish(st)
+        # (rclpy binds a severity to each call site, so one call per severity)
+        if event.level is Level.ERROR:
+            self.node.get_logger().error(f"[tick {tick}] {event.message}")
+        else:
+            self.node.get_logger().warning(f"[tick {tick}] {event.message}")
+
+
+def publish_timing(node: Any, publisher: Any, tick: int, dt_ns: int, values: dict[str, Any]) -> None:
+    """One ``diagnostics`` message with the node's timing ``values`` (as strings)."""
+    st = DiagnosticStatus(
+        level=DiagnosticStatus.OK,
+        name=node.get_fully_qualified_name(),
+        message="timing",
+        hardware_id="timing",
+    )
+    st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+    arr = DiagnosticArray(status=[st])
+    arr.header.stamp = stamp_of(max(tick, 0), dt_ns)
+    publisher.publish(arr)
+
+
+def histogram_values(prefix: str, h: Histogram, n_key: bool = True) -> dict[str, Any]:
+    """p50, p99 and max of ``h`` in microseconds, keys ``<prefix>_p50_us`` etc."""
+    out: dict[str, Any] = {
+        f"{prefix}_p50_us": round(h.percentile(50) * 1e6, 1),
+        f"{prefix}_p99_us": round(h.percentile(99) * 1e6, 1),
+        f"{prefix}_max_us": round(h.max * 1e6, 1),
+    }
+    if n_key:
+        out[f"{prefix}_n"] = h.n
+    return out

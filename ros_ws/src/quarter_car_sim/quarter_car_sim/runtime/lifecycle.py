@@ -1,0 +1,106 @@
+"""The process lifecycle of a node: start, real-time priority, bounded clean-up."""
+
+from __future__ import annotations
+
+import gc
+import os
+import sys
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+
+from ..models import ParameterError
+from .declare import reject_undeclared
+
+def apply_realtime(priority: int, logger: Any) -> bool:
+    """Run every thread of this process (the node's and Fast DDS's) under SCHED_FIFO.
+
+    A woken node then no longer waits behind other runnable threads (the effect on the
+    lockstep speed is measured in bench/RESULTS.md).
+    Needs CAP_SYS_NICE (root); without it a warning is logged and the node runs as before.
+    The loop never spins (it blocks in the wait set), so a FIFO node cannot starve the machine;
+    the kernel's RT throttling (sched_rt_runtime_us) remains the backstop.
+    """
+    if priority <= 0:
+        return False
+    param = os.sched_param(priority)
+    try:
+        for tid in os.listdir("/proc/self/task"):
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+    except (PermissionError, OSError) as exc:
+        logger.warning(f"rt_priority {priority} not applied ({exc}); running without SCHED_FIFO")
+        return False
+    return True
+
+
+def quiet_gc() -> None:
+    """Keep Python's cyclic garbage collector out of the 1 ms loop.
+
+    The loop creates no reference cycles (messages and floats are freed by reference counting),
+    but a full collection walks every object of the process and stalls it for milliseconds.
+    ``gc.freeze`` moves everything built at start-up out of the collector's reach and
+    ``gc.disable`` stops automatic collections for the rest of the run.
+    """
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+
+
+def run_node(
+    factory: Callable[[], Any], args: list[str] | None = None, interrupted_rc: int = 0
+) -> int:
+    """``main`` of every node: init, build, run, clean up.
+
+    Returns what ``node.run()`` returns (None counts as 0), 1 on bad parameters, and
+    ``interrupted_rc`` when the run is ended by SIGINT/SIGTERM (0 for the loop nodes, whose
+    normal end that is).
+    """
+    rclpy.init(args=args)
+    try:
+        node = factory()
+        reject_undeclared(node)
+    except (ParameterError, ParameterException) as exc:
+        print(f"error: {exc}", flush=True)
+        rclpy.try_shutdown()
+        return 1
+    rc = 1
+    try:
+        rc = node.run() or 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        rc = interrupted_rc
+    finally:
+        # the run is over: no real-time priority for the clean-up (a clean-up that waits on
+        # another thread must not be able to starve a core), and a bounded one: seen once
+        # here, rclpy's destroy_node spun in Fast DDS and never returned
+        drop_realtime()
+        watchdog = threading.Timer(SHUTDOWN_TIMEOUT_S, _exit_stuck, (rc,))
+        watchdog.daemon = True
+        watchdog.start()
+        node.destroy_node()
+        rclpy.try_shutdown()
+        watchdog.cancel()
+    return rc
+
+
+#: Wall time the node's clean-up (destroy_node, shutdown) may take before the process exits.
+SHUTDOWN_TIMEOUT_S = 3.0
+
+
+def _exit_stuck(rc: int) -> None:
+    sys.stderr.write(f"clean-up took longer than {SHUTDOWN_TIMEOUT_S} s; exiting\n")
+    sys.stderr.flush()
+    os._exit(rc)
+
+
+def drop_realtime() -> None:
+    """Every thread of this process back to normal scheduling (SCHED_OTHER)."""
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            if os.sched_getscheduler(int(tid)) != os.SCHED_OTHER:
+                os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass

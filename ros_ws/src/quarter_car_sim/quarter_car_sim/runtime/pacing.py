@@ -1,0 +1,176 @@
+"""When a node may compute its next sample: the two pacing policies, pure (no rclpy).
+
+Both see time only through the ``now_ns`` (CLOCK_MONOTONIC) they are given, so they are
+tested with a fake clock (tests/test_pacing.py).
+
+* :class:`Lockstep`: sample k when ``/clock`` has reached ``k - lookahead_ticks`` (the
+  sim_clock publishes /clock k once every loop topic has delivered sample k-1, so no node runs
+  more than the lookahead ahead of the recorder) and every input holds its sample k-1, or an
+  input has been silent for ``input_timeout_s`` of wall time (plus a start-up grace before its
+  first sample): it is then marked missing and not waited for again until it speaks; the
+  samples it misses are counted as late and age towards the watchdog.
+* :class:`Realtime`: sample k when the wall clock reaches ``epoch + k dt + offset``
+  (time-triggered, as the boards of a dSPACE system share one clock; the offset staggers the
+  nodes within the period). The epoch is the wall time of ``/clock`` 0, estimated from every
+  ``/clock`` received as ``t_received - tick dt`` (the smallest such value: the one with the
+  least delivery delay), so /clock is needed only now and then. Inputs are taken when a sample
+  is due (not on arrival), whatever has arrived by then; the delay from the due time to the
+  start of the computation is the release delay; a node ``catchup_ticks`` or more behind
+  computes without publishing (``hold``).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from ..ticks import TickInput
+
+_NS = 1_000_000_000
+
+
+@dataclass
+class PacedInput:
+    """The pacing's view of one loop input: its samples and whether it is given up on."""
+
+    tick_input: TickInput[Any]
+    missing: bool = False
+
+
+@dataclass(frozen=True)
+class Decision:
+    """Whether to compute the next sample now, and what the pacing found on the way."""
+
+    compute: bool
+    #: lockstep: inputs given up on at this decision (the node reports each once)
+    newly_missing: tuple[PacedInput, ...] = ()
+    #: realtime: how late the computation starts [ns] (the release delay)
+    late_ns: int = 0
+    #: realtime: compute without publishing (catching up after a stall)
+    hold: bool = False
+
+
+class Pacing(ABC):
+    """A pacing policy; the node asks :meth:`decide` for its next sample ``k``."""
+
+    #: inputs are taken only when a sample is due (realtime), not as they arrive
+    lazy_inputs = False
+
+    def __init__(self, dt_ns: int) -> None:
+        self.dt_ns = dt_ns
+        self.started = False
+        self.clock_tick = -1
+
+    def on_clock(self, tick: int, now_ns: int) -> None:
+        """A ``/clock`` message of sample ``tick`` arrived at ``now_ns``."""
+        self.clock_tick = max(self.clock_tick, tick)
+        if not self.started:
+            self.started = True
+            self.computed(now_ns)
+
+    def computed(self, now_ns: int) -> None:  # noqa: B027 - a hook, empty by default
+        """A sample was computed at ``now_ns``."""
+
+    @abstractmethod
+    def decide(self, k: int, now_ns: int, inputs: Sequence[PacedInput]) -> Decision:
+        """May sample ``k`` be computed at ``now_ns``?"""
+
+    @abstractmethod
+    def timeout_ns(self, k: int, now_ns: int, inputs: Sequence[PacedInput]) -> int | None:
+        """How long the loop may wait for messages before asking again (None: no limit)."""
+
+
+class Lockstep(Pacing):
+    """Advance as fast as the inputs and /clock allow (see the module docstring)."""
+
+    def __init__(
+        self, dt_ns: int, lookahead_ticks: int, input_timeout_s: float, startup_grace_s: float
+    ) -> None:
+        super().__init__(dt_ns)
+        self.lookahead_ticks = lookahead_ticks
+        self.input_timeout_ns = round(input_timeout_s * _NS)
+        self.startup_grace_ns = round(startup_grace_s * _NS)
+        self.wait_started_ns = 0
+
+    def computed(self, now_ns: int) -> None:
+        self.wait_started_ns = now_ns
+
+    def _waiting(self, k: int, inputs: Sequence[PacedInput]) -> list[PacedInput]:
+        return [i for i in inputs if not i.missing and not i.tick_input.has(k - 1)]
+
+    def _gated(self, k: int) -> bool:
+        return not self.started or self.clock_tick < k - self.lookahead_ticks
+
+    def decide(self, k: int, now_ns: int, inputs: Sequence[PacedInput]) -> Decision:
+        if self._gated(k):
+            return Decision(False)
+        waiting = self._waiting(k, inputs)
+        if not waiting:
+            return Decision(True)
+        # an input that has never spoken gets a start-up grace period on top
+        never = any(i.tick_input.received == 0 for i in waiting)
+        limit = self.input_timeout_ns + (self.startup_grace_ns if never else 0)
+        if now_ns - self.wait_started_ns > limit:
+            for i in waiting:
+                i.missing = True
+            return Decision(True, newly_missing=tuple(waiting))
+        return Decision(False)
+
+    def timeout_ns(self, k: int, now_ns: int, inputs: Sequence[PacedInput]) -> int | None:
+        if self._gated(k) or not self._waiting(k, inputs):
+            return None
+        # wake up when the input deadline passes (never a busy loop: after the deadline
+        # decide() marks the inputs missing and the wait starts again)
+        left = self.wait_started_ns + self.input_timeout_ns - now_ns
+        return max(left, 0) + 1_000_000
+
+
+class Realtime(Pacing):
+    """Time-triggered by the wall clock from the /clock epoch (see the module docstring)."""
+
+    lazy_inputs = True
+
+    def __init__(self, dt_ns: int, offset_ns: int, catchup_ticks: int) -> None:
+        super().__init__(dt_ns)
+        self.offset_ns = offset_ns
+        self.catchup_ticks = catchup_ticks
+        #: the estimated CLOCK_MONOTONIC time of /clock 0 [ns]
+        self.epoch_ns: int | None = None
+
+    def on_clock(self, tick: int, now_ns: int) -> None:
+        epoch = now_ns - tick * self.dt_ns
+        if self.epoch_ns is None or epoch < self.epoch_ns:
+            self.epoch_ns = epoch
+        super().on_clock(tick, now_ns)
+
+    def due_ns(self, k: int) -> int:
+        """CLOCK_MONOTONIC time at which sample ``k`` is due (the epoch must be known)."""
+        if self.epoch_ns is None:
+            raise RuntimeError("no /clock received yet: the epoch is unknown")
+        return self.epoch_ns + k * self.dt_ns + self.offset_ns
+
+    def decide(self, k: int, now_ns: int, inputs: Sequence[PacedInput]) -> Decision:
+        if self.epoch_ns is None or now_ns < self.due_ns(k):
+            return Decision(False)
+        late = now_ns - self.due_ns(k)
+        return Decision(True, late_ns=late, hold=late >= self.catchup_ticks * self.dt_ns)
+
+    def timeout_ns(self, k: int, now_ns: int, inputs: Sequence[PacedInput]) -> int | None:
+        if self.epoch_ns is None:
+            return None
+        return max(self.due_ns(k) - now_ns, 0)
+
+
+def make_pacing(clock_mode: str, dt_ns: int, values: dict[str, Any], grace_s: float) -> Pacing:
+    """The pacing of ``clock_mode`` from a node's loop parameters ``values``."""
+    if clock_mode == "realtime":
+        return Realtime(
+            dt_ns, round(float(values["release_offset_us"]) * 1e3), int(values["catchup_ticks"])
+        )
+    if clock_mode == "lockstep":
+        return Lockstep(
+            dt_ns, int(values["lookahead_ticks"]), float(values["input_timeout_s"]), grace_s
+        )
+    raise ValueError(f"unknown clock_mode {clock_mode!r}")

@@ -1,0 +1,118 @@
+"""One wait-set loop for the loop nodes and the recorder; the only place on private rclpy API.
+
+Why not ``rclpy.spin``: the stock executors cost several hundred microseconds per callback
+here, far from a 1 kHz loop (bench/RESULTS.md). A :class:`WaitLoop` waits on one ``WaitSet``
+holding the chosen subscriptions and the SIGINT/SIGTERM guard condition, and takes every
+ready message directly (as serialized bytes when the subscription is raw) into its handler.
+The parameter services are answered by a thread of their own (:func:`serve_services`), which
+waits with the GIL released: kept out of the loop's wait set, they cost nothing per sample.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+import rclpy
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.signals import SignalHandlerGuardCondition
+
+
+@dataclass
+class Watched:
+    """A subscription and the handler of each of its messages."""
+
+    subscription: Any
+    handler: Callable[[Any], None]
+    raw: bool = True
+
+
+def take_all(w: Watched) -> int:
+    """Hand every message waiting on ``w`` to its handler; the number taken."""
+    handle, msg_type, n = w.subscription.handle, w.subscription.msg_type, 0
+    while True:
+        info = handle.take_message(msg_type, w.raw)
+        if info is None:
+            return n
+        n += 1
+        w.handler(info[0])
+
+
+class WaitLoop:
+    """Waits for any of ``watched`` (or a signal) and takes what is ready."""
+
+    def __init__(self, node: Any, watched: list[Watched]) -> None:
+        self.node = node
+        self.watched = watched
+        self.guard = SignalHandlerGuardCondition(node.context)
+        self._ptrs = [w.subscription.handle.pointer for w in watched]
+        self._ws = _rclpy.WaitSet(max(len(watched), 1), 1, 0, 0, 0, 0, node.context.handle)
+
+    def ok(self) -> bool:
+        """The process has not been asked to shut down."""
+        return bool(rclpy.ok(context=self.node.context))
+
+    def wait(self, timeout_ns: int) -> None:
+        """Wait up to ``timeout_ns`` for a message or a signal; take every ready message."""
+        ws = self._ws
+        ws.clear_entities()
+        for w in self.watched:
+            ws.add_subscription(w.subscription.handle)
+        ws.add_guard_condition(self.guard.handle)
+        ws.wait(max(0, int(timeout_ns)))
+        ready = ws.get_ready_entities("subscription")
+        if not ready:
+            return
+        for w, ptr in zip(self.watched, self._ptrs, strict=True):
+            if ptr in ready:
+                take_all(w)
+
+    def destroy(self) -> None:
+        self.guard.destroy()
+
+
+def _serve(srv: Any) -> None:
+    with srv.handle:
+        request, header = srv.handle.service_take_request(srv.srv_type.Request)
+    if header is None:
+        return
+    response = srv.callback(request, srv.srv_type.Response())
+    srv.send_response(response, header)
+
+
+def _serve_loop(node: Any, stop: Any, guard: Any) -> None:
+    services = list(node.services)
+    ptrs = [s.handle.pointer for s in services]
+    ws = _rclpy.WaitSet(0, 2, 0, 0, len(services), 0, node.context.handle)
+    stop_ptr = stop.handle.pointer
+    while rclpy.ok(context=node.context):
+        ws.clear_entities()
+        for s in services:
+            ws.add_service(s.handle)
+        ws.add_guard_condition(stop.handle)
+        ws.add_guard_condition(guard.handle)
+        ws.wait(int(0.5e9))
+        if stop_ptr in ws.get_ready_entities("guard_condition"):
+            return
+        ready = ws.get_ready_entities("service")
+        for srv, ptr in zip(services, ptrs, strict=True):
+            if ptr in ready:
+                _serve(srv)
+
+
+@contextmanager
+def serve_services(node: Any, loop: WaitLoop) -> Iterator[None]:
+    """Answer ``node``'s parameter services in a thread of their own while the block runs."""
+    stop = node.create_guard_condition(lambda: None)
+    server = threading.Thread(
+        target=_serve_loop, args=(node, stop, loop.guard), name="services", daemon=True
+    )
+    server.start()
+    try:
+        yield
+    finally:
+        stop.trigger()
+        server.join(timeout=2.0)

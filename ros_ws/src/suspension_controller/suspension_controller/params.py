@@ -1,0 +1,87 @@
+"""The controller node's parameters, written down once (pure; see quarter_car_sim.params)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from quarter_car_sim.models import ParameterError
+from quarter_car_sim.params import Param, ParamTable, Value, field_default
+
+from .control import MEASUREMENTS, ControllerKind, ControllerParams, StateSpaceController
+
+
+def _unit(measurement: str) -> str:
+    if measurement.startswith("ddz"):
+        return "N s^2/m"
+    return "N s/m" if measurement.startswith("dz") else "N/m"
+
+
+def _kind_gain(measurement: str) -> Param:
+    """``k_<measurement>``: by default the gain of the chosen law (0 where it has none)."""
+
+    def default(before: Mapping[str, Value]) -> Value:
+        kind = ControllerKind(str(before["controller"]))
+        if kind in (ControllerKind.STATIC, ControllerKind.STATE_SPACE):
+            return 0.0
+        return ControllerParams.of_kind(kind).gains.get(measurement, 0.0)
+
+    return Param(
+        f"k_{measurement}", float, default, f"static gain on {measurement} (default: the "
+        "chosen law's)", _unit(measurement),
+    )
+
+
+CONTROLLER = ParamTable(
+    "controller",
+    (
+        Param("controller", str, "skyhook", "control law",
+              choices=tuple(k.value for k in ControllerKind)),
+        *(_kind_gain(m) for m in MEASUREMENTS),
+        Param("state_space_file", str, "", "YAML file of a discrete state-space controller "
+              "(controller: state_space)"),
+        Param("k_i", float, field_default(ControllerParams, "k_i"), "integral gain on the "
+              "compression", "N/(m s)", -1e7, 1e7),
+        Param("u_max", float, field_default(ControllerParams, "u_max"), "output limit", "N",
+              1.0, 1e6),
+    ),
+)
+
+
+def load_state_space(path: str) -> StateSpaceController:
+    """Read a discrete state-space controller from YAML (keys a, b, c, d, inputs, dt)."""
+    p = Path(path)
+    if not p.is_file():
+        raise ParameterError(f"state-space controller file {path!r} does not exist")
+    data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    if not isinstance(data, dict):
+        raise ParameterError(f"{path}: expected a mapping with keys a, b, c, d, inputs")
+    ss = data.get("state_space", data)
+    for key in ("a", "b", "c", "d", "inputs"):
+        if key not in ss:
+            raise ParameterError(f"{path}: missing key {key!r}")
+    return StateSpaceController(
+        a=np.array(ss["a"], dtype=float),
+        b=np.array(ss["b"], dtype=float),
+        c=np.array(ss["c"], dtype=float),
+        d=np.array(ss["d"], dtype=float),
+        inputs=tuple(ss["inputs"]),
+        dt=float(ss.get("dt", field_default(StateSpaceController, "dt"))),
+    )
+
+
+def controller_config(v: Mapping[str, Value]) -> ControllerParams:
+    """The controller of the node's parameters ``v`` (a state-space file is read here)."""
+    kind = ControllerKind(str(v["controller"]))
+    gains = {m: float(v[f"k_{m}"]) for m in MEASUREMENTS if float(v[f"k_{m}"]) != 0.0}
+    if kind is ControllerKind.PASSIVE and gains:
+        raise ParameterError("controller 'passive' takes no gains; use 'static'")
+    ss = None
+    if kind is ControllerKind.STATE_SPACE:
+        ss = load_state_space(str(v["state_space_file"]))
+    return ControllerParams(
+        gains=gains, k_i=float(v["k_i"]), u_max=float(v["u_max"]), state_space=ss
+    )

@@ -1,0 +1,70 @@
+"""The bridge node's parameters, written down once (pure; see quarter_car_sim.params)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from quarter_car_sim.models.air_spring import ThermoParams
+from quarter_car_sim.params import Param, ParamTable, Value, param_of
+
+from .rig import RigParams
+
+#: The virtual rig's thermodynamic air spring: ThermoParams with the bellows friction of the
+#: rig's strut (a friction element of 5 000 N/m with 20 N Coulomb friction), which the model's
+#: own defaults leave out.
+VIRTUAL_RIG_THERMO = ThermoParams(k_fric_n_per_m=5000.0, f_fric_n=20.0)
+
+_RIG_FIELDS = (
+    "delay_ticks", "filter_cutoff_hz", "spring", "stiffness_n_per_m", "static_force_n",
+    "travel_limit_m", "force_limit_n", "noise_std_n", "noise_seed", "hold_ticks",
+    "ramp_speed_mps",
+)
+
+BRIDGE = ParamTable(
+    "bridge",
+    (
+        param_of(RigParams, "delay_ticks", "position control modelled as a delay", "samples",
+                 lo=0, hi=1000),
+        param_of(RigParams, "filter_cutoff_hz", "Butterworth force filter cut-off", "Hz",
+                 lo=1.0, hi=499.0),
+        param_of(RigParams, "spring", "air spring model", choices=("linear", "thermo")),
+        param_of(RigParams, "stiffness_n_per_m", "air spring stiffness c", "N/m",
+                 lo=1.0, hi=1e7),
+        param_of(RigParams, "static_force_n", "static force F_0 (linear spring)", "N",
+                 lo=0.0, hi=1e6),
+        param_of(RigParams, "travel_limit_m", "travel limit (+-)", "m", lo=1e-3, hi=1.0),
+        param_of(RigParams, "force_limit_n", "limit of |F - F_0|", "N", lo=1.0, hi=1e6),
+        param_of(RigParams, "noise_std_n", "force sensor noise (std)", "N", lo=0.0, hi=1e4),
+        param_of(RigParams, "noise_seed", "seed of the sensor noise", "", lo=0, hi=2**31 - 1),
+        param_of(RigParams, "hold_ticks", "safe state: hold before the ramp", "samples",
+                 lo=0, hi=10**7),
+        param_of(RigParams, "ramp_speed_mps", "safe state: ramp speed to z = 0", "m/s",
+                 lo=1e-4, hi=1.0),
+        Param("thermo_tau_s", float, VIRTUAL_RIG_THERMO.tau_th_s,
+              "thermal time constant (thermo)", "s", 1e-3, 1e9),
+        Param("thermo_k_fric_n_per_m", float, VIRTUAL_RIG_THERMO.k_fric_n_per_m,
+              "bellows friction element stiffness (thermo)", "N/m", 0.0, 1e7),
+        Param("thermo_f_fric_n", float, VIRTUAL_RIG_THERMO.f_fric_n,
+              "bellows Coulomb friction (thermo)", "N", 0.0, 1e4),
+    ),
+)
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    rig: RigParams
+    thermo: ThermoParams
+
+
+def rig_config(v: Mapping[str, Value], watchdog_ticks: int) -> RigConfig:
+    """The virtual rig of the bridge's parameters ``v`` (``watchdog_ticks``: the loop's)."""
+    rig = RigParams(**{n: v[n] for n in _RIG_FIELDS}, watchdog_ticks=watchdog_ticks)  # type: ignore[arg-type]
+    thermo = ThermoParams(
+        geometry=VIRTUAL_RIG_THERMO.geometry,
+        stiffness_n_per_m=rig.stiffness_n_per_m,
+        tau_th_s=float(v["thermo_tau_s"]),
+        k_fric_n_per_m=float(v["thermo_k_fric_n_per_m"]),
+        f_fric_n=float(v["thermo_f_fric_n"]),
+    )
+    return RigConfig(rig, thermo)
