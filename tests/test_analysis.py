@@ -95,6 +95,9 @@ def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:
     assert m[metrics.BODY_ACC_STD.name] == pytest.approx(amp / math.sqrt(2), rel=1e-3)
     assert m[metrics.BODY_ACC_PEAK.name] == pytest.approx(amp, rel=1e-6)
     assert m[metrics.BODY_ACC_STD_0P1_1HZ.name] == pytest.approx(amp / math.sqrt(2), rel=1e-2)
+    # every number of metrics.json is a metric of the schema (the rest describes the run)
+    described = {"scenario", "controller", "mode", "road", "seed", "clock_mode", "run_status"}
+    assert set(m) - described - {"window_s"} <= set(metrics.BY_NAME)
 
 
 def test_band_sigma_excludes_out_of_band_sine() -> None:

@@ -7,21 +7,22 @@ import math
 import numpy as np
 import pytest
 
-from quarter_car_sim.models import ParameterError
 from airspring_graph.analysis import (
-    model_band_std,
     graph_matrices,
+    model_band_std,
     response_to_noise,
     stationary_std,
 )
+from airspring_graph.reference import GraphConfig, simulate
+from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
 from suspension_controller.control import (
     MEASUREMENTS,
     PAPER_PREVIEW_GAINS,
+    PAPER_SKYHOOK_GAIN_NS_PER_M,
     Controller,
     ControllerParams,
     StateSpaceController,
 )
-from airspring_graph.reference import GraphConfig, simulate
 
 
 def m_vec(**vals: float) -> np.ndarray:
@@ -30,22 +31,24 @@ def m_vec(**vals: float) -> np.ndarray:
 
 def test_skyhook_and_preview_laws() -> None:
     sky = Controller(ControllerParams.of_kind("skyhook"))
-    assert sky.step(m_vec(dz_b=0.1)).u_act == pytest.approx(-175.0)
+    assert sky.step(m_vec(dz_b=0.1)).u_act == pytest.approx(PAPER_SKYHOOK_GAIN_NS_PER_M * 0.1)
     prev = Controller(ControllerParams.of_kind("preview"))
-    m = m_vec(dz_b=0.1, z=0.01, z_r=0.01, dz_r=0.2, ddz_r=3.0)
-    expected = -1750 * 0.1 + 0 * 0.01 - 3860 * 0.01 - 1016 * 0.2 - 18.29 * 3.0
-    assert prev.step(m).u_act == pytest.approx(expected)
+    vals = {"dz_b": 0.1, "z": 0.01, "z_r": 0.01, "dz_r": 0.2, "ddz_r": 3.0}
+    expected = sum(PAPER_PREVIEW_GAINS[k] * v for k, v in vals.items())
+    assert prev.step(m_vec(**vals)).u_act == pytest.approx(expected)
     assert PAPER_PREVIEW_GAINS["ddz_r"] == -18.29
 
 
 def test_saturation_with_anti_windup() -> None:
-    c = Controller(ControllerParams(gains={"dz_b": -1750.0}, k_i=1000.0, u_max=100.0))
+    c = Controller(
+        ControllerParams(gains={"dz_b": PAPER_SKYHOOK_GAIN_NS_PER_M}, k_i=1000.0, u_max=100.0)
+    )
     out = c.step(m_vec(dz_b=1.0, z=0.01))
     assert out.saturated and out.u_act == -100.0 and out.u_unsat < -100.0
     assert c.integral == 0.0  # frozen while saturated
     out = c.step(m_vec(z=0.01))
-    assert not out.saturated and c.integral == pytest.approx(1e-5)
-    assert out.u_act == pytest.approx(1000.0 * 1e-5)
+    assert not out.saturated and c.integral == pytest.approx(SAMPLE_TIME_S * 0.01)
+    assert out.u_act == pytest.approx(1000.0 * SAMPLE_TIME_S * 0.01)
 
 
 def test_state_space_controller_rejects_unstable_and_bad_shapes() -> None:
@@ -75,7 +78,7 @@ def test_state_space_static_equivalent() -> None:
         a=np.zeros((1, 1)),
         b=np.zeros((1, 1)),
         c=np.zeros((1, 1)),
-        d=np.array([[-1750.0]]),
+        d=np.array([[PAPER_SKYHOOK_GAIN_NS_PER_M]]),
         inputs=("dz_b",),
     )
     a = Controller(ControllerParams(state_space=ss))
@@ -110,10 +113,11 @@ def test_lyapunov_sigma_matches_long_seeded_simulation() -> None:
     cfg = GraphConfig(road="stochastic", controller="skyhook", mode="hil", seed=11)
     lti = graph_matrices(cfg)
     expected = stationary_std(lti)
-    n = 200_000  # 200 s
+    n = round(200.0 / SAMPLE_TIME_S)  # 200 s
     ref = simulate(cfg, n - 1)
     st = ref["quarter_car/state"]
-    start = 5000  # 5 s fade-in of the loop (the road itself starts stationary)
+    # 5 s fade-in of the loop (the road itself starts stationary)
+    start = round(5.0 / SAMPLE_TIME_S)
     series = {
         "ddz_b": st["ddz_b"][start:],
         "f_w": st["f_w"][start:],
@@ -130,7 +134,8 @@ def test_lyapunov_sigma_matches_long_seeded_simulation() -> None:
 def test_band_sigma_is_part_of_the_total() -> None:
     lti = graph_matrices(GraphConfig(road="stochastic", controller="passive", mode="sim"))
     total = stationary_std(lti)["ddz_b"]
-    full = model_band_std(lti, "ddz_b", 1e-3, 499.0, n=40_000)
+    f_nyquist = 0.5 / SAMPLE_TIME_S
+    full = model_band_std(lti, "ddz_b", 1e-3, f_nyquist - 1.0, n=40_000)
     assert full == pytest.approx(total, rel=0.02)  # Parseval: PSD integral = variance
     assert model_band_std(lti, "ddz_b", 0.1, 1.0) < total
 

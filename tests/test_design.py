@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -9,6 +10,9 @@ import numpy as np
 import pytest
 import yaml
 
+from airspring_graph import metrics
+from quarter_car_sim.models import SAMPLE_TIME_S
+from suspension_controller.control import PAPER_PREVIEW_GAINS, PAPER_SKYHOOK_GAIN_NS_PER_M
 from suspension_controller.design import (
     SIGMA_U_MAX,
     SIGMA_Z_MAX,
@@ -69,20 +73,22 @@ def test_ideal_actuator_line_is_not_worse() -> None:
 def test_optimized_skyhook_gain_is_near_the_papers() -> None:
     gains, s = optimize_static("skyhook", 0.0)
     k = gains["dz_b"]
-    print(f"optimized skyhook gain {k:.0f} Ns/m (paper: -1750 Ns/m)")
+    print(f"optimized skyhook gain {k:.0f} Ns/m (paper: {PAPER_SKYHOOK_GAIN_NS_PER_M:.0f} Ns/m)")
     assert -2500.0 < k < -1000.0
     assert s.body_acc_std_mps2 < evaluate({}).body_acc_std_mps2
 
 
+@pytest.mark.graph
 def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
     """The exported file drives the real controller node; the recorded sigma agrees with the
     evaluated one (the graph's discrete model) within the statistics of the run length."""
-    from hil_tools.analysis import load_run, metrics
+    from airspring_graph.analysis import graph_matrices, stationary_std
+    from airspring_graph.reference import GraphConfig
+    from hil_tools.analysis import load_run
+    from hil_tools.analysis import metrics as run_metrics
     from hil_tools.orchestrator import Run
     from hil_tools.scenario import apply_overrides, named
-    from airspring_graph.analysis import graph_matrices, stationary_std
     from suspension_controller.control import ControllerParams
-    from airspring_graph.reference import GraphConfig
 
     gains, _ = optimize_static("skyhook", 2.0)
     f = tmp_path / "skyhook.yaml"
@@ -94,7 +100,7 @@ def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
     res = Run(sc, tmp_path / "run", progress=False).execute()
     assert res.ok, res.reason
     run = load_run(tmp_path / "run")
-    m = metrics(run)
+    m = run_metrics(run)
     expected = stationary_std(
         graph_matrices(
             GraphConfig(
@@ -105,25 +111,26 @@ def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
             )
         )
     )["ddz_b"]
-    k0 = int(sc.transient_s / 1e-3)
+    k0 = int(sc.transient_s / SAMPLE_TIME_S)
     acc = run.bag.topics["quarter_car/state"]["ddz_b"][
         np.argsort(run.bag.topics["quarter_car/state"]["tick"])
     ][k0:]
     batches = acc[: acc.size // 10 * 10].reshape(10, -1).std(axis=1)
     se = batches.std(ddof=1) / math.sqrt(10)
-    assert abs(m["body_acc_std_mps2"] - expected) < 4 * se + 1e-9
+    assert abs(m[metrics.BODY_ACC_STD.name] - expected) < 4 * se + 1e-9
 
 
+@pytest.mark.graph
 def test_exported_h2_controller_runs_in_the_node_as_in_the_reference(tmp_path: Path) -> None:
     """The discretized free H2 controller, loaded from its YAML by the controller node, gives
     the offline reference's actuator commands to 1e-9 (the state-space path of the node)."""
+    from airspring_graph.reference import GraphConfig, simulate
     from hil_tools.bagio import read_topics
     from hil_tools.orchestrator import Run
     from hil_tools.scenario import apply_overrides, named
     from suspension_controller.control import ControllerParams
     from suspension_controller.design import DESIGN_MEAS, export_state_space
     from suspension_controller.node import load_state_space
-    from airspring_graph.reference import GraphConfig, simulate
 
     k, _ = free_h2(1.0)
     f = tmp_path / "h2.yaml"
@@ -157,7 +164,7 @@ def test_exported_h2_controller_runs_in_the_node_as_in_the_reference(tmp_path: P
 
 def test_weak_integral_action_in_the_design_model() -> None:
     """A small k_I barely changes sigma (as the paper says) and the structure can use it."""
-    base = {"dz_b": -1750.0, "z_r": -3860.0, "dz_r": -1016.0, "ddz_r": -18.29}
+    base = {k: v for k, v in PAPER_PREVIEW_GAINS.items() if v != 0.0}
     s0 = evaluate(base)
     s1 = evaluate({**base, "int_z": 500.0})
     assert s1.body_acc_std_mps2 == pytest.approx(s0.body_acc_std_mps2, rel=0.05)
@@ -167,3 +174,47 @@ def test_weak_integral_action_in_the_design_model() -> None:
     _, s_prev = optimize_static("preview", 1.0)
     assert "int_z" in gains
     assert cost(s, 1.0) <= cost(s_prev, 1.0) * 1.001  # one more freedom, not worse
+
+
+def test_design_sigmas_carry_the_metric_names() -> None:
+    """The design model's sigma are reported under the names of metrics.json (the design
+    library cannot import the schema: suspension_controller must not depend on
+    airspring_graph)."""
+    fields = set(evaluate({}).as_dict())
+    assert {m.name for m in metrics.SIGMAS} <= fields
+
+
+def test_cli_evaluate_reports_the_design_and_the_graph_model(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """``design_controller evaluate``: the design model's sigma as :func:`evaluate` gives them;
+    with ``--graph`` the graph model's, under the metric names of metrics.json."""
+    from hil_tools.design_cli import main
+
+    assert main(["evaluate", "--controller", "skyhook", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    expected = evaluate({"dz_b": PAPER_SKYHOOK_GAIN_NS_PER_M}).as_dict()
+    assert {k: out[k] for k in expected} == expected
+    assert out["controller"] == "skyhook"
+    assert out["gains"] == {"dz_b": PAPER_SKYHOOK_GAIN_NS_PER_M}
+    assert main(["evaluate", "--controller", "skyhook", "--graph", "sim", "--json"]) == 0
+    graph = json.loads(capsys.readouterr().out)
+    assert set(graph) == {m.name for m in metrics.SIGMAS} | {"controller", "gains"}
+    assert graph[metrics.BODY_ACC_STD.name] == pytest.approx(
+        expected[metrics.BODY_ACC_STD.name], rel=0.05
+    )
+
+
+def test_cli_optimize_exports_and_reports_errors(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from hil_tools.design_cli import main
+
+    f = tmp_path / "sky.yaml"
+    assert main(["optimize", "--structure", "skyhook", "--json", "--export", str(f)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["paper_k_dz_b"] == PAPER_SKYHOOK_GAIN_NS_PER_M
+    params = yaml.safe_load(f.read_text())["/**"]["ros__parameters"]
+    assert params == {"controller": "static", "k_dz_b": out["gains"]["dz_b"]}
+    assert main(["evaluate", "--controller", "static", "--gain", "speed=1"]) == 2
+    assert "unknown measurement 'speed'" in capsys.readouterr().err

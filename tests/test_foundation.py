@@ -17,6 +17,9 @@ HERE = Path(__file__).resolve().parent
 HELPER = HERE / "helpers" / "msg_roundtrip.py"
 
 
+#: every test here starts ROS processes
+pytestmark = pytest.mark.graph
+
 @pytest.fixture
 def domain():
     lease = DomainLease()

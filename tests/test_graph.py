@@ -18,14 +18,9 @@ from hil_tools.reference import graph_config
 from hil_tools.scenario import apply_overrides, named
 from airspring_graph.reference import simulate
 
-FIELDS = {
-    "road/preview": ("z_r", "dz_r", "ddz_r"),
-    "quarter_car/state": ("z_b", "dz_b", "ddz_b", "z_w", "dz_w", "z", "dz", "f_w", "f_strut"),
-    "actuator/command": ("u_act", "u_unsat"),
-    "actuator/state": ("delta_f_act", "y_act", "r_p1", "r_p2", "a_l"),
-    "rig/command": ("z_set", "dz_set"),
-    "rig/feedback": ("z_meas", "f_meas", "f_static", "status", "fault_code"),
-}
+#: every test here starts the graph
+pytestmark = pytest.mark.graph
+
 
 
 @pytest.mark.parametrize("mode", ["sim", "hil"])
@@ -38,11 +33,12 @@ def test_lockstep_graph_equals_offline_reference(tmp_path: Path, mode: str) -> N
     report = tick_report(bag, sc.n_ticks)
     assert all(r["missing"] == 0 and r["duplicates"] == 0 for r in report.values()), report
     ref = simulate(graph_config(sc), sc.n_ticks)
-    for topic, fields in FIELDS.items():
+    # every scalar field of every loop topic (the reference publishes what the nodes do)
+    for topic, cols in ref.items():
         got = bag.topics[topic]
         order = np.argsort(got["tick"])
         np.testing.assert_array_equal(got["tick"][order], ref[topic]["tick"])
-        for f in fields:
+        for f in cols:
             np.testing.assert_allclose(
                 got[f][order].astype(float),
                 ref[topic][f].astype(float),
@@ -60,8 +56,8 @@ def test_two_runs_with_the_same_seed_are_identical(tmp_path: Path) -> None:
     )
     a = read_topics(Run(sc, tmp_path / "a", progress=False).execute().out)
     b = read_topics(Run(sc, tmp_path / "b", progress=False).execute().out)
-    for topic, fields in FIELDS.items():
-        for f in fields:
+    for topic, cols in a.topics.items():
+        for f in cols:
             ia, ib = np.argsort(a.topics[topic]["tick"]), np.argsort(b.topics[topic]["tick"])
             np.testing.assert_array_equal(a.topics[topic][f][ia], b.topics[topic][f][ib])
 

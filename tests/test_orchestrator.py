@@ -24,67 +24,8 @@ from hil_tools.scenario import NODES, ScenarioError, apply_overrides, load, name
 from airspring_graph.reference import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-@pytest.mark.parametrize(
-    "text, match",
-    [
-        ("name: x\nduration_s: -1\n", "duration_s"),
-        ("name: x\ndurration_s: 2\n", "durration_s"),
-        ("name: x\nduration_s: 2\nnodes:\n  plnat: {}\n", "nodes.plnat"),
-        ("name: x\nduration_s: 2\nmode: simulation\n", "'mode'"),
-        ("name: x\nduration_s: 2\nnodes:\n  plant: {mode: hil}\n", "nodes.plant.mode"),
-        ("duration_s: 2\n", "'name'"),
-        ("name: x\nduration_s: 2\ntransient_s: 5\n", "transient_s"),
-        ("[1, 2\n", "not valid YAML"),
-    ],
-)
-def test_malformed_scenario_files_name_the_field(tmp_path: Path, text: str, match: str) -> None:
-    p = tmp_path / "s.yaml"
-    p.write_text(text)
-    with pytest.raises(ScenarioError, match=match):
-        load(str(p))
-
-
-def test_named_scenarios_and_overrides() -> None:
-    sc = apply_overrides(
-        named("stochastic-preview-sim"), ["duration_s=10", "controller.k_dz_b=-2000"]
-    )
-    assert sc.duration_s == 10.0 and sc.mode == "sim" and sc.transient_s == 5.0
-    assert sc.nodes["controller"] == {"controller": "preview", "k_dz_b": -2000}
-    with pytest.raises(ScenarioError, match="unknown node 'contoller'"):
-        apply_overrides(sc, ["contoller.k_i=1"])
-    with pytest.raises(ScenarioError, match="unknown scenario"):
-        named("gravel-preview-hil")
-
-
-def test_realtime_scenarios_stagger_the_nodes_within_the_period() -> None:
-    """Real time: each node gets its own release offset, after the recorder's (0) and inside
-    the period, and every hop of the graph keeps at least half a period between the release
-    of a sample and the release of the sample that uses it; lockstep passes no offsets."""
-    rt = apply_overrides(named("stochastic-preview-hil"), ["clock_mode=realtime"])
-    offsets = {n: rt.node_parameters(n)["release_offset_us"] for n in NODES}
-    assert len(set(offsets.values())) == len(NODES)
-    assert all(0.0 < o < 1000.0 for o in offsets.values())
-    # producer -> consumer of every loop topic (README, "Topics"), both modes
-    hops = [
-        ("road_preview", "plant"),
-        ("road_preview", "controller"),
-        ("plant", "controller"),
-        ("plant", "bridge"),
-        ("controller", "actuator_valve"),
-        ("actuator_valve", "bridge"),
-        ("actuator_valve", "plant"),
-        ("bridge", "plant"),
-    ]
-    slack = {h: 1000.0 + offsets[h[1]] - offsets[h[0]] for h in hops}
-    assert min(slack.values()) >= 500.0, slack
-    ls = named("stochastic-preview-hil")
-    assert all("release_offset_us" not in ls.node_parameters(n) for n in NODES)
-    pinned = apply_overrides(
-        named("bump-passive-sim"), ["clock_mode=realtime", "plant.release_offset_us=0"]
-    )
-    assert pinned.node_parameters("plant")["release_offset_us"] == 0
+#: every test here starts a graph or a DDS process
+pytestmark = pytest.mark.graph
 
 
 def _fastdds_output(profile: Path) -> str:

@@ -9,6 +9,7 @@ loop cores built from them (the same objects the nodes run), and the README's ta
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -22,6 +23,7 @@ from quarter_car_sim.params import (
     PLANT,
     ROAD,
     SIM_CLOCK,
+    Param,
     ParamTable,
     Value,
     actuator_config,
@@ -100,13 +102,22 @@ def _fmt(value: Any) -> str:
     return repr(value) if isinstance(value, str) else str(value)
 
 
+def _range(p: Param) -> str:
+    if p.choices:
+        return ", ".join(p.choices)
+    if p.kind in (int, float) and (math.isfinite(p.lo) or math.isfinite(p.hi)):
+        return f"{_fmt(p.lo) if math.isfinite(p.lo) else '-inf'} .. " + (
+            _fmt(p.hi) if math.isfinite(p.hi) else "inf"
+        )
+    return ""
+
+
 def parameter_table(tab: ParamTable) -> str:
     """A Markdown table of ``tab``: name, default, unit, range or choices, description."""
     rows = ["| parameter | default | unit | range | description |", "|---|---|---|---|---|"]
     for p in tab.params:
-        rng = ", ".join(p.choices) if p.choices else p.rule().replace("a finite number", "")
         rows.append(
-            f"| `{p.name}` | {_fmt(p.default)} | {p.unit} | {rng.strip()} | {p.description} |"
+            f"| `{p.name}` | {_fmt(p.default)} | {p.unit} | {_range(p)} | {p.description} |"
         )
     return "\n".join(rows)
 

@@ -280,6 +280,9 @@ def _meas_index(name: str) -> int:
 
 @dataclass(frozen=True)
 class Sigmas:
+    """Sigma of the design model's closed loop; the field names are the metric names of
+    ``metrics.json`` (airspring_graph.metrics), actuator_command_std_n apart."""
+
     body_acc_std_mps2: float
     wheel_load_std_rel: float
     compression_std_m: float

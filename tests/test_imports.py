@@ -1,0 +1,61 @@
+"""What each package may import (README, "Layout"), checked on the source (no import run)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "ros_ws" / "src"
+OURS = {"quarter_car_sim", "test_rig_bridge", "suspension_controller", "airspring_graph",
+        "hil_tools"}
+#: package -> the packages of ours it may import
+ALLOWED = {
+    "quarter_car_sim": set(),
+    "test_rig_bridge": {"quarter_car_sim"},
+    "suspension_controller": {"quarter_car_sim"},
+    "airspring_graph": {"quarter_car_sim", "test_rig_bridge", "suspension_controller"},
+}
+#: modules that must not import ROS (rclpy or anything built on it)
+ROS = {"rclpy", "rcl_interfaces", "builtin_interfaces", "diagnostic_msgs", "rosgraph_msgs",
+       "std_msgs"}
+PURE = [
+    "quarter_car_sim/models", "quarter_car_sim/wiring.py", "quarter_car_sim/params.py",
+    "quarter_car_sim/loopcore.py", "quarter_car_sim/cores.py", "quarter_car_sim/ticks.py",
+    "quarter_car_sim/runtime/pacing.py", "test_rig_bridge/rig.py", "test_rig_bridge/params.py",
+    "test_rig_bridge/loop.py", "suspension_controller/control.py",
+    "suspension_controller/params.py", "suspension_controller/design.py", "airspring_graph",
+]
+
+
+def _imports(path: Path) -> set[str]:
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            out.add(node.module.split(".")[0])
+    return out
+
+
+def _files(rel: str) -> list[Path]:
+    pkg = rel.split("/")[0]
+    p = SRC / pkg / rel
+    return sorted(p.rglob("*.py")) if p.is_dir() else [p]
+
+
+@pytest.mark.parametrize("package", sorted(ALLOWED))
+def test_a_package_imports_only_the_packages_below_it(package: str) -> None:
+    for f in _files(package):
+        bad = (_imports(f) & OURS) - ALLOWED[package] - {package}
+        assert not bad, f"{f.relative_to(SRC)} imports {sorted(bad)}"
+
+
+@pytest.mark.parametrize("rel", PURE)
+def test_pure_modules_import_no_ros(rel: str) -> None:
+    files = _files(rel)
+    assert files
+    for f in files:
+        bad = _imports(f) & ROS
+        assert not bad, f"{f.relative_to(SRC)} imports {sorted(bad)}"

@@ -1,0 +1,89 @@
+"""Scenarios: parsing, named scenarios, overrides, validation against the parameter tables."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from hil_tools.scenario import NODES, ScenarioError, apply_overrides, load, named
+from quarter_car_sim import wiring
+from quarter_car_sim.wiring import MODES
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("name: x\nduration_s: -1\n", "duration_s"),
+        ("name: x\ndurration_s: 2\n", "durration_s"),
+        ("name: x\nduration_s: 2\nnodes:\n  plnat: {}\n", "nodes.plnat"),
+        ("name: x\nduration_s: 2\nmode: simulation\n", "'mode'"),
+        ("name: x\nduration_s: 2\nnodes:\n  plant: {mode: hil}\n", "nodes.plant.mode"),
+        ("duration_s: 2\n", "'name'"),
+        ("name: x\nduration_s: 2\ntransient_s: 5\n", "transient_s"),
+        ("[1, 2\n", "not valid YAML"),
+    ],
+)
+def test_malformed_scenario_files_name_the_field(tmp_path: Path, text: str, match: str) -> None:
+    p = tmp_path / "s.yaml"
+    p.write_text(text)
+    with pytest.raises(ScenarioError, match=match):
+        load(str(p))
+
+
+def test_named_scenarios_and_overrides() -> None:
+    sc = apply_overrides(
+        named("stochastic-preview-sim"), ["duration_s=10", "controller.k_dz_b=-2000"]
+    )
+    assert sc.duration_s == 10.0 and sc.mode == "sim" and sc.transient_s == 5.0
+    assert sc.nodes["controller"] == {"controller": "preview", "k_dz_b": -2000}
+    with pytest.raises(ScenarioError, match="unknown node 'contoller'"):
+        apply_overrides(sc, ["contoller.k_i=1"])
+    with pytest.raises(ScenarioError, match="unknown scenario"):
+        named("gravel-preview-hil")
+
+
+def test_realtime_scenarios_stagger_the_nodes_within_the_period() -> None:
+    """Real time: each node gets its own release offset, after the recorder's (0) and inside
+    the period, and every hop of the graph keeps at least half a period between the release
+    of a sample and the release of the sample that uses it; lockstep passes no offsets."""
+    rt = apply_overrides(named("stochastic-preview-hil"), ["clock_mode=realtime"])
+    offsets = {n: rt.node_parameters(n)["release_offset_us"] for n in NODES}
+    assert len(set(offsets.values())) == len(NODES)
+    assert all(0.0 < o < 1000.0 for o in offsets.values())
+    # producer -> consumer of every loop hop, both modes (from the wiring)
+    hops = {(p, r) for mode in MODES for p, _, r in wiring.hops(mode)}
+    slack = {h: 1000.0 + offsets[h[1]] - offsets[h[0]] for h in hops}
+    assert min(slack.values()) >= 500.0, slack
+    ls = named("stochastic-preview-hil")
+    assert all("release_offset_us" not in ls.node_parameters(n) for n in NODES)
+    pinned = apply_overrides(
+        named("bump-passive-sim"), ["clock_mode=realtime", "plant.release_offset_us=0"]
+    )
+    assert pinned.node_parameters("plant")["release_offset_us"] == 0
+
+
+@pytest.mark.parametrize(
+    ("override", "match"),
+    [
+        ("bridge.delay_tick=3", r"unknown parameter\(s\) \['delay_tick'\]"),
+        ("plant.m_b=-3", r"m_b=-3.0 must be a finite number >= 1"),
+        ("road_preview.road=gravel", r"road='gravel' must be one of"),
+        ("controller.watchdog_ticks=1.5", r"watchdog_ticks=1.5 must be an integer"),
+        ("actuator_valve.ideal=3", r"ideal=3 must be a bool"),
+    ],
+)
+def test_node_parameters_are_checked_against_the_tables_before_a_run(
+    override: str, match: str
+) -> None:
+    with pytest.raises(ScenarioError, match=match):
+        apply_overrides(named("bump-skyhook-hil"), [override])
+
+
+def test_named_bump_is_the_road_tables_bump() -> None:
+    """The paper's bump (1 m, 50 mm, 10 km/h, at 0.5 s) comes from the defaults, once."""
+    from hil_tools.reference import graph_config
+
+    bump = graph_config(named("bump-passive-sim")).bump
+    assert (bump.length_m, bump.height_m, bump.start_s) == (1.0, 0.05, 0.5)
+    assert bump.speed_mps == pytest.approx(10 / 3.6)
