@@ -16,6 +16,7 @@ SIGINT, SIGTERM after ``INT_WAIT_S`` and SIGKILL after ``KILL_AFTER_S`` more.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import json
 import os
@@ -60,7 +61,7 @@ class DomainLease:
         self.domain_id = -1
         self._fh: IO[str] | None = None
         for i in ids:
-            fh = open(lock_dir / f"{i}.lock", "w")
+            fh = open(lock_dir / f"{i}.lock", "w")  # noqa: SIM115 - held for the lease
             try:
                 fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
@@ -82,7 +83,7 @@ def realtime_allowed(priority: int) -> int:
     """``priority`` when this user may use SCHED_FIFO (tried in a child process), else 0."""
     if priority <= 0:
         return 0
-    probe = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(%d))" % priority
+    probe = f"import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param({priority}))"
     ok = subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
     return priority if ok else 0
 
@@ -91,12 +92,12 @@ class CpuLatencyRequest:
     """A PM QoS request for 0 us CPU wake-up latency (``/dev/cpu_dma_latency``), held while
     the graph runs: idle CPUs poll instead of halting.
 
-    Why: on this virtual machine (cpuidle driver haltpoll) a halted vCPU that is woken pays
-    about 40 us before the woken thread runs at speed, and the graph wakes threads some 15 times
-    per sample. Measured (bench/RESULTS.md): a Fast DDS publish to one reader in another process
-    took 110 us at the median with idle CPUs halting and 29 us with this request. It is what
-    cyclictest and other real-time test tools do. The kernel drops the request when the file is
-    closed, also when the process dies. Needs root; without it the run goes on as before.
+    Why: on a virtual machine (cpuidle driver haltpoll) a halted vCPU that is woken pays a
+    wake-up latency before the woken thread runs at speed, and the graph wakes threads many
+    times per sample; the effect on a publish and on the graph is measured in bench/RESULTS.md.
+    It is what cyclictest and other real-time test tools do. The kernel drops the request
+    when the file is closed, also when the process dies. Needs root; without it the run goes
+    on as before.
     """
 
     PATH = "/dev/cpu_dma_latency"
@@ -151,10 +152,8 @@ def _versions() -> dict[str, str]:
 
     out = {}
     for pkg in ("numpy", "scipy", "control", "rosbags", "mcap", "rclpy", "ros-jazzy-rclpy"):
-        try:
+        with contextlib.suppress(metadata.PackageNotFoundError):
             out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            pass
     out["python"] = platform.python_version()
     return out
 
@@ -252,18 +251,17 @@ class Run:
         _params_file(pfile, params)
         cmd = ["ros2", "run", package, executable, "--ros-args", "--params-file", str(pfile)]
         log = self.out / "logs" / f"{name}.log"
-        fh = open(log, "wb")
         # own session: a Ctrl-C in the terminal reaches only the orchestrator, which then
         # stops the graph in order
-        popen = subprocess.Popen(
-            cmd,
-            stdout=fh,
-            stderr=subprocess.STDOUT,
-            env=env,
-            start_new_session=True,
-            stdin=subprocess.DEVNULL,
-        )
-        fh.close()
+        with open(log, "wb") as fh:
+            popen = subprocess.Popen(
+                cmd,
+                stdout=fh,
+                stderr=subprocess.STDOUT,
+                env=env,
+                start_new_session=True,
+                stdin=subprocess.DEVNULL,
+            )
         proc = Proc(name, cmd, popen, log)
         self.procs.append(proc)
         return proc
@@ -336,8 +334,8 @@ class Run:
                 "mode": self.sc.mode,
                 "clock_stride_ticks": max(1, lookahead // 2),
                 # the nodes' priority: below them the recorder lags behind,
-                # and the readers' backlog then stalls the writers' publish
-                # (measured: 40-60 ms stalls in real time)
+                # and the readers' backlog then stalls the writers' publish (seen as stalls of
+                # tens of milliseconds in real time)
                 "rt_priority": rt,
                 "duration_s": float(self.sc.duration_s),
                 "bag_path": str(self.out / "bag"),
@@ -366,9 +364,7 @@ class Run:
         return result
 
     def _supervise(self, clock: Proc) -> tuple[str, str]:
-        last_line = ""
-        last_print = 0.0
-        tty = sys.stderr.isatty()
+        printer = _ProgressPrinter(self.sc.name, clock.log) if self.progress else None
         # a backstop for a graph that neither finishes nor fails (sim_clock has its own stall
         # timeout; this catches a recorder starved or hung beyond it)
         limit_s = self.wait_timeout_s + 60.0 + WALL_PER_SIM_S * self.sc.duration_s
@@ -384,34 +380,31 @@ class Run:
                     f"{_tail(clock.log)}"
                 )
             rc = clock.popen.poll()
-            for p in self.procs:
-                if p is not clock and p.popen.poll() is not None and self.node_died is None:
-                    tail = _tail(p.log)
-                    self.node_died = (
-                        f"node '{p.name}' exited with code {p.popen.returncode} "
-                        f"during the run; last output:\n{tail}"
-                    )
-                    if self.stop_on_node_exit:
-                        # a node died while the run was on: stop the rest, keep the bag
-                        return "failed", self.node_died
+            if self._a_node_died(clock) and self.stop_on_node_exit:
+                # a node died while the run was on: stop the rest, keep the bag
+                return "failed", str(self.node_died)
             if rc is not None:
                 if self.node_died is not None:
                     return "failed", self.node_died
                 if rc == 0:
                     return "completed", "ran the whole duration"
                 return "failed", f"sim_clock exited with code {rc}:\n{_tail(clock.log)}"
-            if self.progress:
-                line = _last_progress(clock.log)
-                now = time.monotonic()
-                if line and line != last_line and (tty or now - last_print > 5.0):
-                    last_line, last_print = line, now
-                    text = f"[{self.sc.name}] {line}"
-                    if tty:
-                        sys.stderr.write("\r" + text[:120].ljust(120))
-                    else:
-                        sys.stderr.write(text + "\n")
-                    sys.stderr.flush()
+            if printer is not None:
+                printer.update()
             time.sleep(0.1)
+
+    def _a_node_died(self, clock: Proc) -> bool:
+        """True once a node (not the recorder) has exited; its reason in ``node_died``."""
+        if self.node_died is not None:
+            return True
+        for p in self.procs:
+            if p is not clock and p.popen.poll() is not None:
+                self.node_died = (
+                    f"node '{p.name}' exited with code {p.popen.returncode} "
+                    f"during the run; last output:\n{_tail(p.log)}"
+                )
+                return True
+        return False
 
     def _write_manifest(self, domain_id: int, rt_priority: int, cpu_latency: str) -> None:
         data = {
@@ -469,3 +462,22 @@ def _last_progress(path: Path) -> str:
         if "progress tick=" in line:
             return line.split("progress ", 1)[1]
     return ""
+
+
+class _ProgressPrinter:
+    """The recorder's progress line on stderr: in place on a terminal, every 5 s otherwise."""
+
+    def __init__(self, name: str, log: Path) -> None:
+        self.name, self.log = name, log
+        self.tty = sys.stderr.isatty()
+        self.last_line, self.last_print = "", 0.0
+
+    def update(self) -> None:
+        line = _last_progress(self.log)
+        now = time.monotonic()
+        if not line or line == self.last_line or not (self.tty or now - self.last_print > 5.0):
+            return
+        self.last_line, self.last_print = line, now
+        text = f"[{self.name}] {line}"
+        sys.stderr.write("\r" + text[:120].ljust(120) if self.tty else text + "\n")
+        sys.stderr.flush()

@@ -146,7 +146,29 @@ def all_named() -> list[str]:
     return [f"{r}-{c}-{m}" for r in ROADS for c in CONTROLLERS for m in MODES]
 
 
-def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
+def _num(
+    data: dict[str, Any], source: str, key: str, default: float, strict: bool = False
+) -> float:
+    """Field ``key``: a finite number >= 0 (> 0 when ``strict``)."""
+    v = data.get(key, default)
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    if not ok or v < 0 or (strict and v <= 0):
+        raise ScenarioError(
+            f"{source}: field '{key}' must be a number {'>' if strict else '>='} 0.0, got {v!r}"
+        )
+    return float(v)
+
+
+def _choice(
+    data: dict[str, Any], source: str, key: str, default: str, options: tuple[str, ...]
+) -> str:
+    v = data.get(key, default)
+    if v not in options:
+        raise ScenarioError(f"{source}: field '{key}' must be one of {options}, got {v!r}")
+    return str(v)
+
+
+def _check_top(data: Any, source: str) -> None:
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: a scenario must be a mapping, got {type(data).__name__}")
     unknown = set(data) - TOP_KEYS
@@ -157,40 +179,24 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
     for key in ("name", "duration_s"):
         if key not in data:
             raise ScenarioError(f"{source}: missing field '{key}'")
-
-    def num(key: str, default: float, lo: float = 0.0, strict: bool = False) -> float:
-        v = data.get(key, default)
-        if (
-            isinstance(v, bool)
-            or not isinstance(v, (int, float))
-            or not math.isfinite(v)
-            or v < lo
-            or (strict and v <= lo)
-        ):
-            raise ScenarioError(
-                f"{source}: field '{key}' must be a number "
-                f"{'>' if strict else '>='} {lo}, got {v!r}"
-            )
-        return float(v)
-
-    def choice(key: str, default: str, options: tuple[str, ...]) -> str:
-        v = data.get(key, default)
-        if v not in options:
-            raise ScenarioError(f"{source}: field '{key}' must be one of {options}, got {v!r}")
-        return str(v)
-
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ScenarioError(f"{source}: field 'seed' must be an integer >= 0, got {seed!r}")
+    name = data["name"]
+    if not isinstance(name, str) or not name:
+        raise ScenarioError(f"{source}: field 'name' must be a non-empty string")
+
+
+def _check_nodes(data: dict[str, Any], source: str) -> dict[str, dict[str, Any]]:
+    """The ``nodes`` section: known nodes, plain values, nothing the top level sets."""
     nodes = data.get("nodes", {}) or {}
     if not isinstance(nodes, dict):
         raise ScenarioError(f"{source}: field 'nodes' must be a mapping of node -> parameters")
+    out: dict[str, dict[str, Any]] = {}
     for node, params in nodes.items():
         if node not in NODES:
             raise ScenarioError(f"{source}: unknown node 'nodes.{node}'; nodes are {sorted(NODES)}")
-        if params is None:
-            nodes[node] = {}
-        elif not isinstance(params, dict):
+        if params is not None and not isinstance(params, dict):
             raise ScenarioError(
                 f"{source}: field 'nodes.{node}' must be a mapping of parameter -> value"
             )
@@ -204,25 +210,31 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
                     f"{source}: field 'nodes.{node}.{pname}' is set by the "
                     "scenario's top-level fields; set it there"
                 )
-    duration = num("duration_s", 0.0, strict=True)
-    transient = num("transient_s", 0.0)
+        out[node] = dict(params or {})
+    return out
+
+
+def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
+    """A scenario from its YAML mapping; every field checked, the node parameters against the
+    nodes' tables."""
+    _check_top(data, source)
+    nodes = _check_nodes(data, source)
+    duration = _num(data, source, "duration_s", 0.0, strict=True)
+    transient = _num(data, source, "transient_s", 0.0)
     if transient >= duration:
         raise ScenarioError(
             f"{source}: field 'transient_s' ({transient}) must be shorter "
             f"than 'duration_s' ({duration})"
         )
-    name = data["name"]
-    if not isinstance(name, str) or not name:
-        raise ScenarioError(f"{source}: field 'name' must be a non-empty string")
     sc = Scenario(
-        name=name,
+        name=data["name"],
         duration_s=duration,
-        clock_mode=choice("clock_mode", "lockstep", wiring.CLOCK_MODES),
-        mode=choice("mode", "hil", MODES),
-        seed=seed,
+        clock_mode=_choice(data, source, "clock_mode", "lockstep", wiring.CLOCK_MODES),
+        mode=_choice(data, source, "mode", "hil", MODES),
+        seed=data.get("seed", 0),
         transient_s=transient,
         description=str(data.get("description", "")),
-        nodes={k: dict(v or {}) for k, v in nodes.items()},
+        nodes=nodes,
     )
     validate(sc, source)
     return sc

@@ -12,11 +12,26 @@ import yaml
 from airspring_graph import metrics
 from hil_tools.analysis import frf, load_run
 from hil_tools.analysis import metrics as run_metrics
-from hil_tools.bagio import read_topics, typestore
+from hil_tools.bagio import loop_codecs, read_topics, typestore
 from hil_tools.signals import band_std, wk_response, wk_rms
 from quarter_car_sim.cdr import LOOP_TOPICS
 
 DT = 1e-3
+
+
+def _scenario_yaml(n: int, transient_s: float) -> str:
+    return yaml.safe_dump(
+        {
+            "name": "synthetic",
+            "duration_s": (n - 1) * DT,
+            "transient_s": transient_s,
+            "mode": "hil",
+            "nodes": {
+                "controller": {"controller": "passive"},
+                "road_preview": {"road": "stochastic"},
+            },
+        }
+    )
 
 
 def make_run(
@@ -25,62 +40,49 @@ def make_run(
     signals: dict[str, dict[str, np.ndarray]],
     drop: set[int] | None = None,
     transient_s: float = 0.0,
+    topics: tuple[str, ...] | None = None,
 ) -> Path:
-    """A run folder with a bag of the six loop topics; unspecified fields are 0."""
+    """A run folder with a bag of the loop topics (``topics``, default all six); unspecified
+    fields are 0.
+
+    The messages are encoded by the loop codecs derived from the .msg files (the same CDR as
+    the nodes publish; tests/test_stream.py checks the codecs against rclpy)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     ts = typestore()
-    types = dict(LOOP_TOPICS)
+    codecs = {t: c for t, c in loop_codecs().items() if topics is None or t in topics}
     path.mkdir(parents=True)
-    (path / "scenario.yaml").write_text(
-        yaml.safe_dump(
-            {
-                "name": "synthetic",
-                "duration_s": (n - 1) * DT,
-                "transient_s": transient_s,
-                "mode": "hil",
-                "nodes": {
-                    "controller": {"controller": "passive"},
-                    "road_preview": {"road": "stochastic"},
-                },
-            }
-        )
-    )
+    (path / "scenario.yaml").write_text(_scenario_yaml(n, transient_s))
     w = Writer(path / "bag", version=9, storage_plugin=StoragePlugin.MCAP)
     w.open()
-    conns = {t: w.add_connection("/" + t, msgtype, typestore=ts) for t, msgtype in types.items()}
-    header_t = ts.types["std_msgs/msg/Header"]
-    time_t = ts.types["builtin_interfaces/msg/Time"]
+    conns = {t: w.add_connection("/" + t, m, typestore=ts) for t, m in LOOP_TOPICS if t in codecs}
+    # every scalar field: the given signal (as the field's Python type), else 0
+    columns = {}
+    for topic, codec in codecs.items():
+        given = signals.get(topic, {})
+        columns[topic] = {
+            f: (np.asarray(given[f]) if f in given else np.zeros(n)).tolist() for f in codec.scalars
+        }
+    kinds = {t: _field_kinds(t) for t in codecs}
     for k in range(n):
         if drop and k in drop:
             continue
-        for topic, msgtype in types.items():
-            cls = ts.types[msgtype]
-            kwargs = {}
-            for fname, ftype in cls.__dataclass_fields__.items():
-                if fname == "header":
-                    kwargs[fname] = header_t(
-                        stamp=time_t(sec=k // 1000, nanosec=(k % 1000) * 1_000_000), frame_id=""
-                    )
-                elif fname == "tick":
-                    kwargs[fname] = k
-                elif fname.endswith("_ahead"):
-                    kwargs[fname] = np.zeros(0)
-                elif fname.isupper():
-                    continue
-                else:
-                    v = signals.get(topic, {}).get(fname)
-                    t = str(ftype.type)
-                    if "bool" in t:
-                        kwargs[fname] = bool(v[k]) if v is not None else False
-                    elif "int" in t:
-                        kwargs[fname] = int(v[k]) if v is not None else 0
-                    else:
-                        kwargs[fname] = float(v[k]) if v is not None else 0.0
-            msg = cls(**kwargs)
-            w.write(conns[topic], k * 1_000_000, ts.serialize_cdr(msg, cls.__msgtype__))
+        for topic, codec in codecs.items():
+            fields = {f: kinds[topic][f](col[k]) for f, col in columns[topic].items()}
+            w.write(conns[topic], k * 1_000_000, codec.encode(k, k * 1_000_000, **fields))
     w.close()
     return path
+
+
+def _field_kinds(topic: str) -> dict[str, type]:
+    """Python type of every scalar field of a loop topic (bool, int or float)."""
+    msgtype = dict(LOOP_TOPICS)[topic]
+    cls = typestore().types[msgtype]
+    out: dict[str, type] = {}
+    for name, ftype in cls.__dataclass_fields__.items():
+        t = str(ftype.type)
+        out[name] = bool if "bool" in t else int if "int" in t else float
+    return out
 
 
 def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:

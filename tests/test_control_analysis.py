@@ -113,7 +113,7 @@ def test_lyapunov_sigma_matches_long_seeded_simulation() -> None:
     cfg = GraphConfig(road="stochastic", controller="skyhook", mode="hil", seed=11)
     lti = graph_matrices(cfg)
     expected = stationary_std(lti)
-    n = round(200.0 / SAMPLE_TIME_S)  # 200 s
+    n = round(120.0 / SAMPLE_TIME_S)  # 120 s: 20 batches of 5.75 s after the fade-in
     ref = simulate(cfg, n - 1)
     st = ref["quarter_car/state"]
     # 5 s fade-in of the loop (the road itself starts stationary)

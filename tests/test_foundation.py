@@ -20,6 +20,7 @@ HELPER = HERE / "helpers" / "msg_roundtrip.py"
 #: every test here starts ROS processes
 pytestmark = pytest.mark.graph
 
+
 @pytest.fixture
 def domain():
     lease = DomainLease()

@@ -12,15 +12,14 @@ import pytest
 from graphutil import children as _children
 from graphutil import run_in_thread, wait_progress
 
+from airspring_graph.reference import simulate
 from hil_tools.bagio import read_topics, tick_report
 from hil_tools.orchestrator import Run
 from hil_tools.reference import graph_config
 from hil_tools.scenario import apply_overrides, named
-from airspring_graph.reference import simulate
 
 #: every test here starts the graph
 pytestmark = pytest.mark.graph
-
 
 
 @pytest.mark.parametrize("mode", ["sim", "hil"])

@@ -8,8 +8,13 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "ros_ws" / "src"
-OURS = {"quarter_car_sim", "test_rig_bridge", "suspension_controller", "airspring_graph",
-        "hil_tools"}
+OURS = {
+    "quarter_car_sim",
+    "test_rig_bridge",
+    "suspension_controller",
+    "airspring_graph",
+    "hil_tools",
+}
 #: package -> the packages of ours it may import
 ALLOWED = {
     "quarter_car_sim": set(),
@@ -18,14 +23,29 @@ ALLOWED = {
     "airspring_graph": {"quarter_car_sim", "test_rig_bridge", "suspension_controller"},
 }
 #: modules that must not import ROS (rclpy or anything built on it)
-ROS = {"rclpy", "rcl_interfaces", "builtin_interfaces", "diagnostic_msgs", "rosgraph_msgs",
-       "std_msgs"}
+ROS = {
+    "rclpy",
+    "rcl_interfaces",
+    "builtin_interfaces",
+    "diagnostic_msgs",
+    "rosgraph_msgs",
+    "std_msgs",
+}
 PURE = [
-    "quarter_car_sim/models", "quarter_car_sim/wiring.py", "quarter_car_sim/params.py",
-    "quarter_car_sim/loopcore.py", "quarter_car_sim/cores.py", "quarter_car_sim/ticks.py",
-    "quarter_car_sim/runtime/pacing.py", "test_rig_bridge/rig.py", "test_rig_bridge/params.py",
-    "test_rig_bridge/loop.py", "suspension_controller/control.py",
-    "suspension_controller/params.py", "suspension_controller/design.py", "airspring_graph",
+    "quarter_car_sim/models",
+    "quarter_car_sim/wiring.py",
+    "quarter_car_sim/params.py",
+    "quarter_car_sim/loopcore.py",
+    "quarter_car_sim/cores.py",
+    "quarter_car_sim/ticks.py",
+    "quarter_car_sim/runtime/pacing.py",
+    "test_rig_bridge/rig.py",
+    "test_rig_bridge/params.py",
+    "test_rig_bridge/loop.py",
+    "suspension_controller/control.py",
+    "suspension_controller/params.py",
+    "suspension_controller/design.py",
+    "airspring_graph",
 ]
 
 

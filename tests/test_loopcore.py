@@ -7,6 +7,7 @@ from typing import Any
 
 import pytest
 
+from airspring_graph import spec
 from quarter_car_sim.cores import ActuatorLoop, PlantLoop
 from quarter_car_sim.loopcore import Level, LoopStatus
 from quarter_car_sim.models.quarter_car import QuarterCarParams, StrutMode
@@ -15,8 +16,6 @@ from suspension_controller.control import ControllerLoop, ControllerParams
 from test_rig_bridge.loop import BridgeLoop
 from test_rig_bridge.params import rig_config
 from test_rig_bridge.rig import RigStatus
-
-from airspring_graph import spec
 
 
 def sel(value: Any, age: int = 0) -> Selected[Any]:

@@ -16,12 +16,12 @@ from graphutil import children as _children
 from graphutil import run_in_thread as _run_in_thread
 from graphutil import wait_progress as _wait_progress
 
+from airspring_graph.reference import simulate
 from hil_tools.analysis import load_run, metrics
 from hil_tools.bagio import read_topics, tick_report
 from hil_tools.orchestrator import Run
 from hil_tools.reference import graph_config
-from hil_tools.scenario import NODES, ScenarioError, apply_overrides, load, named
-from airspring_graph.reference import simulate
+from hil_tools.scenario import apply_overrides, named
 
 ROOT = Path(__file__).resolve().parents[1]
 #: every test here starts a graph or a DDS process
@@ -225,7 +225,8 @@ def test_sweep_runs_a_grid_and_writes_one_table(tmp_path: Path) -> None:
     assert out.returncode == 0, out.stdout + out.stderr
     import csv
 
-    rows = list(csv.DictReader(open(tmp_path / "out" / "results.csv")))
+    with open(tmp_path / "out" / "results.csv") as fh:
+        rows = list(csv.DictReader(fh))
     assert [r["overrides"] for r in rows] == ["controller.k_dz_b=-1000", "controller.k_dz_b=-2500"]
     assert all(r["status"] == "completed" and r["complete"] == "True" for r in rows)
     # more skyhook gain, less body motion over the bump's tail: the runs really differ

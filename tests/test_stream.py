@@ -32,6 +32,8 @@ def test_streaming_metrics_equal_in_memory_metrics(tmp_path: Path) -> None:
                 "actuator/state": {"delta_f_act": fw / 10, "saturated": sat},
             },
             drop={5, 6},
+            # the two topics the metrics read (writing 140 s of all six takes long)
+            topics=("quarter_car/state", "actuator/state"),
         )
     )
     full = run_metrics(run)
@@ -50,7 +52,9 @@ def test_streaming_metrics_equal_in_memory_metrics(tmp_path: Path) -> None:
     ):
         key = metric.name
         assert s[key] == pytest.approx(full[key], rel=1e-9, abs=1e-12), key
-    assert s[metrics.MISSING_TICKS.name] == full[metrics.MISSING_TICKS.name] == 12
+    # two ticks dropped on the two topics written, the four others missing entirely
+    expected_missing = 2 * 2 + 4 * n
+    assert s[metrics.MISSING_TICKS.name] == full[metrics.MISSING_TICKS.name] == expected_missing
     # spectral estimates: Welch vs one FFT of the whole window
     band = metrics.BODY_ACC_STD_0P1_1HZ.name
     assert s[band] == pytest.approx(full[band], rel=0.05)

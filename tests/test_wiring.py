@@ -39,7 +39,7 @@ def test_each_core_reads_exactly_what_the_wiring_says(mode: str) -> None:
         assert set(core.compute(0, sel)) == {lk.topic for lk in wiring.outputs_of(node)}
 
 
-def _initial(inp):  # noqa: ANN001, ANN202 - a test helper
+def _initial(inp):
     from quarter_car_sim.ticks import TickInput
 
     return TickInput(inp.topic, inp.initial).select(-1)
@@ -83,13 +83,18 @@ def test_loop_status_is_the_messages_status() -> None:
 
 
 def test_a_table_refuses_unknown_names_and_bad_values_and_fills_defaults() -> None:
-    t = ParamTable("n", (Param("a", float, 1.0, "", "m", 0.0, 2.0),
-                         Param("b", int, lambda v: int(v["a"] * 3), "", "", 0, 10)))
+    t = ParamTable(
+        "n",
+        (
+            Param("a", float, 1.0, "", "m", 0.0, 2.0),
+            Param("b", int, lambda v: int(v["a"] * 3), "", "", 0, 10),
+        ),
+    )
     assert t.resolve({}) == {"a": 1.0, "b": 3}
     assert t.resolve({"a": 2}) == {"a": 2.0, "b": 6}  # an int for a float; b follows a
     with pytest.raises(ParameterError, match=r"unknown parameter\(s\) \['c'\]"):
         t.resolve({"c": 1})
-    with pytest.raises(ParameterError, match="a=3.0 must be a finite number >= 0 and <= 2 m"):
+    with pytest.raises(ParameterError, match=r"a=3\.0 must be a finite number >= 0 and <= 2 m"):
         t.resolve({"a": 3})
     with pytest.raises(ParameterError, match="b=True must be an integer"):
         t.resolve({"b": True})

@@ -14,7 +14,11 @@ setup(
     zip_safe=True,
     maintainer="airspring-hil maintainers",
     maintainer_email="maintainers@airspring-hil.org",
-    description="Virtual quarter car of the active air spring HiL: road preview, plant, hydraulic actuator valve and the lockstep clock/recorder, over pure models of the paper (eqs. 1-9).",
+    description=(
+        "Virtual quarter car of the active air spring HiL: road preview, plant, hydraulic "
+        "actuator valve and the lockstep clock/recorder, over pure models of the paper "
+        "(eqs. 1-9)."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

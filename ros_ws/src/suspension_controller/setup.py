@@ -14,7 +14,10 @@ setup(
     zip_safe=True,
     maintainer="airspring-hil maintainers",
     maintainer_email="maintainers@airspring-hil.org",
-    description="Skyhook / preview / static / state-space controllers of the active air spring (paper eq. 12) and their H2 design (section 4).",
+    description=(
+        "Skyhook / preview / static / state-space controllers of the active air spring "
+        "(paper eq. 12) and their H2 design (section 4)."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -14,7 +14,11 @@ setup(
     zip_safe=True,
     maintainer="airspring-hil maintainers",
     maintainer_email="maintainers@airspring-hil.org",
-    description="Bridge to the single-axis test rig of the HiL set-up; here a virtual rig: 10 ms position delay, air spring (linear or thermodynamic), 170 Hz force filter, safety state machine.",
+    description=(
+        "Bridge to the single-axis test rig of the HiL set-up; here a virtual rig: 10 ms "
+        "position delay, air spring (linear or thermodynamic), 170 Hz force filter, "
+        "safety state machine."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

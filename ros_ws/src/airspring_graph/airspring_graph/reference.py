@@ -16,9 +16,9 @@ Usage::
 
 from __future__ import annotations
 
+from collections import namedtuple
 from collections.abc import Mapping
 from functools import cached_property
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -32,7 +32,7 @@ from quarter_car_sim.models.air_spring import ThermoParams
 from quarter_car_sim.models.quarter_car import QuarterCarParams
 from quarter_car_sim.models.road import BumpSpec, SweepSpec
 from quarter_car_sim.params import Value, actuator_config, plant_config
-from quarter_car_sim.ticks import TickInput
+from quarter_car_sim.ticks import Selected
 from suspension_controller.control import ControllerLoop, ControllerParams
 from suspension_controller.params import controller_config
 from test_rig_bridge.params import rig_config
@@ -114,7 +114,9 @@ class GraphConfig:
     def bump(self) -> BumpSpec:
         v = self.params["road_preview"]
         return BumpSpec(
-            float(v["bump_length_m"]), float(v["bump_height_m"]), float(v["bump_speed_mps"]),
+            float(v["bump_length_m"]),
+            float(v["bump_height_m"]),
+            float(v["bump_speed_mps"]),
             float(v["bump_start_s"]),
         )
 
@@ -122,8 +124,10 @@ class GraphConfig:
     def sweep(self) -> SweepSpec:
         v = self.params["road_preview"]
         return SweepSpec(
-            float(v["sweep_amplitude_m"]), float(v["sweep_f_start_hz"]),
-            float(v["sweep_f_end_hz"]), float(v["sweep_duration_s"]),
+            float(v["sweep_amplitude_m"]),
+            float(v["sweep_f_start_hz"]),
+            float(v["sweep_f_end_hz"]),
+            float(v["sweep_duration_s"]),
         )
 
     @property
@@ -163,8 +167,9 @@ class GraphConfig:
 
     def loops(self) -> dict[str, LoopCore]:
         """A fresh loop core of every node, as the nodes build them."""
-        out = {n: spec.build_loop(n, self.params[n]) for n in wiring.NODE_NAMES
-               if n != "controller"}
+        out = {
+            n: spec.build_loop(n, self.params[n]) for n in wiring.NODE_NAMES if n != "controller"
+        }
         watchdog = int(self.params["controller"]["watchdog_ticks"])
         out["controller"] = ControllerLoop(self.control(), watchdog)
         return out
@@ -175,31 +180,36 @@ def simulate(cfg: GraphConfig, n_ticks: int) -> dict[str, TopicArrays]:
 
     Returns ``{topic: {"tick": ..., field: ...}}`` with every scalar field of the topic's
     message (sequences, the road's preview arrays, are left out).
+
+    In the reference no sample is ever late, so what a node selects for sample k-1 is the
+    value its input published for k-1, with age 0 (``TickInput.select`` in the node gives the
+    same when nothing is late; the tests compare the two).
     """
     if n_ticks < 0:
         raise ParameterError("n_ticks must be >= 0")
     loops = cfg.loops()
-    readers: dict[str, list[tuple[TickInput[Any], Any]]] = {lk.topic: [] for lk in wiring.LOOP}
-    held: dict[str, dict[str, TickInput[Any]]] = {}
+    # each reader's current input, and who reads each topic with which conversion
+    held: dict[str, dict[str, Selected[Any]]] = {}
+    readers: dict[str, list[tuple[dict[str, Selected[Any]], Any]]] = {
+        lk.topic: [] for lk in wiring.LOOP
+    }
     for node, core in loops.items():
-        held[node] = {}
+        held[node] = {i.topic: Selected(i.initial, -1, 0) for i in core.inputs}
         for inp in core.inputs:
-            ti: TickInput[Any] = TickInput(inp.topic, inp.initial, depth=4)
-            held[node][inp.topic] = ti
-            readers[inp.topic].append((ti, inp.convert))
+            readers[inp.topic].append((held[node], inp.convert))
     rows: dict[str, list[dict[str, Any]]] = {lk.topic: [] for lk in wiring.LOOP}
+    views: dict[str, Any] = {}
     for k in range(n_ticks + 1):
         # every node computes k from the samples k-1 (in the graph: in parallel)
-        published = [
-            core.compute(k, {t: ti.select(k - 1) for t, ti in held[node].items()})
-            for node, core in loops.items()
-        ]
+        published = [core.compute(k, held[node]) for node, core in loops.items()]
         for out in published:
             for topic, fields in out.items():
                 rows[topic].append(fields)
-                msg = SimpleNamespace(tick=k, **fields)
-                for ti, convert in readers[topic]:
-                    ti.add(k, convert(msg))
+                if topic not in views:  # the message's fields as a named tuple, as in a node
+                    views[topic] = namedtuple("Msg", ["tick", *fields])
+                msg = views[topic](k, *fields.values())
+                for inputs, convert in readers[topic]:
+                    inputs[topic] = Selected(convert(msg), k, 0)
         for core in loops.values():
             core.take_events()
     return {topic: _arrays(r) for topic, r in rows.items()}

@@ -83,7 +83,7 @@ def clock_stamp_ns(buf: bytes) -> int:
     if len(buf) < 12:
         raise ValueError(f"serialized Clock too short ({len(buf)} bytes)")
     sec, nsec = _CLOCK["<" if buf[1] == 1 else ">"].unpack_from(buf, 4)
-    return sec * 1_000_000_000 + nsec
+    return int(sec) * 1_000_000_000 + int(nsec)
 
 
 #: rosidl field types of the loop messages -> (struct code, size = CDR alignment)
@@ -150,7 +150,9 @@ class LoopCodec:
         self.name = msg_type.__name__
         self._fixed = {"<": struct.Struct("<" + fmt), ">": struct.Struct(">" + fmt)}
         self._fixed_len = pos
-        self.tuple_type = namedtuple(self.name + "Fields", ["tick", *self.scalars, *self.sequences])
+        names = ["tick", *self.scalars, *self.sequences]
+        # a named tuple built at run time from the message's fields (mypy cannot type it)
+        self.tuple_type: Any = namedtuple(self.name + "Fields", names)  # type: ignore[misc]
 
     def decode(self, buf: bytes) -> Any:
         order, off = tick_offset(buf)

@@ -179,8 +179,11 @@ class ActuatorLoop(LoopCore):
         status = guard_status(sel.age, self.watchdog_ticks, math.isfinite(u))
         if status is LoopStatus.WATCHDOG:
             self.report(
-                "watchdog", Level.ERROR, f"actuator command {sel.age} samples old (limit "
-                f"{self.watchdog_ticks}): valve to u = 0", age=sel.age,
+                "watchdog",
+                Level.ERROR,
+                f"actuator command {sel.age} samples old (limit "
+                f"{self.watchdog_ticks}): valve to u = 0",
+                age=sel.age,
             )
         elif status is LoopStatus.INVALID_INPUT:
             self.report("invalid_input", Level.ERROR, "non-finite actuator command: valve to u = 0")
@@ -189,8 +192,12 @@ class ActuatorLoop(LoopCore):
         out = self.core.step(u if status is LoopStatus.OK else 0.0)
         return {
             "actuator/state": {
-                "delta_f_act": float(out.delta_f_act), "y_act": float(out.y_act),
-                "r_p1": float(out.r_p1), "r_p2": float(out.r_p2), "a_l": float(out.a_l),
-                "saturated": bool(out.saturated), "status": int(status),
+                "delta_f_act": float(out.delta_f_act),
+                "y_act": float(out.y_act),
+                "r_p1": float(out.r_p1),
+                "r_p2": float(out.r_p2),
+                "a_l": float(out.a_l),
+                "saturated": bool(out.saturated),
+                "status": int(status),
             }
         }

@@ -27,31 +27,13 @@ from .loopcore import Event, Level, LoopCore
 from .models import SAMPLE_TIME_S
 from .params import STARTUP_GRACE_S, ParamTable, Value
 from .runtime.declare import declare_table
-from .runtime.diagnostics import EventSink, histogram_values, publish_timing
+from .runtime.diagnostics import EventSink, LoopTiming, publish_timing
 from .runtime.lifecycle import apply_realtime, quiet_gc
 from .runtime.pacing import Decision, PacedInput, make_pacing
+from .runtime.publish import LoopPublisher, input_handler
 from .runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
 from .runtime.waitloop import WaitLoop, Watched, serve_services, take_all
-from .ticks import Histogram, RunningStats, TickInput
-
-
-class LoopPublisher:
-    """Publishes one loop topic as CDR bytes (:class:`~quarter_car_sim.cdr.LoopCodec`)."""
-
-    def __init__(self, publisher: Any, codec: LoopCodec, dt_ns: int) -> None:
-        self.publisher = publisher
-        self.codec = codec
-        self.dt_ns = dt_ns
-        #: set by the node while it catches up in real time: samples computed, not sent
-        self.hold = False
-        self.dropped = 0
-
-    def publish(self, tick: int, **fields: Any) -> None:
-        """Sample ``tick`` (stamp ``tick * dt``) with every scalar field given by name."""
-        if self.hold:
-            self.dropped += 1
-            return
-        self.publisher.publish(self.codec.encode(tick, tick * self.dt_ns, **fields))
+from .ticks import TickInput
 
 
 @dataclass
@@ -79,15 +61,11 @@ class GraphNode(Node):
         self._pubs: dict[str, LoopPublisher] = {}
         self._aux: list[Watched] = []
         self.next_tick = 0
-        self.release_delay = Histogram()
-        self.compute_time = RunningStats()
-        self.period = RunningStats()
-        self.overruns = 0
-        self._last_compute: float | None = None
+        self.timing = LoopTiming()
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DIAG_QOS)
         self.events = EventSink(self, self.create_publisher(DiagnosticStatus, "events", EVENT_QOS))
         clock_sub = self.create_subscription(Clock, "/clock", lambda _m: None, CLOCK_QOS, raw=True)
-        self._clock = Watched(clock_sub, self._on_clock)
+        self._clock_watch = Watched(clock_sub, self._on_clock)
 
     # ------------------------------------------------------------------ wiring
     def attach(
@@ -109,11 +87,14 @@ class GraphNode(Node):
             link = wiring.link(spec.topic)
             eager = any(r.eager for r in link.readers if r.node == self.get_name())
             msg_type = message_class(link.msg_type)
-            sub = self.create_subscription(msg_type, link.topic, lambda _m: None, LOOP_QOS, raw=True)
+            sub = self.create_subscription(
+                msg_type, link.topic, lambda _m: None, LOOP_QOS, raw=True
+            )
             ti: TickInput[Any] = TickInput(link.topic, spec.initial, depth=LOOP_QOS.depth)
             paced = PacedInput(ti)
-            handler = self._handler(paced, LoopCodec(msg_type).decode, spec.convert,
-                                    (on_message or {}).get(link.topic))
+            hook = (on_message or {}).get(link.topic)
+            decode = LoopCodec(msg_type).decode
+            handler = input_handler(paced, decode, spec.convert, hook, self.emit)
             self._inputs[link.topic] = _Input(paced, Watched(sub, handler), eager)
         for link in wiring.outputs_of(self.get_name()):
             msg_type = message_class(link.msg_type)
@@ -127,33 +108,17 @@ class GraphNode(Node):
         sub = self.create_subscription(msg_type, topic, lambda _m: None, EVENT_QOS)
         self._aux.append(Watched(sub, callback, raw=False))
 
-    def _handler(
-        self, paced: PacedInput, decode: Callable[[bytes], Any], convert: Callable[[Any], Any],
-        hook: Callable[[Any], None] | None,
-    ) -> Callable[[bytes], None]:
-        name = paced.tick_input.name
-
-        def handle(data: bytes) -> None:
-            try:
-                fields = decode(data)
-            except (ValueError, struct.error) as exc:
-                # not a message of this type (a foreign publisher): dropped, reported once
-                self.emit(Event(f"undecodable:{name}", Level.ERROR,
-                                f"dropped an undecodable message on '{name}': {exc}"))
-                return
-            if hook is not None:
-                hook(fields)
-            paced.tick_input.add(fields.tick, convert(fields))
-            paced.missing = False
-
-        return handle
-
     def _on_clock(self, data: bytes) -> None:
         try:
             tick = round(clock_stamp_ns(data) / self.dt_ns)
         except (ValueError, struct.error) as exc:
-            self.emit(Event("undecodable:/clock", Level.ERROR,
-                            f"dropped an undecodable /clock message: {exc}"))
+            self.emit(
+                Event(
+                    "undecodable:/clock",
+                    Level.ERROR,
+                    f"dropped an undecodable /clock message: {exc}",
+                )
+            )
             return
         self.pacing.on_clock(tick, time.monotonic_ns())
 
@@ -172,11 +137,14 @@ class GraphNode(Node):
             if not d.compute:
                 return
             for p in d.newly_missing:
-                self.emit(Event(
-                    f"missing:{p.tick_input.name}", Level.WARN,
-                    f"input '{p.tick_input.name}' silent for "
-                    f"{self.values['input_timeout_s']} s of wall time; continuing without it",
-                ))
+                self.emit(
+                    Event(
+                        f"missing:{p.tick_input.name}",
+                        Level.WARN,
+                        f"input '{p.tick_input.name}' silent for "
+                        f"{self.values['input_timeout_s']} s of wall time; continuing without it",
+                    )
+                )
             self._compute(d)
 
     def _compute(self, d: Decision) -> None:
@@ -187,17 +155,21 @@ class GraphNode(Node):
             for inp in self._inputs.values():
                 if not inp.eager:
                     take_all(inp.watched)
-            self.release_delay.add(d.late_ns * 1e-9)
-            if d.late_ns >= self.dt_ns:
-                self.overruns += 1
+            self.timing.released(d.late_ns, self.dt_ns)
             if d.hold:
-                self.emit(Event("catching_up", Level.WARN,
-                                f"{d.late_ns * 1e-6:.1f} ms behind the wall clock: computing "
-                                "the missed samples without publishing them (counted as "
-                                "dropped_outputs)"))
+                self.emit(
+                    Event(
+                        "catching_up",
+                        Level.WARN,
+                        f"{d.late_ns * 1e-6:.1f} ms behind the wall clock: computing "
+                        "the missed samples without publishing them (counted as "
+                        "dropped_outputs)",
+                    )
+                )
         t0 = time.perf_counter()
-        out = self.core.compute(k, {t: i.paced.tick_input.select(k - 1)
-                                    for t, i in self._inputs.items()})
+        out = self.core.compute(
+            k, {t: i.paced.tick_input.select(k - 1) for t, i in self._inputs.items()}
+        )
         for topic, fields in out.items():
             pub = self._pubs[topic]
             pub.hold = d.hold
@@ -205,11 +177,7 @@ class GraphNode(Node):
         for event in self.core.take_events():
             self.emit(event)
         self.on_published(k, d.hold)
-        t1 = time.perf_counter()
-        self.compute_time.add(t1 - t0)
-        if self._last_compute is not None:
-            self.period.add(t1 - self._last_compute)
-        self._last_compute = t1
+        self.timing.computed(t0, time.perf_counter())
         self.next_tick = k + 1
         self.pacing.computed(time.monotonic_ns())
 
@@ -229,7 +197,7 @@ class GraphNode(Node):
         """Serve the node until shutdown (SIGINT/SIGTERM)."""
         lazy = self.pacing.lazy_inputs
         watched = [i.watched for i in self._inputs.values() if i.eager or not lazy]
-        loop = WaitLoop(self, [*watched, *self._aux, self._clock])
+        loop = WaitLoop(self, [*watched, *self._aux, self._clock_watch])
         quiet_gc()
         apply_realtime(self.rt_priority, self.get_logger())
         next_diag = time.monotonic() + self.diagnostics_period_s
@@ -247,34 +215,18 @@ class GraphNode(Node):
             loop.destroy()
 
     # ------------------------------------------------------------------ diagnostics
-    def timing_values(self) -> dict[str, Any]:
-        """The node's timing report (``diagnostics``)."""
-        ins = [i.paced.tick_input for i in self._inputs.values()]
-        values: dict[str, Any] = {
-            "tick": self.next_tick - 1,
-            "clock_mode": self.clock_mode,
-            "compute_mean_us": round(self.compute_time.mean * 1e6, 1),
-            "compute_max_us": round(self.compute_time.max * 1e6, 1),
-            "period_p50_us": round(self.period.percentile(50) * 1e6, 1),
-            "period_p99_us": round(self.period.percentile(99) * 1e6, 1),
-            "period_max_us": round(self.period.max * 1e6, 1),
-            "overruns": self.overruns,
-            "dropped_outputs": sum(p.dropped for p in self._pubs.values()),
-            "late_inputs": sum(t.late for t in ins),
-            "out_of_order_inputs": sum(t.out_of_order for t in ins),
-            **{f"late_{t.name.replace('/', '_')}": t.late for t in ins},
-        }
-        if self.pacing.lazy_inputs and self.release_delay.n:
-            values.update(histogram_values("release", self.release_delay, n_key=False))
-            # the issue's jitter bound, and a whole period (an overrun)
-            values["release_200us_or_more"] = self.release_delay.count_at_least(200e-6)
-            values["release_n"] = self.release_delay.n
-        values.update(self.extra_timing())
-        return values
-
     def extra_timing(self) -> dict[str, Any]:
         """More timing values of a node (published with its diagnostics)."""
         return {}
 
     def publish_diagnostics(self) -> None:
-        publish_timing(self, self.pub_diag, self.next_tick - 1, self.dt_ns, self.timing_values())
+        ins = [i.paced.tick_input for i in self._inputs.values()]
+        values = self.timing.values(
+            self.next_tick - 1,
+            self.clock_mode,
+            ins,
+            sum(p.dropped for p in self._pubs.values()),
+            self.pacing.lazy_inputs,
+        )
+        values.update(self.extra_timing())
+        publish_timing(self, self.pub_diag, self.next_tick - 1, self.dt_ns, values)

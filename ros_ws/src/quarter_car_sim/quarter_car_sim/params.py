@@ -163,7 +163,12 @@ class ParamTable:
 
 
 def param_of(
-    cls: type, name: str, description: str, unit: str = "", *, field: str | None = None,
+    cls: type,
+    name: str,
+    description: str,
+    unit: str = "",
+    *,
+    field: str | None = None,
     **rest: Any,
 ) -> Param:
     """A parameter whose default is field ``field`` (default: ``name``) of dataclass ``cls``."""
@@ -179,46 +184,92 @@ LOOP = ParamTable(
     "loop",
     (
         Param(
-            "clock_mode", str, "lockstep",
+            "clock_mode",
+            str,
+            "lockstep",
             "lockstep: advance as fast as the graph allows; realtime: paced at 1 kHz by the "
-            "wall clock from the /clock epoch", choices=CLOCK_MODES,
+            "wall clock from the /clock epoch",
+            choices=CLOCK_MODES,
         ),
         Param(
-            "watchdog_ticks", int, 20, "an input older than this many samples trips the "
-            "watchdog", "samples", 1, 100_000,
+            "watchdog_ticks",
+            int,
+            20,
+            "an input older than this many samples trips the watchdog",
+            "samples",
+            1,
+            100_000,
         ),
         Param(
-            "input_timeout_s", float, 2.0, "lockstep: wall time an input may stay silent "
+            "input_timeout_s",
+            float,
+            2.0,
+            "lockstep: wall time an input may stay silent "
             "before it is treated as missing (long enough that a node starved by the scheduler "
-            "on a loaded machine is not taken for dead)", "s", 0.001, 60.0,
+            "on a loaded machine is not taken for dead)",
+            "s",
+            0.001,
+            60.0,
         ),
         Param(
-            "lookahead_ticks", int, 10, "lockstep: samples a /clock-gated node may run ahead "
-            "of /clock", "samples", 1, 50,
+            "lookahead_ticks",
+            int,
+            10,
+            "lockstep: samples a /clock-gated node may run ahead of /clock",
+            "samples",
+            1,
+            50,
         ),
         Param(
-            "catchup_ticks", int, 100_000, "realtime: a node this many samples or more behind "
+            "catchup_ticks",
+            int,
+            100_000,
+            "realtime: a node this many samples or more behind "
             "its due time (after a stall) computes the missed samples without publishing "
             "them, so that its readers get the current one at once instead of a burst of stale "
             "ones; the samples not sent are counted (dropped_outputs) and are missing in the "
-            "bag; 100000 (default): never, every sample is sent", "samples", 1, 100_000,
+            "bag; 100000 (default): never, every sample is sent",
+            "samples",
+            1,
+            100_000,
         ),
         Param(
-            "diagnostics_period_s", float, 1.0, "period of the timing report on "
-            "'diagnostics'", "s", 0.05, 60.0,
+            "diagnostics_period_s",
+            float,
+            1.0,
+            "period of the timing report on 'diagnostics'",
+            "s",
+            0.05,
+            60.0,
         ),
         Param(
-            "release_offset_us", float, 0.0, "realtime: sample k is due at epoch + k dt + "
+            "release_offset_us",
+            float,
+            0.0,
+            "realtime: sample k is due at epoch + k dt + "
             "this offset; the orchestrator staggers the nodes within the period (each hop "
-            "still adds one sample)", "us", 0.0, 900.0,
+            "still adds one sample)",
+            "us",
+            0.0,
+            900.0,
         ),
         Param(
-            "rt_priority", int, 0, "SCHED_FIFO priority of the process during the run "
-            "(0: off)", "", 0, 98,
+            "rt_priority",
+            int,
+            0,
+            "SCHED_FIFO priority of the process during the run (0: off)",
+            "",
+            0,
+            98,
         ),
         Param(
-            "end_tick", int, -1, "stop computing after this sample (-1: run until shut "
-            "down)", "samples", -1, 2**62,
+            "end_tick",
+            int,
+            -1,
+            "stop computing after this sample (-1: run until shut down)",
+            "samples",
+            -1,
+            2**62,
         ),
     ),
 )
@@ -231,24 +282,68 @@ ROAD = ParamTable(
         Param("seed", int, 0, "seed of the white noise of stochastic roads", "", 0, 2**31 - 1),
         Param("speed_mps", float, 100 / 3.6, "driving speed (iso8608)", "m/s", 0.1, 100.0),
         Param("iso_class", str, "B", "ISO 8608 road class", choices=tuple("ABCDEFGH")),
-        param_of(BumpSpec, "bump_length_m", "bump length", "m", field="length_m",
-                 lo=0.01, hi=100.0),
+        param_of(
+            BumpSpec, "bump_length_m", "bump length", "m", field="length_m", lo=0.01, hi=100.0
+        ),
         param_of(BumpSpec, "bump_height_m", "bump height", "m", field="height_m", lo=0.0, hi=0.5),
-        param_of(BumpSpec, "bump_speed_mps", "speed over the bump", "m/s", field="speed_mps",
-                 lo=0.1, hi=100.0),
-        param_of(BumpSpec, "bump_start_s", "time the wheel reaches the bump", "s",
-                 field="start_s", lo=0.0, hi=1e6),
-        param_of(SweepSpec, "sweep_amplitude_m", "sweep amplitude", "m", field="amplitude_m",
-                 lo=1e-6, hi=0.5),
-        param_of(SweepSpec, "sweep_f_start_hz", "sweep start frequency", "Hz",
-                 field="f_start_hz", lo=0.01, hi=400.0),
-        param_of(SweepSpec, "sweep_f_end_hz", "sweep end frequency", "Hz", field="f_end_hz",
-                 lo=0.01, hi=400.0),
-        param_of(SweepSpec, "sweep_duration_s", "sweep duration", "s", field="duration_s",
-                 lo=0.01, hi=1e6),
+        param_of(
+            BumpSpec,
+            "bump_speed_mps",
+            "speed over the bump",
+            "m/s",
+            field="speed_mps",
+            lo=0.1,
+            hi=100.0,
+        ),
+        param_of(
+            BumpSpec,
+            "bump_start_s",
+            "time the wheel reaches the bump",
+            "s",
+            field="start_s",
+            lo=0.0,
+            hi=1e6,
+        ),
+        param_of(
+            SweepSpec,
+            "sweep_amplitude_m",
+            "sweep amplitude",
+            "m",
+            field="amplitude_m",
+            lo=1e-6,
+            hi=0.5,
+        ),
+        param_of(
+            SweepSpec,
+            "sweep_f_start_hz",
+            "sweep start frequency",
+            "Hz",
+            field="f_start_hz",
+            lo=0.01,
+            hi=400.0,
+        ),
+        param_of(
+            SweepSpec,
+            "sweep_f_end_hz",
+            "sweep end frequency",
+            "Hz",
+            field="f_end_hz",
+            lo=0.01,
+            hi=400.0,
+        ),
+        param_of(
+            SweepSpec,
+            "sweep_duration_s",
+            "sweep duration",
+            "s",
+            field="duration_s",
+            lo=0.01,
+            hi=1e6,
+        ),
         Param("csv_path", str, "", "road profile CSV (road: csv)"),
-        Param("preview_ticks", int, 0, "samples ahead sent in the *_ahead arrays", "samples",
-              0, 5000),
+        Param(
+            "preview_ticks", int, 0, "samples ahead sent in the *_ahead arrays", "samples", 0, 5000
+        ),
     ),
 )
 
@@ -256,16 +351,25 @@ ROAD = ParamTable(
 def road_config(v: Mapping[str, Value]) -> Road:
     """The road that road_preview generates from its parameters ``v``."""
     bump = BumpSpec(
-        length_m=float(v["bump_length_m"]), height_m=float(v["bump_height_m"]),
-        speed_mps=float(v["bump_speed_mps"]), start_s=float(v["bump_start_s"]),
+        length_m=float(v["bump_length_m"]),
+        height_m=float(v["bump_height_m"]),
+        speed_mps=float(v["bump_speed_mps"]),
+        start_s=float(v["bump_start_s"]),
     )
     sweep = SweepSpec(
-        amplitude_m=float(v["sweep_amplitude_m"]), f_start_hz=float(v["sweep_f_start_hz"]),
-        f_end_hz=float(v["sweep_f_end_hz"]), duration_s=float(v["sweep_duration_s"]),
+        amplitude_m=float(v["sweep_amplitude_m"]),
+        f_start_hz=float(v["sweep_f_start_hz"]),
+        f_end_hz=float(v["sweep_f_end_hz"]),
+        duration_s=float(v["sweep_duration_s"]),
     )
     return make_road(
-        str(v["road"]), seed=int(v["seed"]), iso_class=str(v["iso_class"]),
-        speed_mps=float(v["speed_mps"]), bump=bump, sweep=sweep, csv_path=str(v["csv_path"]),
+        str(v["road"]),
+        seed=int(v["seed"]),
+        iso_class=str(v["iso_class"]),
+        speed_mps=float(v["speed_mps"]),
+        bump=bump,
+        sweep=sweep,
+        csv_path=str(v["csv_path"]),
     )
 
 
@@ -273,12 +377,17 @@ def road_config(v: Mapping[str, Value]) -> Road:
 PLANT = ParamTable(
     "plant",
     (
-        Param("mode", str, "sim", "sim: strut force computed here (c_S z + d_S dz + dF_Act); "
-              "hil: measured rig force, c_S removed", choices=MODES),
+        Param(
+            "mode",
+            str,
+            "sim",
+            "sim: strut force computed here (c_S z + d_S dz + dF_Act); "
+            "hil: measured rig force, c_S removed",
+            choices=MODES,
+        ),
         param_of(QuarterCarParams, "m_b", "body mass", "kg", lo=1.0, hi=1e5),
         param_of(QuarterCarParams, "m_w", "wheel mass", "kg", lo=0.1, hi=1e4),
-        param_of(QuarterCarParams, "c_s", "suspension stiffness (sim mode)", "N/m",
-                 lo=0.0, hi=1e7),
+        param_of(QuarterCarParams, "c_s", "suspension stiffness (sim mode)", "N/m", lo=0.0, hi=1e7),
         param_of(QuarterCarParams, "d_s", "suspension damping", "N s/m", lo=0.0, hi=1e6),
         param_of(QuarterCarParams, "c_t", "tyre stiffness", "N/m", lo=1.0, hi=1e8),
         param_of(QuarterCarParams, "d_t", "tyre damping", "N s/m", lo=0.0, hi=1e6),
@@ -297,8 +406,12 @@ ACTUATOR = ParamTable(
     "actuator_valve",
     (
         Param("ideal", bool, False, "ideal actuator G_Act = 1 instead of eq. (8)"),
-        Param("linear_geometry", bool, True, "linear factors K_S, K_AS (paper) instead of "
-              "eqs. (5), (6) exactly"),
+        Param(
+            "linear_geometry",
+            bool,
+            True,
+            "linear factors K_S, K_AS (paper) instead of eqs. (5), (6) exactly",
+        ),
         param_of(AirSpringGeometry, "p0_abs", "static pressure, absolute", "Pa", lo=2e5, hi=1e7),
         param_of(AirSpringGeometry, "r_p1_0", "upper piston radius", "m", lo=1e-3, hi=1.0),
         param_of(AirSpringGeometry, "r_p2_0", "lower piston radius", "m", lo=1e-3, hi=1.0),
@@ -333,16 +446,39 @@ SIM_CLOCK = ParamTable(
         Param("bag_path", str, "", "rosbag2 folder to write ('' = none)"),
         Param("timing_path", str, "", "JSON file for the timing summary ('' = none)"),
         Param("flush_period_s", float, 0.25, "sim time between bag flushes", "s", 0.01, 10.0),
-        Param("wait_timeout_s", float, 30.0, "time allowed for the graph to match", "s",
-              0.1, 600.0),
-        Param("topic_timeout_s", float, 3.0, "lockstep: wall time a loop topic may lag behind "
-              "the others before /clock advances without it (a dead node; counted as missing)",
-              "s", 0.01, 600.0),
-        Param("stall_timeout_s", float, 5.0, "lockstep: wall time without progress before "
-              "giving up", "s", 0.1, 600.0),
+        Param(
+            "wait_timeout_s", float, 30.0, "time allowed for the graph to match", "s", 0.1, 600.0
+        ),
+        Param(
+            "topic_timeout_s",
+            float,
+            3.0,
+            "lockstep: wall time a loop topic may lag behind "
+            "the others before /clock advances without it (a dead node; counted as missing)",
+            "s",
+            0.01,
+            600.0,
+        ),
+        Param(
+            "stall_timeout_s",
+            float,
+            5.0,
+            "lockstep: wall time without progress before giving up",
+            "s",
+            0.1,
+            600.0,
+        ),
         LOOP["rt_priority"],
-        Param("clock_stride_ticks", int, 1, "/clock advances in steps of this many samples "
-              "(fewer deliveries per sample); lockstep: must not exceed the nodes' "
-              "lookahead_ticks (the orchestrator passes half of it)", "samples", 1, 50),
+        Param(
+            "clock_stride_ticks",
+            int,
+            1,
+            "/clock advances in steps of this many samples "
+            "(fewer deliveries per sample); lockstep: must not exceed the nodes' "
+            "lookahead_ticks (the orchestrator passes half of it)",
+            "samples",
+            1,
+            50,
+        ),
     ),
 )

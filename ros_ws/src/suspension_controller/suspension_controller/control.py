@@ -21,13 +21,12 @@ direction that would deepen the saturation (both are frozen for that sample).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import Any
 
 import numpy as np
-
-from collections.abc import Mapping
-from typing import Any
 
 from quarter_car_sim.loopcore import (
     Fields,
@@ -125,21 +124,20 @@ class ControllerParams:
         require_positive("dt", self.dt)
 
     @classmethod
-    def of_kind(cls, kind: ControllerKind | str, **overrides: object) -> ControllerParams:
+    def of_kind(
+        cls,
+        kind: ControllerKind | str,
+        gains: Mapping[str, float] | None = None,
+        **overrides: Any,
+    ) -> ControllerParams:
         """The paper's passive, skyhook or preview configuration (with overrides)."""
         kind = ControllerKind(kind)
-        if kind is ControllerKind.PASSIVE:
-            gains: dict[str, float] = {}
-        elif kind is ControllerKind.SKYHOOK:
-            gains = {"dz_b": PAPER_SKYHOOK_GAIN_NS_PER_M}
+        law: dict[str, float] = {}
+        if kind is ControllerKind.SKYHOOK:
+            law = {"dz_b": PAPER_SKYHOOK_GAIN_NS_PER_M}
         elif kind is ControllerKind.PREVIEW:
-            gains = dict(PAPER_PREVIEW_GAINS)
-        else:
-            gains = {}
-        g = overrides.pop("gains", None)
-        if g is not None:
-            gains.update(g)  # type: ignore[arg-type]
-        return cls(gains=gains, **overrides)  # type: ignore[arg-type]
+            law = dict(PAPER_PREVIEW_GAINS)
+        return cls(gains={**law, **(gains or {})}, **overrides)
 
     def gain_vector(self) -> np.ndarray:
         return np.array([self.gains.get(n, 0.0) for n in MEASUREMENTS])
@@ -223,8 +221,10 @@ class ControllerLoop(LoopCore):
         u_act, u_unsat, saturated = 0.0, 0.0, False
         if status is LoopStatus.WATCHDOG:
             self.report(
-                "watchdog", Level.ERROR, f"controller input {age} samples old (limit "
-                f"{self.watchdog_ticks}): u_Act = 0", age=age,
+                "watchdog",
+                Level.ERROR,
+                f"controller input {age} samples old (limit {self.watchdog_ticks}): u_Act = 0",
+                age=age,
             )
         elif status is LoopStatus.INVALID_INPUT:
             self.report("invalid_input", Level.ERROR, "non-finite controller input: u_Act = 0")
@@ -233,7 +233,9 @@ class ControllerLoop(LoopCore):
             u_act, u_unsat, saturated = out.u_act, out.u_unsat, out.saturated
         return {
             "actuator/command": {
-                "u_act": float(u_act), "u_unsat": float(u_unsat), "saturated": bool(saturated),
+                "u_act": float(u_act),
+                "u_unsat": float(u_unsat),
+                "saturated": bool(saturated),
                 "status": int(status),
             }
         }

@@ -30,23 +30,43 @@ def _kind_gain(measurement: str) -> Param:
         return ControllerParams.of_kind(kind).gains.get(measurement, 0.0)
 
     return Param(
-        f"k_{measurement}", float, default, f"static gain on {measurement} (default: the "
-        "chosen law's)", _unit(measurement),
+        f"k_{measurement}",
+        float,
+        default,
+        f"static gain on {measurement} (default: the chosen law's)",
+        _unit(measurement),
     )
 
 
 CONTROLLER = ParamTable(
     "controller",
     (
-        Param("controller", str, "skyhook", "control law",
-              choices=tuple(k.value for k in ControllerKind)),
+        Param(
+            "controller",
+            str,
+            "skyhook",
+            "control law",
+            choices=tuple(k.value for k in ControllerKind),
+        ),
         *(_kind_gain(m) for m in MEASUREMENTS),
-        Param("state_space_file", str, "", "YAML file of a discrete state-space controller "
-              "(controller: state_space)"),
-        Param("k_i", float, field_default(ControllerParams, "k_i"), "integral gain on the "
-              "compression", "N/(m s)", -1e7, 1e7),
-        Param("u_max", float, field_default(ControllerParams, "u_max"), "output limit", "N",
-              1.0, 1e6),
+        Param(
+            "state_space_file",
+            str,
+            "",
+            "YAML file of a discrete state-space controller (controller: state_space)",
+        ),
+        Param(
+            "k_i",
+            float,
+            field_default(ControllerParams, "k_i"),
+            "integral gain on the compression",
+            "N/(m s)",
+            -1e7,
+            1e7,
+        ),
+        Param(
+            "u_max", float, field_default(ControllerParams, "u_max"), "output limit", "N", 1.0, 1e6
+        ),
     ),
 )
 

@@ -28,8 +28,11 @@ class BridgeLoop(LoopCore):
         self.estop = False
         self._last_status = RigStatus.RUNNING
         self.inputs = (
-            InputSpec("actuator/state", (0.0, cfg.thermo.geometry.a_l0, int(LoopStatus.OK)),
-                      lambda m: (m.delta_f_act, m.a_l, m.status)),
+            InputSpec(
+                "actuator/state",
+                (0.0, cfg.thermo.geometry.a_l0, int(LoopStatus.OK)),
+                lambda m: (m.delta_f_act, m.a_l, m.status),
+            ),
             InputSpec("rig/command", 0.0, lambda m: m.z_set),
         )
 
@@ -38,23 +41,30 @@ class BridgeLoop(LoopCore):
         d_f, a_l, act_status = act.value
         out = self.rig.step(
             RigInputs(
-                z_set=cmd.value, command_age_ticks=max(cmd.age, act.age), delta_f_act=d_f,
-                a_l=a_l, actuator_fault=act_status != LoopStatus.OK, estop=self.estop,
+                z_set=cmd.value,
+                command_age_ticks=max(cmd.age, act.age),
+                delta_f_act=d_f,
+                a_l=a_l,
+                actuator_fault=act_status != LoopStatus.OK,
+                estop=self.estop,
             )
         )
         if out.status is not self._last_status:
             self._last_status = out.status
             level = Level.ERROR if out.fault is not RigFault.NONE else Level.WARN
             self.report(
-                f"rig_status:{out.status.name}", level,
+                f"rig_status:{out.status.name}",
+                level,
                 f"rig {out.status.name} (fault {out.fault.name})",
-                fault=int(out.fault), status=int(out.status),
+                fault=int(out.fault),
+                status=int(out.status),
             )
         return {
             "rig/feedback": {
                 "z_meas": float(out.z_meas),
                 "f_meas": float(out.f_meas) if math.isfinite(out.f_meas) else 0.0,
-                "f_static": float(out.f_static), "status": int(out.status),
+                "f_static": float(out.f_static),
+                "status": int(out.status),
                 "fault_code": int(out.fault),
             }
         }

@@ -7,10 +7,11 @@ the machine's I/O.
 
 from __future__ import annotations
 
+from std_msgs.msg import Bool
+
 from quarter_car_sim.graph_node import GraphNode
 from quarter_car_sim.params import LOOP
 from quarter_car_sim.runtime.lifecycle import run_node
-from std_msgs.msg import Bool
 
 from .loop import BridgeLoop
 from .params import BRIDGE, rig_config

@@ -16,37 +16,80 @@ from .rig import RigParams
 VIRTUAL_RIG_THERMO = ThermoParams(k_fric_n_per_m=5000.0, f_fric_n=20.0)
 
 _RIG_FIELDS = (
-    "delay_ticks", "filter_cutoff_hz", "spring", "stiffness_n_per_m", "static_force_n",
-    "travel_limit_m", "force_limit_n", "noise_std_n", "noise_seed", "hold_ticks",
+    "delay_ticks",
+    "filter_cutoff_hz",
+    "spring",
+    "stiffness_n_per_m",
+    "static_force_n",
+    "travel_limit_m",
+    "force_limit_n",
+    "noise_std_n",
+    "noise_seed",
+    "hold_ticks",
     "ramp_speed_mps",
 )
 
 BRIDGE = ParamTable(
     "bridge",
     (
-        param_of(RigParams, "delay_ticks", "position control modelled as a delay", "samples",
-                 lo=0, hi=1000),
-        param_of(RigParams, "filter_cutoff_hz", "Butterworth force filter cut-off", "Hz",
-                 lo=1.0, hi=499.0),
+        param_of(
+            RigParams,
+            "delay_ticks",
+            "position control modelled as a delay",
+            "samples",
+            lo=0,
+            hi=1000,
+        ),
+        param_of(
+            RigParams,
+            "filter_cutoff_hz",
+            "Butterworth force filter cut-off",
+            "Hz",
+            lo=1.0,
+            hi=499.0,
+        ),
         param_of(RigParams, "spring", "air spring model", choices=("linear", "thermo")),
-        param_of(RigParams, "stiffness_n_per_m", "air spring stiffness c", "N/m",
-                 lo=1.0, hi=1e7),
-        param_of(RigParams, "static_force_n", "static force F_0 (linear spring)", "N",
-                 lo=0.0, hi=1e6),
+        param_of(RigParams, "stiffness_n_per_m", "air spring stiffness c", "N/m", lo=1.0, hi=1e7),
+        param_of(
+            RigParams, "static_force_n", "static force F_0 (linear spring)", "N", lo=0.0, hi=1e6
+        ),
         param_of(RigParams, "travel_limit_m", "travel limit (+-)", "m", lo=1e-3, hi=1.0),
         param_of(RigParams, "force_limit_n", "limit of |F - F_0|", "N", lo=1.0, hi=1e6),
         param_of(RigParams, "noise_std_n", "force sensor noise (std)", "N", lo=0.0, hi=1e4),
         param_of(RigParams, "noise_seed", "seed of the sensor noise", "", lo=0, hi=2**31 - 1),
-        param_of(RigParams, "hold_ticks", "safe state: hold before the ramp", "samples",
-                 lo=0, hi=10**7),
-        param_of(RigParams, "ramp_speed_mps", "safe state: ramp speed to z = 0", "m/s",
-                 lo=1e-4, hi=1.0),
-        Param("thermo_tau_s", float, VIRTUAL_RIG_THERMO.tau_th_s,
-              "thermal time constant (thermo)", "s", 1e-3, 1e9),
-        Param("thermo_k_fric_n_per_m", float, VIRTUAL_RIG_THERMO.k_fric_n_per_m,
-              "bellows friction element stiffness (thermo)", "N/m", 0.0, 1e7),
-        Param("thermo_f_fric_n", float, VIRTUAL_RIG_THERMO.f_fric_n,
-              "bellows Coulomb friction (thermo)", "N", 0.0, 1e4),
+        param_of(
+            RigParams, "hold_ticks", "safe state: hold before the ramp", "samples", lo=0, hi=10**7
+        ),
+        param_of(
+            RigParams, "ramp_speed_mps", "safe state: ramp speed to z = 0", "m/s", lo=1e-4, hi=1.0
+        ),
+        Param(
+            "thermo_tau_s",
+            float,
+            VIRTUAL_RIG_THERMO.tau_th_s,
+            "thermal time constant (thermo)",
+            "s",
+            1e-3,
+            1e9,
+        ),
+        Param(
+            "thermo_k_fric_n_per_m",
+            float,
+            VIRTUAL_RIG_THERMO.k_fric_n_per_m,
+            "bellows friction element stiffness (thermo)",
+            "N/m",
+            0.0,
+            1e7,
+        ),
+        Param(
+            "thermo_f_fric_n",
+            float,
+            VIRTUAL_RIG_THERMO.f_fric_n,
+            "bellows Coulomb friction (thermo)",
+            "N",
+            0.0,
+            1e4,
+        ),
     ),
 )
 

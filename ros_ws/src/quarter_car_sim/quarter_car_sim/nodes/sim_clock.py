@@ -75,7 +75,7 @@ class BagRecorder:
 
     def flush(self) -> None:
         """Close the open MCAP chunk and push it to disk (crash safety)."""
-        storage = self.writer.storage
+        storage: Any = self.writer.storage  # rosbags has no public chunk flush
         if storage is not None and storage.chunk.bio.tell():
             storage.close_chunk()
             storage.bio.flush()

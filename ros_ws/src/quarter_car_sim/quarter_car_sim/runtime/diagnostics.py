@@ -8,7 +8,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from ..loopcore import Event, Level
-from ..ticks import Histogram
+from ..ticks import Histogram, RunningStats, TickInput
 
 _LEVELS = {Level.WARN: DiagnosticStatus.WARN, Level.ERROR: DiagnosticStatus.ERROR}
 
@@ -48,7 +48,9 @@ class EventSink:
             self.node.get_logger().warning(f"[tick {tick}] {event.message}")
 
 
-def publish_timing(node: Any, publisher: Any, tick: int, dt_ns: int, values: dict[str, Any]) -> None:
+def publish_timing(
+    node: Any, publisher: Any, tick: int, dt_ns: int, values: dict[str, Any]
+) -> None:
     """One ``diagnostics`` message with the node's timing ``values`` (as strings)."""
     st = DiagnosticStatus(
         level=DiagnosticStatus.OK,
@@ -72,3 +74,58 @@ def histogram_values(prefix: str, h: Histogram, n_key: bool = True) -> dict[str,
     if n_key:
         out[f"{prefix}_n"] = h.n
     return out
+
+
+class LoopTiming:
+    """The timing of a loop node: compute time, period, release delay (real time), overruns."""
+
+    def __init__(self) -> None:
+        self.compute_time = RunningStats()
+        self.period = RunningStats()
+        self.release_delay = Histogram()
+        self.overruns = 0
+        self._last: float | None = None
+
+    def released(self, late_ns: int, dt_ns: int) -> None:
+        """Real time: a sample started ``late_ns`` after it was due."""
+        self.release_delay.add(late_ns * 1e-9)
+        if late_ns >= dt_ns:
+            self.overruns += 1
+
+    def computed(self, t0: float, t1: float) -> None:
+        """A sample was computed from ``t0`` to ``t1`` (perf_counter, s)."""
+        self.compute_time.add(t1 - t0)
+        if self._last is not None:
+            self.period.add(t1 - self._last)
+        self._last = t1
+
+    def values(
+        self,
+        tick: int,
+        clock_mode: str,
+        inputs: list[TickInput[Any]],
+        dropped: int,
+        realtime: bool,
+    ) -> dict[str, Any]:
+        """The node's timing report (``diagnostics``)."""
+        us = 1e6
+        out: dict[str, Any] = {
+            "tick": tick,
+            "clock_mode": clock_mode,
+            "compute_mean_us": round(self.compute_time.mean * us, 1),
+            "compute_max_us": round(self.compute_time.max * us, 1),
+            "period_p50_us": round(self.period.percentile(50) * us, 1),
+            "period_p99_us": round(self.period.percentile(99) * us, 1),
+            "period_max_us": round(self.period.max * us, 1),
+            "overruns": self.overruns,
+            "dropped_outputs": dropped,
+            "late_inputs": sum(t.late for t in inputs),
+            "out_of_order_inputs": sum(t.out_of_order for t in inputs),
+            **{f"late_{t.name.replace('/', '_')}": t.late for t in inputs},
+        }
+        if realtime and self.release_delay.n:
+            out.update(histogram_values("release", self.release_delay, n_key=False))
+            # the issue's jitter bound, and a whole period (an overrun)
+            out["release_200us_or_more"] = self.release_delay.count_at_least(200e-6)
+            out["release_n"] = self.release_delay.n
+        return out

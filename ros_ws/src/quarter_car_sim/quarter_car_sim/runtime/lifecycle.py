@@ -7,6 +7,7 @@ import os
 import sys
 import threading
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import rclpy
@@ -15,6 +16,12 @@ from rclpy.executors import ExternalShutdownException
 
 from ..models import ParameterError
 from .declare import reject_undeclared
+
+
+def _threads() -> list[int]:
+    """The thread ids of this process."""
+    return [int(t.name) for t in Path("/proc/self/task").iterdir()]
+
 
 def apply_realtime(priority: int, logger: Any) -> bool:
     """Run every thread of this process (the node's and Fast DDS's) under SCHED_FIFO.
@@ -29,8 +36,8 @@ def apply_realtime(priority: int, logger: Any) -> bool:
         return False
     param = os.sched_param(priority)
     try:
-        for tid in os.listdir("/proc/self/task"):
-            os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
+        for tid in _threads():
+            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
     except (PermissionError, OSError) as exc:
         logger.warning(f"rt_priority {priority} not applied ({exc}); running without SCHED_FIFO")
         return False
@@ -98,9 +105,9 @@ def _exit_stuck(rc: int) -> None:
 
 def drop_realtime() -> None:
     """Every thread of this process back to normal scheduling (SCHED_OTHER)."""
-    for tid in os.listdir("/proc/self/task"):
+    for tid in _threads():
         try:
-            if os.sched_getscheduler(int(tid)) != os.SCHED_OTHER:
-                os.sched_setscheduler(int(tid), os.SCHED_OTHER, os.sched_param(0))
+            if os.sched_getscheduler(tid) != os.SCHED_OTHER:
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
         except OSError:
             pass
