@@ -176,16 +176,22 @@ class LoopCodec:
     def encode(self, tick: int, stamp_ns: int, **fields: Any) -> bytes:
         """The serialized message (little endian, empty frame_id); every scalar field must be
         given, sequences default to empty."""
+        return self.encode_fields(tick, stamp_ns, fields)
+
+    def encode_fields(self, tick: int, stamp_ns: int, fields: dict[str, Any]) -> bytes:
+        """:meth:`encode` with the fields as a mapping (not changed)."""
         try:
-            vals = [fields.pop(n) for n in self.scalars]
+            vals = [fields[n] for n in self.scalars]
         except KeyError as exc:
             raise ValueError(f"{self.name}: field {exc.args[0]} not given") from None
-        seqs = [fields.pop(n, ()) for n in self.sequences]
-        if fields:
-            raise ValueError(f"{self.name}: unknown field(s) {sorted(fields)}")
+        seqs = [fields.get(n, ()) for n in self.sequences]
+        if len(fields) > len(self.scalars):
+            extra = set(fields) - set(self.scalars) - set(self.sequences)
+            if extra:
+                raise ValueError(f"{self.name}: unknown field(s) {sorted(extra)}")
         sec, nsec = divmod(stamp_ns, 1_000_000_000)
         out = _HEAD.pack(_CDR_LE, sec, nsec, 1, 0) + self._fixed["<"].pack(tick, *vals)
-        if not seqs:
+        if not self.sequences:
             return out
         parts = [out]
         pos = self._fixed_len

@@ -58,6 +58,8 @@ class GraphNode(Node):
         self.pacing = make_pacing(self.clock_mode, self.dt_ns, v, STARTUP_GRACE_S)
         self.core: LoopCore | None = None
         self._inputs: dict[str, _Input] = {}
+        self._paced: list[PacedInput] = []
+        self._ticks: list[tuple[str, TickInput[Any]]] = []
         self._pubs: dict[str, LoopPublisher] = {}
         self._aux: list[Watched] = []
         self.next_tick = 0
@@ -96,6 +98,8 @@ class GraphNode(Node):
             decode = LoopCodec(msg_type).decode
             handler = input_handler(paced, decode, spec.convert, hook, self.emit)
             self._inputs[link.topic] = _Input(paced, Watched(sub, handler), eager)
+            self._paced.append(paced)
+            self._ticks.append((link.topic, ti))
         for link in wiring.outputs_of(self.get_name()):
             msg_type = message_class(link.msg_type)
             pub = self.create_publisher(msg_type, link.topic, LOOP_QOS)
@@ -131,9 +135,9 @@ class GraphNode(Node):
         return 0 <= self.end_tick < k
 
     def _compute_ready(self) -> None:
-        paced = [i.paced for i in self._inputs.values()]
+        paced, decide = self._paced, self.pacing.decide
         while not self._finished(self.next_tick):
-            d = self.pacing.decide(self.next_tick, time.monotonic_ns(), paced)
+            d = decide(self.next_tick, time.monotonic_ns(), paced)
             if not d.compute:
                 return
             for p in d.newly_missing:
@@ -167,15 +171,15 @@ class GraphNode(Node):
                     )
                 )
         t0 = time.perf_counter()
-        out = self.core.compute(
-            k, {t: i.paced.tick_input.select(k - 1) for t, i in self._inputs.items()}
-        )
+        out = self.core.compute(k, {t: ti.select(k - 1) for t, ti in self._ticks})
+        pubs = self._pubs
         for topic, fields in out.items():
-            pub = self._pubs[topic]
+            pub = pubs[topic]
             pub.hold = d.hold
-            pub.publish(k, **fields)
-        for event in self.core.take_events():
-            self.emit(event)
+            pub.publish_fields(k, fields)
+        if self.core.pending_events:
+            for event in self.core.take_events():
+                self.emit(event)
         self.on_published(k, d.hold)
         self.timing.computed(t0, time.perf_counter())
         self.next_tick = k + 1
@@ -187,8 +191,7 @@ class GraphNode(Node):
     def _timeout_ns(self, next_diag: float) -> int:
         timeout = round((next_diag - time.monotonic()) * 1e9)
         if not self._finished(self.next_tick):
-            paced = [i.paced for i in self._inputs.values()]
-            own = self.pacing.timeout_ns(self.next_tick, time.monotonic_ns(), paced)
+            own = self.pacing.timeout_ns(self.next_tick, time.monotonic_ns(), self._paced)
             if own is not None:
                 timeout = min(timeout, own)
         return max(timeout, 0)

@@ -86,6 +86,11 @@ class LoopCore(ABC):
         """Queue an event; the node publishes it once per key."""
         self._events.append(Event(key, level, message, values))
 
+    @property
+    def pending_events(self) -> bool:
+        """Events are queued (checked every sample before :meth:`take_events`)."""
+        return bool(self._events)
+
     def take_events(self) -> list[Event]:
         """The events queued since the last call."""
         out, self._events = self._events, []

@@ -52,6 +52,10 @@ class Decision:
     hold: bool = False
 
 
+_WAIT = Decision(False)
+_GO = Decision(True)
+
+
 class Pacing(ABC):
     """A pacing policy; the node asks :meth:`decide` for its next sample ``k``."""
 
@@ -104,11 +108,11 @@ class Lockstep(Pacing):
         return not self.started or self.clock_tick < k - self.lookahead_ticks
 
     def decide(self, k: int, now_ns: int, inputs: Sequence[PacedInput]) -> Decision:
-        if self._gated(k):
-            return Decision(False)
-        waiting = self._waiting(k, inputs)
+        if not self.started or self.clock_tick < k - self.lookahead_ticks:
+            return _WAIT
+        waiting = [i for i in inputs if not i.missing and i.tick_input.newest_tick < k - 1]
         if not waiting:
-            return Decision(True)
+            return _GO
         # an input that has never spoken gets a start-up grace period on top
         never = any(i.tick_input.received == 0 for i in waiting)
         limit = self.input_timeout_ns + (self.startup_grace_ns if never else 0)
@@ -116,7 +120,7 @@ class Lockstep(Pacing):
             for i in waiting:
                 i.missing = True
             return Decision(True, newly_missing=tuple(waiting))
-        return Decision(False)
+        return _WAIT
 
     def timeout_ns(self, k: int, now_ns: int, inputs: Sequence[PacedInput]) -> int | None:
         if self._gated(k) or not self._waiting(k, inputs):
@@ -153,7 +157,7 @@ class Realtime(Pacing):
 
     def decide(self, k: int, now_ns: int, inputs: Sequence[PacedInput]) -> Decision:
         if self.epoch_ns is None or now_ns < self.due_ns(k):
-            return Decision(False)
+            return _WAIT
         late = now_ns - self.due_ns(k)
         return Decision(True, late_ns=late, hold=late >= self.catchup_ticks * self.dt_ns)
 

@@ -27,7 +27,14 @@ class LoopPublisher:
         if self.hold:
             self.dropped += 1
             return
-        self.publisher.publish(self.codec.encode(tick, tick * self.dt_ns, **fields))
+        self.publisher.publish(self.codec.encode_fields(tick, tick * self.dt_ns, fields))
+
+    def publish_fields(self, tick: int, fields: dict[str, Any]) -> None:
+        """:meth:`publish` with the fields as a mapping."""
+        if self.hold:
+            self.dropped += 1
+            return
+        self.publisher.publish(self.codec.encode_fields(tick, tick * self.dt_ns, fields))
 
 
 def input_handler(
