@@ -41,6 +41,14 @@ ROOT = Path(__file__).resolve().parents[1]
 INT_WAIT_S = 3.0  # after SIGINT, before SIGTERM
 KILL_AFTER_S = 2.0  # after SIGTERM, before SIGKILL
 WALL_PER_SIM_S = 10.0  # a run is stopped as hung after this much wall time per sim second
+#: After a failure: wall time the recorder gets to bring the rig to its safe state (its own
+#: safe_stop_timeout_s, plus the time to close the bag).
+SAFE_STOP_WAIT_S = 25.0
+#: The rig emulator's command timeout: a rig in real time; in lockstep a wall-clock timeout
+#: must allow for a loaded machine (the samples are not paced).
+EMULATOR_TIMEOUT_MS = {"realtime": 50.0, "lockstep": 2000.0}
+#: At the end of a run: wall time the rig emulator gets to reach STOPPED on its own.
+RIG_STOP_WAIT_S = 15.0
 DOMAIN_RANGE = range(1, 101)
 
 
@@ -242,6 +250,7 @@ class Run:
         self.procs: list[Proc] = []
         self._env: dict[str, str] = {}
         self._stop_requested = False
+        self._rt = 0
 
     # ---------------------------------------------------------------- process control
     def _start(
@@ -250,6 +259,9 @@ class Run:
         pfile = self.out / "params" / f"{name}.yaml"
         _params_file(pfile, params)
         cmd = ["ros2", "run", package, executable, "--ros-args", "--params-file", str(pfile)]
+        return self._spawn(name, cmd, env)
+
+    def _spawn(self, name: str, cmd: list[str], env: dict[str, str]) -> Proc:
         log = self.out / "logs" / f"{name}.log"
         # own session: a Ctrl-C in the terminal reaches only the orchestrator, which then
         # stops the graph in order
@@ -297,6 +309,23 @@ class Run:
                 p.returncode = p.popen.wait(timeout=5.0)
             except subprocess.TimeoutExpired:
                 p.returncode = None
+        for p in procs:
+            self._kill_group(p)
+
+    @staticmethod
+    def _kill_group(proc: Proc) -> None:
+        """Whatever is left of the process group we started (the wrapper's pid is its id): a
+        node whose ``ros2 run`` wrapper died before it gets SIGTERM, then SIGKILL."""
+        pgid = proc.popen.pid
+        for sig, wait in ((signal.SIGTERM, 1.0), (signal.SIGKILL, 0.0)):
+            if not _group_alive(pgid):
+                return
+            proc.signals_sent.append(f"group {sig.name}")
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(pgid, sig)
+            deadline = time.monotonic() + wait
+            while time.monotonic() < deadline and _group_alive(pgid):
+                time.sleep(0.05)
 
     def _on_signal(self, signum: int, _frame: Any) -> None:
         self._stop_requested = True
@@ -307,6 +336,7 @@ class Run:
         t0 = time.monotonic()
         lease = self.lease if self.lease is not None else DomainLease()
         rt = realtime_allowed(self.rt_priority)
+        self._rt = rt
         latency = CpuLatencyRequest(self.cpu_latency)
         env = ros_env(lease.domain_id)
         self._env = env
@@ -319,10 +349,10 @@ class Run:
             (self.out / "scenario.yaml").write_text(
                 yaml.safe_dump(self.sc.to_dict(), sort_keys=False), encoding="utf-8"
             )
+            params = {n: {**self.sc.node_parameters(n), "rt_priority": rt} for n in NODES}
+            self._start_emulator(params["bridge"], env)
             for name, (pkg, exe) in NODES.items():
-                self._start(
-                    name, pkg, exe, {**self.sc.node_parameters(name), "rt_priority": rt}, env
-                )
+                self._start(name, pkg, exe, params[name], env)
             # /clock in steps of half the smallest lookahead: in lockstep it never holds a
             # node back; in real time the nodes pace themselves by the wall clock and need
             # /clock only for their epoch. Either way it cuts the /clock deliveries.
@@ -346,11 +376,18 @@ class Run:
             clock = self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)
             self._write_manifest(lease.domain_id, rt, latency.reason)
             status, reason = self._supervise(clock)
+            started = bool(_last_progress(clock.log))
+            if status == "failed" and clock.popen.poll() is None and self.node_died and started:
+                reason += self._safe_stop(clock)
         finally:
-            nodes = [p for p in self.procs if p is not clock]
+            rig = [p for p in self.procs if p.name == "rig_emulator"]
+            nodes = [p for p in self.procs if p is not clock and p not in rig]
             if clock is not None and clock.popen.poll() is None:
                 self._stop([clock])  # the recorder first: it closes the bag
             self._stop(nodes)
+            if rig:  # last: the bridge's BYE (or its silence) puts it in its safe state
+                _wait_for_rig_stop(self.out / "logs" / "rig_emulator.jsonl", RIG_STOP_WAIT_S)
+            self._stop(rig)
             if clock is not None and clock.returncode is None:
                 clock.returncode = clock.popen.poll()
             for s, h in old.items():
@@ -362,6 +399,69 @@ class Run:
             result = RunResult(self.out, status, reason, codes, time.monotonic() - t0)
             self._write_status(result)
         return result
+
+    def _start_emulator(self, bridge: dict[str, Any], env: dict[str, str]) -> Proc | None:
+        """``rig_backend: udp`` without a ``rig_port``: start the rig emulator for the run, with
+        a new key (mode 0600, in the run folder) and the bridge's rig parameters; the bridge
+        gets its port and key. With a ``rig_port`` the rig is the user's (already there)."""
+        if bridge.get("rig_backend") != "udp" or int(bridge.get("rig_port", 0)):
+            return None
+        from test_rig_bridge.params import BRIDGE, LINK_PARAMS
+        from test_rig_bridge.rig_link import write_key
+
+        key_file = self.out / "rig.key"
+        write_key(key_file)
+        physics = {k: v for k, v in bridge.items() if k in BRIDGE.names and k not in LINK_PARAMS}
+        physics["watchdog_ticks"] = bridge.get("watchdog_ticks", 20)
+        pfile = self.out / "params" / "rig_emulator.yaml"
+        pfile.write_text(yaml.safe_dump(physics, sort_keys=True), encoding="utf-8")
+        ready = self.out / "rig_emulator.port"
+        args = [
+            "--port",
+            "0",
+            "--ready",
+            str(ready),
+            "--key-file",
+            str(key_file),
+            "--params",
+            str(pfile),
+            "--clock",
+            self.sc.clock_mode,
+            "--command-timeout-ms",
+            str(EMULATOR_TIMEOUT_MS[self.sc.clock_mode]),
+            "--log",
+            str(self.out / "logs" / "rig_emulator.jsonl"),
+        ]
+        proc = self._spawn(
+            "rig_emulator", ["ros2", "run", "test_rig_bridge", "rig_emulator", *args], env
+        )
+        deadline = time.monotonic() + 30.0
+        while not ready.exists():
+            if proc.popen.poll() is not None or time.monotonic() > deadline:
+                raise RunError(f"the rig emulator did not start:\n{_tail(proc.log)}")
+            time.sleep(0.05)
+        bridge["rig_port"] = int(ready.read_text())
+        bridge["rig_key_file"] = str(key_file)
+        return proc
+
+    def _safe_stop(self, clock: Proc) -> str:
+        """After a failure: the recorder commands the rig's safe state and records on until
+        the rig reports it (sim_clock, SIGUSR1); what it saw, for the run's status."""
+        self._signal(clock, signal.SIGUSR1)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            clock.popen.wait(timeout=SAFE_STOP_WAIT_S)
+        try:
+            safe = json.loads((self.out / "timing.json").read_text()).get("safe_stop", {})
+        except (OSError, ValueError):
+            safe = {}
+        if "stopped_after_s" in safe:
+            return (
+                f"\nrig safe: STOPPED {safe['stopped_after_s']} s (wall) after the e-stop, "
+                f"at sample {safe['stopped_tick']}"
+            )
+        if safe:
+            return f"\nrig not STOPPED after the e-stop: {safe.get('note', '')}"
+        return "\nthe recorder did not report a safe stop"
 
     def _supervise(self, clock: Proc) -> tuple[str, str]:
         printer = _ProgressPrinter(self.sc.name, clock.log) if self.progress else None
@@ -388,17 +488,30 @@ class Run:
                     return "failed", self.node_died
                 if rc == 0:
                     return "completed", "ran the whole duration"
-                return "failed", f"sim_clock exited with code {rc}:\n{_tail(clock.log)}"
+                return "failed", self._recorder_failure(rc, clock)
             if printer is not None:
                 printer.update()
             time.sleep(0.1)
+
+    def _recorder_failure(self, rc: int, clock: Proc) -> str:
+        try:
+            timing = json.loads((self.out / "timing.json").read_text())
+        except (OSError, ValueError):
+            timing = {}
+        safe = timing.get("safe_stop") or {}
+        if safe:
+            text = f"{safe.get('cause')}; rig status {safe.get('rig_status')}"
+            if "stopped_after_s" in safe:
+                text += f", STOPPED {safe['stopped_after_s']} s (wall) after the e-stop"
+            return text
+        return f"sim_clock exited with code {rc}:\n{_tail(clock.log)}"
 
     def _a_node_died(self, clock: Proc) -> bool:
         """True once a node (not the recorder) has exited; its reason in ``node_died``."""
         if self.node_died is not None:
             return True
         for p in self.procs:
-            if p is not clock and p.popen.poll() is not None:
+            if p is not clock and p.name != "rig_emulator" and p.popen.poll() is not None:
                 self.node_died = (
                     f"node '{p.name}' exited with code {p.popen.returncode} "
                     f"during the run; last output:\n{_tail(p.log)}"
@@ -481,3 +594,25 @@ class _ProgressPrinter:
         text = f"[{self.name}] {line}"
         sys.stderr.write("\r" + text[:120].ljust(120) if self.tty else text + "\n")
         sys.stderr.flush()
+
+
+def _group_alive(pgid: int) -> bool:
+    """A process of group ``pgid`` is still there (signal 0 checks without signalling)."""
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _wait_for_rig_stop(log: Path, timeout_s: float) -> bool:
+    """Wait until the rig emulator's log says STOPPED (its safe state reached)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with contextlib.suppress(OSError):
+            if '"status": "STOPPED"' in log.read_text(encoding="utf-8"):
+                return True
+        time.sleep(0.1)
+    return False

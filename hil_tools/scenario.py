@@ -104,20 +104,23 @@ class Scenario:
 
 
 def named(name: str) -> Scenario:
-    """The paper's scenarios: ``stochastic|bump`` - ``passive|skyhook|preview`` - ``sim|hil``."""
+    """The paper's scenarios: ``stochastic|bump`` - ``passive|skyhook|preview`` - ``sim|hil``,
+    and ``...-hil-udp``: the same with the rig behind the rig link (the rig emulator)."""
     parts = name.split("-")
+    udp = len(parts) == 4 and parts[3] == "udp" and parts[2] == "hil"
     if (
-        len(parts) != 3
+        len(parts) != (4 if udp else 3)
         or parts[0] not in ROADS
         or parts[1] not in CONTROLLERS
         or parts[2] not in MODES
     ):
         msg = (
             f"unknown scenario {name!r}: a named scenario is ROAD-CONTROLLER-MODE with ROAD in "
-            f"{ROADS}, CONTROLLER in {CONTROLLERS}, MODE in {MODES}, or give a YAML file"
+            f"{ROADS}, CONTROLLER in {CONTROLLERS}, MODE in {MODES} (and ROAD-CONTROLLER-hil-udp"
+            " for the rig over the rig link), or give a YAML file"
         )
         raise ScenarioError(msg)
-    road, ctrl, mode = parts
+    road, ctrl, mode = parts[:3]
     if road == "stochastic":
         desc = (
             "eq. (9): 'Bundesstrasse' at 100 km/h; 25 s, the first 5 s (transient) are "
@@ -131,6 +134,9 @@ def named(name: str) -> Scenario:
         duration, transient = 3.0, 0.0
     nodes["controller"] = {"controller": ctrl}
     nodes.update({"plant": {}, "actuator_valve": {}, "bridge": {}})
+    if udp:
+        nodes["bridge"] = {"rig_backend": "udp"}
+        desc += "; the rig over the rig link (rig emulator)"
     return Scenario(
         name=name,
         duration_s=duration,
@@ -143,7 +149,8 @@ def named(name: str) -> Scenario:
 
 
 def all_named() -> list[str]:
-    return [f"{r}-{c}-{m}" for r in ROADS for c in CONTROLLERS for m in MODES]
+    out = [f"{r}-{c}-{m}" for r in ROADS for c in CONTROLLERS for m in MODES]
+    return out + [f"{r}-{c}-hil-udp" for r in ROADS for c in CONTROLLERS]
 
 
 def _num(

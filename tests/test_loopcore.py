@@ -94,7 +94,7 @@ def _bridge(watchdog: int = 20) -> BridgeLoop:
 
 
 def _rig_inputs(age: int = 0, act_status: int = 0) -> dict[str, Selected[Any]]:
-    return {"rig/command": sel(0.0, age), "actuator/state": sel((0.0, 0.0022, act_status))}
+    return {"rig/command": sel((0.0, 0.0), age), "actuator/state": sel((0.0, 0.0022, act_status))}
 
 
 @pytest.mark.parametrize(

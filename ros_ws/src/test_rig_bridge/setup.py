@@ -23,6 +23,7 @@ setup(
     entry_points={
         "console_scripts": [
             "bridge = test_rig_bridge.node:main",
+            "rig_emulator = test_rig_bridge.emulator:main",
         ],
     },
 )

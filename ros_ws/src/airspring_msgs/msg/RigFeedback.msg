@@ -11,6 +11,8 @@ uint16 FAULT_STALE_COMMAND = 3    # set-point older than the watchdog limit
 uint16 FAULT_INVALID_COMMAND = 4  # set-point NaN or infinite
 uint16 FAULT_EMERGENCY_STOP = 5   # emergency stop requested
 uint16 FAULT_ACTUATOR = 6         # the actuator reported a watchdog or invalid input
+uint16 FAULT_LINK_LOST = 7        # the rig controller stopped answering over the rig link
+uint16 FAULT_FOREIGN_WRITER = 8   # a loop input had a second writer (refused; run failed)
 
 std_msgs/Header header   # stamp = tick * sample time (sim time)
 uint64 tick              # 1 ms sample index k

@@ -11,6 +11,7 @@ is the wait-set loop's (:mod:`.runtime.waitloop`); events and timing go out thro
 
 from __future__ import annotations
 
+import functools
 import struct
 import time
 from collections.abc import Callable
@@ -28,9 +29,9 @@ from .models import SAMPLE_TIME_S
 from .params import STARTUP_GRACE_S, ParamTable, Value
 from .runtime.declare import declare_table
 from .runtime.diagnostics import EventSink, LoopTiming, publish_timing
-from .runtime.lifecycle import apply_realtime, quiet_gc
+from .runtime.lifecycle import OrphanCheck, apply_realtime, quiet_gc
 from .runtime.pacing import Decision, PacedInput, make_pacing
-from .runtime.publish import LoopPublisher, input_handler
+from .runtime.publish import InputGuard, LoopPublisher, input_handler
 from .runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
 from .runtime.waitloop import WaitLoop, Watched, serve_services, take_all
 from .ticks import TickInput
@@ -41,6 +42,13 @@ class _Input:
     paced: PacedInput
     watched: Watched
     eager: bool
+    guard: InputGuard
+
+
+#: Exit code of a node that found its graph gone (OrphanCheck).
+ORPHAN_RC = 3
+#: Every this many samples a node checks that each input has one writer.
+WRITER_CHECK_TICKS = 10
 
 
 class GraphNode(Node):
@@ -96,8 +104,9 @@ class GraphNode(Node):
             paced = PacedInput(ti)
             hook = (on_message or {}).get(link.topic)
             decode = LoopCodec(msg_type).decode
-            handler = input_handler(paced, decode, spec.convert, hook, self.emit)
-            self._inputs[link.topic] = _Input(paced, Watched(sub, handler), eager)
+            guard = InputGuard(link.topic, self._refuse)
+            handler = input_handler(paced, decode, spec.convert, hook, self.emit, guard)
+            self._inputs[link.topic] = _Input(paced, Watched(sub, handler), eager, guard)
             self._paced.append(paced)
             self._ticks.append((link.topic, ti))
         for link in wiring.outputs_of(self.get_name()):
@@ -110,9 +119,31 @@ class GraphNode(Node):
     ) -> None:
         """A subscription outside the tick semantics (e.g. the emergency stop)."""
         sub = self.create_subscription(msg_type, topic, lambda _m: None, EVENT_QOS)
-        self._aux.append(Watched(sub, callback, raw=False))
+        self._aux.append(Watched(sub, lambda msg, _info: callback(msg), raw=False))
 
-    def _on_clock(self, data: bytes) -> None:
+    def _refuse(self, topic: str, why: str) -> None:
+        """A loop input had a foreign writer: refused, reported, the core told."""
+        self.emit(
+            Event(
+                f"foreign_writer:{topic}",
+                Level.ERROR,
+                f"input '{topic}' refused: {why}; the run cannot be trusted",
+            )
+        )
+        assert self.core is not None
+        self.core.refuse(topic)
+
+    def _check_writers(self) -> None:
+        for topic, inp in self._inputs.items():
+            n = inp.watched.subscription.get_publisher_count()
+            if n > 1:
+                inp.guard.check(n, functools.partial(self._writers, topic))
+
+    def _writers(self, topic: str) -> str:
+        infos = self.get_publishers_info_by_topic(self.resolve_topic_name(topic))
+        return ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+
+    def _on_clock(self, data: bytes, _info: dict[str, Any]) -> None:
         try:
             tick = round(clock_stamp_ns(data) / self.dt_ns)
         except (ValueError, struct.error) as exc:
@@ -184,6 +215,8 @@ class GraphNode(Node):
         self.timing.computed(t0, time.perf_counter())
         self.next_tick = k + 1
         self.pacing.computed(time.monotonic_ns())
+        if k % WRITER_CHECK_TICKS == 0:
+            self._check_writers()
 
     def on_published(self, k: int, held: bool) -> None:
         """Called after sample ``k`` was published (or held); for node-specific timing."""
@@ -196,14 +229,15 @@ class GraphNode(Node):
                 timeout = min(timeout, own)
         return max(timeout, 0)
 
-    def run(self) -> None:
-        """Serve the node until shutdown (SIGINT/SIGTERM)."""
+    def run(self) -> int | None:
+        """Serve the node until shutdown (SIGINT/SIGTERM), or until its graph is gone."""
         lazy = self.pacing.lazy_inputs
         watched = [i.watched for i in self._inputs.values() if i.eager or not lazy]
         loop = WaitLoop(self, [*watched, *self._aux, self._clock_watch])
         quiet_gc()
         apply_realtime(self.rt_priority, self.get_logger())
         next_diag = time.monotonic() + self.diagnostics_period_s
+        orphan = OrphanCheck(float(self.values["orphan_timeout_s"]))
         try:
             with serve_services(self, loop):
                 while loop.ok():
@@ -211,11 +245,16 @@ class GraphNode(Node):
                     if time.monotonic() >= next_diag:
                         self.publish_diagnostics()
                         next_diag = time.monotonic() + self.diagnostics_period_s
+                        why = orphan.gone(self.pacing.started, loop.last_ready)
+                        if why:
+                            self.get_logger().error(f"{why}: exiting")
+                            return ORPHAN_RC
                     loop.wait(self._timeout_ns(next_diag))
         finally:
             if loop.ok():
                 self.publish_diagnostics()
             loop.destroy()
+        return None
 
     # ------------------------------------------------------------------ diagnostics
     def extra_timing(self) -> dict[str, Any]:

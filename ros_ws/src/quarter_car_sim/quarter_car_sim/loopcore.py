@@ -96,6 +96,10 @@ class LoopCore(ABC):
         out, self._events = self._events, []
         return out
 
+    def refuse(self, topic: str) -> None:  # noqa: B027 - a hook, empty by default
+        """Input ``topic`` had a foreign writer and is refused from now on (the node reports
+        it; its samples then age, and the watchdogs act). A core may do more (the rig)."""
+
     @abstractmethod
     def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
         """Sample ``k`` of every published topic from the inputs' samples ``k-1``."""

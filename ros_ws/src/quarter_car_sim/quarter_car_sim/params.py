@@ -271,6 +271,17 @@ LOOP = ParamTable(
             -1,
             2**62,
         ),
+        Param(
+            "orphan_timeout_s",
+            float,
+            10.0,
+            "after the first /clock: no message at all for this long of wall time means the "
+            "graph is gone, and the node exits (as it does at once when its parent process is "
+            "gone)",
+            "s",
+            1.0,
+            3600.0,
+        ),
     ),
 )
 
@@ -469,6 +480,16 @@ SIM_CLOCK = ParamTable(
             600.0,
         ),
         LOOP["rt_priority"],
+        Param(
+            "safe_stop_timeout_s",
+            float,
+            15.0,
+            "after a failure: wall time the recorder records on, waiting for the rig to report "
+            "STOPPED",
+            "s",
+            0.1,
+            600.0,
+        ),
         Param(
             "clock_stride_ticks",
             int,

@@ -1,64 +1,145 @@
-"""The bridge node's per-sample logic (pure; see quarter_car_sim.loopcore)."""
+"""The bridge node's per-sample logic (pure; see quarter_car_sim.loopcore), with its rig backend.
+
+The backend is the test rig: :class:`VirtualRig` (the in-process
+:class:`~test_rig_bridge.rig.TestRig`) or :class:`UdpRig` (a rig controller over the rig link,
+:mod:`test_rig_bridge.remote`). Both take the same inputs of sample k-1 and return the rig's
+measurement of sample k, so the rest of the graph cannot tell them apart.
+"""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Protocol
 
 from quarter_car_sim.loopcore import Fields, InputSpec, Level, LoopCore, LoopStatus
 from quarter_car_sim.ticks import Selected
 
 from .params import RigConfig
-from .rig import RigFault, RigInputs, RigStatus, TestRig
+from .remote import RemoteRig, command_flags
+from .rig import RigFault, RigInputs, RigOutput, RigStatus, TestRig
+from .rig_link import Command
+
+
+class RigBackend(Protocol):
+    """A test rig: the inputs of sample k-1 in, the measurement of sample k out."""
+
+    def step(self, k: int, inp: RigInputs, dz_set: float) -> RigOutput: ...
+
+    def trip(self, fault: RigFault) -> None: ...
+
+    def values(self) -> dict[str, Any]: ...
+
+
+class VirtualRig:
+    """The in-process virtual rig."""
+
+    def __init__(self, cfg: RigConfig) -> None:
+        self.rig = TestRig(cfg.rig, cfg.thermo)
+
+    def step(self, k: int, inp: RigInputs, dz_set: float) -> RigOutput:
+        return self.rig.step(inp)
+
+    def trip(self, fault: RigFault) -> None:
+        self.rig.trip(fault)
+
+    def values(self) -> dict[str, Any]:
+        return {}
+
+
+class UdpRig:
+    """A rig controller over the rig link. A lost link is latched: from then on every command
+    carries the e-stop and the published status is the last one the rig reported, with the
+    fault LINK_LOST (the rig's own command timeout brings it to its safe state)."""
+
+    def __init__(self, remote: RemoteRig, cfg: RigConfig) -> None:
+        self.remote = remote
+        self.lost = False
+        self.tripped: RigFault | None = None
+        self._last = RigOutput(
+            0.0, cfg.rig.static_force_n, cfg.rig.static_force_n, RigStatus.RUNNING, RigFault.NONE
+        )
+
+    def step(self, k: int, inp: RigInputs, dz_set: float) -> RigOutput:
+        estop = inp.estop or self.lost or self.tripped is not None
+        cmd = Command(
+            tick=k,
+            z_set_m=inp.z_set,
+            dz_set_mps=dz_set,
+            delta_f_act_n=inp.delta_f_act,
+            a_l_m2=inp.a_l,
+            command_age_ticks=min(inp.command_age_ticks, 2**32 - 1),
+            flags=command_flags(estop, inp.actuator_fault),
+        )
+        fb = self.remote.exchange(cmd) if not self.lost or self.remote.realtime else None
+        if fb is None or (self.remote.realtime and k - fb.tick > 1000):
+            self.lost = True
+            return RigOutput(
+                self._last.z_meas,
+                self._last.f_meas,
+                self._last.f_static,
+                self._last.status,
+                RigFault.LINK_LOST,
+            )
+        fault = fb.fault if self.tripped is None or fb.fault is not RigFault.NONE else self.tripped
+        self._last = RigOutput(fb.z_meas_m, fb.f_meas_n, fb.f_static_n, fb.status, fault)
+        return self._last
+
+    def trip(self, fault: RigFault) -> None:
+        if self.tripped is None:
+            self.tripped = fault
+
+    def values(self) -> dict[str, Any]:
+        return self.remote.stats.values(self.remote.receiver)
 
 
 class BridgeLoop(LoopCore):
-    """The virtual test rig behind the bridge: set-point and actuator state in, feedback out.
+    """The test rig behind the bridge: set-point and actuator state in, feedback out.
 
-    The rig's own watchdog (:class:`~test_rig_bridge.rig.TestRig`) sees the age of the older
-    of its two inputs; an actuator that reports a fault, or the emergency stop
-    (:attr:`estop`, set by the node), also puts it in its safe state. Every change of the
-    rig's status is reported.
+    The rig's watchdog sees the age of the older of the two inputs; an actuator that reports a
+    fault, or the emergency stop (:attr:`estop`, set by the node), also puts it in its safe
+    state. Every change of the rig's status (and a lost rig link) is reported.
     """
 
-    def __init__(self, cfg: RigConfig) -> None:
+    def __init__(self, cfg: RigConfig, backend: RigBackend | None = None) -> None:
         super().__init__()
-        self.rig = TestRig(cfg.rig, cfg.thermo)
+        self.backend: RigBackend = backend if backend is not None else VirtualRig(cfg)
         self.estop = False
-        self._last_status = RigStatus.RUNNING
+        self._last: tuple[RigStatus, RigFault] = (RigStatus.RUNNING, RigFault.NONE)
         self.inputs = (
             InputSpec(
                 "actuator/state",
                 (0.0, cfg.thermo.geometry.a_l0, int(LoopStatus.OK)),
                 lambda m: (m.delta_f_act, m.a_l, m.status),
             ),
-            InputSpec("rig/command", 0.0, lambda m: m.z_set),
+            InputSpec("rig/command", (0.0, 0.0), lambda m: (m.z_set, m.dz_set)),
         )
+
+    @property
+    def rig(self) -> TestRig:
+        """The virtual rig (VirtualRig backend only)."""
+        assert isinstance(self.backend, VirtualRig)
+        return self.backend.rig
+
+    def refuse(self, topic: str) -> None:
+        """A loop input had a foreign writer: the rig goes to its safe state."""
+        self.backend.trip(RigFault.FOREIGN_WRITER)
 
     def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
         cmd, act = inputs["rig/command"], inputs["actuator/state"]
         d_f, a_l, act_status = act.value
-        out = self.rig.step(
-            RigInputs(
-                z_set=cmd.value,
-                command_age_ticks=max(cmd.age, act.age),
-                delta_f_act=d_f,
-                a_l=a_l,
-                actuator_fault=act_status != LoopStatus.OK,
-                estop=self.estop,
-            )
+        z_set, dz_set = cmd.value
+        inp = RigInputs(
+            z_set=z_set,
+            command_age_ticks=max(cmd.age, act.age),
+            delta_f_act=d_f,
+            a_l=a_l,
+            actuator_fault=act_status != LoopStatus.OK,
+            estop=self.estop,
         )
-        if out.status is not self._last_status:
-            self._last_status = out.status
-            level = Level.ERROR if out.fault is not RigFault.NONE else Level.WARN
-            self.report(
-                f"rig_status:{out.status.name}",
-                level,
-                f"rig {out.status.name} (fault {out.fault.name})",
-                fault=int(out.fault),
-                status=int(out.status),
-            )
+        out = self.backend.step(k, inp, dz_set)
+        if (out.status, out.fault) != self._last:
+            self._report(out)
         return {
             "rig/feedback": {
                 "z_meas": float(out.z_meas),
@@ -68,3 +149,23 @@ class BridgeLoop(LoopCore):
                 "fault_code": int(out.fault),
             }
         }
+
+    def _report(self, out: RigOutput) -> None:
+        status_changed = out.status is not self._last[0]
+        self._last = (out.status, out.fault)
+        level = Level.ERROR if out.fault is not RigFault.NONE else Level.WARN
+        if out.fault is RigFault.LINK_LOST:
+            self.report(
+                "rig_link_lost",
+                Level.ERROR,
+                "the rig controller stopped answering; "
+                "commands now carry the e-stop (the rig's own timeout acts)",
+            )
+        if status_changed:
+            self.report(
+                f"rig_status:{out.status.name}",
+                level,
+                f"rig {out.status.name} (fault {out.fault.name})",
+                fault=int(out.fault),
+                status=int(out.status),
+            )

@@ -15,6 +15,8 @@ from .rig import RigParams
 #: own defaults leave out.
 VIRTUAL_RIG_THERMO = ThermoParams(k_fric_n_per_m=5000.0, f_fric_n=20.0)
 
+RIG_BACKENDS = ("virtual", "udp")
+
 _RIG_FIELDS = (
     "delay_ticks",
     "filter_cutoff_hz",
@@ -90,7 +92,56 @@ BRIDGE = ParamTable(
             0.0,
             1e4,
         ),
+        Param(
+            "rig_backend",
+            str,
+            "virtual",
+            "virtual: the rig above, in this process; udp: "
+            "a rig controller over the rig link (docs/rig_link.md)",
+            choices=RIG_BACKENDS,
+        ),
+        Param("rig_address", str, "127.0.0.1", "udp: the rig controller's address"),
+        Param(
+            "rig_port",
+            int,
+            0,
+            "udp: the rig controller's UDP port (0: the orchestrator "
+            "starts the rig emulator and sets it)",
+            "",
+            0,
+            65535,
+        ),
+        Param("rig_key_file", str, "", "udp: the pre-shared key file (mode 0600)"),
+        Param(
+            "rig_reply_timeout_ms",
+            float,
+            50.0,
+            "udp, lockstep: wait for the feedback of a "
+            "sample this long before the command is sent again",
+            "ms",
+            1.0,
+            10_000.0,
+        ),
+        Param(
+            "rig_retries",
+            int,
+            20,
+            "udp, lockstep: sends of a command after the first before the link counts as lost",
+            "",
+            0,
+            1000,
+        ),
     ),
+)
+
+#: Parameters of the rig link, not of the rig's physics (a rig controller gets the others).
+LINK_PARAMS = (
+    "rig_backend",
+    "rig_address",
+    "rig_port",
+    "rig_key_file",
+    "rig_reply_timeout_ms",
+    "rig_retries",
 )
 
 

@@ -48,6 +48,8 @@ class RigFault(IntEnum):
     INVALID_COMMAND = 4
     EMERGENCY_STOP = 5
     ACTUATOR_FAULT = 6
+    LINK_LOST = 7  # the bridge: the rig controller stopped answering
+    FOREIGN_WRITER = 8  # the bridge: a loop input had a second writer
 
 
 @dataclass(frozen=True)

@@ -24,16 +24,26 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import time
 from pathlib import Path
 from typing import Any
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Bool
 
 from .. import wiring
-from ..cdr import LOOP_TOPICS, airspring_types, encode_clock, header_tick, message_class
+from ..cdr import (
+    LOOP_TOPICS,
+    LoopCodec,
+    airspring_types,
+    encode_clock,
+    header_tick,
+    message_class,
+)
 from ..models import SAMPLE_TIME_S
 from ..params import SIM_CLOCK
 from ..runtime.declare import declare_table
@@ -48,6 +58,11 @@ AUX_TOPICS: tuple[tuple[str, str, Any], ...] = (
     ("events", "diagnostic_msgs/msg/DiagnosticStatus", EVENT_QOS),
     ("rig/estop", "std_msgs/msg/Bool", EVENT_QOS),
 )
+#: Wall time between the recorder's checks for a second writer on a loop topic [s].
+WRITER_CHECK_S = 0.1
+#: Exit codes: the run stopped safely after a failure; after a foreign writer.
+SAFE_STOP_RC = 5
+FOREIGN_RC = 4
 #: Lockstep start-up grace: the first samples may take a while (imports, first matches).
 STARTUP_GRACE_S = 10.0
 
@@ -120,7 +135,37 @@ class SimClockNode(Node):
         self.period = RunningStats(keep=200_000)
         self.overruns = 0
         self.missing_events = 0
+        self.duplicates = {t: 0 for t, _ in LOOP_TOPICS}
+        self.foreign: dict[str, str] = {}
+        self.node_timing: dict[str, dict[str, str]] = {}
         self.status = "starting"
+        self._rig_codec = LoopCodec(message_class(wiring.link("rig/feedback").msg_type))
+        self.pub_estop = self.create_publisher(Bool, "rig/estop", EVENT_QOS)
+        self.safe = SafeStop(self, float(v["safe_stop_timeout_s"]))
+        self._stop_signal = False
+        signal.signal(signal.SIGUSR1, self._on_usr1)
+
+    def _on_usr1(self, _signum: int, _frame: Any) -> None:
+        self._stop_signal = True
+
+    def _note_diagnostics(self, data: bytes) -> None:
+        from rclpy.serialization import deserialize_message
+
+        arr = deserialize_message(data, DiagnosticArray)
+        for st in arr.status:
+            if st.hardware_id == "timing":
+                self.node_timing[st.name] = {kv.key: kv.value for kv in st.values}
+
+    def _check_writers(self) -> None:
+        """A loop topic with a second writer: refused, the run fails, the rig is stopped."""
+        for topic, w in self.loop_subs.items():
+            n = w.subscription.get_publisher_count()
+            if n > 1 and topic not in self.foreign:
+                infos = self.get_publishers_info_by_topic(self.resolve_topic_name(topic))
+                names = ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+                self.foreign[topic] = f"{n} publishers ({names})"
+                self.get_logger().error(f"foreign writer on {topic}: {self.foreign[topic]}")
+                self.safe.request(f"foreign writer on {topic}: {self.foreign[topic]}", self.clock)
 
     def _watch(self, topic: str, msg_type: str, qos: Any, handler: Any) -> Watched:
         sub = self.create_subscription(
@@ -130,11 +175,17 @@ class SimClockNode(Node):
 
     # -------------------------------------------------------------------------------- recording
     def _recorder_of_loop(self, topic: str) -> Any:
-        def record(data: bytes) -> None:
+        watch_rig = topic == "rig/feedback"
+
+        def record(data: bytes, _info: dict[str, Any]) -> None:
             tick = header_tick(data)
             last = self.last_tick[topic]
-            if tick != last + 1:
+            if tick <= last:
+                self.duplicates[topic] += 1
+            elif tick != last + 1:
                 self.gaps[topic] += 1
+            if watch_rig and self.safe.cause:
+                self.safe.on_feedback(self._rig_codec.decode(data).status, tick)
             self.last_tick[topic] = max(last, tick)
             self.last_rx[topic] = time.monotonic()
             self.counts[topic] += 1
@@ -147,7 +198,11 @@ class SimClockNode(Node):
         return record
 
     def _recorder_of_aux(self, topic: str) -> Any:
-        def record(data: bytes) -> None:
+        diagnostics = topic == "diagnostics"
+
+        def record(data: bytes, _info: dict[str, Any]) -> None:
+            if diagnostics:
+                self._note_diagnostics(data)
             if self.recorder is not None:
                 self.recorder.write(topic, max(self.clock, 0) * self.dt_ns, data)
 
@@ -165,8 +220,11 @@ class SimClockNode(Node):
         missing = []
         exp = wiring.expected_subscribers(self.mode)
         for topic, _ in LOOP_TOPICS:
-            if self.count_publishers(topic) < 1:
+            n = self.count_publishers(topic)
+            if n < 1:
                 missing.append(f"publisher of {topic}")
+            elif n > 1:
+                missing.append(f"one publisher of {topic} (there are {n})")
             n = self.count_subscribers(topic)
             if n < exp[topic]:
                 missing.append(f"subscribers of {topic} ({n}/{exp[topic]})")
@@ -227,14 +285,26 @@ class SimClockNode(Node):
         progress = _Progress(self)
         flush_every = max(1, round(self.flush_period_s / self.dt))
         next_flush = flush_every
+        next_check = time.monotonic()
         try:
             while loop.ok():
                 done = self._done()
                 progress.report(done)
+                now = time.monotonic()
+                if now >= next_check:
+                    next_check = now + WRITER_CHECK_S
+                    self._check_writers()
+                    if self._stop_signal:
+                        self._stop_signal = False
+                        self.safe.request("safe stop requested by the orchestrator", done)
+                if self.safe.cause and self.safe.finished(now):
+                    self.wall_s = time.perf_counter() - pace.t_start
+                    self.status = "failed: " + self.safe.cause
+                    return FOREIGN_RC if self.foreign else SAFE_STOP_RC
                 if done >= self.n_ticks:
                     self.wall_s = time.perf_counter() - pace.t_start
-                    self.status = "completed"
-                    return 0
+                    self.status = "failed: " + self.safe.cause if self.safe.cause else "completed"
+                    return (FOREIGN_RC if self.foreign else SAFE_STOP_RC) if self.safe.cause else 0
                 timeout_s = pace.step(done)
                 if progress.stalled(done):
                     return 3
@@ -282,6 +352,10 @@ class SimClockNode(Node):
             "clock_stride": self.clock_stride,
             "missing_topics": sorted(self.missing),
             "missing_topic_events": self.missing_events,
+            "duplicates": self.duplicates,
+            "foreign_writers": self.foreign,
+            "safe_stop": self.safe.summary(),
+            "nodes": self.node_timing,
         }
         us = 1e6
         if self.period.n:
@@ -388,6 +462,66 @@ class _Progress:
         )
         n.status = f"stalled at {done}: " + ", ".join(sorted(lag))
         return True
+
+
+class SafeStop:
+    """The run's safe stop after a failure: the e-stop to the rig, then recording on until the
+    rig reports STOPPED (or ``timeout_s`` of wall time), so that the bag holds the transition.
+
+    The status values are those of ``RigFeedback`` (0 RUNNING ... 3 STOPPED).
+    """
+
+    STOPPED = 3
+
+    def __init__(self, node: SimClockNode, timeout_s: float) -> None:
+        self.node = node
+        self.timeout_s = timeout_s
+        self.cause = ""
+        self.requested_tick = -1
+        self.requested_s = 0.0
+        self.safe_tick = -1
+        self.safe_s = 0.0
+        self.stopped_tick = -1
+        self.stopped_s = 0.0
+        self.last_status = -1
+
+    def request(self, cause: str, tick: int) -> None:
+        if self.cause:
+            return
+        self.cause, self.requested_tick, self.requested_s = cause, tick, time.monotonic()
+        self.node.pub_estop.publish(Bool(data=True))
+        self.node.get_logger().error(f"{cause}: rig to its safe state (e-stop), recording on")
+
+    def on_feedback(self, status: int, tick: int) -> None:
+        self.last_status = status
+        if status != 0 and self.safe_tick < 0:
+            self.safe_tick, self.safe_s = tick, time.monotonic()
+        if status == self.STOPPED and self.stopped_tick < 0:
+            self.stopped_tick, self.stopped_s = tick, time.monotonic()
+
+    def finished(self, now: float) -> bool:
+        return self.stopped_tick >= 0 or now - self.requested_s > self.timeout_s
+
+    def summary(self) -> dict[str, Any]:
+        if not self.cause:
+            return {}
+        dt = self.node.dt
+        out: dict[str, Any] = {
+            "cause": self.cause,
+            "requested_tick": self.requested_tick,
+            "rig_status": self.last_status,
+        }
+        if self.safe_tick >= 0:
+            out["safe_tick"] = self.safe_tick
+            out["safe_after_s"] = round(self.safe_s - self.requested_s, 3)
+            out["safe_after_sim_s"] = round((self.safe_tick - self.requested_tick) * dt, 3)
+        if self.stopped_tick >= 0:
+            out["stopped_tick"] = self.stopped_tick
+            out["stopped_after_s"] = round(self.stopped_s - self.requested_s, 3)
+            out["stopped_after_sim_s"] = round((self.stopped_tick - self.requested_tick) * dt, 3)
+        else:
+            out["note"] = f"the rig did not report STOPPED within {self.timeout_s} s"
+        return out
 
 
 def main(args: list[str] | None = None) -> int:

@@ -6,6 +6,7 @@ import gc
 import os
 import sys
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -66,6 +67,7 @@ def run_node(
     ``interrupted_rc`` when the run is ended by SIGINT/SIGTERM (0 for the loop nodes, whose
     normal end that is).
     """
+    die_with_parent()
     rclpy.init(args=args)
     try:
         node = factory()
@@ -111,3 +113,37 @@ def drop_realtime() -> None:
                 os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
         except OSError:
             pass
+
+
+class OrphanCheck:
+    """A node's own check that its graph is still there (no process is left behind).
+
+    Gone when the parent process (``ros2 run``, the orchestrator) has changed, or, once the
+    run has started, when no message at all arrived for ``timeout_s`` of wall time.
+    """
+
+    def __init__(self, timeout_s: float) -> None:
+        self.timeout_s = timeout_s
+        self.parent = os.getppid()
+
+    def gone(self, started: bool, last_message_s: float) -> str:
+        """Why the node should exit ("" while its graph is there)."""
+        if os.getppid() != self.parent:
+            return f"parent process {self.parent} is gone"
+        idle = time.monotonic() - last_message_s
+        if started and idle > self.timeout_s:
+            return f"no message for {idle:.1f} s (orphan_timeout_s {self.timeout_s})"
+        return ""
+
+
+def die_with_parent() -> None:
+    """Ask the kernel for SIGTERM when the parent process dies (Linux ``PR_SET_PDEATHSIG``),
+    so that a node whose ``ros2 run`` wrapper was killed does not live on. A no-op elsewhere."""
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        return

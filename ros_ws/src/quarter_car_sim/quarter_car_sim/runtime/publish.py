@@ -37,19 +37,68 @@ class LoopPublisher:
         self.publisher.publish(self.codec.encode_fields(tick, tick * self.dt_ns, fields))
 
 
+class InputGuard:
+    """Who may write a loop input: the one writer it had when the run started.
+
+    Jazzy's rclpy gives no writer id with a message (its message info has the publication
+    sequence number, not the publisher's GID), so a second writer is recognised in two ways:
+    by the publication sequence number, which a DDS writer raises by one with every sample
+    (a sample whose number is not above the last one's comes from another writer, or is a
+    replay), and by the number of matched publishers, checked by the node (:meth:`check`).
+    Once refused, the input takes nothing more: its samples age and the watchdogs act.
+    """
+
+    def __init__(self, topic: str, on_refuse: Callable[[str, str], None]) -> None:
+        self.topic = topic
+        self.on_refuse = on_refuse
+        self.last_seq = 0
+        self.refused = False
+        self.dropped = 0
+
+    def admit(self, info: dict[str, Any]) -> bool:
+        """True when the sample of ``info`` may be taken."""
+        if self.refused:
+            self.dropped += 1
+            return False
+        seq = info.get("publication_sequence_number")
+        if seq is not None:
+            if seq <= self.last_seq:
+                self.refuse(
+                    f"a sample with publication sequence number {seq} after "
+                    f"{self.last_seq}: a second writer, or a replay"
+                )
+                self.dropped += 1
+                return False
+            self.last_seq = seq
+        return True
+
+    def check(self, publishers: int, names: Callable[[], str]) -> None:
+        """The number of matched publishers: more than one refuses the input."""
+        if publishers > 1 and not self.refused:
+            self.refuse(f"{publishers} publishers matched ({names()})")
+
+    def refuse(self, why: str) -> None:
+        self.refused = True
+        self.on_refuse(self.topic, why)
+
+
 def input_handler(
     paced: PacedInput,
     decode: Callable[[bytes], Any],
     convert: Callable[[Any], Any],
     hook: Callable[[Any], None] | None,
     emit: Callable[[Event], None],
-) -> Callable[[bytes], None]:
-    """The handler of one loop input's messages: decode the bytes, run ``hook`` on the fields,
-    convert them to the input's value and keep it by tick. A message that does not decode (a
-    foreign publisher) is dropped and reported once through ``emit``."""
+    guard: InputGuard,
+) -> Callable[[bytes, dict[str, Any]], None]:
+    """The handler of one loop input's messages: admit the writer (:class:`InputGuard`),
+    decode the bytes, run ``hook`` on the fields, convert them to the input's value and keep it
+    by tick. A message that does not decode (a foreign publisher of another type) is dropped
+    and reported once through ``emit``."""
     name = paced.tick_input.name
 
-    def handle(data: bytes) -> None:
+    def handle(data: bytes, info: dict[str, Any]) -> None:
+        if not guard.admit(info):
+            return
         try:
             fields = decode(data)
         except (ValueError, struct.error) as exc:

@@ -11,6 +11,7 @@ waits with the GIL released: kept out of the loop's wait set, they cost nothing 
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -23,10 +24,14 @@ from rclpy.signals import SignalHandlerGuardCondition
 
 @dataclass
 class Watched:
-    """A subscription and the handler of each of its messages."""
+    """A subscription and the handler of each of its messages.
+
+    ``handler(message, info)`` gets the message (bytes when ``raw``) and rclpy's message info
+    (``source_timestamp``, ``received_timestamp``, ``publication_sequence_number``, ...).
+    """
 
     subscription: Any
-    handler: Callable[[Any], None]
+    handler: Callable[[Any, dict[str, Any]], None]
     raw: bool = True
 
 
@@ -38,7 +43,7 @@ def take_all(w: Watched) -> int:
         if info is None:
             return n
         n += 1
-        w.handler(info[0])
+        w.handler(info[0], info[1])
 
 
 class WaitLoop:
@@ -50,6 +55,8 @@ class WaitLoop:
         self.guard = SignalHandlerGuardCondition(node.context)
         self._ptrs = [w.subscription.handle.pointer for w in watched]
         self._ws = _rclpy.WaitSet(max(len(watched), 1), 1, 0, 0, 0, 0, node.context.handle)
+        #: CLOCK_MONOTONIC time [s] a watched subscription last had a message
+        self.last_ready = time.monotonic()
 
     def ok(self) -> bool:
         """The process has not been asked to shut down."""
@@ -66,6 +73,7 @@ class WaitLoop:
         ready = ws.get_ready_entities("subscription")
         if not ready:
             return
+        self.last_ready = time.monotonic()
         for w, ptr in zip(self.watched, self._ptrs, strict=True):
             if ptr in ready:
                 take_all(w)
