@@ -119,6 +119,29 @@ def _overruns(run: RunData) -> int:
     return int(run.timing.get("clock_overruns", 0) or 0) + sum(node_overruns.values())
 
 
+def integrity(timing: dict[str, Any]) -> dict[str, Any]:
+    """What the recorder and the nodes saw of the record's integrity (timing.json), and the
+    rig link's counters: a run with gaps, duplicates, foreign writers or out-of-order inputs
+    is never complete."""
+    nodes = timing.get("nodes") or {}
+    out_of_order = sum(int(v.get("out_of_order_inputs", 0)) for v in nodes.values())
+    out: dict[str, Any] = {
+        schema.RECORDER_GAPS.name: sum((timing.get("gaps") or {}).values()),
+        schema.RECORDER_DUPLICATES.name: sum((timing.get("duplicates") or {}).values()),
+        schema.FOREIGN_WRITERS.name: len(timing.get("foreign_writers") or {}),
+        schema.OUT_OF_ORDER_INPUTS.name: out_of_order,
+    }
+    bridge: dict[str, Any] = next((v for k, v in nodes.items() if k.endswith("bridge")), {})
+    for m in schema.LINK:
+        if m.name in bridge:
+            out[m.name] = float(bridge[m.name])
+    return out
+
+
+def _intact(integ: dict[str, Any]) -> bool:
+    return all(integ[m.name] == 0 for m in schema.INTEGRITY)
+
+
 def _std(x: np.ndarray) -> float | None:
     return float(np.std(x)) if x.size > 1 else None
 
@@ -146,10 +169,13 @@ def metrics(run: RunData) -> dict[str, Any]:
     fw0 = static_wheel_load(run.scenario)
     expected = k1 - k0 + 1
     events = run.bag.events
+    integ = integrity(run.timing)
+    complete = acc.size == expected and missing == 0 and not run.bag.truncated
     return {
         **_describe(run),
         schema.BAG_TRUNCATED.name: run.bag.truncated,
-        schema.COMPLETE.name: acc.size == expected and missing == 0 and not run.bag.truncated,
+        schema.COMPLETE.name: complete and _intact(integ),
+        **integ,
         "window_s": [k0 * DT, k1 * DT],
         schema.TICKS.name: int(acc.size),
         schema.EXPECTED_TICKS.name: int(expected),
@@ -641,8 +667,12 @@ def _analyze_streaming(path: Path) -> dict[str, Any]:
         schema.STATIC_WHEEL_LOAD.name: fw0,
         **s,
     }
+    integ = integrity(run.timing)
+    m.update(integ)
     m[schema.COMPLETE.name] = (
-        s[schema.MISSING_TICKS.name] == 0 and s[schema.TICKS.name] == s[schema.EXPECTED_TICKS.name]
+        s[schema.MISSING_TICKS.name] == 0
+        and s[schema.TICKS.name] == s[schema.EXPECTED_TICKS.name]
+        and _intact(integ)
     )
     (path / "metrics.json").write_text(json.dumps(m, indent=2), encoding="utf-8")
     return m

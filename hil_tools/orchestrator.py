@@ -234,8 +234,12 @@ class Run:
         stop_on_node_exit: bool = True,
         lease: DomainLease | None = None,
         cpu_latency: bool = True,
+        rig_faults: Any = None,
     ) -> None:
         self.sc = scenario
+        #: a ``hil_tools.fault_proxy.Faults`` put between the bridge and the rig emulator
+        self.rig_faults = rig_faults
+        self.proxy: Any = None
         # a domain leased by the caller (who releases it), e.g. to start a process of its own
         # on the run's domain before the run
         self.lease = lease
@@ -388,6 +392,9 @@ class Run:
             if rig:  # last: the bridge's BYE (or its silence) puts it in its safe state
                 _wait_for_rig_stop(self.out / "logs" / "rig_emulator.jsonl", RIG_STOP_WAIT_S)
             self._stop(rig)
+            if self.proxy is not None:
+                self.proxy.stop()
+                (self.out / "rig_proxy.json").write_text(json.dumps(self.proxy.stats(), indent=2))
             if clock is not None and clock.returncode is None:
                 clock.returncode = clock.popen.poll()
             for s, h in old.items():
@@ -440,7 +447,14 @@ class Run:
             if proc.popen.poll() is not None or time.monotonic() > deadline:
                 raise RunError(f"the rig emulator did not start:\n{_tail(proc.log)}")
             time.sleep(0.05)
-        bridge["rig_port"] = int(ready.read_text())
+        port = int(ready.read_text())
+        if self.rig_faults is not None:
+            from .fault_proxy import UdpFaultProxy
+
+            self.proxy = UdpFaultProxy(("127.0.0.1", 0), ("127.0.0.1", port), self.rig_faults)
+            self.proxy.start()
+            port = self.proxy.address[1]
+        bridge["rig_port"] = port
         bridge["rig_key_file"] = str(key_file)
         return proc
 

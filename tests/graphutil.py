@@ -2,20 +2,13 @@
 
 from __future__ import annotations
 
-import contextlib
 import threading
 import time
-from pathlib import Path
 from typing import Any
 
+from hil_tools.procs import children
 
-def children(pid: int) -> list[int]:
-    """Direct children of ``pid`` (the node process below a ``ros2 run`` we started)."""
-    out: list[int] = []
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        with contextlib.suppress(OSError):
-            out += [int(c) for c in (task / "children").read_text().split()]
-    return out
+__all__ = ["children", "run_in_thread", "wait_progress"]
 
 
 def run_in_thread(run: Any) -> tuple[threading.Thread, dict[str, Any]]:

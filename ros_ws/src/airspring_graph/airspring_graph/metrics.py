@@ -108,3 +108,41 @@ BOOKKEEPING: tuple[Metric, ...] = (
 )
 ALL = (*ALL, *BOOKKEEPING, ACTUATOR_DEMAND_STD)
 BY_NAME = {m.name: m for m in ALL}
+
+# --- the record's integrity and the rig link (issue: a loop no stranger can steer) ----------
+RECORDER_GAPS = Metric("recorder_gaps", "", "loop samples the recorder saw skip a tick")
+RECORDER_DUPLICATES = Metric(
+    "recorder_duplicates", "", "loop samples the recorder saw twice, or out of order"
+)
+FOREIGN_WRITERS = Metric(
+    "foreign_writers", "", "loop topics that had a second writer (the run is refused)"
+)
+OUT_OF_ORDER_INPUTS = Metric(
+    "out_of_order_inputs", "", "samples the nodes dropped as out of order or duplicate"
+)
+LINK_RTT_P50 = Metric("link_rtt_p50_us", "us", "rig link round-trip time, median")
+LINK_RTT_P99 = Metric("link_rtt_p99_us", "us", "rig link round-trip time, 99th percentile")
+LINK_RTT_MAX = Metric("link_rtt_max_us", "us", "rig link round-trip time, maximum")
+LINK_LOST = Metric("link_lost", "", "rig link: samples the rig never answered")
+LINK_LATE = Metric("link_late", "", "rig link, real time: feedback of an older sample used")
+LINK_REJECTED = Metric(
+    "link_rejected", "", "rig link: datagrams dropped by a check (length ... sequence)"
+)
+LINK_DUPLICATES = Metric("link_duplicates", "", "rig link: feedback of a sample already answered")
+INTEGRITY: tuple[Metric, ...] = (
+    RECORDER_GAPS,
+    RECORDER_DUPLICATES,
+    FOREIGN_WRITERS,
+    OUT_OF_ORDER_INPUTS,
+)
+LINK: tuple[Metric, ...] = (
+    LINK_RTT_P50,
+    LINK_RTT_P99,
+    LINK_RTT_MAX,
+    LINK_LOST,
+    LINK_LATE,
+    LINK_REJECTED,
+    LINK_DUPLICATES,
+)
+ALL = (*ALL, *INTEGRITY, *LINK)
+BY_NAME = {m.name: m for m in ALL}

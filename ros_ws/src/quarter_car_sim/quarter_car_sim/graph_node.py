@@ -24,9 +24,10 @@ from rosgraph_msgs.msg import Clock
 
 from . import wiring
 from .cdr import LoopCodec, clock_stamp_ns, message_class
-from .loopcore import Event, Level, LoopCore
+from .loopcore import Event, LoopCore
 from .models import SAMPLE_TIME_S
 from .params import STARTUP_GRACE_S, ParamTable, Value
+from .runtime import events
 from .runtime.declare import declare_table
 from .runtime.diagnostics import EventSink, LoopTiming, publish_timing
 from .runtime.lifecycle import OrphanCheck, apply_realtime, quiet_gc
@@ -123,13 +124,7 @@ class GraphNode(Node):
 
     def _refuse(self, topic: str, why: str) -> None:
         """A loop input had a foreign writer: refused, reported, the core told."""
-        self.emit(
-            Event(
-                f"foreign_writer:{topic}",
-                Level.ERROR,
-                f"input '{topic}' refused: {why}; the run cannot be trusted",
-            )
-        )
+        self.emit(events.foreign_writer(topic, why))
         assert self.core is not None
         self.core.refuse(topic)
 
@@ -137,23 +132,13 @@ class GraphNode(Node):
         for topic, inp in self._inputs.items():
             n = inp.watched.subscription.get_publisher_count()
             if n > 1:
-                inp.guard.check(n, functools.partial(self._writers, topic))
-
-    def _writers(self, topic: str) -> str:
-        infos = self.get_publishers_info_by_topic(self.resolve_topic_name(topic))
-        return ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+                inp.guard.check(n, functools.partial(events.writer_names, self, topic))
 
     def _on_clock(self, data: bytes, _info: dict[str, Any]) -> None:
         try:
             tick = round(clock_stamp_ns(data) / self.dt_ns)
         except (ValueError, struct.error) as exc:
-            self.emit(
-                Event(
-                    "undecodable:/clock",
-                    Level.ERROR,
-                    f"dropped an undecodable /clock message: {exc}",
-                )
-            )
+            self.emit(events.undecodable("/clock", exc))
             return
         self.pacing.on_clock(tick, time.monotonic_ns())
 
@@ -172,14 +157,7 @@ class GraphNode(Node):
             if not d.compute:
                 return
             for p in d.newly_missing:
-                self.emit(
-                    Event(
-                        f"missing:{p.tick_input.name}",
-                        Level.WARN,
-                        f"input '{p.tick_input.name}' silent for "
-                        f"{self.values['input_timeout_s']} s of wall time; continuing without it",
-                    )
-                )
+                self.emit(events.missing(p.tick_input.name, self.values["input_timeout_s"]))
             self._compute(d)
 
     def _compute(self, d: Decision) -> None:
@@ -192,15 +170,7 @@ class GraphNode(Node):
                     take_all(inp.watched)
             self.timing.released(d.late_ns, self.dt_ns)
             if d.hold:
-                self.emit(
-                    Event(
-                        "catching_up",
-                        Level.WARN,
-                        f"{d.late_ns * 1e-6:.1f} ms behind the wall clock: computing "
-                        "the missed samples without publishing them (counted as "
-                        "dropped_outputs)",
-                    )
-                )
+                self.emit(events.catching_up(d.late_ns))
         t0 = time.perf_counter()
         out = self.core.compute(k, {t: ti.select(k - 1) for t, ti in self._ticks})
         pubs = self._pubs

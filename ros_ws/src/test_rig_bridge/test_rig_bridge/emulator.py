@@ -222,13 +222,16 @@ class RigEmulator:
             )
 
     def _end_session(self, now_ns: int, why: str) -> None:
+        last = self.session.last_valid_ns if self.session is not None else now_ns
         self.session = None
         self.receiver.reset()
         self.sender.session_id = None
         self.rig.trip(RigFault.STALE_COMMAND)
         self.self_stepping = True
         self._next_step_ns = now_ns
-        self.log({"t_ns": now_ns, "event": why, "status": self.rig.status.name})
+        self.log(
+            {"t_ns": now_ns, "event": why, "status": self.rig.status.name, "last_command_ns": last}
+        )
 
     def on_clock(self, now_ns: int) -> list[Reply]:
         """Called at least every millisecond: the command timeout, and the own 1 kHz clock

@@ -47,6 +47,7 @@ from ..cdr import (
 from ..models import SAMPLE_TIME_S
 from ..params import SIM_CLOCK
 from ..runtime.declare import declare_table
+from ..runtime.events import writer_names
 from ..runtime.lifecycle import apply_realtime, quiet_gc, run_node
 from ..runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
 from ..runtime.waitloop import WaitLoop, Watched, take_all
@@ -63,6 +64,11 @@ WRITER_CHECK_S = 0.1
 #: Exit codes: the run stopped safely after a failure; after a foreign writer.
 SAFE_STOP_RC = 5
 FOREIGN_RC = 4
+#: Rig faults (RigFeedback.FAULT_*) that fail the run: the recorder starts the safe stop.
+FAILING_FAULTS = {
+    7: "rig link lost (the rig controller stopped answering)",
+    8: "foreign writer on an input of the bridge",
+}
 #: Lockstep start-up grace: the first samples may take a while (imports, first matches).
 STARTUP_GRACE_S = 10.0
 
@@ -137,6 +143,8 @@ class SimClockNode(Node):
         self.missing_events = 0
         self.duplicates = {t: 0 for t, _ in LOOP_TOPICS}
         self.foreign: dict[str, str] = {}
+        self.foreign_samples: dict[str, int] = {}
+        self.last_seq = {t: 0 for t, _ in LOOP_TOPICS}
         self.node_timing: dict[str, dict[str, str]] = {}
         self.status = "starting"
         self._rig_codec = LoopCodec(message_class(wiring.link("rig/feedback").msg_type))
@@ -156,14 +164,32 @@ class SimClockNode(Node):
             if st.hardware_id == "timing":
                 self.node_timing[st.name] = {kv.key: kv.value for kv in st.values}
 
+    def _on_rig_feedback(self, data: bytes, tick: int) -> None:
+        """The rig's status after a failure; a fault that fails the run (the rig link lost, a
+        foreign writer seen by the bridge) starts the safe stop."""
+        fb = self._rig_codec.decode(data)
+        if fb.fault_code in FAILING_FAULTS and not self.safe.cause:
+            self.safe.request(FAILING_FAULTS[fb.fault_code], tick)
+        if self.safe.cause:
+            self.safe.on_feedback(fb.status, tick)
+
+    def _foreign_sample(self, topic: str, seq: int) -> None:
+        """A sample from a second writer (its sequence number is not above the last one's):
+        not recorded; the run fails and the rig is stopped."""
+        self.foreign_samples[topic] = self.foreign_samples.get(topic, 0) + 1
+        if topic not in self.foreign:
+            self.foreign[topic] = (
+                f"a sample with publication sequence number {seq} after "
+                f"{self.last_seq[topic]}: a second writer"
+            )
+            self.safe.request(f"foreign writer on {topic}: {self.foreign[topic]}", self.clock)
+
     def _check_writers(self) -> None:
         """A loop topic with a second writer: refused, the run fails, the rig is stopped."""
         for topic, w in self.loop_subs.items():
             n = w.subscription.get_publisher_count()
             if n > 1 and topic not in self.foreign:
-                infos = self.get_publishers_info_by_topic(self.resolve_topic_name(topic))
-                names = ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
-                self.foreign[topic] = f"{n} publishers ({names})"
+                self.foreign[topic] = f"{n} publishers ({writer_names(self, topic)})"
                 self.get_logger().error(f"foreign writer on {topic}: {self.foreign[topic]}")
                 self.safe.request(f"foreign writer on {topic}: {self.foreign[topic]}", self.clock)
 
@@ -177,15 +203,20 @@ class SimClockNode(Node):
     def _recorder_of_loop(self, topic: str) -> Any:
         watch_rig = topic == "rig/feedback"
 
-        def record(data: bytes, _info: dict[str, Any]) -> None:
+        def record(data: bytes, info: dict[str, Any]) -> None:
+            seq = info.get("publication_sequence_number") or 0
+            if seq and seq <= self.last_seq[topic]:
+                self._foreign_sample(topic, seq)
+                return
+            self.last_seq[topic] = seq
             tick = header_tick(data)
             last = self.last_tick[topic]
             if tick <= last:
                 self.duplicates[topic] += 1
             elif tick != last + 1:
                 self.gaps[topic] += 1
-            if watch_rig and self.safe.cause:
-                self.safe.on_feedback(self._rig_codec.decode(data).status, tick)
+            if watch_rig:
+                self._on_rig_feedback(data, tick)
             self.last_tick[topic] = max(last, tick)
             self.last_rx[topic] = time.monotonic()
             self.counts[topic] += 1
@@ -354,6 +385,7 @@ class SimClockNode(Node):
             "missing_topic_events": self.missing_events,
             "duplicates": self.duplicates,
             "foreign_writers": self.foreign,
+            "foreign_samples_refused": self.foreign_samples,
             "safe_stop": self.safe.summary(),
             "nodes": self.node_timing,
         }

@@ -7,7 +7,8 @@ from collections.abc import Callable
 from typing import Any
 
 from ..cdr import LoopCodec
-from ..loopcore import Event, Level
+from ..loopcore import Event
+from .events import undecodable
 from .pacing import PacedInput
 
 
@@ -102,13 +103,7 @@ def input_handler(
         try:
             fields = decode(data)
         except (ValueError, struct.error) as exc:
-            emit(
-                Event(
-                    f"undecodable:{name}",
-                    Level.ERROR,
-                    f"dropped an undecodable message on '{name}': {exc}",
-                )
-            )
+            emit(undecodable(name, exc))
             return
         if hook is not None:
             hook(fields)

@@ -1,0 +1,402 @@
+"""The fault campaign of the rig link: every fault tried on a real graph, what it did, on record.
+
+Each row runs ``bump-preview-hil-udp`` (lockstep, the rig emulator behind the rig link) with one
+fault, injected by our own seeded UDP proxy (:mod:`hil_tools.fault_proxy`) between the bridge
+and the emulator, or by killing or adding a process, and checks what a test engineer needs:
+
+* a fault of the link itself (loss, burst, duplication, reordering, delay spikes, bit flips,
+  truncated / oversized datagrams, a wrong key, replays): the lockstep's retransmission and the
+  link's checks absorb it, so the record equals the offline reference to 1e-9, the link's
+  counters show the fault, the rig never left RUNNING;
+* a lost process (the emulator killed and restarted, the bridge killed) or a foreign ROS
+  publisher: the run fails with a named cause, the rig reaches its safe state (the emulator's
+  own interlock, or the recorder's e-stop) and the bag holds everything recorded until then.
+
+``scripts/fault_campaign [--out DIR] [--only NAME ...]`` writes ``bench/FAULTS.md``; each row is
+also a test (tests/test_faults.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hmac
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from hashlib import sha256
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from airspring_graph.reference import simulate
+
+from .bagio import read_topics
+from .fault_proxy import Faults
+from .orchestrator import Run, ros_env
+from .procs import children
+from .reference import graph_config
+from .scenario import Scenario, apply_overrides, named
+
+ROOT = Path(__file__).resolve().parents[1]
+#: the campaign's scenario: lockstep, 2 s of the bump, a short reply timeout so that a lost
+#: datagram costs little wall time
+BASE = ("bump-preview-hil-udp", ["duration_s=2.0", "bridge.rig_reply_timeout_ms=5"])
+WRONG_KEY = bytes(range(100, 132))
+
+
+def resign_with_wrong_key(data: bytes) -> bytes:
+    """The datagram with its HMAC made with another key (a stranger who knows the protocol)."""
+    return data[:-32] + hmac.new(WRONG_KEY, data[:-32], sha256).digest()
+
+
+@dataclass
+class Row:
+    """One fault: what was done, what the rig did, what the run reported, pass or fail."""
+
+    name: str
+    fault: str
+    expected: str
+    rig: str = ""
+    run: str = ""
+    bag: str = ""
+    ok: bool = False
+    problems: list[str] = field(default_factory=list)
+
+
+def _scenario() -> Scenario:
+    return apply_overrides(named(BASE[0]), list(BASE[1]))
+
+
+def _bridge_diag(run_dir: Path) -> dict[str, Any]:
+    diags = [d for d in read_topics(run_dir).diagnostics if d["name"].endswith("bridge")]
+    return diags[-1] if diags else {}
+
+
+def _rig_log(run_dir: Path) -> list[dict[str, Any]]:
+    path = run_dir / "logs" / "rig_emulator.jsonl"
+    if not path.exists():
+        return []
+    return [json.loads(x) for x in path.read_text().splitlines() if x.startswith("{")]
+
+
+def _record_error(run_dir: Path, sc: Scenario) -> float:
+    """Largest difference of any recorded loop field from the offline reference."""
+    bag = read_topics(run_dir)
+    ref = simulate(graph_config(sc), sc.n_ticks)
+    err = 0.0
+    for topic, cols in ref.items():
+        got = bag.topics[topic]
+        order = np.argsort(got["tick"])
+        if got["tick"].size != cols["tick"].size:
+            return float("inf")
+        for f, x in cols.items():
+            diff = np.abs(np.asarray(got[f])[order].astype(float) - x.astype(float))
+            err = max(err, float(diff.max()) if diff.size else 0.0)
+    return err
+
+
+def link_fault(name: str, text: str, faults: Faults, counter: str) -> Callable[[Path], Row]:
+    """A row for a fault of the link: the record must equal the reference, ``counter`` > 0."""
+
+    def run(out: Path) -> Row:
+        row = Row(name, text, f"record = reference (1e-9); {counter} > 0; rig RUNNING")
+        sc = _scenario()
+        res = Run(sc, out, progress=False, rig_faults=faults).execute()
+        diag = _bridge_diag(out)
+        proxy = json.loads((out / "rig_proxy.json").read_text())
+        err = _record_error(out, sc)
+        status = np.asarray(read_topics(out).topics["rig/feedback"]["status"])
+        seen = int(float(diag.get(counter, 0)))
+        row.rig = "RUNNING throughout" if not status.any() else f"left RUNNING ({set(status)})"
+        row.run = (
+            f"{res.status}; link sent {diag.get('link_sent')}, retransmitted "
+            f"{diag.get('link_retransmitted')}, rejected {diag.get('link_rejected')}, "
+            f"duplicates {diag.get('link_duplicates')}, lost {diag.get('link_lost')}, "
+            f"rtt p99 {diag.get('link_rtt_p99_us')} us"
+        )
+        acted = {
+            k: v
+            for d in ("to_rig", "to_client")
+            for k, v in proxy[d].items()
+            if v and k not in ("received", "forwarded", "sent")
+        }
+        row.bag = f"max |record - reference| = {err:.2g}; proxy: {acted}"
+        _check(row, res.ok, "the run did not complete")
+        _check(row, err <= 1e-9, f"record differs from the reference by {err:.3g}")
+        _check(row, seen > 0, f"{counter} is 0: the fault was not seen")
+        _check(row, not status.any(), "the rig left RUNNING")
+        return row
+
+    return run
+
+
+def _check(row: Row, cond: bool, problem: str) -> None:
+    if not cond:
+        row.problems.append(problem)
+    row.ok = not row.problems
+
+
+def _start_and_wait(run: Run) -> tuple[Any, dict[str, Any]]:
+    import threading
+
+    box: dict[str, Any] = {}
+    th = threading.Thread(target=lambda: box.setdefault("result", run.execute()))
+    th.start()
+    log = run.out / "logs" / "sim_clock.log"
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and not (
+        log.exists() and "progress tick=" in log.read_text()
+    ):
+        time.sleep(0.05)
+    return th, box
+
+
+def emulator_killed_and_restarted(out: Path) -> Row:
+    row = Row(
+        "emulator_killed",
+        "the rig emulator SIGKILLed mid-run, then started again on its port",
+        "run failed, cause the lost link; bag readable up to there; the bridge "
+        "does not resume with the new rig (it latches the lost link)",
+    )
+    sc = apply_overrides(_scenario(), ["duration_s=30"])
+    run = Run(sc, out, progress=False)
+    th, box = _start_and_wait(run)
+    emu = next(p for p in run.procs if p.name == "rig_emulator")
+    for c in children(emu.popen.pid):
+        os.kill(c, signal.SIGKILL)
+    restarted = subprocess.Popen(
+        emu.cmd, env=run._env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    try:
+        th.join(timeout=180)
+    finally:
+        restarted.send_signal(signal.SIGINT)
+        restarted.wait(timeout=10)
+    res = box["result"]
+    bag = read_topics(out)
+    faults = set(np.asarray(bag.topics["rig/feedback"]["fault_code"]).tolist())
+    safe = json.loads((out / "timing.json").read_text()).get("safe_stop", {})
+    row.rig = (
+        "emulator killed: its rig's state is the machine's own (unknown to the bridge);"
+        " the restarted emulator got no session"
+    )
+    row.run = f"{res.status}: {res.reason.splitlines()[0]}"
+    row.bag = (
+        f"{bag.topics['rig/feedback']['tick'].size} feedback samples, truncated "
+        f"{bag.truncated}, fault codes {sorted(faults)}; safe stop {safe.get('cause')}"
+    )
+    _check(row, res.status == "failed", "the run did not fail")
+    _check(row, "rig link lost" in res.reason, "the cause does not name the lost link")
+    _check(row, 7 in faults, "no LINK_LOST fault in the bag")
+    _check(row, not bag.truncated, "the bag is truncated")
+    return row
+
+
+def bridge_killed(out: Path) -> Row:
+    row = Row(
+        "bridge_killed",
+        "the bridge SIGKILLed mid-run",
+        "the emulator's own command "
+        "timeout: safe state, STOPPED within the timeout plus one hold and ramp",
+    )
+    from .orchestrator import EMULATOR_TIMEOUT_MS
+
+    sc = apply_overrides(_scenario(), ["duration_s=30"])
+    run = Run(sc, out, progress=False)
+    th, box = _start_and_wait(run)
+    bridge = next(p for p in run.procs if p.name == "bridge")
+    for c in children(bridge.popen.pid):
+        os.kill(c, signal.SIGKILL)
+    th.join(timeout=180)
+    res = box["result"]
+    log = _rig_log(out)
+    timeout = next((e for e in log if e["event"] == "command_timeout"), None)
+    stop = next((e for e in log if e.get("status") == "STOPPED"), None)
+    limit_s = EMULATOR_TIMEOUT_MS["lockstep"] * 1e-3
+    hold_ramp_s = 0.2 + 0.07 / 0.02  # hold_ticks 200, 70 mm at 0.02 m/s (the defaults)
+    row.run = f"{res.status}: {res.reason.splitlines()[0]}"
+    if timeout and stop:
+        t_to = (timeout["t_ns"] - timeout["last_command_ns"]) * 1e-9
+        t_stop = (stop["t_ns"] - timeout["last_command_ns"]) * 1e-9
+        row.rig = (
+            f"command timeout {t_to:.3f} s after the last command (limit {limit_s} s), "
+            f"STOPPED after {t_stop:.3f} s"
+        )
+        _check(row, t_stop <= limit_s + hold_ramp_s + 0.1, "STOPPED too late")
+    else:
+        row.rig = "no command timeout / STOPPED in the emulator's log"
+        _check(row, False, row.rig)
+    row.bag = f"truncated {read_topics(out).truncated}"
+    _check(row, res.status == "failed", "the run did not fail")
+    return row
+
+
+INTRUDER = """
+import time, rclpy
+from rclpy.qos import QoSProfile, HistoryPolicy, ReliabilityPolicy, DurabilityPolicy
+from airspring_msgs.msg import RigCommand
+rclpy.init()
+node = rclpy.create_node("intruder")
+qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                 reliability=ReliabilityPolicy.RELIABLE,
+                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+pub = node.create_publisher(RigCommand, "rig/command", qos)
+k = 0
+while True:
+    pub.publish(RigCommand(tick=10_000 + k, z_set=0.02))
+    k += 1
+    time.sleep(0.002)
+"""
+
+
+def foreign_publisher(out: Path) -> Row:
+    row = Row(
+        "foreign_publisher",
+        "a second ROS process publishes rig/command (20 mm) on the run's domain",
+        "run failed with the cause named; rig to its safe state; "
+        "nothing of the stranger's in the bag",
+    )
+    sc = apply_overrides(_scenario(), ["duration_s=30"])
+    run = Run(sc, out, progress=False)
+    th, box = _start_and_wait(run)
+    domain = json.loads((out / "manifest.json").read_text())["ros_domain_id"]
+    env = {**ros_env(int(domain)), "PYTHONPATH": os.environ.get("PYTHONPATH", "")}
+    intruder = subprocess.Popen(
+        [sys.executable, "-c", INTRUDER],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        th.join(timeout=180)
+    finally:
+        intruder.kill()
+        intruder.wait(timeout=10)
+    res = box["result"]
+    bag = read_topics(out)
+    status = np.asarray(bag.topics["rig/feedback"]["status"])
+    ticks = bag.topics["rig/command"]["tick"]
+    safe = json.loads((out / "timing.json").read_text()).get("safe_stop", {})
+    row.rig = (
+        f"status at the end {int(status[-1])} (0 RUNNING .. 3 STOPPED); "
+        f"STOPPED {safe.get('stopped_after_s')} s after the e-stop"
+    )
+    row.run = f"{res.status}: {res.reason.splitlines()[0]}"
+    row.bag = f"rig/command ticks {int(ticks.min())}..{int(ticks.max())}"
+    _check(
+        row,
+        res.status == "failed" and "foreign writer on rig/command" in res.reason,
+        "the run did not fail with the foreign writer named",
+    )
+    _check(row, status[-1] != 0, "the rig is still RUNNING")
+    _check(row, int(ticks.max()) < 10_000, "the stranger's samples are in the bag")
+    return row
+
+
+ROWS: dict[str, Callable[[Path], Row]] = {
+    "loss_1pct": link_fault(
+        "loss_1pct",
+        "1 % of datagrams lost, both ways",
+        Faults(loss=0.01, seed=1),
+        "link_retransmitted",
+    ),
+    "loss_10pct": link_fault(
+        "loss_10pct", "10 % lost, both ways", Faults(loss=0.10, seed=2), "link_retransmitted"
+    ),
+    "burst_50ms": link_fault(
+        "burst_50ms",
+        "every datagram lost for 50 ms",
+        Faults(burst_start_s=0.5, burst_s=0.05, seed=3),
+        "link_retransmitted",
+    ),
+    "duplicate": link_fault(
+        "duplicate", "5 % sent twice", Faults(duplicate=0.05, seed=4), "link_rejected"
+    ),
+    "reorder": link_fault(
+        "reorder",
+        "5 % held back behind the next one",
+        Faults(reorder=0.05, seed=5),
+        "link_retransmitted",
+    ),
+    "delay_20ms": link_fault(
+        "delay_20ms",
+        "1 % delayed by 20 ms",
+        Faults(delay_spike=0.01, delay_spike_s=0.02, seed=6),
+        "link_retransmitted",
+    ),
+    "bit_flip": link_fault(
+        "bit_flip", "2 % with one bit flipped", Faults(bit_flip=0.02, seed=7), "link_rejected"
+    ),
+    "truncated": link_fault(
+        "truncated", "2 % cut short", Faults(truncate=0.02, seed=8), "link_rejected"
+    ),
+    "oversized": link_fault(
+        "oversized", "2 % with bytes appended", Faults(oversize=0.02, seed=9), "link_rejected"
+    ),
+    "wrong_key": link_fault(
+        "wrong_key",
+        "2 % re-signed with another key",
+        Faults(mutate=resign_with_wrong_key, mutate_p=0.02, seed=10),
+        "link_rejected",
+    ),
+    "replay": link_fault(
+        "replay",
+        "2 % followed by a replay of an older datagram",
+        Faults(replay=0.02, seed=11),
+        "link_rejected",
+    ),
+    "emulator_killed": emulator_killed_and_restarted,
+    "bridge_killed": bridge_killed,
+    "foreign_publisher": foreign_publisher,
+}
+
+
+def write_table(rows: list[Row], path: Path, seconds: float) -> None:
+    lines = [
+        "# Rig link fault campaign",
+        "",
+        f"Written by `scripts/fault_campaign` ({time.strftime('%Y-%m-%d %H:%M')}, "
+        f"{seconds:.0f} s). Scenario `{BASE[0]}` {' '.join(BASE[1])}, lockstep, the rig "
+        "emulator behind the rig link; link faults injected by `hil_tools.fault_proxy` "
+        "(seeded) between the bridge and the emulator. Each row is also a test "
+        "(tests/test_faults.py).",
+        "",
+        "| fault | what was done | expected | what the rig did | what the run reported | "
+        "what the bag holds | as expected |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        verdict = "yes" if r.ok else "NO: " + "; ".join(r.problems)
+        lines.append(
+            f"| {r.name} | {r.fault} | {r.expected} | {r.rig} | {r.run} | {r.bag} | {verdict} |"
+        )
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="fault_campaign", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default=str(ROOT / "runs" / "faults"), help="run folders")
+    ap.add_argument("--only", nargs="*", choices=sorted(ROWS), help="a subset of the rows")
+    ap.add_argument("--table", default=str(ROOT / "bench" / "FAULTS.md"))
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out = out if not out.exists() else out.with_name(out.name + time.strftime("-%H%M%S"))
+    t0 = time.monotonic()
+    rows = []
+    for name in args.only or list(ROWS):
+        row = ROWS[name](out / name)
+        print(f"{name}: {'ok' if row.ok else 'NOT AS EXPECTED: ' + '; '.join(row.problems)}")
+        rows.append(row)
+    write_table(rows, Path(args.table), time.monotonic() - t0)
+    print(f"table: {args.table}")
+    return 0 if all(r.ok for r in rows) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

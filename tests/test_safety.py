@@ -1,0 +1,185 @@
+"""Failing safely on the record, a loop no stranger can steer, no process left behind.
+
+Real graphs over real DDS; every test stops what it started."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from graphutil import children, run_in_thread, wait_progress
+
+from hil_tools.analysis import load_run, metrics
+from hil_tools.bagio import read_topics
+from hil_tools.orchestrator import Run, ros_env
+from hil_tools.scenario import apply_overrides, named
+from quarter_car_sim import wiring
+
+pytestmark = pytest.mark.graph
+ROOT = Path(__file__).resolve().parents[1]
+
+#: A process that joins the run's domain and publishes on a loop topic, as a stranger would:
+#: the loop's own QoS, samples a few ticks ahead, 20 mm of set-point where there is one.
+INTRUDER = """
+import sys, time, rclpy
+from rclpy.qos import QoSProfile, HistoryPolicy, ReliabilityPolicy, DurabilityPolicy
+from quarter_car_sim.cdr import message_class
+topic, msgtype = sys.argv[1], sys.argv[2]
+rclpy.init()
+node = rclpy.create_node("intruder")
+qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                 reliability=ReliabilityPolicy.RELIABLE,
+                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+cls = message_class(msgtype)
+pub = node.create_publisher(cls, topic, qos)
+print("publishing", flush=True)
+k = 0
+t_end = time.monotonic() + 60
+while time.monotonic() < t_end:
+    m = cls()
+    m.tick = 10_000 + k
+    if hasattr(m, "z_set"):
+        m.z_set = 0.02
+    pub.publish(m)
+    k += 1
+    time.sleep(0.002)
+"""
+
+
+def _run(tmp_path: Path, scenario: str, *over: str) -> tuple[Run, object, dict[str, object]]:
+    sc = apply_overrides(named(scenario), ["duration_s=60", "transient_s=0", *over])
+    run = Run(sc, tmp_path / "r", progress=False)
+    th, box = run_in_thread(run)
+    wait_progress(run)
+    assert th.is_alive(), "the run ended before the test acted"
+    return run, th, box
+
+
+def _feedback_status(run_dir: Path) -> np.ndarray:
+    fb = read_topics(run_dir).topics["rig/feedback"]
+    return np.asarray(fb["status"])[np.argsort(fb["tick"])]
+
+
+@pytest.mark.parametrize("topic", [lk.topic for lk in wiring.LOOP])
+def test_a_foreign_publisher_on_any_loop_topic_fails_the_run_and_stops_the_rig(
+    tmp_path: Path, topic: str
+) -> None:
+    run, th, box = _run(tmp_path, "stochastic-passive-hil")
+    env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
+    env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
+    intruder = subprocess.Popen(
+        [sys.executable, "-c", INTRUDER, topic, wiring.link(topic).msg_type],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        th.join(timeout=120)  # type: ignore[attr-defined]
+    finally:
+        intruder.kill()
+        intruder.wait(timeout=10)
+    res = box["result"]
+    assert res.status == "failed", res.reason  # type: ignore[attr-defined]
+    assert f"foreign writer on {topic}" in res.reason  # type: ignore[attr-defined]
+    timing = json.loads((run.out / "timing.json").read_text())
+    assert topic in timing["foreign_writers"]
+    # the rig went to its safe state, and the record shows it
+    status = _feedback_status(run.out)
+    assert status[0] == 0 and status[-1] != 0
+    assert timing["safe_stop"]["cause"].startswith(f"foreign writer on {topic}")
+    m = metrics(load_run(run.out))
+    assert m["complete"] is False and m["foreign_writers"] >= 1
+    # nothing the intruder sent is in the bag: every recorded tick is one of the run's
+    ticks = read_topics(run.out).topics[topic]["tick"]
+    assert ticks.max() < 10_000
+
+
+def test_a_killed_controller_is_recorded_up_to_the_rigs_safe_state(tmp_path: Path) -> None:
+    run, th, box = _run(tmp_path, "stochastic-skyhook-hil")
+    controller = next(p for p in run.procs if p.name == "controller")
+    for c in children(controller.popen.pid):
+        os.kill(c, signal.SIGKILL)
+    th.join(timeout=180)  # type: ignore[attr-defined]
+    res = box["result"]
+    assert res.status == "failed" and "controller" in res.reason  # type: ignore[attr-defined]
+    assert "rig safe: STOPPED" in res.reason  # type: ignore[attr-defined]
+    safe = json.loads((run.out / "timing.json").read_text())["safe_stop"]
+    assert safe["stopped_tick"] > safe["requested_tick"] >= 0
+    status = _feedback_status(run.out)
+    assert status[-1] == 3  # STOPPED, in the bag
+    keys = {e["key"] for e in read_topics(run.out).events}
+    assert any(k.startswith("rig_status:SAFE_HOLD") for k in keys)
+
+
+def _survivors(pids: list[int], deadline_s: float) -> list[int]:
+    deadline = time.monotonic() + deadline_s
+    alive = pids
+    while time.monotonic() < deadline:
+        alive = [p for p in pids if Path(f"/proc/{p}").exists() and _not_zombie(p)]
+        if not alive:
+            return []
+        time.sleep(0.2)
+    return alive
+
+
+def _not_zombie(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("what", ["wrapper", "node"])
+def test_no_process_is_left_behind_whichever_process_of_a_node_is_killed(
+    tmp_path: Path, what: str
+) -> None:
+    run, th, box = _run(tmp_path, "stochastic-passive-sim")
+    pids = [p.popen.pid for p in run.procs] + [c for p in run.procs for c in children(p.popen.pid)]
+    controller = next(p for p in run.procs if p.name == "controller")
+    victims = [controller.popen.pid] if what == "wrapper" else children(controller.popen.pid)
+    for v in victims:
+        os.kill(v, signal.SIGKILL)
+    th.join(timeout=180)  # type: ignore[attr-defined]
+    assert box["result"].status == "failed"  # type: ignore[attr-defined]
+    assert _survivors(pids, 10.0) == []
+
+
+def test_no_process_is_left_behind_when_the_orchestrator_is_killed(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    orch = subprocess.Popen(
+        [
+            str(ROOT / "scripts" / "run_scenario"),
+            "stochastic-passive-sim",
+            "--out",
+            str(out),
+            "--set",
+            "duration_s=60",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        log = out / "logs" / "sim_clock.log"
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and not (
+            log.exists() and "progress tick=" in log.read_text()
+        ):
+            time.sleep(0.1)
+        manifest = json.loads((out / "manifest.json").read_text())
+        pids = list(manifest["pids"].values())
+        pids += [c for p in pids for c in children(p)]
+        os.kill(orch.pid, signal.SIGKILL)
+        orch.wait(timeout=10)
+        assert _survivors(pids, 15.0) == []
+    finally:
+        if orch.poll() is None:
+            orch.kill()

@@ -1,0 +1,78 @@
+"""The bridge over the rig link to the rig emulator: the same record as the in-process rig,
+and the rig's own safe state when the bridge is gone."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+from graphutil import children, run_in_thread, wait_progress
+
+from hil_tools.bagio import read_topics
+from hil_tools.orchestrator import EMULATOR_TIMEOUT_MS, Run
+from hil_tools.scenario import apply_overrides, named
+
+pytestmark = pytest.mark.graph
+
+
+def test_lockstep_over_the_rig_link_records_what_the_in_process_rig_records(
+    tmp_path: Path,
+) -> None:
+    runs = {}
+    for name in ("bump-preview-hil", "bump-preview-hil-udp"):
+        sc = apply_overrides(named(name), ["duration_s=2.0"])
+        res = Run(sc, tmp_path / name, progress=False).execute()
+        assert res.ok, res.reason
+        runs[name] = read_topics(tmp_path / name)
+    a, b = runs["bump-preview-hil"], runs["bump-preview-hil-udp"]
+    for topic, cols in a.topics.items():
+        ia, ib = np.argsort(cols["tick"]), np.argsort(b.topics[topic]["tick"])
+        for f, x in cols.items():
+            if np.asarray(x).dtype == object:
+                continue
+            np.testing.assert_allclose(
+                np.asarray(b.topics[topic][f])[ib].astype(float),
+                np.asarray(x)[ia].astype(float),
+                rtol=0,
+                atol=1e-9,
+                err_msg=f"{topic}.{f}",
+            )
+    assert np.max(np.abs(a.topics["rig/feedback"]["f_meas"])) > 100  # not a record of zeros
+    bridge = [d for d in b.diagnostics if d["name"].endswith("bridge")][-1]
+    assert int(bridge["link_lost"]) == 0 and int(bridge["link_rejected"]) == 0
+    assert float(bridge["link_rtt_p50_us"]) > 0
+
+
+def _rig_log(run_dir: Path) -> list[dict[str, object]]:
+    lines = (run_dir / "logs" / "rig_emulator.jsonl").read_text().splitlines()
+    return [json.loads(x) for x in lines]
+
+
+def test_killing_the_bridge_brings_the_rig_to_its_safe_state_on_its_own(tmp_path: Path) -> None:
+    sc = apply_overrides(
+        named("stochastic-passive-hil-udp"),
+        ["duration_s=60", "transient_s=0", "bridge.hold_ticks=100", "bridge.ramp_speed_mps=0.05"],
+    )
+    run = Run(sc, tmp_path / "r", progress=False)
+    th, box = run_in_thread(run)
+    wait_progress(run)
+    bridge = next(p for p in run.procs if p.name == "bridge")
+    for c in children(bridge.popen.pid):
+        os.kill(c, signal.SIGKILL)
+    th.join(timeout=180)
+    assert box["result"].status == "failed"
+    log = _rig_log(run.out)
+    events = [e["event"] for e in log]
+    assert "command_timeout" in events  # the rig's own interlock, not a BYE
+    timeout = next(e for e in log if e["event"] == "command_timeout")
+    t_stop = next(e["t_ns"] for e in log if e.get("status") == "STOPPED")
+    t_last = timeout["last_command_ns"]
+    limit_s = EMULATOR_TIMEOUT_MS["lockstep"] * 1e-3
+    # the timeout acted on time, and the rig was STOPPED within the timeout plus one safe
+    # stop: hold 100 samples, then at most 70 mm at 0.05 m/s (its own 1 kHz clock)
+    assert limit_s <= (timeout["t_ns"] - t_last) * 1e-9 <= limit_s + 0.05
+    assert (t_stop - t_last) * 1e-9 <= limit_s + 0.1 + 0.07 / 0.05 + 0.05
