@@ -249,7 +249,7 @@ qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 pub = node.create_publisher(RigCommand, "rig/command", qos)
 k = 0
 while True:
-    pub.publish(RigCommand(tick=10_000 + k, z_set=0.02))
+    pub.publish(RigCommand(tick=10_000_000 + k, z_set=0.02))
     k += 1
     time.sleep(0.002)
 """
@@ -295,7 +295,7 @@ def foreign_publisher(out: Path) -> Row:
         "the run did not fail with the foreign writer named",
     )
     _check(row, status[-1] != 0, "the rig is still RUNNING")
-    _check(row, int(ticks.max()) < 10_000, "the stranger's samples are in the bag")
+    _check(row, int(ticks.max()) < 10_000_000, "the stranger's samples are in the bag")
     return row
 
 

@@ -44,7 +44,7 @@ k = 0
 t_end = time.monotonic() + 60
 while time.monotonic() < t_end:
     m = cls()
-    m.tick = 10_000 + k
+    m.tick = 10_000_000 + k
     if hasattr(m, "z_set"):
         m.z_set = 0.02
     pub.publish(m)
@@ -99,7 +99,7 @@ def test_a_foreign_publisher_on_any_loop_topic_fails_the_run_and_stops_the_rig(
     assert m["complete"] is False and m["foreign_writers"] >= 1
     # nothing the intruder sent is in the bag: every recorded tick is one of the run's
     ticks = read_topics(run.out).topics[topic]["tick"]
-    assert ticks.max() < 10_000
+    assert ticks.max() < 10_000_000
 
 
 def test_a_killed_controller_is_recorded_up_to_the_rigs_safe_state(tmp_path: Path) -> None:
