@@ -44,9 +44,11 @@ WALL_PER_SIM_S = 10.0  # a run is stopped as hung after this much wall time per 
 #: After a failure: wall time the recorder gets to bring the rig to its safe state (its own
 #: safe_stop_timeout_s, plus the time to close the bag).
 SAFE_STOP_WAIT_S = 25.0
-#: The rig emulator's command timeout: a rig in real time; in lockstep a wall-clock timeout
-#: must allow for a loaded machine (the samples are not paced).
-EMULATOR_TIMEOUT_MS = {"realtime": 50.0, "lockstep": 2000.0}
+#: The rig emulator's command timeout: a rig's in real time; in lockstep (the samples are not
+#: paced by a clock) longer than the graph's own stall tolerances (input_timeout_s 2 s,
+#: sim_clock's topic_timeout_s 3 s), so that the rig outlives a stalled input and a loaded
+#: machine, and still stops on its own when the bridge is gone.
+EMULATOR_TIMEOUT_MS = {"realtime": 50.0, "lockstep": 10_000.0}
 #: At the end of a run: wall time the rig emulator gets to reach STOPPED on its own.
 RIG_STOP_WAIT_S = 15.0
 DOMAIN_RANGE = range(1, 101)
