@@ -106,6 +106,7 @@ def test_command_timeout_brings_the_rig_to_stopped_on_its_own_clock() -> None:
         t += MS
         emu.on_clock(t)
     assert emu.rig.status is RigStatus.STOPPED and emu.rig.fault is RigFault.STALE_COMMAND
+    assert emu.next_wake_ns(t) == t + MS  # stopped: no busy loop, only the timeout checks
     events = [e["event"] for e in log]
     assert "command_timeout" in events
     timeout_at = next(e["t_ns"] for e in log if e["event"] == "command_timeout")

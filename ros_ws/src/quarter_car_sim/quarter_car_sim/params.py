@@ -23,7 +23,7 @@ from typing import Any
 from .models import ParameterError
 from .models.actuator import AirSpringGeometry
 from .models.quarter_car import QuarterCarParams, StrutMode
-from .models.road import ROAD_TYPES, BumpSpec, Road, SweepSpec, make_road
+from .models.road import PAPER_SPEED_MPS, ROAD_TYPES, BumpSpec, Road, SweepSpec, make_road
 from .wiring import CLOCK_MODES, MODES
 
 #: A parameter value: what a ROS parameter and a scenario file can hold here.
@@ -291,7 +291,7 @@ ROAD = ParamTable(
     (
         Param("road", str, "stochastic", "road excitation", choices=ROAD_TYPES),
         Param("seed", int, 0, "seed of the white noise of stochastic roads", "", 0, 2**31 - 1),
-        Param("speed_mps", float, 100 / 3.6, "driving speed (iso8608)", "m/s", 0.1, 100.0),
+        Param("speed_mps", float, PAPER_SPEED_MPS, "driving speed (iso8608)", "m/s", 0.1, 100.0),
         Param("iso_class", str, "B", "ISO 8608 road class", choices=tuple("ABCDEFGH")),
         param_of(
             BumpSpec, "bump_length_m", "bump length", "m", field="length_m", lo=0.01, hi=100.0

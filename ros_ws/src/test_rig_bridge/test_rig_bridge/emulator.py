@@ -260,9 +260,10 @@ class RigEmulator:
         return 0 if cmd is None else cmd.command_age_ticks + max(0, self.tick - cmd.tick)
 
     def next_wake_ns(self, now_ns: int) -> int:
-        """When :meth:`on_clock` must run next."""
-        if self.self_stepping or (self.realtime and self.newest is not None):
-            return max(self._next_step_ns, now_ns)
+        """When :meth:`on_clock` must run next (at most a millisecond away: the timeout)."""
+        stepping = self.self_stepping and self.rig.status is not RigStatus.STOPPED
+        if stepping or (self.realtime and self.newest is not None and not self.self_stepping):
+            return min(max(self._next_step_ns, now_ns), now_ns + _MS)
         return now_ns + _MS
 
 

@@ -390,6 +390,9 @@ class ZeroRoad(_TimeFunctionRoad):
         return np.zeros((t.size, 3))
 
 
+#: The paper's driving speed on the "Bundesstrasse" of eq. (9): 100 km/h [m/s].
+PAPER_SPEED_MPS = 100 / 3.6
+
 ROAD_TYPES = ("stochastic", "iso8608", "bump", "sweep", "csv", "flat")
 
 
@@ -399,7 +402,7 @@ def make_road(
     seed: int = 0,
     dt: float = SAMPLE_TIME_S,
     iso_class: str = "B",
-    speed_mps: float = 100 / 3.6,
+    speed_mps: float = PAPER_SPEED_MPS,
     bump: BumpSpec | None = None,
     sweep: SweepSpec | None = None,
     csv_path: str = "",
