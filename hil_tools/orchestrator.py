@@ -44,11 +44,12 @@ WALL_PER_SIM_S = 10.0  # a run is stopped as hung after this much wall time per 
 #: After a failure: wall time the recorder gets to bring the rig to its safe state (its own
 #: safe_stop_timeout_s, plus the time to close the bag).
 SAFE_STOP_WAIT_S = 25.0
-#: The rig emulator's command timeout: a rig's in real time; in lockstep (the samples are not
-#: paced by a clock) longer than the graph's own stall tolerances (input_timeout_s 2 s,
-#: sim_clock's topic_timeout_s 3 s), so that the rig outlives a stalled input and a loaded
-#: machine, and still stops on its own when the bridge is gone.
-EMULATOR_TIMEOUT_MS = {"realtime": 50.0, "lockstep": 10_000.0}
+#: The rig emulator's command timeout. Real time: a real rig's would be a few samples; on this
+#: VM the host takes the vCPUs away for up to about 100 ms (bench/RESULTS.md), so 250 ms. In
+#: lockstep (the samples are not paced by a clock) longer than the graph's own stall
+#: tolerances (input_timeout_s 2 s, sim_clock's topic_timeout_s 3 s), so that the rig outlives
+#: a stalled input and a loaded machine, and still stops on its own when the bridge is gone.
+EMULATOR_TIMEOUT_MS = {"realtime": 250.0, "lockstep": 10_000.0}
 #: At the end of a run: wall time the rig emulator gets to reach STOPPED on its own.
 RIG_STOP_WAIT_S = 15.0
 DOMAIN_RANGE = range(1, 101)

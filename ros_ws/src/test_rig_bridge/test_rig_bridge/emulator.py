@@ -114,6 +114,8 @@ class RigEmulator:
         self.hello_refused = 0
         self._last_status = RigStatus.RUNNING
         self._next_step_ns = 0
+        self._since_cmd = 0  # real time: own steps since the newest command arrived
+        self.overruns = 0  # own clock: cycles missed (late by more than a period)
 
     # ------------------------------------------------------------------ datagrams
     def on_datagram(self, data: bytes, peer: Address, now_ns: int) -> list[Reply]:
@@ -162,6 +164,7 @@ class RigEmulator:
             self.log({"t_ns": now_ns, "event": "rearmed"})
         self.newest, self.newest_seq, self.newest_t_send = cmd, d.seq, d.t_sender_ns
         if self.realtime:
+            self._since_cmd = 0
             return []
         cached = self.session.stepped.get(cmd.tick)
         if cached is not None:  # a retransmission: the same answer again, nothing stepped
@@ -245,19 +248,25 @@ class RigEmulator:
             return []
         replies: list[Reply] = []
         while now_ns >= self._next_step_ns:
-            if self._next_step_ns == 0:
+            if self._next_step_ns == 0 or now_ns - self._next_step_ns > _MS:
+                # late by more than a period (the first step, or a stall): the missed cycles
+                # are missed, as on a rig's controller; no burst of catch-up steps
+                self.overruns += self._next_step_ns != 0
                 self._next_step_ns = now_ns
             self._next_step_ns += _MS
-            if not self.self_stepping:
-                self.tick = max(self.tick + 1, self.newest.tick if self.newest else 0)
+            if not self.self_stepping and self.newest is not None:
+                self.tick = self.newest.tick  # the sample the newest command is for
             fb = self._step(self.newest, self._age(), now_ns)
+            self._since_cmd += 1
             if self.session is not None and not self.self_stepping:
                 replies.append((self.sender.pack(fb, now_ns), self.session.peer))
         return replies
 
     def _age(self) -> int:
+        """Real time: how stale the set-point is, on the rig's own clock: the client's age of
+        it plus the rig's steps since the newest command arrived."""
         cmd = self.newest
-        return 0 if cmd is None else cmd.command_age_ticks + max(0, self.tick - cmd.tick)
+        return 0 if cmd is None else cmd.command_age_ticks + self._since_cmd
 
     def next_wake_ns(self, now_ns: int) -> int:
         """When :meth:`on_clock` must run next (at most a millisecond away: the timeout)."""
@@ -348,6 +357,7 @@ def _serve(
             "rejected": counts,
             "accepted": emu.receiver.accepted,
             "hello_refused": emu.hello_refused,
+            "overruns": emu.overruns,
         }
     )
     sock.close()

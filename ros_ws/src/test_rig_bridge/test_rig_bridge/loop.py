@@ -18,7 +18,7 @@ from quarter_car_sim.ticks import Selected
 from .params import RigConfig
 from .remote import RemoteRig, command_flags
 from .rig import RigFault, RigInputs, RigOutput, RigStatus, TestRig
-from .rig_link import Command
+from .rig_link import Command, Feedback
 
 
 class RigBackend(Protocol):
@@ -52,10 +52,12 @@ class UdpRig:
     carries the e-stop and the published status is the last one the rig reported, with the
     fault LINK_LOST (the rig's own command timeout brings it to its safe state)."""
 
-    def __init__(self, remote: RemoteRig, cfg: RigConfig) -> None:
+    def __init__(self, remote: RemoteRig, cfg: RigConfig, rt_lost_ticks: int = 500) -> None:
         self.remote = remote
+        self.rt_lost_ticks = rt_lost_ticks
         self.lost = False
         self.tripped: RigFault | None = None
+        self._first_tick: int | None = None
         self._last = RigOutput(
             0.0, cfg.rig.static_force_n, cfg.rig.static_force_n, RigStatus.RUNNING, RigFault.NONE
         )
@@ -71,19 +73,33 @@ class UdpRig:
             command_age_ticks=min(inp.command_age_ticks, 2**32 - 1),
             flags=command_flags(estop, inp.actuator_fault),
         )
-        fb = self.remote.exchange(cmd) if not self.lost or self.remote.realtime else None
-        if fb is None or (self.remote.realtime and k - fb.tick > 1000):
+        if self.lost and not self.remote.realtime:
+            self.remote.send(cmd)  # the e-stop, without waiting: the link is known lost
+            fb = None
+        else:
+            fb = self.remote.exchange(cmd)
+        if self._link_lost(k, fb):
             self.lost = True
+        if fb is None:
+            fault = RigFault.LINK_LOST if self.lost else self._last.fault
             return RigOutput(
-                self._last.z_meas,
-                self._last.f_meas,
-                self._last.f_static,
-                self._last.status,
-                RigFault.LINK_LOST,
+                self._last.z_meas, self._last.f_meas, self._last.f_static, self._last.status, fault
             )
         fault = fb.fault if self.tripped is None or fb.fault is not RigFault.NONE else self.tripped
+        if self.lost:  # real time: the rig answers again, but the loss is latched
+            fault = RigFault.LINK_LOST
         self._last = RigOutput(fb.z_meas_m, fb.f_meas_n, fb.f_static_n, fb.status, fault)
         return self._last
+
+    def _link_lost(self, k: int, fb: Feedback | None) -> bool:
+        """Lockstep: no answer after the retries. Real time: no feedback newer than
+        ``rt_lost_ticks`` samples (the first samples may come before the first feedback)."""
+        if not self.remote.realtime:
+            return fb is None
+        if self._first_tick is None:
+            self._first_tick = k
+        newest = fb.tick if fb is not None else self._first_tick
+        return k - newest > self.rt_lost_ticks
 
     def trip(self, fault: RigFault) -> None:
         if self.tripped is None:

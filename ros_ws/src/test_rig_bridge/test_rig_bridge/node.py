@@ -44,7 +44,7 @@ class BridgeNode(GraphNode):
         )
         self.remote.connect()
         self.get_logger().info(f"rig link open to {v['rig_address']}:{v['rig_port']}")
-        return UdpRig(self.remote, cfg)
+        return UdpRig(self.remote, cfg, round(float(v["rig_link_timeout_ms"])))
 
     def _on_estop(self, msg: Bool) -> None:
         if msg.data:

@@ -134,8 +134,26 @@ BRIDGE = ParamTable(
     ),
 )
 
+BRIDGE = BRIDGE + ParamTable(
+    "bridge",
+    (
+        Param(
+            "rig_link_timeout_ms",
+            float,
+            500.0,
+            "udp, real time: no feedback newer than this "
+            "counts as a lost link (the rig's own command timeout is the machine's guard; this "
+            "VM's host stalls reach about 100 ms, bench/RESULTS.md)",
+            "ms",
+            10.0,
+            60_000.0,
+        ),
+    ),
+)
+
 #: Parameters of the rig link, not of the rig's physics (a rig controller gets the others).
 LINK_PARAMS = (
+    "rig_link_timeout_ms",
     "rig_backend",
     "rig_address",
     "rig_port",

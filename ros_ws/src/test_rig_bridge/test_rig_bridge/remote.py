@@ -126,7 +126,7 @@ class RemoteRig:
         """Send the command of one sample; the feedback that answers it (lockstep), or the
         newest there is (real time); None when the link gave nothing."""
         if self.realtime:
-            self._send_command(cmd)
+            self.send(cmd)
             for _ in self._receive(0.0):
                 pass
             fb = self.newest
@@ -136,7 +136,7 @@ class RemoteRig:
         for attempt in range(self.retries + 1):
             if attempt:
                 self.stats.retransmitted += 1
-            self._send_command(cmd)
+            self.send(cmd)
             deadline = time.monotonic() + self.reply_timeout_s
             while (left := deadline - time.monotonic()) > 0:
                 for _ in self._receive(left):
@@ -146,7 +146,8 @@ class RemoteRig:
         self.stats.lost += 1
         return None
 
-    def _send_command(self, cmd: Command) -> None:
+    def send(self, cmd: Command) -> None:
+        """Send one COMMAND without waiting for its answer."""
         self.stats.sent += 1
         self._send(self.sender.pack(cmd, time.monotonic_ns()))
 
