@@ -115,7 +115,9 @@ def test_scenario_end_to_end_records_every_topic_at_1khz(tmp_path: Path) -> None
     for topic, r in rep.items():
         assert r["samples"] == sc.n_ticks + 1 and r["missing"] == 0, (topic, r)
     # 1 kHz: stamps are tick x 1 ms of sim time, and the bag holds /clock and diagnostics too
-    assert bag.counts.get("clock", 0) > 100 and bag.counts.get("diagnostics", 0) >= 5
+    # (each node reports once a second of wall time: a run of 1.5 s of sim time, a fraction of
+    # a second of wall time in lockstep, may hold only the reports made during its start-up)
+    assert bag.counts.get("clock", 0) > 100 and bag.counts.get("diagnostics", 0) >= 1
     # the mcap library reads the bag too (with its embedded schemas)
     from mcap.reader import make_reader
 
