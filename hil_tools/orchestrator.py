@@ -360,26 +360,7 @@ class Run:
             self._start_emulator(params["bridge"], env)
             for name, (pkg, exe) in NODES.items():
                 self._start(name, pkg, exe, params[name], env)
-            # /clock in steps of half the smallest lookahead: in lockstep it never holds a
-            # node back; in real time the nodes pace themselves by the wall clock and need
-            # /clock only for their epoch. Either way it cuts the /clock deliveries.
-            lookahead = min(
-                int(self.sc.node_parameters(n).get("lookahead_ticks", 10)) for n in NODES
-            )
-            clock_params = {
-                "clock_mode": self.sc.clock_mode,
-                "mode": self.sc.mode,
-                "clock_stride_ticks": max(1, lookahead // 2),
-                # the nodes' priority: below them the recorder lags behind,
-                # and the readers' backlog then stalls the writers' publish (seen as stalls of
-                # tens of milliseconds in real time)
-                "rt_priority": rt,
-                "duration_s": float(self.sc.duration_s),
-                "bag_path": str(self.out / "bag"),
-                "timing_path": str(self.out / "timing.json"),
-                "wait_timeout_s": float(self.wait_timeout_s),
-                **self.extra_clock_params,
-            }
+            clock_params = self._clock_params(rt)
             clock = self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)
             self._write_manifest(lease.domain_id, rt, latency.reason)
             status, reason = self._supervise(clock)
@@ -387,17 +368,7 @@ class Run:
             if status == "failed" and clock.popen.poll() is None and self.node_died and started:
                 reason += self._safe_stop(clock)
         finally:
-            rig = [p for p in self.procs if p.name == "rig_emulator"]
-            nodes = [p for p in self.procs if p is not clock and p not in rig]
-            if clock is not None and clock.popen.poll() is None:
-                self._stop([clock])  # the recorder first: it closes the bag
-            self._stop(nodes)
-            if rig:  # last: the bridge's BYE (or its silence) puts it in its safe state
-                _wait_for_rig_stop(self.out / "logs" / "rig_emulator.jsonl", RIG_STOP_WAIT_S)
-            self._stop(rig)
-            if self.proxy is not None:
-                self.proxy.stop()
-                (self.out / "rig_proxy.json").write_text(json.dumps(self.proxy.stats(), indent=2))
+            self._stop_all(clock)
             if clock is not None and clock.returncode is None:
                 clock.returncode = clock.popen.poll()
             for s, h in old.items():
@@ -409,6 +380,42 @@ class Run:
             result = RunResult(self.out, status, reason, codes, time.monotonic() - t0)
             self._write_status(result)
         return result
+
+    def _clock_params(self, rt: int) -> dict[str, Any]:
+        """The recorder's parameters."""
+        # /clock in steps of half the smallest lookahead: in lockstep it never holds a
+        # node back; in real time the nodes pace themselves by the wall clock and need
+        # /clock only for their epoch. Either way it cuts the /clock deliveries.
+        lookahead = min(int(self.sc.node_parameters(n).get("lookahead_ticks", 10)) for n in NODES)
+        return {
+            "clock_mode": self.sc.clock_mode,
+            "mode": self.sc.mode,
+            "clock_stride_ticks": max(1, lookahead // 2),
+            # the nodes' priority: below them the recorder lags behind,
+            # and the readers' backlog then stalls the writers' publish (seen as stalls of
+            # tens of milliseconds in real time)
+            "rt_priority": rt,
+            "duration_s": float(self.sc.duration_s),
+            "bag_path": str(self.out / "bag"),
+            "timing_path": str(self.out / "timing.json"),
+            "wait_timeout_s": float(self.wait_timeout_s),
+            **self.extra_clock_params,
+        }
+
+    def _stop_all(self, clock: Proc | None) -> None:
+        """Every process of the run, in order: the recorder (it closes the bag), the nodes,
+        then the rig emulator once it has reached its safe state, then the link's proxy."""
+        rig = [p for p in self.procs if p.name == "rig_emulator"]
+        nodes = [p for p in self.procs if p is not clock and p not in rig]
+        if clock is not None and clock.popen.poll() is None:
+            self._stop([clock])  # the recorder first: it closes the bag
+        self._stop(nodes)
+        if rig:  # last: the bridge's BYE (or its silence) puts it in its safe state
+            _wait_for_rig_stop(self.out / "logs" / "rig_emulator.jsonl", RIG_STOP_WAIT_S)
+        self._stop(rig)
+        if self.proxy is not None:
+            self.proxy.stop()
+            (self.out / "rig_proxy.json").write_text(json.dumps(self.proxy.stats(), indent=2))
 
     def _start_emulator(self, bridge: dict[str, Any], env: dict[str, str]) -> Proc | None:
         """``rig_backend: udp`` without a ``rig_port``: start the rig emulator for the run, with
