@@ -39,7 +39,7 @@ from airspring_graph.reference import simulate
 from .bagio import read_topics
 from .fault_proxy import Faults
 from .orchestrator import Run, ros_env
-from .procs import children
+from .procs import children, run_in_thread, wait_progress
 from .reference import graph_config
 from .scenario import Scenario, apply_overrides, named
 
@@ -143,17 +143,8 @@ def _check(row: Row, cond: bool, problem: str) -> None:
 
 
 def _start_and_wait(run: Run) -> tuple[Any, dict[str, Any]]:
-    import threading
-
-    box: dict[str, Any] = {}
-    th = threading.Thread(target=lambda: box.setdefault("result", run.execute()))
-    th.start()
-    log = run.out / "logs" / "sim_clock.log"
-    deadline = time.monotonic() + 90
-    while time.monotonic() < deadline and not (
-        log.exists() and "progress tick=" in log.read_text()
-    ):
-        time.sleep(0.05)
+    th, box = run_in_thread(run)
+    wait_progress(run, timeout=90.0)
     return th, box
 
 
@@ -237,22 +228,33 @@ def bridge_killed(out: Path) -> Row:
     return row
 
 
+#: The intruder's first tick: far beyond any run's, so its samples are easy to find in a bag.
+INTRUDER_TICK0 = 10_000_000
+#: A process that joins a run's domain and publishes on a loop topic (argv: topic, type), as a
+#: stranger would: the loop's own QoS, ticks far from the run's, 20 mm where there is a set-point.
 INTRUDER = """
-import time, rclpy
+import sys, time, rclpy
 from rclpy.qos import QoSProfile, HistoryPolicy, ReliabilityPolicy, DurabilityPolicy
-from airspring_msgs.msg import RigCommand
+from quarter_car_sim.cdr import message_class
+topic, msgtype = sys.argv[1], sys.argv[2]
 rclpy.init()
 node = rclpy.create_node("intruder")
 qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                  reliability=ReliabilityPolicy.RELIABLE,
                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
-pub = node.create_publisher(RigCommand, "rig/command", qos)
+cls = message_class(msgtype)
+pub = node.create_publisher(cls, topic, qos)
 k = 0
-while True:
-    pub.publish(RigCommand(tick=10_000_000 + k, z_set=0.02))
+t_end = time.monotonic() + 60
+while time.monotonic() < t_end:
+    m = cls()
+    m.tick = INTRUDER_TICK0 + k
+    if hasattr(m, "z_set"):
+        m.z_set = 0.02
+    pub.publish(m)
     k += 1
     time.sleep(0.002)
-"""
+""".replace("INTRUDER_TICK0", str(INTRUDER_TICK0))
 
 
 def foreign_publisher(out: Path) -> Row:
@@ -295,7 +297,7 @@ def foreign_publisher(out: Path) -> Row:
         "the run did not fail with the foreign writer named",
     )
     _check(row, status[-1] != 0, "the rig is still RUNNING")
-    _check(row, int(ticks.max()) < 10_000_000, "the stranger's samples are in the bag")
+    _check(row, int(ticks.max()) < INTRUDER_TICK0, "the stranger's samples are in the bag")
     return row
 
 

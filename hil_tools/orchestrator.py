@@ -474,10 +474,7 @@ class Run:
         self._signal(clock, signal.SIGUSR1)
         with contextlib.suppress(subprocess.TimeoutExpired):
             clock.popen.wait(timeout=SAFE_STOP_WAIT_S)
-        try:
-            safe = json.loads((self.out / "timing.json").read_text()).get("safe_stop", {})
-        except (OSError, ValueError):
-            safe = {}
+        safe = self._timing().get("safe_stop") or {}
         if "stopped_after_s" in safe:
             return (
                 f"\nrig safe: STOPPED {safe['stopped_after_s']} s (wall) after the e-stop, "
@@ -517,12 +514,16 @@ class Run:
                 printer.update()
             time.sleep(0.1)
 
-    def _recorder_failure(self, rc: int, clock: Proc) -> str:
+    def _timing(self) -> dict[str, Any]:
+        """The recorder's timing.json ({} while there is none)."""
         try:
-            timing = json.loads((self.out / "timing.json").read_text())
+            data = json.loads((self.out / "timing.json").read_text())
         except (OSError, ValueError):
-            timing = {}
-        safe = timing.get("safe_stop") or {}
+            return {}
+        return data if isinstance(data, dict) else {}
+
+    def _recorder_failure(self, rc: int, clock: Proc) -> str:
+        safe = self._timing().get("safe_stop") or {}
         if safe:
             text = f"{safe.get('cause')}; rig status {safe.get('rig_status')}"
             if "stopped_after_s" in safe:

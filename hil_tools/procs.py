@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import contextlib
+import threading
+import time
 from pathlib import Path
+from typing import Any
 
 
 def children(pid: int) -> list[int]:
@@ -14,3 +17,21 @@ def children(pid: int) -> list[int]:
             with contextlib.suppress(OSError):
                 out += [int(c) for c in (task / "children").read_text().split()]
     return out
+
+
+def run_in_thread(run: Any) -> tuple[threading.Thread, dict[str, Any]]:
+    box: dict[str, Any] = {}
+    th = threading.Thread(target=lambda: box.setdefault("result", run.execute()))
+    th.start()
+    return th, box
+
+
+def wait_progress(run: Any, timeout: float = 60.0) -> None:
+    """Until the sim_clock reports its first progress line (the run is under way)."""
+    log = run.out / "logs" / "sim_clock.log"
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if log.exists() and "progress tick=" in log.read_text():
+            return
+        time.sleep(0.05)
+    raise AssertionError("the run did not start")

@@ -72,12 +72,14 @@ def test_one_step_per_command_and_a_retransmission_is_answered_from_the_cache() 
     emu, c, _ = connected()
     (fb0,) = c.take(emu.on_datagram(c.command(0, z=0.01), PEER, 1 * MS))
     assert isinstance(fb0, Feedback) and fb0.tick == 0 and fb0.status is RigStatus.RUNNING
-    steps = emu.rig.__dict__.copy()
+    steps: list[int] = []
+    step = emu.rig.step
+    emu.rig.step = lambda inp: (steps.append(1), step(inp))[1]  # type: ignore[method-assign]
     (again,) = c.take(emu.on_datagram(c.command(0, z=0.01), PEER, 2 * MS))  # new seq, same tick
     assert again.tick == 0 and again.f_meas_n == fb0.f_meas_n
-    assert emu.tick == 0 and emu.rig.__dict__.keys() == steps.keys()
+    assert emu.tick == 0 and steps == []  # answered from the cache, not stepped again
     (fb1,) = c.take(emu.on_datagram(c.command(1, z=0.01), PEER, 3 * MS))
-    assert fb1.tick == 1
+    assert fb1.tick == 1 and steps == [1]
 
 
 def test_a_second_client_is_refused_while_a_session_is_live() -> None:

@@ -18,39 +18,13 @@ from graphutil import children, run_in_thread, wait_progress
 
 from hil_tools.analysis import load_run, metrics
 from hil_tools.bagio import read_topics
+from hil_tools.fault_campaign import INTRUDER, INTRUDER_TICK0
 from hil_tools.orchestrator import Run, ros_env
 from hil_tools.scenario import apply_overrides, named
 from quarter_car_sim import wiring
 
 pytestmark = pytest.mark.graph
 ROOT = Path(__file__).resolve().parents[1]
-
-#: A process that joins the run's domain and publishes on a loop topic, as a stranger would:
-#: the loop's own QoS, samples a few ticks ahead, 20 mm of set-point where there is one.
-INTRUDER = """
-import sys, time, rclpy
-from rclpy.qos import QoSProfile, HistoryPolicy, ReliabilityPolicy, DurabilityPolicy
-from quarter_car_sim.cdr import message_class
-topic, msgtype = sys.argv[1], sys.argv[2]
-rclpy.init()
-node = rclpy.create_node("intruder")
-qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                 reliability=ReliabilityPolicy.RELIABLE,
-                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
-cls = message_class(msgtype)
-pub = node.create_publisher(cls, topic, qos)
-print("publishing", flush=True)
-k = 0
-t_end = time.monotonic() + 60
-while time.monotonic() < t_end:
-    m = cls()
-    m.tick = 10_000_000 + k
-    if hasattr(m, "z_set"):
-        m.z_set = 0.02
-    pub.publish(m)
-    k += 1
-    time.sleep(0.002)
-"""
 
 
 def _run(tmp_path: Path, scenario: str, *over: str) -> tuple[Run, object, dict[str, object]]:
@@ -88,18 +62,22 @@ def test_a_foreign_publisher_on_any_loop_topic_fails_the_run_and_stops_the_rig(
         intruder.wait(timeout=10)
     res = box["result"]
     assert res.status == "failed", res.reason  # type: ignore[attr-defined]
-    assert f"foreign writer on {topic}" in res.reason  # type: ignore[attr-defined]
+    reason = res.reason  # type: ignore[attr-defined]
+    # the recorder names the topic; where the bridge saw the writer first and the recorder did
+    # not see it before the rig stopped, the bridge's inputs are named
+    bridge_first = "foreign writer on an input of the bridge (" in reason
+    assert f"foreign writer on {topic}" in reason or (bridge_first and topic in reason), reason
     timing = json.loads((run.out / "timing.json").read_text())
-    assert topic in timing["foreign_writers"]
+    assert bridge_first or topic in timing["foreign_writers"]
     # the rig went to its safe state, and the record shows it
     status = _feedback_status(run.out)
     assert status[0] == 0 and status[-1] != 0
-    assert timing["safe_stop"]["cause"].startswith(f"foreign writer on {topic}")
+    assert timing["safe_stop"]["cause"] in reason
     m = metrics(load_run(run.out))
     assert m["complete"] is False and m["foreign_writers"] >= 1
     # nothing the intruder sent is in the bag: every recorded tick is one of the run's
     ticks = read_topics(run.out).topics[topic]["tick"]
-    assert ticks.max() < 10_000_000
+    assert ticks.max() < INTRUDER_TICK0
 
 
 def test_a_killed_controller_is_recorded_up_to_the_rigs_safe_state(tmp_path: Path) -> None:

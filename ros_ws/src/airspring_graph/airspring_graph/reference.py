@@ -31,7 +31,13 @@ from quarter_car_sim.models.actuator import AirSpringGeometry
 from quarter_car_sim.models.air_spring import ThermoParams
 from quarter_car_sim.models.quarter_car import QuarterCarParams
 from quarter_car_sim.models.road import BumpSpec, SweepSpec
-from quarter_car_sim.params import Value, actuator_config, plant_config
+from quarter_car_sim.params import (
+    Value,
+    actuator_config,
+    bump_config,
+    plant_config,
+    sweep_config,
+)
 from quarter_car_sim.ticks import Selected
 from suspension_controller.control import ControllerLoop, ControllerParams
 from suspension_controller.params import controller_config
@@ -112,23 +118,11 @@ class GraphConfig:
 
     @property
     def bump(self) -> BumpSpec:
-        v = self.params["road_preview"]
-        return BumpSpec(
-            float(v["bump_length_m"]),
-            float(v["bump_height_m"]),
-            float(v["bump_speed_mps"]),
-            float(v["bump_start_s"]),
-        )
+        return bump_config(self.params["road_preview"])
 
     @property
     def sweep(self) -> SweepSpec:
-        v = self.params["road_preview"]
-        return SweepSpec(
-            float(v["sweep_amplitude_m"]),
-            float(v["sweep_f_start_hz"]),
-            float(v["sweep_f_end_hz"]),
-            float(v["sweep_duration_s"]),
-        )
+        return sweep_config(self.params["road_preview"])
 
     @property
     def quarter_car(self) -> QuarterCarParams:

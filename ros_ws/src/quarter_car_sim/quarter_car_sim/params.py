@@ -359,20 +359,29 @@ ROAD = ParamTable(
 )
 
 
-def road_config(v: Mapping[str, Value]) -> Road:
-    """The road that road_preview generates from its parameters ``v``."""
-    bump = BumpSpec(
+def bump_config(v: Mapping[str, Value]) -> BumpSpec:
+    """The bump of road_preview's parameters ``v``."""
+    return BumpSpec(
         length_m=float(v["bump_length_m"]),
         height_m=float(v["bump_height_m"]),
         speed_mps=float(v["bump_speed_mps"]),
         start_s=float(v["bump_start_s"]),
     )
-    sweep = SweepSpec(
+
+
+def sweep_config(v: Mapping[str, Value]) -> SweepSpec:
+    """The sine sweep of road_preview's parameters ``v``."""
+    return SweepSpec(
         amplitude_m=float(v["sweep_amplitude_m"]),
         f_start_hz=float(v["sweep_f_start_hz"]),
         f_end_hz=float(v["sweep_f_end_hz"]),
         duration_s=float(v["sweep_duration_s"]),
     )
+
+
+def road_config(v: Mapping[str, Value]) -> Road:
+    """The road that road_preview generates from its parameters ``v``."""
+    bump, sweep = bump_config(v), sweep_config(v)
     return make_road(
         str(v["road"]),
         seed=int(v["seed"]),

@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import selectors
 import signal
@@ -193,7 +194,7 @@ class RigEmulator:
             echo_seq=self.newest_seq,
             echo_t_send_ns=self.newest_t_send,
             z_meas_m=out.z_meas,
-            f_meas_n=out.f_meas if out.f_meas == out.f_meas else 0.0,
+            f_meas_n=out.f_meas if math.isfinite(out.f_meas) else 0.0,
             f_static_n=out.f_static,
             status=out.status,
             fault=out.fault,

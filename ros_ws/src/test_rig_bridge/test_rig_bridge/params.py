@@ -131,12 +131,6 @@ BRIDGE = ParamTable(
             0,
             1000,
         ),
-    ),
-)
-
-BRIDGE = BRIDGE + ParamTable(
-    "bridge",
-    (
         Param(
             "rig_link_timeout_ms",
             float,

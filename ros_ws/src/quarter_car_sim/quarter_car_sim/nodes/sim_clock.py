@@ -69,6 +69,10 @@ FAILING_FAULTS = {
     7: "rig link lost (the rig controller stopped answering)",
     8: "foreign writer on an input of the bridge",
 }
+#: The cause of fault 8 until the recorder has seen the writer itself and can name the topic.
+BRIDGE_SAW_FOREIGN = FAILING_FAULTS[8]
+#: Key of ``foreign_writers`` (timing.json) for such a writer until the topic is known.
+BRIDGE_INPUT = "an input of the bridge"
 #: Lockstep start-up grace: the first samples may take a while (imports, first matches).
 STARTUP_GRACE_S = 10.0
 
@@ -169,7 +173,14 @@ class SimClockNode(Node):
         foreign writer seen by the bridge) starts the safe stop."""
         fb = self._rig_codec.decode(data)
         if fb.fault_code in FAILING_FAULTS and not self.safe.cause:
-            self.safe.request(FAILING_FAULTS[fb.fault_code], tick)
+            cause = FAILING_FAULTS[fb.fault_code]
+            if fb.fault_code == 8:
+                inputs = " or ".join(lk.topic for lk in wiring.inputs_of("bridge", self.mode))
+                cause = f"{cause} ({inputs})"
+                self.foreign[BRIDGE_INPUT] = f"seen by the bridge on {inputs}"
+            self.safe.request(cause, tick)
+            if fb.fault_code == 8:
+                self._check_writers()  # names the topic if this participant sees the writer too
         if self.safe.cause:
             self.safe.on_feedback(fb.status, tick)
 
@@ -182,7 +193,17 @@ class SimClockNode(Node):
                 f"a sample with publication sequence number {seq} after "
                 f"{self.last_seq[topic]}: a second writer"
             )
-            self.safe.request(f"foreign writer on {topic}: {self.foreign[topic]}", self.clock)
+            self._foreign_cause(topic)
+
+    def _foreign_cause(self, topic: str) -> None:
+        """Start the safe stop for a foreign writer on ``topic``; if the bridge saw a foreign
+        writer first (fault 8, the topic unknown), the cause is made precise: same stop."""
+        cause = f"foreign writer on {topic}: {self.foreign[topic]}"
+        if self.safe.cause.startswith(BRIDGE_SAW_FOREIGN):
+            self.safe.cause = f"{cause} (the bridge saw it first)"
+            self.foreign.pop(BRIDGE_INPUT, None)
+        else:
+            self.safe.request(cause, self.clock)
 
     def _check_writers(self) -> None:
         """A loop topic with a second writer: refused, the run fails, the rig is stopped."""
@@ -191,7 +212,7 @@ class SimClockNode(Node):
             if n > 1 and topic not in self.foreign:
                 self.foreign[topic] = f"{n} publishers ({writer_names(self, topic)})"
                 self.get_logger().error(f"foreign writer on {topic}: {self.foreign[topic]}")
-                self.safe.request(f"foreign writer on {topic}: {self.foreign[topic]}", self.clock)
+                self._foreign_cause(topic)
 
     def _watch(self, topic: str, msg_type: str, qos: Any, handler: Any) -> Watched:
         sub = self.create_subscription(
@@ -205,7 +226,10 @@ class SimClockNode(Node):
 
         def record(data: bytes, info: dict[str, Any]) -> None:
             seq = info.get("publication_sequence_number") or 0
-            if seq and seq <= self.last_seq[topic]:
+            last_seq = self.last_seq[topic]
+            # a second writer's numbers may overtake the genuine one's; once one is known,
+            # only the genuine writer's next number is recorded
+            if seq and (seq <= last_seq or (topic in self.foreign and seq != last_seq + 1)):
                 self._foreign_sample(topic, seq)
                 return
             self.last_seq[topic] = seq
