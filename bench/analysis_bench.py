@@ -20,7 +20,7 @@ import yaml
 
 HERE = Path(__file__).resolve().parent
 TYPES = {
-    "road/preview": ("RoadPreview", 3),
+    "road/preview": ("RoadPreview", 5),
     "quarter_car/state": ("QuarterCarState", 9),
     "actuator/command": ("ActuatorCommand", 2),
     "actuator/state": ("ActuatorState", 5),

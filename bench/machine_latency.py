@@ -48,12 +48,12 @@ def speed_index(steps: int = 20_000) -> float:
 
     core = PlantCore(QuarterCarParams(), StrutMode("hil"))
     for k in range(2000):  # warm-up
-        core.step(1e-3 * (k % 7), 0.0, 0.0)
+        core.step((1e-3 * (k % 7), 0.0), (1e-3 * (k % 5), 0.0), 0.0)
     times = []
     for _ in range(5):
         t0 = time.perf_counter()
         for k in range(steps // 5):
-            core.step(1e-3 * (k % 7), 0.0, 0.0)
+            core.step((1e-3 * (k % 7), 0.0), (1e-3 * (k % 5), 0.0), 0.0)
         times.append((time.perf_counter() - t0) / (steps // 5) * 1e6)
     return sorted(times)[2]
 

@@ -531,7 +531,7 @@ def _fig8_conflict(
     plt: Any, out_dir: Path, stoch: list[tuple[RunData, dict[str, Any], dict[str, Any]]]
 ) -> tuple[str, str]:
     """Fig. 8: runs and model in the conflict diagram, with the design model's Pareto lines."""
-    from suspension_controller.design import pareto, style_conflict_axes
+    from suspension_controller.pareto import pareto_lines, plot_conflict, style_conflict_axes
 
     acc_k, wl_k = schema.BODY_ACC_STD.name, schema.WHEEL_LOAD_STD_REL.name
     fig, ax = plt.subplots(figsize=(6, 5))
@@ -550,17 +550,10 @@ def _fig8_conflict(
         )
         if wl_k in mo:
             ax.plot(mo[wl_k], mo[acc_k], mk, ms=6, color="gray", label=f"{c} (model)")
-    # Pareto lines of the design model (paper section 4), identified actuator
-    alphas = np.logspace(-1, 2.3, 6)
-    for kind, style in (("free", "k-"), ("state", "k-."), ("skyhook", "kx:")):
-        pts = pareto(kind, alphas)
-        ax.plot(
-            [p.wheel_load_std_rel for p in pts],
-            [p.body_acc_std_mps2 for p in pts],
-            style,
-            lw=1,
-            label=f"Pareto: {kind} (design model)",
-        )
+    # every Pareto line of the paper's Fig. 8 on the design model, saved beside the report
+    data = pareto_lines()
+    (out_dir / "pareto.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
+    plot_conflict(ax, data, lw=1.0)
     style_conflict_axes(ax, "Conflict diagram (cf. paper Fig. 8)")
     return _save(plt, fig, out_dir, "Conflict diagram (Fig. 8)", "fig8_conflict.png")
 

@@ -15,26 +15,28 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from collections.abc import Callable
-
-import numpy as np
+from pathlib import Path
 
 from airspring_graph import metrics
 from quarter_car_sim.models import ParameterError
 from suspension_controller import design
-from suspension_controller.control import PAPER_SKYHOOK_GAIN_NS_PER_M, ControllerParams
+from suspension_controller.control import (
+    PAPER_PREVIEW_GAINS,
+    PAPER_SKYHOOK_GAIN_NS_PER_M,
+    ControllerParams,
+)
 from suspension_controller.design import (
     DESIGN_MEAS,
     SCALE,
     STRUCTURES,
+    cost,
     design_model,
     evaluate,
     export_state_space,
     export_static,
     free_h2,
     optimize_static,
-    plot_pareto,
 )
 
 #: the controller configurations ``evaluate`` takes
@@ -100,40 +102,86 @@ def cmd_evaluate(args: argparse.Namespace) -> Output:
 
 def cmd_optimize(args: argparse.Namespace) -> Output:
     """``optimize``: eq. (10) over a static structure; ``--export`` writes a params file."""
-    gains, s = optimize_static(args.structure, args.alpha_f, design_model(args.ideal_actuator))
+    d = optimize_static(args.structure, args.alpha_f, design_model(args.ideal_actuator))
     out: Output = {
         "structure": args.structure,
         "alpha_f": args.alpha_f,
-        "gains": gains,
-        **s.as_dict(),
+        "gains": d.gains,
+        **d.sigmas.as_dict(),
+        "cost": d.cost,
+        "binding": list(d.binding),
+        "best_start_cost": d.certificate,
+        "paper_hil_cost": cost(evaluate(PAPER_PREVIEW_GAINS), args.alpha_f),
+        "starts": d.starts,
     }
     if args.structure == "skyhook":
         out["paper_k_dz_b"] = PAPER_SKYHOOK_GAIN_NS_PER_M
     if args.export:
-        export_static(gains, args.export)
+        export_static(d.gains, args.export)
     return out
 
 
 def cmd_free(args: argparse.Namespace) -> Output:
     """``free``: H2 synthesis of eq. (11); ``--export`` writes the discretized controller."""
-    k, s = free_h2(args.alpha_f, design_model(args.ideal_actuator), args.preview)
+    d = free_h2(args.alpha_f, design_model(args.ideal_actuator), args.preview)
     out: Output = {
         "alpha_f": args.alpha_f,
         "preview": args.preview,
-        "controller_order": int(np.asarray(k.A).shape[0]),
-        **s.as_dict(),
+        "controller_order": d.order,
+        **d.sigmas.as_dict(),
+        "cost": d.cost,
+        "binding": list(d.binding),
+        "alpha_z": d.alpha_z,
+        "alpha_u": d.alpha_u,
+        "syntheses": d.syntheses,
     }
     if args.export:
         inputs = list(DESIGN_MEAS if args.preview else DESIGN_MEAS[:4])
-        export_state_space(k, inputs, args.export)
+        export_state_space(d.controller, inputs, args.export)
     return out
 
 
 def cmd_pareto(args: argparse.Namespace) -> Output:
-    """``pareto``: the lines of Fig. 8, plotted to ``--out``."""
-    t0 = time.monotonic()
-    plot_pareto(args.out, args.points)
-    return {"plot": args.out, "seconds": round(time.monotonic() - t0, 1)}
+    """``pareto``: the lines of Fig. 8 (``--json FILE``: every point), plotted to ``--out``."""
+    from suspension_controller import pareto
+
+    names = tuple(args.line) if args.line else None
+    data = pareto.pareto_lines(names, initial_points=args.points, max_points=args.max_points)
+    if args.json_file:
+        Path(args.json_file).write_text(json.dumps(data, indent=1), encoding="utf-8")
+    if args.out:
+        plot_pareto_file(data, args.out)
+    return {
+        "lines": {
+            name: {
+                "points": len(line["points"]),
+                "ok": line["check"]["ok"],
+                "below_free_line": line.get("below_free_line", []),
+                "seconds": line["seconds"],
+            }
+            for name, line in data["lines"].items()
+        },
+        "json": args.json_file,
+        "plot": args.out,
+        "seconds": data["seconds"],
+    }
+
+
+def plot_pareto_file(data: dict[str, object], path: str) -> None:
+    """The conflict diagram of ``pareto_lines`` data as a PNG (paper Fig. 8)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from suspension_controller.pareto import plot_conflict, style_conflict_axes
+
+    fig, ax = plt.subplots(figsize=(7, 5.5))
+    plot_conflict(ax, data)
+    style_conflict_axes(ax, "Pareto lines (cf. paper Fig. 8), road eq. (9) at 100 km/h")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _add_evaluate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -177,10 +225,17 @@ def _add_free(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _add_pareto(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    from suspension_controller.pareto import INITIAL_POINTS, LINES, MAX_POINTS
+
     pa = sub.add_parser("pareto", help="the lines of Fig. 8 and its plot")
     pa.set_defaults(run=cmd_pareto)
-    pa.add_argument("--out", default="pareto.png")
-    pa.add_argument("--points", type=int, default=8)
+    pa.add_argument("--out", default="pareto.png", help="the plot (PNG); '' for none")
+    pa.add_argument("--json", dest="json_file", metavar="FILE", help="every line's points")
+    pa.add_argument("--line", action="append", choices=sorted(LINES), help="only these lines")
+    pa.add_argument("--points", type=int, default=INITIAL_POINTS, help="first alpha_F grid")
+    pa.add_argument(
+        "--max-points", type=int, default=MAX_POINTS, help="points per line after refinement"
+    )
 
 
 def parser() -> argparse.ArgumentParser:

@@ -18,6 +18,56 @@ def band_std(x: np.ndarray, dt: float, f_lo: float, f_hi: float) -> float:
     return float(np.std(np.fft.irfft(spec, n=x.size)))
 
 
+#: half-width of the periodogram smoothing behind :func:`std_ci`'s degrees of freedom [bins]
+SMOOTH_BINS = 5
+
+
+def std_ci(
+    x: np.ndarray,
+    dt: float,
+    f_lo: float | None = None,
+    f_hi: float | None = None,
+    level: float = 0.95,
+) -> tuple[float, float, float]:
+    """Confidence interval of the standard deviation of ``x`` (within ``[f_lo, f_hi]`` Hz when
+    given, as :func:`band_std`) for a stationary Gaussian signal.
+
+    The variance is a sum of periodogram ordinates, each ``S_k chi^2_2 / 2`` and independent;
+    the sum is taken as ``chi^2_nu`` scaled, with Satterthwaite's degrees of freedom
+    ``nu = 2 (sum S_k)^2 / sum S_k^2``, ``S_k`` the periodogram smoothed over
+    ``2 SMOOTH_BINS + 1`` bins. Checked by simulation (tests/test_signals.py): 95 % intervals
+    of band-pass noise hold the true sigma in 94-95 % of 20 s records.
+    A correlated signal has few degrees of freedom: a 20 s window has about 19 bins in
+    0.1-1 Hz, ``nu`` at most 38, and the 95 % interval of its sigma is then -18 % ... +29 %.
+
+    Returns ``(low, high, nu)``.
+    """
+    from scipy import stats
+
+    x = np.asarray(x, dtype=float) - np.mean(x)
+    p = np.abs(np.fft.rfft(x)) ** 2
+    # S_k: the periodogram smoothed over 2 SMOOTH_BINS + 1 bins (a raw P_k^2 makes nu noisy)
+    w = 2 * SMOOTH_BINS + 1
+    spec = np.convolve(p, np.ones(w) / w, mode="same")
+    f = np.fft.rfftfreq(x.size, dt)
+    sel = f > 0
+    if f_lo is not None:
+        sel &= f >= f_lo
+    if f_hi is not None:
+        sel &= f <= f_hi
+    spec = spec[sel]
+    if spec.size == 0 or not np.any(spec > 0):
+        return math.nan, math.nan, 0.0
+    nu = float(2 * spec.sum() ** 2 / np.sum(spec**2))
+    banded = f_lo is not None or f_hi is not None
+    s = band_std(x, dt, f_lo or 0.0, math.inf if f_hi is None else f_hi) if banded else np.std(x)
+    a = (1 - level) / 2
+    s = float(s)
+    lo = s * math.sqrt(nu / stats.chi2.ppf(1 - a, nu))
+    hi = s * math.sqrt(nu / stats.chi2.ppf(a, nu))
+    return lo, hi, nu
+
+
 def wk_response(f_hz: np.ndarray) -> np.ndarray:
     """ISO 2631-1:1997 frequency weighting W_k (vertical, seated), complex, at ``f_hz``.
 

@@ -14,8 +14,16 @@ from airspring_graph import metrics
 from quarter_car_sim.models import SAMPLE_TIME_S
 from suspension_controller.control import PAPER_PREVIEW_GAINS, PAPER_SKYHOOK_GAIN_NS_PER_M
 from suspension_controller.design import (
+    ALPHA_U_FLOOR,
+    LIMIT_RTOL,
+    SCALE,
     SIGMA_U_MAX,
     SIGMA_Z_MAX,
+    STRUCTURES,
+    DesignError,
+    Limits,
+    UnstableError,
+    _FreeProblem,
     cost,
     design_model,
     evaluate,
@@ -49,33 +57,112 @@ def test_design_model_passive_matches_the_graph_model() -> None:
     assert s.compression_std_m == pytest.approx(g["z"], rel=0.01)
 
 
-@pytest.mark.parametrize("alpha_f", [0.5, 5.0])
+@pytest.mark.parametrize("controller", ["passive", "skyhook"])
+def test_graph_wheel_load_is_the_continuous_models_to_half_a_percent(controller: str) -> None:
+    """F_W of one instant (state and road of t_k) and the road held at the mean of each step:
+    the 1 ms graph's sigma_FW is the continuous model's within 0.5 % (with the road of t_{k-1}
+    against the state of t_k it was 2.3 % low)."""
+    from airspring_graph.analysis import graph_matrices, stationary_std
+    from airspring_graph.reference import GraphConfig
+    from suspension_controller.control import ControllerParams
+
+    gains = {} if controller == "passive" else {"dz_b": PAPER_SKYHOOK_GAIN_NS_PER_M}
+    cfg = GraphConfig(
+        road="stochastic", controller="static", controller_params=ControllerParams(gains=gains)
+    )
+    g = stationary_std(graph_matrices(cfg))
+    s = evaluate(gains)
+    f_w0 = cfg.quarter_car.static_wheel_load_n
+    assert g["f_w"] / f_w0 == pytest.approx(s.wheel_load_std_rel, rel=0.005)
+
+
+@pytest.mark.parametrize("alpha_f", [0.5, 5.0, 43.65])
 def test_no_structured_design_beats_the_free_one(alpha_f: float) -> None:
     m = design_model()
-    _, free = free_h2(alpha_f, m)
-    assert free.compression_std_m <= SIGMA_Z_MAX * 1.001
-    assert free.actuator_command_std_n <= SIGMA_U_MAX * 1.001
+    free = free_h2(alpha_f, m)
+    assert free.sigmas.compression_std_m <= SIGMA_Z_MAX * (1 + 1e-6)
+    assert free.sigmas.actuator_command_std_n <= SIGMA_U_MAX * (1 + 1e-6)
     for structure in ("state", "skyhook"):
-        _, s = optimize_static(structure, alpha_f, m)
-        assert cost(free, alpha_f) <= cost(s, alpha_f) * 1.001, structure
-    _, state = optimize_static("state", alpha_f, m)
-    _, sky = optimize_static("skyhook", alpha_f, m)
-    assert cost(state, alpha_f) <= cost(sky, alpha_f) * 1.001  # more freedom, not worse
+        s = optimize_static(structure, alpha_f, m)
+        assert free.cost <= s.cost * 1.001, structure
+    state = optimize_static("state", alpha_f, m)
+    sky = optimize_static("skyhook", alpha_f, m)
+    assert state.cost <= sky.cost * 1.001  # more freedom, not worse
 
 
 def test_ideal_actuator_line_is_not_worse() -> None:
     for alpha_f in (0.5, 5.0):
-        _, ideal = free_h2(alpha_f, design_model(ideal_actuator=True))
-        _, real = free_h2(alpha_f, design_model())
-        assert cost(ideal, alpha_f) <= cost(real, alpha_f) * 1.001
+        ideal = free_h2(alpha_f, design_model(ideal_actuator=True))
+        real = free_h2(alpha_f, design_model())
+        assert ideal.cost <= real.cost * 1.001
 
 
-def test_optimized_skyhook_gain_is_near_the_papers() -> None:
-    gains, s = optimize_static("skyhook", 0.0)
-    k = gains["dz_b"]
-    print(f"optimized skyhook gain {k:.0f} Ns/m (paper: {PAPER_SKYHOOK_GAIN_NS_PER_M:.0f} Ns/m)")
-    assert -2500.0 < k < -1000.0
-    assert s.body_acc_std_mps2 < evaluate({}).body_acc_std_mps2
+@pytest.mark.parametrize("preview", [False, True])
+@pytest.mark.parametrize("alpha_f", [0.3, 3.0, 22.76, 43.65, 150.0])
+def test_free_design_meets_the_kkt_conditions(alpha_f: float, preview: bool) -> None:
+    """Each weight of eq. (11) is a multiplier of eq. (10): a limit that binds is met to the
+    stated tolerance, a weight whose limit does not bind is at its floor; no point lies far
+    inside both limits while a weight shapes it (today's code: alpha_F 43.65 gave sigma_z
+    5 mm and sigma_u 75 N; 22.76 with preview broke the z limit)."""
+    d = free_h2(alpha_f, design_model(), preview)
+    s = d.sigmas
+    assert s.compression_std_m <= SIGMA_Z_MAX * (1 + 1e-9)
+    assert s.actuator_command_std_n <= SIGMA_U_MAX * (1 + 1e-9)
+    if d.alpha_z > 0:
+        assert s.compression_std_m >= SIGMA_Z_MAX * (1 - LIMIT_RTOL)
+    if d.alpha_u > ALPHA_U_FLOOR * 1.0001:
+        assert s.actuator_command_std_n >= SIGMA_U_MAX * (1 - LIMIT_RTOL)
+    # the weights are the smallest that meet the limits: 10 % less on a binding limit's
+    # weight breaks that limit
+    prob = _FreeProblem(design_model(), alpha_f, preview, 1e-4, Limits())
+    if d.alpha_u > ALPHA_U_FLOOR * 1.0001:
+        _, s_lower = prob.synthesize(d.alpha_z, d.alpha_u * 0.9)
+        assert s_lower.actuator_command_std_n > SIGMA_U_MAX or (
+            s_lower.compression_std_m > SIGMA_Z_MAX
+        )
+    if d.alpha_z > 0:
+        _, s_lower = prob.synthesize(d.alpha_z * 0.9, d.alpha_u)
+        assert s_lower.compression_std_m > SIGMA_Z_MAX
+
+
+def test_free_line_dominates_the_state_line_at_five_alphas() -> None:
+    """Static feedback of the states is a special case of the free controller on the same
+    measurements: at every alpha_F the free design's eq. (10) cost is not higher (today's
+    code: 8.94 against 8.64 at alpha_F 43.65)."""
+    m = design_model()
+    for alpha_f in (0.3, 2.0, 10.0, 43.65, 150.0):
+        free = free_h2(alpha_f, m)
+        state = optimize_static("state", alpha_f, m)
+        assert free.cost <= state.cost * (1 + 1e-3), alpha_f
+
+
+@pytest.mark.parametrize("alpha_f", [0.1, 1.0, 5.0, 22.76, 43.65, 150.0])
+def test_preview_structure_beats_the_papers_gains(alpha_f: float) -> None:
+    """Eq. (12) optimized is never worse than the paper's own HiL gains (which are a point of
+    that structure within the limits); today's code returned all-zero gains."""
+    d = optimize_static("preview", alpha_f)
+    paper = cost(evaluate(PAPER_PREVIEW_GAINS), alpha_f)
+    assert d.cost <= paper * (1 + 1e-9)
+    assert d.cost <= d.certificate * (1 + 1e-9)
+    assert any(abs(v) > 1.0 for v in d.gains.values())
+    assert d.sigmas.compression_std_m <= SIGMA_Z_MAX * (1 + 1e-3)
+    assert d.sigmas.actuator_command_std_n <= SIGMA_U_MAX * (1 + 1e-3)
+
+
+def test_an_unstable_start_is_left_and_a_limit_met() -> None:
+    """The optimizer starts from gains that destabilize the loop and still ends stable, within
+    the limits, no worse than the best feasible start."""
+    unstable = np.array([1.0, -1.0, 1.0, -1.0])
+    with pytest.raises(UnstableError):
+        evaluate({"z_b": 1e5, "dz_b": -1e4, "z_w": 1e5, "dz_w": -1e4})
+    d = optimize_static("state", 10.0, starts=[unstable])
+    assert d.cost <= d.certificate * (1 + 1e-9)
+    assert Limits().violation(d.sigmas) <= 1e-3
+
+
+def test_limits_that_cannot_be_met_are_a_clear_error() -> None:
+    with pytest.raises(DesignError, match="limits"):
+        optimize_static("skyhook", 1.0, limits=Limits(sigma_z_m=1e-4, sigma_u_n=1e-3))
 
 
 @pytest.mark.graph
@@ -90,7 +177,7 @@ def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
     from hil_tools.scenario import apply_overrides, named
     from suspension_controller.control import ControllerParams
 
-    gains, _ = optimize_static("skyhook", 2.0)
+    gains = optimize_static("skyhook", 2.0).gains
     f = tmp_path / "skyhook.yaml"
     export_static(gains, str(f))
     params = yaml.safe_load(f.read_text())["/**"]["ros__parameters"]
@@ -132,7 +219,7 @@ def test_exported_h2_controller_runs_in_the_node_as_in_the_reference(tmp_path: P
     from suspension_controller.design import DESIGN_MEAS, export_state_space
     from suspension_controller.node import load_state_space
 
-    k, _ = free_h2(1.0)
+    k = free_h2(1.0).controller
     f = tmp_path / "h2.yaml"
     export_state_space(k, list(DESIGN_MEAS[:4]), str(f))
     sc = apply_overrides(
@@ -170,10 +257,12 @@ def test_weak_integral_action_in_the_design_model() -> None:
     assert s1.body_acc_std_mps2 == pytest.approx(s0.body_acc_std_mps2, rel=0.05)
     with pytest.raises(Exception, match="unstable"):
         evaluate({**base, "int_z": -5e4})  # the wrong sign destabilizes
-    gains, s = optimize_static("preview_integral", 1.0)
-    _, s_prev = optimize_static("preview", 1.0)
-    assert "int_z" in gains
-    assert cost(s, 1.0) <= cost(s_prev, 1.0) * 1.001  # one more freedom, not worse
+    prev = optimize_static("preview", 1.0)
+    # the preview optimum with k_I = 0 is a start: never worse than a start it was given
+    embedded = np.array([prev.gains[n] / SCALE[n] for n in STRUCTURES["preview"]] + [0.0])
+    d = optimize_static("preview_integral", 1.0, starts=[embedded])
+    assert "int_z" in d.gains
+    assert d.cost <= prev.cost * 1.001  # one more freedom, not worse
 
 
 def test_design_sigmas_carry_the_metric_names() -> None:

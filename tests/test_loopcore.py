@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 import pytest
 
 from airspring_graph import spec
@@ -83,9 +84,32 @@ def test_actuator_valve_closes_on_a_stale_invalid_or_faulted_command(
 
 def test_plant_replaces_a_non_finite_input_by_zero_and_reports_it() -> None:
     core = PlantLoop(QuarterCarParams(), StrutMode.INTERNAL)
-    out = core.compute(0, {"road/preview": sel((math.nan, 0.0)), "actuator/state": sel(0.0)})
+    out = core.compute(
+        0, {"road/preview": sel((math.nan, 0.0, 0.0, math.inf)), "actuator/state": sel(0.0)}
+    )
     assert all(math.isfinite(v) for v in out["quarter_car/state"].values())
     assert [e.key for e in core.take_events()] == ["invalid_input"]
+
+
+def test_plant_holds_the_mean_road_and_gives_f_w_of_one_instant() -> None:
+    """F_W at t_k combines the wheel state and the road of t_k (sent ahead as *_next); over
+    the step the road is held at the mean of its two ends."""
+    from quarter_car_sim.models.quarter_car import OUTPUT_NAMES, QuarterCar
+
+    p = QuarterCarParams()
+    core = PlantLoop(p, StrutMode.INTERNAL)
+    road = (0.01, 0.2, 0.02, 0.3)  # z_R, dz_R at t_{k-1}; at t_k
+    st = core.compute(0, {"road/preview": sel(road), "actuator/state": sel(0.0)})[
+        "quarter_car/state"
+    ]
+    qc = QuarterCar(p, StrutMode.INTERNAL)
+    x = qc.step(np.zeros(4), np.array([0.015, 0.25, 0.0]))
+    assert st["z_w"] == pytest.approx(x[2], abs=1e-15)
+    f_w = p.c_t * (0.02 - x[2]) + p.d_t * (0.3 - x[3])
+    assert st["f_w"] == pytest.approx(f_w, rel=1e-12)
+    assert qc.output(x, np.array([0.02, 0.3, 0.0]))[OUTPUT_NAMES.index("f_w")] == pytest.approx(
+        f_w, rel=1e-12
+    )
 
 
 def _bridge(watchdog: int = 20) -> BridgeLoop:

@@ -40,10 +40,13 @@ ANALYSIS_OUTPUTS = ("ddz_b", "f_w", "z", "u_act", "z_b", "delta_f_act", "f_meas_
 
 @dataclass
 class GraphLTI:
-    """``S_k = A S_{k-1} + E r_{k-1}``; ``y_k = Cy S_k`` for :data:`ANALYSIS_OUTPUTS`."""
+    """``S_k = A S_{k-1} + E r_{k-1} + E_next r_k``; ``y_k = Cy S_k`` for
+    :data:`ANALYSIS_OUTPUTS` (the road node sends each sample with the next one, for the plant).
+    """
 
     a: np.ndarray
     e: np.ndarray
+    e_next: np.ndarray
     cy: np.ndarray
     names: tuple[str, ...]
     dt: float
@@ -61,7 +64,7 @@ class GraphLTI:
         out = np.empty((n, self.cy.shape[0]))
         r_prev = np.zeros(3)
         for k in range(n):
-            s = self.a @ s + self.e @ r_prev
+            s = self.a @ s + self.e @ r_prev + self.e_next @ road[k]
             out[k] = self.cy @ s
             r_prev = road[k]
         return out
@@ -75,8 +78,8 @@ class GraphLTI:
         eye = np.eye(self.a.shape[0])
         h = np.empty((z.size, self.cy.shape[0], 3), dtype=complex)
         for i, zi in enumerate(z):
-            # S = A S z^-1 + E r z^-1  ->  S = (z I - A)^-1 E r
-            h[i] = self.cy @ np.linalg.solve(zi * eye - self.a, self.e)
+            # S = A S z^-1 + E r z^-1 + E_next r  ->  S = (z I - A)^-1 (E + z E_next) r
+            h[i] = self.cy @ np.linalg.solve(zi * eye - self.a, self.e + zi * self.e_next)
         return h
 
 
@@ -86,20 +89,21 @@ ROAD_VECTOR = ("z_r", "dz_r", "ddz_r")
 
 @dataclass
 class _TickMap:
-    """The tick map ``S_k = A S_{k-1} + E r_{k-1}`` under assembly.
+    """The tick map ``S_k = A S_{k-1} + E r_{k-1} + E_next r_k`` under assembly.
 
     Attributes
     ----------
     a : np.ndarray
         ``A``, shape (ns, ns).
-    e : np.ndarray
-        ``E``, shape (ns, 3); columns :data:`ROAD_VECTOR`.
+    e, e_next : np.ndarray
+        ``E``, ``E_next``, shape (ns, 3); columns :data:`ROAD_VECTOR`.
     blocks : dict[str, slice]
         Where every block of ``S`` sits, by name.
     """
 
     a: np.ndarray
     e: np.ndarray
+    e_next: np.ndarray
     blocks: dict[str, slice]
 
     @classmethod
@@ -110,7 +114,8 @@ class _TickMap:
         for name, n in sizes:
             blocks[name] = slice(pos, pos + n)
             pos += n
-        return cls(np.zeros((pos, pos)), np.zeros((pos, len(ROAD_VECTOR))), blocks)
+        nr = len(ROAD_VECTOR)
+        return cls(np.zeros((pos, pos)), np.zeros((pos, nr)), np.zeros((pos, nr)), blocks)
 
     @property
     def ns(self) -> int:
@@ -130,17 +135,21 @@ class _TickMap:
 def _add_plant(tm: _TickMap, qc: QuarterCar, f_src: str) -> None:
     """Plant x (4) and its outputs y (9, :data:`OUTPUT_NAMES`).
 
-    ``x_k = Ad x_{k-1} + Bd [z_R, dz_R, F]_{k-1}``, ``y_k = C x_k + D [z_R, dz_R, F]_{k-1}``,
-    with ``F`` the block ``f_src`` of ``S``: the actuator force "f" (internal strut) or the
-    rig's filtered force deviation "g" (HiL).
+    As :class:`quarter_car_sim.cores.PlantCore`: ``x_k = Ad x_{k-1} + Bd [(r_{k-1} + r_k) / 2,
+    F_{k-1}]``, ``y_k = C x_k + D [r_k, F_{k-1}]`` (r = z_R, dz_R), with ``F`` the block
+    ``f_src`` of ``S``: the actuator force "f" (internal strut) or the rig's filtered force
+    deviation "g" (HiL).
     """
     x, y, f = tm.blocks["x"], tm.blocks["y"], tm.col(f_src)
+    road_b = 0.5 * qc.bd[:, 0:2]
     tm.a[x, x] = qc.ad
-    tm.e[x, 0:2] = qc.bd[:, 0:2]
+    tm.e[x, 0:2] = road_b
+    tm.e_next[x, 0:2] = road_b
     tm.a[x, f] = qc.bd[:, 2]
-    # y_k = C (Ad x + Bd u) + D u
+    # y_k = C x_k + D [r_k, F_{k-1}]
     tm.a[y, x] = qc.c @ qc.ad
-    tm.e[y, 0:2] = (qc.c @ qc.bd + qc.d)[:, 0:2]
+    tm.e[y, 0:2] = qc.c @ road_b
+    tm.e_next[y, 0:2] = qc.c @ road_b + qc.d[:, 0:2]
     tm.a[y, f] = (qc.c @ qc.bd + qc.d)[:, 2]
 
 
@@ -301,7 +310,7 @@ def graph_matrices(cfg: GraphConfig) -> GraphLTI:
     if rho >= 1.0:
         msg = f"the closed loop is unstable (spectral radius {rho:.6f} >= 1)"
         raise ParameterError(msg)
-    return GraphLTI(tm.a, tm.e, _output_matrix(tm), ANALYSIS_OUTPUTS, dt)
+    return GraphLTI(tm.a, tm.e, tm.e_next, _output_matrix(tm), ANALYSIS_OUTPUTS, dt)
 
 
 def road_model_discrete(dt: float = SAMPLE_TIME_S) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -318,9 +327,11 @@ def stationary_std(lti: GraphLTI) -> dict[str, float]:
     ns, nr = lti.a.shape[0], ad_r.shape[0]
     big = np.zeros((ns + nr, ns + nr))
     big[:ns, :ns] = lti.a
-    big[:ns, ns:] = lti.e @ c_r
+    # r_k = C_r (Ad_r xr_{k-1} + L w_{k-1}): the next sample shares the road's noise
+    big[:ns, ns:] = lti.e @ c_r + lti.e_next @ c_r @ ad_r
     big[ns:, ns:] = ad_r
     bw = np.zeros((ns + nr, nr))
+    bw[:ns] = lti.e_next @ c_r @ l_r
     bw[ns:] = l_r
     p = linalg.solve_discrete_lyapunov(big, bw @ bw.T)
     cov = lti.cy @ p[:ns, :ns] @ lti.cy.T

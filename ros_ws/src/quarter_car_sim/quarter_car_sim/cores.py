@@ -61,9 +61,12 @@ class PlantOutput:
 class PlantCore:
     """The virtual quarter car of the graph.
 
-    ``x_k = Ad x_{k-1} + Bd u_{k-1}``, ``y_k = C x_k + D u_{k-1}`` with
-    ``u_{k-1} = [z_R, dz_R, f]`` of sample k-1: held over the interval that ends at t_k.
-    ``f`` is dF_Act of the actuator (mode ``sim``) or ``F_meas - F_0`` of the rig (``hil``).
+    ``x_k = Ad x_{k-1} + Bd [r_mid, f_{k-1}]``, ``y_k = C x_k + D [r_k, f_{k-1}]``: over the
+    interval that ends at t_k the road is held at the mean ``r_mid`` of its values at t_{k-1}
+    and t_k (a hold of z_R, dz_R at either end would shift the road by half a sample against
+    the wheel), and the outputs, F_W among them, combine the state and the road of the same
+    instant t_k. ``f`` is dF_Act of the actuator (mode ``sim``) or ``F_meas - F_0`` of the rig
+    (``hil``), held over the interval.
     """
 
     def __init__(
@@ -72,10 +75,13 @@ class PlantCore:
         self.model = QuarterCar(params, mode)
         self.x = np.zeros(4)
 
-    def step(self, z_r: float, dz_r: float, f: float) -> PlantOutput:
-        u = np.array([z_r, dz_r, f])
-        self.x = self.model.step(self.x, u)
-        y = self.model.output(self.x, u)
+    def step(
+        self, road_prev: tuple[float, float], road_now: tuple[float, float], f: float
+    ) -> PlantOutput:
+        """One sample: ``road_prev`` = (z_R, dz_R) at t_{k-1}, ``road_now`` at t_k."""
+        (z0, dz0), (z1, dz1) = road_prev, road_now
+        self.x = self.model.step(self.x, np.array([0.5 * (z0 + z1), 0.5 * (dz0 + dz1), f]))
+        y = self.model.output(self.x, np.array([z1, dz1, f]))
         return PlantOutput(y=y, z_set=float(y[_Z]), dz_set=float(y[_DZ]))
 
 
@@ -108,14 +114,21 @@ class RoadLoop(LoopCore):
         self.dt = dt
 
     def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
-        rows = self.stream.samples(k, 1 + self.preview_ticks)
+        rows = self.stream.samples(k, max(2, 1 + self.preview_ticks))
         z_r, dz_r, ddz_r = (float(v) for v in rows[0])
-        fields: Fields = {"z_r": z_r, "dz_r": dz_r, "ddz_r": ddz_r, "preview_dt": 0.0}
+        fields: Fields = {
+            "z_r": z_r,
+            "dz_r": dz_r,
+            "ddz_r": ddz_r,
+            "z_r_next": float(rows[1, 0]),
+            "dz_r_next": float(rows[1, 1]),
+            "preview_dt": 0.0,
+        }
         if self.preview_ticks:
             fields["preview_dt"] = self.dt
-            fields["z_r_ahead"] = rows[1:, 0].tolist()
-            fields["dz_r_ahead"] = rows[1:, 1].tolist()
-            fields["ddz_r_ahead"] = rows[1:, 2].tolist()
+            fields["z_r_ahead"] = rows[1 : 1 + self.preview_ticks, 0].tolist()
+            fields["dz_r_ahead"] = rows[1 : 1 + self.preview_ticks, 1].tolist()
+            fields["ddz_r_ahead"] = rows[1 : 1 + self.preview_ticks, 2].tolist()
         return {"road/preview": fields}
 
 
@@ -130,7 +143,11 @@ class PlantLoop(LoopCore):
         super().__init__()
         self.core = PlantCore(params, mode)
         self.mode = mode
-        road = InputSpec("road/preview", (0.0, 0.0), lambda m: (m.z_r, m.dz_r))
+        road = InputSpec(
+            "road/preview",
+            (0.0, 0.0, 0.0, 0.0),
+            lambda m: (m.z_r, m.dz_r, m.z_r_next, m.dz_r_next),
+        )
         if mode is StrutMode.INTERNAL:
             force = InputSpec("actuator/state", 0.0, lambda m: m.delta_f_act)
         else:
@@ -139,12 +156,14 @@ class PlantLoop(LoopCore):
         self.inputs = (road, force)
 
     def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
-        z_r, dz_r = inputs["road/preview"].value
+        road = inputs["road/preview"].value
         f = inputs[self.force_topic].value
-        if not all_finite((z_r, dz_r, f)):
+        if not all_finite((*road, f)):
             self.report("invalid_input", Level.ERROR, "non-finite road or force input; using 0")
-            z_r, dz_r, f = (v if math.isfinite(v) else 0.0 for v in (z_r, dz_r, f))
-        out = self.core.step(z_r, dz_r, f)
+            road = tuple(v if math.isfinite(v) else 0.0 for v in road)
+            f = f if math.isfinite(f) else 0.0
+        z_r, dz_r, z_r_next, dz_r_next = road
+        out = self.core.step((z_r, dz_r), (z_r_next, dz_r_next), f)
         state = {name: float(out.y[i]) for i, name in enumerate(STATE_FIELDS)}
         return {
             "quarter_car/state": state,

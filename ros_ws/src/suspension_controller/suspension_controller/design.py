@@ -1,5 +1,5 @@
 """Controller design of the paper's section 4: H2 synthesis, structured gain optimization of
-eq. (10), Pareto lines of the conflict diagram (Fig. 8), export to the controller node.
+eq. (10) under its limits, export to the controller node.
 
 The design model is the paper's (Fig. 7): continuous time, road filter eq. (9) driven by
 normalized white noise n, the quarter car with c_S, the actuator G_Act of eq. (8) (or ideal,
@@ -9,19 +9,21 @@ G_Act = 1), no rig, no sampling. Scaled units of the paper for structured gains:
 * :func:`evaluate` - sigma of ddz_B, F_W/F_W0, z, u_Act (and the 0.1-1 Hz band) of a static
   gain set, by the continuous Lyapunov equation;
 * :func:`free_h2` - the free H2-optimal dynamic controller of eq. (11) with a small
-  measurement noise (``control.h2syn``), alpha_z and alpha_u adapted iteratively until
-  sigma_z <= z_max / 3 and sigma_u <= F_max / 3, as the paper does;
+  measurement noise (``control.h2syn``); alpha_z and alpha_u are the Lagrange multipliers of
+  eq. (10)'s limits, found by root finding so that a binding limit is met to
+  :data:`LIMIT_RTOL` and a limit that does not bind has its weight at the floor;
 * :func:`optimize_static` - eq. (10) over a structure (full state feedback, skyhook only,
-  skyhook with static preview = eq. (12)), gains limited to [-1, 1] scaled, constraints by
-  penalty;
-* :func:`pareto` - the lines of Fig. 8 by sweeping alpha_F.
+  skyhook with static preview = eq. (12)), gains limited to [-1, 1] scaled, the limits as
+  explicit constraints (SLSQP), several starts, never worse than the best feasible start.
 
+The lines of Fig. 8 are :mod:`suspension_controller.pareto`.
 The command line ``scripts/design_controller`` is :mod:`hil_tools.design_cli`.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -278,6 +280,14 @@ def _meas_index(name: str) -> int:
     return ((*DESIGN_MEAS, "z")).index(name)
 
 
+class UnstableError(ParameterError):
+    """The closed loop has an eigenvalue with real part ``max_real >= 0``."""
+
+    def __init__(self, max_real: float) -> None:
+        super().__init__(f"the closed loop is unstable (an eigenvalue's real part {max_real:.3g})")
+        self.max_real = max_real
+
+
 @dataclass(frozen=True)
 class Sigmas:
     """Sigma of the design model's closed loop; the field names are the metric names of
@@ -297,8 +307,9 @@ class Sigmas:
 def _closed_loop_sigmas(
     acl: np.ndarray, bcl: np.ndarray, c_out: np.ndarray, f_w0: float, band: bool = True
 ) -> Sigmas:
-    if np.max(np.linalg.eigvals(acl).real) >= 0:
-        raise ParameterError("the closed loop is unstable")
+    max_real = float(np.max(np.linalg.eigvals(acl).real))
+    if max_real >= 0:
+        raise UnstableError(max_real)
     p = linalg.solve_continuous_lyapunov(acl, -bcl @ bcl.T)
     var = np.einsum("ij,jk,ik->i", c_out, p, c_out)
     sd = np.sqrt(np.clip(var, 0.0, None))
@@ -358,45 +369,292 @@ def cost(s: Sigmas, alpha_f: float) -> float:
     return s.body_acc_std_mps2**2 + (alpha_f * s.wheel_load_std_rel) ** 2
 
 
+#: a binding limit is met to this relative tolerance: limit (1 - LIMIT_RTOL) <= sigma <= limit
+LIMIT_RTOL = 0.001
+#: the smallest weight alpha_u [1/N]: h2syn needs D12 of full rank (the identified actuator has
+#: no feedthrough), and at this value alpha_u^2 sigma_u^2 is below 1e-8 of eq. (10)'s cost
+ALPHA_U_FLOOR = 1e-7
+#: a point's eq. (10) cost may exceed the best start's by this relative amount (round-off)
+COST_RTOL = 1e-9
+
+
+class DesignError(ParameterError):
+    """A design that could not meet its limits or find a stable controller."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The constraints of eq. (10): sigma_z and sigma_u at most a third of the travel and of
+    the actuator's force range."""
+
+    sigma_z_m: float = SIGMA_Z_MAX
+    sigma_u_n: float = SIGMA_U_MAX
+
+    def violation(self, s: Sigmas) -> float:
+        """The larger relative excess of a limit; 0 when both are met."""
+        return max(
+            0.0,
+            s.compression_std_m / self.sigma_z_m - 1.0,
+            s.actuator_command_std_n / self.sigma_u_n - 1.0,
+        )
+
+    def binding(self, s: Sigmas) -> tuple[str, ...]:
+        """The limits ``s`` meets within :data:`LIMIT_RTOL` of their value ("z", "u")."""
+        out = []
+        if s.compression_std_m >= self.sigma_z_m * (1 - LIMIT_RTOL):
+            out.append("z")
+        if s.actuator_command_std_n >= self.sigma_u_n * (1 - LIMIT_RTOL):
+            out.append("u")
+        return tuple(out)
+
+
+@dataclass(frozen=True)
+class StaticDesign:
+    """An optimized static gain set (eq. 10 over a structure).
+
+    ``certificate`` is the best eq. (10) cost among the feasible starts (the paper's gains,
+    passive, the warm starts, random stable ones): ``cost`` is never above it.
+    """
+
+    structure: str
+    alpha_f: float
+    gains: dict[str, float]
+    sigmas: Sigmas
+    cost: float
+    binding: tuple[str, ...]
+    certificate: float
+    starts: int
+
+
+def _scaled(structure: str) -> tuple[tuple[str, ...], np.ndarray]:
+    names = STRUCTURES[structure]
+    return names, np.array([SCALE[n] for n in names])
+
+
+def paper_start(structure: str) -> np.ndarray:
+    """The paper's HiL gains (eq. 12) on ``structure``'s measurements, scaled and clipped."""
+    names, scale = _scaled(structure)
+    x = np.array([PAPER_PREVIEW_GAINS.get(n, 0.0) / s for n, s in zip(names, scale, strict=True)])
+    out: np.ndarray = np.clip(x, -1.0, 1.0)
+    return out
+
+
+class _StaticProblem:
+    """Eq. (10) over the scaled gains ``x`` of a structure, with the limits as constraints.
+
+    An unstable ``x`` gets a cost and constraint values that grow with its largest closed-loop
+    eigenvalue's real part, so that a search is led back into the stable region."""
+
+    UNSTABLE_COST = 1e3
+
+    def __init__(self, structure: str, alpha_f: float, m: DesignModel, limits: Limits) -> None:
+        self.names, self.scale = _scaled(structure)
+        self.alpha_f, self.m, self.limits = alpha_f, m, limits
+        self._cache: dict[bytes, Sigmas | float] = {}
+
+    def gains(self, x: np.ndarray) -> dict[str, float]:
+        return {n: float(v) for n, v in zip(self.names, np.asarray(x) * self.scale, strict=True)}
+
+    def sigmas(self, x: np.ndarray) -> Sigmas | float:
+        """Sigma of ``x``, or the largest real part of the closed loop's eigenvalues (>= 0)."""
+        key = np.asarray(x, dtype=float).tobytes()
+        hit = self._cache.get(key)
+        if hit is None:
+            try:
+                hit = evaluate(self.gains(x), self.m, band=False)
+            except UnstableError as exc:
+                hit = exc.max_real
+            if len(self._cache) > 4096:
+                self._cache.clear()
+            self._cache[key] = hit
+        return hit
+
+    def objective(self, x: np.ndarray) -> float:
+        s = self.sigmas(x)
+        if isinstance(s, float):
+            return self.UNSTABLE_COST * (1.0 + s)
+        return cost(s, self.alpha_f)
+
+    def slack(self, x: np.ndarray) -> np.ndarray:
+        """Constraint values, >= 0 when met: 1 - sigma / limit for z and u."""
+        s = self.sigmas(x)
+        if isinstance(s, float):
+            return np.array([-1.0 - s, -1.0 - s])
+        return np.array(
+            [
+                1.0 - s.compression_std_m / self.limits.sigma_z_m,
+                1.0 - s.actuator_command_std_n / self.limits.sigma_u_n,
+            ]
+        )
+
+    def feasible_cost(self, x: np.ndarray) -> float:
+        """Eq. (10) of ``x`` when stable and within the limits (to LIMIT_RTOL/10), else inf."""
+        s = self.sigmas(x)
+        if isinstance(s, float) or self.limits.violation(s) > LIMIT_RTOL / 10:
+            return math.inf
+        return cost(s, self.alpha_f)
+
+    def search(self, x0: np.ndarray) -> np.ndarray:
+        res = optimize.minimize(
+            self.objective,
+            x0,
+            method="SLSQP",
+            bounds=[(-1.0, 1.0)] * len(self.names),
+            constraints=[{"type": "ineq", "fun": self.slack}],
+            options={"maxiter": 300, "ftol": 1e-12},
+        )
+        out: np.ndarray = np.clip(np.asarray(res.x, dtype=float), -1.0, 1.0)
+        return out
+
+
 def optimize_static(
-    structure: str, alpha_f: float, model: DesignModel | None = None, x0: np.ndarray | None = None
-) -> tuple[dict[str, float], Sigmas]:
-    """Eq. (10) over static gains of ``structure`` (scaled gains in [-1, 1])."""
+    structure: str,
+    alpha_f: float,
+    model: DesignModel | None = None,
+    starts: list[np.ndarray] | None = None,
+    limits: Limits | None = None,
+    random_starts: int = 4,
+    seed: int = 0,
+) -> StaticDesign:
+    """Eq. (10) over static gains of ``structure`` (scaled gains in [-1, 1]), subject to the
+    limits: SLSQP with the limits as explicit constraints, from several starts (passive, the
+    paper's HiL gains on the structure, ``starts``, and ``random_starts`` stable random points);
+    the result is the best feasible point found, never worse than a feasible start."""
     if structure not in STRUCTURES:
         raise ParameterError(f"structure must be one of {sorted(STRUCTURES)}")
-    m = model or design_model()
-    names = STRUCTURES[structure]
-    scale = np.array([SCALE[n] for n in names])
-
-    def f(xs: np.ndarray) -> float:
-        gains = dict(zip(names, xs * scale, strict=True))
-        try:
-            s = evaluate(gains, m, band=False)
-        except ParameterError:
-            return 1e6
-        pen = (
-            max(0.0, s.compression_std_m / SIGMA_Z_MAX - 1) ** 2
-            + max(0.0, s.actuator_command_std_n / SIGMA_U_MAX - 1) ** 2
+    lim = limits or Limits()
+    prob = _StaticProblem(structure, alpha_f, model or design_model(), lim)
+    n = len(prob.names)
+    rng = np.random.default_rng(seed)
+    cands = [np.zeros(n), paper_start(structure), *(np.asarray(x, float) for x in starts or [])]
+    tries = 0
+    while random_starts > 0 and tries < 50 * random_starts:
+        tries += 1
+        x = rng.uniform(-0.3, 0.3, n)
+        if not isinstance(prob.sigmas(x), float):
+            cands.append(x)
+            random_starts -= 1
+    certificate = min(prob.feasible_cost(x) for x in cands)
+    best_x, best = None, math.inf
+    for x0 in cands:
+        for x in (x0, prob.search(x0)):
+            c = prob.feasible_cost(x)
+            if c < best:
+                best_x, best = x, c
+    if best_x is None:
+        raise DesignError(
+            f"{structure}, alpha_F {alpha_f:g}: no stable gains within the limits found"
         )
-        return cost(s, alpha_f) + 1e3 * pen
+    gains = prob.gains(best_x)
+    s = evaluate(gains, prob.m)
+    return StaticDesign(structure, alpha_f, gains, s, best, lim.binding(s), certificate, len(cands))
 
-    start = np.zeros(len(names)) if x0 is None else x0
-    best = optimize.minimize(
-        f,
-        start,
-        method="Powell",
-        bounds=[(-1, 1)] * len(names),
-        options={"xtol": 1e-4, "ftol": 1e-10, "maxfev": 4000},
-    )
-    # Powell keeps the best point it saw; on a rugged boundary of the stable region that may
-    # still be an unstable one, so fall back to the start (stable by construction, or zero)
-    for cand in (best.x, start, np.zeros(len(names))):
-        gains = {n: float(v) for n, v in zip(names, cand * scale, strict=True)}
-        try:
-            return gains, evaluate(gains, m)
-        except ParameterError:
-            continue
-    raise ParameterError(f"no stable gains found for structure {structure!r}")
+
+@dataclass(frozen=True)
+class FreeDesign:
+    """The free H2 controller of eq. (11) for one alpha_F, with the weights alpha_z, alpha_u
+    that make it the optimum of eq. (10) under the limits."""
+
+    alpha_f: float
+    preview: bool
+    controller: StateSpaceSystem
+    sigmas: Sigmas
+    cost: float
+    alpha_z: float
+    alpha_u: float
+    binding: tuple[str, ...]
+    syntheses: int
+
+    @property
+    def order(self) -> int:
+        return int(np.asarray(self.controller.A).shape[0])
+
+
+class _FreeProblem:
+    """``control.h2syn`` for eq. (11) at given weights, counted."""
+
+    def __init__(
+        self, m: DesignModel, alpha_f: float, preview: bool, noise: float, limits: Limits
+    ) -> None:
+        self.m, self.alpha_f, self.limits = m, alpha_f, limits
+        self.meas = list(DESIGN_MEAS if preview else DESIGN_MEAS[:4])
+        self.cm = m.c_meas[[_meas_index(k) for k in self.meas]]
+        self.dm = m.d_meas_u[[_meas_index(k) for k in self.meas]]
+        self.noise = noise
+        self.count = 0
+
+    def synthesize(self, alpha_z: float, alpha_u: float) -> tuple[StateSpaceSystem, Sigmas]:
+        import control
+
+        m, ny = self.m, len(self.meas)
+        # outputs: ddz_b, alpha_F F_W / F_W0, alpha_z z, alpha_u u
+        cz = np.vstack(
+            [m.c_perf[0], self.alpha_f * m.c_perf[1] / m.f_w0, alpha_z * m.c_perf[2], np.zeros(m.n)]
+        )
+        dzu = np.array(
+            [
+                [m.d_perf_u[0]],
+                [self.alpha_f * m.d_perf_u[1] / m.f_w0],
+                [alpha_z * m.d_perf_u[2]],
+                [alpha_u],
+            ]
+        )
+        # measurement noise V_ny, scaled to each variable's unit
+        nscale = np.array([1 / SCALE.get(k, 1.0) * 1000 for k in self.meas]) * self.noise
+        b1 = np.hstack([m.bn, np.zeros((m.n, ny))])
+        d21 = np.hstack([np.zeros((ny, 1)), np.diag(nscale)])
+        plant = control.ss(
+            m.a,
+            np.hstack([b1, m.bu]),
+            np.vstack([cz, self.cm]),
+            np.block([[np.zeros((4, 1 + ny)), dzu], [d21, self.dm[:, None]]]),
+        )
+        self.count += 1
+        k = control.h2syn(plant, ny, 1)
+        return k, _with_dynamic(m, k, self.cm, self.dm, band=False)
+
+
+def _decreasing_root(
+    g: Callable[[float], float], t0: float, t_min: float, rtol: float
+) -> tuple[float, bool]:
+    """For ``g`` non-increasing in ``t`` (a log weight): the smallest ``t >= t_min`` with
+    ``g(t) <= 0``, to ``-rtol <= g(t) <= 0`` (Illinois regula falsi on a bracket found from
+    ``t0``). Returns ``(t, True)`` when ``g(t_min) <= 0`` already (the limit does not bind)."""
+    g_min = g(t_min)
+    if g_min <= 0:
+        return t_min, True
+    lo, g_lo = t_min, g_min  # infeasible end
+    hi = max(t0, t_min + 1.0)
+    g_hi = g(hi)
+    while g_hi > 0:  # expand upwards
+        lo, g_lo = hi, g_hi
+        hi += 4.0
+        if hi > t_min + 200:
+            raise DesignError("no weight meets the limit")
+        g_hi = g(hi)
+    if g_hi >= -rtol:
+        return hi, False
+    side = 0
+    for _ in range(100):
+        t = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+        if not lo < t < hi:
+            t = 0.5 * (lo + hi)
+        g_t = g(t)
+        if g_t <= 0:
+            hi, g_hi = t, g_t
+            if g_t >= -rtol:
+                return hi, False
+            if side == -1:
+                g_lo *= 0.5
+            side = -1
+        else:
+            lo, g_lo = t, g_t
+            if side == 1:
+                g_hi *= 0.5
+            side = 1
+        if hi - lo < 1e-10:
+            break
+    return hi, False
 
 
 def free_h2(
@@ -404,54 +662,66 @@ def free_h2(
     model: DesignModel | None = None,
     preview: bool = False,
     noise: float = 1e-4,
-    iterations: int = 20,
-) -> tuple[StateSpaceSystem, Sigmas]:
-    """Free H2 synthesis of eq. (11); returns the controller (python-control StateSpace,
-    measurements -> u) and the closed loop's sigma (from n only)."""
-    import control
+    limits: Limits | None = None,
+    guess: tuple[float, float] | None = None,
+) -> FreeDesign:
+    """The free H2-optimal controller for eq. (10) under the limits, by eq. (11).
 
+    Eq. (11) is eq. (10)'s Lagrangian with the multipliers ``alpha_z^2`` and ``alpha_u^2``.
+    For a linear controller the closed-loop variances are convex in the Youla parameter, so the
+    weights that meet the Karush-Kuhn-Tucker conditions give eq. (10)'s optimum: each weight is
+    either at its floor with its limit met, or its limit is met with equality (to
+    :data:`LIMIT_RTOL`). Each sigma falls monotonically with its own weight, so the weights are
+    found by root finding in log space, the alpha_z search nested in the alpha_u search where
+    both limits bind. ``guess`` (alpha_z, alpha_u) warm-starts the search (a neighbouring
+    alpha_F's weights)."""
+    lim = limits or Limits()
     m = model or design_model()
-    meas = list(DESIGN_MEAS if preview else DESIGN_MEAS[:4])
-    cm = m.c_meas[[_meas_index(k) for k in meas]]
-    dm = m.d_meas_u[[_meas_index(k) for k in meas]]
-    ny = len(meas)
-    alpha_z, alpha_u = 1e-2, 1e-4  # small start; raised only while a constraint is violated
-    result = None
-    for _ in range(iterations):
-        # outputs z = [ddz_b, alpha_F F_W/F_W0 ... in N: alpha_f * F_W / F_W0, alpha_z z, alpha_u u]
-        cz = np.vstack(
-            [m.c_perf[0], alpha_f * m.c_perf[1] / m.f_w0, alpha_z * m.c_perf[2], np.zeros(m.n)]
-        )
-        dzu = np.array(
-            [
-                [m.d_perf_u[0]],
-                [alpha_f * m.d_perf_u[1] / m.f_w0],
-                [alpha_z * m.d_perf_u[2]],
-                [alpha_u],
-            ]
-        )
-        # measurement noise scaled to each variable's unit
-        nscale = np.array([1 / SCALE.get(k, 1.0) * 1000 for k in meas]) * noise
-        b1 = np.hstack([m.bn, np.zeros((m.n, ny))])
-        d21 = np.hstack([np.zeros((ny, 1)), np.diag(nscale)])
-        b = np.hstack([b1, m.bu])
-        c = np.vstack([cz, cm])
-        d = np.block([[np.zeros((4, 1 + ny)), dzu], [d21, dm[:, None]]])
-        plant = control.ss(m.a, b, c, d)
-        k = control.h2syn(plant, ny, 1)
-        s = _with_dynamic(m, k, cm, dm, band=False)
-        result = (k, cm, dm)
-        ok_z = s.compression_std_m <= SIGMA_Z_MAX * 1.001
-        ok_u = s.actuator_command_std_n <= SIGMA_U_MAX * 1.001
-        if ok_z and ok_u:
-            break
-        if not ok_z:
-            alpha_z *= (s.compression_std_m / SIGMA_Z_MAX) ** 2
-        if not ok_u:
-            alpha_u *= (s.actuator_command_std_n / SIGMA_U_MAX) ** 2
-    assert result is not None
-    k, cm, dm = result
-    return k, _with_dynamic(m, k, cm, dm)
+    prob = _FreeProblem(m, alpha_f, preview, noise, lim)
+    t_u0 = 2 * math.log(ALPHA_U_FLOOR)
+    gz0, gu0 = guess or (1e-3, 1e-5)
+    last: dict[str, Any] = {}
+
+    def solve(lz: float, lu: float) -> Sigmas:
+        az = math.exp(lz / 2) if lz > -math.inf else 0.0
+        k, s = prob.synthesize(az, math.exp(lu / 2))
+        last.update(k=k, s=s, az=az, au=math.exp(lu / 2))
+        return s
+
+    def inner(lu: float) -> float:
+        """alpha_z for this alpha_u (log of alpha_z^2; -inf when the z limit does not bind)."""
+
+        def g(lz: float) -> float:
+            return solve(lz, lu).compression_std_m / lim.sigma_z_m - 1.0
+
+        if g(-math.inf) <= 0:
+            return -math.inf
+        t_min = 2 * math.log(1e-6)
+        t, _ = _decreasing_root(g, 2 * math.log(max(gz0, 1e-6)), t_min, LIMIT_RTOL)
+        return t
+
+    def u_excess(lu: float) -> float:
+        lz = inner(lu)
+        return solve(lz, lu).actuator_command_std_n / lim.sigma_u_n - 1.0
+
+    lu, _ = _decreasing_root(u_excess, 2 * math.log(max(gu0, ALPHA_U_FLOOR)), t_u0, LIMIT_RTOL)
+    lz = inner(lu)
+    s = solve(lz, lu)
+    if lim.violation(s) > LIMIT_RTOL / 10:
+        raise DesignError(f"free H2, alpha_F {alpha_f:g}: the limits are not met ({s})")
+    k = last["k"]
+    full = _with_dynamic(m, k, prob.cm, prob.dm)
+    return FreeDesign(
+        alpha_f,
+        preview,
+        k,
+        full,
+        cost(full, alpha_f),
+        last["az"],
+        last["au"],
+        lim.binding(full),
+        prob.count,
+    )
 
 
 def _with_dynamic(
@@ -474,22 +744,6 @@ def _with_dynamic(
     c_perf = np.hstack([m.c_perf, np.zeros((3, nk))]) + np.outer(m.d_perf_u, u_row)
     c_force = np.concatenate([m.c_force, np.zeros(nk)]) + m.d_force_u * u_row
     return _closed_loop_sigmas(acl, bcl, np.vstack([c_perf, u_row, c_force]), m.f_w0, band)
-
-
-def pareto(kind: str, alphas: np.ndarray, ideal_actuator: bool = False) -> list[Sigmas]:
-    """A line of Fig. 8: ``kind`` free | free_preview | state | skyhook | preview."""
-    m = design_model(ideal_actuator)
-    out = []
-    x0 = None
-    for a in alphas:
-        if kind in ("free", "free_preview"):
-            out.append(free_h2(float(a), m, preview=kind == "free_preview")[1])
-        else:
-            gains, s = optimize_static(kind, float(a), m, x0)
-            names = STRUCTURES[kind]
-            x0 = np.array([gains[n] / SCALE[n] for n in names])
-            out.append(s)
-    return out
 
 
 def export_static(gains: dict[str, float], path: str) -> None:
@@ -530,66 +784,3 @@ def h2_norm(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
     """H2 norm of a strictly proper stable system, by the controllability Gramian."""
     p = linalg.solve_continuous_lyapunov(a, -b @ b.T)
     return float(math.sqrt(np.trace(c @ p @ c.T)))
-
-
-#: the lines of Fig. 8 for the identified actuator (:func:`pareto` kinds)
-LINES = ("free", "free_preview", "state", "skyhook", "preview")
-
-
-def style_conflict_axes(ax: Any, title: str) -> None:
-    """The axes of a conflict diagram (paper Fig. 8): labels, grid, legend, title."""
-    ax.set_xlabel("sigma F_W / F_W0 [-]")
-    ax.set_ylabel("sigma ddz_B [m/s^2]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
-    ax.set_title(title)
-
-
-def plot_pareto(path: str, points: int = 8) -> dict[str, list[Sigmas]]:
-    """Fig. 8: Pareto lines for the configurations, passive and the paper's HiL controller."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    alphas = np.logspace(-1, 2.3, points)
-    lines: dict[str, list[Sigmas]] = {}
-    fig, ax = plt.subplots(figsize=(7, 5.5))
-    style = {"free": "-", "free_preview": "--", "state": "-.", "skyhook": "x", "preview": ":"}
-    for ideal in (True, False):
-        kinds = ("free", "free_preview") if ideal else LINES
-        for kind in kinds:
-            pts = pareto(kind, alphas, ideal_actuator=ideal)
-            lines[f"{kind}{'_ideal' if ideal else ''}"] = pts
-            ax.plot(
-                [p.wheel_load_std_rel for p in pts],
-                [p.body_acc_std_mps2 for p in pts],
-                style[kind],
-                color="0.6" if ideal else "k",
-                label=f"{kind} ({'ideal' if ideal else 'identified'} actuator)",
-            )
-    m = design_model()
-    p0 = evaluate({}, m)
-    ph = evaluate(PAPER_PREVIEW_GAINS, m)
-    ax.plot(
-        p0.wheel_load_std_rel,
-        p0.body_acc_std_mps2,
-        "o",
-        mfc="none",
-        color="k",
-        ms=9,
-        label="passive",
-    )
-    ax.plot(
-        ph.wheel_load_std_rel,
-        ph.body_acc_std_mps2,
-        "s",
-        color="k",
-        ms=8,
-        label="paper's HiL controller",
-    )
-    style_conflict_axes(ax, "Pareto lines (cf. paper Fig. 8), road eq. (9) at 100 km/h")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return lines

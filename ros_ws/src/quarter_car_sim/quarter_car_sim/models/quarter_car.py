@@ -15,8 +15,10 @@ fluctuation ``F_W = c_T (z_R - z_W) + d_T (dz_R - dz_W)``.
 
 Discretization: zero-order hold of the inputs over each step, ``x_{k+1} = Ad x_k + Bd u_k`` with
 ``(Ad, Bd)`` from the matrix exponential (:func:`quarter_car_sim.models.zoh`). This is exact for
-piecewise-constant inputs. Holding ``z_R`` and ``dz_R`` over a step acts on average like a delay
-of half a sample of the road input: a phase lag of ``pi f dt`` at the frequency ``f``.
+piecewise-constant inputs. Holding ``z_R`` and ``dz_R`` of the step's start would act on average
+like a delay of half a sample of the road (a phase lag of ``pi f dt`` at the frequency ``f``);
+the graph's plant (:class:`quarter_car_sim.cores.PlantCore`) holds the mean of the step's two
+ends instead and evaluates the outputs with the road of the same instant.
 """
 
 from __future__ import annotations
