@@ -2,9 +2,14 @@
 # It activates .venv, makes the ROS 2 Jazzy of the setup (PyPI wheels or system) and the built
 # workspace ros_ws/install visible, and puts a `ros2` with the `run` verb on PATH when the real
 # ros2cli is not installed. Run scripts/setup first (scripts/demo and scripts/test do).
+# Safe in a script under `set -u` (and `set -e`): colcon's and ROS's setup files read unset
+# variables, so nounset is off while they run and restored afterwards.
+case $- in *u*) _airspring_nounset=1; set +u ;; *) _airspring_nounset= ;; esac
 _airspring_root="$(cd "$(dirname "${BASH_SOURCE[0]:-$0}")" && pwd)"
 if [ ! -f "$_airspring_root/.venv/airspring-mode" ] || [ ! -f "$_airspring_root/ros_ws/install/local_setup.bash" ]; then
   echo "env.sh: not set up yet; run $_airspring_root/scripts/setup" >&2
+  if [ -n "$_airspring_nounset" ]; then set -u; fi
+  unset _airspring_nounset
   return 1 2>/dev/null || exit 1
 fi
 # shellcheck disable=SC1091
@@ -24,3 +29,4 @@ if ! command -v ros2 >/dev/null 2>&1 || [ "$(command -v ros2)" = "$_airspring_ro
   case ":$PATH:" in *":$_airspring_root/tools/ros2cli:"*) ;; *) export PATH="$_airspring_root/tools/ros2cli:$PATH";; esac
 fi
 unset _airspring_root
+if [ -n "$_airspring_nounset" ]; then unset _airspring_nounset; set -u; else unset _airspring_nounset; fi

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,7 @@ from quarter_car_sim.models import SAMPLE_TIME_S
 
 from .bagio import BagData, read_topics, tick_report
 from .scenario import Scenario, from_dict
-from .signals import band_std, h1_estimate, wk_rms
+from .signals import band_std, h1_estimate, std_ci, wk_rms
 
 DT = SAMPLE_TIME_S
 
@@ -146,6 +147,14 @@ def _std(x: np.ndarray) -> float | None:
     return float(np.std(x)) if x.size > 1 else None
 
 
+def _ci(x: np.ndarray, band: tuple[float, float] | None, scale: float) -> list[float] | None:
+    """The 95 % interval [low, high] of a sigma (of ``x`` / ``scale``, within ``band`` Hz)."""
+    if x.size < 16 or not np.any(x != x[0]):
+        return None
+    lo, hi, _ = std_ci(x, DT, *(band or (None, None)), level=schema.CI_LEVEL)
+    return [lo / scale, hi / scale]
+
+
 def _peak(x: np.ndarray) -> float | None:
     return float(np.max(np.abs(x))) if x.size else None
 
@@ -171,8 +180,16 @@ def metrics(run: RunData) -> dict[str, Any]:
     events = run.bag.events
     integ = integrity(run.timing)
     complete = acc.size == expected and missing == 0 and not run.bag.truncated
+    sigma_of = {
+        schema.BODY_ACC_STD.name: (acc, None, 1.0),
+        schema.BODY_ACC_STD_0P1_1HZ.name: (acc, (0.1, 1.0), 1.0),
+        schema.WHEEL_LOAD_STD_REL.name: (fw, None, fw0),
+        schema.COMPRESSION_STD.name: (z, None, 1.0),
+        schema.ACTUATOR_FORCE_STD.name: (dfa, None, 1.0),
+    }
     return {
         **_describe(run),
+        **{schema.CI95[k].name: _ci(*v) for k, v in sigma_of.items()},
         schema.BAG_TRUNCATED.name: run.bag.truncated,
         schema.COMPLETE.name: complete and _intact(integ),
         **integ,
@@ -408,37 +425,86 @@ def _paper_text(controller: str, key: str) -> str:
     )
 
 
+def _with_ci(m: dict[str, Any], key: str) -> str:
+    """A run's value with its 95 % interval when it has one: ``0.307 [0.281, 0.338]``."""
+    ci = m.get(schema.CI95[key].name) if key in schema.CI95 else None
+    if m.get(key) is None or not ci:
+        return _fmt(m.get(key))
+    return f"{_fmt(m.get(key))} [{_fmt(ci[0])}, {_fmt(ci[1])}]"
+
+
+def _inside(value: float | None, ci: list[float] | None) -> str:
+    """Whether ``value`` is inside the interval ``ci``: the difference is within the run's
+    uncertainty ("yes") or larger than it ("NO")."""
+    if value is None or not ci:
+        return "n/a"
+    return "yes" if ci[0] <= value <= ci[1] else "NO"
+
+
+def _change_ci(m: dict[str, Any], base: dict[str, Any] | None, key: str) -> list[float] | None:
+    """95 % interval of the relative change ``m / base - 1`` of a sigma, from the two runs'
+    intervals (log-normal, the runs taken as independent: runs on the same road realization
+    are correlated, and the interval is then wider than the truth)."""
+    ci, ci0 = (None if d is None else d.get(schema.CI95[key].name) for d in (m, base))
+    v, v0 = m.get(key), (base or {}).get(key)
+    if not ci or not ci0 or not v or not v0:
+        return None
+    z = 1.959964
+    se = math.hypot(*(math.log(c[1] / c[0]) / (2 * z) for c in (ci, ci0)))
+    r = math.log(v / v0)
+    return [math.exp(r - z * se) - 1, math.exp(r + z * se) - 1]
+
+
 def _comparison_table(
     road: str,
     metric: schema.Metric,
     label: str,
     group: list[tuple[RunData, dict[str, Any], dict[str, Any]]],
 ) -> list[str]:
-    """One comparison table: run, linear model and paper for the runs of one road."""
+    """One comparison table: run (with its 95 % interval), linear model and paper for the runs
+    of one road, and whether each difference is larger than the run's uncertainty."""
+    from airspring_graph.paper import PAPER_HIL
+
     key = metric.name
     wl, band = schema.WHEEL_LOAD_STD_REL.name, schema.BODY_ACC_STD_0P1_1HZ.name
     by_ctrl = {r.scenario.controller: (m, mo) for r, m, mo in group}
     base_run, base_mod = by_ctrl.get("passive", (None, None))
+    has_ci = key in schema.CI95
     lines = [
         "",
         f"## {road} road: {label}",
         "",
-        "controller | mode | this run | vs passive | linear model | vs passive | "
-        "paper HiL vs passive | wheel load sigma/F_W0 run (model) | "
-        "0.1-1 Hz sigma run (model) | W_k r.m.s. run",
-        "---|---|---|---|---|---|---|---|---|---",
+        "controller | mode | this run"
+        + (" [95 % interval]" if has_ci else "")
+        + " | vs passive | linear model | "
+        + ("model inside the run's interval | " if has_ci else "")
+        + "vs passive | paper HiL vs passive | "
+        + ("paper inside the run's change interval | " if has_ci else "")
+        + "wheel load sigma/F_W0 run (model) | 0.1-1 Hz sigma run [95 %] (model) | W_k r.m.s. run",
+        "---|" * (10 + 2 * has_ci - 1) + "---",
     ]
     for r, m, mo in group:
         c = r.scenario.controller
-        lines.append(
-            f"{c} | {r.scenario.mode} | {_fmt(m.get(key))} | "
-            f"{_rel(m.get(key), base_run.get(key) if base_run else None)} | "
-            f"{_fmt(mo.get(key))} | "
-            f"{_rel(mo.get(key), base_mod.get(key) if base_mod else None)} | "
-            f"{_paper_text(c, key)} | {_fmt(m.get(wl), 4)} ({_fmt(mo.get(wl), 4)}) | "
-            f"{_fmt(m.get(band), 4)} ({_fmt(mo.get(band), 4)}) | "
-            f"{_fmt(m.get(schema.BODY_ACC_WK_RMS.name))}"
-        )
+        change = _change_ci(m, base_run, key) if c != "passive" else None
+        paper = PAPER_HIL.get(c, {}).get(key)
+        vs_passive = _rel(m.get(key), base_run.get(key) if base_run else None)
+        if change:
+            vs_passive += f" [{change[0] * 100:+.0f}, {change[1] * 100:+.0f} %]"
+        cells = [c, r.scenario.mode, _with_ci(m, key), vs_passive, _fmt(mo.get(key))]
+        if has_ci:
+            cells.append(_inside(mo.get(key), m.get(schema.CI95[key].name)))
+        cells += [
+            _rel(mo.get(key), base_mod.get(key) if base_mod else None),
+            _paper_text(c, key),
+        ]
+        if has_ci:
+            cells.append(_inside(paper, change) if c != "passive" else "-")
+        cells += [
+            f"{_fmt(m.get(wl), 4)} ({_fmt(mo.get(wl), 4)})",
+            f"{_with_ci(m, band)} ({_fmt(mo.get(band), 4)})",
+            _fmt(m.get(schema.BODY_ACC_WK_RMS.name)),
+        ]
+        lines.append(" | ".join(cells))
     return lines
 
 

@@ -102,6 +102,43 @@ def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:
     assert set(m) - described - {"window_s"} <= set(metrics.BY_NAME)
 
 
+def test_every_sigma_of_a_run_carries_its_interval(tmp_path: Path) -> None:
+    """Noise of a known sigma: each sigma's 95 % interval holds the value it was computed
+    from, and is wider for the 0.1-1 Hz band (19 bins in 20 s) than for the whole signal."""
+    n = 25_001
+    rng = np.random.default_rng(5)
+    acc = rng.standard_normal(n) * 0.3
+    fw = rng.standard_normal(n) * 200.0
+    run = load_run(
+        make_run(
+            tmp_path / "r", n, {"quarter_car/state": {"ddz_b": acc, "f_w": fw}}, transient_s=5.0
+        )
+    )
+    m = run_metrics(run)
+    for sig in (metrics.BODY_ACC_STD, metrics.BODY_ACC_STD_0P1_1HZ, metrics.WHEEL_LOAD_STD_REL):
+        lo, hi = m[metrics.CI95[sig.name].name]
+        assert lo < m[sig.name] < hi, sig.name
+    lo, hi = m[metrics.CI95[metrics.BODY_ACC_STD.name].name]
+    blo, bhi = m[metrics.CI95[metrics.BODY_ACC_STD_0P1_1HZ.name].name]
+    assert (bhi - blo) / m[metrics.BODY_ACC_STD_0P1_1HZ.name] > 10 * (hi - lo) / m[
+        metrics.BODY_ACC_STD.name
+    ]
+    assert m[metrics.CI95[metrics.COMPRESSION_STD.name].name] is None  # z not recorded
+
+
+def test_report_says_whether_a_difference_exceeds_the_runs_uncertainty() -> None:
+    from hil_tools.analysis import _change_ci, _inside
+
+    key = metrics.BODY_ACC_STD.name
+    ci = metrics.CI95[key].name
+    run = {key: 0.30, ci: [0.27, 0.33]}
+    passive = {key: 0.40, ci: [0.36, 0.44]}
+    change = _change_ci(run, passive, key)
+    assert change is not None and change[0] < -0.25 < change[1]
+    assert _inside(-0.23, change) == "yes" and _inside(-0.5, change) == "NO"
+    assert _inside(0.31, run[ci]) == "yes" and _inside(0.35, run[ci]) == "NO"
+
+
 def test_band_sigma_excludes_out_of_band_sine() -> None:
     t = np.arange(20_000) * DT
     x = np.sin(2 * math.pi * 5.0 * t)

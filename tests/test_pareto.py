@@ -159,3 +159,17 @@ def test_cli_pareto_writes_every_line_as_json(tmp_path: Path) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["pareto", "--line", "nonsense"])
     assert exc.value.code == 2
+
+
+@pytest.mark.parametrize(
+    ("lower", "upper"),
+    [("free_preview", "free"), ("free_ideal", "free"), ("free_preview_ideal", "free_preview")],
+)
+def test_more_measurements_or_a_better_actuator_are_not_worse(
+    data: dict[str, Any], lower: str, upper: str
+) -> None:
+    """The preview's road measurements, or the ideal actuator, can only move a free line down
+    (the paper: the preview lines are hardly to be seen beside the others)."""
+    low = [_point(p) for p in _pts(data["lines"][lower])]
+    up = [_point(p) for p in _pts(data["lines"][upper])]
+    assert below(low, up) == []

@@ -145,4 +145,19 @@ LINK: tuple[Metric, ...] = (
     LINK_DUPLICATES,
 )
 ALL = (*ALL, *INTEGRITY, *LINK)
+
+# --- the uncertainty of a run's sigma (hil_tools.signals.std_ci) ---------------------------------
+#: confidence level of the intervals
+CI_LEVEL = 0.95
+
+
+def _ci(m: Metric) -> Metric:
+    return Metric(
+        f"{m.name}_ci95", m.unit, f"95 % confidence interval [low, high] of the {m.description}"
+    )
+
+
+#: the interval of each sigma of a run, by the sigma's name
+CI95: dict[str, Metric] = {m.name: _ci(m) for m in SIGMAS}
+ALL = (*ALL, *CI95.values())
 BY_NAME = {m.name: m for m in ALL}
