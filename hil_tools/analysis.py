@@ -151,7 +151,8 @@ def _ci(x: np.ndarray, band: tuple[float, float] | None, scale: float) -> list[f
     """The 95 % interval [low, high] of a sigma (of ``x`` / ``scale``, within ``band`` Hz)."""
     if x.size < 16 or not np.any(x != x[0]):
         return None
-    lo, hi, _ = std_ci(x, DT, *(band or (None, None)), level=schema.CI_LEVEL)
+    f_lo, f_hi = band if band else (None, None)
+    lo, hi, _ = std_ci(x, DT, f_lo, f_hi, level=schema.CI_LEVEL)
     return [lo / scale, hi / scale]
 
 
