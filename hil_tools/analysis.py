@@ -8,6 +8,7 @@ figures of the paper (Figs. 8, 9, 10) and the comparison table run / linear mode
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 from dataclasses import dataclass
@@ -156,6 +157,48 @@ def _ci(x: np.ndarray, band: tuple[float, float] | None, scale: float) -> list[f
     return [lo / scale, hi / scale]
 
 
+def parameter_changes(events: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The tunable parameters' changes in a run (events ``param_set:NAME@TICK``), by tick."""
+    out = []
+    for e in events:
+        key = str(e.get("key", ""))
+        if key.startswith("param_set:") and "@" in key:
+            name, tick = key[len("param_set:") :].rsplit("@", 1)
+            out.append(
+                {
+                    "tick": int(tick),
+                    "t_s": int(tick) * DT,
+                    "node": str(e.get("name", "")).lstrip("/"),
+                    "name": name,
+                    "value": yaml.safe_load(str(e.get("value", ""))),
+                    "source": e.get("source", ""),
+                }
+            )
+    return sorted(out, key=lambda c: c["tick"])
+
+
+def _segments(
+    run: RunData, changes: list[dict[str, Any]], k0: int, k1: int, fw0: float
+) -> list[dict[str, Any]]:
+    """The analysis window split at the parameter changes: sigma per segment, each with its
+    interval, and the parameters in force (a run retuned mid-way is never averaged over)."""
+    cuts = sorted({k0, *(c["tick"] for c in changes if k0 < c["tick"] <= k1), k1 + 1})
+    ticks, acc = _series(run, "quarter_car/state", "ddz_b")
+    _, fw = _series(run, "quarter_car/state", "f_w")
+    out = []
+    for a, b in itertools.pairwise(cuts):
+        sel = (ticks >= a) & (ticks < b)
+        in_force = {f"{c['node']}.{c['name']}": c["value"] for c in changes if c["tick"] <= a}
+        seg: dict[str, Any] = {"from_s": a * DT, "to_s": (b - 1) * DT, "set": in_force}
+        seg[schema.BODY_ACC_STD.name] = _std(acc[sel])
+        seg[schema.CI95[schema.BODY_ACC_STD.name].name] = _ci(acc[sel], None, 1.0)
+        seg[schema.WHEEL_LOAD_STD_REL.name] = (
+            float(np.std(fw[sel])) / fw0 if np.count_nonzero(sel) > 1 else None
+        )
+        out.append(seg)
+    return out
+
+
 def _peak(x: np.ndarray) -> float | None:
     return float(np.max(np.abs(x))) if x.size else None
 
@@ -188,9 +231,12 @@ def metrics(run: RunData) -> dict[str, Any]:
         schema.COMPRESSION_STD.name: (z, None, 1.0),
         schema.ACTUATOR_FORCE_STD.name: (dfa, None, 1.0),
     }
+    changes = parameter_changes(events)
     return {
         **_describe(run),
         **{schema.CI95[k].name: _ci(*v) for k, v in sigma_of.items()},
+        "parameter_changes": changes,
+        "segments": _segments(run, changes, k0, k1, fw0) if changes else [],
         schema.BAG_TRUNCATED.name: run.bag.truncated,
         schema.COMPLETE.name: complete and _intact(integ),
         **integ,
@@ -398,6 +444,30 @@ def _runs_table(results: list[dict[str, Any]]) -> list[str]:
             f"{m[schema.OVERRUNS.name]} | {m[schema.WATCHDOG_EVENTS.name]} | "
             f"{_fmt(m[schema.REAL_TIME_FACTOR.name], 2)}"
         )
+    return lines
+
+
+def _segments_table(results: list[dict[str, Any]]) -> list[str]:
+    """Runs retuned during the run: sigma per segment between parameter changes."""
+    tuned = [m for m in results if m.get("segments")]
+    if not tuned:
+        return []
+    acc, ci = schema.BODY_ACC_STD.name, schema.CI95[schema.BODY_ACC_STD.name].name
+    lines = [
+        "",
+        "## Runs retuned while running (sigma per segment, never averaged over a change)",
+        "",
+        "scenario | from [s] | to [s] | parameters changed | sigma ddz_B [95 %] | sigma F_W/F_W0",
+        "---|---|---|---|---|---",
+    ]
+    for m in tuned:
+        for seg in m["segments"]:
+            ci_txt = f" [{_fmt(seg[ci][0])}, {_fmt(seg[ci][1])}]" if seg.get(ci) else ""
+            changed = ", ".join(f"{k} = {v}" for k, v in seg["set"].items()) or "as configured"
+            lines.append(
+                f"{m['scenario']} | {seg['from_s']:.3f} | {seg['to_s']:.3f} | {changed} | "
+                f"{_fmt(seg.get(acc))}{ci_txt} | {_fmt(seg.get(schema.WHEEL_LOAD_STD_REL.name), 4)}"
+            )
     return lines
 
 
@@ -667,6 +737,7 @@ def write_report(
     lines = ["# Active air spring HiL: reproduction report", ""]
     lines += ["Runs: " + ", ".join(f"`{r.scenario.name}`" for r in runs), ""]
     lines += _runs_table(results)
+    lines += _segments_table(results)
     for road, metric, label in _COMPARISONS:
         group = [
             (r, m, mo)

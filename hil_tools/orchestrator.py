@@ -53,6 +53,8 @@ EMULATOR_TIMEOUT_MS = {"realtime": 250.0, "lockstep": 10_000.0}
 #: At the end of a run: wall time the rig emulator gets to reach STOPPED on its own.
 RIG_STOP_WAIT_S = 15.0
 DOMAIN_RANGE = range(1, 101)
+#: the largest ROS_DOMAIN_ID (Fast DDS's port mapping on Linux)
+MAX_DOMAIN_ID = 232
 
 
 class RunError(RuntimeError):
@@ -68,6 +70,8 @@ class DomainLease:
         ids = list(DOMAIN_RANGE)
         random.SystemRandom().shuffle(ids)
         if preferred is not None:
+            if not 0 <= preferred <= MAX_DOMAIN_ID:
+                raise RunError(f"ROS_DOMAIN_ID must be 0 ... {MAX_DOMAIN_ID}, got {preferred}")
             ids = [preferred]
         self.domain_id = -1
         self._fh: IO[str] | None = None
@@ -80,6 +84,8 @@ class DomainLease:
                 continue
             self.domain_id, self._fh = i, fh
             break
+        if self._fh is None and preferred is not None:
+            raise RunError(f"ROS_DOMAIN_ID {preferred} is held by another run on this machine")
         if self._fh is None:
             raise RunError(f"no free ROS_DOMAIN_ID in {DOMAIN_RANGE}")
 
@@ -363,6 +369,12 @@ class Run:
             clock_params = self._clock_params(rt)
             clock = self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)
             self._write_manifest(lease.domain_id, rt, latency.reason)
+            if self.progress:
+                print(
+                    f"run: ROS_DOMAIN_ID={lease.domain_id}, discovery LOCALHOST; attach a shell "
+                    f"with: scripts/attach {self.out}",
+                    flush=True,
+                )
             status, reason = self._supervise(clock)
             started = bool(_last_progress(clock.log))
             if status == "failed" and clock.popen.poll() is None and self.node_died and started:

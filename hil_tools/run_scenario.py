@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .orchestrator import Run, RunError
+from .orchestrator import DomainLease, Run, RunError
 from .scenario import ScenarioError, all_named, apply_overrides, load
 
 
@@ -42,6 +42,12 @@ def main(argv: list[str] | None = None) -> int:
         help="let idle CPUs halt (no 0 us /dev/cpu_dma_latency request during the "
         "run): slower, but the machine's idle CPU time stays idle",
     )
+    ap.add_argument(
+        "--domain",
+        type=int,
+        metavar="N",
+        help="ROS_DOMAIN_ID of the run (default: a free one); refused when another run holds it",
+    )
     ap.add_argument("--list", action="store_true", help="list the named scenarios")
     args = ap.parse_args(argv)
     if args.list:
@@ -49,14 +55,20 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if not args.scenario or not args.out:
         ap.error("SCENARIO and --out are required")
+    lease = None
     try:
         sc = apply_overrides(load(args.scenario), args.overrides)
+        if args.domain is not None:
+            lease = DomainLease(preferred=args.domain)
         result = Run(
-            sc, args.out, rt_priority=args.rt_priority, cpu_latency=not args.cpu_idle
+            sc, args.out, rt_priority=args.rt_priority, cpu_latency=not args.cpu_idle, lease=lease
         ).execute()
     except (ScenarioError, RunError) as exc:
         print(f"run_scenario: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        if lease is not None:
+            lease.release()
     if not result.ok:
         print(f"run_scenario: run FAILED ({args.out}): {result.reason}", file=sys.stderr)
         return 1

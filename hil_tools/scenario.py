@@ -15,6 +15,11 @@ A scenario file::
       plant: {}
       actuator_valve: {}
       bridge: {}
+    schedule:                # changes of tunable parameters (gains, u_max) during the run
+      - {t: 1.5, set: {controller.k_dz_b: -2500}}
+
+A schedule entry takes effect at the sample ``round(t / 1 ms)``, in lockstep and in real time
+alike, so a tuned lockstep run stays deterministic and equal to the offline reference.
 
 Every key is checked; an unknown or mistyped key is an error that names it.
 """
@@ -22,6 +27,7 @@ Every key is checked; an unknown or mistyped key is an error that names it.
 from __future__ import annotations
 
 import copy
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,6 +53,7 @@ TOP_KEYS = {
     "seed",
     "transient_s",
     "nodes",
+    "schedule",
 }
 
 
@@ -64,6 +71,8 @@ class Scenario:
     transient_s: float = 0.0
     description: str = ""
     nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: ``[{"t": s, "set": {"node.param": value}}]``, checked by :func:`from_dict`
+    schedule: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def n_ticks(self) -> int:
@@ -80,6 +89,14 @@ class Scenario:
             params.setdefault("seed", self.seed)
         if self.clock_mode == "realtime":
             params.setdefault("release_offset_us", wiring.node(node).release_offset_us)
+        changes = [
+            [round(e["t"] / SAMPLE_TIME_S), key.split(".", 1)[1], value]
+            for e in self.schedule
+            for key, value in e["set"].items()
+            if key.split(".", 1)[0] == node
+        ]
+        if changes:
+            params["schedule"] = json.dumps(changes)
         return params
 
     def to_dict(self) -> dict[str, Any]:
@@ -92,6 +109,7 @@ class Scenario:
             "seed": self.seed,
             "transient_s": self.transient_s,
             "nodes": copy.deepcopy(self.nodes),
+            **({"schedule": copy.deepcopy(self.schedule)} if self.schedule else {}),
         }
 
     @property
@@ -221,6 +239,39 @@ def _check_nodes(data: dict[str, Any], source: str) -> dict[str, dict[str, Any]]
     return out
 
 
+def _check_schedule(data: dict[str, Any], source: str, duration: float) -> list[dict[str, Any]]:
+    """The ``schedule`` section: times within the run, tunable parameters of known nodes."""
+    items = data.get("schedule", []) or []
+    if not isinstance(items, list):
+        raise ScenarioError(f"{source}: field 'schedule' must be a list of {{t, set}} entries")
+    out = []
+    for i, e in enumerate(items):
+        where = f"{source}: schedule[{i}]"
+        if not isinstance(e, dict) or set(e) != {"t", "set"} or not isinstance(e["set"], dict):
+            raise ScenarioError(f"{where} must be {{t: seconds, set: {{node.param: value}}}}")
+        t = e["t"]
+        if isinstance(t, bool) or not isinstance(t, int | float) or not 0 <= t <= duration:
+            raise ScenarioError(f"{where}: t must be a time within the run (0 ... {duration} s)")
+        for key in e["set"]:
+            node, _, pname = str(key).partition(".")
+            if node not in NODES or not pname:
+                raise ScenarioError(f"{where}: {key!r} is not node.parameter of a loop node")
+            tab = graph_spec.table(node)
+            if pname not in tab.names:
+                raise ScenarioError(f"{where}: node {node} has no parameter {pname!r}")
+            if not tab[pname].tunable:
+                raise ScenarioError(
+                    f"{where}: {key} cannot change during a run (tunable: "
+                    f"{[p.name for p in tab.params if p.tunable]})"
+                )
+            try:
+                tab[pname].check(e["set"][key], node)
+            except ParameterError as exc:
+                raise ScenarioError(f"{where}: {exc}") from None
+        out.append({"t": float(t), "set": dict(e["set"])})
+    return sorted(out, key=lambda e: e["t"])
+
+
 def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
     """A scenario from its YAML mapping; every field checked, the node parameters against the
     nodes' tables."""
@@ -242,6 +293,7 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         transient_s=transient,
         description=str(data.get("description", "")),
         nodes=nodes,
+        schedule=_check_schedule(data, source, duration),
     )
     validate(sc, source)
     return sc

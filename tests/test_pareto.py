@@ -72,6 +72,15 @@ def test_each_line_is_monotone_non_dominated_and_within_the_limits(
         assert p["actuator_command_std_n"] <= lim["sigma_u_n"] * (1 + 1e-3)
 
 
+def test_the_preview_line_beats_the_papers_gains_at_every_point(data: dict[str, Any]) -> None:
+    assert data["lines"]["preview"]["worse_than_paper_gains"] == []
+    paper = data["markers"]["paper_hil"]
+    for p in _pts(data["lines"]["preview"]):
+        a = p["alpha_f"]
+        paper_cost = paper["body_acc_std_mps2"] ** 2 + (a * paper["wheel_load_std_rel"]) ** 2
+        assert p["cost"] <= paper_cost * (1 + 1e-9), a
+
+
 @pytest.mark.parametrize("static", list(BOUNDED_BY))
 def test_free_line_is_at_or_below_the_static_line_with_the_same_measurements(
     data: dict[str, Any], static: str

@@ -35,6 +35,7 @@ from quarter_car_sim.params import (
     Value,
     actuator_config,
     bump_config,
+    parse_schedule,
     plant_config,
     sweep_config,
 )
@@ -193,7 +194,15 @@ def simulate(cfg: GraphConfig, n_ticks: int) -> dict[str, TopicArrays]:
             readers[inp.topic].append((held[node], inp.convert))
     rows: dict[str, list[dict[str, Any]]] = {lk.topic: [] for lk in wiring.LOOP}
     views: dict[str, Any] = {}
+    schedules = {
+        node: parse_schedule(str(cfg.params[node]["schedule"]), spec.table(node), node)
+        for node in loops
+    }
     for k in range(n_ticks + 1):
+        # a node's scheduled changes apply before it computes k, as in the node
+        for node, sched in schedules.items():
+            for name, value in sched.get(k, ()):
+                loops[node].retune(name, value)
         # every node computes k from the samples k-1 (in the graph: in parallel)
         published = [core.compute(k, held[node]) for node, core in loops.items()]
         for out in published:

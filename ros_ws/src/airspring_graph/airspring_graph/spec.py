@@ -48,8 +48,8 @@ if set(OWN_TABLES) != set(wiring.NODE_NAMES):  # pragma: no cover - a wiring/tab
 
 #: Parameters the orchestrator sets from a scenario's top-level fields, per node.
 ORCHESTRATED: dict[str, tuple[str, ...]] = {
-    **{n: ("clock_mode", "end_tick") for n in wiring.NODE_NAMES},
-    "plant": ("clock_mode", "end_tick", "mode"),
+    **{n: ("clock_mode", "end_tick", "schedule") for n in wiring.NODE_NAMES},
+    "plant": ("clock_mode", "end_tick", "schedule", "mode"),
 }
 
 

@@ -14,19 +14,22 @@ from __future__ import annotations
 import functools
 import struct
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from . import wiring
 from .cdr import LoopCodec, clock_stamp_ns, message_class
 from .loopcore import Event, LoopCore
-from .models import SAMPLE_TIME_S
-from .params import STARTUP_GRACE_S, ParamTable, Value
+from .models import SAMPLE_TIME_S, ParameterError
+from .params import STARTUP_GRACE_S, ParamTable, Value, parse_schedule
 from .runtime import events
 from .runtime.declare import declare_table
 from .runtime.diagnostics import EventSink, LoopTiming, publish_timing
@@ -58,8 +61,14 @@ class GraphNode(Node):
     def __init__(self, name: str, table: ParamTable) -> None:
         super().__init__(name)
         self.dt_ns = round(SAMPLE_TIME_S * 1e9)
+        self.table = table
         self.values: dict[str, Value] = declare_table(self, table)
         v = self.values
+        self.schedule = parse_schedule(str(v["schedule"]), table, name)
+        #: accepted changes of tunable parameters, applied at the start of the next sample
+        self._retunes: deque[tuple[str, Value, str]] = deque()
+        self._from_schedule = False
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.clock_mode = str(v["clock_mode"])
         self.end_tick = int(v["end_tick"])
         self.rt_priority = int(v["rt_priority"])
@@ -142,6 +151,46 @@ class GraphNode(Node):
             return
         self.pacing.on_clock(tick, time.monotonic_ns())
 
+    # ------------------------------------------------------------------ tuning
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """``ros2 param set`` (the parameter service's thread) or the schedule: a tunable
+        parameter with a valid value is accepted and applied at the next sample."""
+        checked = []
+        for p in params:
+            if p.name not in self.table.names:
+                return SetParametersResult(successful=False, reason=f"unknown parameter {p.name}")
+            spec = self.table[p.name]
+            if not spec.tunable:
+                return SetParametersResult(
+                    successful=False, reason=f"{p.name} cannot change while the node runs"
+                )
+            try:
+                checked.append((p.name, spec.check(p.value, self.get_name())))
+            except ParameterError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        source = "schedule" if self._from_schedule else "parameter service"
+        for name, value in checked:
+            self._retunes.append((name, value, source))
+        return SetParametersResult(
+            successful=True, reason="applied at the next sample (events: param_set:NAME@TICK)"
+        )
+
+    def _apply_retunes(self, k: int) -> None:
+        """Scheduled changes of sample ``k``, then every accepted change, into the core."""
+        scheduled = self.schedule.pop(k, None)
+        if scheduled:
+            self._from_schedule = True
+            try:
+                self.set_parameters([Parameter(n, value=v) for n, v in scheduled])
+            finally:
+                self._from_schedule = False
+        assert self.core is not None
+        while self._retunes:
+            name, value, source = self._retunes.popleft()
+            self.core.retune(name, value)
+            self.values[name] = value
+            self.emit(events.param_set(name, value, k, source))
+
     def emit(self, event: Event) -> None:
         """Publish ``event`` (once per key) at the current sample."""
         self.events.emit(event, self.next_tick)
@@ -171,6 +220,8 @@ class GraphNode(Node):
             self.timing.released(d.late_ns, self.dt_ns)
             if d.hold:
                 self.emit(events.catching_up(d.late_ns))
+        if self._retunes or self.schedule:
+            self._apply_retunes(k)
         t0 = time.perf_counter()
         out = self.core.compute(k, {t: ti.select(k - 1) for t, ti in self._ticks})
         pubs = self._pubs

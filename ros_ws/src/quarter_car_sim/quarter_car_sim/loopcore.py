@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any
 
+from .models import ParameterError
 from .ticks import Selected
 
 #: The fields of one published sample, by name (scalars, or tuples for the sequences).
@@ -36,6 +37,7 @@ class LoopStatus(IntEnum):
 class Level(IntEnum):
     """Severity of an event (the levels of ``diagnostic_msgs/DiagnosticStatus``)."""
 
+    OK = 0
     WARN = 1
     ERROR = 2
 
@@ -95,6 +97,11 @@ class LoopCore(ABC):
         """The events queued since the last call."""
         out, self._events = self._events, []
         return out
+
+    def retune(self, name: str, value: Any) -> None:
+        """Parameter ``name`` (tunable in the node's table) takes ``value`` from the next
+        computed sample on. A core with tunable parameters overrides this."""
+        raise ParameterError(f"{type(self).__name__}: parameter {name} cannot change while it runs")
 
     def refuse(self, topic: str) -> None:  # noqa: B027 - a hook, empty by default
         """Input ``topic`` had a foreign writer and is refused from now on (the node reports

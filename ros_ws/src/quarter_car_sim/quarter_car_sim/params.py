@@ -64,8 +64,9 @@ class Param:
     choices : tuple of str
         The allowed values of a string ("" in choices or no choices: free text).
     tunable : bool
-        May change while the node runs (no parameter is tunable yet: a run is configured
-        before it starts); False makes the ROS parameter read-only.
+        May change while the node runs: by ``ros2 param set`` (real time) or a scenario's
+        ``schedule`` (any clock); the node applies it at the start of a sample and reports
+        that sample. False makes the ROS parameter read-only.
     """
 
     name: str
@@ -183,6 +184,13 @@ STARTUP_GRACE_S = 10.0
 LOOP = ParamTable(
     "loop",
     (
+        Param(
+            "schedule",
+            str,
+            "",
+            "parameter changes at given samples, JSON [[tick, name, value], ...] (set by the "
+            "orchestrator from the scenario's schedule; tunable parameters only)",
+        ),
         Param(
             "clock_mode",
             str,
@@ -512,3 +520,36 @@ SIM_CLOCK = ParamTable(
         ),
     ),
 )
+
+
+#: one scheduled change: at sample ``tick``, parameter ``name`` takes ``value``
+Schedule = dict[int, list[tuple[str, Value]]]
+
+
+def parse_schedule(text: str, table: ParamTable, owner: str) -> Schedule:
+    """The ``schedule`` parameter's changes by sample, each checked against ``table``: the
+    parameter must be tunable, the value valid. Raises :class:`ParameterError`."""
+    import json
+
+    if not text:
+        return {}
+    try:
+        items = json.loads(text)
+    except ValueError as exc:
+        raise ParameterError(f"{owner}: schedule is not valid JSON: {exc}") from None
+    if not isinstance(items, list):
+        raise ParameterError(f"{owner}: schedule must be a list of [tick, name, value]")
+    out: Schedule = {}
+    for item in items:
+        if not (isinstance(item, list) and len(item) == 3):
+            raise ParameterError(f"{owner}: schedule entry {item!r} is not [tick, name, value]")
+        tick, name, value = item
+        if isinstance(tick, bool) or not isinstance(tick, int) or tick < 0:
+            raise ParameterError(f"{owner}: schedule tick {tick!r} must be an integer >= 0")
+        if name not in table.names:
+            raise ParameterError(f"{owner}: schedule names unknown parameter {name!r}")
+        p = table[name]
+        if not p.tunable:
+            raise ParameterError(f"{owner}: parameter {name} is not tunable while the node runs")
+        out.setdefault(tick, []).append((name, p.check(value, owner)))
+    return out

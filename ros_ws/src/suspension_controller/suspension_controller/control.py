@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 from typing import Any
 
@@ -212,6 +212,22 @@ class ControllerLoop(LoopCore):
                 lambda m: tuple(getattr(m, n) for n in ROAD_MEASUREMENTS),
             ),
         )
+
+    def retune(self, name: str, value: Any) -> None:
+        """A gain ``k_<measurement>``, ``k_i`` or ``u_max`` changes from the next sample on
+        (the integral and the state-space state are kept: no bump)."""
+        p = self.law.params
+        if name == "u_max":
+            new = replace(p, u_max=float(value))
+        elif name == "k_i":
+            new = replace(p, k_i=float(value))
+        elif name.startswith("k_") and name[2:] in MEASUREMENTS:
+            new = replace(p, gains={**p.gains, name[2:]: float(value)})
+        else:
+            super().retune(name, value)
+            return
+        self.law.params = new
+        self.law._k = new.gain_vector()
 
     def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
         st, rd = inputs["quarter_car/state"], inputs["road/preview"]

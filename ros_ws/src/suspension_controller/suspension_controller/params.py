@@ -35,6 +35,7 @@ def _kind_gain(measurement: str) -> Param:
         default,
         f"static gain on {measurement} (default: the chosen law's)",
         _unit(measurement),
+        tunable=True,
     )
 
 
@@ -63,9 +64,17 @@ CONTROLLER = ParamTable(
             "N/(m s)",
             -1e7,
             1e7,
+            tunable=True,
         ),
         Param(
-            "u_max", float, field_default(ControllerParams, "u_max"), "output limit", "N", 1.0, 1e6
+            "u_max",
+            float,
+            field_default(ControllerParams, "u_max"),
+            "output limit",
+            "N",
+            1.0,
+            1e6,
+            tunable=True,
         ),
     ),
 )

@@ -303,6 +303,11 @@ def pareto_lines(
             "check": check_line(pts, lim).as_dict(),
             "points": [p.as_dict() for p in pts],
         }
+    if "preview" in computed:
+        # the paper's HiL gains are a point of eq. (12)'s structure: never better than the line
+        lines["preview"]["worse_than_paper_gains"] = [
+            p.alpha_f for p in computed["preview"] if p.cost > paper_gains_cost(p.alpha_f)
+        ]
     for static, free in BOUNDED_BY.items():
         if static in computed and free in computed:
             lines[static]["below_free_line"] = below(computed[free], computed[static])

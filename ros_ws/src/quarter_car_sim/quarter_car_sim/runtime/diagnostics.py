@@ -10,7 +10,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from ..loopcore import Event, Level
 from ..ticks import Histogram, RunningStats, TickInput
 
-_LEVELS = {Level.WARN: DiagnosticStatus.WARN, Level.ERROR: DiagnosticStatus.ERROR}
+_LEVELS = {
+    Level.OK: DiagnosticStatus.OK,
+    Level.WARN: DiagnosticStatus.WARN,
+    Level.ERROR: DiagnosticStatus.ERROR,
+}
 
 
 def stamp_of(tick: int, dt_ns: int) -> TimeMsg:
@@ -44,6 +48,8 @@ class EventSink:
         # (rclpy binds a severity to each call site, so one call per severity)
         if event.level is Level.ERROR:
             self.node.get_logger().error(f"[tick {tick}] {event.message}")
+        elif event.level is Level.OK:
+            self.node.get_logger().info(f"[tick {tick}] {event.message}")
         else:
             self.node.get_logger().warning(f"[tick {tick}] {event.message}")
 

@@ -42,3 +42,13 @@ def writer_names(node: Any, topic: str) -> str:
     """The nodes that publish ``topic`` (from the ROS graph), for a message."""
     infos = node.get_publishers_info_by_topic(node.resolve_topic_name(topic))
     return ", ".join(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+
+
+def param_set(name: str, value: Any, tick: int, source: str) -> Event:
+    """A tunable parameter took a new value from sample ``tick`` on."""
+    return Event(
+        f"param_set:{name}@{tick}",
+        Level.OK,
+        f"parameter {name} = {value!r} from sample {tick} on ({source})",
+        {"name": name, "value": value, "source": source},
+    )
