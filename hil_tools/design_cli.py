@@ -18,6 +18,8 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from airspring_graph import metrics
 from quarter_car_sim.models import ParameterError
 from suspension_controller import design
@@ -135,7 +137,15 @@ def cmd_free(args: argparse.Namespace) -> Output:
         "alpha_u": d.alpha_u,
         "syntheses": d.syntheses,
     }
+    pole = float(max(np.linalg.eigvals(np.atleast_2d(np.asarray(d.controller.A))).real))
+    out["controller_max_pole_real"] = pole
     if args.export:
+        if pole >= 0:
+            raise ParameterError(
+                f"the controller itself is unstable (a pole with real part {pole:.3g} 1/s): the "
+                "controller node refuses it, since a loop opened by a fault would make it "
+                "diverge; choose a larger alpha_F"
+            )
         inputs = list(DESIGN_MEAS if args.preview else DESIGN_MEAS[:4])
         export_state_space(d.controller, inputs, args.export)
     return out

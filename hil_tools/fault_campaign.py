@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from airspring_graph.reference import simulate
+from quarter_car_sim import wiring
 
 from .bagio import read_topics
 from .fault_proxy import Faults
@@ -269,8 +270,9 @@ def foreign_publisher(out: Path) -> Row:
     th, box = _start_and_wait(run)
     domain = json.loads((out / "manifest.json").read_text())["ros_domain_id"]
     env = {**ros_env(int(domain)), "PYTHONPATH": os.environ.get("PYTHONPATH", "")}
+    topic = "rig/command"
     intruder = subprocess.Popen(
-        [sys.executable, "-c", INTRUDER],
+        [sys.executable, "-c", INTRUDER, topic, wiring.link(topic).msg_type],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,

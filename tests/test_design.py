@@ -219,7 +219,8 @@ def test_exported_h2_controller_runs_in_the_node_as_in_the_reference(tmp_path: P
     from suspension_controller.design import DESIGN_MEAS, export_state_space
     from suspension_controller.node import load_state_space
 
-    k = free_h2(1.0).controller
+    # at small alpha_F the H2-optimal controller is itself unstable (the node refuses those)
+    k = free_h2(10.0).controller
     f = tmp_path / "h2.yaml"
     export_state_space(k, list(DESIGN_MEAS[:4]), str(f))
     sc = apply_overrides(

@@ -114,7 +114,12 @@ class GraphNode(Node):
             paced = PacedInput(ti)
             hook = (on_message or {}).get(link.topic)
             decode = LoopCodec(msg_type).decode
-            guard = InputGuard(link.topic, self._refuse)
+            guard = InputGuard(
+                link.topic,
+                self._refuse,
+                sub.get_publisher_count,
+                functools.partial(events.writer_names, self, link.topic),
+            )
             handler = input_handler(paced, decode, spec.convert, hook, self.emit, guard)
             self._inputs[link.topic] = _Input(paced, Watched(sub, handler), eager, guard)
             self._paced.append(paced)

@@ -210,9 +210,12 @@ class SimClockNode(Node):
         for topic, w in self.loop_subs.items():
             n = w.subscription.get_publisher_count()
             if n > 1 and topic not in self.foreign:
-                self.foreign[topic] = f"{n} publishers ({writer_names(self, topic)})"
-                self.get_logger().error(f"foreign writer on {topic}: {self.foreign[topic]}")
-                self._foreign_cause(topic)
+                self._second_writer(topic, n)
+
+    def _second_writer(self, topic: str, n: int) -> None:
+        self.foreign[topic] = f"{n} publishers ({writer_names(self, topic)})"
+        self.get_logger().error(f"foreign writer on {topic}: {self.foreign[topic]}")
+        self._foreign_cause(topic)
 
     def _watch(self, topic: str, msg_type: str, qos: Any, handler: Any) -> Watched:
         sub = self.create_subscription(
@@ -225,6 +228,12 @@ class SimClockNode(Node):
         watch_rig = topic == "rig/feedback"
 
         def record(data: bytes, info: dict[str, Any]) -> None:
+            # a sample arrives only from a matched writer: a second one shows in the count at
+            # once, whatever the sequence number of its first sample (not recorded, see below)
+            if topic not in self.foreign:
+                n = self.loop_subs[topic].subscription.get_publisher_count()
+                if n > 1:
+                    self._second_writer(topic, n)
             seq = info.get("publication_sequence_number") or 0
             last_seq = self.last_seq[topic]
             # a second writer's numbers may overtake the genuine one's; once one is known,

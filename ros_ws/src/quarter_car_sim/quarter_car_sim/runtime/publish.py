@@ -45,19 +45,31 @@ class InputGuard:
     sequence number, not the publisher's GID), so a second writer is recognised in two ways:
     by the publication sequence number, which a DDS writer raises by one with every sample
     (a sample whose number is not above the last one's comes from another writer, or is a
-    replay), and by the number of matched publishers, checked by the node (:meth:`check`).
-    Once refused, the input takes nothing more: its samples age and the watchdogs act.
+    replay), and by the number of matched publishers (:meth:`check`), asked with every sample
+    when ``publishers`` is given: a DDS reader takes samples only from a writer it has matched,
+    so a stranger's first sample arrives when the count already says 2, whatever its sequence
+    number. Once refused, the input takes nothing more: its samples age and the watchdogs act.
     """
 
-    def __init__(self, topic: str, on_refuse: Callable[[str, str], None]) -> None:
+    def __init__(
+        self,
+        topic: str,
+        on_refuse: Callable[[str, str], None],
+        publishers: Callable[[], int] | None = None,
+        names: Callable[[], str] | None = None,
+    ) -> None:
         self.topic = topic
         self.on_refuse = on_refuse
+        self.publishers = publishers
+        self.names = names or (lambda: "")
         self.last_seq = 0
         self.refused = False
         self.dropped = 0
 
     def admit(self, info: dict[str, Any]) -> bool:
         """True when the sample of ``info`` may be taken."""
+        if not self.refused and self.publishers is not None:
+            self.check(self.publishers(), self.names)
         if self.refused:
             self.dropped += 1
             return False

@@ -1,0 +1,138 @@
+"""The ros2 verbs an operator types, against a running graph (real DDS, the run's domain):
+each output checked against the node's declared parameters, the wiring or the bag."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+from graphutil import run_in_thread, wait_progress
+
+from airspring_graph import spec
+from hil_tools.orchestrator import Run, ros_env
+from hil_tools.scenario import apply_overrides, named
+from quarter_car_sim import wiring
+
+ROOT = Path(__file__).resolve().parents[1]
+ROS2 = str(ROOT / "tools" / "ros2cli" / "ros2")
+
+
+def _ros2(env: dict[str, str], *args: str, timeout: float = 40.0) -> subprocess.CompletedProcess:
+    return subprocess.run([ROS2, *args], capture_output=True, text=True, timeout=timeout, env=env)
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    """A real-time run of 60 s (long enough for every verb), its environment, its folder."""
+    out = tmp_path_factory.mktemp("verbs") / "r"
+    sc = apply_overrides(
+        named("stochastic-skyhook-sim"), ["duration_s=60", "transient_s=0", "clock_mode=realtime"]
+    )
+    run = Run(sc, out, progress=False)
+    th, _box = run_in_thread(run)
+    wait_progress(run)
+    env = ros_env(int(json.loads((out / "manifest.json").read_text())["ros_domain_id"]))
+    env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
+    yield env, run
+    th.join(timeout=180)  # type: ignore[attr-defined]
+
+
+def test_topic_list_info_and_node_verbs(live) -> None:  # type: ignore[no-untyped-def]
+    env, _ = live
+    res = _ros2(env, "topic", "list", "-t")
+    assert res.returncode == 0, res.stderr
+    listed = dict(re.findall(r"^(\S+) \[(.+)\]$", res.stdout, re.M))
+    for lk in wiring.LOOP:
+        assert listed[f"/{lk.topic}"] == lk.msg_type
+    info = _ros2(env, "topic", "info", "-v", "quarter_car/state")
+    assert info.returncode == 0, info.stderr
+    assert "Type: airspring_msgs/msg/QuarterCarState" in info.stdout
+    assert "Publisher count: 1" in info.stdout and "Node name: plant" in info.stdout
+    readers = len(wiring.link("quarter_car/state").readers_in("sim")) + 1  # and the recorder
+    assert f"Subscription count: {readers}" in info.stdout
+    assert "Reliability: RELIABLE" in info.stdout
+    unknown = _ros2(env, "topic", "info", "/no/such/topic", "--spin-time", "0.5")
+    assert unknown.returncode == 1 and "Unknown topic '/no/such/topic'" in unknown.stderr
+    nodes = _ros2(env, "node", "list").stdout.split()
+    assert {f"/{n}" for n in wiring.NODE_NAMES} <= set(nodes)
+    ni = _ros2(env, "node", "info", "/controller")
+    assert ni.returncode == 0, ni.stderr
+    subs = ni.stdout.split("Publishers:")[0]
+    pubs = ni.stdout.split("Publishers:")[1].split("Service Servers:")[0]
+    for lk in wiring.inputs_of("controller", "sim"):
+        assert f"/{lk.topic}: {lk.msg_type}" in subs
+    assert "/actuator/command: airspring_msgs/msg/ActuatorCommand" in pubs
+    assert "/controller/get_parameters: rcl_interfaces/srv/GetParameters" in ni.stdout
+
+
+def test_echo_hz_and_bw_keep_up_with_1_khz(live) -> None:  # type: ignore[no-untyped-def]
+    env, _ = live
+    echo = _ros2(env, "topic", "echo", "--once", "actuator/command")
+    assert echo.returncode == 0, echo.stderr
+    msg = yaml.safe_load(echo.stdout.split("---")[0])
+    assert set(msg) >= {"header", "tick", "u_act", "u_unsat", "saturated", "status"}
+    field = _ros2(env, "topic", "echo", "--times", "3", "--field", "tick", "road/preview")
+    ticks = [int(x) for x in field.stdout.split("---") if x.strip()]
+    assert len(ticks) == 3 and ticks == sorted(ticks)
+    csv = _ros2(env, "topic", "echo", "--once", "--csv", "rig/command")
+    assert len(csv.stdout.strip().split(",")) >= 5  # stamp (2), frame, tick, z_set, dz_set
+    hz = _ros2(env, "topic", "hz", "--reports", "3", "quarter_car/state")
+    assert hz.returncode == 0, hz.stderr
+    rates = [float(r) for r in re.findall(r"average rate: ([\d.]+)", hz.stdout)]
+    assert len(rates) == 3
+    assert 900.0 < rates[-1] < 1100.0, hz.stdout  # real time: about 1 000 Hz
+    bw = _ros2(env, "topic", "bw", "--reports", "1", "quarter_car/state")
+    assert re.search(r"KB/s from \d+ messages", bw.stdout), bw.stdout
+
+
+def test_param_verbs_show_the_declared_parameters(live) -> None:  # type: ignore[no-untyped-def]
+    env, _ = live
+    lst = _ros2(env, "param", "list", "/controller")
+    assert lst.returncode == 0, lst.stderr
+    names = {ln.strip() for ln in lst.stdout.splitlines()[1:]}
+    assert set(spec.table("controller").names) <= names
+    got = _ros2(env, "param", "get", "/controller", "k_dz_b")
+    assert got.stdout.strip() == "Double value is: -1750.0"
+    d = _ros2(env, "param", "describe", "/controller", "u_max", "controller")
+    assert "Parameter name: u_max" in d.stdout and "Type: double" in d.stdout
+    assert "Min value: 1.0" in d.stdout and "Max value: 1000000.0" in d.stdout
+    assert d.stdout.split("Parameter name: controller")[1].count("Read only: true") == 1
+    dump = yaml.safe_load(_ros2(env, "param", "dump", "/controller").stdout)
+    params = dump["/controller"]["ros__parameters"]
+    assert params["k_dz_b"] == -1750.0 and params["controller"] == "skyhook"
+    missing = _ros2(env, "param", "get", "/no_such_node", "x", "--spin-time", "0.5")
+    assert missing.returncode == 1 and "Node not found" in missing.stderr
+
+
+def test_pub_presses_the_estop_and_bag_info_reads_the_bag(live) -> None:  # type: ignore[no-untyped-def]
+    env, run = live
+    pub = _ros2(env, "topic", "pub", "--once", "rig/estop", "std_msgs/msg/Bool", "{data: true}")
+    assert pub.returncode == 0 and "publishing #1" in pub.stdout, pub.stderr
+    # the e-stop ends the run safely; then the bag is complete and bag info reads it
+    for _ in range(120):
+        if (run.out / "bag" / "metadata.yaml").exists():
+            break
+        subprocess.run(["sleep", "1"], check=True)
+    info = _ros2(env, "bag", "info", str(run.out / "bag"))
+    assert info.returncode == 0, info.stderr
+    assert "Storage id:        mcap" in info.stdout
+    counts = dict(re.findall(r"Topic: (\S+) \| Type: \S+ \| Count: (\d+)", info.stdout))
+    meta = yaml.safe_load((run.out / "bag" / "metadata.yaml").read_text())
+    for t in meta["rosbag2_bagfile_information"]["topics_with_message_count"]:
+        assert int(counts[t["topic_metadata"]["name"]]) == t["message_count"]
+
+
+def test_interface_show_expands_nested_types() -> None:
+    env = dict(os.environ)
+    res = _ros2(env, "interface", "show", "airspring_msgs/msg/RigFeedback")
+    assert res.returncode == 0, res.stderr
+    assert "std_msgs/Header header" in res.stdout
+    assert "\tbuiltin_interfaces/Time stamp" in res.stdout and "\t\tint32 sec" in res.stdout
+    assert "float64 f_meas" in res.stdout
+    bad = _ros2(env, "interface", "show", "airspring_msgs/msg/Nope")
+    assert bad.returncode == 1
