@@ -25,6 +25,11 @@ from typing import Any
 
 #: exit code of a command that found nothing to act on, as ros2cli's ``return 'message'``
 FAIL = 1
+#: a list command prints when the discovered graph has not changed for this long [s], and not
+#: before MIN_DISCOVERY_S: other participants answer a newcomer's announcements one by one,
+#: on a loaded machine over more than a second
+STABLE_S = 0.5
+MIN_DISCOVERY_S = 2.0
 
 
 class VerbError(Exception):
@@ -46,24 +51,32 @@ def _node(name: str = "_ros2cli") -> Iterator[Any]:
 
 
 def _settle(node: Any, spin_time: float, until: Callable[[], bool] | None = None) -> None:
-    """Let discovery run until the graph has been stable for 0.25 s (or ``until`` holds), at
-    most ``spin_time`` seconds."""
+    """Let discovery run until the graph has been stable for :data:`STABLE_S` (or ``until``
+    holds), at most ``spin_time`` seconds."""
     import rclpy
 
-    deadline = time.monotonic() + spin_time
+    start = time.monotonic()
+    deadline = start + spin_time
     last: Any = None
     stable_since = time.monotonic()
     while time.monotonic() < deadline:
         rclpy.spin_once(node, timeout_sec=0.05)
         if until is not None and until():
             return
+        topics = sorted(node.get_topic_names_and_types())
         now = (
-            sorted(node.get_topic_names_and_types()),
+            topics,
             sorted(node.get_node_names_and_namespaces()),
+            # the endpoints come after the names: a topic is known before all its writers
+            [(node.count_publishers(t), node.count_subscribers(t)) for t, _ in topics],
         )
         if now != last:
             last, stable_since = now, time.monotonic()
-        elif until is None and time.monotonic() - stable_since > 0.25:
+        elif (
+            until is None
+            and time.monotonic() - stable_since > STABLE_S
+            and (time.monotonic() > start + MIN_DISCOVERY_S)
+        ):
             return
 
 
@@ -199,6 +212,7 @@ def topic_info(a: argparse.Namespace) -> int:
     with _node() as node:
         t = _topic_type(node, a.topic_name, a.spin_time)
         topic = _fq(a.topic_name)
+        _settle(node, a.spin_time)  # every endpoint of the topic, not only the first seen
         pubs = node.get_publishers_info_by_topic(topic)
         subs = [s for s in node.get_subscriptions_info_by_topic(topic)]
         print(f"Type: {t}")
@@ -227,14 +241,31 @@ def _subscribe_loop(
     node: Any, topic: str, msg_type: str, raw: bool, handle: Callable[[Any, dict[str, Any]], bool]
 ) -> None:
     """Take every message of ``topic`` into ``handle(msg, info)`` until it returns False."""
-    from rclpy.qos import qos_profile_sensor_data
+    from rclpy.qos import (
+        DurabilityPolicy,
+        HistoryPolicy,
+        QoSProfile,
+        ReliabilityPolicy,
+        qos_profile_sensor_data,
+    )
 
     from quarter_car_sim.runtime.qos import LOOP_QOS
     from quarter_car_sim.runtime.waitloop import WaitLoop, Watched
 
     pubs = node.get_publishers_info_by_topic(topic)
     reliable = any(p.qos_profile.reliability.name == "RELIABLE" for p in pubs) or not pubs
-    qos = LOOP_QOS if reliable else qos_profile_sensor_data
+    # volatile: a transient-local writer (the loop's) hands a late reader no history, so the
+    # first report is not a burst of old samples
+    qos = (
+        QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=LOOP_QOS.depth,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
+        if reliable
+        else qos_profile_sensor_data
+    )
     stop = {"v": False}
 
     def on(m: Any, info: dict[str, Any]) -> None:
@@ -430,6 +461,7 @@ def node_info(a: argparse.Namespace) -> int:
         _settle(node, a.spin_time, lambda: (name, ns) in node.get_node_names_and_namespaces())
         if (name, ns) not in node.get_node_names_and_namespaces():
             raise VerbError(f"Unable to find node '{_fq(a.node_name)}'")
+        _settle(node, a.spin_time)  # all of the node's endpoints
         print(_fq(a.node_name))
         groups: tuple[tuple[str, list[tuple[str, list[str]]]], ...] = (
             ("Subscribers", node.get_subscriber_names_and_types_by_node(name, ns)),
@@ -750,11 +782,13 @@ def interface_show(a: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------------------------ parser
-def _spin(p: argparse.ArgumentParser) -> None:
+def _spin(p: argparse.ArgumentParser, default: float = 5.0) -> None:
+    """``--spin-time``: how long discovery may take at most (a command that looks for one
+    node or topic goes on as soon as it is found; a list waits until the graph is stable)."""
     p.add_argument(
         "--spin-time",
         type=float,
-        default=1.0,
+        default=default,
         help="Spin time in seconds to wait for discovery (no daemon here)",
     )
     p.add_argument("--no-daemon", action="store_true", help="accepted; there is no daemon")
@@ -776,7 +810,7 @@ def _add_topic(sub: Sub[argparse.ArgumentParser]) -> None:
     ts = topic.add_subparsers(dest="verb", metavar="Call `ros2 topic <command> -h`")
     p = ts.add_parser("list", help="Output a list of available topics")
     p.add_argument("-t", "--show-types", action="store_true")
-    _spin(p)
+    _spin(p, 3.0)
     p.set_defaults(func=topic_list)
     p = ts.add_parser("info", help="Print information about a topic")
     p.add_argument("topic_name")
@@ -818,7 +852,7 @@ def _add_node(sub: Sub[argparse.ArgumentParser]) -> None:
     node = sub.add_parser("node", help="Various node related sub-commands")
     ns = node.add_subparsers(dest="verb", metavar="Call `ros2 node <command> -h`")
     p = ns.add_parser("list", help="Output a list of available nodes")
-    _spin(p)
+    _spin(p, 3.0)
     p.set_defaults(func=node_list)
     p = ns.add_parser("info", help="Output information about a node")
     p.add_argument("node_name")

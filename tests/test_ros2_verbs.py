@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import subprocess
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import yaml
 from graphutil import run_in_thread, wait_progress
 
 from airspring_graph import spec
+from hil_tools.bagio import read_topics
 from hil_tools.orchestrator import Run, ros_env
 from hil_tools.scenario import apply_overrides, named
 from quarter_car_sim import wiring
@@ -28,22 +30,24 @@ def _ros2(env: dict[str, str], *args: str, timeout: float = 40.0) -> subprocess.
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
-    """A real-time run of 60 s (long enough for every verb), its environment, its folder."""
+    """A real-time run (long enough for every verb; the last test stops it), its environment,
+    the run and its thread."""
     out = tmp_path_factory.mktemp("verbs") / "r"
     sc = apply_overrides(
-        named("stochastic-skyhook-sim"), ["duration_s=60", "transient_s=0", "clock_mode=realtime"]
+        named("stochastic-skyhook-sim"), ["duration_s=300", "transient_s=0", "clock_mode=realtime"]
     )
     run = Run(sc, out, progress=False)
     th, _box = run_in_thread(run)
     wait_progress(run)
     env = ros_env(int(json.loads((out / "manifest.json").read_text())["ros_domain_id"]))
     env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
-    yield env, run
+    yield env, run, th
+    run._on_signal(signal.SIGINT, None)  # as Ctrl-C on run_scenario: the run stops safely
     th.join(timeout=180)  # type: ignore[attr-defined]
 
 
 def test_topic_list_info_and_node_verbs(live) -> None:  # type: ignore[no-untyped-def]
-    env, _ = live
+    env, _, _ = live
     res = _ros2(env, "topic", "list", "-t")
     assert res.returncode == 0, res.stderr
     listed = dict(re.findall(r"^(\S+) \[(.+)\]$", res.stdout, re.M))
@@ -71,7 +75,7 @@ def test_topic_list_info_and_node_verbs(live) -> None:  # type: ignore[no-untype
 
 
 def test_echo_hz_and_bw_keep_up_with_1_khz(live) -> None:  # type: ignore[no-untyped-def]
-    env, _ = live
+    env, _, _ = live
     echo = _ros2(env, "topic", "echo", "--once", "actuator/command")
     assert echo.returncode == 0, echo.stderr
     msg = yaml.safe_load(echo.stdout.split("---")[0])
@@ -91,7 +95,7 @@ def test_echo_hz_and_bw_keep_up_with_1_khz(live) -> None:  # type: ignore[no-unt
 
 
 def test_param_verbs_show_the_declared_parameters(live) -> None:  # type: ignore[no-untyped-def]
-    env, _ = live
+    env, _, _ = live
     lst = _ros2(env, "param", "list", "/controller")
     assert lst.returncode == 0, lst.stderr
     names = {ln.strip() for ln in lst.stdout.splitlines()[1:]}
@@ -110,14 +114,14 @@ def test_param_verbs_show_the_declared_parameters(live) -> None:  # type: ignore
 
 
 def test_pub_presses_the_estop_and_bag_info_reads_the_bag(live) -> None:  # type: ignore[no-untyped-def]
-    env, run = live
+    env, run, th = live
     pub = _ros2(env, "topic", "pub", "--once", "rig/estop", "std_msgs/msg/Bool", "{data: true}")
     assert pub.returncode == 0 and "publishing #1" in pub.stdout, pub.stderr
-    # the e-stop ends the run safely; then the bag is complete and bag info reads it
-    for _ in range(120):
-        if (run.out / "bag" / "metadata.yaml").exists():
-            break
-        subprocess.run(["sleep", "1"], check=True)
+    # the operator stops the run (Ctrl-C); the bag is closed and bag info reads it
+    run._on_signal(signal.SIGINT, None)
+    th.join(timeout=180)
+    keys = {str(e["key"]) for e in read_topics(run.out).events}
+    assert any(k.startswith("rig_status:") for k in keys), keys  # the e-stop reached the rig
     info = _ros2(env, "bag", "info", str(run.out / "bag"))
     assert info.returncode == 0, info.stderr
     assert "Storage id:        mcap" in info.stdout

@@ -87,8 +87,8 @@ def test_lockstep_run_with_a_schedule_equals_the_reference(tmp_path: Path) -> No
             **base,
             "duration_s": 1.5,
             "schedule": [
-                {"t": 0.6, "set": {"controller.k_dz_b": -3000.0}},
-                {"t": 1.0, "set": {"controller.u_max": 300.0}},
+                {"t": 0.3, "set": {"controller.k_dz_b": -3000.0}},
+                {"t": 0.65, "set": {"controller.u_max": 300.0}},
             ],
         }
     )
@@ -102,9 +102,12 @@ def test_lockstep_run_with_a_schedule_equals_the_reference(tmp_path: Path) -> No
         np.testing.assert_allclose(
             got[field][order], ref["actuator/command"][field], rtol=0, atol=1e-9
         )
-    assert np.max(np.abs(got["u_act"])) == pytest.approx(300.0)  # the new limit acted
+    late = got["tick"][order] >= 650
+    u_late, unsat_late = got["u_act"][order][late], got["u_unsat"][order][late]
+    assert np.max(np.abs(u_late)) <= 300.0 < np.max(np.abs(unsat_late))  # the new limit acted
+    assert np.max(np.abs(got["u_act"][order][~late])) > 300.0
     sets = {e["key"]: e for e in bag.events if str(e["key"]).startswith("param_set:")}
-    assert set(sets) == {"param_set:k_dz_b@600", "param_set:u_max@1000"}
+    assert set(sets) == {"param_set:k_dz_b@300", "param_set:u_max@650"}
 
 
 def _ros2(env: dict[str, str], *args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
@@ -129,7 +132,7 @@ def test_realtime_run_retuned_by_ros2_param_set(tmp_path: Path) -> None:
 
     sc = apply_overrides(
         named("stochastic-skyhook-sim"),
-        ["duration_s=20", "transient_s=0", "clock_mode=realtime"],
+        ["duration_s=40", "transient_s=0", "clock_mode=realtime"],
     )
     run = Run(sc, tmp_path / "r", progress=False)
     th, box = run_in_thread(run)
@@ -138,13 +141,15 @@ def test_realtime_run_retuned_by_ros2_param_set(tmp_path: Path) -> None:
     env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
     try:
         refused = _ros2(env, "param", "set", "/controller", "controller", "preview")
-        assert refused.returncode == 1 and "Setting parameter failed" in refused.stdout
+        assert refused.returncode == 1 and "Setting parameter failed" in refused.stdout, (
+            refused.stdout + refused.stderr
+        )
         out_of_range = _ros2(env, "param", "set", "/controller", "u_max", "-3")
         assert out_of_range.returncode == 1, out_of_range.stdout
         ok = _ros2(env, "param", "set", "/controller", "k_dz_b", "-3000.0")
         assert ok.returncode == 0 and "Set parameter successful" in ok.stdout, ok.stderr
         got = _ros2(env, "param", "get", "/controller", "k_dz_b")
-        assert got.stdout.strip() == "Double value is: -3000.0"
+        assert got.stdout.strip() == "Double value is: -3000.0", got.stderr
     finally:
         th.join(timeout=120)  # type: ignore[attr-defined]
     assert box["result"].ok, box["result"].reason  # type: ignore[attr-defined]

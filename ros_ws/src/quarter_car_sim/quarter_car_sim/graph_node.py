@@ -68,6 +68,7 @@ class GraphNode(Node):
         #: accepted changes of tunable parameters, applied at the start of the next sample
         self._retunes: deque[tuple[str, Value, str]] = deque()
         self._from_schedule = False
+        self.add_pre_set_parameters_callback(self._as_declared_types)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.clock_mode = str(v["clock_mode"])
         self.end_tick = int(v["end_tick"])
@@ -157,6 +158,20 @@ class GraphNode(Node):
         self.pacing.on_clock(tick, time.monotonic_ns())
 
     # ------------------------------------------------------------------ tuning
+    def _as_declared_types(self, params: list[Parameter]) -> list[Parameter]:
+        """An integer for a float parameter (``ros2 param set ... -2500``) is set as a float:
+        the float parameters accept integers (dynamic typing) but keep their type."""
+        out = []
+        for p in params:
+            if (
+                p.name in self.table.names
+                and self.table[p.name].kind is float
+                and p.type_ == Parameter.Type.INTEGER
+            ):
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            out.append(p)
+        return out
+
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """``ros2 param set`` (the parameter service's thread) or the schedule: a tunable
         parameter with a valid value is accepted and applied at the next sample."""
