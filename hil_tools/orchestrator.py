@@ -143,8 +143,18 @@ class CpuLatencyRequest:
             self.fd = None
 
 
+#: Processes of a run that are not loop nodes: their exit does not fail the run (the rig
+#: emulator's failures show in the bridge's; the live view is only a view)
+AUX_PROCS = ("rig_emulator", "live")
+
 #: The Fast DDS default profile of a run (config/fastdds_profile.xml: why, in the file).
 FASTDDS_PROFILE = ROOT / "config" / "fastdds_profile.xml"
+
+
+def _pypath() -> str:
+    """PYTHONPATH with the toolkit's root first (hil_tools is not an installed package)."""
+    rest = os.environ.get("PYTHONPATH", "")
+    return str(ROOT) + (os.pathsep + rest if rest else "")
 
 
 def ros_env(domain_id: int) -> dict[str, str]:
@@ -244,8 +254,12 @@ class Run:
         lease: DomainLease | None = None,
         cpu_latency: bool = True,
         rig_faults: Any = None,
+        live: tuple[int, float] | None = None,
     ) -> None:
         self.sc = scenario
+        #: ``(port, rate_hz)``: serve the run to Foxglove (hil_tools.live); port 0: any free
+        self.live = live
+        self.live_port: int | None = None
         #: a ``hil_tools.fault_proxy.Faults`` put between the bridge and the rig emulator
         self.rig_faults = rig_faults
         self.proxy: Any = None
@@ -364,6 +378,8 @@ class Run:
             )
             params = {n: {**self.sc.node_parameters(n), "rt_priority": rt} for n in NODES}
             self._start_emulator(params["bridge"], env)
+            if self.live is not None:
+                self._start_live(env)
             for name, (pkg, exe) in NODES.items():
                 self._start(name, pkg, exe, params[name], env)
             clock_params = self._clock_params(rt)
@@ -480,6 +496,27 @@ class Run:
         bridge["rig_key_file"] = str(key_file)
         return proc
 
+    def _start_live(self, env: dict[str, str]) -> Proc:
+        """The live view (hil_tools.live) on the run's domain; waits until it serves."""
+        assert self.live is not None
+        port, rate = self.live
+        ready = self.out / "live.port"
+        cmd = [sys.executable, "-m", "hil_tools.live", "--port", str(port), "--rate", str(rate)]
+        proc = self._spawn("live", [*cmd, "--ready", str(ready)], {**env, "PYTHONPATH": _pypath()})
+        deadline = time.monotonic() + 30.0
+        while not ready.exists():
+            if proc.popen.poll() is not None or time.monotonic() > deadline:
+                raise RunError(f"the live view did not start:\n{_tail(proc.log)}")
+            time.sleep(0.05)
+        self.live_port = int(ready.read_text())
+        if self.progress:
+            print(
+                f"run: live view for Foxglove on ws://127.0.0.1:{self.live_port} "
+                f"(loop topics at {rate:g} Hz; layout config/foxglove_fig10.json)",
+                flush=True,
+            )
+        return proc
+
     def _safe_stop(self, clock: Proc) -> str:
         """After a failure: the recorder commands the rig's safe state and records on until
         the rig reports it (sim_clock, SIGUSR1); what it saw, for the run's status."""
@@ -548,7 +585,7 @@ class Run:
         if self.node_died is not None:
             return True
         for p in self.procs:
-            if p is not clock and p.name != "rig_emulator" and p.popen.poll() is not None:
+            if p is not clock and p.name not in AUX_PROCS and p.popen.poll() is not None:
                 self.node_died = (
                     f"node '{p.name}' exited with code {p.popen.returncode} "
                     f"during the run; last output:\n{_tail(p.log)}"

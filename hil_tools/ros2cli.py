@@ -237,35 +237,32 @@ def topic_info(a: argparse.Namespace) -> int:
     return 0
 
 
+def _volatile_qos() -> Any:
+    """The loop's QoS, but VOLATILE: a transient-local writer (the loop's) hands a late reader
+    no history, so the first report is not a burst of old samples."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from quarter_car_sim.runtime.qos import LOOP_QOS
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=LOOP_QOS.depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
 def _subscribe_loop(
     node: Any, topic: str, msg_type: str, raw: bool, handle: Callable[[Any, dict[str, Any]], bool]
 ) -> None:
     """Take every message of ``topic`` into ``handle(msg, info)`` until it returns False."""
-    from rclpy.qos import (
-        DurabilityPolicy,
-        HistoryPolicy,
-        QoSProfile,
-        ReliabilityPolicy,
-        qos_profile_sensor_data,
-    )
+    from rclpy.qos import qos_profile_sensor_data
 
-    from quarter_car_sim.runtime.qos import LOOP_QOS
     from quarter_car_sim.runtime.waitloop import WaitLoop, Watched
 
     pubs = node.get_publishers_info_by_topic(topic)
     reliable = any(p.qos_profile.reliability.name == "RELIABLE" for p in pubs) or not pubs
-    # volatile: a transient-local writer (the loop's) hands a late reader no history, so the
-    # first report is not a burst of old samples
-    qos = (
-        QoSProfile(
-            history=HistoryPolicy.KEEP_LAST,
-            depth=LOOP_QOS.depth,
-            reliability=ReliabilityPolicy.RELIABLE,
-            durability=DurabilityPolicy.VOLATILE,
-        )
-        if reliable
-        else qos_profile_sensor_data
-    )
+    qos = _volatile_qos() if reliable else qos_profile_sensor_data
     stop = {"v": False}
 
     def on(m: Any, info: dict[str, Any]) -> None:

@@ -48,6 +48,21 @@ def main(argv: list[str] | None = None) -> int:
         metavar="N",
         help="ROS_DOMAIN_ID of the run (default: a free one); refused when another run holds it",
     )
+    ap.add_argument(
+        "--live",
+        nargs="?",
+        type=int,
+        const=8765,
+        metavar="PORT",
+        help="serve the run to Foxglove (WebSocket, localhost, default port 8765; 0: any)",
+    )
+    ap.add_argument(
+        "--live-rate",
+        type=float,
+        default=100.0,
+        metavar="HZ",
+        help="rate of the loop topics in the live view, by message stamp (default 100)",
+    )
     ap.add_argument("--list", action="store_true", help="list the named scenarios")
     args = ap.parse_args(argv)
     if args.list:
@@ -60,8 +75,15 @@ def main(argv: list[str] | None = None) -> int:
         sc = apply_overrides(load(args.scenario), args.overrides)
         if args.domain is not None:
             lease = DomainLease(preferred=args.domain)
+        if not 0 < args.live_rate <= 1000:
+            raise RunError(f"--live-rate must be in (0, 1000] Hz, got {args.live_rate}")
         result = Run(
-            sc, args.out, rt_priority=args.rt_priority, cpu_latency=not args.cpu_idle, lease=lease
+            sc,
+            args.out,
+            rt_priority=args.rt_priority,
+            cpu_latency=not args.cpu_idle,
+            lease=lease,
+            live=None if args.live is None else (args.live, args.live_rate),
         ).execute()
     except (ScenarioError, RunError) as exc:
         print(f"run_scenario: error: {exc}", file=sys.stderr)

@@ -1,0 +1,218 @@
+"""The live view of a run: its topics served to Foxglove over the Foxglove WebSocket protocol
+(``scripts/run_scenario ... --live [PORT]``; the orchestrator starts this process on the run's
+domain).
+
+* Every loop topic, ``diagnostics`` and ``events``, as CDR with its ROS 2 schema (``ros2msg``,
+  the definitions the bag embeds), so Foxglove decodes them as it decodes the bag.
+* Loop topics are decimated to ``--rate`` Hz (default 100) **by message stamp**: a sample is
+  passed on when its tick is a multiple of ``1000 / rate``, whatever its time of arrival, so the
+  view shows the same samples in lockstep and real time, at any speed. Diagnostics and events
+  are passed on in full.
+* Log time of each message = its header stamp (sim time), as in the bag.
+* A client may publish on ``rig/estop`` (std_msgs/msg/Bool; CDR or JSON): the rig's emergency
+  stop, as a button in Foxglove. Any other client channel is refused: nothing it sends reaches
+  the graph, and the refusal is reported to the client and counted.
+* The process reads the graph as one more subscriber and never writes a loop topic; it takes
+  messages serialized through the same wait-set loop as the nodes (no per-message
+  deserialization).
+
+Run alone: ``python -m hil_tools.live --port 8765`` on a run's domain (scripts/attach).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import struct
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+#: the topics a client may publish on, with their type
+CLIENT_TOPICS = {"rig/estop": "std_msgs/msg/Bool"}
+#: the non-loop topics served in full
+AUX = (
+    ("diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
+    ("events", "diagnostic_msgs/msg/DiagnosticStatus"),
+)
+SAMPLE_NS = 1_000_000
+
+
+def header_stamp_ns(data: bytes) -> int:
+    """The header stamp of a serialized message that starts with ``std_msgs/Header`` (after the
+    4-byte CDR encapsulation: sec int32, nanosec uint32)."""
+    sec, nsec = struct.unpack_from("<iI", data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def decimation(rate_hz: float) -> int:
+    """Every how many samples a loop topic is passed on at ``rate_hz`` (1 kHz loop)."""
+    if not 0 < rate_hz <= 1000:
+        raise ValueError(f"--rate must be in (0, 1000] Hz, got {rate_hz}")
+    return max(1, round(1000.0 / rate_hz))
+
+
+def _listener(estop: Any) -> Any:
+    """A ``foxglove.websocket.ServerListener`` for :class:`_Listener` (the SDK's base class
+    provides the callbacks the view does not use)."""
+    from foxglove.websocket import ServerListener
+
+    class Listener(_Listener, ServerListener):
+        pass
+
+    return Listener(estop)
+
+
+class _Listener:
+    """Client publications: ``rig/estop`` only (the e-stop button), everything else refused."""
+
+    def __init__(self, estop: Any) -> None:
+        self.estop = estop
+        self.allowed: dict[tuple[int, int], str] = {}  # (client id, channel id) -> encoding
+        self.refused = 0
+        self.pressed = 0
+        self.lock = threading.Lock()
+
+    def on_client_advertise(self, client: Any, channel: Any) -> None:
+        topic = channel.topic.lstrip("/")
+        with self.lock:
+            if CLIENT_TOPICS.get(topic) == channel.schema_name or (
+                topic in CLIENT_TOPICS and channel.encoding == "json"
+            ):
+                self.allowed[(client.id, channel.id)] = channel.encoding
+            else:
+                self.refused += 1
+                print(f"live: refused a client channel on {channel.topic!r}", file=sys.stderr)
+
+    def on_client_unadvertise(self, client: Any, client_channel_id: int) -> None:
+        with self.lock:
+            self.allowed.pop((client.id, client_channel_id), None)
+
+    def on_message_data(self, client: Any, client_channel_id: int, data: bytes) -> None:
+        from rclpy.serialization import deserialize_message
+        from std_msgs.msg import Bool
+
+        with self.lock:
+            encoding = self.allowed.get((client.id, client_channel_id))
+            if encoding is None:
+                self.refused += 1
+                return
+        try:
+            if encoding == "json":
+                value = bool(json.loads(bytes(data))["data"])
+            else:
+                value = bool(deserialize_message(bytes(data), Bool).data)
+        except (ValueError, KeyError, TypeError) as exc:
+            print(f"live: undecodable e-stop message dropped: {exc}", file=sys.stderr)
+            return
+        self.estop.publish(Bool(data=value))
+        self.pressed += 1
+        print(f"live: e-stop {'pressed' if value else 'released'} from Foxglove", flush=True)
+
+
+def _channels(rate_hz: float) -> tuple[dict[str, Any], dict[str, str]]:
+    import foxglove
+
+    from quarter_car_sim.cdr import LOOP_TOPICS
+
+    from .bagio import typestore
+
+    ts = typestore()
+    types = dict(LOOP_TOPICS) | dict(AUX)
+    chans = {}
+    for topic, msgtype in types.items():
+        text, _ = ts.generate_msgdef(msgtype, ros_version=2)
+        chans[topic] = foxglove.Channel(
+            f"/{topic}",
+            message_encoding="cdr",
+            schema=foxglove.Schema(name=msgtype, encoding="ros2msg", data=text.encode()),
+            metadata={"decimated_to_hz": str(rate_hz)} if topic in dict(LOOP_TOPICS) else None,
+        )
+    return chans, types
+
+
+def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> int:
+    import foxglove
+    import rclpy
+    from foxglove.websocket import Capability
+    from std_msgs.msg import Bool
+
+    from quarter_car_sim.cdr import LOOP_TOPICS, message_class
+    from quarter_car_sim.runtime.qos import DIAG_QOS, EVENT_QOS
+    from quarter_car_sim.runtime.waitloop import WaitLoop, Watched
+
+    from .ros2cli import _volatile_qos
+
+    every = decimation(rate_hz)
+    rclpy.init()
+    node = rclpy.create_node("live_view")
+    listener = _listener(node.create_publisher(Bool, "rig/estop", EVENT_QOS))
+    chans, types = _channels(rate_hz)
+    server = foxglove.start_server(
+        name="airspring-hil",
+        host=host,
+        port=port,
+        capabilities=[Capability.ClientPublish],
+        supported_encodings=["cdr", "json"],
+        server_listener=listener,
+    )
+    loop_topics = dict(LOOP_TOPICS)
+    watched = []
+    for topic, msgtype in types.items():
+        chan = chans[topic]
+        if topic in loop_topics:
+
+            def on(data: bytes, _info: dict[str, Any], chan: Any = chan) -> None:
+                stamp = header_stamp_ns(data)
+                if (stamp // SAMPLE_NS) % every == 0 and chan.has_sinks():
+                    chan.log(data, log_time=stamp)
+
+            qos = _volatile_qos()
+        else:
+
+            def on(data: bytes, _info: dict[str, Any], chan: Any = chan) -> None:
+                chan.log(data, log_time=time.time_ns())
+
+            qos = DIAG_QOS if topic == "diagnostics" else EVENT_QOS
+        sub = node.create_subscription(
+            message_class(msgtype), topic, lambda _m: None, qos, raw=True
+        )
+        watched.append(Watched(sub, on))
+    loop = WaitLoop(node, watched)
+    print(f"live: Foxglove WebSocket server on ws://{host}:{server.port}", flush=True)
+    if ready is not None:
+        ready.write_text(str(server.port), encoding="utf-8")
+    try:
+        while loop.ok():
+            loop.wait(200_000_000)
+    finally:
+        server.stop()
+        loop.destroy()
+        node.destroy_node()
+        rclpy.try_shutdown()
+        print(
+            f"live: stopped; e-stop presses {listener.pressed}, refused client messages "
+            f"{listener.refused}",
+            flush=True,
+        )
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="live", description=(__doc__ or "").split("\n\n")[0])
+    ap.add_argument("--host", default="127.0.0.1", help="address to serve on (localhost)")
+    ap.add_argument("--port", type=int, default=8765, help="port (0: any free one)")
+    ap.add_argument("--rate", type=float, default=100.0, help="loop topics' rate [Hz]")
+    ap.add_argument("--ready", type=Path, help="write the port here once serving")
+    args = ap.parse_args(argv)
+    try:
+        decimation(args.rate)
+    except ValueError as exc:
+        ap.error(str(exc))
+    return serve(args.host, args.port, args.rate, args.ready)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
