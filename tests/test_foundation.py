@@ -70,11 +70,15 @@ def run(cmd: list[str], **kw) -> subprocess.CompletedProcess[str]:
     return subprocess.run(cmd, capture_output=True, text=True, timeout=60, **kw)
 
 
-def test_ros2_help_says_only_run_is_provided() -> None:
+def test_ros2_help_names_the_verbs_this_stand_in_provides() -> None:
     out = run(["ros2", "--help"])
     if "airspring-hil" not in out.stdout:
         pytest.skip("the real ros2cli is installed")
-    assert out.returncode == 0 and "only the 'run' verb" in out.stdout
+    assert out.returncode == 0
+    for verb in ("run", "topic", "node", "param", "bag", "interface"):
+        assert f"\n    {verb} " in out.stdout, verb
+    bad = run(["ros2", "launch", "x"])
+    assert bad.returncode == 2 and "invalid choice: 'launch'" in bad.stderr
 
 
 def test_ros2_run_unknown_package_and_executable() -> None:
