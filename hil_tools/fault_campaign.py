@@ -316,7 +316,8 @@ ROWS: dict[str, Callable[[Path], Row]] = {
     "burst_50ms": link_fault(
         "burst_50ms",
         "every datagram lost for 50 ms",
-        Faults(burst_start_s=0.5, burst_s=0.05, seed=3),
+        # timed from the 200th datagram: after the handshake and the graph's start-up
+        Faults(burst_start_s=0.5, burst_s=0.05, burst_after=200, seed=3),
         "link_retransmitted",
     ),
     "duplicate": link_fault(

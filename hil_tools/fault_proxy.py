@@ -76,7 +76,12 @@ class Faults:
         Probability of dropping a datagram.
     burst_start_s, burst_s : float
         Drop every datagram arriving in ``[t0 + burst_start_s, t0 + burst_start_s + burst_s)``,
-        ``t0`` the arrival of the first datagram (proxy time); ``burst_s = 0`` disables.
+        ``t0`` the arrival of datagram number ``burst_after + 1`` through the proxy (either
+        direction; proxy time); ``burst_s = 0`` disables.
+    burst_after : int
+        Datagrams to let through before the burst window's origin: a run's link carries its
+        handshake, then nothing until the graph has started, so a window timed from the first
+        datagram can fall where there is no traffic to lose.
     duplicate : float
         Probability of sending a datagram twice.
     reorder : float
@@ -110,6 +115,7 @@ class Faults:
     loss: float = 0.0
     burst_start_s: float = 0.0
     burst_s: float = 0.0
+    burst_after: int = 0
     duplicate: float = 0.0
     reorder: float = 0.0
     reorder_timeout_s: float = 0.050
@@ -147,6 +153,10 @@ class Faults:
         for name in ("burst_start_s", "burst_s", "reorder_timeout_s", "delay_spike_s"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be >= 0: {getattr(self, name)!r}")
+        if isinstance(self.burst_after, bool) or not (
+            isinstance(self.burst_after, int) and self.burst_after >= 0
+        ):
+            raise ValueError(f"burst_after must be an integer >= 0: {self.burst_after!r}")
         if not 1 <= self.replay_age <= self.replay_history:
             raise ValueError("need 1 <= replay_age <= replay_history")
         if self.mutate_p > 0.0 and self.mutate is None:
@@ -217,7 +227,7 @@ class FaultPlan:
         data = bytes(data)
         f, c = self.faults, self.counts
         c["received"] += 1
-        if self.origin_s is None:
+        if self.origin_s is None and f.burst_after == 0:
             self.origin_s = now_s
         held, self._held = self._held, []
         if self._in_burst(now_s):
@@ -349,6 +359,9 @@ class UdpFaultProxy:
         max_pending: int = 10000,
     ) -> None:
         self.plans = build_plans(faults)
+        self._datagrams = 0
+        #: datagrams through the proxy before the burst window's origin (Faults.burst_after)
+        self._burst_after = max((p.faults.burst_after for p in self.plans.values()), default=0)
         self.max_pending = max_pending
         self._io: dict[str, dict[str, int]] = {d: dict.fromkeys(IO_COUNTERS, 0) for d in DIRECTIONS}
         self._proxy_counts = {"client_changes": 0, "internal_errors": 0}
@@ -488,9 +501,11 @@ class UdpFaultProxy:
                 if self._client is not None:
                     self._proxy_counts["client_changes"] += 1
                 self._client = addr
-            for plan in self.plans.values():
-                if plan.origin_s is None:
-                    plan.origin_s = now
+            self._datagrams += 1
+            if self._datagrams > self._burst_after:
+                for plan in self.plans.values():
+                    if plan.origin_s is None:
+                        plan.origin_s = now
             self._schedule(direction, now, self.plans[direction].decide(data, now))
 
     def _schedule(self, direction: str, now: float, decision: Decision) -> None:
