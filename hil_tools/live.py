@@ -12,11 +12,12 @@ domain).
 * A client may publish on ``rig/estop`` (std_msgs/msg/Bool; CDR or JSON): the rig's emergency
   stop, as a button in Foxglove. Any other client channel is refused: nothing it sends reaches
   the graph, and the refusal is reported to the client and counted.
-* The process reads the graph as one more subscriber and never writes a loop topic; it takes
-  messages serialized through the same wait-set loop as the nodes (no per-message
-  deserialization).
+* It adds no reader to the graph: the recorder, which receives every message anyway, forwards
+  a copy of what it records (loop topics only every ``1000 / rate`` samples) as UDP datagrams
+  on localhost (``sim_clock``'s ``live_port``, ``LiveForward``), non-blocking; the loop's
+  publishers pay nothing for the view. It never writes a loop topic.
 
-Run alone: ``python -m hil_tools.live --port 8765`` on a run's domain (scripts/attach).
+The orchestrator starts it before the recorder and passes the recorder its UDP port.
 """
 
 from __future__ import annotations
@@ -133,23 +134,44 @@ def _channels(rate_hz: float) -> tuple[dict[str, Any], dict[str, str]]:
     return chans, types
 
 
+def _stop_on_signals() -> dict[str, bool]:
+    """``{"v": False}``, set to True by SIGINT or SIGTERM."""
+    import signal
+
+    stop = {"v": False}
+
+    def on_signal(_signum: int, _frame: Any) -> None:
+        stop["v"] = True
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
+    return stop
+
+
 def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> int:
+    """Serve until SIGINT/SIGTERM: the recorder's datagrams (``LiveForward``) to Foxglove."""
+    import socket
+
     import foxglove
     import rclpy
     from foxglove.websocket import Capability
+    from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import Bool
 
-    from quarter_car_sim.cdr import LOOP_TOPICS, message_class
-    from quarter_car_sim.runtime.qos import DIAG_QOS, EVENT_QOS
-    from quarter_car_sim.runtime.waitloop import WaitLoop, Watched
+    from quarter_car_sim.nodes.sim_clock import LIVE_TOPICS
+    from quarter_car_sim.runtime.qos import EVENT_QOS
 
-    from .ros2cli import _volatile_qos
-
-    every = decimation(rate_hz)
-    rclpy.init()
+    decimation(rate_hz)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("live_view")
     listener = _listener(node.create_publisher(Bool, "rig/estop", EVENT_QOS))
-    chans, types = _channels(rate_hz)
+    chans, _types = _channels(rate_hz)
+    by_index = [chans[t] for t in LIVE_TOPICS]
+    stamped = [i < len(LIVE_TOPICS) - len(AUX) for i in range(len(LIVE_TOPICS))]
+    udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    udp.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+    udp.bind(("127.0.0.1", 0))
+    udp.settimeout(0.2)
     server = foxglove.start_server(
         name="airspring-hil",
         host=host,
@@ -158,43 +180,34 @@ def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> in
         supported_encodings=["cdr", "json"],
         server_listener=listener,
     )
-    loop_topics = dict(LOOP_TOPICS)
-    watched = []
-    for topic, msgtype in types.items():
-        chan = chans[topic]
-        if topic in loop_topics:
-
-            def on(data: bytes, _info: dict[str, Any], chan: Any = chan) -> None:
-                stamp = header_stamp_ns(data)
-                if (stamp // SAMPLE_NS) % every == 0 and chan.has_sinks():
-                    chan.log(data, log_time=stamp)
-
-            qos = _volatile_qos()
-        else:
-
-            def on(data: bytes, _info: dict[str, Any], chan: Any = chan) -> None:
-                chan.log(data, log_time=time.time_ns())
-
-            qos = DIAG_QOS if topic == "diagnostics" else EVENT_QOS
-        sub = node.create_subscription(
-            message_class(msgtype), topic, lambda _m: None, qos, raw=True
-        )
-        watched.append(Watched(sub, on))
-    loop = WaitLoop(node, watched)
+    stop = _stop_on_signals()
     print(f"live: Foxglove WebSocket server on ws://{host}:{server.port}", flush=True)
     if ready is not None:
-        ready.write_text(str(server.port), encoding="utf-8")
+        ready.write_text(f"{server.port} {udp.getsockname()[1]}", encoding="utf-8")
+    received = 0
     try:
-        while loop.ok():
-            loop.wait(200_000_000)
+        while not stop["v"]:
+            try:
+                data = udp.recv(1 << 16)
+            except TimeoutError:
+                continue
+            except InterruptedError:
+                continue
+            if not data or data[0] >= len(by_index):
+                continue
+            i, msg = data[0], data[1:]
+            received += 1
+            chan = by_index[i]
+            if chan.has_sinks():
+                chan.log(msg, log_time=header_stamp_ns(msg) if stamped[i] else time.time_ns())
     finally:
         server.stop()
-        loop.destroy()
+        udp.close()
         node.destroy_node()
         rclpy.try_shutdown()
         print(
-            f"live: stopped; e-stop presses {listener.pressed}, refused client messages "
-            f"{listener.refused}",
+            f"live: stopped; {received} messages from the recorder, e-stop presses "
+            f"{listener.pressed}, refused client messages {listener.refused}",
             flush=True,
         )
     return 0

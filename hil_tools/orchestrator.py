@@ -151,6 +151,13 @@ AUX_PROCS = ("rig_emulator", "live")
 FASTDDS_PROFILE = ROOT / "config" / "fastdds_profile.xml"
 
 
+def decimation(rate_hz: float) -> int:
+    """Every how many samples the live view gets a loop topic at ``rate_hz`` (hil_tools.live)."""
+    from .live import decimation as live_decimation
+
+    return live_decimation(rate_hz)
+
+
 def _pypath() -> str:
     """PYTHONPATH with the toolkit's root first (hil_tools is not an installed package)."""
     rest = os.environ.get("PYTHONPATH", "")
@@ -260,6 +267,7 @@ class Run:
         #: ``(port, rate_hz)``: serve the run to Foxglove (hil_tools.live); port 0: any free
         self.live = live
         self.live_port: int | None = None
+        self.live_udp_port = 0
         #: a ``hil_tools.fault_proxy.Faults`` put between the bridge and the rig emulator
         self.rig_faults = rig_faults
         self.proxy: Any = None
@@ -425,6 +433,8 @@ class Run:
             "rt_priority": rt,
             "duration_s": float(self.sc.duration_s),
             "bag_path": str(self.out / "bag"),
+            "live_port": self.live_udp_port,
+            "live_every": decimation(self.live[1]) if self.live else 10,
             "timing_path": str(self.out / "timing.json"),
             "wait_timeout_s": float(self.wait_timeout_s),
             **self.extra_clock_params,
@@ -508,7 +518,8 @@ class Run:
             if proc.popen.poll() is not None or time.monotonic() > deadline:
                 raise RunError(f"the live view did not start:\n{_tail(proc.log)}")
             time.sleep(0.05)
-        self.live_port = int(ready.read_text())
+        ws_port, udp_port = ready.read_text().split()
+        self.live_port, self.live_udp_port = int(ws_port), int(udp_port)
         if self.progress:
             print(
                 f"run: live view for Foxglove on ws://127.0.0.1:{self.live_port} "

@@ -518,6 +518,25 @@ SIM_CLOCK = ParamTable(
             1,
             50,
         ),
+        Param(
+            "live_port",
+            int,
+            0,
+            "UDP port on localhost of the live view (hil_tools.live): the recorder forwards "
+            "what it records there, loop topics every live_every samples; 0: off",
+            "",
+            0,
+            65535,
+        ),
+        Param(
+            "live_every",
+            int,
+            10,
+            "the live view gets a loop topic's sample when its tick is a multiple of this",
+            "samples",
+            1,
+            1000,
+        ),
     ),
 )
 

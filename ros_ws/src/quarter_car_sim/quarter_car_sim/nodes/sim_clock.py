@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 import math
 import signal
+import socket
 import time
 from pathlib import Path
 from typing import Any
@@ -121,6 +122,7 @@ class SimClockNode(Node):
         self.bag_path = str(v["bag_path"])
         self.timing_path = str(v["timing_path"])
         self.flush_period_s = float(v["flush_period_s"])
+        self.live = LiveForward(int(v["live_port"]), int(v["live_every"]))
         self.wait_timeout_s = float(v["wait_timeout_s"])
         self.topic_timeout_s = float(v["topic_timeout_s"])
         self.stall_timeout_s = float(v["stall_timeout_s"])
@@ -258,7 +260,11 @@ class SimClockNode(Node):
                 self.get_logger().warning(f"loop topic {topic} is back at sample {tick}")
             if self.recorder is not None:
                 self.recorder.write(topic, tick * self.dt_ns, data)
+            if live.on and tick % live.every == 0:
+                live.send(index, data)
 
+        index = LIVE_TOPICS.index(topic)
+        live = self.live
         return record
 
     def _recorder_of_aux(self, topic: str) -> Any:
@@ -269,7 +275,11 @@ class SimClockNode(Node):
                 self._note_diagnostics(data)
             if self.recorder is not None:
                 self.recorder.write(topic, max(self.clock, 0) * self.dt_ns, data)
+            if live.on and index >= 0:
+                live.send(index, data)
 
+        index = LIVE_TOPICS.index(topic) if topic in LIVE_TOPICS else -1
+        live = self.live
         return record
 
     def _publish_clock(self, k: int) -> None:
@@ -420,6 +430,9 @@ class SimClockNode(Node):
             "foreign_writers": self.foreign,
             "foreign_samples_refused": self.foreign_samples,
             "safe_stop": self.safe.summary(),
+            "live_view": (
+                {"sent": self.live.sent, "dropped": self.live.dropped} if self.live.on else {}
+            ),
             "nodes": self.node_timing,
         }
         us = 1e6
@@ -527,6 +540,37 @@ class _Progress:
         )
         n.status = f"stalled at {done}: " + ", ".join(sorted(lag))
         return True
+
+
+#: What the recorder forwards to the live view, by index (the datagram's first byte): the loop
+#: topics, then diagnostics and events (hil_tools.live decodes the same list).
+LIVE_TOPICS: tuple[str, ...] = (*(t for t, _ in LOOP_TOPICS), "diagnostics", "events")
+
+
+class LiveForward:
+    """The recorder's copy of what it records to the live view: one UDP datagram on localhost
+    per message (index byte + the serialized message), non-blocking. The live view adds no
+    reader to the graph's topics, so the loop's publishers do not pay for it; a datagram the
+    socket cannot take is dropped and counted, never waited for."""
+
+    def __init__(self, port: int, every: int) -> None:
+        self.on = port > 0
+        self.every = every
+        self.sent = 0
+        self.dropped = 0
+        self._addr = ("127.0.0.1", port)
+        self._sock: socket.socket | None = None
+        if self.on:
+            self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            self._sock.setblocking(False)
+
+    def send(self, index: int, data: bytes) -> None:
+        assert self._sock is not None
+        try:
+            self._sock.sendto(bytes((index,)) + data, self._addr)
+            self.sent += 1
+        except OSError:
+            self.dropped += 1
 
 
 class SafeStop:
