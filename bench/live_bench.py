@@ -3,7 +3,7 @@ real-time release delay and overruns, with and without it, in alternating pairs 
 speed drifts from minute to minute; a pair is two runs back to back). A client is connected
 and subscribed to every loop topic, as Foxglove would be. Appended to RESULTS.md.
 
-Command: ``bench/run_bench --live`` (about 4 minutes)."""
+Command: ``bench/run_bench --live`` (about 5 minutes)."""
 
 from __future__ import annotations
 
@@ -33,8 +33,11 @@ def _client(run: Run, stop: threading.Event, counts: dict[str, int]) -> None:
     c.pump(1.0)
     subs = [{"id": i + 1, "channelId": i_ch} for i, i_ch in enumerate(sorted(c.channels))]
     c.send_json({"op": "subscribe", "subscriptions": subs})
-    while not stop.is_set():
-        counts["messages"] = counts.get("messages", 0) + len(c.pump(0.5))
+    try:
+        while not stop.is_set():
+            counts["messages"] = counts.get("messages", 0) + len(c.pump(0.5))
+    except ConnectionError:  # the run ended and the view with it
+        return
     c.close()
 
 
@@ -77,7 +80,7 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         i = 0
-        for clock, seconds, pairs in (("lockstep", 30.0, 2), ("realtime", 20.0, 1)):
+        for clock, seconds, pairs in (("lockstep", 30.0, 2), ("realtime", 20.0, 2)):
             for _ in range(pairs):
                 for live in (False, True):
                     i += 1
