@@ -516,6 +516,8 @@ def _change_ci(m: dict[str, Any], base: dict[str, Any] | None, key: str) -> list
     """95 % interval of the relative change ``m / base - 1`` of a sigma, from the two runs'
     intervals (log-normal, the runs taken as independent: runs on the same road realization
     are correlated, and the interval is then wider than the truth)."""
+    if key not in schema.CI95:  # a peak: no interval
+        return None
     ci, ci0 = (None if d is None else d.get(schema.CI95[key].name) for d in (m, base))
     v, v0 = m.get(key), (base or {}).get(key)
     if not ci or not ci0 or not v or not v0:

@@ -138,6 +138,8 @@ def test_report_says_whether_a_difference_exceeds_the_runs_uncertainty() -> None
     assert change is not None and change[0] < -0.25 < change[1]
     assert _inside(-0.23, change) == "yes" and _inside(-0.5, change) == "NO"
     assert _inside(0.31, run[ci]) == "yes" and _inside(0.35, run[ci]) == "NO"
+    peak = metrics.BODY_ACC_PEAK.name
+    assert _change_ci({peak: 2.0}, {peak: 2.5}, peak) is None  # a peak has no interval
 
 
 def test_band_sigma_excludes_out_of_band_sine() -> None:

@@ -368,7 +368,7 @@ def plot_conflict(ax: Any, data: dict[str, Any], lw: float = 1.2) -> None:
         mfc="none",
         color="k",
         ms=9,
-        label="passive",
+        label="passive (design model)",
     )
     ax.plot(
         mk["paper_hil"]["wheel_load_std_rel"],
@@ -376,7 +376,7 @@ def plot_conflict(ax: Any, data: dict[str, Any], lw: float = 1.2) -> None:
         "s",
         color="k",
         ms=7,
-        label="paper's HiL controller",
+        label="paper's HiL gains (design model)",
     )
 
 
