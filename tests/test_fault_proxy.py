@@ -487,3 +487,21 @@ def test_cli_prints_stats_on_sigterm(echo: EchoServer) -> None:
     stats = json.loads(out)
     assert stats["to_rig"]["forwarded"] == 1
     assert stats["to_client"]["sent"] == 1
+
+
+def test_proxy_burst_is_timed_from_the_nth_datagram(echo: EchoServer) -> None:
+    """``burst_after``: the window opens only once that many datagrams went through, however
+    long the link was idle before (a run's handshake, then its start-up)."""
+    faults = Faults(direction="to_rig", burst_start_s=0.0, burst_s=30.0, burst_after=40)
+    with UdpFaultProxy(("127.0.0.1", 0), echo.address, faults) as proxy:
+        c = client_socket()
+        first = exchange(c, proxy.address, payloads(20))
+        time.sleep(0.3)  # an idle link: with the origin at the first datagram, lost now
+        later = exchange(c, proxy.address, payloads(40))
+        c.close()
+        stats = proxy.stats()
+    assert len(first) == 20
+    # 20 requests + 20 echoes before the gap count toward 40; every datagram after is lost
+    assert stats["to_rig"]["burst_lost"] == 40 and later == []
+    with pytest.raises(ValueError, match="burst_after"):
+        Faults(burst_after=-1)
