@@ -11,7 +11,11 @@ domain).
 * Log time of each message = its header stamp (sim time), as in the bag.
 * A client may publish on ``rig/estop`` (std_msgs/msg/Bool; CDR or JSON): the rig's emergency
   stop, as a button in Foxglove. Any other client channel is refused: nothing it sends reaches
-  the graph, and the refusal is reported to the client and counted.
+  the graph, and the refusal is logged and counted.
+* Parameters (Foxglove's Parameters panel): the loop nodes' tunable parameters as
+  ``/node.parameter``, got and set through the nodes' own parameter services (the node
+  validates, applies at its next sample and records the change, as for ``ros2 param set``);
+  no other parameter is offered or changed.
 * It adds no reader to the graph: the recorder, which receives every message anyway, forwards
   a copy of what it records (loop topics only every ``1000 / rate`` samples) as UDP datagrams
   on localhost (``sim_clock``'s ``live_port``, ``LiveForward``), non-blocking; the loop's
@@ -55,7 +59,7 @@ def decimation(rate_hz: float) -> int:
     return max(1, round(1000.0 / rate_hz))
 
 
-def _listener(estop: Any) -> Any:
+def _listener(estop: Any, node: Any = None) -> Any:
     """A ``foxglove.websocket.ServerListener`` for :class:`_Listener` (the SDK's base class
     provides the callbacks the view does not use)."""
     from foxglove.websocket import ServerListener
@@ -63,14 +67,20 @@ def _listener(estop: Any) -> Any:
     class Listener(_Listener, ServerListener):
         pass
 
-    return Listener(estop)
+    return Listener(estop, node)
 
 
 class _Listener:
-    """Client publications: ``rig/estop`` only (the e-stop button), everything else refused."""
+    """Client publications: ``rig/estop`` only (the e-stop button), everything else refused.
+    Parameters: the loop nodes' tunable ones, as ``/node.parameter`` (Foxglove's Parameters
+    panel), got and set through the nodes' own parameter services, so the node validates and
+    applies a change exactly as for ``ros2 param set``."""
 
-    def __init__(self, estop: Any) -> None:
+    def __init__(self, estop: Any, node: Any = None) -> None:
         self.estop = estop
+        self.node = node
+        self._clients: dict[str, Any] = {}
+        self._param_lock = threading.Lock()
         self.allowed: dict[tuple[int, int], str] = {}  # (client id, channel id) -> encoding
         self.refused = 0
         self.pressed = 0
@@ -86,6 +96,61 @@ class _Listener:
             else:
                 self.refused += 1
                 print(f"live: refused a client channel on {channel.topic!r}", file=sys.stderr)
+
+    # ------------------------------------------------------------------ parameters
+    def _client(self, target: str) -> Any:
+        from rclpy.parameter_client import AsyncParameterClient
+
+        if target not in self._clients:
+            self._clients[target] = AsyncParameterClient(self.node, target)
+        return self._clients[target]
+
+    def _call(self, future: Any) -> Any:
+        import rclpy
+
+        rclpy.spin_until_future_complete(self.node, future, timeout_sec=3.0)
+        return future.result() if future.done() else None
+
+    def _get(self, wanted: dict[str, list[str]]) -> list[Any]:
+        from foxglove.websocket import Parameter as FgParameter
+
+        from .ros2cli import _pvalue
+
+        out = []
+        for target, names in wanted.items():
+            res = self._call(self._client(target).get_parameters(names))
+            if res is None:
+                continue
+            for name, v in zip(names, res.values, strict=True):
+                if v.type:
+                    out.append(FgParameter(f"{target}.{name}", value=_pvalue(v)))
+        return out
+
+    def on_get_parameters(
+        self, client: Any, param_names: list[str], request_id: str | None = None
+    ) -> list[Any]:
+        with self._param_lock:
+            return self._get(_tunable(param_names))
+
+    def on_set_parameters(
+        self, client: Any, parameters: list[Any], request_id: str | None = None
+    ) -> list[Any]:
+        from rclpy.parameter import Parameter
+
+        with self._param_lock:
+            wanted = _tunable([p.name for p in parameters])
+            by_target: dict[str, list[Any]] = {}
+            for p in parameters:
+                target, _, name = p.name.partition(".")
+                if name in wanted.get(target, []):
+                    value = p.get_value()
+                    by_target.setdefault(target, []).append(Parameter(name, value=value))
+            for target, params in by_target.items():
+                res = self._call(self._client(target).set_parameters(params))
+                for r in res.results if res is not None else []:
+                    if not r.successful:
+                        print(f"live: parameter change refused: {r.reason}", file=sys.stderr)
+            return self._get(wanted)
 
     def on_client_unadvertise(self, client: Any, client_channel_id: int) -> None:
         with self.lock:
@@ -111,6 +176,25 @@ class _Listener:
         self.estop.publish(Bool(data=value))
         self.pressed += 1
         print(f"live: e-stop {'pressed' if value else 'released'} from Foxglove", flush=True)
+
+
+def _tunable(names: list[str]) -> dict[str, list[str]]:
+    """``/node.parameter`` names of the loop nodes' tunable parameters, by node (all of them
+    when ``names`` is empty); any other name is left out."""
+    from airspring_graph import spec
+    from quarter_car_sim import wiring
+
+    tunable = {
+        f"/{n}": [p.name for p in spec.table(n).params if p.tunable] for n in wiring.NODE_NAMES
+    }
+    if not names:
+        return {t: ps for t, ps in tunable.items() if ps}
+    out: dict[str, list[str]] = {}
+    for full in names:
+        target, _, name = full.partition(".")
+        if name in tunable.get(target, []):
+            out.setdefault(target, []).append(name)
+    return out
 
 
 def _channels(rate_hz: float) -> tuple[dict[str, Any], dict[str, str]]:
@@ -164,7 +248,7 @@ def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> in
     decimation(rate_hz)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("live_view")
-    listener = _listener(node.create_publisher(Bool, "rig/estop", EVENT_QOS))
+    listener = _listener(node.create_publisher(Bool, "rig/estop", EVENT_QOS), node)
     chans, _types = _channels(rate_hz)
     by_index = [chans[t] for t in LIVE_TOPICS]
     stamped = [i < len(LIVE_TOPICS) - len(AUX) for i in range(len(LIVE_TOPICS))]
@@ -176,7 +260,7 @@ def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> in
         name="airspring-hil",
         host=host,
         port=port,
-        capabilities=[Capability.ClientPublish],
+        capabilities=[Capability.ClientPublish, Capability.Parameters],
         supported_encodings=["cdr", "json"],
         server_listener=listener,
     )

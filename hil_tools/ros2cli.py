@@ -28,7 +28,7 @@ FAIL = 1
 #: a list command prints when the discovered graph has not changed for this long [s], and not
 #: before MIN_DISCOVERY_S: other participants answer a newcomer's announcements one by one,
 #: on a loaded machine over more than a second
-STABLE_S = 0.5
+STABLE_S = 1.0
 MIN_DISCOVERY_S = 2.0
 
 
@@ -212,7 +212,10 @@ def topic_info(a: argparse.Namespace) -> int:
     with _node() as node:
         t = _topic_type(node, a.topic_name, a.spin_time)
         topic = _fq(a.topic_name)
-        _settle(node, a.spin_time)  # every endpoint of the topic, not only the first seen
+        # every endpoint of the topic, not only the first seen: a writer if there is one, then
+        # until the graph is stable
+        _settle(node, a.spin_time, lambda: node.count_publishers(topic) > 0)
+        _settle(node, a.spin_time)
         pubs = node.get_publishers_info_by_topic(topic)
         subs = [s for s in node.get_subscriptions_info_by_topic(topic)]
         print(f"Type: {t}")

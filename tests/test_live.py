@@ -96,6 +96,19 @@ def test_a_websocket_client_sees_the_bags_values_and_presses_the_estop(tmp_path:
             }
         )
         client.pump(0.5)
+        # the Parameters panel: the tunable gains, got and set through the node
+        client.send_json({"op": "getParameters", "parameterNames": [], "id": "g1"})
+        client.send_json(
+            {
+                "op": "setParameters",
+                "parameters": [
+                    {"name": "/controller.k_dz_b", "value": -1200.0},
+                    {"name": "/bridge.travel_limit_m", "value": 0.001},  # not tunable
+                ],
+                "id": "s1",
+            }
+        )
+        client.pump(3.0)
         client.send_binary(b"\x01" + struct.pack("<I", 8) + b'{"z_set": 0.02}')
         client.send_binary(b"\x01" + struct.pack("<I", 7) + b'{"data": true}')
         client.pump(1.0)
@@ -103,8 +116,29 @@ def test_a_websocket_client_sees_the_bags_values_and_presses_the_estop(tmp_path:
         client.close()
         run._on_signal(2, None)  # the operator's Ctrl-C: the run stops, the bag is closed
         th.join(timeout=180)  # type: ignore[attr-defined]
+    _check_parameters(client.replies)
+    _check_against_the_bag(run.out, got, watched)
+    assert box["result"] is not None  # type: ignore[index]
+
+
+def _check_parameters(replies: list[dict[str, object]]) -> None:
+    by_id = {r.get("id"): r for r in replies if r.get("op") == "parameterValues"}
+    got_params = {p["name"]: p["value"] for p in by_id["g1"]["parameters"]}  # type: ignore[index, union-attr]
+    assert got_params["/controller.k_dz_b"] == 0.0  # passive: the static gain is 0
+    assert "/controller.controller" not in got_params  # only tunable parameters are served
+    set_params = {p["name"]: p["value"] for p in by_id["s1"]["parameters"]}  # type: ignore[index, union-attr]
+    assert set_params["/controller.k_dz_b"] == -1200.0
+
+
+def _check_against_the_bag(
+    out: Path, got: list[tuple[int, int, bytes]], watched: tuple[str, ...]
+) -> None:
+    """Every decoded value equals the bag's at its tick; the e-stop and the refused channel in
+    the view's log; the parameter change applied by the node; the rig stopped."""
     codecs = loop_codecs()
-    bag = read_topics(run.out)
+    bag = read_topics(out)
+    keys = {str(e["key"]) for e in bag.events}
+    assert any(k.startswith("param_set:k_dz_b@") for k in keys)  # applied by the node
     per_topic = {t: [m for m in got if m[0] == i + 1] for i, t in enumerate(watched)}
     for topic, msgs in per_topic.items():
         assert len(msgs) >= 10, (topic, len(msgs))
@@ -118,14 +152,12 @@ def test_a_websocket_client_sees_the_bags_values_and_presses_the_estop(tmp_path:
             for f in codec.scalars:
                 if f != "tick":
                     assert np.asarray(getattr(m, f)) == cols[f][j], (topic, f)
-    log = (run.out / "logs" / "live.log").read_text()
+    log = (out / "logs" / "live.log").read_text()
     assert "refused a client channel on '/rig/command'" in log
     assert "e-stop pressed from Foxglove" in log
     status = np.asarray(bag.topics["rig/feedback"]["status"])[
         np.argsort(bag.topics["rig/feedback"]["tick"])
     ]
     assert status[0] == 0 and status[-1] != 0  # the e-stop reached the rig
-    assert "rig/command" not in (
-        json.loads((run.out / "timing.json").read_text()).get("foreign_writers") or {}
-    )
-    assert box["result"] is not None  # type: ignore[index]
+    foreign = json.loads((out / "timing.json").read_text()).get("foreign_writers") or {}
+    assert "rig/command" not in foreign

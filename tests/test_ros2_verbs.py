@@ -53,11 +53,16 @@ def test_topic_list_info_and_node_verbs(live) -> None:  # type: ignore[no-untype
     listed = dict(re.findall(r"^(\S+) \[(.+)\]$", res.stdout, re.M))
     for lk in wiring.LOOP:
         assert listed[f"/{lk.topic}"] == lk.msg_type
-    info = _ros2(env, "topic", "info", "-v", "quarter_car/state")
-    assert info.returncode == 0, info.stderr
+    readers = len(wiring.link("quarter_car/state").readers_in("sim")) + 1  # and the recorder
+    # without a daemon each command discovers the graph anew; on a loaded machine a writer's
+    # announcement may come late, so the command is asked again (at most three times)
+    for _ in range(3):
+        info = _ros2(env, "topic", "info", "-v", "quarter_car/state")
+        assert info.returncode == 0, info.stderr
+        if f"Subscription count: {readers}" in info.stdout and "Node name: plant" in info.stdout:
+            break
     assert "Type: airspring_msgs/msg/QuarterCarState" in info.stdout
     assert "Publisher count: 1" in info.stdout and "Node name: plant" in info.stdout
-    readers = len(wiring.link("quarter_car/state").readers_in("sim")) + 1  # and the recorder
     assert f"Subscription count: {readers}" in info.stdout
     assert "Reliability: RELIABLE" in info.stdout
     unknown = _ros2(env, "topic", "info", "/no/such/topic", "--spin-time", "0.5")

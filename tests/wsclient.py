@@ -35,6 +35,7 @@ class WsClient:
             raise ConnectionError(f"handshake refused: {status!r}")
         self.channels: dict[int, dict[str, Any]] = {}
         self.server_info: dict[str, Any] = {}
+        self.replies: list[dict[str, Any]] = []  # every other JSON message, in order
 
     def _read(self, n: int) -> bytes:
         while len(self.buf) < n:
@@ -98,6 +99,8 @@ class WsClient:
                 elif msg.get("op") == "advertise":
                     for ch in msg["channels"]:
                         self.channels[int(ch["id"])] = ch
+                else:
+                    self.replies.append(msg)
             elif op == 0x2 and payload[0] == 0x01:  # message data
                 sub_id, log_time = struct.unpack_from("<IQ", payload, 1)
                 out.append((sub_id, log_time, payload[13:]))
