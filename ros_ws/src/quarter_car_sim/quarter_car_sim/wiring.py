@@ -93,7 +93,8 @@ LOOP: tuple[Link, ...] = (
         "airspring_msgs/msg/RoadPreview",
         "road_preview",
         (Reader("plant"), Reader("controller")),
-        "z_R, dz_R, ddz_R now, optionally `preview_ticks` samples ahead",
+        "z_R, dz_R, ddz_R now, z_R, dz_R of the next sample (the plant's step), optionally "
+        "`preview_ticks` samples ahead",
     ),
     Link(
         "quarter_car/state",
