@@ -13,7 +13,7 @@ from graphutil import children as _children
 from graphutil import run_in_thread, wait_progress
 
 from airspring_graph.reference import simulate
-from hil_tools.bagio import read_topics, tick_report
+from hil_tools.bagio import BagData, read_topics, tick_report
 from hil_tools.orchestrator import Run
 from hil_tools.reference import graph_config
 from hil_tools.scenario import apply_overrides, named
@@ -53,8 +53,18 @@ def test_two_runs_with_the_same_seed_are_identical(tmp_path: Path) -> None:
     sc = apply_overrides(
         named("stochastic-skyhook-hil"), ["duration_s=1.0", "transient_s=0.0", "seed=7"]
     )
-    a = read_topics(Run(sc, tmp_path / "a", progress=False).execute().out)
-    b = read_topics(Run(sc, tmp_path / "b", progress=False).execute().out)
+
+    def clean_run(name: str) -> BagData:
+        """A lockstep run in which no node had to go on without an input: on a loaded machine
+        a node starved for input_timeout_s does (and says so in events); such a run is not
+        the deterministic one, and is made again (at most twice)."""
+        for i in range(3):
+            bag = read_topics(Run(sc, tmp_path / f"{name}{i}", progress=False).execute().out)
+            if not any(str(e["key"]).startswith("missing:") for e in bag.events):
+                return bag
+        pytest.fail("three runs in a row went on without an input")
+
+    a, b = clean_run("a"), clean_run("b")
     for topic, cols in a.topics.items():
         for f in cols:
             ia, ib = np.argsort(a.topics[topic]["tick"]), np.argsort(b.topics[topic]["tick"])

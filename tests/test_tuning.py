@@ -160,14 +160,22 @@ def test_realtime_run_retuned_by_ros2_param_set(tmp_path: Path) -> None:
     assert 0 < k < sc.n_ticks
     st, cmd = bag.topics["quarter_car/state"], bag.topics["actuator/command"]
     dz = dict(zip(st["tick"].tolist(), st["dz_b"].tolist(), strict=True))
-    ratio = {
-        int(t): u / dz[int(t) - 1]
-        for t, u in zip(cmd["tick"], cmd["u_act"], strict=True)
-        if int(t) - 1 in dz and abs(dz[int(t) - 1]) > 1e-4
+
+    def gain_of(t: int, u: float) -> float | None:
+        """The gain that gave u_Act(t): in real time an input may be late, so the controller
+        may have used dz_B of t-1 ... t-8 (the most recent one it had)."""
+        for lag in range(1, 9):
+            d = dz.get(t - lag)
+            if d is not None and abs(d) > 1e-4:
+                for g in (-1750.0, -3000.0):
+                    if math.isclose(u, g * d, rel_tol=1e-9):
+                        return g
+        return None
+
+    gains = {
+        int(t): gain_of(int(t), float(u)) for t, u in zip(cmd["tick"], cmd["u_act"], strict=True)
     }
-    # in real time an input may be late (an older sample used): most samples, not all
-    before = [r for t, r in ratio.items() if t < k]
-    after = [r for t, r in ratio.items() if t >= k]
-    assert np.mean(np.isclose(before, -1750.0, rtol=1e-9)) > 0.7
-    assert np.mean(np.isclose(after, -3000.0, rtol=1e-9)) > 0.7
-    assert not any(math.isclose(r, -3000.0, rel_tol=1e-9) for r in before)
+    before = [g for t, g in gains.items() if t < k and g is not None]
+    after = [g for t, g in gains.items() if t >= k and g is not None]
+    assert len(before) > 100 and len(after) > 100
+    assert set(before) == {-1750.0} and set(after) == {-3000.0}  # exactly at the named tick

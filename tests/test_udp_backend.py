@@ -75,8 +75,9 @@ def test_killing_the_bridge_brings_the_rig_to_its_safe_state_on_its_own(tmp_path
     # the timeout acted on time, and the rig was STOPPED within the timeout plus one safe
     # stop: hold 100 samples, then at most 70 mm at 0.05 m/s (its own 1 kHz clock). The
     # emulator is an ordinary process on a loaded two-core machine: it may wake up to a few
-    # hundred ms late (0.10 s measured in one CI run); a rig controller on a real-time target
+    # hundred ms late (0.10 s in one CI run, 0.6 s over the whole stop in a fresh clone's
+    # first run, beside pip's and colcon's work); a rig controller on a real-time target
     # would not, and the bound stays far below the 10 s timeout itself
-    late_s = 0.3
+    late_s = 1.0
     assert limit_s <= (timeout["t_ns"] - t_last) * 1e-9 <= limit_s + late_s
     assert (t_stop - t_last) * 1e-9 <= limit_s + 0.1 + 0.07 / 0.05 + late_s
