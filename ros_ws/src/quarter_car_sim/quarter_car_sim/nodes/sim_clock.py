@@ -60,6 +60,9 @@ AUX_TOPICS: tuple[tuple[str, str, Any], ...] = (
     ("events", "diagnostic_msgs/msg/DiagnosticStatus", EVENT_QOS),
     ("rig/estop", "std_msgs/msg/Bool", EVENT_QOS),
 )
+#: A loop sample this many ticks ahead of the recorder's clock is a stranger's (lockstep
+#: lookahead is at most 50; in real time the nodes follow the same wall clock).
+MAX_AHEAD_TICKS = 10_000
 #: Wall time between the recorder's checks for a second writer on a loop topic [s].
 WRITER_CHECK_S = 0.1
 #: Exit codes: the run stopped safely after a failure; after a foreign writer.
@@ -214,6 +217,14 @@ class SimClockNode(Node):
             if n > 1 and topic not in self.foreign:
                 self._second_writer(topic, n)
 
+    def _far_ahead(self, topic: str, seq: int) -> None:
+        """No node of the run can be that far ahead of the run's clock: a stranger whose sample
+        came before its writer showed in the publisher count. Not recorded; the run fails."""
+        if topic not in self.foreign:
+            n = self.loop_subs[topic].subscription.get_publisher_count()
+            self._second_writer(topic, max(2, n))
+        self._foreign_sample(topic, seq)
+
     def _second_writer(self, topic: str, n: int) -> None:
         self.foreign[topic] = f"{n} publishers ({writer_names(self, topic)})"
         self.get_logger().error(f"foreign writer on {topic}: {self.foreign[topic]}")
@@ -243,8 +254,11 @@ class SimClockNode(Node):
             if seq and (seq <= last_seq or (topic in self.foreign and seq != last_seq + 1)):
                 self._foreign_sample(topic, seq)
                 return
-            self.last_seq[topic] = seq
             tick = header_tick(data)
+            if tick > self.clock + MAX_AHEAD_TICKS:
+                self._far_ahead(topic, seq)
+                return
+            self.last_seq[topic] = seq
             last = self.last_tick[topic]
             if tick <= last:
                 self.duplicates[topic] += 1
