@@ -42,7 +42,6 @@ AUX = (
     ("diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
     ("events", "diagnostic_msgs/msg/DiagnosticStatus"),
 )
-SAMPLE_NS = 1_000_000
 
 
 def header_stamp_ns(data: bytes) -> int:

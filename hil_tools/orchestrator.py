@@ -35,6 +35,7 @@ from typing import IO, Any
 
 import yaml
 
+from .live import decimation as live_decimation
 from .scenario import NODES, Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -149,13 +150,6 @@ AUX_PROCS = ("rig_emulator", "live")
 
 #: The Fast DDS default profile of a run (config/fastdds_profile.xml: why, in the file).
 FASTDDS_PROFILE = ROOT / "config" / "fastdds_profile.xml"
-
-
-def decimation(rate_hz: float) -> int:
-    """Every how many samples the live view gets a loop topic at ``rate_hz`` (hil_tools.live)."""
-    from .live import decimation as live_decimation
-
-    return live_decimation(rate_hz)
 
 
 def _pypath() -> str:
@@ -434,7 +428,7 @@ class Run:
             "duration_s": float(self.sc.duration_s),
             "bag_path": str(self.out / "bag"),
             "live_port": self.live_udp_port,
-            "live_every": decimation(self.live[1]) if self.live else 10,
+            "live_every": live_decimation(self.live[1]) if self.live else 10,
             "timing_path": str(self.out / "timing.json"),
             "wait_timeout_s": float(self.wait_timeout_s),
             **self.extra_clock_params,
