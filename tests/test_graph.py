@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -49,20 +50,50 @@ def test_lockstep_graph_equals_offline_reference(tmp_path: Path, mode: str) -> N
     assert np.max(np.abs(ref["quarter_car/state"]["ddz_b"])) > 0.3
 
 
+def test_lockstep_outlives_a_stall_of_the_whole_machine(tmp_path: Path) -> None:
+    """Every process of the graph stopped for 4 s at once (as when the host takes the vCPUs):
+    longer than input_timeout_s (2 s) and the sim_clock's topic_timeout_s (3 s), but no node
+    was awake and waiting meanwhile, so none goes on without an input and the record still
+    equals the offline reference."""
+    sc = apply_overrides(named("bump-preview-hil"), ["duration_s=3.0"])
+    run = Run(sc, tmp_path / "run", progress=False)
+    th, box = run_in_thread(run)
+    wait_progress(run)
+    pids = [c for p in run.procs for c in (p.popen.pid, *_children(p.popen.pid))]
+    for pid in pids:
+        os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(4.0)
+    finally:
+        for pid in pids:
+            os.kill(pid, signal.SIGCONT)
+    th.join(timeout=120)
+    result = box["result"]
+    assert result.ok, result.reason
+    bag = read_topics(tmp_path / "run")
+    assert [e["key"] for e in bag.events if str(e["key"]).startswith("missing:")] == []
+    ref = simulate(graph_config(sc), sc.n_ticks)
+    for topic, cols in ref.items():
+        got = bag.topics[topic]
+        order = np.argsort(got["tick"])
+        np.testing.assert_array_equal(got["tick"][order], cols["tick"])
+        for f in cols:
+            np.testing.assert_allclose(
+                got[f][order].astype(float), cols[f].astype(float), rtol=0, atol=1e-9
+            )
+
+
 def test_two_runs_with_the_same_seed_are_identical(tmp_path: Path) -> None:
     sc = apply_overrides(
         named("stochastic-skyhook-hil"), ["duration_s=1.0", "transient_s=0.0", "seed=7"]
     )
 
     def clean_run(name: str) -> BagData:
-        """A lockstep run in which no node had to go on without an input: on a loaded machine
-        a node starved for input_timeout_s does (and says so in events); such a run is not
-        the deterministic one, and is made again (at most twice)."""
-        for i in range(3):
-            bag = read_topics(Run(sc, tmp_path / f"{name}{i}", progress=False).execute().out)
-            if not any(str(e["key"]).startswith("missing:") for e in bag.events):
-                return bag
-        pytest.fail("three runs in a row went on without an input")
+        """A lockstep run; no node went on without an input (a stall of the loaded machine
+        does not make one: test_lockstep_outlives_a_stall_of_the_whole_machine)."""
+        bag = read_topics(Run(sc, tmp_path / name, progress=False).execute().out)
+        assert not [e for e in bag.events if str(e["key"]).startswith("missing:")], bag.events
+        return bag
 
     a, b = clean_run("a"), clean_run("b")
     for topic, cols in a.topics.items():
@@ -250,8 +281,6 @@ def test_realtime_catch_up_after_a_stall_drops_and_counts_the_stale_samples(tmp_
     (pid,) = _children(ctrl.popen.pid)
     os.kill(pid, signal.SIGSTOP)
     try:
-        import time
-
         time.sleep(0.3)
     finally:
         os.kill(pid, signal.SIGCONT)

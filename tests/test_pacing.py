@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
-import pytest
-
-from quarter_car_sim.runtime.pacing import Lockstep, PacedInput, Realtime
+from quarter_car_sim.runtime.pacing import (
+    MAX_GAP_NS,
+    POLL_NS,
+    AwakeTimer,
+    Lockstep,
+    PacedInput,
+    Realtime,
+)
 from quarter_car_sim.ticks import TickInput
 
 MS = 1_000_000  # ns
@@ -38,7 +43,20 @@ def test_lockstep_never_runs_more_than_the_lookahead_ahead_of_clock() -> None:
     assert p.decide(4, 0, []).compute
 
 
-def test_lockstep_gives_up_on_a_silent_input_once_and_takes_it_back() -> None:
+def _wait_polling(p: Lockstep, k: int, start_ns: int, until_ns: int, inputs: list) -> int:
+    """Ask as the node does, waking when ``timeout_ns`` says; the time of the first yes."""
+    t = start_ns
+    while t <= until_ns:
+        d = p.decide(k, t, inputs)
+        if d.compute:
+            return t
+        timeout = p.timeout_ns(k, t, inputs)
+        assert timeout is not None and 0 < timeout <= POLL_NS  # never a busy loop, never deaf
+        t += timeout
+    return -1
+
+
+def test_lockstep_gives_up_on_a_silent_input_once_and_waits_again_once_it_speaks() -> None:
     p = Lockstep(MS, lookahead_ticks=10, input_timeout_s=2.0, startup_grace_s=10.0)
     (a,) = _inputs("a")
     p.on_clock(0, 0)
@@ -46,14 +64,59 @@ def test_lockstep_gives_up_on_a_silent_input_once_and_takes_it_back() -> None:
     p.computed(0)
     assert p.decide(1, 0, [a]).compute
     p.computed(1 * S)
-    assert not p.decide(2, 2 * S, [a]).compute  # 1 s silent: still waited for
-    assert p.timeout_ns(2, 2 * S, [a]) == pytest.approx(1 * S + MS)  # wakes at the deadline
-    d = p.decide(2, 3 * S + 1, [a])
-    assert d.compute and d.newly_missing == (a,) and a.missing
-    p.computed(3 * S + 1)
-    d = p.decide(3, 3 * S + 2, [a])  # missing: not waited for, not reported again
+    # waited for while it is silent (looking every POLL_NS), given up on after 2 s
+    t = _wait_polling(p, 2, 1 * S, 10 * S, [a])
+    assert 3 * S < t <= 3 * S + POLL_NS + MS
+    d = p.decide(2, t, [a])
+    assert d.compute and d.newly_missing == () and a.missing  # reported once, by the first yes
+    p.computed(t)
+    d = p.decide(3, t + 1, [a])  # missing: not waited for, not reported again
     assert d.compute and d.newly_missing == ()
-    assert p.timeout_ns(4, 3 * S + 2, [a]) is None
+    assert p.timeout_ns(4, t + 1, [a]) is None
+    a.tick_input.add(3, 1.0)  # it speaks again (the input handler clears ``missing``)
+    a.missing = False
+    p.computed(t + 2)
+    assert not p.decide(5, t + 3, [a]).compute  # waited for again: sample 4 is not there
+
+
+def test_lockstep_reports_the_input_it_gives_up_on() -> None:
+    p = Lockstep(MS, lookahead_ticks=10, input_timeout_s=2.0, startup_grace_s=10.0)
+    (a,) = _inputs("a")
+    p.on_clock(0, 0)
+    a.tick_input.add(0, 1.0)
+    p.computed(0)
+    t = 0
+    while not (d := p.decide(2, t, [a])).compute:
+        t += POLL_NS
+    assert d.newly_missing == (a,) and 2 * S < t <= 2 * S + POLL_NS
+
+
+def test_lockstep_a_stall_of_the_whole_machine_is_not_a_silent_input() -> None:
+    """The host takes the vCPUs for 5 s: the node's next look comes 5 s after the last one.
+    That gap counts as MAX_GAP_NS, so the input is still waited for; it is given up on only
+    after 2 s of looking at it while awake."""
+    p = Lockstep(MS, lookahead_ticks=10, input_timeout_s=2.0, startup_grace_s=10.0)
+    (a,) = _inputs("a")
+    p.on_clock(0, 0)
+    a.tick_input.add(0, 1.0)
+    p.computed(0)
+    assert not p.decide(2, 50 * MS, [a]).compute
+    assert not p.decide(2, 5 * S + 50 * MS, [a]).compute  # after the stall: still waiting
+    assert not a.missing
+    awake = 50 * MS + MAX_GAP_NS
+    t = _wait_polling(p, 2, 5 * S + 50 * MS, 20 * S, [a])
+    assert 5 * S + 50 * MS + (2 * S - awake) < t <= 5 * S + 50 * MS + (2 * S - awake) + POLL_NS
+    assert a.missing
+
+
+def test_awake_timer_caps_every_gap() -> None:
+    w = AwakeTimer(cap_ns=200)
+    w.reset(1000)
+    assert w.look(1100) == 100
+    assert w.look(5000) == 300  # a gap of 3900 counts as 200
+    assert w.look(4000) == 300  # a clock that went back adds nothing
+    w.reset(0)
+    assert w.elapsed_ns == 0
 
 
 def test_lockstep_start_up_grace_for_an_input_that_never_spoke() -> None:
@@ -61,8 +124,8 @@ def test_lockstep_start_up_grace_for_an_input_that_never_spoke() -> None:
     (a,) = _inputs("a")
     p.on_clock(0, 0)
     p.computed(0)
-    assert not p.decide(1, 5 * S, [a]).compute  # 2 s + 10 s grace
-    assert p.decide(1, 12 * S + 1, [a]).compute
+    t = _wait_polling(p, 1, 0, 20 * S, [a])  # 2 s + 10 s grace
+    assert 12 * S < t <= 12 * S + POLL_NS + MS
 
 
 def test_realtime_is_due_at_epoch_plus_k_dt_plus_offset_and_reports_lateness() -> None:

@@ -50,6 +50,7 @@ from ..params import SIM_CLOCK
 from ..runtime.declare import declare_table
 from ..runtime.events import writer_names
 from ..runtime.lifecycle import apply_realtime, quiet_gc, run_node
+from ..runtime.pacing import AwakeTimer
 from ..runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
 from ..runtime.waitloop import WaitLoop, Watched, take_all
 from ..ticks import RunningStats
@@ -142,6 +143,9 @@ class SimClockNode(Node):
             topics.append(("/clock", "rosgraph_msgs/msg/Clock"))
             self.recorder = BagRecorder(Path(self.bag_path), topics)
         self.last_tick = {t: -1 for t, _ in LOOP_TOPICS}
+        self._awake = AwakeTimer()
+        self._awake_origin_s = time.monotonic()
+        self._awake.reset(time.monotonic_ns())
         self.last_rx = {t: time.monotonic() for t, _ in LOOP_TOPICS}
         self.missing: set[str] = set()
         self.gaps = {t: 0 for t, _ in LOOP_TOPICS}
@@ -267,7 +271,7 @@ class SimClockNode(Node):
             if watch_rig:
                 self._on_rig_feedback(data, tick)
             self.last_tick[topic] = max(last, tick)
-            self.last_rx[topic] = time.monotonic()
+            self.last_rx[topic] = self._quiet_now()
             self.counts[topic] += 1
             if topic in self.missing:
                 self.missing.discard(topic)
@@ -366,6 +370,8 @@ class SimClockNode(Node):
         quiet_gc()
         apply_realtime(self.rt_priority, self.get_logger())
         start = time.monotonic()
+        self._awake.reset(time.monotonic_ns())
+        self._awake_origin_s = start
         self.last_rx = {t: start + STARTUP_GRACE_S for t in self.last_rx}
         pace = _RealtimeClock(self, watched) if realtime else _LockstepClock(self)
         self._publish_clock(0)
@@ -405,10 +411,19 @@ class SimClockNode(Node):
         finally:
             loop.destroy()
 
+    def _quiet_now(self) -> float:
+        """The clock of the silence checks [s]: in real time the wall clock; in lockstep the
+        time this node spent awake (a stall of the whole machine does not count as a silent
+        topic: :class:`~quarter_car_sim.runtime.pacing.AwakeTimer`)."""
+        if self.clock_mode == "realtime":
+            return time.monotonic()
+        return self._awake_origin_s + self._awake.look(time.monotonic_ns()) * 1e-9
+
     def _done(self) -> int:
         """Newest sample that every live loop topic has delivered; a topic lagging for more
-        than topic_timeout_s of wall time is declared missing (once) and not waited for."""
-        now = time.monotonic()
+        than topic_timeout_s (:meth:`_quiet_now`) is declared missing (once) and not waited
+        for."""
+        now = self._quiet_now()
         lead = max(self.last_tick.values())
         for t, v in self.last_tick.items():
             if t not in self.missing and v < lead and now - self.last_rx[t] > self.topic_timeout_s:
@@ -525,8 +540,8 @@ class _Progress:
     def __init__(self, node: SimClockNode) -> None:
         self.node = node
         self.t_start = time.perf_counter()
-        self.last_change = time.monotonic()
-        self.next_report = self.last_change + 1.0
+        self.last_change = node._quiet_now()
+        self.next_report = time.monotonic() + 1.0
         self.done = -1
 
     def report(self, done: int) -> None:
@@ -544,9 +559,9 @@ class _Progress:
         n = self.node
         if done != self.done:
             self.done = done
-            self.last_change = time.monotonic()
+            self.last_change = n._quiet_now()
             return False
-        if time.monotonic() - self.last_change <= n.stall_timeout_s:
+        if n._quiet_now() - self.last_change <= n.stall_timeout_s:
             return False
         lag = {t: v for t, v in n.last_tick.items() if v == done}
         n.get_logger().error(

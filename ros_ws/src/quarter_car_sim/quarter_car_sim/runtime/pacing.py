@@ -6,9 +6,14 @@ tested with a fake clock (tests/test_pacing.py).
 * :class:`Lockstep`: sample k when ``/clock`` has reached ``k - lookahead_ticks`` (the
   sim_clock publishes /clock k once every loop topic has delivered sample k-1, so no node runs
   more than the lookahead ahead of the recorder) and every input holds its sample k-1, or an
-  input has been silent for ``input_timeout_s`` of wall time (plus a start-up grace before its
-  first sample): it is then marked missing and not waited for again until it speaks; the
-  samples it misses are counted as late and age towards the watchdog.
+  input has been silent for ``input_timeout_s`` (plus a start-up grace before its first
+  sample): it is then marked missing and not waited for again until it speaks; the samples it
+  misses are counted as late and age towards the watchdog. That time is the node's own
+  waiting time (:class:`AwakeTimer`): the node looks at least every ``POLL_NS``, and a longer
+  gap between two looks (the node itself did not run: the host took the vCPUs, the machine is
+  loaded) counts as ``MAX_GAP_NS`` only. A stall of the whole machine therefore never makes a
+  lockstep node go on without an input, so a lockstep run stays equal to the offline
+  reference; a node that is dead or hung while the others run is still given up on.
 * :class:`Realtime`: sample k when the wall clock reaches ``epoch + k dt + offset``
   (time-triggered, as the boards of a dSPACE system share one clock; the offset staggers the
   nodes within the period). The epoch is the wall time of ``/clock`` 0, estimated from every
@@ -50,6 +55,35 @@ class Decision:
     late_ns: int = 0
     #: realtime: compute without publishing (catching up after a stall)
     hold: bool = False
+
+
+#: Lockstep: a node waiting for an input looks at it at least this often [ns] ...
+POLL_NS = 100_000_000
+#: ... and a gap between two looks counts as at most this much waiting [ns]
+MAX_GAP_NS = 2 * POLL_NS
+
+
+class AwakeTimer:
+    """Time spent waiting while awake: the wall time between looks, each gap capped at
+    ``cap_ns``, so a stall of the process itself (or of the whole host) adds little."""
+
+    def __init__(self, cap_ns: int = MAX_GAP_NS) -> None:
+        self.cap_ns = cap_ns
+        self.elapsed_ns = 0
+        self._last_ns: int | None = None
+
+    def reset(self, now_ns: int) -> None:
+        """Start timing from ``now_ns``."""
+        self.elapsed_ns = 0
+        self._last_ns = now_ns
+
+    def look(self, now_ns: int) -> int:
+        """A look at ``now_ns``: the waiting time so far [ns]."""
+        if self._last_ns is None:
+            self._last_ns = now_ns
+        self.elapsed_ns += min(max(now_ns - self._last_ns, 0), self.cap_ns)
+        self._last_ns = now_ns
+        return self.elapsed_ns
 
 
 _WAIT = Decision(False)
@@ -96,10 +130,10 @@ class Lockstep(Pacing):
         self.lookahead_ticks = lookahead_ticks
         self.input_timeout_ns = round(input_timeout_s * _NS)
         self.startup_grace_ns = round(startup_grace_s * _NS)
-        self.wait_started_ns = 0
+        self.waited = AwakeTimer()
 
     def computed(self, now_ns: int) -> None:
-        self.wait_started_ns = now_ns
+        self.waited.reset(now_ns)
 
     def _waiting(self, k: int, inputs: Sequence[PacedInput]) -> list[PacedInput]:
         return [i for i in inputs if not i.missing and not i.tick_input.has(k - 1)]
@@ -116,7 +150,7 @@ class Lockstep(Pacing):
         # an input that has never spoken gets a start-up grace period on top
         never = any(i.tick_input.received == 0 for i in waiting)
         limit = self.input_timeout_ns + (self.startup_grace_ns if never else 0)
-        if now_ns - self.wait_started_ns > limit:
+        if self.waited.look(now_ns) > limit:
             for i in waiting:
                 i.missing = True
             return Decision(True, newly_missing=tuple(waiting))
@@ -125,10 +159,10 @@ class Lockstep(Pacing):
     def timeout_ns(self, k: int, now_ns: int, inputs: Sequence[PacedInput]) -> int | None:
         if self._gated(k) or not self._waiting(k, inputs):
             return None
-        # wake up when the input deadline passes (never a busy loop: after the deadline
-        # decide() marks the inputs missing and the wait starts again)
-        left = self.wait_started_ns + self.input_timeout_ns - now_ns
-        return max(left, 0) + 1_000_000
+        # look again within POLL_NS, or when the input deadline passes (never a busy loop:
+        # after the deadline decide() marks the inputs missing and the wait starts again)
+        left = self.input_timeout_ns - self.waited.look(now_ns)
+        return min(max(left, 0) + 1_000_000, POLL_NS)
 
 
 class Realtime(Pacing):
