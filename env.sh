@@ -1,4 +1,7 @@
 # Source this file (bash) to use the toolkit in a shell:   . ./env.sh
+# With a run folder, the shell also joins that run's ROS domain and discovery range (as
+# scripts/attach does), so `ros2 topic hz quarter_car/state` sees the running graph:
+#                                                           . ./env.sh runs/my-run
 # It activates .venv, makes the ROS 2 Jazzy of the setup (PyPI wheels or system) and the built
 # workspace ros_ws/install visible, and puts a `ros2` with the `run` verb on PATH when the real
 # ros2cli is not installed. Run scripts/setup first (scripts/demo and scripts/test do).
@@ -27,6 +30,23 @@ export AIRSPRING_ROOT="$_airspring_root"
 # The real ros2cli wins where it is installed (system ROS 2); otherwise our `run`-only shim.
 if ! command -v ros2 >/dev/null 2>&1 || [ "$(command -v ros2)" = "$_airspring_root/tools/ros2cli/ros2" ]; then
   case ":$PATH:" in *":$_airspring_root/tools/ros2cli:"*) ;; *) export PATH="$_airspring_root/tools/ros2cli:$PATH";; esac
+fi
+# . ./env.sh RUN_DIR: join the run (its manifest.json names the domain). Only a folder with a
+# manifest.json is taken: a script that sources env.sh without arguments passes its own.
+if [ -n "${1:-}" ] && [ -f "${1:-}/manifest.json" ]; then
+  _airspring_domain="$(python -c 'import json, sys; print(int(json.load(open(sys.argv[1]))["ros_domain_id"]))' "$1/manifest.json" 2>/dev/null)" || _airspring_domain=
+  if [ -n "$_airspring_domain" ]; then
+    export ROS_DOMAIN_ID="$_airspring_domain"
+    export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+    export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_airspring_root/config/fastdds_profile.xml}"
+    case ":${PYTHONPATH:-}:" in *":$_airspring_root:"*) ;; *) export PYTHONPATH="$_airspring_root${PYTHONPATH:+:$PYTHONPATH}";; esac
+    echo "env.sh: joined run $1 (ROS_DOMAIN_ID=$ROS_DOMAIN_ID, discovery LOCALHOST)" >&2
+  else
+    echo "env.sh: $1/manifest.json names no ros_domain_id; not joined" >&2
+  fi
+  unset _airspring_domain
+elif [ -n "${1:-}" ] && [ -d "${1:-}" ] && [ -d "${1:-}/params" ]; then
+  echo "env.sh: $1 looks like a run folder but has no manifest.json (not started yet?); not joined" >&2
 fi
 unset _airspring_root
 if [ -n "$_airspring_nounset" ]; then unset _airspring_nounset; set -u; else unset _airspring_nounset; fi

@@ -112,9 +112,10 @@ def link_fault(name: str, text: str, faults: Faults, counter: str) -> Callable[[
         diag = _bridge_diag(out)
         proxy = json.loads((out / "rig_proxy.json").read_text())
         err = _record_error(out, sc)
-        status = np.asarray(read_topics(out).topics["rig/feedback"]["status"])
+        bag = read_topics(out)
+        status = np.asarray(bag.topics["rig/feedback"]["status"])
         seen = int(float(diag.get(counter, 0)))
-        row.rig = "RUNNING throughout" if not status.any() else f"left RUNNING ({set(status)})"
+        row.rig = "RUNNING throughout" if not status.any() else _left_running(bag, out)
         row.run = (
             f"{res.status}; link sent {diag.get('link_sent')}, retransmitted "
             f"{diag.get('link_retransmitted')}, rejected {diag.get('link_rejected')}, "
@@ -135,6 +136,26 @@ def link_fault(name: str, text: str, faults: Faults, counter: str) -> Callable[[
         return row
 
     return run
+
+
+def _left_running(bag: Any, out: Path) -> str:
+    """Why the rig left RUNNING, as far as the record tells: the first sample that was not,
+    its fault code, the rig emulator's status changes and the nodes' warnings and errors."""
+    fb = bag.topics["rig/feedback"]
+    order = np.argsort(fb["tick"])
+    status, ticks = np.asarray(fb["status"])[order], np.asarray(fb["tick"])[order]
+    first = int(np.argmax(status != 0))
+    codes = sorted({int(c) for c in np.asarray(fb["fault_code"])[order][first:]})
+    rig = [
+        f"{e.get('event')}:{e.get('status', '')}@{e.get('tick', '')}"
+        for e in _rig_log(out)
+        if e.get("event") not in ("listening", "exit")
+    ]
+    noted = [f"{e['name']} {e['key']}" for e in bag.events if int(e.get("level", 0)) >= 1]
+    return (
+        f"left RUNNING at sample {int(ticks[first])} (statuses {sorted(set(status.tolist()))}, "
+        f"fault codes {codes}); emulator: {rig}; events: {noted}"
+    )
 
 
 def _check(row: Row, cond: bool, problem: str) -> None:

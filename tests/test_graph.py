@@ -92,7 +92,8 @@ def test_two_runs_with_the_same_seed_are_identical(tmp_path: Path) -> None:
         """A lockstep run; no node went on without an input (a stall of the loaded machine
         does not make one: test_lockstep_outlives_a_stall_of_the_whole_machine)."""
         bag = read_topics(Run(sc, tmp_path / name, progress=False).execute().out)
-        assert not [e for e in bag.events if str(e["key"]).startswith("missing:")], bag.events
+        missing = [e for e in bag.events if str(e["key"]).startswith("missing:")]
+        assert not missing, json.dumps(missing, default=str)
         return bag
 
     a, b = clean_run("a"), clean_run("b")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from quarter_car_sim.runtime.pacing import (
     MAX_GAP_NS,
     POLL_NS,
+    STARTUP_TICKS,
     AwakeTimer,
     Lockstep,
     PacedInput,
@@ -56,37 +57,42 @@ def _wait_polling(p: Lockstep, k: int, start_ns: int, until_ns: int, inputs: lis
     return -1
 
 
-def test_lockstep_gives_up_on_a_silent_input_once_and_waits_again_once_it_speaks() -> None:
+#: a sample past the start-up (no start-up grace for it)
+K = STARTUP_TICKS + 2
+
+
+def _running(a: PacedInput) -> Lockstep:
+    """A lockstep pacing past the start-up: ``a`` delivered samples 0 .. K - 2, /clock is at
+    K, sample K - 1 was computed at time 0; sample K waits for ``a``'s sample K - 1."""
     p = Lockstep(MS, lookahead_ticks=10, input_timeout_s=2.0, startup_grace_s=10.0)
-    (a,) = _inputs("a")
-    p.on_clock(0, 0)
-    a.tick_input.add(0, 1.0)  # it has spoken: no start-up grace
+    for j in range(K - 1):
+        a.tick_input.add(j, 1.0)
+    p.on_clock(K, 0)
     p.computed(0)
-    assert p.decide(1, 0, [a]).compute
-    p.computed(1 * S)
+    return p
+
+
+def test_lockstep_gives_up_on_a_silent_input_once_and_waits_again_once_it_speaks() -> None:
+    (a,) = _inputs("a")
+    p = _running(a)
     # waited for while it is silent (looking every POLL_NS), given up on after 2 s
-    t = _wait_polling(p, 2, 1 * S, 10 * S, [a])
-    assert 3 * S < t <= 3 * S + POLL_NS + MS
-    d = p.decide(2, t, [a])
-    assert d.compute and d.newly_missing == () and a.missing  # reported once, by the first yes
+    t = _wait_polling(p, K, 0, 10 * S, [a])
+    assert 2 * S < t <= 2 * S + POLL_NS + MS and a.missing
     p.computed(t)
-    d = p.decide(3, t + 1, [a])  # missing: not waited for, not reported again
+    d = p.decide(K + 1, t + 1, [a])  # missing: not waited for, not reported again
     assert d.compute and d.newly_missing == ()
-    assert p.timeout_ns(4, t + 1, [a]) is None
-    a.tick_input.add(3, 1.0)  # it speaks again (the input handler clears ``missing``)
+    assert p.timeout_ns(K + 2, t + 1, [a]) is None
+    a.tick_input.add(K + 1, 1.0)  # it speaks again (the input handler clears ``missing``)
     a.missing = False
     p.computed(t + 2)
-    assert not p.decide(5, t + 3, [a]).compute  # waited for again: sample 4 is not there
+    assert not p.decide(K + 3, t + 3, [a]).compute  # waited for again: K + 2 is not there
 
 
 def test_lockstep_reports_the_input_it_gives_up_on() -> None:
-    p = Lockstep(MS, lookahead_ticks=10, input_timeout_s=2.0, startup_grace_s=10.0)
     (a,) = _inputs("a")
-    p.on_clock(0, 0)
-    a.tick_input.add(0, 1.0)
-    p.computed(0)
+    p = _running(a)
     t = 0
-    while not (d := p.decide(2, t, [a])).compute:
+    while not (d := p.decide(K, t, [a])).compute:
         t += POLL_NS
     assert d.newly_missing == (a,) and 2 * S < t <= 2 * S + POLL_NS
 
@@ -95,17 +101,14 @@ def test_lockstep_a_stall_of_the_whole_machine_is_not_a_silent_input() -> None:
     """The host takes the vCPUs for 5 s: the node's next look comes 5 s after the last one.
     That gap counts as MAX_GAP_NS, so the input is still waited for; it is given up on only
     after 2 s of looking at it while awake."""
-    p = Lockstep(MS, lookahead_ticks=10, input_timeout_s=2.0, startup_grace_s=10.0)
     (a,) = _inputs("a")
-    p.on_clock(0, 0)
-    a.tick_input.add(0, 1.0)
-    p.computed(0)
-    assert not p.decide(2, 50 * MS, [a]).compute
-    assert not p.decide(2, 5 * S + 50 * MS, [a]).compute  # after the stall: still waiting
+    p = _running(a)
+    assert not p.decide(K, 50 * MS, [a]).compute
+    assert not p.decide(K, 5 * S + 50 * MS, [a]).compute  # after the stall: still waiting
     assert not a.missing
-    awake = 50 * MS + MAX_GAP_NS
-    t = _wait_polling(p, 2, 5 * S + 50 * MS, 20 * S, [a])
-    assert 5 * S + 50 * MS + (2 * S - awake) < t <= 5 * S + 50 * MS + (2 * S - awake) + POLL_NS
+    left = 2 * S - (50 * MS + MAX_GAP_NS)  # the waiting still to do, awake
+    t = _wait_polling(p, K, 5 * S + 50 * MS, 20 * S, [a])
+    assert 5 * S + 50 * MS + left < t <= 5 * S + 50 * MS + left + POLL_NS + MS
     assert a.missing
 
 
@@ -117,6 +120,26 @@ def test_awake_timer_caps_every_gap() -> None:
     assert w.look(4000) == 300  # a clock that went back adds nothing
     w.reset(0)
     assert w.elapsed_ns == 0
+
+
+def test_lockstep_start_up_grace_for_the_first_samples_of_a_chain() -> None:
+    """An input that spoke its sample 0 (it needs no input) and then waits for a node upstream
+    that is slow to start: its reader gets the start-up grace too, while k - 1 < STARTUP_TICKS
+    and no longer."""
+    p = Lockstep(MS, lookahead_ticks=10, input_timeout_s=2.0, startup_grace_s=10.0)
+    (a,) = _inputs("a")
+    p.on_clock(0, 0)
+    a.tick_input.add(0, 1.0)
+    p.computed(0)
+    t = _wait_polling(p, 2, 0, 20 * S, [a])  # waits for sample 1: early
+    assert 12 * S < t <= 12 * S + POLL_NS + MS
+    for j in range(1, STARTUP_TICKS + 1):
+        a.tick_input.add(j, 1.0)
+    a.missing = False
+    p.on_clock(STARTUP_TICKS + 2, 0)
+    p.computed(0)
+    t = _wait_polling(p, STARTUP_TICKS + 2, 0, 20 * S, [a])  # sample STARTUP_TICKS + 1: late
+    assert 2 * S < t <= 2 * S + POLL_NS + MS
 
 
 def test_lockstep_start_up_grace_for_an_input_that_never_spoke() -> None:

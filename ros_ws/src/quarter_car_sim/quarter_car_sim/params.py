@@ -212,9 +212,9 @@ LOOP = ParamTable(
             "input_timeout_s",
             float,
             2.0,
-            "lockstep: wall time an input may stay silent "
-            "before it is treated as missing (long enough that a node starved by the scheduler "
-            "on a loaded machine is not taken for dead)",
+            "lockstep: time an input may stay silent while the node waits for it, awake, "
+            "before it is treated as missing (a stall of the whole machine does not count; "
+            "runtime.pacing.AwakeTimer)",
             "s",
             0.001,
             60.0,
@@ -481,8 +481,8 @@ SIM_CLOCK = ParamTable(
             "topic_timeout_s",
             float,
             3.0,
-            "lockstep: wall time a loop topic may lag behind "
-            "the others before /clock advances without it (a dead node; counted as missing)",
+            "lockstep: time a loop topic may lag behind the others, sim_clock awake, "
+            "before /clock advances without it (a dead node; counted as missing)",
             "s",
             0.01,
             600.0,
@@ -491,7 +491,7 @@ SIM_CLOCK = ParamTable(
             "stall_timeout_s",
             float,
             5.0,
-            "lockstep: wall time without progress before giving up",
+            "lockstep: time without progress, sim_clock awake, before giving up",
             "s",
             0.1,
             600.0,

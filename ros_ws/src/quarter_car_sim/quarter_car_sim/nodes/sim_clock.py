@@ -50,7 +50,7 @@ from ..params import SIM_CLOCK
 from ..runtime.declare import declare_table
 from ..runtime.events import writer_names
 from ..runtime.lifecycle import apply_realtime, quiet_gc, run_node
-from ..runtime.pacing import AwakeTimer
+from ..runtime.pacing import STARTUP_TICKS, AwakeTimer
 from ..runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
 from ..runtime.waitloop import WaitLoop, Watched, take_all
 from ..ticks import RunningStats
@@ -426,7 +426,8 @@ class SimClockNode(Node):
         now = self._quiet_now()
         lead = max(self.last_tick.values())
         for t, v in self.last_tick.items():
-            if t not in self.missing and v < lead and now - self.last_rx[t] > self.topic_timeout_s:
+            limit = self.topic_timeout_s + (STARTUP_GRACE_S if v < STARTUP_TICKS else 0.0)
+            if t not in self.missing and v < lead and now - self.last_rx[t] > limit:
                 self.missing.add(t)
                 self.missing_events += 1
                 self.get_logger().error(

@@ -11,7 +11,8 @@ def missing(topic: str, timeout_s: Any) -> Event:
     return Event(
         f"missing:{topic}",
         Level.WARN,
-        f"input '{topic}' silent for {timeout_s} s of wall time; continuing without it",
+        f"input '{topic}' silent for {timeout_s} s while this node waited (awake); continuing "
+        "without it",
     )
 
 

@@ -7,8 +7,9 @@ tested with a fake clock (tests/test_pacing.py).
   sim_clock publishes /clock k once every loop topic has delivered sample k-1, so no node runs
   more than the lookahead ahead of the recorder) and every input holds its sample k-1, or an
   input has been silent for ``input_timeout_s`` (plus a start-up grace before its first
-  sample): it is then marked missing and not waited for again until it speaks; the samples it
-  misses are counted as late and age towards the watchdog. That time is the node's own
+  sample, and for the first ``STARTUP_TICKS`` samples): it is then marked missing and not
+  waited for again until it speaks; the samples it misses are counted as late and age towards
+  the watchdog. That time is the node's own
   waiting time (:class:`AwakeTimer`): the node looks at least every ``POLL_NS``, and a longer
   gap between two looks (the node itself did not run: the host took the vCPUs, the machine is
   loaded) counts as ``MAX_GAP_NS`` only. A stall of the whole machine therefore never makes a
@@ -57,6 +58,10 @@ class Decision:
     hold: bool = False
 
 
+#: Lockstep: waiting for one of the first samples (k - 1 below this), or for an input that
+#: never spoke, the start-up grace is added to input_timeout_s (a chain of five nodes, each
+#: a sample behind the one it reads, is held up by the slowest one to start)
+STARTUP_TICKS = 20
 #: Lockstep: a node waiting for an input looks at it at least this often [ns] ...
 POLL_NS = 100_000_000
 #: ... and a gap between two looks counts as at most this much waiting [ns]
@@ -147,9 +152,11 @@ class Lockstep(Pacing):
         waiting = [i for i in inputs if not i.missing and i.tick_input.newest_tick < k - 1]
         if not waiting:
             return _GO
-        # an input that has never spoken gets a start-up grace period on top
-        never = any(i.tick_input.received == 0 for i in waiting)
-        limit = self.input_timeout_ns + (self.startup_grace_ns if never else 0)
+        # the first samples get a start-up grace period on top: a node whose /clock or first
+        # inputs come late (discovery on a loaded machine) holds up every node downstream of
+        # it, whose inputs have spoken once (their sample 0 needs no input) but wait too
+        early = k - 1 < STARTUP_TICKS or any(i.tick_input.received == 0 for i in waiting)
+        limit = self.input_timeout_ns + (self.startup_grace_ns if early else 0)
         if self.waited.look(now_ns) > limit:
             for i in waiting:
                 i.missing = True
