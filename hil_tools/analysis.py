@@ -23,10 +23,13 @@ from quarter_car_sim.cdr import LOOP_TOPICS
 from quarter_car_sim.models import SAMPLE_TIME_S
 
 from .bagio import BagData, read_topics, tick_report
+from .bagscan import BagError
 from .scenario import Scenario, from_dict
 from .signals import band_std, h1_estimate, std_ci, wk_rms
 
 DT = SAMPLE_TIME_S
+#: metrics.json: how the bag was read, in one line ("" when it was read whole)
+BAG_NOTE = "bag_note"
 
 
 def static_wheel_load(sc: Scenario) -> float:
@@ -223,7 +226,9 @@ def metrics(run: RunData) -> dict[str, Any]:
     expected = k1 - k0 + 1
     events = run.bag.events
     integ = integrity(run.timing)
-    complete = acc.size == expected and missing == 0 and not run.bag.truncated
+    complete = (
+        acc.size == expected and missing == 0 and not run.bag.truncated and not run.bag.damaged
+    )
     sigma_of = {
         schema.BODY_ACC_STD.name: (acc, None, 1.0),
         schema.BODY_ACC_STD_0P1_1HZ.name: (acc, (0.1, 1.0), 1.0),
@@ -238,6 +243,8 @@ def metrics(run: RunData) -> dict[str, Any]:
         "parameter_changes": changes,
         "segments": _segments(run, changes, k0, k1, fw0) if changes else [],
         schema.BAG_TRUNCATED.name: run.bag.truncated,
+        schema.BAG_DAMAGED.name: run.bag.damaged,
+        BAG_NOTE: run.bag.note,
         schema.COMPLETE.name: complete and _intact(integ),
         **integ,
         "window_s": [k0 * DT, k1 * DT],
@@ -792,7 +799,6 @@ def _analyze_streaming(path: Path) -> dict[str, Any]:
     s = stream_metrics(path / "bag", run.n_ticks, k0, fw0)
     m = {
         **_describe(run),
-        schema.BAG_TRUNCATED.name: False,
         "window_s": [k0 * DT, k1 * DT],
         "streamed": True,
         schema.OVERRUNS.name: int(run.timing.get("clock_overruns", 0) or 0),
@@ -805,6 +811,8 @@ def _analyze_streaming(path: Path) -> dict[str, Any]:
     m[schema.COMPLETE.name] = (
         s[schema.MISSING_TICKS.name] == 0
         and s[schema.TICKS.name] == s[schema.EXPECTED_TICKS.name]
+        and not s[schema.BAG_TRUNCATED.name]
+        and not s[schema.BAG_DAMAGED.name]
         and _intact(integ)
     )
     (path / "metrics.json").write_text(json.dumps(m, indent=2), encoding="utf-8")
@@ -824,15 +832,18 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         results = analyze(args.runs, args.report, plots=not args.no_plots)
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, BagError) as exc:
         print(f"analyze_bag: error: {exc}", file=sys.stderr)
         return 2
     for m in results:
         flag = (
             ""
             if m[schema.COMPLETE.name]
-            else f"  [INCOMPLETE: see {schema.MISSING_TICKS.name} / {schema.BAG_TRUNCATED.name}]"
+            else f"  [INCOMPLETE: see {schema.MISSING_TICKS.name} / {schema.BAG_TRUNCATED.name}"
+            f" / {schema.BAG_DAMAGED.name}]"
         )
+        if m.get(BAG_NOTE):
+            flag += f"\n  bag: {m[BAG_NOTE]}"
         print(
             f"{m['scenario']}: sigma ddz_B {_fmt(m[schema.BODY_ACC_STD.name])} m/s^2, peak "
             f"{_fmt(m[schema.BODY_ACC_PEAK.name])} m/s^2, sigma F_W/F_W0 "

@@ -9,7 +9,6 @@ from the MCAP records up to the last complete one (:func:`read_mcap_stream`) and
 from __future__ import annotations
 
 import functools
-import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +17,8 @@ from typing import Any
 import numpy as np
 
 from quarter_car_sim.cdr import LOOP_TOPICS, LoopCodec, airspring_types
+
+from .bagscan import BagError, ScanReport, scan
 
 
 def typestore() -> Any:
@@ -32,7 +33,16 @@ def typestore() -> Any:
 @dataclass
 class BagData:
     path: Path
+    #: read only in part: the recorder was killed, or the file is cut short
     truncated: bool
+    #: chunks that failed a check were skipped
+    damaged: bool = False
+    #: how the reading went, in one line ("" when the rosbags reader read it all)
+    note: str = ""
+    #: the newest loop tick read (-1: none), the byte offset where reading stopped (None: the
+    #: whole file was read)
+    last_tick: int = -1
+    stopped_at_byte: int | None = None
     topics: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     events: list[dict[str, Any]] = field(default_factory=list)
     diagnostics: list[dict[str, Any]] = field(default_factory=list)
@@ -76,7 +86,7 @@ def loop_codecs() -> dict[str, LoopCodec]:
     return codecs
 
 
-def _mcap_file(path: Path) -> Path:
+def mcap_file(path: Path) -> Path:
     if path.is_file() and path.suffix == ".mcap":
         return path
     files = sorted(path.glob("*.mcap"))
@@ -85,28 +95,13 @@ def _mcap_file(path: Path) -> Path:
     return files[0]
 
 
-def read_mcap_stream(path: Path) -> Iterator[tuple[str, str, int, bytes]]:
-    """``(topic, msgtype, log_time_ns, data)`` of every complete message of an MCAP file, in
-    file order, tolerating a file cut off anywhere (a killed recorder)."""
-    from mcap.exceptions import McapError
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
-
-    schemas: dict[int, str] = {}
-    channels: dict[int, tuple[str, str]] = {}
-    with open(path, "rb") as fh:
-        reader = StreamReader(fh, skip_magic=False, emit_chunks=False)
-        try:
-            for rec in reader.records:
-                if isinstance(rec, Schema):
-                    schemas[rec.id] = rec.name
-                elif isinstance(rec, Channel):
-                    channels[rec.id] = (rec.topic, schemas.get(rec.schema_id, ""))
-                elif isinstance(rec, Message):
-                    topic, msgtype = channels[rec.channel_id]
-                    yield topic, msgtype, rec.log_time, rec.data
-        except (McapError, EOFError, struct.error, ValueError):
-            return
+def read_mcap_stream(
+    path: Path, report: ScanReport | None = None
+) -> Iterator[tuple[str, str, int, bytes]]:
+    """``(topic, msgtype, log_time_ns, data)`` of every message of an MCAP file that can be
+    read, in file order, tolerating a file cut off anywhere (a killed recorder) and damaged
+    chunks (skipped); ``report`` says what was found (:mod:`hil_tools.bagscan`)."""
+    yield from scan(path, report)
 
 
 def read_topics(path: str | Path) -> BagData:
@@ -115,11 +110,22 @@ def read_topics(path: str | Path) -> BagData:
     path = Path(path)
     if (path / "bag").is_dir():
         path = path / "bag"
+    if path.is_dir() and (path / "metadata.yaml").is_file():
+        try:
+            return _read(path, None)
+        except Exception as exc:  # the rosbags reader's many ways to fail on a damaged file
+            why = f"{type(exc).__name__}: {exc}".splitlines()[0]
+            return _read(path, f"the rosbags reader failed ({why})")
+    return _read(path, "no metadata.yaml (the recorder did not close the bag)")
+
+
+def _read(path: Path, fallback: str | None) -> BagData:
+    """The bag with the rosbags reader (``fallback`` None), or scanned record by record
+    (``fallback``: why)."""
     ts = typestore()
-    truncated = not (path / "metadata.yaml").is_file() if path.is_dir() else False
     codecs = {msgtype: loop_codecs()[topic] for topic, msgtype in LOOP_TOPICS}
     rows: dict[str, list[tuple[Any, ...]]] = {}
-    data = BagData(path=path, truncated=truncated)
+    data = BagData(path=path, truncated=False)
 
     def handle(topic: str, msgtype: str, raw: bytes) -> None:
         data.counts[topic] = data.counts.get(topic, 0) + 1
@@ -134,19 +140,29 @@ def read_topics(path: str | Path) -> BagData:
             for st in msg.status:
                 data.diagnostics.append({"name": st.name, **{kv.key: kv.value for kv in st.values}})
 
-    if truncated:
-        for topic, msgtype, _t, raw in read_mcap_stream(_mcap_file(path)):
-            handle(topic.lstrip("/"), msgtype, raw)
-    else:
+    if fallback is None:
         from rosbags.rosbag2 import Reader
 
         with Reader(path) as reader:
             for conn, _t, raw in reader.messages():
                 handle(conn.topic.lstrip("/"), conn.msgtype, raw)
+    else:
+        rep = ScanReport(mcap_file(path))
+        for topic, msgtype, _t, raw in scan(rep.path, rep):
+            handle(topic.lstrip("/"), msgtype, raw)
+        if not rep.messages:
+            raise BagError(f"{rep.path}: no message could be read ({fallback}; {rep.summary()})")
+        data.truncated = rep.ended != "footer"
+        data.damaged = bool(rep.damaged)
+        data.stopped_at_byte = None if rep.ended == "footer" else rep.read_to
+        data.note = f"{fallback}; read record by record: {rep.summary()}"
     for topic, r in rows.items():
         fields = ("tick", *codecs[data.msgtypes[topic]].scalars)
         cols = list(zip(*r, strict=True))
         data.topics[topic] = {f: np.asarray(c) for f, c in zip(fields, cols, strict=True)}
+        data.last_tick = max(data.last_tick, int(data.topics[topic]["tick"].max()))
+    if data.note and data.last_tick >= 0:
+        data.note += f"; newest loop sample read: tick {data.last_tick}"
     return data
 
 

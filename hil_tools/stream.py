@@ -22,7 +22,8 @@ from airspring_graph import metrics
 from quarter_car_sim.cdr import LOOP_TOPICS, header_tick
 from quarter_car_sim.models import SAMPLE_TIME_S
 
-from .bagio import loop_codecs
+from .bagio import loop_codecs, mcap_file
+from .bagscan import BagError, ScanReport, scan
 from .signals import wk_response
 
 DT = SAMPLE_TIME_S
@@ -82,21 +83,20 @@ class WelchPSD:
         return np.fft.rfftfreq(self.nseg, DT), self.acc / self.count
 
 
-def _messages(bag: Path) -> Iterator[tuple[str, bytes]]:
+def _rosbags_messages(bag: Path) -> Iterator[tuple[str, bytes]]:
     from rosbags.rosbag2 import Reader
 
-    from .bagio import _mcap_file, read_mcap_stream
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic.lstrip("/") in TOPICS]
+        for conn, _t, raw in reader.messages(connections=conns):
+            yield conn.topic.lstrip("/"), raw
 
-    if (bag / "metadata.yaml").is_file():
-        with Reader(bag) as reader:
-            conns = [c for c in reader.connections if c.topic.lstrip("/") in TOPICS]
-            for conn, _t, raw in reader.messages(connections=conns):
-                yield conn.topic.lstrip("/"), raw
-    else:
-        for topic, _m, _t, raw in read_mcap_stream(_mcap_file(bag)):
-            t = topic.lstrip("/")
-            if t in TOPICS:
-                yield t, raw
+
+def _scanned_messages(rep: ScanReport) -> Iterator[tuple[str, bytes]]:
+    for topic, _m, _t, raw in scan(rep.path, rep):
+        t = topic.lstrip("/")
+        if t in TOPICS:
+            yield t, raw
 
 
 class _Accumulators:
@@ -138,14 +138,40 @@ class _Accumulators:
 
 
 def stream_metrics(bag: str | Path, n_ticks: int, k0: int, f_w0: float) -> dict[str, Any]:
-    """The metrics of :func:`hil_tools.analysis.metrics` in one pass (see module doc)."""
+    """The metrics of :func:`hil_tools.analysis.metrics` in one pass (see module doc). A bag
+    the rosbags reader cannot read is read record by record as far as it can be
+    (:mod:`hil_tools.bagscan`, from the start again), and marked truncated or damaged."""
+    bag = Path(bag)
+    if (bag / "metadata.yaml").is_file():
+        try:
+            m = _one_pass(_rosbags_messages(bag), n_ticks, k0, f_w0)
+            return {**m, metrics.BAG_TRUNCATED.name: False, metrics.BAG_DAMAGED.name: False}
+        except Exception as exc:  # the rosbags reader's many ways to fail on a damaged file
+            why = f"the rosbags reader failed ({type(exc).__name__}: {exc})".splitlines()[0]
+    else:
+        why = "no metadata.yaml (the recorder did not close the bag)"
+    rep = ScanReport(mcap_file(bag))
+    m = _one_pass(_scanned_messages(rep), n_ticks, k0, f_w0)
+    if not rep.messages:
+        raise BagError(f"{rep.path}: no message could be read ({why}; {rep.summary()})")
+    return {
+        **m,
+        metrics.BAG_TRUNCATED.name: rep.ended != "footer",
+        metrics.BAG_DAMAGED.name: bool(rep.damaged),
+        "bag_note": f"{why}; read record by record: {rep.summary()}",
+    }
+
+
+def _one_pass(
+    messages: Iterator[tuple[str, bytes]], n_ticks: int, k0: int, f_w0: float
+) -> dict[str, Any]:
     seen = {t: np.zeros(n_ticks + 1, dtype=np.uint8) for t in TOPICS}
     beyond = dict.fromkeys(TOPICS, 0)
     st = _Accumulators()
     codecs = loop_codecs()
     decode_state = codecs["quarter_car/state"].decode
     decode_act = codecs["actuator/state"].decode
-    for topic, raw in _messages(Path(bag)):
+    for topic, raw in messages:
         if topic == "quarter_car/state":
             vals = decode_state(raw)
             tick = vals.tick

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from hil_tools.analysis import metrics as run_metrics
 from hil_tools.bagio import loop_codecs, read_topics, typestore
 from hil_tools.signals import band_std, wk_response, wk_rms
 from quarter_car_sim.cdr import LOOP_TOPICS
+from quarter_car_sim.runtime.bagwriter import BagRecorder
 
 DT = 1e-3
 
@@ -41,21 +43,30 @@ def make_run(
     drop: set[int] | None = None,
     transient_s: float = 0.0,
     topics: tuple[str, ...] | None = None,
+    compression: str | None = None,
 ) -> Path:
     """A run folder with a bag of the loop topics (``topics``, default all six); unspecified
     fields are 0.
 
     The messages are encoded by the loop codecs derived from the .msg files (the same CDR as
-    the nodes publish; tests/test_stream.py checks the codecs against rclpy)."""
+    the nodes publish; tests/test_stream.py checks the codecs against rclpy). The bag is
+    written by rosbags' own writer (``compression`` None: uncompressed, no chunk CRC) or by
+    the recorder's :class:`~quarter_car_sim.runtime.bagwriter.BagRecorder` with
+    ``compression``, a chunk flushed every 250 samples as the recorder does."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    ts = typestore()
     codecs = {t: c for t, c in loop_codecs().items() if topics is None or t in topics}
     path.mkdir(parents=True)
     (path / "scenario.yaml").write_text(_scenario_yaml(n, transient_s))
-    w = Writer(path / "bag", version=9, storage_plugin=StoragePlugin.MCAP)
-    w.open()
-    conns = {t: w.add_connection("/" + t, m, typestore=ts) for t, m in LOOP_TOPICS if t in codecs}
+    wanted = [(t, m) for t, m in LOOP_TOPICS if t in codecs]
+    if compression is not None:
+        rec = BagRecorder(path / "bag", wanted, compression)
+        conns = {t: t for t, _ in wanted}
+        w: Any = _RecorderAsWriter(rec)
+    else:
+        w = Writer(path / "bag", version=9, storage_plugin=StoragePlugin.MCAP)
+        w.open()
+        conns = {t: w.add_connection("/" + t, m, typestore=typestore()) for t, m in wanted}
     # every scalar field: the given signal (as the field's Python type), else 0
     columns = {}
     for topic, codec in codecs.items():
@@ -70,8 +81,23 @@ def make_run(
         for topic, codec in codecs.items():
             fields = {f: kinds[topic][f](col[k]) for f, col in columns[topic].items()}
             w.write(conns[topic], k * 1_000_000, codec.encode(k, k * 1_000_000, **fields))
+        if compression is not None and k % 250 == 249:
+            w.rec.flush()
     w.close()
     return path
+
+
+class _RecorderAsWriter:
+    """The recorder's bag with rosbags' Writer's write/close (for :func:`make_run`)."""
+
+    def __init__(self, rec: BagRecorder) -> None:
+        self.rec = rec
+
+    def write(self, topic: str, t_ns: int, data: bytes) -> None:
+        self.rec.write(topic, t_ns, data)
+
+    def close(self) -> None:
+        self.rec.close()
 
 
 def _field_kinds(topic: str) -> dict[str, type]:
@@ -99,6 +125,7 @@ def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:
     assert m[metrics.BODY_ACC_STD_0P1_1HZ.name] == pytest.approx(amp / math.sqrt(2), rel=1e-2)
     # every number of metrics.json is a metric of the schema (the rest describes the run)
     described = {"scenario", "controller", "mode", "road", "seed", "clock_mode", "run_status"}
+    described |= {"bag_note"}
     structured = {"window_s", "parameter_changes", "segments"}
     assert set(m) - described - structured <= set(metrics.BY_NAME)
 

@@ -85,7 +85,13 @@ TICKS = Metric("ticks", "", "samples of quarter_car/state recorded in the analys
 EXPECTED_TICKS = Metric("expected_ticks", "", "samples the analysis window has")
 EVENTS = Metric("events", "", "events (diagnostic_msgs/DiagnosticStatus) in the bag")
 BAG_TRUNCATED = Metric(
-    "bag_truncated", "", "the bag has no metadata.yaml (recorder killed); read to its last record"
+    "bag_truncated",
+    "",
+    "the bag was read only in part: no metadata.yaml (recorder killed) or a file cut short; "
+    "read to its last complete record (bag_note says where)",
+)
+BAG_DAMAGED = Metric(
+    "bag_damaged", "", "chunks of the bag failed a check (CRC, decompression) and were skipped"
 )
 DUPLICATE_TICKS = Metric("duplicate_ticks", "", "loop samples recorded more than once (streamed)")
 SAMPLES_BEYOND_END = Metric(
@@ -102,6 +108,7 @@ BOOKKEEPING: tuple[Metric, ...] = (
     EXPECTED_TICKS,
     EVENTS,
     BAG_TRUNCATED,
+    BAG_DAMAGED,
     DUPLICATE_TICKS,
     SAMPLES_BEYOND_END,
     PSD_SEGMENTS,

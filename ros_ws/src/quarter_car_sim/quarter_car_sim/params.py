@@ -24,6 +24,7 @@ from .models import ParameterError
 from .models.actuator import AirSpringGeometry
 from .models.quarter_car import QuarterCarParams, StrutMode
 from .models.road import PAPER_SPEED_MPS, ROAD_TYPES, BumpSpec, Road, SweepSpec, make_road
+from .runtime.bagwriter import COMPRESSIONS
 from .wiring import CLOCK_MODES, MODES
 
 #: A parameter value: what a ROS parameter and a scenario file can hold here.
@@ -474,6 +475,13 @@ SIM_CLOCK = ParamTable(
         Param("bag_path", str, "", "rosbag2 folder to write ('' = none)"),
         Param("timing_path", str, "", "JSON file for the timing summary ('' = none)"),
         Param("flush_period_s", float, 0.25, "sim time between bag flushes", "s", 0.01, 10.0),
+        Param(
+            "bag_compression",
+            str,
+            "zstd",
+            "MCAP chunk compression of the bag: zstd (level 3), zstd_small (level 9), lz4, none",
+            choices=COMPRESSIONS,
+        ),
         Param(
             "wait_timeout_s", float, 30.0, "time allowed for the graph to match", "s", 0.1, 600.0
         ),

@@ -40,13 +40,13 @@ from .. import wiring
 from ..cdr import (
     LOOP_TOPICS,
     LoopCodec,
-    airspring_types,
     encode_clock,
     header_tick,
     message_class,
 )
 from ..models import SAMPLE_TIME_S
 from ..params import SIM_CLOCK
+from ..runtime.bagwriter import BagRecorder
 from ..runtime.declare import declare_table
 from ..runtime.events import writer_names
 from ..runtime.lifecycle import apply_realtime, quiet_gc, run_node
@@ -82,38 +82,6 @@ BRIDGE_INPUT = "an input of the bridge"
 STARTUP_GRACE_S = 10.0
 
 
-class BagRecorder:
-    """rosbag2 MCAP writer fed with serialized messages (rosbags library)."""
-
-    def __init__(self, path: Path, topics: list[tuple[str, str]]) -> None:
-        from rosbags.rosbag2 import StoragePlugin, Writer
-        from rosbags.typesys import Stores, get_typestore
-
-        self.typestore = get_typestore(Stores.ROS2_JAZZY)
-        self.typestore.register(airspring_types())
-        self.writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
-        self.writer.open()
-        self.conns = {}
-        for topic, msgtype in topics:
-            name = topic if topic.startswith("/") else "/" + topic
-            self.conns[topic] = self.writer.add_connection(name, msgtype, typestore=self.typestore)
-        self.count = 0
-
-    def write(self, topic: str, t_ns: int, data: bytes) -> None:
-        self.writer.write(self.conns[topic], t_ns, data)
-        self.count += 1
-
-    def flush(self) -> None:
-        """Close the open MCAP chunk and push it to disk (crash safety)."""
-        storage: Any = self.writer.storage  # rosbags has no public chunk flush
-        if storage is not None and storage.chunk.bio.tell():
-            storage.close_chunk()
-            storage.bio.flush()
-
-    def close(self) -> None:
-        self.writer.close()
-
-
 class SimClockNode(Node):
     def __init__(self) -> None:
         super().__init__("sim_clock")
@@ -141,7 +109,7 @@ class SimClockNode(Node):
         if self.bag_path:
             topics = [*LOOP_TOPICS, *((t, m) for t, m, _ in AUX_TOPICS)]
             topics.append(("/clock", "rosgraph_msgs/msg/Clock"))
-            self.recorder = BagRecorder(Path(self.bag_path), topics)
+            self.recorder = BagRecorder(Path(self.bag_path), topics, str(v["bag_compression"]))
         self.last_tick = {t: -1 for t, _ in LOOP_TOPICS}
         self._awake = AwakeTimer()
         self._awake_origin_s = time.monotonic()

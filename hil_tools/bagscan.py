@@ -1,0 +1,244 @@
+"""Reading an MCAP file record by record, as far as it can be read: a killed recorder's file,
+a file cut short, a file with damaged chunks.
+
+The index at the end of an MCAP file (its summary) is not needed: the scan walks the data
+section from the magic on. Each top-level record is framed by its opcode and length; each
+chunk is decompressed (zstd, lz4 or none), its size and CRC-32 checked (where the writer set
+one: our recorder does, rosbags leaves 0) and its records parsed before any of its messages is
+given out, so a damaged chunk is skipped whole, never half-read:
+
+* a chunk that fails a check is **damaged**: skipped, its offset and the reason kept, and the
+  scan goes on with the next record (the framing is intact);
+* a record that runs past the end of the file, or a frame that makes no sense, ends the scan:
+  the file is **cut** there (or unreadable from there on);
+* the footer ends the scan cleanly.
+
+:class:`ScanReport` says which, with the byte offset. Used by :mod:`hil_tools.bagio` (and so
+every analysis) whenever the rosbags reader cannot read a bag, and by ``scripts/reindex_bag``.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import BinaryIO
+
+MAGIC = b"\x89MCAP0\r\n"
+_HEADER = struct.Struct("<BQ")
+_OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 1, 2, 3, 4, 5, 6
+#: opcodes of the MCAP format (0x01 .. 0x10); anything else means the framing is lost
+_KNOWN_OPS = frozenset(range(0x01, 0x11))
+
+
+class BagError(RuntimeError):
+    """Nothing of a bag could be read (the message says why, in one line)."""
+
+
+@dataclass
+class ScanReport:
+    """What a scan of an MCAP file found.
+
+    Attributes
+    ----------
+    path : Path
+        The file.
+    size : int
+        Its size in bytes.
+    read_to : int
+        Offset just after the last top-level record that was read.
+    ended : str
+        "footer" (the file is complete), "cut" (a record runs past the end of the file, or
+        the file ends without a footer) or "unreadable" (a frame that makes no sense).
+    why : str
+        One line on how the scan ended ("" at the footer).
+    damaged : list of (offset, reason)
+        The chunks skipped because they failed a check.
+    messages : int
+        Messages given out.
+    """
+
+    path: Path
+    size: int = 0
+    read_to: int = 0
+    ended: str = ""
+    why: str = ""
+    damaged: list[tuple[int, str]] = field(default_factory=list)
+    messages: int = 0
+
+    @property
+    def complete(self) -> bool:
+        """Read to the footer, nothing skipped."""
+        return self.ended == "footer" and not self.damaged
+
+    def summary(self) -> str:
+        """One line for a report."""
+        parts = []
+        if self.ended != "footer":
+            parts.append(f"{self.ended} at byte {self.read_to} of {self.size}: {self.why}")
+        if self.damaged:
+            first = self.damaged[0]
+            parts.append(
+                f"{len(self.damaged)} damaged chunk(s) skipped (first at byte {first[0]}: "
+                f"{first[1]})"
+            )
+        return "; ".join(parts) or "complete"
+
+
+class _DamagedError(Exception):
+    pass
+
+
+def _string(b: memoryview, at: int) -> tuple[str, int]:
+    (n,) = struct.unpack_from("<I", b, at)
+    end = at + 4 + n
+    if end > len(b):
+        raise _DamagedError("a string runs past its record")
+    return bytes(b[at + 4 : end]).decode("utf-8"), end
+
+
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    if compression == "":
+        return data
+    try:
+        if compression == "zstd":
+            import zstandard
+
+            return bytes(zstandard.ZstdDecompressor().decompress(data, max_output_size=size))
+        if compression == "lz4":
+            import lz4.frame  # type: ignore[import-untyped]
+
+            return bytes(lz4.frame.decompress(data))
+    except Exception as exc:  # the libraries' own error types: any of them means damaged
+        raise _DamagedError(f"{compression} decompression failed ({exc})") from exc
+    raise _DamagedError(f"unknown chunk compression {compression!r}")
+
+
+class _State:
+    def __init__(self) -> None:
+        self.schemas: dict[int, str] = {}
+        self.channels: dict[int, tuple[str, str]] = {}
+
+    def schema(self, b: memoryview) -> None:
+        (sid,) = struct.unpack_from("<H", b, 0)
+        name, _ = _string(b, 2)
+        self.schemas[sid] = name
+
+    def channel(self, b: memoryview) -> None:
+        cid, sid = struct.unpack_from("<HH", b, 0)
+        topic, _ = _string(b, 4)
+        self.channels[cid] = (topic, self.schemas.get(sid, ""))
+
+    def message(self, b: memoryview) -> tuple[str, str, int, bytes]:
+        if len(b) < 22:
+            raise _DamagedError("a message record shorter than its header")
+        cid, _seq, log_time = struct.unpack_from("<HIQ", b, 0)
+        if cid not in self.channels:
+            raise _DamagedError(f"a message on channel {cid}, which no channel record defined")
+        topic, msgtype = self.channels[cid]
+        return topic, msgtype, log_time, bytes(b[22:])
+
+    def records(self, b: memoryview) -> list[tuple[str, str, int, bytes]]:
+        """The messages of a chunk's records (schemas and channels kept on the way)."""
+        out = []
+        at = 0
+        while at < len(b):
+            if at + 9 > len(b):
+                raise _DamagedError("a record header cut by the end of its chunk")
+            op, n = _HEADER.unpack_from(b, at)
+            body = b[at + 9 : at + 9 + n]
+            if op not in _KNOWN_OPS or len(body) != n:
+                raise _DamagedError(
+                    f"a record (opcode {op}, {n} bytes) that does not fit its chunk"
+                )
+            if op == _OP_SCHEMA:
+                self.schema(body)
+            elif op == _OP_CHANNEL:
+                self.channel(body)
+            elif op == _OP_MESSAGE:
+                out.append(self.message(body))
+            at += 9 + n
+        return out
+
+
+def _chunk(state: _State, body: memoryview) -> list[tuple[str, str, int, bytes]]:
+    _start, _end, size, crc = struct.unpack_from("<QQQI", body, 0)
+    compression, at = _string(body, 28)
+    (n,) = struct.unpack_from("<Q", body, at)
+    data = bytes(body[at + 8 : at + 8 + n])
+    if len(data) != n:
+        raise _DamagedError("its records run past the chunk")
+    raw = _decompress(compression, data, size)
+    if len(raw) != size:
+        raise _DamagedError(f"{len(raw)} bytes uncompressed, the chunk says {size}")
+    if crc and zlib.crc32(raw) != crc:
+        raise _DamagedError("CRC-32 mismatch")
+    # the chunk's schemas and channels count only if the whole chunk is sound
+    trial = _State()
+    trial.schemas, trial.channels = dict(state.schemas), dict(state.channels)
+    msgs = trial.records(memoryview(raw))
+    state.schemas, state.channels = trial.schemas, trial.channels
+    return msgs
+
+
+def scan(
+    path: str | Path, report: ScanReport | None = None
+) -> Iterator[tuple[str, str, int, bytes]]:
+    """``(topic, msgtype, log_time_ns, data)`` of every message that can be read, in file
+    order; what was found goes into ``report``."""
+    path = Path(path)
+    rep = report if report is not None else ScanReport(path)
+    rep.path = path
+    with open(path, "rb") as fh:
+        rep.size = fh.seek(0, 2)
+        fh.seek(0)
+        if fh.read(len(MAGIC)) != MAGIC:
+            rep.ended, rep.why = "unreadable", "no MCAP magic at the start of the file"
+            return
+        rep.read_to = len(MAGIC)
+        yield from _walk(fh, rep, _State())
+
+
+def _walk(fh: BinaryIO, rep: ScanReport, state: _State) -> Iterator[tuple[str, str, int, bytes]]:
+    while True:
+        at = fh.tell()
+        head = fh.read(9)
+        if not head:
+            rep.ended, rep.why = "cut", "the file ends without a footer (a killed recorder)"
+            return
+        if len(head) < 9:
+            rep.ended, rep.why = "cut", "a record header cut by the end of the file"
+            return
+        op, n = _HEADER.unpack(head)
+        if op not in _KNOWN_OPS:
+            rep.ended, rep.why = "unreadable", f"no MCAP record at byte {at} (opcode {op})"
+            return
+        if at + 9 + n > rep.size:
+            rep.ended = "cut"
+            rep.why = f"a record of {n} bytes at byte {at} runs past the end of the file"
+            return
+        body = memoryview(fh.read(n))
+        try:
+            if op == _OP_FOOTER:
+                rep.read_to, rep.ended = fh.tell(), "footer"
+                return
+            if op == _OP_CHUNK:
+                msgs = _chunk(state, body)
+            elif op == _OP_MESSAGE:
+                msgs = [state.message(body)]
+            else:
+                msgs = []
+                if op == _OP_SCHEMA:
+                    state.schema(body)
+                elif op == _OP_CHANNEL:
+                    state.channel(body)
+        except (_DamagedError, struct.error, UnicodeDecodeError) as exc:
+            why = str(exc) if isinstance(exc, _DamagedError) else f"{type(exc).__name__}: {exc}"
+            rep.damaged.append((at, why))
+            rep.read_to = fh.tell()
+            continue
+        rep.read_to = fh.tell()
+        rep.messages += len(msgs)
+        yield from msgs

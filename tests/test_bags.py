@@ -1,0 +1,166 @@
+"""The recorder's bags: compressed, checksummed chunks any MCAP reader can read, and bags that
+were cut short or damaged read as far as they can be, and marked so."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_analysis import make_run
+
+from airspring_graph import metrics
+from hil_tools.analysis import _analyze_streaming, load_run
+from hil_tools.analysis import metrics as run_metrics
+from hil_tools.bagio import mcap_file, read_topics
+from hil_tools.bagscan import BagError, ScanReport, scan
+from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, compressor
+
+N = 5_001
+RNG = np.random.default_rng(11)
+ACC = RNG.normal(0.0, 0.3, N)
+
+
+def _run(tmp_path: Path, compression: str | None = "zstd", name: str = "r") -> Path:
+    return make_run(
+        tmp_path / name, N, {"quarter_car/state": {"ddz_b": ACC}}, compression=compression
+    )
+
+
+def _chunks(path: Path) -> list[tuple[int, int, str, int]]:
+    """(offset, length, compression, crc) of every chunk, with the mcap library."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    out = []
+    with open(path, "rb") as fh:
+        for rec in StreamReader(fh, emit_chunks=True).records:
+            if isinstance(rec, Chunk):
+                out.append((0, len(rec.data), rec.compression, rec.uncompressed_crc))
+    return out
+
+
+@pytest.mark.parametrize("compression", COMPRESSIONS)
+def test_every_compression_is_read_alike_by_rosbags_mcap_and_the_scan(
+    tmp_path: Path, compression: str
+) -> None:
+    run = _run(tmp_path, compression)
+    bag = read_topics(run / "bag")
+    assert not bag.truncated and not bag.damaged and bag.note == ""
+    np.testing.assert_array_equal(bag.topics["quarter_car/state"]["ddz_b"], ACC)
+    assert bag.topics["quarter_car/state"]["tick"].size == N
+    # the chunks are compressed as asked and carry their CRC-32
+    chunks = _chunks(mcap_file(run / "bag"))
+    assert len(chunks) >= N // 250
+    assert {c[2] for c in chunks} == {compressor(compression)[0]}
+    assert all(c[3] != 0 for c in chunks)
+    # the mcap library's indexed reader, with its CRC checks, reads every message
+    from mcap.reader import make_reader
+
+    with open(mcap_file(run / "bag"), "rb") as fh:
+        n = sum(1 for _ in make_reader(fh, validate_crcs=True).iter_messages())
+    assert n == 6 * N
+    rep = ScanReport(mcap_file(run / "bag"))
+    assert sum(1 for _ in scan(rep.path, rep)) == 6 * N and rep.complete
+
+
+def test_zstd_bag_is_smaller(tmp_path: Path) -> None:
+    plain = mcap_file(_run(tmp_path, "none", "a") / "bag").stat().st_size
+    zstd = mcap_file(_run(tmp_path, "zstd", "b") / "bag").stat().st_size
+    assert zstd < 0.6 * plain
+
+
+def test_unknown_compression_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="bag_compression must be one of"):
+        compressor("gzip")
+
+
+def _cut(run: Path, fraction: float) -> int:
+    f = mcap_file(run / "bag")
+    data = f.read_bytes()
+    f.write_bytes(data[: int(len(data) * fraction)])
+    return len(data)
+
+
+@pytest.mark.parametrize("metadata", [True, False])
+@pytest.mark.parametrize("compression", ["zstd", None])
+def test_a_cut_file_is_read_to_its_last_complete_chunk(
+    tmp_path: Path, metadata: bool, compression: str | None
+) -> None:
+    """Cut in the middle of a chunk, with its metadata.yaml present (rosbags: "File end magic
+    is invalid") or not (a killed recorder)."""
+    run = _run(tmp_path, compression)
+    if not metadata:
+        (run / "bag" / "metadata.yaml").unlink()
+    _cut(run, 0.6)
+    bag = read_topics(run / "bag")
+    assert bag.truncated and not bag.damaged
+    ticks = bag.topics["quarter_car/state"]["tick"]
+    assert 0.2 * N < ticks.size < 0.7 * N  # rosbags own writer: chunks of 1 MiB
+    np.testing.assert_array_equal(bag.topics["quarter_car/state"]["ddz_b"], ACC[: ticks.size])
+    assert bag.stopped_at_byte is not None and f"tick {bag.last_tick}" in bag.note
+    assert "cut at byte" in bag.note
+    m = run_metrics(load_run(run))
+    assert m[metrics.BAG_TRUNCATED.name] and not m[metrics.COMPLETE.name]
+    assert m["bag_note"] == bag.note
+    s = _analyze_streaming(run)
+    assert s[metrics.BAG_TRUNCATED.name] and not s[metrics.COMPLETE.name]
+    assert s[metrics.TICKS.name] == ticks.size
+
+
+def _corrupt_chunk(run: Path, index: int) -> None:
+    """Overwrite bytes in the middle of chunk ``index``'s data."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    f = mcap_file(run / "bag")
+    with open(f, "rb") as fh:
+        reader = StreamReader(fh, emit_chunks=True)
+        k = -1
+        for rec in reader.records:
+            if isinstance(rec, Chunk):
+                k += 1
+                if k == index:
+                    end = fh.tell()
+                    break
+    data = bytearray(f.read_bytes())
+    at = end - len(rec.data) // 2
+    data[at : at + 16] = bytes(range(200, 216))
+    f.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("compression", ["zstd", "none"])
+def test_a_damaged_chunk_is_skipped_and_said(tmp_path: Path, compression: str) -> None:
+    run = _run(tmp_path, compression)
+    _corrupt_chunk(run, 3)
+    bag = read_topics(run / "bag")
+    assert bag.damaged and not bag.truncated
+    ticks = bag.topics["quarter_car/state"]["tick"]
+    # one chunk of 250 samples lost (its CRC or its compression says so), the rest read
+    assert ticks.size == N - 250 and ticks.max() == N - 1
+    assert "1 damaged chunk(s) skipped" in bag.note
+    m = run_metrics(load_run(run))
+    assert m[metrics.BAG_DAMAGED.name] and not m[metrics.COMPLETE.name]
+    assert m[metrics.MISSING_TICKS.name] == 6 * 250
+    s = _analyze_streaming(run)
+    assert s[metrics.BAG_DAMAGED.name] and not s[metrics.COMPLETE.name]
+
+
+def test_nothing_readable_is_one_clear_error(tmp_path: Path) -> None:
+    run = _run(tmp_path)
+    f = mcap_file(run / "bag")
+    f.write_bytes(b"this is not an MCAP file at all" * 10)
+    with pytest.raises(BagError, match=r"no message could be read.*no MCAP magic"):
+        read_topics(run / "bag")
+    from hil_tools.analysis import main
+
+    assert main([str(run)]) == 2
+
+
+def test_a_bag_without_any_file_is_one_clear_error(tmp_path: Path) -> None:
+    run = _run(tmp_path)
+    shutil.rmtree(run / "bag")
+    (run / "bag").mkdir()
+    with pytest.raises(FileNotFoundError, match=r"no \.mcap file"):
+        read_topics(run / "bag")
