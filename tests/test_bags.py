@@ -164,3 +164,34 @@ def test_a_bag_without_any_file_is_one_clear_error(tmp_path: Path) -> None:
     (run / "bag").mkdir()
     with pytest.raises(FileNotFoundError, match=r"no \.mcap file"):
         read_topics(run / "bag")
+
+
+def test_reindex_makes_a_killed_recorders_bag_complete_and_keeps_the_original(
+    tmp_path: Path,
+) -> None:
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+
+    from hil_tools.reindex import main
+
+    run = _run(tmp_path)
+    (run / "bag" / "metadata.yaml").unlink()
+    _cut(run, 0.5)
+    before = read_topics(run / "bag")
+    assert before.truncated
+    assert main([str(run)]) == 0
+    after = read_topics(run / "bag")
+    assert not after.truncated and after.note == ""  # read by rosbags, as a closed bag
+    for f in ("tick", "ddz_b"):
+        np.testing.assert_array_equal(
+            after.topics["quarter_car/state"][f], before.topics["quarter_car/state"][f]
+        )
+    with Reader(run / "bag") as r:
+        assert r.message_count == sum(before.counts.values())
+    with open(mcap_file(run / "bag"), "rb") as fh:  # indexed: a summary the mcap library reads
+        reader = make_reader(fh, validate_crcs=True)
+        assert reader.get_summary() is not None
+        assert sum(1 for _ in reader.iter_messages()) == sum(before.counts.values())
+    assert (run / "bag.orig").is_dir() and read_topics(run / "bag.orig").truncated
+    # a second time: the original's place is taken, nothing is changed
+    assert main([str(run)]) == 2
