@@ -357,6 +357,11 @@ class Run:
                 time.sleep(0.05)
 
     def _on_signal(self, signum: int, _frame: Any) -> None:
+        self.stop()
+
+    def stop(self) -> None:
+        """Ask a running :meth:`execute` (in another thread) to stop its graph, as SIGINT does:
+        the run ends "failed", interrupted, every process it started stopped."""
         self._stop_requested = True
 
     # ---------------------------------------------------------------- the run

@@ -1,5 +1,5 @@
-"""scripts/run_sweep SWEEP.yaml --out DIR [--jobs N]: a grid of scenarios, several graphs at
-once (each on its own ROS domain), one table of results.
+"""scripts/run_sweep SWEEP.yaml --out DIR [--jobs N | --scheduler tcp://HOST:PORT]
+[--resume]: a grid of scenarios run as tasks on Dask, one table of results.
 
 A sweep file::
 
@@ -10,7 +10,22 @@ A sweep file::
       seed: [0, 1]
     # or instead of grid:  list: [[controller.k_dz_b=-1000], [controller.k_dz_b=-2500]]
 
-Writes DIR/<run name>/ for every combination (run folder + metrics.json) and
+Each run is one task (:func:`run_task`) on a Dask worker (``dask.distributed``): by default an
+embedded ``LocalCluster`` of ``--jobs`` single-threaded worker processes (one graph per two
+cores: a graph takes both of them), or the cluster of ``--scheduler`` that a lab already has
+(for Slurm or PBS, ``dask-jobqueue``: README). A task runs its scenario on a ROS domain of its
+own on its worker's machine and writes its run folder under ``--out`` itself: on a cluster
+``--out`` must be on a file system every worker shares, at the same path (the folders are not
+copied back). It returns its row of the table, never an exception: a failed or hung run is a
+row with its cause; the sweep goes on.
+
+``--resume`` keeps the runs whose folders are complete (their ``row.json`` says completed) and
+runs the others again, an incomplete folder first moved aside as ``<run>.incomplete-N``
+(nothing is deleted). Ctrl-C asks every running task to stop its graph (a Dask ``Event`` the
+tasks watch: the graph is stopped as SIGINT stops it), waits for them, and writes the table of
+what finished. Progress: runs done / running / failed and an estimate of the time left.
+
+Writes DIR/<run name>/ for every combination (run folder, metrics.json, row.json) and
 DIR/results.csv, DIR/results.md.
 """
 
@@ -19,9 +34,13 @@ from __future__ import annotations
 import argparse
 import csv
 import itertools
+import json
 import os
+import socket
 import sys
-from concurrent.futures import ThreadPoolExecutor
+import threading
+import time
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -77,8 +96,9 @@ def combinations(spec: dict[str, Any]) -> list[list[str]]:
     return [[str(x) for x in i] for i in items]
 
 
-def _scenarios(sweep: Path, out: Path) -> list[tuple[Any, list[str]]]:
-    """The sweep's scenarios with their overrides; checks that ``out`` is free."""
+def _scenarios(sweep: Path, out: Path, resume: bool = False) -> list[tuple[Any, list[str]]]:
+    """The sweep's scenarios with their overrides; checks that ``out`` is free (unless
+    ``resume``)."""
     spec = yaml.safe_load(sweep.read_text())
     if not isinstance(spec, dict):
         raise ScenarioError("sweep: the file must be a mapping")
@@ -89,8 +109,10 @@ def _scenarios(sweep: Path, out: Path) -> list[tuple[Any, list[str]]]:
         sc = apply_overrides(base, combo)
         sc.name = f"{base.name}--{i:03d}"
         scenarios.append((sc, combo))
-    if out.exists() and any(out.iterdir()):
-        raise RunError(f"{out} exists and is not empty (nothing was overwritten)")
+    if not resume and out.exists() and any(out.iterdir()):
+        raise RunError(
+            f"{out} exists and is not empty (nothing was overwritten; --resume to go on with it)"
+        )
     return scenarios
 
 
@@ -110,6 +132,184 @@ def _write_tables(out: Path, rows: list[dict[str, Any]]) -> None:
     (out / "results.md").write_text("\n".join(md) + "\n")
 
 
+#: the row's bookkeeping, before the metrics
+ROW_FIELDS = ("run", "overrides", "status", "cause", "host", "wall_s")
+#: a task checks this often whether the sweep asked it to stop [s]
+STOP_POLL_S = 0.5
+
+
+def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None) -> dict[str, Any]:
+    """One run of a sweep, on a Dask worker (or in-process): the scenario run into ``out``,
+    analysed, its row of the table returned and written to ``out/row.json``. Never raises: a
+    run that failed, hung or could not start is a row with its cause. ``stop_event``: the
+    name of a ``distributed.Event``; once set, the run's graph is stopped."""
+    t0 = time.monotonic()
+    row: dict[str, Any] = {
+        "run": sc.name,
+        "overrides": " ".join(combo),
+        "status": "failed",
+        "cause": "",
+        "host": socket.gethostname(),
+        "wall_s": None,
+    }
+    m: dict[str, Any] = {}
+    run = Run(sc, Path(out), progress=False)
+    done = threading.Event()
+    if stop_event is not None:
+        threading.Thread(target=_watch, args=(stop_event, run, done), daemon=True).start()
+    try:
+        res = run.execute()
+        row["status"] = res.status
+        row["cause"] = "" if res.ok else (res.reason.strip().splitlines() or [""])[0]
+        if (res.out / "bag").exists():
+            m = analyze([res.out], plots=False)[0]
+    except Exception as exc:  # a run that cannot even start is a row, not the sweep's end
+        row["cause"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
+    finally:
+        done.set()
+    row["wall_s"] = round(time.monotonic() - t0, 1)
+    row.update({c: m.get(c) for c in COLUMNS})
+    if Path(out).is_dir():
+        (Path(out) / "row.json").write_text(json.dumps(row, indent=2), encoding="utf-8")
+    return row
+
+
+def _watch(name: str, run: Run, done: threading.Event) -> None:
+    """Stop ``run`` once the sweep's Event ``name`` is set (or return when the run is done)."""
+    from distributed import Event
+
+    ev = Event(name)
+    while not done.is_set():
+        try:
+            if ev.wait(timeout=STOP_POLL_S):
+                run.stop()
+                return
+        except Exception:  # the scheduler is gone: nobody can ask any more
+            return
+
+
+def finished_row(folder: Path) -> dict[str, Any] | None:
+    """The row of a complete run folder (``--resume``), else None."""
+    try:
+        row = json.loads((folder / "row.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return row if isinstance(row, dict) and row.get("status") == "completed" else None
+
+
+def _set_aside(folder: Path) -> Path:
+    """Move an incomplete run folder out of the way (``<run>.incomplete-N``), deleting nothing."""
+    n = 1
+    while (dest := folder.with_name(f"{folder.name}.incomplete-{n}")).exists():
+        n += 1
+    folder.rename(dest)
+    return dest
+
+
+class Progress:
+    """Runs done / running / failed, and the time left, on one line per finished run."""
+
+    def __init__(self, total: int, workers: int) -> None:
+        self.total, self.workers = total, max(1, workers)
+        self.done = self.failed = 0
+        self.walls: list[float] = []
+        self.t0 = time.monotonic()
+
+    def finished(self, row: dict[str, Any]) -> str:
+        self.done += 1
+        self.failed += row["status"] != "completed"
+        if row.get("wall_s") is not None:
+            self.walls.append(float(row["wall_s"]))
+        left = self.total - self.done
+        running = min(left, self.workers)
+        eta = ""
+        if self.walls and left:
+            per = sum(self.walls) / len(self.walls)
+            eta = f", about {per * -(-left // self.workers):.0f} s left"
+        cause = f" ({row['cause']})" if row["cause"] else ""
+        return (
+            f"run_sweep: {row['run']} [{row['overrides']}]: {row['status']}{cause} | "
+            f"{self.done}/{self.total} done, {self.failed} failed, {running} running{eta}"
+        )
+
+
+def _client(args: argparse.Namespace) -> tuple[Any, Any, int]:
+    """(client, own cluster or None, workers)."""
+    from distributed import Client, LocalCluster
+
+    if args.scheduler:
+        client = Client(args.scheduler, timeout=30)
+        return client, None, max(1, len(client.scheduler_info().get("workers", {})))
+    cluster = LocalCluster(
+        n_workers=args.jobs,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=40,
+    )
+    return Client(cluster), cluster, args.jobs
+
+
+def run_all(
+    todo: list[tuple[Any, list[str]]], out: Path, args: argparse.Namespace
+) -> tuple[dict[str, dict[str, Any]], bool]:
+    """Every run of ``todo`` as a task; (rows by run name, interrupted?)."""
+    from distributed import Event, as_completed
+
+    client, cluster, workers = _client(args)
+    stop = f"run-sweep-stop-{uuid.uuid4().hex}"
+    rows: dict[str, dict[str, Any]] = {}
+    futures = {}
+    progress = Progress(len(todo), workers)
+    interrupted = False
+    try:
+        for sc, combo in todo:
+            fut = client.submit(
+                run_task, sc, combo, str(out / sc.name), stop, key=f"run-{sc.name}", pure=False
+            )
+            futures[fut] = (sc, combo)
+        pending = as_completed(list(futures))
+        try:
+            for fut in pending:
+                rows.update(_collect(fut, futures[fut], out))
+                print(progress.finished(rows[futures[fut][0].name]), flush=True)
+        except KeyboardInterrupt:
+            interrupted = True
+            print("run_sweep: interrupted: stopping every graph of the sweep ...", flush=True)
+            Event(stop, client=client).set()
+            for fut, (sc, combo) in futures.items():
+                if sc.name in rows:
+                    continue
+                if fut.status == "pending":  # not started: nothing to stop
+                    fut.cancel()
+                    continue
+                rows.update(_collect(fut, (sc, combo), out, timeout=120))
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return rows, interrupted
+
+
+def _collect(
+    fut: Any, item: tuple[Any, list[str]], out: Path, timeout: float | None = None
+) -> dict[str, dict[str, Any]]:
+    sc, combo = item
+    try:
+        row = fut.result(timeout=timeout)
+    except Exception as exc:  # the worker died under the task, or the task was lost
+        row = {
+            "run": sc.name,
+            "overrides": " ".join(combo),
+            "status": "failed",
+            "cause": f"the task was lost: {type(exc).__name__}: {exc}".splitlines()[0],
+            "host": "",
+            "wall_s": None,
+            **dict.fromkeys(COLUMNS),
+        }
+    return {sc.name: row}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="run_sweep", description=__doc__.split("\n\n")[0])
     ap.add_argument("sweep", type=Path)
@@ -118,38 +318,51 @@ def main(argv: list[str] | None = None) -> int:
         "--jobs",
         type=int,
         default=max(1, (os.cpu_count() or 2) // 2),
-        help="graphs at once (default: one per two cores; each graph is six processes, "
-        "their CPU load: bench/RESULTS.md)",
+        help="workers of the embedded LocalCluster, one graph each (default: one per two "
+        "cores; each graph is six processes, their CPU load: bench/RESULTS.md)",
+    )
+    ap.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="run on this Dask cluster instead (--out on a file system all workers share)",
+    )
+    ap.add_argument(
+        "--resume", action="store_true", help="keep the complete runs of --out, redo the rest"
     )
     args = ap.parse_args(argv)
+    if args.jobs < 1:
+        print("run_sweep: error: --jobs must be at least 1", file=sys.stderr)
+        return 2
     try:
-        scenarios = _scenarios(args.sweep, args.out)
+        scenarios = _scenarios(args.sweep, args.out, args.resume)
     except (ScenarioError, RunError, OSError, yaml.YAMLError) as exc:
         print(f"run_sweep: error: {exc}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
-
-    def one(item: tuple[Any, list[str]]) -> tuple[Any, list[str], Any]:
-        sc, combo = item
-        return sc, combo, Run(sc, args.out / sc.name, progress=False).execute()
-
-    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        results = list(pool.map(one, scenarios))
-    rows = []
-    for sc, combo, res in results:
-        m = analyze([res.out], plots=False)[0] if (res.out / "bag").exists() else {}
-        rows.append(
-            {
-                "run": sc.name,
-                "overrides": " ".join(combo),
-                "status": res.status,
-                **{c: m.get(c) for c in COLUMNS},
-            }
-        )
-        print(f"run_sweep: {sc.name} [{' '.join(combo)}]: {res.status}")
-    _write_tables(args.out, rows)
-    print(f"run_sweep: {len(rows)} runs -> {args.out / 'results.md'}")
-    return 0 if all(r["status"] == "completed" for r in rows) else 1
+    kept: dict[str, dict[str, Any]] = {}
+    todo = []
+    for sc, combo in scenarios:
+        folder = args.out / sc.name
+        row = finished_row(folder) if args.resume else None
+        if row is not None:
+            kept[sc.name] = row
+            continue
+        if folder.exists():
+            print(f"run_sweep: {sc.name}: incomplete, moved to {_set_aside(folder).name}")
+        todo.append((sc, combo))
+    if kept:
+        print(f"run_sweep: --resume: {len(kept)} complete run(s) kept, {len(todo)} to run")
+    rows, interrupted = run_all(todo, args.out, args) if todo else ({}, False)
+    rows.update(kept)
+    table = [rows[sc.name] for sc, _ in scenarios if sc.name in rows]
+    if table:
+        _write_tables(args.out, table)
+    print(f"run_sweep: {len(table)} of {len(scenarios)} runs -> {args.out / 'results.md'}")
+    if interrupted:
+        return 130
+    return (
+        0 if len(table) == len(scenarios) and all(r["status"] == "completed" for r in table) else 1
+    )
 
 
 if __name__ == "__main__":

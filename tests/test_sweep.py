@@ -1,0 +1,120 @@
+"""Sweeps on Dask: an embedded LocalCluster of two workers, a cluster started as separate
+scheduler and worker processes, a run that fails, a resumed sweep; every table equals the
+serial sweep's."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.graph
+
+ROOT = Path(__file__).resolve().parents[1]
+SWEEP = (
+    "base: bump-skyhook-sim\nset: [duration_s=0.5]\nlist:\n"
+    "  - [controller.k_dz_b=-1000]\n"
+    "  - [road_preview.road=csv, road_preview.csv_path=/nonexistent/road.csv]\n"
+    "  - [controller.k_dz_b=-2500]\n"
+)
+#: what a run's result is; host and wall time differ from sweep to sweep
+SAME = ("run", "overrides", "status", "body_acc_std_mps2", "wheel_load_std_rel", "complete")
+
+
+def _sweep(tmp_path: Path, out: str, *extra: str) -> tuple[subprocess.CompletedProcess[str], list]:
+    spec = tmp_path / "sweep.yaml"
+    spec.write_text(SWEEP)
+    res = subprocess.run(
+        [str(ROOT / "scripts" / "run_sweep"), str(spec), "--out", str(tmp_path / out), *extra],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    table = tmp_path / out / "results.csv"
+    if not table.exists():
+        return res, []
+    with open(table) as fh:
+        return res, list(csv.DictReader(fh))
+
+
+def _same(rows: list[dict[str, str]]) -> list[tuple[str, ...]]:
+    return [tuple(r[k] for k in SAME) for r in rows]
+
+
+def test_local_cluster_cluster_and_serial_sweeps_agree_and_a_failed_run_is_a_row(
+    tmp_path: Path,
+) -> None:
+    serial, rows1 = _sweep(tmp_path, "serial", "--jobs", "1")
+    assert serial.returncode == 1, serial.stdout + serial.stderr  # one run failed
+    assert [r["status"] for r in rows1] == ["completed", "failed", "completed"]
+    assert "road" in rows1[1]["cause"] or "road_preview" in rows1[1]["cause"], rows1[1]
+    assert rows1[0]["body_acc_std_mps2"] != rows1[2]["body_acc_std_mps2"]
+    assert "3/3 done, 1 failed" in serial.stdout
+    two, rows2 = _sweep(tmp_path, "two", "--jobs", "2")
+    assert two.returncode == 1 and _same(rows2) == _same(rows1), two.stdout + two.stderr
+    # a cluster of its own processes: one scheduler, two single-threaded workers
+    sched_file = tmp_path / "scheduler.json"
+    dask = str(Path(sys.executable).with_name("dask"))
+    procs = [
+        subprocess.Popen(
+            [
+                dask,
+                "scheduler",
+                "--port",
+                "0",
+                "--scheduler-file",
+                str(sched_file),
+                "--no-dashboard",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+    ]
+    try:
+        end = time.monotonic() + 60
+        while not sched_file.exists() and time.monotonic() < end:
+            time.sleep(0.2)
+        address = json.loads(sched_file.read_text())["address"]
+        procs.append(
+            subprocess.Popen(
+                [dask, "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+        )
+        cluster, rows3 = _sweep(tmp_path, "cluster", "--scheduler", address)
+        assert cluster.returncode == 1 and _same(rows3) == _same(rows1), (
+            cluster.stdout + cluster.stderr
+        )
+    finally:
+        for p in reversed(procs):
+            os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=10)
+
+
+def test_resume_keeps_complete_runs_and_redoes_the_rest(tmp_path: Path) -> None:
+    first, rows1 = _sweep(tmp_path, "out", "--jobs", "2")
+    assert len(rows1) == 3, first.stdout + first.stderr
+    # the first run lost its row (killed before the end): incomplete
+    victim = tmp_path / "out" / rows1[0]["run"]
+    (victim / "row.json").unlink()
+    again, _ = _sweep(tmp_path, "out", "--jobs", "2")
+    assert again.returncode == 2 and "--resume" in again.stderr  # never over a full folder
+    resumed, rows2 = _sweep(tmp_path, "out", "--jobs", "2", "--resume")
+    assert "1 complete run(s) kept, 2 to run" in resumed.stdout, resumed.stdout
+    assert _same(rows2) == _same(rows1)
+    assert (victim.parent / f"{victim.name}.incomplete-1" / "bag").is_dir()  # nothing deleted
