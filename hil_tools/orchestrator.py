@@ -432,6 +432,7 @@ class Run:
             "rt_priority": rt,
             "duration_s": float(self.sc.duration_s),
             "bag_path": str(self.out / "bag"),
+            "bag_compression": self.sc.bag_compression,
             "live_port": self.live_udp_port,
             "live_every": live_decimation(self.live[1]) if self.live else 10,
             "timing_path": str(self.out / "timing.json"),

@@ -38,6 +38,7 @@ import yaml
 from airspring_graph import spec as graph_spec
 from quarter_car_sim import wiring
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
+from quarter_car_sim.runtime.bagwriter import COMPRESSIONS
 
 #: node name -> (package, executable), from the wiring
 NODES: dict[str, tuple[str, str]] = {n.name: (n.package, n.executable) for n in wiring.NODES}
@@ -45,6 +46,7 @@ ROADS = ("stochastic", "bump")
 CONTROLLERS = ("passive", "skyhook", "preview")
 MODES = wiring.MODES
 TOP_KEYS = {
+    "bag_compression",
     "name",
     "description",
     "duration_s",
@@ -73,6 +75,8 @@ class Scenario:
     nodes: dict[str, dict[str, Any]] = field(default_factory=dict)
     #: ``[{"t": s, "set": {"node.param": value}}]``, checked by :func:`from_dict`
     schedule: list[dict[str, Any]] = field(default_factory=list)
+    #: the recorder's MCAP chunk compression (sim_clock ``bag_compression``)
+    bag_compression: str = "zstd"
 
     @property
     def n_ticks(self) -> int:
@@ -110,6 +114,7 @@ class Scenario:
             "transient_s": self.transient_s,
             "nodes": copy.deepcopy(self.nodes),
             **({"schedule": copy.deepcopy(self.schedule)} if self.schedule else {}),
+            **({"bag_compression": self.bag_compression} if self.bag_compression != "zstd" else {}),
         }
 
     @property
@@ -294,6 +299,7 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         description=str(data.get("description", "")),
         nodes=nodes,
         schedule=_check_schedule(data, source, duration),
+        bag_compression=_choice(data, source, "bag_compression", "zstd", COMPRESSIONS),
     )
     validate(sc, source)
     return sc

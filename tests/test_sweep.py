@@ -118,3 +118,38 @@ def test_resume_keeps_complete_runs_and_redoes_the_rest(tmp_path: Path) -> None:
     assert "1 complete run(s) kept, 2 to run" in resumed.stdout, resumed.stdout
     assert _same(rows2) == _same(rows1)
     assert (victim.parent / f"{victim.name}.incomplete-1" / "bag").is_dir()  # nothing deleted
+
+
+def test_ctrl_c_stops_every_graph_and_leaves_the_table(tmp_path: Path) -> None:
+    spec = tmp_path / "long.yaml"
+    spec.write_text("base: bump-skyhook-sim\nset: [duration_s=60]\ngrid:\n  seed: [1, 2, 3]\n")
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [str(ROOT / "scripts" / "run_sweep"), str(spec), "--out", str(out), "--jobs", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        end = time.monotonic() + 120
+        manifests: list[Path] = []
+        while not manifests and time.monotonic() < end:
+            time.sleep(0.5)
+            manifests = sorted(out.glob("*/manifest.json"))
+        assert manifests, "no run started"
+        time.sleep(2.0)  # the graph is running
+        pids = list(json.loads(manifests[0].read_text())["pids"].values())
+        os.kill(proc.pid, signal.SIGINT)
+        text, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 130, text
+    assert "interrupted: stopping every graph" in text
+    for pid in pids:  # every process group the run started is gone
+        with pytest.raises(ProcessLookupError):
+            os.killpg(pid, 0)
+    with open(out / "results.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 1 and rows[0]["status"] == "failed" and "interrupted" in rows[0]["cause"]
