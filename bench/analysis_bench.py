@@ -1,6 +1,6 @@
 """Analysis speed and memory: a 20 s run in memory (metrics, CSV, plots, model) and a long bag
 streamed (metrics only). The long bag is synthesized: six loop topics at 1 kHz with realistic
-messages, written as CDR through the rosbags writer.
+messages, written as CDR by the recorder's own BagRecorder (compressed, checksummed chunks).
 
 Usage: python bench/analysis_bench.py [--minutes 60]   (results appended to bench/RESULTS.md)
 """
@@ -42,12 +42,11 @@ def cdr(tick: int, vals: np.ndarray, tail: bytes) -> bytes:
     return head + struct.pack("<Q", tick) + vals.tobytes() + tail
 
 
-def write_long_bag(path: Path, n: int) -> None:
-    from rosbags.rosbag2 import StoragePlugin, Writer
+def write_long_bag(path: Path, n: int, compression: str) -> None:
+    """The bag as the recorder writes it (its BagRecorder: chunk compression and CRC, a chunk
+    flushed every 250 samples)."""
+    from quarter_car_sim.runtime.bagwriter import BagRecorder
 
-    from hil_tools.bagio import typestore
-
-    ts = typestore()
     path.mkdir(parents=True)
     (path / "scenario.yaml").write_text(
         yaml.safe_dump(
@@ -59,12 +58,9 @@ def write_long_bag(path: Path, n: int) -> None:
             }
         )
     )
-    w = Writer(path / "bag", version=9, storage_plugin=StoragePlugin.MCAP)
-    w.open()
-    conns = {
-        t: w.add_connection("/" + t, f"airspring_msgs/msg/{m}", typestore=ts)
-        for t, (m, _) in TYPES.items()
-    }
+    rec = BagRecorder(
+        path / "bag", [(t, f"airspring_msgs/msg/{m}") for t, (m, _) in TYPES.items()], compression
+    )
     rng = np.random.default_rng(0)
     block = 10_000
     for k0 in range(0, n, block):
@@ -72,13 +68,16 @@ def write_long_bag(path: Path, n: int) -> None:
         for i in range(min(block, n - k0)):
             k = k0 + i
             for t, (_, nf) in TYPES.items():
-                w.write(conns[t], k * 1_000_000, cdr(k, noise[i, :nf], TAILS.get(t, b"")))
-    w.close()
+                rec.write(t, k * 1_000_000, cdr(k, noise[i, :nf], TAILS.get(t, b"")))
+            if k % 250 == 249:
+                rec.flush()
+    rec.close()
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=60.0)
+    ap.add_argument("--compression", default="zstd")
     args = ap.parse_args()
     from hil_tools.analysis import analyze
 
@@ -86,7 +85,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         run = Path(tmp) / "long"
         t0 = time.monotonic()
-        write_long_bag(run, n)
+        write_long_bag(run, n, args.compression)
         t_write = time.monotonic() - t0
         size = sum(f.stat().st_size for f in (run / "bag").iterdir())
         rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -96,10 +95,11 @@ def main() -> None:
         rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     lines = [
         "",
-        f"## Long bag, streamed ({args.minutes:g} min at 1 kHz, six loop topics)",
+        f"## Long bag, streamed ({args.minutes:g} min at 1 kHz, six loop topics, "
+        f"{args.compression} chunks)",
         "",
         f"Command: `bench/run_bench --long` (python bench/analysis_bench.py --minutes "
-        f"{args.minutes:g})",
+        f"{args.minutes:g} --compression {args.compression}); {time.strftime('%Y-%m-%d %H:%M')}",
         "",
         f"* bag: {6 * n:,} messages, {size / 2**20:.0f} MiB (written in {t_write:.0f} s)",
         f"* analysis (streamed: {m.get('streamed', False)}): {t_an:.1f} s, "

@@ -116,6 +116,29 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     raise _DamagedError(f"unknown chunk compression {compression!r}")
 
 
+_MSG_HEAD = struct.Struct("<BQHIQ")  # opcode, length, channel, sequence, log time
+
+
+@dataclass
+class Block:
+    """The message records of one sound chunk (or one message record outside a chunk): the
+    record bytes, and per message its channel, log time and where its data lies in ``raw``.
+    ``channels`` maps a channel id to (topic, msgtype) as of this block."""
+
+    raw: memoryview
+    channels: dict[int, tuple[str, str]]
+    cids: list[int]
+    logs: list[int]
+    starts: list[int]
+    ends: list[int]
+
+    def messages(self) -> Iterator[tuple[str, str, int, bytes]]:
+        ch, raw = self.channels, self.raw
+        for cid, log, a, b in zip(self.cids, self.logs, self.starts, self.ends, strict=True):
+            topic, msgtype = ch[cid]
+            yield topic, msgtype, log, bytes(raw[a:b])
+
+
 class _State:
     def __init__(self) -> None:
         self.schemas: dict[int, str] = {}
@@ -131,39 +154,45 @@ class _State:
         topic, _ = _string(b, 4)
         self.channels[cid] = (topic, self.schemas.get(sid, ""))
 
-    def message(self, b: memoryview) -> tuple[str, str, int, bytes]:
-        if len(b) < 22:
-            raise _DamagedError("a message record shorter than its header")
-        cid, _seq, log_time = struct.unpack_from("<HIQ", b, 0)
-        if cid not in self.channels:
-            raise _DamagedError(f"a message on channel {cid}, which no channel record defined")
-        topic, msgtype = self.channels[cid]
-        return topic, msgtype, log_time, bytes(b[22:])
-
-    def records(self, b: memoryview) -> list[tuple[str, str, int, bytes]]:
-        """The messages of a chunk's records (schemas and channels kept on the way)."""
-        out = []
-        at = 0
-        while at < len(b):
-            if at + 9 > len(b):
+    def block(self, raw: memoryview) -> Block:
+        """The records of ``raw`` (schemas and channels kept on the way), checked whole."""
+        blk = Block(raw, self.channels, [], [], [], [])
+        cids, logs, starts, ends = blk.cids, blk.logs, blk.starts, blk.ends
+        channels, size, at = self.channels, len(raw), 0
+        head, unpack = _MSG_HEAD.size, _MSG_HEAD.unpack_from
+        while at < size:
+            if at + head <= size:
+                op, n, cid, _seq, log = unpack(raw, at)
+            elif at + 9 <= size:
+                (op, n), cid, log = _HEADER.unpack_from(raw, at), -1, 0
+            else:
                 raise _DamagedError("a record header cut by the end of its chunk")
-            op, n = _HEADER.unpack_from(b, at)
-            body = b[at + 9 : at + 9 + n]
-            if op not in _KNOWN_OPS or len(body) != n:
+            end = at + 9 + n
+            if op not in _KNOWN_OPS or end > size:
                 raise _DamagedError(
                     f"a record (opcode {op}, {n} bytes) that does not fit its chunk"
                 )
-            if op == _OP_SCHEMA:
-                self.schema(body)
+            if op == _OP_MESSAGE:
+                if n < 22:
+                    raise _DamagedError("a message record shorter than its header")
+                if cid not in channels:
+                    raise _DamagedError(
+                        f"a message on channel {cid}, which no channel record defined"
+                    )
+                cids.append(cid)
+                logs.append(log)
+                starts.append(at + 31)
+                ends.append(end)
+            elif op == _OP_SCHEMA:
+                self.schema(raw[at + 9 : end])
             elif op == _OP_CHANNEL:
-                self.channel(body)
-            elif op == _OP_MESSAGE:
-                out.append(self.message(body))
-            at += 9 + n
-        return out
+                self.channel(raw[at + 9 : end])
+                blk.channels = channels = dict(self.channels)
+            at = end
+        return blk
 
 
-def _chunk(state: _State, body: memoryview) -> list[tuple[str, str, int, bytes]]:
+def _chunk(state: _State, body: memoryview) -> Block:
     _start, _end, size, crc = struct.unpack_from("<QQQI", body, 0)
     compression, at = _string(body, 28)
     (n,) = struct.unpack_from("<Q", body, at)
@@ -178,9 +207,9 @@ def _chunk(state: _State, body: memoryview) -> list[tuple[str, str, int, bytes]]
     # the chunk's schemas and channels count only if the whole chunk is sound
     trial = _State()
     trial.schemas, trial.channels = dict(state.schemas), dict(state.channels)
-    msgs = trial.records(memoryview(raw))
+    blk = trial.block(memoryview(raw))
     state.schemas, state.channels = trial.schemas, trial.channels
-    return msgs
+    return blk
 
 
 def scan(
@@ -188,6 +217,13 @@ def scan(
 ) -> Iterator[tuple[str, str, int, bytes]]:
     """``(topic, msgtype, log_time_ns, data)`` of every message that can be read, in file
     order; what was found goes into ``report``."""
+    for blk in scan_blocks(path, report):
+        yield from blk.messages()
+
+
+def scan_blocks(path: str | Path, report: ScanReport | None = None) -> Iterator[Block]:
+    """The sound chunks of the file as :class:`Block`, in file order (the fast way to its
+    messages: no Python object per message); what was found goes into ``report``."""
     path = Path(path)
     rep = report if report is not None else ScanReport(path)
     rep.path = path
@@ -201,7 +237,20 @@ def scan(
         yield from _walk(fh, rep, _State())
 
 
-def _walk(fh: BinaryIO, rep: ScanReport, state: _State) -> Iterator[tuple[str, str, int, bytes]]:
+def _top_level(state: _State, op: int, head: bytes, body: memoryview) -> Block | None:
+    """One top-level record: a chunk or a message as a :class:`Block`, else None."""
+    if op == _OP_CHUNK:
+        return _chunk(state, body)
+    if op == _OP_MESSAGE:
+        return state.block(memoryview(head + bytes(body)))
+    if op == _OP_SCHEMA:
+        state.schema(body)
+    elif op == _OP_CHANNEL:
+        state.channel(body)
+    return None
+
+
+def _walk(fh: BinaryIO, rep: ScanReport, state: _State) -> Iterator[Block]:
     while True:
         at = fh.tell()
         head = fh.read(9)
@@ -220,25 +269,17 @@ def _walk(fh: BinaryIO, rep: ScanReport, state: _State) -> Iterator[tuple[str, s
             rep.why = f"a record of {n} bytes at byte {at} runs past the end of the file"
             return
         body = memoryview(fh.read(n))
+        if op == _OP_FOOTER:
+            rep.read_to, rep.ended = fh.tell(), "footer"
+            return
         try:
-            if op == _OP_FOOTER:
-                rep.read_to, rep.ended = fh.tell(), "footer"
-                return
-            if op == _OP_CHUNK:
-                msgs = _chunk(state, body)
-            elif op == _OP_MESSAGE:
-                msgs = [state.message(body)]
-            else:
-                msgs = []
-                if op == _OP_SCHEMA:
-                    state.schema(body)
-                elif op == _OP_CHANNEL:
-                    state.channel(body)
+            blk = _top_level(state, op, head, body)
         except (_DamagedError, struct.error, UnicodeDecodeError) as exc:
             why = str(exc) if isinstance(exc, _DamagedError) else f"{type(exc).__name__}: {exc}"
             rep.damaged.append((at, why))
             rep.read_to = fh.tell()
             continue
         rep.read_to = fh.tell()
-        rep.messages += len(msgs)
-        yield from msgs
+        if blk is not None and blk.cids:
+            rep.messages += len(blk.cids)
+            yield blk

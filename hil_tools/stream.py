@@ -12,6 +12,7 @@ length of the bag.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -19,11 +20,11 @@ from typing import Any
 import numpy as np
 
 from airspring_graph import metrics
-from quarter_car_sim.cdr import LOOP_TOPICS, header_tick
+from quarter_car_sim.cdr import LOOP_TOPICS, tick_offset
 from quarter_car_sim.models import SAMPLE_TIME_S
 
 from .bagio import loop_codecs, mcap_file
-from .bagscan import BagError, ScanReport, scan
+from .bagscan import BagError, Block, ScanReport, scan_blocks
 from .signals import wk_response
 
 DT = SAMPLE_TIME_S
@@ -50,6 +51,20 @@ class Running:
         if ax > self.peak:
             self.peak = ax
 
+    def add_many(self, x: np.ndarray) -> None:
+        """Every value of ``x`` at once (Chan's merge of the two partial moments)."""
+        nb = int(x.size)
+        if not nb:
+            return
+        mb = float(x.mean())
+        m2b = float(np.sum((x - mb) ** 2))
+        n = self.n + nb
+        d = mb - self.mean
+        self.m2 += m2b + d * d * self.n * nb / n
+        self.mean += d * nb / n
+        self.n = n
+        self.peak = max(self.peak, float(np.max(np.abs(x))))
+
     @property
     def std(self) -> float | None:
         return math.sqrt(self.m2 / self.n) if self.n > 1 else None
@@ -62,41 +77,37 @@ class WelchPSD:
         self.nseg = nseg
         self.win = np.hanning(nseg)
         self.scale = 1.0 / (np.sum(self.win**2) / DT)
-        self.buf: list[float] = []
+        self.seg = np.zeros(nseg)
+        self.fill = 0
         self.acc = np.zeros(nseg // 2 + 1)
         self.count = 0
 
     def add(self, x: float) -> None:
-        self.buf.append(x)
-        if len(self.buf) == self.nseg:
-            seg = np.asarray(self.buf)
-            spec = np.fft.rfft((seg - seg.mean()) * self.win)
-            p = np.abs(spec) ** 2 * self.scale
-            p[1:-1] *= 2.0
-            self.acc += p
-            self.count += 1
-            self.buf = self.buf[self.nseg // 2 :]
+        self.add_many(np.asarray([x]))
+
+    def add_many(self, x: np.ndarray) -> None:
+        """Samples in order; every full segment (50 % overlap) is transformed and averaged."""
+        half = self.nseg // 2
+        i = 0
+        while i < x.size:
+            k = min(x.size - i, self.nseg - self.fill)
+            self.seg[self.fill : self.fill + k] = x[i : i + k]
+            self.fill += k
+            i += k
+            if self.fill == self.nseg:
+                seg = self.seg
+                spec = np.fft.rfft((seg - seg.mean()) * self.win)
+                p = np.abs(spec) ** 2 * self.scale
+                p[1:-1] *= 2.0
+                self.acc += p
+                self.count += 1
+                self.seg[:half] = self.seg[half:].copy()
+                self.fill = half
 
     def psd(self) -> tuple[np.ndarray, np.ndarray] | None:
         if not self.count:
             return None
         return np.fft.rfftfreq(self.nseg, DT), self.acc / self.count
-
-
-def _rosbags_messages(bag: Path) -> Iterator[tuple[str, bytes]]:
-    from rosbags.rosbag2 import Reader
-
-    with Reader(bag) as reader:
-        conns = [c for c in reader.connections if c.topic.lstrip("/") in TOPICS]
-        for conn, _t, raw in reader.messages(connections=conns):
-            yield conn.topic.lstrip("/"), raw
-
-
-def _scanned_messages(rep: ScanReport) -> Iterator[tuple[str, bytes]]:
-    for topic, _m, _t, raw in scan(rep.path, rep):
-        t = topic.lstrip("/")
-        if t in TOPICS:
-            yield t, raw
 
 
 class _Accumulators:
@@ -137,64 +148,115 @@ class _Accumulators:
         }
 
 
+#: the fields the metrics read, per topic (the others give only their ticks)
+FIELDS = {
+    "quarter_car/state": ("ddz_b", "f_w", "z"),
+    "actuator/state": ("delta_f_act", "saturated"),
+}
+
+
 def stream_metrics(bag: str | Path, n_ticks: int, k0: int, f_w0: float) -> dict[str, Any]:
-    """The metrics of :func:`hil_tools.analysis.metrics` in one pass (see module doc). A bag
-    the rosbags reader cannot read is read record by record as far as it can be
-    (:mod:`hil_tools.bagscan`, from the start again), and marked truncated or damaged."""
+    """The metrics of :func:`hil_tools.analysis.metrics` in one pass (see module doc). The bag
+    is read chunk by chunk (:func:`~hil_tools.bagscan.scan_blocks`: CRCs checked, a cut file or
+    a damaged chunk read as far as it can be) and each chunk's messages of a topic decoded at
+    once with numpy; a bag read only in part is marked truncated or damaged."""
     bag = Path(bag)
-    if (bag / "metadata.yaml").is_file():
-        try:
-            m = _one_pass(_rosbags_messages(bag), n_ticks, k0, f_w0)
-            return {**m, metrics.BAG_TRUNCATED.name: False, metrics.BAG_DAMAGED.name: False}
-        except Exception as exc:  # the rosbags reader's many ways to fail on a damaged file
-            why = f"the rosbags reader failed ({type(exc).__name__}: {exc})".splitlines()[0]
-    else:
-        why = "no metadata.yaml (the recorder did not close the bag)"
     rep = ScanReport(mcap_file(bag))
-    m = _one_pass(_scanned_messages(rep), n_ticks, k0, f_w0)
+    m, newest = _pass(scan_blocks(rep.path, rep), n_ticks, k0, f_w0)
+    meta = (bag / "metadata.yaml").is_file()
+    why = "" if meta else "no metadata.yaml (the recorder did not close the bag); "
     if not rep.messages:
-        raise BagError(f"{rep.path}: no message could be read ({why}; {rep.summary()})")
-    return {
+        raise BagError(f"{rep.path}: no message could be read ({why}{rep.summary()})")
+    out = {
         **m,
         metrics.BAG_TRUNCATED.name: rep.ended != "footer",
         metrics.BAG_DAMAGED.name: bool(rep.damaged),
-        "bag_note": f"{why}; read record by record: {rep.summary()}",
     }
+    if not (meta and rep.complete):
+        note = f"{why}read record by record: {rep.summary()}"
+        out["bag_note"] = note + (
+            f"; newest loop sample read: tick {newest}" if newest >= 0 else ""
+        )
+    return out
 
 
-def _one_pass(
-    messages: Iterator[tuple[str, bytes]], n_ticks: int, k0: int, f_w0: float
-) -> dict[str, Any]:
-    seen = {t: np.zeros(n_ticks + 1, dtype=np.uint8) for t in TOPICS}
+def _gather(arr: np.ndarray, pos: np.ndarray, code: str, order: str) -> np.ndarray:
+    """The values of struct ``code`` at byte offsets ``pos`` of ``arr`` (uint8)."""
+    size = struct.calcsize(code)
+    return arr[pos[:, None] + np.arange(size)].view(order + code).ravel()
+
+
+def _decode(
+    raw: memoryview, starts: np.ndarray, ends: np.ndarray, codec: Any, names: tuple[str, ...]
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Ticks and fields ``names`` of the messages at ``starts`` .. ``ends`` of ``raw``: all at
+    once where they share one layout (byte order and frame_id length: always, for the graph's
+    messages), else one by one."""
+    arr = np.frombuffer(raw, np.uint8)
+    first = bytes(raw[int(starts[0]) : int(ends[0])])
+    order, off = tick_offset(first)
+    need = off + max(
+        (codec.layout[n][0] + struct.calcsize(codec.layout[n][1]) for n in names), default=8
+    )
+    uniform = (
+        bool(np.all(ends - starts >= need))
+        and bool(np.all(arr[starts + 1] == first[1]))
+        and bool(
+            np.all(
+                _gather(arr, starts + 12, "I", order)
+                == int.from_bytes(first[12:16], "little" if order == "<" else "big")
+            )
+        )
+    )
+    if uniform:
+        base = starts + off
+        ticks = _gather(arr, base, "Q", order).astype(np.int64)
+        return ticks, {
+            n: _gather(arr, base + codec.layout[n][0], codec.layout[n][1], order) for n in names
+        }
+    rows = [codec.decode(bytes(raw[int(a) : int(b)])) for a, b in zip(starts, ends, strict=True)]
+    return (
+        np.asarray([r.tick for r in rows], np.int64),
+        {n: np.asarray([getattr(r, n) for r in rows]) for n in names},
+    )
+
+
+def _pass(
+    blocks: Iterator[Block], n_ticks: int, k0: int, f_w0: float
+) -> tuple[dict[str, Any], int]:
+    seen = {t: np.zeros(n_ticks + 1, dtype=np.uint16) for t in TOPICS}
     beyond = dict.fromkeys(TOPICS, 0)
     st = _Accumulators()
     codecs = loop_codecs()
-    decode_state = codecs["quarter_car/state"].decode
-    decode_act = codecs["actuator/state"].decode
-    for topic, raw in messages:
-        if topic == "quarter_car/state":
-            vals = decode_state(raw)
-            tick = vals.tick
-        elif topic == "actuator/state":
-            vals = decode_act(raw)
-            tick = vals.tick
-        else:
-            tick = header_tick(raw)
-        if tick > n_ticks:
-            beyond[topic] += 1
-            continue
-        if seen[topic][tick] < 255:
-            seen[topic][tick] += 1
-        if tick < k0:
-            continue
-        if topic == "quarter_car/state":
-            st.acc.add(vals.ddz_b)
-            st.psd.add(vals.ddz_b)
-            st.fw.add(vals.f_w)
-            st.z.add(vals.z)
-        elif topic == "actuator/state":
-            st.dfa.add(vals.delta_f_act)
-            st.sat += vals.saturated
+    newest = -1
+    for blk in blocks:
+        cids = np.asarray(blk.cids)
+        starts, ends = np.asarray(blk.starts), np.asarray(blk.ends)
+        for cid, (name, _msgtype) in blk.channels.items():
+            topic = name.lstrip("/")
+            if topic not in seen:
+                continue
+            sel = cids == cid
+            if not sel.any():
+                continue
+            ticks, vals = _decode(
+                blk.raw, starts[sel], ends[sel], codecs[topic], FIELDS.get(topic, ())
+            )
+            ok = (ticks >= 0) & (ticks <= n_ticks)
+            beyond[topic] += int(ticks.size - np.count_nonzero(ok))
+            np.add.at(seen[topic], ticks[ok], 1)
+            if ok.any():
+                newest = max(newest, int(ticks[ok].max()))
+            win = ok & (ticks >= k0)
+            if topic == "quarter_car/state":
+                acc = vals["ddz_b"][win].astype(float)
+                st.acc.add_many(acc)
+                st.psd.add_many(acc)
+                st.fw.add_many(vals["f_w"][win].astype(float))
+                st.z.add_many(vals["z"][win].astype(float))
+            elif topic == "actuator/state":
+                st.dfa.add_many(vals["delta_f_act"][win].astype(float))
+                st.sat += int(np.count_nonzero(vals["saturated"][win]))
     missing = {t: int(np.sum(s[: n_ticks + 1] == 0)) for t, s in seen.items()}
     dups = {t: int(np.sum(np.clip(s.astype(int) - 1, 0, None))) for t, s in seen.items()}
     m = st.result(f_w0)
@@ -206,4 +268,4 @@ def _one_pass(
         metrics.DUPLICATE_TICKS.name: sum(dups.values()),
         metrics.SAMPLES_BEYOND_END.name: sum(beyond.values()),
         **m,
-    }
+    }, newest

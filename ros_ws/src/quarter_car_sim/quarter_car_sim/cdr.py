@@ -130,6 +130,8 @@ class LoopCodec:
         if [f for f, _ in fields[:2]] != ["header", "tick"] or fields[1][1] != "uint64":
             raise ValueError(f"{msg_type.__name__}: a loop message starts with header and tick")
         fmt, pos = "Q", 8
+        #: each scalar's (offset from the tick, struct code): for vectorized decoding
+        self.layout: dict[str, tuple[int, str]] = {}
         self.scalars: list[str] = []
         self.sequences: list[str] = []
         for name, typ in fields[2:]:
@@ -145,6 +147,7 @@ class LoopCodec:
             code, size = _PRIMITIVES[typ]
             pad = (-pos) % size
             fmt += "x" * pad + code
+            self.layout[name] = (pos + pad, code)
             pos += pad + size
             self.scalars.append(name)
         self.name = msg_type.__name__
