@@ -317,7 +317,11 @@ def topic_hz(a: argparse.Namespace) -> int:
         stamps: list[int] = []
         printed = {"n": 0, "next": 0.0}
 
+        warm = Warmup()
+
         def tick(_data: Any, info: dict[str, Any]) -> bool:
+            if warm.skip(int(info["received_timestamp"])):
+                return True
             stamps.append(int(info["received_timestamp"]))
             if len(stamps) > a.window:
                 del stamps[: len(stamps) - a.window]
@@ -334,6 +338,23 @@ def topic_hz(a: argparse.Namespace) -> int:
         with suppress(KeyboardInterrupt):
             _subscribe_loop(node, topic, t, True, tick)
     return 0
+
+
+class Warmup:
+    """``hz`` and ``bw`` count from ``WARMUP_NS`` after the first sample on: a reliable
+    transient-local writer (every loop topic) sometimes hands a new volatile reader part of
+    its history at once (Fast DDS; seen here as 850 samples in the first instants), which is
+    not the topic's rate."""
+
+    WARMUP_NS = 300_000_000
+
+    def __init__(self) -> None:
+        self.first: int | None = None
+
+    def skip(self, received_ns: int) -> bool:
+        if self.first is None:
+            self.first = received_ns
+        return received_ns - self.first < self.WARMUP_NS
 
 
 def hz_text(stamps_ns: list[int]) -> str:
@@ -363,7 +384,11 @@ def topic_bw(a: argparse.Namespace) -> int:
         rx: list[tuple[int, int]] = []
         state = {"next": 0.0, "n": 0}
 
+        warm = Warmup()
+
         def on(data: Any, info: dict[str, Any]) -> bool:
+            if warm.skip(int(info["received_timestamp"])):
+                return True
             rx.append((int(info["received_timestamp"]), len(data)))
             if len(rx) > a.window:
                 del rx[: len(rx) - a.window]

@@ -82,25 +82,6 @@ def test_one_step_per_command_and_a_retransmission_is_answered_from_the_cache() 
     assert fb1.tick == 1 and steps == [1]
 
 
-def test_lockstep_a_stall_of_the_whole_machine_is_not_a_command_timeout() -> None:
-    """Lockstep: the emulator's own next look comes 5 s after the last command (the host took
-    the vCPUs, everything stood still): the session lives on. A client that is really silent
-    while the emulator runs is still timed out, after 50 ms of the emulator's own time."""
-    emu, c, log = connected()
-    c.take(emu.on_datagram(c.command(0), PEER, 1 * MS))
-    emu.on_clock(5_000 * MS)
-    assert emu.session is not None and "command_timeout" not in [e["event"] for e in log]
-    (fb,) = c.take(emu.on_datagram(c.command(1), PEER, 5_001 * MS))
-    assert fb.tick == 1 and fb.status is RigStatus.RUNNING
-    t = 5_001 * MS
-    while emu.session is not None and t < 6_000 * MS:
-        t += MS
-        emu.on_clock(t)
-    assert emu.session is None and 5_050 * MS <= t <= 5_053 * MS
-    timeout = next(e for e in log if e["event"] == "command_timeout")
-    assert timeout["last_command_ns"] == 5_001 * MS  # the log keeps the wall clock
-
-
 def test_a_second_client_is_refused_while_a_session_is_live() -> None:
     emu, c, _ = connected()
     c.take(emu.on_datagram(c.command(0), PEER, 1 * MS))

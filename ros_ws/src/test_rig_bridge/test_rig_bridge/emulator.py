@@ -37,8 +37,6 @@ from typing import Any
 
 import yaml
 
-from quarter_car_sim.runtime.pacing import AwakeTimer
-
 from .params import BRIDGE, RigConfig, rig_config
 from .rig import RigFault, RigInputs, RigOutput, RigStatus, TestRig
 from .rig_link import (
@@ -61,9 +59,6 @@ Address = tuple[str, int]
 Reply = tuple[bytes, Address]
 
 
-#: Lockstep: the serve loop looks at least every millisecond; a longer gap between two looks
-#: (this process did not run) counts as this much towards the command timeout [ns].
-LOOK_GAP_CAP_NS = 20 * _MS
 #: A new session may wait this long for its first COMMAND (a graph's start-up) [ns].
 FIRST_COMMAND_GRACE_NS = 120 * 1_000_000_000
 
@@ -72,8 +67,7 @@ FIRST_COMMAND_GRACE_NS = 120 * 1_000_000_000
 class _Session:
     peer: Address
     receiver_id: int
-    last_valid_ns: int  # on the clock of the command timeout (RigEmulator._quiet_ns)
-    last_wall_ns: int  # CLOCK_MONOTONIC, for the log
+    last_valid_ns: int
     commanded: bool = False
     stepped: OrderedDict[int, Feedback] = field(default_factory=OrderedDict)
 
@@ -123,15 +117,6 @@ class RigEmulator:
         self._next_step_ns = 0
         self._since_cmd = 0  # real time: own steps since the newest command arrived
         self.overruns = 0  # own clock: cycles missed (late by more than a period)
-        self._awake = None if realtime else AwakeTimer(LOOK_GAP_CAP_NS)
-
-    def _quiet_ns(self, now_ns: int) -> int:
-        """The clock of the command timeout: real time, the wall clock; lockstep (samples
-        not paced by a clock), the time this process spent awake, so that a stall of the
-        whole machine is not taken for a silent client (quarter_car_sim's AwakeTimer)."""
-        if self._awake is None:
-            return now_ns
-        return self._awake.look(now_ns)
 
     # ------------------------------------------------------------------ datagrams
     def on_datagram(self, data: bytes, peer: Address, now_ns: int) -> list[Reply]:
@@ -147,7 +132,7 @@ class RigEmulator:
             self._end_session(now_ns, "bye")
             return []
         assert isinstance(d.body, Command)
-        s.last_valid_ns, s.last_wall_ns = self._quiet_ns(now_ns), now_ns
+        s.last_valid_ns = now_ns
         s.commanded = True
         return self._command(d, d.body, now_ns)
 
@@ -156,7 +141,7 @@ class RigEmulator:
         if s is None:
             return False
         limit = self.timeout_ns if s.commanded else FIRST_COMMAND_GRACE_NS
-        return self._quiet_ns(now_ns) - s.last_valid_ns <= limit
+        return now_ns - s.last_valid_ns <= limit
 
     def _hello(self, body: Hello, peer: Address, now_ns: int) -> list[Reply]:
         if self._live(now_ns):
@@ -165,7 +150,7 @@ class RigEmulator:
         welcome, sid = new_session(self.key, body.client_nonce)
         self.receiver.session_id = sid
         self.sender.session_id = sid
-        self.session = _Session(peer, sid, self._quiet_ns(now_ns), now_ns)
+        self.session = _Session(peer, sid, now_ns)
         self.interlock &= ~Interlock.COMMAND_TIMEOUT
         self.self_stepping = False
         self.log({"t_ns": now_ns, "event": "session", "peer": f"{peer[0]}:{peer[1]}"})
@@ -241,7 +226,7 @@ class RigEmulator:
             )
 
     def _end_session(self, now_ns: int, why: str) -> None:
-        last = self.session.last_wall_ns if self.session is not None else now_ns
+        last = self.session.last_valid_ns if self.session is not None else now_ns
         self.session = None
         self.receiver.reset()
         self.sender.session_id = None

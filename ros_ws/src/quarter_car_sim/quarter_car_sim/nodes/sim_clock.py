@@ -432,6 +432,12 @@ class SimClockNode(Node):
                 {"sent": self.live.sent, "dropped": self.live.dropped} if self.live.on else {}
             ),
             "nodes": self.node_timing,
+            # the recorder's own CPU time (every thread of this process), and per sample
+            "recorder_cpu_s": round(time.process_time(), 3),
+            "recorder_cpu_us_per_sample": round(
+                time.process_time() / max(self.n_ticks, 1) * 1e6, 1
+            ),
+            "bag_compression": self.recorder.compression if self.recorder is not None else None,
         }
         us = 1e6
         if self.period.n:
