@@ -136,6 +136,9 @@ def _write_tables(out: Path, rows: list[dict[str, Any]]) -> None:
 ROW_FIELDS = ("run", "overrides", "status", "cause", "host", "wall_s")
 #: a task checks this often whether the sweep asked it to stop [s]
 STOP_POLL_S = 0.5
+#: after Ctrl-C: how long a task may take to stop its graph (the orchestrator's SIGINT,
+#: SIGTERM, SIGKILL and the recorder's safe stop) [s]
+STOP_WAIT_S = 120.0
 
 
 def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None) -> dict[str, Any]:
@@ -156,7 +159,14 @@ def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None)
     run = Run(sc, Path(out), progress=False)
     done = threading.Event()
     if stop_event is not None:
-        threading.Thread(target=_watch, args=(stop_event, run, done), daemon=True).start()
+        from distributed import Event
+
+        ev = Event(stop_event)  # made here, in the task: it needs the worker's client
+        if ev.is_set():
+            row.update(status="not run", cause="the sweep was interrupted before this run")
+            row.update(dict.fromkeys(COLUMNS))
+            return row
+        threading.Thread(target=_watch, args=(ev, run, done), daemon=True).start()
     try:
         res = run.execute()
         row["status"] = res.status
@@ -174,11 +184,8 @@ def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None)
     return row
 
 
-def _watch(name: str, run: Run, done: threading.Event) -> None:
-    """Stop ``run`` once the sweep's Event ``name`` is set (or return when the run is done)."""
-    from distributed import Event
-
-    ev = Event(name)
+def _watch(ev: Any, run: Run, done: threading.Event) -> None:
+    """Stop ``run`` once the sweep's Event ``ev`` is set (or return when the run is done)."""
     while not done.is_set():
         try:
             if ev.wait(timeout=STOP_POLL_S):
@@ -244,7 +251,7 @@ def _client(args: argparse.Namespace) -> tuple[Any, Any, int]:
         n_workers=args.jobs,
         threads_per_worker=1,
         processes=True,
-        dashboard_address=None,
+        dashboard_address=":0",  # never the default port another cluster may hold
         silence_logs=40,
     )
     return Client(cluster), cluster, args.jobs
@@ -276,14 +283,12 @@ def run_all(
         except KeyboardInterrupt:
             interrupted = True
             print("run_sweep: interrupted: stopping every graph of the sweep ...", flush=True)
+            # a running task stops its graph, a task not yet started returns at once
+            # ("not run"): every task is waited for, none is cancelled under a graph
             Event(stop, client=client).set()
             for fut, (sc, combo) in futures.items():
-                if sc.name in rows:
-                    continue
-                if fut.status == "pending":  # not started: nothing to stop
-                    fut.cancel()
-                    continue
-                rows.update(_collect(fut, (sc, combo), out, timeout=120))
+                if sc.name not in rows:
+                    rows.update(_collect(fut, (sc, combo), out, timeout=STOP_WAIT_S))
     finally:
         client.close()
         if cluster is not None:

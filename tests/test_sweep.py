@@ -19,7 +19,7 @@ pytestmark = pytest.mark.graph
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = (
-    "base: bump-skyhook-sim\nset: [duration_s=0.5]\nlist:\n"
+    "base: bump-skyhook-sim\nset: [duration_s=1.0]\nlist:\n"
     "  - [controller.k_dz_b=-1000]\n"
     "  - [road_preview.road=csv, road_preview.csv_path=/nonexistent/road.csv]\n"
     "  - [controller.k_dz_b=-2500]\n"
@@ -152,4 +152,5 @@ def test_ctrl_c_stops_every_graph_and_leaves_the_table(tmp_path: Path) -> None:
             os.killpg(pid, 0)
     with open(out / "results.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 1 and rows[0]["status"] == "failed" and "interrupted" in rows[0]["cause"]
+    assert [r["status"] for r in rows] == ["failed", "not run", "not run"], rows
+    assert "interrupted" in rows[0]["cause"] and "interrupted before" in rows[1]["cause"]
