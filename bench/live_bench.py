@@ -16,6 +16,9 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
+sys.path.insert(0, str(HERE))
+
+import machine_latency  # noqa: E402
 
 from hil_tools.bagio import read_topics  # noqa: E402
 from hil_tools.orchestrator import Run  # noqa: E402
@@ -61,30 +64,44 @@ def one(clock: str, seconds: float, live: bool, out: Path) -> dict:
     for d in read_topics(out).diagnostics:
         last[d["name"]] = d
     rel = [
-        (float(d["release_p50_us"]), float(d["release_p99_us"]))
-        for d in last.values()
+        (float(d["release_p50_us"]), float(d["release_p99_us"]), name)
+        for name, d in last.items()
         if "release_p50_us" in d
     ]
+    worst = max(rel, key=lambda r: r[1], default=(None, None, ""))
+    over = {name: int(d.get("overruns", 0)) for name, d in last.items()}
     return {
         "live": live,
         "status": res.status,
         "rtf": timing.get("real_time_factor"),
         "release_p50_us": max((r[0] for r in rel), default=None),
-        "release_p99_us": max((r[1] for r in rel), default=None),
-        "overruns": max((int(d.get("overruns", 0)) for d in last.values()), default=0),
+        "release_p99_us": worst[1],
+        "worst_node": worst[2],
+        "overruns": max(over.values(), default=0),
+        "overruns_by_node": over,
         "client_messages": counts.get("messages", 0),
     }
 
 
+#: (clock, seconds, pairs); ``--realtime``: the real-time pairs only
+PLAN = [("lockstep", 30.0, 2), ("realtime", 20.0, 3)]
+
+
 def main() -> None:
+    if "--realtime" in sys.argv:
+        PLAN[:] = [p for p in PLAN if p[0] == "realtime"]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         i = 0
-        for clock, seconds, pairs in (("lockstep", 30.0, 2), ("realtime", 20.0, 2)):
+        for clock, seconds, pairs in PLAN:
             for _ in range(pairs):
+                # the machine's own 1 kHz floor right before the pair (it drifts by the hour)
+                floor = machine_latency.measure(10.0, 20) if clock == "realtime" else None
                 for live in (False, True):
                     i += 1
-                    rows.append({"clock": clock, **one(clock, seconds, live, Path(tmp) / str(i))})
+                    row = {"clock": clock, **one(clock, seconds, live, Path(tmp) / str(i))}
+                    row["floor"] = floor
+                    rows.append(row)
     lines = [
         "",
         f"## Live view cost, {time.strftime('%Y-%m-%d %H:%M')}",
@@ -93,8 +110,9 @@ def main() -> None:
         "and with `--live` (a WebSocket client subscribed to every channel)",
         "",
         "| clock | live | status | real-time factor | release p50 / p99 [us] (worst node) | "
-        "overruns (worst node) | messages to the client |",
-        "|---|---|---|---|---|---|---|",
+        "overruns (worst node) | messages to the client | floor before the pair: p99 [us], "
+        "1 ms or more late |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         rel = (
@@ -102,9 +120,12 @@ def main() -> None:
             if r["release_p50_us"] is not None
             else "-"
         )
+        fl = r["floor"]
+        floor = f"{fl['p99_us']:.0f}, {fl['over_1ms'] / fl['samples']:.2%}" if fl else "-"
         lines.append(
             f"| {r['clock']} | {'yes' if r['live'] else 'no'} | {r['status']} | "
-            f"{r['rtf']:.2f} | {rel} | {r['overruns']} | {r['client_messages']} |"
+            f"{r['rtf']:.2f} | {rel} ({r['worst_node']}) | {r['overruns']} | "
+            f"{r['client_messages']} | {floor} |"
         )
     text = "\n".join(lines) + "\n"
     with open(HERE / "RESULTS.md", "a") as fh:
