@@ -74,10 +74,11 @@ def main() -> None:
     by = {c: [r for r in rows if r["compression"] == c] for c in ("none", "zstd")}
     ratio = sum(r["bytes"] for r in by["none"]) / sum(r["bytes"] for r in by["zstd"])
     cpu = {c: sum(r["cpu_us"] for r in v) / len(v) for c, v in by.items()}
+    more = cpu["zstd"] / cpu["none"] - 1
     lines += [
         "",
         f"Size: zstd bags are 1/{ratio:.2f} of the uncompressed ones; recorder CPU per sample "
-        f"{cpu['zstd']:.0f} us against {cpu['none']:.0f} us ({cpu['zstd'] / cpu['none'] - 1:+.1%}).",
+        f"{cpu['zstd']:.0f} us against {cpu['none']:.0f} us ({more:+.1%}).",
     ]
     text = "\n".join(lines) + "\n"
     with open(HERE / "RESULTS.md", "a") as fh:
