@@ -195,3 +195,39 @@ def test_reindex_makes_a_killed_recorders_bag_complete_and_keeps_the_original(
     assert (run / "bag.orig").is_dir() and read_topics(run / "bag.orig").truncated
     # a second time: the original's place is taken, nothing is changed
     assert main([str(run)]) == 2
+
+
+def _with_frame_id(msg: bytes, frame_id: bytes) -> bytes:
+    """A loop message re-serialized with another frame_id (the graph's is always "")."""
+    import struct
+
+    n = len(frame_id) + 1
+    head = msg[:12] + struct.pack("<I", n) + frame_id + b"\x00"
+    pad = (-(len(head) - 4)) % 8
+    return head + b"\x00" * pad + msg[20:]
+
+
+def test_streamed_decoding_of_mixed_layouts_falls_back_message_by_message() -> None:
+    """Within one chunk, messages of a topic whose frame_ids differ in length have their tick
+    elsewhere: decoded one by one, the same values."""
+    from hil_tools.bagio import loop_codecs
+    from hil_tools.stream import _decode
+
+    codec = loop_codecs()["quarter_car/state"]
+    fields = dict.fromkeys(codec.scalars, 0.0)
+    msgs = []
+    for k in range(6):
+        m = codec.encode(k, k * 1_000_000, **{**fields, "ddz_b": 0.5 * k, "z": -k})
+        msgs.append(_with_frame_id(m, b"abcde") if k % 2 else m)
+    raw = b"".join(msgs)
+    starts = np.cumsum([0] + [len(m) for m in msgs[:-1]])
+    ends = starts + np.asarray([len(m) for m in msgs])
+    ticks, vals = _decode(memoryview(raw), starts, ends, codec, ("ddz_b", "z"))
+    np.testing.assert_array_equal(ticks, np.arange(6))
+    np.testing.assert_array_equal(vals["ddz_b"], 0.5 * np.arange(6))
+    np.testing.assert_array_equal(vals["z"], -np.arange(6))
+    uniform = [codec.encode(k, 0, **{**fields, "ddz_b": float(k)}) for k in range(4)]
+    raw = b"".join(uniform)
+    starts = np.arange(4) * len(uniform[0])
+    ticks, vals = _decode(memoryview(raw), starts, starts + len(uniform[0]), codec, ("ddz_b",))
+    np.testing.assert_array_equal(vals["ddz_b"], np.arange(4.0))
