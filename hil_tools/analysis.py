@@ -143,6 +143,23 @@ def integrity(timing: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def fidelity(timing: dict[str, Any], threshold: float) -> dict[str, Any]:
+    """The run's real-time fidelity from the nodes' last diagnostics (timing.json): per node
+    the share of samples computed from fresh inputs, the worst of them, and whether it meets
+    ``threshold`` (the scenario's ``min_fidelity``)."""
+    nodes = timing.get("nodes") or {}
+    by = {
+        k.lstrip("/"): float(v["fresh_fraction"]) for k, v in nodes.items() if "fresh_fraction" in v
+    }
+    worst = min(by.values()) if by else None
+    return {
+        schema.FIDELITY.name: worst,
+        schema.FIDELITY_OK.name: worst is None or worst >= threshold,
+        "fidelity_by_node": by,
+        "min_fidelity": threshold,
+    }
+
+
 def _intact(integ: dict[str, Any]) -> bool:
     return all(integ[m.name] == 0 for m in schema.INTEGRITY)
 
@@ -226,6 +243,7 @@ def metrics(run: RunData) -> dict[str, Any]:
     expected = k1 - k0 + 1
     events = run.bag.events
     integ = integrity(run.timing)
+    fid = fidelity(run.timing, run.scenario.min_fidelity)
     complete = (
         acc.size == expected and missing == 0 and not run.bag.truncated and not run.bag.damaged
     )
@@ -245,7 +263,8 @@ def metrics(run: RunData) -> dict[str, Any]:
         schema.BAG_TRUNCATED.name: run.bag.truncated,
         schema.BAG_DAMAGED.name: run.bag.damaged,
         BAG_NOTE: run.bag.note,
-        schema.COMPLETE.name: complete and _intact(integ),
+        **fid,
+        schema.COMPLETE.name: complete and _intact(integ) and fid[schema.FIDELITY_OK.name],
         **integ,
         "window_s": [k0 * DT, k1 * DT],
         schema.TICKS.name: int(acc.size),
@@ -560,8 +579,9 @@ def _comparison_table(
         + ("model inside the run's interval | " if has_ci else "")
         + "vs passive | paper HiL vs passive | "
         + ("paper inside the run's change interval | " if has_ci else "")
-        + "wheel load sigma/F_W0 run (model) | 0.1-1 Hz sigma run [95 %] (model) | W_k r.m.s. run",
-        "---|" * (10 + 2 * has_ci - 1) + "---",
+        + "wheel load sigma/F_W0 run (model) | 0.1-1 Hz sigma run [95 %] (model) | W_k r.m.s. run"
+        + " | fidelity (fresh inputs, worst node)",
+        "---|" * (11 + 2 * has_ci - 1) + "---",
     ]
     for r, m, mo in group:
         c = r.scenario.controller
@@ -583,9 +603,21 @@ def _comparison_table(
             f"{_fmt(m.get(wl), 4)} ({_fmt(mo.get(wl), 4)})",
             f"{_with_ci(m, band)} ({_fmt(mo.get(band), 4)})",
             _fmt(m.get(schema.BODY_ACC_WK_RMS.name)),
+            _fidelity_text(m),
         ]
         lines.append(" | ".join(cells))
     return lines
+
+
+def _fidelity_text(m: dict[str, Any]) -> str:
+    """The run's fidelity for the report, flagged when it is below the scenario's minimum."""
+    f = m.get(schema.FIDELITY.name)
+    if f is None:
+        return "-"
+    text = f"{f:.2%}"
+    if not m.get(schema.FIDELITY_OK.name, True):
+        text += f" LOW (< {m.get('min_fidelity', 0.99):.0%}: not complete)"
+    return text
 
 
 def _save(plt: Any, fig: Any, out_dir: Path, title: str, name: str) -> tuple[str, str]:
@@ -808,12 +840,15 @@ def _analyze_streaming(path: Path) -> dict[str, Any]:
     }
     integ = integrity(run.timing)
     m.update(integ)
+    fid = fidelity(run.timing, run.scenario.min_fidelity)
+    m.update(fid)
     m[schema.COMPLETE.name] = (
         s[schema.MISSING_TICKS.name] == 0
         and s[schema.TICKS.name] == s[schema.EXPECTED_TICKS.name]
         and not s[schema.BAG_TRUNCATED.name]
         and not s[schema.BAG_DAMAGED.name]
         and _intact(integ)
+        and fid[schema.FIDELITY_OK.name]
     )
     (path / "metrics.json").write_text(json.dumps(m, indent=2), encoding="utf-8")
     return m

@@ -47,6 +47,7 @@ CONTROLLERS = ("passive", "skyhook", "preview")
 MODES = wiring.MODES
 TOP_KEYS = {
     "bag_compression",
+    "min_fidelity",
     "name",
     "description",
     "duration_s",
@@ -77,6 +78,9 @@ class Scenario:
     schedule: list[dict[str, Any]] = field(default_factory=list)
     #: the recorder's MCAP chunk compression (sim_clock ``bag_compression``)
     bag_compression: str = "zstd"
+    #: a run whose worst node computed fewer of its samples from fresh inputs is flagged
+    #: (``fidelity_ok`` false) and never ``complete``
+    min_fidelity: float = 0.99
 
     @property
     def n_ticks(self) -> int:
@@ -300,9 +304,17 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         nodes=nodes,
         schedule=_check_schedule(data, source, duration),
         bag_compression=_choice(data, source, "bag_compression", "zstd", COMPRESSIONS),
+        min_fidelity=_fraction(data, source, "min_fidelity", 0.99),
     )
     validate(sc, source)
     return sc
+
+
+def _fraction(data: dict[str, Any], source: str, key: str, default: float) -> float:
+    v = data.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 <= float(v) <= 1.0:
+        raise ScenarioError(f"{source}: field {key!r} must be a number in 0 .. 1, got {v!r}")
+    return float(v)
 
 
 def validate(sc: Scenario, source: str) -> None:

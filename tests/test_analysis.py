@@ -125,8 +125,8 @@ def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:
     assert m[metrics.BODY_ACC_STD_0P1_1HZ.name] == pytest.approx(amp / math.sqrt(2), rel=1e-2)
     # every number of metrics.json is a metric of the schema (the rest describes the run)
     described = {"scenario", "controller", "mode", "road", "seed", "clock_mode", "run_status"}
-    described |= {"bag_note"}
-    structured = {"window_s", "parameter_changes", "segments"}
+    described |= {"bag_note", "min_fidelity"}
+    structured = {"window_s", "parameter_changes", "segments", "fidelity_by_node"}
     assert set(m) - described - structured <= set(metrics.BY_NAME)
 
 
@@ -243,3 +243,22 @@ def test_truncated_bag_is_read_and_flagged(tmp_path: Path) -> None:
     m = run_metrics(load_run(path))
     assert m[metrics.BAG_TRUNCATED.name] and not m[metrics.COMPLETE.name]
     assert m[metrics.MISSING_TICKS.name] > 0
+
+
+@pytest.mark.parametrize(("fresh", "ok"), [(0.995, True), (0.95, False)])
+def test_a_run_below_its_minimum_fidelity_is_flagged_and_never_complete(
+    tmp_path: Path, fresh: float, ok: bool
+) -> None:
+    import json
+
+    run = make_run(tmp_path / "r", 2_001, {})
+    nodes = {
+        "/plant": {"fresh_fraction": "0.999"},
+        "/controller": {"fresh_fraction": str(fresh)},
+        "/road_preview": {},  # no inputs: no fidelity of its own
+    }
+    (run / "timing.json").write_text(json.dumps({"nodes": nodes}))
+    m = run_metrics(load_run(run))
+    assert m[metrics.FIDELITY.name] == pytest.approx(fresh)
+    assert m["fidelity_by_node"] == {"plant": 0.999, "controller": fresh}
+    assert m[metrics.FIDELITY_OK.name] is ok and m[metrics.COMPLETE.name] is ok

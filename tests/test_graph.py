@@ -32,6 +32,9 @@ def test_lockstep_graph_equals_offline_reference(tmp_path: Path, mode: str) -> N
     assert not bag.truncated
     report = tick_report(bag, sc.n_ticks)
     assert all(r["missing"] == 0 and r["duplicates"] == 0 for r in report.values()), report
+    # lockstep: every node computed every sample from fresh inputs
+    fresh = [float(d["fresh_fraction"]) for d in bag.diagnostics if "fresh_fraction" in d]
+    assert fresh and set(fresh) == {1.0}
     ref = simulate(graph_config(sc), sc.n_ticks)
     # every scalar field of every loop topic (the reference publishes what the nodes do)
     for topic, cols in ref.items():
@@ -298,3 +301,9 @@ def test_realtime_catch_up_after_a_stall_drops_and_counts_the_stale_samples(tmp_
         last[d["name"]] = d
     assert int(last["/controller"]["dropped_outputs"]) >= 200
     assert int(last["/actuator_valve"]["late_inputs"]) >= 200
+    # the actuator computed those samples from a stale command: its fidelity says so
+    act = last["/actuator_valve"]
+    assert int(act["stale_samples"]) >= 200
+    assert float(act["fresh_fraction"]) == pytest.approx(
+        1 - int(act["stale_samples"]) / int(act["samples_computed"]), abs=1e-6
+    )

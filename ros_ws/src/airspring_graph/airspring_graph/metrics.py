@@ -153,6 +153,18 @@ LINK: tuple[Metric, ...] = (
 )
 ALL = (*ALL, *INTEGRITY, *LINK)
 
+# --- real-time fidelity (issue: real time within reach of the machine's floor) ---------------
+FIDELITY = Metric(
+    "fidelity",
+    "",
+    "share of its samples the worst node computed from fresh inputs (every input at k-1), "
+    "as of the nodes' last diagnostics; 1 in a clean lockstep run",
+)
+FIDELITY_OK = Metric(
+    "fidelity_ok", "", "fidelity at least the scenario's min_fidelity (else never complete)"
+)
+ALL = (*ALL, FIDELITY, FIDELITY_OK)
+
 # --- the uncertainty of a run's sigma (hil_tools.signals.std_ci) ---------------------------------
 #: confidence level of the intervals
 CI_LEVEL = 0.95

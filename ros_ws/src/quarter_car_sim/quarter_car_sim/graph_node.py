@@ -79,6 +79,10 @@ class GraphNode(Node):
         self._inputs: dict[str, _Input] = {}
         self._paced: list[PacedInput] = []
         self._ticks: list[tuple[str, TickInput[Any]]] = []
+        #: samples computed, and those of them computed from at least one stale input (the
+        #: run's fidelity: fresh_fraction in diagnostics)
+        self.samples_computed = 0
+        self.stale_samples = 0
         self._pubs: dict[str, LoopPublisher] = {}
         self._aux: list[Watched] = []
         self.next_tick = 0
@@ -243,7 +247,13 @@ class GraphNode(Node):
         if self._retunes or self.schedule:
             self._apply_retunes(k)
         t0 = time.perf_counter()
-        out = self.core.compute(k, {t: ti.select(k - 1) for t, ti in self._ticks})
+        sel = {t: ti.select(k - 1) for t, ti in self._ticks}
+        self.samples_computed += 1
+        for x in sel.values():
+            if x.age:  # an older sample than k-1 was used: computed from a stale input
+                self.stale_samples += 1
+                break
+        out = self.core.compute(k, sel)
         pubs = self._pubs
         for topic, fields in out.items():
             pub = pubs[topic]
@@ -311,5 +321,10 @@ class GraphNode(Node):
             sum(p.dropped for p in self._pubs.values()),
             self.pacing.lazy_inputs,
         )
+        if self._ticks:
+            n = self.samples_computed
+            values["samples_computed"] = n
+            values["stale_samples"] = self.stale_samples
+            values["fresh_fraction"] = round(1.0 - self.stale_samples / n, 6) if n else 1.0
         values.update(self.extra_timing())
         publish_timing(self, self.pub_diag, self.next_tick - 1, self.dt_ns, values)
