@@ -1,0 +1,121 @@
+"""Soak: a long run through the real graph, watched from outside while it runs: the resident
+memory of every process of the graph (at the start and every ``--every`` s), the bag file's
+growth (the recorder closes a chunk every 0.25 s of sim time: the longest wall time without
+growth is reported), and at the end whether anything is missing from the bag. Appended to
+RESULTS.md.
+
+Command: ``bench/run_bench --soak [--minutes 60] [--clock lockstep|realtime]`` (a lockstep
+hour takes about 30-40 minutes here, a real-time one an hour).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+from hil_tools.analysis import analyze  # noqa: E402
+from hil_tools.orchestrator import Run  # noqa: E402
+from hil_tools.procs import children, run_in_thread, wait_progress  # noqa: E402
+from hil_tools.scenario import apply_overrides, named  # noqa: E402
+
+
+def rss_kib(pid: int) -> int | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
+def watch(run: Run, out: Path, every: float, stop: threading.Event, log: dict) -> None:
+    """RSS of each node process and the bag's size, until ``stop``."""
+    pids: dict[str, int] = {}
+    for p in run.procs:
+        kids = children(p.popen.pid)
+        pids[p.name] = kids[0] if kids else p.popen.pid
+    log["rss"] = {n: [] for n in pids}
+    last_size, last_growth = -1, time.monotonic()
+    log["max_no_growth_s"] = 0.0
+    next_sample = 0.0
+    while not stop.is_set():
+        now = time.monotonic()
+        size = sum(f.stat().st_size for f in (out / "bag").glob("*.mcap"))
+        if size != last_size:
+            last_size, last_growth = size, now
+        log["max_no_growth_s"] = max(log["max_no_growth_s"], now - last_growth)
+        if now >= next_sample:
+            next_sample = now + every
+            for n, pid in pids.items():
+                v = rss_kib(pid)
+                if v is not None:
+                    log["rss"][n].append(v)
+        stop.wait(0.05)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--minutes", type=float, default=60.0)
+    ap.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--every", type=float, default=10.0, help="RSS sample period [s]")
+    ap.add_argument("--out", type=Path, help="keep the run folder here (default: a temp dir)")
+    args = ap.parse_args()
+    seconds = args.minutes * 60
+    sc = apply_overrides(
+        named("stochastic-preview-hil"), [f"duration_s={seconds}", f"clock_mode={args.clock}"]
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        out = args.out or Path(tmp) / "soak"
+        run = Run(sc, out, progress=False)
+        t0 = time.monotonic()
+        th, box = run_in_thread(run)
+        wait_progress(run, timeout=120)
+        stop, log = threading.Event(), {}
+        w = threading.Thread(target=watch, args=(run, out, args.every, stop, log))
+        w.start()
+        th.join()
+        stop.set()
+        w.join()
+        wall = time.monotonic() - t0
+        res = box["result"]
+        m = analyze([out], plots=False)[0]
+        timing = json.loads((out / "timing.json").read_text())
+        size = sum(f.stat().st_size for f in (out / "bag").glob("*.mcap"))
+    lines = [
+        "",
+        f"## Soak: {args.minutes:g} min {args.clock}, {time.strftime('%Y-%m-%d %H:%M')}",
+        "",
+        f"Command: `bench/run_bench --soak --minutes {args.minutes:g} --clock {args.clock}`; "
+        f"stochastic-preview-hil; {wall:.0f} s wall; run {res.status}",
+        "",
+        f"* bag: {size / 1e6:.0f} MB ({timing.get('bag_compression')}), ticks "
+        f"{m.get('ticks')} of {m.get('expected_ticks')}, missing {m.get('missing_ticks')}, "
+        f"complete {m.get('complete')}, fidelity {m.get('fidelity')}",
+        f"* the bag file grew at least every {log.get('max_no_growth_s', 0):.2f} s of wall time "
+        "(a chunk is closed every 0.25 s of sim time)",
+        f"* recorder CPU {timing.get('recorder_cpu_us_per_sample')} us per sample",
+        "",
+        "| process | RSS at the start [MiB] | at the end [MiB] | max [MiB] |",
+        "|---|---|---|---|",
+    ]
+    for n, xs in log.get("rss", {}).items():
+        if xs:
+            lines.append(
+                f"| {n} | {xs[0] / 1024:.1f} | {xs[-1] / 1024:.1f} | {max(xs) / 1024:.1f} |"
+            )
+    text = "\n".join(lines) + "\n"
+    with open(HERE / "RESULTS.md", "a") as fh:
+        fh.write(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
