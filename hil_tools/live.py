@@ -27,7 +27,9 @@ The orchestrator starts it before the recorder and passes the recorder its UDP p
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import struct
 import sys
 import threading
@@ -231,6 +233,14 @@ def _stop_on_signals() -> dict[str, bool]:
     return stop
 
 
+def _idle() -> None:
+    """The view runs only when the CPUs have nothing else to do (SCHED_IDLE, before any thread
+    is made, so the server's threads inherit it): never before a node of the loop, nor before
+    the normally scheduled processes around it."""
+    with contextlib.suppress(AttributeError, OSError):
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+
+
 def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> int:
     """Serve until SIGINT/SIGTERM: the recorder's datagrams (``LiveForward``) to Foxglove."""
     import socket
@@ -245,6 +255,7 @@ def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> in
     from quarter_car_sim.runtime.qos import EVENT_QOS
 
     decimation(rate_hz)
+    _idle()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("live_view")
     listener = _listener(node.create_publisher(Bool, "rig/estop", EVENT_QOS), node)
