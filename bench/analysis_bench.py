@@ -105,8 +105,8 @@ def main() -> None:
         f"* analysis (streamed: {m.get('streamed', False)}): {t_an:.1f} s, "
         f"{6 * n / t_an / 1e6:.2f} M messages/s",
         f"* peak RSS of the process: {rss0 / 1024:.0f} MiB before, {rss1 / 1024:.0f} MiB "
-        f"after (the bag is {size / 2**20:.0f} MiB; tick counts, 2 bytes per sample and topic, take "
-        f"{12 * n / 2**20:.0f} MiB)",
+        f"after (the bag is {size / 2**20:.0f} MiB; tick counts, 2 bytes per sample and "
+        f"topic, take {12 * n / 2**20:.0f} MiB)",
         f"* result: {m['ticks']} ticks, missing {m['missing_ticks']}, "
         f"sigma ddz_B {m['body_acc_std_mps2']:.4f} (white noise of unit variance: 1)",
     ]
