@@ -117,6 +117,8 @@ class _Accumulators:
         self.acc, self.fw, self.z, self.dfa = Running(), Running(), Running(), Running()
         self.sat = 0
         self.psd = WelchPSD()
+        # the spectra of the other sigmas, for their intervals only
+        self.psd_fw, self.psd_z, self.psd_dfa = WelchPSD(), WelchPSD(), WelchPSD()
 
     def spectral(self) -> tuple[float | None, float | None]:
         """(sigma of ddz_B within 0.1-1 Hz, W_k r.m.s.) from the Welch PSD."""
@@ -130,10 +132,27 @@ class _Accumulators:
         w[1:] = np.abs(wk_response(f[1:])) ** 2
         return float(math.sqrt(np.sum(p[sel]) * df)), float(math.sqrt(np.sum(p * w) * df))
 
+    def intervals(self, f_w0: float, band: float | None) -> dict[str, Any]:
+        """The 95 % interval of every sigma (``<name>_ci95``), as in the in-memory analysis:
+        chi-square with Satterthwaite's degrees of freedom, here from the Welch spectrum
+        (each of its bins stands for ``n / nseg`` bins of the whole record's periodogram)."""
+        out: dict[str, Any] = {}
+        for metric, run, psd, scale, sel in (
+            (metrics.BODY_ACC_STD, self.acc, self.psd, 1.0, None),
+            (metrics.BODY_ACC_STD_0P1_1HZ, self.acc, self.psd, 1.0, (0.1, 1.0)),
+            (metrics.WHEEL_LOAD_STD_REL, self.fw, self.psd_fw, f_w0, None),
+            (metrics.COMPRESSION_STD, self.z, self.psd_z, 1.0, None),
+            (metrics.ACTUATOR_FORCE_STD, self.dfa, self.psd_dfa, 1.0, None),
+        ):
+            sigma = band if sel else run.std
+            out[metrics.CI95[metric.name].name] = _interval(psd, run.n, sigma, sel, scale)
+        return out
+
     def result(self, f_w0: float) -> dict[str, Any]:
         band, wk = self.spectral()
         acc, fw, z, dfa = self.acc, self.fw, self.z, self.dfa
         return {
+            **self.intervals(f_w0, band),
             metrics.BODY_ACC_STD.name: acc.std,
             metrics.BODY_ACC_STD_0P1_1HZ.name: band,
             metrics.BODY_ACC_WK_RMS.name: wk,
@@ -146,6 +165,34 @@ class _Accumulators:
             metrics.ACTUATOR_SATURATED.name: self.sat / dfa.n if dfa.n else None,
             metrics.PSD_SEGMENTS.name: self.psd.count,
         }
+
+
+def _interval(
+    psd: WelchPSD,
+    n: int,
+    sigma: float | None,
+    band: tuple[float, float] | None,
+    scale: float,
+) -> list[float] | None:
+    """[low, high] of ``sigma`` / ``scale`` at :data:`metrics.CI_LEVEL` (None without a full
+    Welch segment)."""
+    from scipy import stats
+
+    spec = psd.psd()
+    if spec is None or sigma is None or not sigma > 0:
+        return None
+    f, p = spec
+    sel = f > 0
+    if band is not None:
+        sel &= (f >= band[0]) & (f <= band[1])
+    p = p[sel]
+    if not np.any(p > 0):
+        return None
+    nu = float(2 * p.sum() ** 2 / np.sum(p**2)) * n / psd.nseg
+    a = (1 - metrics.CI_LEVEL) / 2
+    lo = sigma * math.sqrt(nu / stats.chi2.ppf(1 - a, nu))
+    hi = sigma * math.sqrt(nu / stats.chi2.ppf(a, nu))
+    return [lo / scale, hi / scale]
 
 
 #: the fields the metrics read, per topic (the others give only their ticks)
@@ -252,10 +299,15 @@ def _pass(
                 acc = vals["ddz_b"][win].astype(float)
                 st.acc.add_many(acc)
                 st.psd.add_many(acc)
-                st.fw.add_many(vals["f_w"][win].astype(float))
-                st.z.add_many(vals["z"][win].astype(float))
+                fw, z = vals["f_w"][win].astype(float), vals["z"][win].astype(float)
+                st.fw.add_many(fw)
+                st.psd_fw.add_many(fw)
+                st.z.add_many(z)
+                st.psd_z.add_many(z)
             elif topic == "actuator/state":
-                st.dfa.add_many(vals["delta_f_act"][win].astype(float))
+                dfa = vals["delta_f_act"][win].astype(float)
+                st.dfa.add_many(dfa)
+                st.psd_dfa.add_many(dfa)
                 st.sat += int(np.count_nonzero(vals["saturated"][win]))
     missing = {t: int(np.sum(s[: n_ticks + 1] == 0)) for t, s in seen.items()}
     dups = {t: int(np.sum(np.clip(s.astype(int) - 1, 0, None))) for t, s in seen.items()}

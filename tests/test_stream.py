@@ -60,6 +60,43 @@ def test_streaming_metrics_equal_in_memory_metrics(tmp_path: Path) -> None:
     assert s[band] == pytest.approx(full[band], rel=0.05)
     wk = metrics.BODY_ACC_WK_RMS.name
     assert s[wk] == pytest.approx(full[wk], rel=0.03)
+    # every sigma has its 95 % interval, and it holds the sigma
+    for name, ci in metrics.CI95.items():
+        if s[name] is not None and s[name] > 0:
+            lo, hi = s[ci.name]
+            assert lo < s[name] < hi, name
+
+
+def test_streamed_intervals_equal_the_in_memory_ones_for_gaussian_noise(tmp_path: Path) -> None:
+    """Low-pass noise (2 Hz): the intervals from the Welch spectrum (each of its bins standing
+    for n / nseg bins of the record) and from the whole record's smoothed periodogram agree to
+    a few per cent. (For a sine they differ: a deterministic line has no degrees of freedom to
+    count, and the two spectra smear it differently.)"""
+    from scipy import signal
+
+    n = 140_001
+    rng = np.random.default_rng(2)
+    b, a = signal.butter(2, 2.0, fs=1000)
+    acc = 10 * signal.lfilter(b, a, rng.standard_normal(n))
+    fw = 500 * signal.lfilter(b, a, rng.standard_normal(n))
+    run = load_run(
+        make_run(
+            tmp_path / "r",
+            n,
+            {"quarter_car/state": {"ddz_b": acc, "f_w": fw}, "actuator/state": {"delta_f_act": fw}},
+            topics=("quarter_car/state", "actuator/state"),
+        )
+    )
+    full = run_metrics(run)
+    s = stream_metrics(run.path / "bag", run.n_ticks, 0, full[metrics.STATIC_WHEEL_LOAD.name])
+    checked = 0
+    for ci in metrics.CI95.values():
+        if full[ci.name] is None:
+            continue  # a signal that is all zero (z here)
+        checked += 1
+        for got, want in zip(s[ci.name], full[ci.name], strict=True):
+            assert got == pytest.approx(want, rel=0.05), ci.name
+    assert checked == 4
 
 
 def test_codecs_from_the_msg_files_decode_rclpy_serialization() -> None:
