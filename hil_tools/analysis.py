@@ -143,6 +143,13 @@ def integrity(timing: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def fidelity_threshold(sc: Scenario) -> float:
+    """The fidelity a run must reach to be complete: every sample fresh in lockstep (a
+    lockstep node that went on without an input is not the deterministic run), the scenario's
+    ``min_fidelity`` in real time."""
+    return 1.0 if sc.clock_mode == "lockstep" else sc.min_fidelity
+
+
 def fidelity(timing: dict[str, Any], threshold: float) -> dict[str, Any]:
     """The run's real-time fidelity from the nodes' last diagnostics (timing.json): per node
     the share of samples computed from fresh inputs, the worst of them, and whether it meets
@@ -243,7 +250,7 @@ def metrics(run: RunData) -> dict[str, Any]:
     expected = k1 - k0 + 1
     events = run.bag.events
     integ = integrity(run.timing)
-    fid = fidelity(run.timing, run.scenario.min_fidelity)
+    fid = fidelity(run.timing, fidelity_threshold(run.scenario))
     complete = (
         acc.size == expected and missing == 0 and not run.bag.truncated and not run.bag.damaged
     )
@@ -840,7 +847,7 @@ def _analyze_streaming(path: Path) -> dict[str, Any]:
     }
     integ = integrity(run.timing)
     m.update(integ)
-    fid = fidelity(run.timing, run.scenario.min_fidelity)
+    fid = fidelity(run.timing, fidelity_threshold(run.scenario))
     m.update(fid)
     m[schema.COMPLETE.name] = (
         s[schema.MISSING_TICKS.name] == 0

@@ -245,13 +245,19 @@ def test_truncated_bag_is_read_and_flagged(tmp_path: Path) -> None:
     assert m[metrics.MISSING_TICKS.name] > 0
 
 
-@pytest.mark.parametrize(("fresh", "ok"), [(0.995, True), (0.95, False)])
+@pytest.mark.parametrize(
+    ("clock", "fresh", "ok"),
+    [("realtime", 0.995, True), ("realtime", 0.95, False), ("lockstep", 0.995, False)],
+)
 def test_a_run_below_its_minimum_fidelity_is_flagged_and_never_complete(
-    tmp_path: Path, fresh: float, ok: bool
+    tmp_path: Path, clock: str, fresh: float, ok: bool
 ) -> None:
+    """Real time: at least min_fidelity (0.99); lockstep: every sample fresh."""
     import json
 
     run = make_run(tmp_path / "r", 2_001, {})
+    sc = yaml.safe_load((run / "scenario.yaml").read_text())
+    (run / "scenario.yaml").write_text(yaml.safe_dump({**sc, "clock_mode": clock}))
     nodes = {
         "/plant": {"fresh_fraction": "0.999"},
         "/controller": {"fresh_fraction": str(fresh)},
