@@ -17,6 +17,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 
+import results  # noqa: E402
+
 from hil_tools.analysis import _analyze_streaming  # noqa: E402
 from hil_tools.orchestrator import Run  # noqa: E402
 from hil_tools.scenario import apply_overrides, named  # noqa: E402
@@ -80,10 +82,7 @@ def main() -> None:
         f"Size: zstd bags are 1/{ratio:.2f} of the uncompressed ones; recorder CPU per sample "
         f"{cpu['zstd']:.0f} us against {cpu['none']:.0f} us ({more:+.1%}).",
     ]
-    text = "\n".join(lines) + "\n"
-    with open(HERE / "RESULTS.md", "a") as fh:
-        fh.write(text)
-    print(text)
+    results.append(lines)
 
 
 if __name__ == "__main__":

@@ -20,6 +20,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 
+import results  # noqa: E402
+
 from hil_tools.analysis import analyze  # noqa: E402
 from hil_tools.orchestrator import Run  # noqa: E402
 from hil_tools.procs import children, run_in_thread, wait_progress  # noqa: E402
@@ -111,10 +113,7 @@ def main() -> None:
             lines.append(
                 f"| {n} | {xs[0] / 1024:.1f} | {xs[-1] / 1024:.1f} | {max(xs) / 1024:.1f} |"
             )
-    text = "\n".join(lines) + "\n"
-    with open(HERE / "RESULTS.md", "a") as fh:
-        fh.write(text)
-    print(text)
+    results.append(lines)
 
 
 if __name__ == "__main__":

@@ -1,15 +1,16 @@
 """Reading the graph's bags into numpy arrays, without a ROS runtime (rosbags library).
 
-:func:`read_topics` opens a rosbag2 folder (``metadata.yaml`` + MCAP). A bag whose recorder was
-killed has no ``metadata.yaml`` and ends in the middle of a chunk; it is then read straight
-from the MCAP records up to the last complete one (:func:`read_mcap_stream`) and reported as
-``truncated``, never silently as complete.
+:func:`read_topics` opens a rosbag2 folder (``metadata.yaml`` + MCAP) with the rosbags reader.
+A bag that reader cannot read (a killed recorder's, one cut short, one with damaged chunks)
+is read record by record as far as it can be (:mod:`hil_tools.bagscan`) and reported as
+``truncated`` or ``damaged``, with where reading stopped (:attr:`BagData.note`), never
+silently as complete; a bag of which nothing can be read raises
+:class:`~hil_tools.bagscan.BagError`.
 """
 
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -93,15 +94,6 @@ def mcap_file(path: Path) -> Path:
     if not files:
         raise FileNotFoundError(f"no .mcap file in {path}")
     return files[0]
-
-
-def read_mcap_stream(
-    path: Path, report: ScanReport | None = None
-) -> Iterator[tuple[str, str, int, bytes]]:
-    """``(topic, msgtype, log_time_ns, data)`` of every message of an MCAP file that can be
-    read, in file order, tolerating a file cut off anywhere (a killed recorder) and damaged
-    chunks (skipped); ``report`` says what was found (:mod:`hil_tools.bagscan`)."""
-    yield from scan(path, report)
 
 
 def read_topics(path: str | Path) -> BagData:

@@ -34,22 +34,13 @@ TOPICS = tuple(t for t, _ in LOOP_TOPICS)
 
 
 class Running:
-    """Welford mean/variance and the peak of |x|."""
+    """Mean, variance (merged chunk by chunk) and the peak of |x|."""
 
     def __init__(self) -> None:
         self.n = 0
         self.mean = 0.0
         self.m2 = 0.0
         self.peak = 0.0
-
-    def add(self, x: float) -> None:
-        self.n += 1
-        d = x - self.mean
-        self.mean += d / self.n
-        self.m2 += d * (x - self.mean)
-        ax = abs(x)
-        if ax > self.peak:
-            self.peak = ax
 
     def add_many(self, x: np.ndarray) -> None:
         """Every value of ``x`` at once (Chan's merge of the two partial moments)."""
@@ -71,7 +62,7 @@ class Running:
 
 
 class WelchPSD:
-    """One-sided PSD by Welch averaging, fed sample by sample in blocks."""
+    """One-sided PSD by Welch averaging, fed in blocks of samples."""
 
     def __init__(self, nseg: int = SEGMENT) -> None:
         self.nseg = nseg
@@ -81,9 +72,6 @@ class WelchPSD:
         self.fill = 0
         self.acc = np.zeros(nseg // 2 + 1)
         self.count = 0
-
-    def add(self, x: float) -> None:
-        self.add_many(np.asarray([x]))
 
     def add_many(self, x: np.ndarray) -> None:
         """Samples in order; every full segment (50 % overlap) is transformed and averaged."""

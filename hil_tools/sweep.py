@@ -278,7 +278,7 @@ def run_all(
         pending = as_completed(list(futures))
         try:
             for fut in pending:
-                rows.update(_collect(fut, futures[fut], out))
+                rows.update(_collect(fut, futures[fut]))
                 print(progress.finished(rows[futures[fut][0].name]), flush=True)
         except KeyboardInterrupt:
             interrupted = True
@@ -288,7 +288,7 @@ def run_all(
             Event(stop, client=client).set()
             for fut, (sc, combo) in futures.items():
                 if sc.name not in rows:
-                    rows.update(_collect(fut, (sc, combo), out, timeout=STOP_WAIT_S))
+                    rows.update(_collect(fut, (sc, combo), timeout=STOP_WAIT_S))
     finally:
         client.close()
         if cluster is not None:
@@ -297,7 +297,7 @@ def run_all(
 
 
 def _collect(
-    fut: Any, item: tuple[Any, list[str]], out: Path, timeout: float | None = None
+    fut: Any, item: tuple[Any, list[str]], timeout: float | None = None
 ) -> dict[str, dict[str, Any]]:
     sc, combo = item
     try:
