@@ -19,7 +19,7 @@ import numpy as np
 
 from quarter_car_sim.cdr import LOOP_TOPICS, LoopCodec, airspring_types
 
-from .bagscan import BagError, ScanReport, scan
+from .bagscan import BagError, BagReport, bag_files, scan_bag
 
 
 def typestore() -> Any:
@@ -88,12 +88,8 @@ def loop_codecs() -> dict[str, LoopCodec]:
 
 
 def mcap_file(path: Path) -> Path:
-    if path.is_file() and path.suffix == ".mcap":
-        return path
-    files = sorted(path.glob("*.mcap"))
-    if not files:
-        raise FileNotFoundError(f"no .mcap file in {path}")
-    return files[0]
+    """The bag's (first) MCAP file."""
+    return bag_files(path)[0][0]
 
 
 def read_topics(path: str | Path) -> BagData:
@@ -139,8 +135,8 @@ def _read(path: Path, fallback: str | None) -> BagData:
             for conn, _t, raw in reader.messages():
                 handle(conn.topic.lstrip("/"), conn.msgtype, raw)
     else:
-        rep = ScanReport(mcap_file(path))
-        for topic, msgtype, _t, raw in scan(rep.path, rep):
+        rep = BagReport(path)
+        for topic, msgtype, _t, raw in scan_bag(path, rep):
             handle(topic.lstrip("/"), msgtype, raw)
         if not rep.messages:
             raise BagError(f"{rep.path}: no message could be read ({fallback}; {rep.summary()})")

@@ -283,3 +283,107 @@ def _walk(fh: BinaryIO, rep: ScanReport, state: _State) -> Iterator[Block]:
         if blk is not None and blk.cids:
             rep.messages += len(blk.cids)
             yield blk
+
+
+# ------------------------------------------------------------------ bags split into parts
+def bag_files(bag: str | Path) -> tuple[list[Path], list[str]]:
+    """The MCAP files of a rosbag2 folder, in order, and the ones its ``metadata.yaml`` lists
+    that are not there. With ``metadata.yaml``: as it lists them; without (a killed
+    recorder): every ``*.mcap``, parts in the order of their number (``bag_2`` before
+    ``bag_10``)."""
+    bag = Path(bag)
+    if bag.is_file():
+        return [bag], []
+    meta = bag / "metadata.yaml"
+    if meta.is_file():
+        import yaml
+
+        try:
+            info = yaml.safe_load(meta.read_text("utf8"))["rosbag2_bagfile_information"]
+            names = [Path(str(x)).name for x in info["relative_file_paths"]]
+        except (yaml.YAMLError, KeyError, TypeError) as exc:
+            raise BagError(f"{meta}: not a rosbag2 metadata file ({exc})") from None
+        files = [bag / n for n in names]
+        present = [f for f in files if f.is_file()]
+        if present:
+            return present, [f.name for f in files if not f.is_file()]
+
+    def part(p: Path) -> tuple[int, str]:
+        stem, _, num = p.stem.rpartition("_")
+        return (int(num), stem) if stem and num.isdigit() else (-1, p.stem)
+
+    files = sorted(bag.glob("*.mcap"), key=part)
+    if not files:
+        raise FileNotFoundError(f"no .mcap file in {bag}")
+    return files, []
+
+
+@dataclass
+class BagReport:
+    """What the scans of a bag's files found (one :class:`ScanReport` per file), with the
+    same questions answered for the whole bag."""
+
+    bag: Path
+    parts: list[ScanReport] = field(default_factory=list)
+    #: files the bag's metadata.yaml lists that are not there
+    missing: list[str] = field(default_factory=list)
+
+    @property
+    def path(self) -> Path:
+        return self.parts[0].path if len(self.parts) == 1 else self.bag
+
+    @property
+    def messages(self) -> int:
+        return sum(p.messages for p in self.parts)
+
+    @property
+    def damaged(self) -> list[tuple[int, str]]:
+        """The damaged chunks of every part, and each missing part (offset 0)."""
+        lost = [(0, f"{name}, listed in metadata.yaml, is missing") for name in self.missing]
+        return [d for p in self.parts for d in p.damaged] + lost
+
+    @property
+    def _first_short(self) -> ScanReport | None:
+        return next((p for p in self.parts if p.ended != "footer"), None)
+
+    @property
+    def ended(self) -> str:
+        """ "footer" when every part was read to its footer, else the first other ending."""
+        short = self._first_short
+        return "footer" if short is None else short.ended
+
+    @property
+    def read_to(self) -> int:
+        """Where reading stopped in the first part that was not read to its footer."""
+        short = self._first_short
+        return (short or self.parts[-1]).read_to
+
+    @property
+    def complete(self) -> bool:
+        return not self.missing and all(p.complete for p in self.parts)
+
+    def summary(self) -> str:
+        if len(self.parts) == 1 and not self.missing:
+            return self.parts[0].summary()
+        said = [f"{p.path.name}: {p.summary()}" for p in self.parts if not p.complete]
+        if self.missing:
+            said.append(f"listed but missing: {', '.join(self.missing)}")
+        return "; ".join(said) or f"complete ({len(self.parts)} parts)"
+
+
+def scan_bag_blocks(bag: str | Path, report: BagReport | None = None) -> Iterator[Block]:
+    """:func:`scan_blocks` over every file of the bag (see :func:`bag_files`), in order."""
+    rep = report if report is not None else BagReport(Path(bag))
+    files, rep.missing = bag_files(bag)
+    for f in files:
+        part = ScanReport(f)
+        rep.parts.append(part)
+        yield from scan_blocks(f, part)
+
+
+def scan_bag(
+    bag: str | Path, report: BagReport | None = None
+) -> Iterator[tuple[str, str, int, bytes]]:
+    """:func:`scan` over every file of the bag, in order."""
+    for blk in scan_bag_blocks(bag, report):
+        yield from blk.messages()

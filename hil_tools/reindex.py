@@ -1,7 +1,8 @@
 """``scripts/reindex_bag BAG...``: a bag the recorder did not close (killed), or one cut short
-or damaged, rewritten as a complete, indexed rosbag2 MCAP bag with its ``metadata.yaml``, as
-``ros2 bag reindex`` does for its own bags. Foxglove, the ``mcap`` library and rosbags then
-open it like any other.
+or damaged, or one recorded without its index (``bag_index: none``), rewritten as a complete,
+indexed rosbag2 MCAP bag with its ``metadata.yaml``, as ``ros2 bag reindex`` does for its own
+bags. Foxglove, the ``mcap`` library and rosbags then open it like any other (and seek in it).
+The parts of a split bag are read in order and written as one file.
 
 Every message that can be read (:mod:`hil_tools.bagscan`) is written again, in file order,
 chunks compressed as the recorder does; damaged chunks are skipped and said. Nothing is lost:
@@ -17,42 +18,42 @@ from pathlib import Path
 
 from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, BagRecorder
 
-from .bagio import mcap_file
-from .bagscan import BagError, ScanReport, scan
+from .bagscan import BagError, BagReport, scan_bag
 
 
-def reindex(bag: Path, compression: str = "zstd") -> ScanReport:
+def reindex(bag: Path, compression: str = "zstd") -> BagReport:
     """Rewrite ``bag`` (a rosbag2 folder, or a run folder holding ``bag/``) in place; the
     original goes to ``<bag>.orig``. Returns what the scan of the original found."""
     bag = bag / "bag" if (bag / "bag").is_dir() else bag
     if not bag.is_dir():
         raise BagError(f"{bag}: not a bag folder")
     orig = bag.with_name(bag.name + ".orig")
-    new = bag.with_name(bag.name + ".reindexing")
-    for p in (orig, new):
+    work = bag.with_name(bag.name + ".reindexing")
+    new = work / bag.name  # the file is named after its folder: <bag>/<bag>.mcap
+    for p in (orig, work):
         if p.exists():
             raise BagError(f"{p} exists: move it away first (nothing was changed)")
-    rep = ScanReport(mcap_file(bag))
+    rep = BagReport(bag)
     rec: BagRecorder | None = None
     try:
-        for topic, msgtype, t_ns, data in scan(rep.path, rep):
+        for topic, msgtype, t_ns, data in scan_bag(bag, rep):
             t = topic.lstrip("/")
             if rec is None:
                 rec = BagRecorder(new, [], compression)
             if t not in rec.conns:
-                name = "/" + t
-                rec.conns[t] = rec.writer.add_connection(name, msgtype, typestore=rec.typestore)
+                rec.add_topic(t, msgtype)
             rec.write(t, t_ns, data)
     except BaseException:
         if rec is not None:
             rec.close()
-        shutil.rmtree(new, ignore_errors=True)
+        shutil.rmtree(work, ignore_errors=True)
         raise
     if rec is None:
         raise BagError(f"{rep.path}: no message could be read ({rep.summary()}); nothing changed")
     rec.close()
     bag.rename(orig)
     new.rename(bag)
+    work.rmdir()
     return rep
 
 

@@ -38,7 +38,7 @@ import yaml
 from airspring_graph import spec as graph_spec
 from quarter_car_sim import wiring
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
-from quarter_car_sim.runtime.bagwriter import COMPRESSIONS
+from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, INDEXES
 
 #: node name -> (package, executable), from the wiring
 NODES: dict[str, tuple[str, str]] = {n.name: (n.package, n.executable) for n in wiring.NODES}
@@ -47,6 +47,9 @@ CONTROLLERS = ("passive", "skyhook", "preview")
 MODES = wiring.MODES
 TOP_KEYS = {
     "bag_compression",
+    "bag_index",
+    "bag_split_mb",
+    "bag_split_s",
     "min_fidelity",
     "name",
     "description",
@@ -78,6 +81,11 @@ class Scenario:
     schedule: list[dict[str, Any]] = field(default_factory=list)
     #: the recorder's MCAP chunk compression (sim_clock ``bag_compression``)
     bag_compression: str = "zstd"
+    #: "full" or "none" (sim_clock ``bag_index``; "none": lockstep only)
+    bag_index: str = "full"
+    #: a new bag file after this many MB or seconds of sim time (0: one file)
+    bag_split_mb: float = 0.0
+    bag_split_s: float = 0.0
     #: a run whose worst node computed fewer of its samples from fresh inputs is flagged
     #: (``fidelity_ok`` false) and never ``complete``
     min_fidelity: float = 0.99
@@ -119,6 +127,9 @@ class Scenario:
             "nodes": copy.deepcopy(self.nodes),
             **({"schedule": copy.deepcopy(self.schedule)} if self.schedule else {}),
             **({"bag_compression": self.bag_compression} if self.bag_compression != "zstd" else {}),
+            **({"bag_index": self.bag_index} if self.bag_index != "full" else {}),
+            **({"bag_split_mb": self.bag_split_mb} if self.bag_split_mb else {}),
+            **({"bag_split_s": self.bag_split_s} if self.bag_split_s else {}),
         }
 
     @property
@@ -304,6 +315,9 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         nodes=nodes,
         schedule=_check_schedule(data, source, duration),
         bag_compression=_choice(data, source, "bag_compression", "zstd", COMPRESSIONS),
+        bag_index=_choice(data, source, "bag_index", "full", INDEXES),
+        bag_split_mb=_num(data, source, "bag_split_mb", 0.0),
+        bag_split_s=_num(data, source, "bag_split_s", 0.0),
         min_fidelity=_fraction(data, source, "min_fidelity", 0.99),
     )
     validate(sc, source)
@@ -319,6 +333,11 @@ def _fraction(data: dict[str, Any], source: str, key: str, default: float) -> fl
 
 def validate(sc: Scenario, source: str) -> None:
     """Every node's parameters checked against its table (name, type, range) before a run."""
+    if sc.bag_index == "none" and sc.clock_mode != "lockstep":
+        raise ScenarioError(
+            f"{source}: field 'bag_index' none needs clock_mode lockstep (an unindexed bag must "
+            "be in time order, and a real-time recorder writes a late sample after newer ones)"
+        )
     for node in NODES:
         try:
             graph_spec.resolve(node, sc.node_parameters(node))

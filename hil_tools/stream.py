@@ -23,8 +23,8 @@ from airspring_graph import metrics
 from quarter_car_sim.cdr import LOOP_TOPICS, tick_offset
 from quarter_car_sim.models import SAMPLE_TIME_S
 
-from .bagio import loop_codecs, mcap_file
-from .bagscan import BagError, Block, ScanReport, scan_blocks
+from .bagio import loop_codecs
+from .bagscan import BagError, BagReport, Block, scan_bag_blocks
 from .signals import wk_response
 
 DT = SAMPLE_TIME_S
@@ -196,8 +196,8 @@ def stream_metrics(bag: str | Path, n_ticks: int, k0: int, f_w0: float) -> dict[
     a damaged chunk read as far as it can be) and each chunk's messages of a topic decoded at
     once with numpy; a bag read only in part is marked truncated or damaged."""
     bag = Path(bag)
-    rep = ScanReport(mcap_file(bag))
-    m, newest = _pass(scan_blocks(rep.path, rep), n_ticks, k0, f_w0)
+    rep = BagReport(bag)
+    m, newest = _pass(scan_bag_blocks(bag, rep), n_ticks, k0, f_w0)
     meta = (bag / "metadata.yaml").is_file()
     why = "" if meta else "no metadata.yaml (the recorder did not close the bag); "
     if not rep.messages:

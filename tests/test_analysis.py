@@ -44,6 +44,7 @@ def make_run(
     transient_s: float = 0.0,
     topics: tuple[str, ...] | None = None,
     compression: str | None = None,
+    **bag: Any,
 ) -> Path:
     """A run folder with a bag of the loop topics (``topics``, default all six); unspecified
     fields are 0.
@@ -52,7 +53,8 @@ def make_run(
     the nodes publish; tests/test_stream.py checks the codecs against rclpy). The bag is
     written by rosbags' own writer (``compression`` None: uncompressed, no chunk CRC) or by
     the recorder's :class:`~quarter_car_sim.runtime.bagwriter.BagRecorder` with
-    ``compression``, a chunk flushed every 250 samples as the recorder does."""
+    ``compression`` (and ``bag``: its other options), a chunk flushed every 250 samples as
+    the recorder does."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     codecs = {t: c for t, c in loop_codecs().items() if topics is None or t in topics}
@@ -60,7 +62,7 @@ def make_run(
     (path / "scenario.yaml").write_text(_scenario_yaml(n, transient_s))
     wanted = [(t, m) for t, m in LOOP_TOPICS if t in codecs]
     if compression is not None:
-        rec = BagRecorder(path / "bag", wanted, compression)
+        rec = BagRecorder(path / "bag", wanted, compression, **bag)
         conns = {t: t for t, _ in wanted}
         w: Any = _RecorderAsWriter(rec)
     else:

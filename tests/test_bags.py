@@ -231,3 +231,174 @@ def test_streamed_decoding_of_mixed_layouts_falls_back_message_by_message() -> N
     starts = np.arange(4) * len(uniform[0])
     ticks, vals = _decode(memoryview(raw), starts, starts + len(uniform[0]), codec, ("ddz_b",))
     np.testing.assert_array_equal(vals["ddz_b"], np.arange(4.0))
+
+
+# ------------------------------------------------------------------ unindexed and split bags
+def _size(bag: Path) -> int:
+    return sum(f.stat().st_size for f in bag.glob("*.mcap"))
+
+
+def _metrics(run: Path) -> dict[str, object]:
+    return run_metrics(load_run(run))
+
+
+def test_an_unindexed_bag_is_smaller_and_read_alike_by_rosbags_mcap_and_the_scan(
+    tmp_path: Path,
+) -> None:
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+
+    full, lean = (
+        _run(tmp_path, "zstd", "full"),
+        make_run(
+            tmp_path / "lean",
+            N,
+            {"quarter_car/state": {"ddz_b": ACC}},
+            compression="zstd",
+            index="none",
+        ),
+    )
+    # the message index is about a third of a zstd bag of the loop's small messages
+    assert _size(lean / "bag") < 0.8 * _size(full / "bag")
+    bag = read_topics(lean / "bag")
+    assert bag.note == "" and not bag.truncated  # rosbags read it (by scanning), no fallback
+    np.testing.assert_array_equal(bag.topics["quarter_car/state"]["ddz_b"], ACC)
+    with Reader(lean / "bag") as r:
+        stamps = [t for _c, t, _d in r.messages()]
+    assert len(stamps) == 6 * N and stamps == sorted(stamps)
+    with open(mcap_file(lean / "bag"), "rb") as fh:
+        reader = make_reader(fh, validate_crcs=True)
+        assert not reader.get_summary().chunk_indexes  # type: ignore[union-attr]
+        assert sum(1 for _ in reader.iter_messages()) == 6 * N
+    assert _metrics(lean) == _metrics(full)
+    assert _analyze_streaming(lean)[metrics.BODY_ACC_STD.name] == pytest.approx(
+        _analyze_streaming(full)[metrics.BODY_ACC_STD.name], rel=1e-12
+    )
+
+
+def test_an_unindexed_recorder_writes_in_time_order_and_counts_what_it_cannot(
+    tmp_path: Path,
+) -> None:
+    from rosbags.rosbag2 import Reader
+
+    from hil_tools.reindex import reindex
+    from quarter_car_sim.runtime.bagwriter import BagRecorder
+
+    rec = BagRecorder(
+        tmp_path / "bag", [("a", "std_msgs/msg/Empty"), ("b", "std_msgs/msg/Empty")], index="none"
+    )
+    empty = b"\x00\x01\x00\x00\x00"  # CDR of std_msgs/Empty (one byte of structure)
+    for k in range(1000):  # "a" runs 3 samples ahead of "b", as a lockstep lookahead does
+        rec.write("a", (k + 3) * 1_000_000, empty)
+        rec.write("b", k * 1_000_000, empty)
+        if k % 100 == 99:
+            rec.flush(k * 1_000_000)  # the clock is at b's sample: a's newer ones are held
+    assert rec.out_of_order == 0
+    rec.write("b", 500 * 1_000_000, empty)  # far older than what was written: counted
+    rec.flush(None)
+    rec.close()
+    assert rec.out_of_order == 1
+    with pytest.raises(Exception, match="timestamp order"), Reader(tmp_path / "bag") as r:
+        list(r.messages())
+    reindex(tmp_path / "bag")  # mended: indexed, rosbags reads every message in time order
+    with Reader(tmp_path / "bag") as r:
+        stamps = [t for _c, t, _d in r.messages()]
+    assert len(stamps) == 2001 and stamps == sorted(stamps)
+
+
+def _split_run(tmp_path: Path, name: str = "split", **bag: object) -> Path:
+    return make_run(
+        tmp_path / name,
+        N,
+        {"quarter_car/state": {"ddz_b": ACC}},
+        compression="zstd",
+        split_ns=1_000_000_000,
+        **bag,
+    )
+
+
+@pytest.mark.parametrize("index", ["full", "none"])
+def test_a_split_bag_is_one_bag_to_every_reader(tmp_path: Path, index: str) -> None:
+    import yaml
+    from mcap.reader import make_reader
+    from rosbags.rosbag2 import Reader
+
+    run = _split_run(tmp_path, index=index)
+    parts = sorted((run / "bag").glob("*.mcap"))
+    assert [p.name for p in parts] == [f"bag_{i}.mcap" for i in range(len(parts))]
+    assert len(parts) >= 4  # 5 s of messages, a part per second of log time
+    info = yaml.safe_load((run / "bag" / "metadata.yaml").read_text())
+    info = info["rosbag2_bagfile_information"]
+    assert info["relative_file_paths"] == [p.name for p in parts]
+    assert sum(f["message_count"] for f in info["files"]) == info["message_count"] == 6 * N
+    with Reader(run / "bag") as r:
+        assert sum(1 for _ in r.messages()) == 6 * N
+    n = 0
+    for p in parts:  # each part is a complete MCAP file of its own
+        with open(p, "rb") as fh:
+            n += sum(1 for _ in make_reader(fh, validate_crcs=True).iter_messages())
+    assert n == 6 * N
+    bag = read_topics(run / "bag")
+    assert bag.note == ""
+    np.testing.assert_array_equal(bag.topics["quarter_car/state"]["ddz_b"], ACC)
+    assert _metrics(run) == _metrics(_run(tmp_path, "zstd", "whole"))
+    s = _analyze_streaming(run)
+    assert not s[metrics.BAG_TRUNCATED.name] and "bag_note" not in s
+
+
+def test_a_killed_split_recorders_parts_are_read_in_order_as_far_as_they_go(
+    tmp_path: Path,
+) -> None:
+    run = _split_run(tmp_path)
+    (run / "bag" / "metadata.yaml").unlink()
+    parts = sorted((run / "bag").glob("*.mcap"), key=lambda p: int(p.stem.split("_")[1]))
+    last = parts[-1]
+    last.write_bytes(last.read_bytes()[: last.stat().st_size // 2])  # the open part, cut
+    bag = read_topics(run / "bag")
+    assert bag.truncated and not bag.damaged
+    assert f"{last.name}: cut at byte" in bag.note
+    ticks = np.sort(bag.topics["quarter_car/state"]["tick"])
+    np.testing.assert_array_equal(ticks, np.arange(ticks.size))  # every earlier part, in full
+    assert ticks.size > (len(parts) - 1) * 1000
+    s = _analyze_streaming(run)
+    assert s[metrics.BAG_TRUNCATED.name] and last.name in s["bag_note"]
+
+
+def test_a_missing_part_is_said_and_the_rest_is_read(tmp_path: Path) -> None:
+    run = _split_run(tmp_path)
+    (run / "bag" / "bag_1.mcap").unlink()
+    bag = read_topics(run / "bag")
+    assert bag.damaged and "listed but missing: bag_1.mcap" in bag.note
+    ticks = bag.topics["quarter_car/state"]["tick"]
+    assert 0 in ticks and N - 1 in ticks and 1500 not in ticks
+    s = _analyze_streaming(run)
+    assert s[metrics.BAG_DAMAGED.name] and "bag_1.mcap" in s["bag_note"]
+
+
+def test_reindex_joins_a_split_bag_into_one_indexed_file(tmp_path: Path) -> None:
+    from hil_tools.reindex import main
+
+    run = _split_run(tmp_path, index="none")
+    assert main([str(run)]) == 0
+    assert [p.name for p in (run / "bag").glob("*.mcap")] == ["bag.mcap"]
+    bag = read_topics(run / "bag")
+    assert bag.note == ""
+    np.testing.assert_array_equal(bag.topics["quarter_car/state"]["ddz_b"], ACC)
+    assert len(list((run / "bag.orig").glob("*.mcap"))) >= 4
+
+
+def test_bag_options_are_checked(tmp_path: Path) -> None:
+    from hil_tools.scenario import ScenarioError, apply_overrides, named
+    from quarter_car_sim.runtime.bagwriter import BagRecorder
+
+    with pytest.raises(ScenarioError, match=r"bag_index.*needs clock_mode lockstep"):
+        apply_overrides(named("bump-preview-hil"), ["clock_mode=realtime", "bag_index=none"])
+    with pytest.raises(ScenarioError, match="bag_index"):
+        apply_overrides(named("bump-preview-hil"), ["bag_index=some"])
+    with pytest.raises(ScenarioError, match="bag_split_mb"):
+        apply_overrides(named("bump-preview-hil"), ["bag_split_mb=-1"])
+    sc = apply_overrides(named("bump-preview-hil"), ["bag_index=none", "bag_split_s=60"])
+    assert sc.to_dict()["bag_index"] == "none" and sc.to_dict()["bag_split_s"] == 60
+    with pytest.raises(ValueError, match="bag_index must be one of"):
+        BagRecorder(tmp_path / "b", [], index="some")
+    assert not (tmp_path / "b").exists()

@@ -7,6 +7,7 @@ import os
 import signal
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -35,6 +36,10 @@ def test_lockstep_graph_equals_offline_reference(tmp_path: Path, mode: str) -> N
     # lockstep: every node computed every sample from fresh inputs
     fresh = [float(d["fresh_fraction"]) for d in bag.diagnostics if "fresh_fraction" in d]
     assert fresh and set(fresh) == {1.0}
+    _assert_equals_reference(bag, sc)
+
+
+def _assert_equals_reference(bag: BagData, sc: Any) -> None:
     ref = simulate(graph_config(sc), sc.n_ticks)
     # every scalar field of every loop topic (the reference publishes what the nodes do)
     for topic, cols in ref.items():
@@ -51,6 +56,26 @@ def test_lockstep_graph_equals_offline_reference(tmp_path: Path, mode: str) -> N
             )
     # the bump really moved the car, so the comparison is not one of zeros
     assert np.max(np.abs(ref["quarter_car/state"]["ddz_b"])) > 0.3
+
+
+def test_an_unindexed_bag_in_parts_holds_the_same_record(tmp_path: Path) -> None:
+    """bag_index none and bag_split_s: the recorder writes its held-back lookahead samples in
+    time order, so rosbags reads the unindexed parts as it reads an indexed bag (no fallback
+    to our own scan) and the record still equals the offline reference."""
+    sc = apply_overrides(
+        named("bump-preview-hil"), ["duration_s=2.0", "bag_index=none", "bag_split_s=0.5"]
+    )
+    result = Run(sc, tmp_path / "run", progress=False).execute()
+    assert result.ok, result.reason
+    timing = json.loads((tmp_path / "run" / "timing.json").read_text())
+    assert timing["bag_index"] == "none" and timing["bag_out_of_order"] == 0
+    assert timing["bag_files"] == [f"bag_{i}.mcap" for i in range(len(timing["bag_files"]))]
+    assert len(timing["bag_files"]) >= 3
+    bag = read_topics(tmp_path / "run")
+    assert bag.note == "" and not bag.truncated and not bag.damaged
+    report = tick_report(bag, sc.n_ticks)
+    assert all(r["missing"] == 0 and r["duplicates"] == 0 for r in report.values()), report
+    _assert_equals_reference(bag, sc)
 
 
 def test_lockstep_outlives_a_stall_of_the_whole_machine(tmp_path: Path) -> None:

@@ -24,7 +24,7 @@ from .models import ParameterError
 from .models.actuator import AirSpringGeometry
 from .models.quarter_car import QuarterCarParams, StrutMode
 from .models.road import PAPER_SPEED_MPS, ROAD_TYPES, BumpSpec, Road, SweepSpec, make_road
-from .runtime.bagwriter import COMPRESSIONS
+from .runtime.bagwriter import COMPRESSIONS, INDEXES
 from .wiring import CLOCK_MODES, MODES
 
 #: A parameter value: what a ROS parameter and a scenario file can hold here.
@@ -481,6 +481,32 @@ SIM_CLOCK = ParamTable(
             "zstd",
             "MCAP chunk compression of the bag: zstd (level 3), zstd_small (level 9), lz4, none",
             choices=COMPRESSIONS,
+        ),
+        Param(
+            "bag_index",
+            str,
+            "full",
+            "full: message and chunk indexes (as ros2 bag writes); none: no index, about 2/3 "
+            "of the size, read by scanning (lockstep only: messages must be in time order)",
+            choices=INDEXES,
+        ),
+        Param(
+            "bag_split_mb",
+            float,
+            0.0,
+            "start a new bag file at the first flush after this size (0: one file)",
+            "MB",
+            0.0,
+            1e6,
+        ),
+        Param(
+            "bag_split_s",
+            float,
+            0.0,
+            "start a new bag file at the first flush after this much sim time (0: one file)",
+            "s",
+            0.0,
+            1e6,
         ),
         Param(
             "wait_timeout_s", float, 30.0, "time allowed for the graph to match", "s", 0.1, 600.0

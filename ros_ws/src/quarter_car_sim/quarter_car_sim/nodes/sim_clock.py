@@ -109,7 +109,14 @@ class SimClockNode(Node):
         if self.bag_path:
             topics = [*LOOP_TOPICS, *((t, m) for t, m, _ in AUX_TOPICS)]
             topics.append(("/clock", "rosgraph_msgs/msg/Clock"))
-            self.recorder = BagRecorder(Path(self.bag_path), topics, str(v["bag_compression"]))
+            self.recorder = BagRecorder(
+                Path(self.bag_path),
+                topics,
+                str(v["bag_compression"]),
+                index=str(v["bag_index"]),
+                split_bytes=round(float(v["bag_split_mb"]) * 1e6),
+                split_ns=round(float(v["bag_split_s"]) * 1e9),
+            )
         self.last_tick = {t: -1 for t, _ in LOOP_TOPICS}
         self._awake = AwakeTimer()
         self._awake_origin_s = time.monotonic()
@@ -329,6 +336,21 @@ class SimClockNode(Node):
                 self.recorder.close()
             self._write_timing()
 
+    def _bag_summary(self) -> dict[str, Any]:
+        rec = self.recorder
+        assert rec is not None
+        if rec.out_of_order:
+            self.get_logger().warning(
+                f"bag_index none: {rec.out_of_order} messages were written after newer ones "
+                "(rosbags' scan refuses such a file; our analysis reads it: "
+                "scripts/reindex_bag mends it)"
+            )
+        return {
+            "bag_index": rec.index,
+            "bag_files": rec.files,
+            "bag_out_of_order": rec.out_of_order,
+        }
+
     def _loop(self) -> int:
         watched = [*self.loop_subs.values(), *self.aux_subs]
         realtime = self.clock_mode == "realtime"
@@ -371,7 +393,8 @@ class SimClockNode(Node):
                 if progress.stalled(done):
                     return 3
                 if self.recorder is not None and done >= next_flush:
-                    self.recorder.flush()
+                    # an unindexed bag holds back what is newer than the clock (lookahead)
+                    self.recorder.flush(max(self.clock, 0) * self.dt_ns)
                     next_flush = done + flush_every
                 loop.wait(round(timeout_s * 1e9))
             self.status = "interrupted"
@@ -438,6 +461,7 @@ class SimClockNode(Node):
                 time.process_time() / max(self.n_ticks, 1) * 1e6, 1
             ),
             "bag_compression": self.recorder.compression if self.recorder is not None else None,
+            **(self._bag_summary() if self.recorder is not None else {}),
         }
         us = 1e6
         if self.period.n:

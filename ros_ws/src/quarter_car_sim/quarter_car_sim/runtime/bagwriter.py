@@ -12,6 +12,23 @@ the same order, plus
 
 Crash safety is unchanged: :meth:`BagRecorder.flush` closes the open chunk and pushes it to
 disk, so a SIGKILLed recorder loses at most the samples since the last flush.
+
+Two options for long bags (scenario fields ``bag_index`` and ``bag_split_mb`` /
+``bag_split_s``):
+
+* ``index="none"``: no message index and no chunk index. The MCAP format does not compress
+  its message index (16 bytes per message), and for the loop's small messages it is about a
+  third of a zstd bag; without it the bag is about 1/3.3 of an uncompressed one instead of
+  1/2.25. The file is still valid MCAP: rosbags and the ``mcap`` library read it by scanning
+  (whole-bag reads, as every analysis of ours does, lose nothing), Foxglove opens it as an
+  unindexed file. rosbags' scan wants the messages in time order, so the recorder keeps the
+  messages of the open chunk and writes them sorted at each flush, holding back those newer
+  than the flush's ``upto`` (a lockstep node runs up to its lookahead ahead of ``/clock``).
+  ``scripts/reindex_bag`` adds the index later, for seeking in Foxglove.
+* splitting, as ``ros2 bag record --max-bag-size / --max-bag-duration`` does: at the first
+  flush after a part reached ``split_bytes`` or ``split_ns`` of log time, the part is closed
+  (a complete MCAP file with its own summary) and the next one opened; the parts are
+  ``bag_0.mcap``, ``bag_1.mcap``, ... and the one ``metadata.yaml`` lists them all.
 """
 
 from __future__ import annotations
@@ -23,10 +40,14 @@ from io import BytesIO
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from ..cdr import airspring_types
 
 #: ``bag_compression``: name -> (MCAP compression string, compressor)
 COMPRESSIONS = ("zstd", "zstd_small", "lz4", "none")
+#: ``bag_index``: "full" (message and chunk indexes, as ros2 bag writes), "none" (see above)
+INDEXES = ("full", "none")
 
 
 def compressor(name: str) -> tuple[str, Callable[[bytes], bytes]]:
@@ -52,9 +73,13 @@ def compressor(name: str) -> tuple[str, Callable[[bytes], bytes]]:
     raise ValueError(f"bag_compression must be one of {', '.join(COMPRESSIONS)}, got {name!r}")
 
 
-def close_chunk(storage: Any, compression: str, compress: Callable[[bytes], bytes]) -> None:
+def close_chunk(
+    storage: Any, compression: str, compress: Callable[[bytes], bytes], index: bool = True
+) -> None:
     """Close the open chunk of a rosbags ``McapWriter``: rosbags' ``close_chunk`` with the
-    chunk's CRC-32 and ``compression`` (the records and the summary it keeps are the same)."""
+    chunk's CRC-32 and ``compression`` (the records and the summary it keeps are the same).
+    ``index`` False: no message index records and no chunk index (the file's chunk count is
+    kept in ``storage.chunks``, a :class:`_ChunkCount`)."""
     from rosbags.rosbag2.storage_mcap import (
         PendingChunk,
         write_record,
@@ -79,6 +104,10 @@ def close_chunk(storage: Any, compression: str, compress: Callable[[bytes], byte
     chunk_start = storage.bio.tell()
     write_record(storage.bio, 0x06, rec)
     chunk_end = storage.bio.tell()
+    storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+    if not index:
+        storage.chunks.append(None)
+        return
 
     offsets: list[tuple[int, int]] = []
     for cid, msgs in chunk.msgs.items():
@@ -105,7 +134,20 @@ def close_chunk(storage: Any, compression: str, compress: Callable[[bytes], byte
     write_uint64(rec, len(compressed))
     write_uint64(rec, len(raw))
     storage.chunks.append(rec)
-    storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+
+
+class _ChunkCount(list[Any]):
+    """``McapWriter.chunks`` of an unindexed file: rosbags writes one chunk index record per
+    item into the summary and their number into its statistics; here the number is right and
+    there is no record."""
+
+    def __iter__(self) -> Any:
+        return iter(())
+
+
+def part_name(i: int) -> str:
+    """The file name of part ``i`` of a split bag (ros2 bag's ``<name>_<i>.mcap``)."""
+    return f"bag_{i}.mcap"
 
 
 class BagRecorder:
@@ -119,37 +161,194 @@ class BagRecorder:
         The connections, in order.
     compression : str
         One of :data:`COMPRESSIONS`.
+    index : str
+        One of :data:`INDEXES`.
+    split_bytes, split_ns : int
+        Start a new part at the first flush after the open part reached this many bytes on
+        disk, or this much log time (0: never).
     """
 
-    def __init__(self, path: Path, topics: list[tuple[str, str]], compression: str = "zstd"):
+    def __init__(
+        self,
+        path: Path,
+        topics: list[tuple[str, str]],
+        compression: str = "zstd",
+        *,
+        index: str = "full",
+        split_bytes: int = 0,
+        split_ns: int = 0,
+    ):
         from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.typesys import Stores, get_typestore
 
-        name, compress = compressor(compression)
+        if index not in INDEXES:
+            raise ValueError(f"bag_index must be one of {', '.join(INDEXES)}, got {index!r}")
+        if split_bytes < 0 or split_ns < 0:
+            raise ValueError("a bag split size or duration must be >= 0")
+        self._mcap, self._compress = compressor(compression)
         self.compression = compression
+        self.index = index
+        self.split_bytes, self.split_ns = split_bytes, split_ns
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
         self.typestore.register(airspring_types())
+        self.path = Path(path)
         self.writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
-        storage: Any = self.writer.storage
-        # rosbags closes a chunk (at 1 MiB, and at close) through this attribute
-        storage.close_chunk = lambda: close_chunk(storage, name, compress)
-        self.conns = {}
+        #: (connection, its QoS as rosbags dumped it): to open the next part with
+        self._registered: list[tuple[Any, str]] = []
+        #: the closed parts: name, first and last log time, messages
+        self.parts: list[dict[str, Any]] = []
+        self._part = {"start": 2**63 - 1, "end": 0, "count": 0}
+        self._adopt(self.writer.storage)
+        if self.splitting:
+            self._rename(part_name(0))
+        self.conns: dict[str, Any] = {}
         for topic, msgtype in topics:
-            t = topic if topic.startswith("/") else "/" + topic
-            self.conns[topic] = self.writer.add_connection(t, msgtype, typestore=self.typestore)
+            self.add_topic(topic, msgtype)
         self.count = 0
+        #: unindexed: the messages not yet written, (log time, arrival, topic, data)
+        self._pending: list[tuple[int, int, str, bytes]] = []
+        self._written_to = 0
+        #: unindexed: messages that had to be written after a newer one (rosbags' scan will
+        #: refuse the file; ``scripts/reindex_bag`` mends it)
+        self.out_of_order = 0
+
+    @property
+    def splitting(self) -> bool:
+        return bool(self.split_bytes or self.split_ns)
+
+    @property
+    def files(self) -> list[str]:
+        """The bag's file names, in order (the open part last)."""
+        storage: Any = self.writer.storage
+        if storage is None:  # closed
+            return [p["path"] for p in self.parts]
+        return [p["path"] for p in self.parts] + [Path(storage.path).name]
+
+    def _adopt(self, storage: Any) -> None:
+        """Make rosbags' storage ``storage`` ours: our chunk close, connections kept."""
+        index = self.index == "full"
+        if not index:
+            storage.chunks = _ChunkCount()
+        storage.close_chunk = lambda: close_chunk(storage, self._mcap, self._compress, index)
+        add = storage.add_connection
+
+        def add_connection(conn: Any, dumped: str) -> None:
+            self._registered.append((conn, dumped))
+            add(conn, dumped)
+
+        storage.add_connection = add_connection
+
+    def _rename(self, name: str) -> None:
+        storage: Any = self.writer.storage
+        new = Path(storage.path).with_name(name)
+        Path(storage.path).rename(new)
+        storage.path = new
+
+    def add_topic(self, topic: str, msgtype: str) -> None:
+        """A connection for ``topic`` (a leading "/" added), written under the name ``topic``."""
+        t = topic if topic.startswith("/") else "/" + topic
+        self.conns[topic] = self.writer.add_connection(t, msgtype, typestore=self.typestore)
 
     def write(self, topic: str, t_ns: int, data: bytes) -> None:
-        self.writer.write(self.conns[topic], t_ns, data)
         self.count += 1
+        if self.index == "none":
+            self._pending.append((t_ns, self.count, topic, data))
+        else:
+            self._put(topic, t_ns, data)
 
-    def flush(self) -> None:
-        """Close the open MCAP chunk and push it to disk (crash safety)."""
+    def _put(self, topic: str, t_ns: int, data: bytes) -> None:
+        self.writer.write(self.conns[topic], t_ns, data)
+        part = self._part
+        part["count"] += 1
+        part["start"] = min(part["start"], t_ns)
+        part["end"] = max(part["end"], t_ns)
+
+    def _write_pending(self, upto: int | None) -> None:
+        """Unindexed: write the pending messages up to log time ``upto`` (all: None), in time
+        order (arrival order among equal times)."""
+        if not self._pending:
+            return
+        self._pending.sort()
+        n = len(self._pending)
+        if upto is not None:
+            n = next((i for i, m in enumerate(self._pending) if m[0] > upto), n)
+        for t_ns, _, topic, data in self._pending[:n]:
+            if t_ns < self._written_to:
+                self.out_of_order += 1
+            self._written_to = max(self._written_to, t_ns)
+            self._put(topic, t_ns, data)
+        del self._pending[:n]
+
+    def flush(self, upto_ns: int | None = None) -> None:
+        """Close the open MCAP chunk and push it to disk (crash safety). Unindexed, only the
+        messages up to log time ``upto_ns`` are written (None: all); the newer ones wait for
+        the next flush. Splitting: the part is closed here when it is full."""
+        self._write_pending(upto_ns)
         storage: Any = self.writer.storage  # rosbags has no public chunk flush
-        if storage is not None and storage.chunk.bio.tell():
+        if storage is None:
+            return
+        if storage.chunk.bio.tell():
             storage.close_chunk()
             storage.bio.flush()
+        if self.splitting and self._part["count"] and self._full(storage):
+            self._next_part()
+
+    def _full(self, storage: Any) -> bool:
+        part = self._part
+        return bool(
+            (self.split_bytes and storage.bio.tell() >= self.split_bytes)
+            or (self.split_ns and part["end"] - part["start"] >= self.split_ns)
+        )
+
+    def _next_part(self) -> None:
+        from rosbags.rosbag2.storage_mcap import McapWriter
+
+        storage: Any = self.writer.storage
+        name = Path(storage.path).name
+        part = {"path": name, **self._part}
+        storage.close(self.writer.version, yaml.safe_dump(_file_entry(part), sort_keys=False))
+        self.parts.append(part)
+        new: Any = McapWriter(self.path, self.writer.compression_mode)
+        registered, self._registered = self._registered, []
+        self.writer.storage = new
+        self._adopt(new)
+        self._rename(part_name(len(self.parts)))
+        types: set[str] = set()
+        for conn, dumped in registered:
+            if conn.msgtype not in types:
+                new.add_msgtype(conn)
+                types.add(conn.msgtype)
+            new.add_connection(conn, dumped)
+        self._part = {"start": 2**63 - 1, "end": 0, "count": 0}
 
     def close(self) -> None:
+        self._write_pending(None)
+        if self.writer.storage is None:
+            return
+        last = {"path": self.files[-1], **self._part}
         self.writer.close()
+        self.parts.append(last)
+        if len(self.parts) > 1:
+            self._list_parts(self.parts)
+
+    def _list_parts(self, parts: list[dict[str, Any]]) -> None:
+        """rosbags wrote ``metadata.yaml`` for the last part: list every part in it."""
+        meta_path = self.path / "metadata.yaml"
+        meta = yaml.safe_load(meta_path.read_text("utf8"))
+        info = meta["rosbag2_bagfile_information"]
+        info["relative_file_paths"] = [p["path"] for p in parts]
+        info["files"] = [_file_entry(p) for p in parts if p["count"]]
+        tmp = meta_path.with_suffix(".yaml.tmp")
+        tmp.write_text(yaml.safe_dump(meta, sort_keys=False), "utf8")
+        tmp.replace(meta_path)
+
+
+def _file_entry(part: dict[str, Any]) -> dict[str, Any]:
+    start = part["start"] if part["count"] else 0
+    return {
+        "path": part["path"],
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "duration": {"nanoseconds": max(0, part["end"] - start)},
+        "message_count": part["count"],
+    }
