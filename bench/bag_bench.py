@@ -3,8 +3,9 @@ stochastic-preview-hil: bag size and the recorder's CPU per sample, with and wit
 compression, in alternating runs (this VM's speed drifts). The analysis time of each bag
 (streamed) too. Appended to RESULTS.md.
 
-Command: ``bench/run_bench --bags [--seconds 120] [--pairs 2]`` (a pair of 120 s runs takes
-about 2.5 minutes here)."""
+Command: ``bench/run_bench --bags [--seconds 120] [--pairs 2] [--variants none/full,zstd/full]``
+(a pair of 120 s runs takes about 2.5 minutes here); a variant is ``bag_compression/bag_index``,
+and every size is compared with the first variant's."""
 
 from __future__ import annotations
 
@@ -24,9 +25,11 @@ from hil_tools.orchestrator import Run  # noqa: E402
 from hil_tools.scenario import apply_overrides, named  # noqa: E402
 
 
-def one(seconds: float, compression: str, out: Path) -> dict:
+def one(seconds: float, variant: str, out: Path) -> dict:
+    compression, index = variant.split("/")
     sc = apply_overrides(
-        named("stochastic-preview-hil"), [f"duration_s={seconds}", f"bag_compression={compression}"]
+        named("stochastic-preview-hil"),
+        [f"duration_s={seconds}", f"bag_compression={compression}", f"bag_index={index}"],
     )
     res = Run(sc, out, progress=False).execute()
     timing = json.loads((out / "timing.json").read_text())
@@ -34,7 +37,7 @@ def one(seconds: float, compression: str, out: Path) -> dict:
     t0 = time.monotonic()
     m = _analyze_streaming(out)
     return {
-        "compression": compression,
+        "compression": variant,
         "status": res.status,
         "rtf": timing.get("real_time_factor"),
         "bytes": size,
@@ -49,21 +52,24 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=120.0)
     ap.add_argument("--pairs", type=int, default=2)
+    ap.add_argument("--variants", default="none/full,zstd/full")
     args = ap.parse_args()
+    variants = args.variants.split(",")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.pairs):
-            for c in ("none", "zstd"):
+            for c in variants:
                 rows.append(one(args.seconds, c, Path(tmp) / f"{i}-{c}"))
                 print(rows[-1], flush=True)
     lines = [
         "",
         f"## Bag compression, {time.strftime('%Y-%m-%d %H:%M')}",
         "",
-        f"Command: `bench/run_bench --bags --seconds {args.seconds:g} --pairs {args.pairs}`; "
+        f"Command: `bench/run_bench --bags --seconds {args.seconds:g} --pairs {args.pairs} "
+        f"--variants {args.variants}`; "
         f"stochastic-preview-hil, lockstep, {args.seconds:g} s, alternating runs",
         "",
-        "| compression | status | real-time factor | bag [MB] | MB per hour | recorder CPU "
+        "| compression / index | status | real-time factor | bag [MB] | MB per hour | recorder CPU "
         "[us/sample] | streamed analysis [s] | complete |",
         "|---|---|---|---|---|---|---|---|",
     ]
@@ -73,15 +79,16 @@ def main() -> None:
             f"{r['bytes_per_s'] * 3600 / 1e6:.0f} | {r['cpu_us']} | {r['analysis_s']:.2f} | "
             f"{r['complete']} |"
         )
-    by = {c: [r for r in rows if r["compression"] == c] for c in ("none", "zstd")}
-    ratio = sum(r["bytes"] for r in by["none"]) / sum(r["bytes"] for r in by["zstd"])
+    by = {c: [r for r in rows if r["compression"] == c] for c in variants}
+    size = {c: sum(r["bytes"] for r in v) / len(v) for c, v in by.items()}
     cpu = {c: sum(r["cpu_us"] for r in v) / len(v) for c, v in by.items()}
-    more = cpu["zstd"] / cpu["none"] - 1
-    lines += [
-        "",
-        f"Size: zstd bags are 1/{ratio:.2f} of the uncompressed ones; recorder CPU per sample "
-        f"{cpu['zstd']:.0f} us against {cpu['none']:.0f} us ({more:+.1%}).",
-    ]
+    base = variants[0]
+    lines.append("")
+    for c in variants[1:]:
+        lines.append(
+            f"* {c}: 1/{size[base] / size[c]:.2f} of {base}; recorder CPU per sample "
+            f"{cpu[c]:.0f} us against {cpu[base]:.0f} us ({cpu[c] / cpu[base] - 1:+.1%})"
+        )
     results.append(lines)
 
 

@@ -4,8 +4,10 @@ growth (the recorder closes a chunk every 0.25 s of sim time: the longest wall t
 growth is reported), and at the end whether anything is missing from the bag. Appended to
 RESULTS.md.
 
-Command: ``bench/run_bench --soak [--minutes 60] [--clock lockstep|realtime]`` (a lockstep
-hour takes about 30-40 minutes here, a real-time one an hour).
+Command: ``bench/run_bench --soak [--minutes 60] [--clock lockstep|realtime] [--set K=V ...]``
+(a lockstep hour takes about 30-40 minutes here, a real-time one an hour). The analysis of the
+bag (``scripts/analyze_bag``'s, streamed for a long bag) is timed too, and every process's RSS
+growth from start to end is checked against ``--rss-bound-mib``.
 """
 
 from __future__ import annotations
@@ -69,10 +71,13 @@ def main() -> None:
     ap.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
     ap.add_argument("--every", type=float, default=10.0, help="RSS sample period [s]")
     ap.add_argument("--out", type=Path, help="keep the run folder here (default: a temp dir)")
+    ap.add_argument("--set", action="append", default=[], help="scenario override K=V")
+    ap.add_argument("--rss-bound-mib", type=float, default=16.0, help="allowed RSS growth")
     args = ap.parse_args()
     seconds = args.minutes * 60
     sc = apply_overrides(
-        named("stochastic-preview-hil"), [f"duration_s={seconds}", f"clock_mode={args.clock}"]
+        named("stochastic-preview-hil"),
+        [f"duration_s={seconds}", f"clock_mode={args.clock}", *args.set],
     )
     with tempfile.TemporaryDirectory() as tmp:
         out = args.out or Path(tmp) / "soak"
@@ -88,14 +93,20 @@ def main() -> None:
         w.join()
         wall = time.monotonic() - t0
         res = box["result"]
+        t_an = time.monotonic()
         m = analyze([out], plots=False)[0]
+        t_an = time.monotonic() - t_an
         timing = json.loads((out / "timing.json").read_text())
         size = sum(f.stat().st_size for f in (out / "bag").glob("*.mcap"))
+    sets = "".join(f" --set {x}" for x in args.set)
+    growth = {n: (xs[-1] - xs[0]) / 1024 for n, xs in log.get("rss", {}).items() if xs}
+    over = {n: g for n, g in growth.items() if g > args.rss_bound_mib}
     lines = [
         "",
         f"## Soak: {args.minutes:g} min {args.clock}, {time.strftime('%Y-%m-%d %H:%M')}",
         "",
-        f"Command: `bench/run_bench --soak --minutes {args.minutes:g} --clock {args.clock}`; "
+        f"Command: `bench/run_bench --soak --minutes {args.minutes:g} --clock {args.clock}"
+        f"{sets}`; "
         f"stochastic-preview-hil; {wall:.0f} s wall; run {res.status}",
         "",
         f"* bag: {size / 1e6:.0f} MB ({timing.get('bag_compression')}), ticks "
@@ -104,6 +115,16 @@ def main() -> None:
         f"* the bag file grew at least every {log.get('max_no_growth_s', 0):.2f} s of wall time "
         "(a chunk is closed every 0.25 s of sim time)",
         f"* recorder CPU {timing.get('recorder_cpu_us_per_sample')} us per sample",
+        f"* bag files: {len(timing.get('bag_files', [])) or 1} (index {timing.get('bag_index')}, "
+        f"out of order {timing.get('bag_out_of_order')})",
+        f"* analysis of the bag (scripts/analyze_bag's, streamed: {bool(m.get('streamed'))}): "
+        f"{t_an:.1f} s",
+        f"* RSS growth start to end, bound {args.rss_bound_mib:g} MiB per process: "
+        + (
+            "within it"
+            if not over
+            else "EXCEEDED by " + ", ".join(f"{n} {g:+.1f} MiB" for n, g in over.items())
+        ),
         "",
         "| process | RSS at the start [MiB] | at the end [MiB] | max [MiB] |",
         "|---|---|---|---|",
