@@ -388,6 +388,8 @@ class Run:
             if self.live is not None:
                 self._start_live(env)
             for name, (pkg, exe) in NODES.items():
+                if name == "plant" and params[name].get("test_signal", "none") != "none":
+                    exe = "component_test"  # the component test in the plant's place
                 self._start(name, pkg, exe, params[name], env)
             clock_params = self._clock_params(rt)
             clock = self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)

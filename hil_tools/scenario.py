@@ -37,7 +37,9 @@ import yaml
 
 from airspring_graph import spec as graph_spec
 from quarter_car_sim import wiring
+from quarter_car_sim.excitation import Envelope, check_program
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
+from quarter_car_sim.params import test_program
 from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, INDEXES
 
 #: node name -> (package, executable), from the wiring
@@ -144,6 +146,8 @@ class Scenario:
 def named(name: str) -> Scenario:
     """The paper's scenarios: ``stochastic|bump`` - ``passive|skyhook|preview`` - ``sim|hil``,
     and ``...-hil-udp``: the same with the rig behind the rig link (the rig emulator)."""
+    if name.removesuffix("-udp") in COMPONENT_TESTS:
+        return component_test(name)
     parts = name.split("-")
     udp = len(parts) == 4 and parts[3] == "udp" and parts[2] == "hil"
     if (
@@ -188,7 +192,50 @@ def named(name: str) -> Scenario:
 
 def all_named() -> list[str]:
     out = [f"{r}-{c}-{m}" for r in ROADS for c in CONTROLLERS for m in MODES]
-    return out + [f"{r}-{c}-hil-udp" for r in ROADS for c in CONTROLLERS]
+    out += [f"{r}-{c}-hil-udp" for r in ROADS for c in CONTROLLERS]
+    return out + [n + sfx for n in COMPONENT_TESTS for sfx in ("", "-udp")]
+
+
+#: The component tests (README, "Characterize"): the virtual rig's thermodynamic air spring
+#: with its bellows friction and 5 N of force-sensor noise, driven from the plant's slot.
+COMPONENT_TESTS = ("spring-sine-grid-hil", "actuator-prbs-hil")
+#: the rig of the component tests
+TEST_RIG: dict[str, Any] = {"spring": "thermo", "noise_std_n": 5.0}
+
+
+def component_test(name: str) -> Scenario:
+    """``spring-sine-grid-hil``: sine dwells of 1, 3 and 10 mm at 0.5 to 20 Hz (3 settle
+    and 5 measured cycles each), u_Act = 0. ``actuator-prbs-hil``: the compression held at 0,
+    u_Act a PRBS of +-500 N (a bit every 5 ms, 1023 bits: 5.1 s a period) after 1 s at 0,
+    four periods. ``-udp``: the rig over the rig link."""
+    udp = name.endswith("-udp")
+    base = name.removesuffix("-udp")
+    bridge = {**TEST_RIG, **({"rig_backend": "udp"} if udp else {})}
+    if base == "spring-sine-grid-hil":
+        plant: dict[str, Any] = {"test_signal": "sine_grid"}
+        ctrl: dict[str, Any] = {"controller": "passive"}
+        program = test_program(graph_spec.resolve("plant", {**plant, "mode": "hil"}))
+        duration = round(getattr(program, "n_ticks", 0) * SAMPLE_TIME_S + 0.5, 1)
+        desc = "air spring: sine dwells 1, 3, 10 mm x 0.5, 1, 2, 5, 10, 20 Hz"
+    else:
+        plant = {"test_signal": "hold"}
+        ctrl = {"controller": "excitation", "excitation": "prbs"}
+        duration = 1.0 + 4 * 1023 * 5 * SAMPLE_TIME_S + 0.5
+        desc = "actuator: compression held at 0, u_Act a PRBS of +-500 N"
+    return Scenario(
+        name=name,
+        duration_s=duration,
+        mode="hil",
+        description=f"component test, {desc}; thermodynamic rig, 5 N sensor noise"
+        + ("; the rig over the rig link" if udp else ""),
+        nodes={
+            "road_preview": {"road": "bump"},
+            "controller": ctrl,
+            "plant": plant,
+            "actuator_valve": {},
+            "bridge": bridge,
+        },
+    )
 
 
 def _num(
@@ -343,6 +390,41 @@ def validate(sc: Scenario, source: str) -> None:
             graph_spec.resolve(node, sc.node_parameters(node))
         except ParameterError as exc:
             raise ScenarioError(f"{source}: nodes.{exc}") from None
+    _check_component_test(sc, source)
+
+
+def _check_component_test(sc: Scenario, source: str) -> None:
+    """A component test (the plant's ``test_signal``): hil mode, long enough for its program,
+    and within the rig's travel, velocity and force limits, before any run starts."""
+    plant = graph_spec.resolve("plant", sc.node_parameters("plant"))
+    try:
+        program = test_program(plant)
+    except ParameterError as exc:
+        raise ScenarioError(f"{source}: nodes.plant: {exc}") from None
+    if program is None:
+        return
+    if sc.mode != "hil":
+        raise ScenarioError(f"{source}: a component test (test_signal) needs mode hil")
+    need = getattr(program, "n_ticks", 0)
+    if need > sc.n_ticks:
+        raise ScenarioError(
+            f"{source}: the test program takes {need * SAMPLE_TIME_S:g} s; "
+            f"duration_s is {sc.duration_s:g}"
+        )
+    rig = graph_spec.resolve("bridge", sc.node_parameters("bridge"))
+    thermo = rig["spring"] == "thermo"
+    env = Envelope(
+        travel_m=float(rig["travel_limit_m"]),
+        velocity_mps=float(plant["test_velocity_limit_mps"]),
+        force_n=float(rig["force_limit_n"]),
+        stiffness_n_per_m=float(rig["stiffness_n_per_m"])
+        + (float(rig["thermo_k_fric_n_per_m"]) if thermo else 0.0),
+        friction_n=float(rig["thermo_f_fric_n"]) if thermo else 0.0,
+    )
+    try:
+        check_program(program, env)
+    except ParameterError as exc:
+        raise ScenarioError(f"{source}: the rig cannot run the component test: {exc}") from None
 
 
 def load(spec: str) -> Scenario:

@@ -24,6 +24,7 @@ setup(
         "console_scripts": [
             "road_preview = quarter_car_sim.nodes.road_preview:main",
             "plant = quarter_car_sim.nodes.plant:main",
+            "component_test = quarter_car_sim.nodes.plant:component_test_main",
             "actuator_valve = quarter_car_sim.nodes.actuator_valve:main",
             "sim_clock = quarter_car_sim.nodes.sim_clock:main",
         ],

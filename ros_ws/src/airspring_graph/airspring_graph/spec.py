@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from quarter_car_sim import wiring
-from quarter_car_sim.cores import ActuatorLoop, PlantLoop, RoadLoop
+from quarter_car_sim.cores import ActuatorLoop, RoadLoop, plant_loop
 from quarter_car_sim.loopcore import LoopCore
 from quarter_car_sim.models import ParameterError
 from quarter_car_sim.params import (
@@ -27,7 +27,6 @@ from quarter_car_sim.params import (
     ParamTable,
     Value,
     actuator_config,
-    plant_config,
     road_config,
 )
 from suspension_controller.control import ControllerLoop
@@ -82,7 +81,7 @@ def build_loop(node: str, v: Mapping[str, Value]) -> LoopCore:
     if node == "road_preview":
         return RoadLoop(road_config(v), int(v["preview_ticks"]))
     if node == "plant":
-        return PlantLoop(*plant_config(v))
+        return plant_loop(v)
     if node == "actuator_valve":
         a = actuator_config(v)
         return ActuatorLoop(a.geometry, a.ideal, a.linear_geometry, watchdog)

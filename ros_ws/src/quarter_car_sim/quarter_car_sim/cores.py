@@ -171,6 +171,34 @@ class PlantLoop(LoopCore):
         }
 
 
+class ComponentTestLoop(LoopCore):
+    """plant's slot in a component test: drives the rig with a test program
+    (:mod:`quarter_car_sim.excitation`) instead of the quarter car.
+
+    It reads and publishes what the plant does (same topics, so the wiring, the recorder and
+    the controller's and the rig's safety are the loop's): ``rig/command`` is the program's
+    compression and rate; ``quarter_car/state`` holds the same compression as the wheel's
+    travel with the body still (``z = z_W``, as on a single-axis machine) and the rig's
+    measured force ``F - F_0`` as ``f_strut``; every other field is 0. After the program ends
+    the compression stays where the program left it (its offset)."""
+
+    def __init__(self, program: Any) -> None:
+        super().__init__()
+        self.program = program
+        self.mode = StrutMode.EXTERNAL
+        road = InputSpec("road/preview", 0.0, lambda m: m.z_r)
+        self.force_topic = "rig/feedback"
+        self.inputs = (road, InputSpec(self.force_topic, 0.0, lambda m: m.f_meas - m.f_static))
+        self._idx = {name: i for i, name in enumerate(STATE_FIELDS)}
+
+    def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
+        z, dz = self.program.value(k)
+        f = inputs[self.force_topic].value
+        state = dict.fromkeys(STATE_FIELDS, 0.0)
+        state.update(z_w=z, dz_w=dz, z=z, dz=dz, f_strut=float(f) if math.isfinite(f) else 0.0)
+        return {"quarter_car/state": state, "rig/command": {"z_set": z, "dz_set": dz}}
+
+
 class ActuatorLoop(LoopCore):
     """actuator_valve: G_Act and the chain of Fig. 5, behind its own watchdog.
 
@@ -220,3 +248,16 @@ class ActuatorLoop(LoopCore):
                 "status": int(status),
             }
         }
+
+
+def plant_loop(v: Mapping[str, Any]) -> PlantLoop | ComponentTestLoop:
+    """The core of the plant's slot for its resolved parameters ``v``: the quarter car, or a
+    component test (``test_signal``; it needs the rig: ``mode`` hil)."""
+    from .params import plant_config, test_program
+
+    program = test_program(v)
+    if program is None:
+        return PlantLoop(*plant_config(v))
+    if str(v["mode"]) != "hil":
+        raise ParameterError("a component test (test_signal) drives the rig: it needs mode hil")
+    return ComponentTestLoop(program)

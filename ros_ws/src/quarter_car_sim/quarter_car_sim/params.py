@@ -20,6 +20,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from .excitation import Chirp, Hold, SineGrid, parse_list
 from .models import ParameterError
 from .models.actuator import AirSpringGeometry
 from .models.quarter_car import QuarterCarParams, StrutMode
@@ -403,6 +404,9 @@ def road_config(v: Mapping[str, Value]) -> Road:
 
 
 # --- plant ----------------------------------------------------------------------------------
+#: ``test_signal``: the plant's slot runs the quarter car (none) or a component test
+TEST_SIGNALS = ("none", "sine_grid", "chirp", "hold")
+
 PLANT = ParamTable(
     "plant",
     (
@@ -420,8 +424,62 @@ PLANT = ParamTable(
         param_of(QuarterCarParams, "d_s", "suspension damping", "N s/m", lo=0.0, hi=1e6),
         param_of(QuarterCarParams, "c_t", "tyre stiffness", "N/m", lo=1.0, hi=1e8),
         param_of(QuarterCarParams, "d_t", "tyre damping", "N s/m", lo=0.0, hi=1e6),
+        # component tests (quarter_car_sim.excitation): the plant's slot drives the rig
+        Param(
+            "test_signal",
+            str,
+            "none",
+            "none: the quarter car; a component test in its place (hil mode): sine_grid "
+            "(dwells), chirp, hold (the compression held, for the actuator test)",
+            choices=TEST_SIGNALS,
+        ),
+        Param("test_amplitudes_mm", str, "1,3,10", "sine_grid: amplitudes", "mm"),
+        Param("test_frequencies_hz", str, "0.5,1,2,5,10,20", "sine_grid: frequencies", "Hz"),
+        Param("test_settle_cycles", int, 3, "sine_grid: cycles before measuring", "", 0, 1000),
+        Param("test_measure_cycles", int, 5, "sine_grid: cycles measured", "", 1, 1000),
+        Param(
+            "test_offset_mm", float, 0.0, "compression the signal is centred on", "mm", -100, 100
+        ),
+        Param("test_chirp_amplitude_mm", float, 2.0, "chirp: amplitude", "mm", 0.01, 100.0),
+        Param("test_chirp_f0_hz", float, 0.5, "chirp: start frequency", "Hz", 0.01, 100.0),
+        Param("test_chirp_f1_hz", float, 20.0, "chirp: end frequency", "Hz", 0.02, 100.0),
+        Param("test_chirp_s", float, 60.0, "chirp: sweep duration", "s", 0.1, 1e5),
+        Param(
+            "test_velocity_limit_mps",
+            float,
+            1.5,
+            "the rig's velocity limit a test program is checked against",
+            "m/s",
+            0.001,
+            100.0,
+        ),
     ),
 )
+
+
+def test_program(v: Mapping[str, Value]) -> SineGrid | Chirp | Hold | None:
+    """The component test of the plant's parameters ``v`` (None: the quarter car)."""
+    kind = str(v["test_signal"])
+    off = float(v["test_offset_mm"]) * 1e-3
+    if kind == "none":
+        return None
+    if kind == "hold":
+        return Hold(off)
+    if kind == "chirp":
+        return Chirp(
+            float(v["test_chirp_amplitude_mm"]) * 1e-3,
+            float(v["test_chirp_f0_hz"]),
+            float(v["test_chirp_f1_hz"]),
+            float(v["test_chirp_s"]),
+            off,
+        )
+    return SineGrid(
+        parse_list(str(v["test_amplitudes_mm"]), "test_amplitudes_mm", 1e-3),
+        parse_list(str(v["test_frequencies_hz"]), "test_frequencies_hz"),
+        int(v["test_settle_cycles"]),
+        int(v["test_measure_cycles"]),
+        off,
+    )
 
 
 def plant_config(v: Mapping[str, Value]) -> tuple[QuarterCarParams, StrutMode]:

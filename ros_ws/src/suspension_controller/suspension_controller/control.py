@@ -61,6 +61,8 @@ class ControllerKind(Enum):
     PREVIEW = "preview"
     STATIC = "static"
     STATE_SPACE = "state_space"
+    #: the actuator test: u_Act is a test signal (quarter_car_sim.excitation), no feedback
+    EXCITATION = "excitation"
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,8 @@ class ControllerParams:
     k_i: float = 0.0  # integral gain on the compression [N/(m s)]
     u_max: float = TABLE1_FORCE_RANGE_N  # output limit [N] (Table 1 force range)
     state_space: StateSpaceController | None = None
+    #: the actuator test's force demand (controller: excitation), a function of the sample
+    excitation: Any = None
     dt: float = SAMPLE_TIME_S
 
     def __post_init__(self) -> None:
@@ -244,6 +248,11 @@ class ControllerLoop(LoopCore):
             )
         elif status is LoopStatus.INVALID_INPUT:
             self.report("invalid_input", Level.ERROR, "non-finite controller input: u_Act = 0")
+        elif self.law.params.excitation is not None:
+            u_unsat = float(self.law.params.excitation.value(k))
+            u_max = self.law.params.u_max
+            saturated = abs(u_unsat) > u_max
+            u_act = max(-u_max, min(u_max, u_unsat))
         else:
             out = self.law.step(np.array(m))
             u_act, u_unsat, saturated = out.u_act, out.u_unsat, out.saturated

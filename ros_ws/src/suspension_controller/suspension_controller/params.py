@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from quarter_car_sim.excitation import Excitation
 from quarter_car_sim.models import ParameterError
 from quarter_car_sim.params import Param, ParamTable, Value, field_default
 
@@ -25,7 +26,7 @@ def _kind_gain(measurement: str) -> Param:
 
     def default(before: Mapping[str, Value]) -> Value:
         kind = ControllerKind(str(before["controller"]))
-        if kind in (ControllerKind.STATIC, ControllerKind.STATE_SPACE):
+        if kind in (ControllerKind.STATIC, ControllerKind.STATE_SPACE, ControllerKind.EXCITATION):
             return 0.0
         return ControllerParams.of_kind(kind).gains.get(measurement, 0.0)
 
@@ -76,6 +77,24 @@ CONTROLLER = ParamTable(
             1e6,
             tunable=True,
         ),
+        # the actuator test (controller: excitation; quarter_car_sim.excitation)
+        Param("excitation", str, "prbs", "test signal of u_Act", choices=("prbs", "multisine")),
+        Param("excitation_amplitude_n", float, 500.0, "its amplitude (peak)", "N", 1.0, 1e5),
+        Param(
+            "excitation_start_s",
+            float,
+            1.0,
+            "u = 0 before (the force offset measured)",
+            "s",
+            0.0,
+            1e5,
+        ),
+        Param("excitation_clock_ticks", int, 5, "prbs: samples per bit", "samples", 1, 1000),
+        Param("excitation_bits", int, 10, "prbs: register length", "", 5, 11),
+        Param("excitation_f0_hz", float, 0.5, "multisine: lowest frequency", "Hz", 0.01, 499.0),
+        Param("excitation_f1_hz", float, 80.0, "multisine: highest frequency", "Hz", 0.02, 499.0),
+        Param("excitation_period_s", float, 2.0, "multisine: period", "s", 0.01, 1e4),
+        Param("excitation_seed", int, 1, "prbs: register start state", "", 0, 2**31 - 1),
     ),
 )
 
@@ -111,6 +130,25 @@ def controller_config(v: Mapping[str, Value]) -> ControllerParams:
     ss = None
     if kind is ControllerKind.STATE_SPACE:
         ss = load_state_space(str(v["state_space_file"]))
+    exc = None
+    if kind is ControllerKind.EXCITATION:
+        if gains or float(v["k_i"]):
+            raise ParameterError("controller 'excitation' takes no gains")
+        exc = Excitation(
+            str(v["excitation"]),
+            float(v["excitation_amplitude_n"]),
+            float(v["excitation_start_s"]),
+            int(v["excitation_clock_ticks"]),
+            int(v["excitation_bits"]),
+            float(v["excitation_f0_hz"]),
+            float(v["excitation_f1_hz"]),
+            float(v["excitation_period_s"]),
+            int(v["excitation_seed"]),
+        )
+        if exc.amplitude_n > float(v["u_max"]):
+            raise ParameterError(
+                f"excitation_amplitude_n ({exc.amplitude_n:g} N) exceeds u_max ({v['u_max']} N)"
+            )
     return ControllerParams(
-        gains=gains, k_i=float(v["k_i"]), u_max=float(v["u_max"]), state_space=ss
+        gains=gains, k_i=float(v["k_i"]), u_max=float(v["u_max"]), state_space=ss, excitation=exc
     )

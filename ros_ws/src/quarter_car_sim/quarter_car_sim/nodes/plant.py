@@ -1,14 +1,19 @@
-"""plant: the virtual quarter car; publishes its state and the rig's compression set-point."""
+"""plant: the virtual quarter car; publishes its state and the rig's compression set-point.
+
+With ``test_signal`` set, the component test of :class:`~quarter_car_sim.cores.ComponentTestLoop`
+runs in its place (same topics): ``ros2 run quarter_car_sim plant --ros-args -p
+test_signal:=sine_grid -p mode:=hil``, or ``ros2 run quarter_car_sim component_test`` (the same
+node, sine dwells by default)."""
 
 from __future__ import annotations
 
 import time
 from typing import Any
 
-from ..cores import PlantLoop
+from ..cores import plant_loop
 from ..graph_node import GraphNode
 from ..models.quarter_car import StrutMode
-from ..params import LOOP, PLANT, plant_config
+from ..params import LOOP, PLANT
 from ..runtime.diagnostics import histogram_values
 from ..runtime.lifecycle import run_node
 from ..ticks import Histogram
@@ -21,7 +26,7 @@ class PlantNode(GraphNode):
 
     def __init__(self) -> None:
         super().__init__("plant", LOOP + PLANT)
-        core = PlantLoop(*plant_config(self.values))
+        core = plant_loop(self.values)  # the quarter car, or a component test in its place
         self.hil = core.mode is not StrutMode.INTERNAL
         self._cmd_sent: dict[int, float] = {}
         self.loop_latency = Histogram()
@@ -45,6 +50,21 @@ class PlantNode(GraphNode):
 
 def main(args: list[str] | None = None) -> int:
     return run_node(PlantNode, args)
+
+
+def component_test_main(args: list[str] | None = None) -> int:
+    """``component_test``: the plant's node with a component test as its default (its node
+    name stays ``plant``: it takes the plant's place in the wiring)."""
+    import sys
+
+    argv = list(sys.argv[1:] if args is None else args)
+    defaults = ["-p", "test_signal:=sine_grid", "-p", "mode:=hil"]
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args") + 1
+        argv[i:i] = defaults  # the caller's own -p after ours win
+    else:
+        argv += ["--ros-args", *defaults]
+    return run_node(PlantNode, argv)
 
 
 if __name__ == "__main__":
