@@ -301,8 +301,10 @@ def fit_actuator(
     s2 = 2 * sol.cost / max(1, n_est - sol.x.size)
     ci = _intervals(sol, s2, order, w0)
     f = fr.f
+    # the model as simulated: zero-order hold, the pure delay, the force filter
+    bd, ad, _ = signal.cont2discrete((num, den), dt, method="zoh")
     h_model = (
-        tf_response(num, den, f)
+        filter_response((np.ravel(bd), np.ravel(ad)), f, dt)
         * filter_response(filt, f, dt)
         * np.exp(-2j * np.pi * f * delay * dt)
     )

@@ -156,7 +156,9 @@ def _plot_actuator(fit: ident.ActuatorFit, paper: dict[str, Any], out: Path) -> 
     plt = _plt()
     fr = fit.frf
     f = np.asarray(fr["f_hz"])
-    sel = f > 0
+    # the band the fit looked at, and a little beyond (the PRBS has its first null at
+    # 1 / bit time; above it the response is noise)
+    sel = (f > 0) & (f <= 150.0) & (np.asarray(fr["coherence"]) > 0.5)
     h = np.asarray(fr["measured_re"]) + 1j * np.asarray(fr["measured_im"])
     hm = np.asarray(fr["model_re"]) + 1j * np.asarray(fr["model_im"])
     fig, ax = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
@@ -169,7 +171,8 @@ def _plot_actuator(fit: ident.ActuatorFit, paper: dict[str, Any], out: Path) -> 
     ax[1].semilogx(f[sel], np.degrees(np.unwrap(np.angle(h[sel]))), ".", ms=2)
     ax[1].semilogx(f[sel], np.degrees(np.unwrap(np.angle(hm[sel]))))
     ax[1].set_ylabel("phase [deg]")
-    ax[2].semilogx(f[sel], np.asarray(fr["coherence"])[sel])
+    allf = (f > 0) & (f <= 150.0)
+    ax[2].semilogx(f[allf], np.asarray(fr["coherence"])[allf])
     ax[2].set_ylabel("coherence")
     ax[2].set_xlabel("f [Hz]")
     for a in ax:

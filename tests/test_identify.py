@@ -75,8 +75,13 @@ def test_sine_grid_dwells_are_continuous_and_their_rate_is_the_derivative() -> N
     np.testing.assert_allclose(np.gradient(z, DT)[1:-1], dz[1:-1], atol=2e-3)
     # at full amplitude while measured
     zm = z[d.measure_start : d.measure_end] - 0.001
-    assert np.max(zm) == pytest.approx(0.01, rel=1e-4) and np.min(zm) == pytest.approx(-0.01, rel=1e-4)
-    assert g.value(d.measure_start + 250) == (float(z[d.measure_start + 250]), float(dz[d.measure_start + 250]))
+    assert np.max(zm) == pytest.approx(0.01, rel=1e-4) and np.min(zm) == pytest.approx(
+        -0.01, rel=1e-4
+    )
+    assert g.value(d.measure_start + 250) == (
+        float(z[d.measure_start + 250]),
+        float(dz[d.measure_start + 250]),
+    )
 
 
 def test_a_program_beyond_the_rigs_envelope_is_refused_before_it_runs() -> None:
@@ -164,6 +169,8 @@ def _dwells(noise: float, grid: SineGrid) -> list[ident.DwellStiffness]:
 
 
 GRID = SineGrid((0.001, 0.003, 0.01), (0.5, 2.0, 10.0), settle_cycles=2, measure_cycles=3)
+#: the cycles of the named spring-sine-grid-hil
+GRID_DEFAULT = SineGrid((0.001, 0.003, 0.01), (0.5, 2.0, 10.0), settle_cycles=3, measure_cycles=5)
 
 
 def test_dwell_stiffness_of_the_noise_free_rig_is_the_analytic_model() -> None:
@@ -185,13 +192,14 @@ def test_dwell_stiffness_of_the_noise_free_rig_is_the_analytic_model() -> None:
 
 def test_spring_fit_recovers_the_thermodynamic_parameters_with_sensor_noise() -> None:
     """Tolerances (README, "Characterize"): c within 2 %, the friction element within 10 %,
-    the thermal time constant within 35 % (above 0.5 Hz its loss angle is about 1 degree)."""
-    fit = ident.fit_spring(_dwells(5.0, GRID))
+    the thermal time constant within 25 % (above 0.5 Hz its loss angle is about 1 degree),
+    with 5 measured cycles a dwell as spring-sine-grid-hil measures."""
+    fit = ident.fit_spring(_dwells(5.0, GRID_DEFAULT))
     th, truth = fit.thermo, VIRTUAL_RIG_THERMO
     assert th["stiffness_n_per_m"] == pytest.approx(truth.stiffness_n_per_m, rel=0.02)
     assert th["k_fric_n_per_m"] == pytest.approx(truth.k_fric_n_per_m, rel=0.10)
     assert th["f_fric_n"] == pytest.approx(truth.f_fric_n, rel=0.10)
-    assert th["tau_th_s"] == pytest.approx(truth.tau_th_s, rel=0.35)
+    assert th["tau_th_s"] == pytest.approx(truth.tau_th_s, rel=0.25)
     for k in ("stiffness_n_per_m", "k_fric_n_per_m", "f_fric_n"):
         lo, hi = fit.thermo_ci95[k]
         assert lo < th[k] < hi
