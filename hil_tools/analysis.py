@@ -13,7 +13,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -25,6 +25,9 @@ from quarter_car_sim.models import SAMPLE_TIME_S
 from .bagio import BagData, read_topics, tick_report
 from .bagscan import BagError
 from .scenario import Scenario, from_dict
+
+if TYPE_CHECKING:
+    from quarter_car_sim.fitted import FittedModels
 from .signals import band_std, h1_estimate, std_ci, wk_rms
 
 DT = SAMPLE_TIME_S
@@ -320,9 +323,10 @@ def export_csv(run: RunData) -> Path:
 
 
 # ------------------------------------------------------------------------------------ model side
-def model_prediction(sc: Scenario) -> dict[str, Any]:
+def model_prediction(sc: Scenario, fitted: FittedModels | None = None) -> dict[str, Any]:
     """The linear model of the same configuration: analytic sigma (Lyapunov) for the stochastic
-    road, the offline reference's peaks for the bump; None where the model does not apply."""
+    road, the offline reference's peaks for the bump; None where the model does not apply.
+    ``fitted``: with the fitted component models in place of the paper's."""
     from airspring_graph.analysis import graph_matrices, model_band_std, stationary_std
     from airspring_graph.reference import GraphConfig, simulate
     from quarter_car_sim.models import ParameterError
@@ -331,14 +335,19 @@ def model_prediction(sc: Scenario) -> dict[str, Any]:
 
     cfg = graph_config(sc)
     out: dict[str, Any] = {}
+    nodes = {n: dict(v) for n, v in cfg.params.items()}
     if cfg.rig.spring != "linear" or not cfg.linear_geometry:
         # the model is the paper's linear one (eq. 7, linear factors), whatever the rig ran
         out["model_note"] = f"linear model; the run used the '{cfg.rig.spring}' air spring" + (
             "" if cfg.linear_geometry else " and eqs. (5), (6)"
         )
-        nodes = {n: dict(v) for n, v in cfg.params.items()}
         nodes["bridge"]["spring"] = "linear"
         nodes["actuator_valve"]["linear_geometry"] = True
+    if fitted is not None and fitted.any:
+        for node, values in fitted.node_overrides().items():
+            nodes[node].update(values)
+        out["models"] = fitted.describe()
+    if nodes != cfg.params:
         cfg = GraphConfig(nodes=nodes, controller_params=cfg.controller_params)
     try:
         lti = graph_matrices(cfg)
@@ -777,6 +786,53 @@ _HOW_TO_READ = [
 ]
 
 
+#: the metrics the fitted-model table compares: (metric, label)
+_FITTED_METRICS = (
+    (schema.BODY_ACC_STD, "sigma ddz_B"),
+    (schema.WHEEL_LOAD_STD_REL, "sigma F_W/F_W0"),
+    (schema.COMPRESSION_STD, "sigma z"),
+    (schema.BODY_ACC_PEAK, "peak ddz_B"),
+)
+
+
+def _gap_closed(run: float | None, paper: float | None, fitted: float | None) -> str:
+    """How much of the run-vs-model gap the fitted model closes: 100 % when it predicts the
+    run, 0 % when it is no better than the paper's model, negative when worse."""
+    if run is None or paper is None or fitted is None or paper == run:
+        return "n/a"
+    return f"{(1 - abs(fitted - run) / abs(paper - run)) * 100:+.0f} %"
+
+
+def _fitted_table(runs: list[RunData], results: list[dict[str, Any]]) -> list[str]:
+    """Each run against the paper's linear model and the fitted one (the models' run folders
+    and files named), and how much of the gap the fitted model closes."""
+    rows = [(r, m) for r, m in zip(runs, results, strict=True) if m.get("model_fitted")]
+    if not rows:
+        return []
+    desc = rows[0][1]["model_fitted"].get("models", "")
+    lines = [
+        "",
+        "## The run against the paper's model and the fitted one",
+        "",
+        f'Fitted models: {desc}. The paper\'s: eq. (8) and c = 10 000 N/m. "gap closed": '
+        "1 - |fitted - run| / |paper's model - run| (100 %: the fitted model predicts the run).",
+        "",
+        "scenario | metric | run | paper's model | fitted model | gap closed",
+        "---|---|---|---|---|---",
+    ]
+    for r, m in rows:
+        for metric, label in _FITTED_METRICS:
+            key = metric.name
+            run_v, paper_v, fit_v = m.get(key), m["model"].get(key), m["model_fitted"].get(key)
+            if run_v is None or paper_v is None:
+                continue
+            lines.append(
+                f"{r.scenario.name} | {label} | {_fmt(run_v)} | {_fmt(paper_v)} | "
+                f"{_fmt(fit_v)} | {_gap_closed(run_v, paper_v, fit_v)}"
+            )
+    return lines
+
+
 def write_report(
     out_dir: Path, runs: list[RunData], results: list[dict[str, Any]], models: list[dict[str, Any]]
 ) -> Path:
@@ -794,6 +850,7 @@ def write_report(
         ]
         if group:
             lines += _comparison_table(road, metric, label, group)
+    lines += _fitted_table(runs, results)
     for title, name in _figures(out_dir, runs, results, models):
         lines += ["", f"## {title}", "", f"![{title}]({name})"]
     lines += _HOW_TO_READ
@@ -804,8 +861,13 @@ def write_report(
 
 
 def analyze(
-    paths: list[Path], report_dir: Path | None = None, plots: bool = True
+    paths: list[Path],
+    report_dir: Path | None = None,
+    plots: bool = True,
+    fitted: FittedModels | None = None,
 ) -> list[dict[str, Any]]:
+    """Metrics of every run against the linear model (the paper's, and with ``fitted``: also
+    the fitted models' as ``model_fitted``), the plots, and the report in ``report_dir``."""
     runs, results, models = [], [], []
     for p in paths:
         if message_count(Path(p) / "bag") > STREAM_THRESHOLD:
@@ -815,6 +877,9 @@ def analyze(
         m = metrics(run)
         mo = model_prediction(run.scenario)
         m["model"] = {k: v for k, v in mo.items() if not k.startswith("_")}
+        if fitted is not None and fitted.any:
+            mf = model_prediction(run.scenario, fitted)
+            m["model_fitted"] = {k: v for k, v in mf.items() if not k.startswith("_")}
         (run.path / "metrics.json").write_text(json.dumps(m, indent=2), encoding="utf-8")
         export_csv(run)
         if plots:
@@ -871,9 +936,23 @@ def main(argv: list[str] | None = None) -> int:
         "--report", type=Path, metavar="OUT_DIR", help="also write OUT_DIR/report.md over all runs"
     )
     ap.add_argument("--no-plots", action="store_true", help="metrics and CSV only")
+    ap.add_argument("--actuator-model", metavar="FILE", help="a fitted G_Act (scripts/identify)")
+    ap.add_argument("--spring-model", metavar="FILE", help="a fitted air spring")
+    ap.add_argument(
+        "--spring-amplitude-mm", type=float, help="the spring's stiffness at this amplitude"
+    )
     args = ap.parse_args(argv)
+    from quarter_car_sim import fitted as fitted_models
+    from quarter_car_sim.models import ParameterError
+
     try:
-        results = analyze(args.runs, args.report, plots=not args.no_plots)
+        fitted = fitted_models.load(
+            args.actuator_model, args.spring_model, args.spring_amplitude_mm
+        )
+        results = analyze(args.runs, args.report, plots=not args.no_plots, fitted=fitted)
+    except ParameterError as exc:
+        print(f"analyze_bag: error: {exc}", file=sys.stderr)
+        return 2
     except (FileNotFoundError, BagError) as exc:
         print(f"analyze_bag: error: {exc}", file=sys.stderr)
         return 2

@@ -1,15 +1,28 @@
-"""scripts/demo: the paper's six HiL scenarios through the real node graph, then the report."""
+"""scripts/demo: the paper's six HiL scenarios through the real node graph, then the report.
+
+``--characterize`` first runs the lab's first step on the virtual thermodynamic rig: the
+component tests (``actuator-prbs-hil``, ``spring-sine-grid-hil``), identifies G_Act and the air
+spring from their bags (``scripts/identify``), and then compares the six runs with the fitted
+models' linear prediction as well as with the paper's (README, "Characterize")."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import math
+import shutil
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .analysis import analyze
 from .orchestrator import Run, RunError
 from .scenario import CONTROLLERS, ROADS, ScenarioError, apply_overrides, named
+
+if TYPE_CHECKING:
+    from quarter_car_sim.fitted import FittedModels
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -28,6 +41,12 @@ def _parser() -> argparse.ArgumentParser:
         help="air spring of the virtual rig: 'thermo' (physical model with heat "
         "exchange and bellows friction, standing in for the real spring) or "
         "'linear' (eq. 7, the model's own)",
+    )
+    ap.add_argument(
+        "--characterize",
+        action="store_true",
+        help="component tests and identification first; the report compares the runs with "
+        "the fitted models too",
     )
     ap.add_argument(
         "--set",
@@ -60,6 +79,14 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     t0 = time.monotonic()
+    fitted: FittedModels | None = None
+    notes: list[str] = []
+    if args.characterize:
+        try:
+            fitted, notes = characterize(out / "characterize")
+        except (ScenarioError, RunError, CharacterizeError) as exc:
+            print(f"demo: error: {exc}", file=sys.stderr)
+            return 2
     runs = []
     failed = []
     for road in ROADS:
@@ -76,12 +103,70 @@ def main(argv: list[str] | None = None) -> int:
             runs.append(out / name)
             if not result.ok:
                 failed.append(name)
-    analyze(runs, out / "report")
+    analyze(runs, out / "report", fitted=fitted)
+    if notes:
+        _append_characterization(out / "report", out / "characterize" / "identified", notes)
     print(f"demo: report {out / 'report' / 'report.md'} ({time.monotonic() - t0:.0f} s in all)")
     if failed:
         print(f"demo: {len(failed)} run(s) failed: {', '.join(failed)}", file=sys.stderr)
         return 1
     return 0
+
+
+class CharacterizeError(RuntimeError):
+    """A component test failed or could not be identified."""
+
+
+def characterize(out: Path) -> tuple[FittedModels, list[str]]:
+    """The component tests, their identification, and the fitted models for the analysis:
+    the spring's stiffness at the tested amplitude nearest to the HiL runs' compression
+    (sqrt 2 sigma_z of the paper's model of the passive stochastic run)."""
+    from quarter_car_sim import fitted as fitted_models
+
+    from .analysis import model_prediction
+    from .identify_cli import main as identify
+    from .scenario import COMPONENT_TESTS
+
+    for name in COMPONENT_TESTS:
+        result = Run(named(name), out / name).execute()
+        print(f"demo: {name}: {'ok' if result.ok else 'FAILED: ' + str(result.reason)}")
+        if not result.ok:
+            raise CharacterizeError(f"{name} failed: {result.reason}")
+    ident = out / "identified"
+    notes = []
+    for what, run in (("actuator", "actuator-prbs-hil"), ("spring", "spring-sine-grid-hil")):
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            rc = identify([what, str(out / run), "--out", str(ident)])
+        print(buf.getvalue(), end="")
+        if rc:
+            raise CharacterizeError(f"the {what} could not be identified from {out / run}")
+        notes.append(buf.getvalue())
+    sigma_z = model_prediction(named("stochastic-passive-hil")).get("compression_std_m", 0.005)
+    amp_mm = math.sqrt(2) * float(sigma_z) * 1e3
+    fitted = fitted_models.load(ident / "actuator.yaml", ident / "spring.yaml", amp_mm)
+    notes.append(
+        f"The spring's stiffness for the linear model: the tested amplitude nearest to "
+        f"sqrt(2) sigma_z = {amp_mm:.1f} mm of the paper's model of stochastic-passive-hil."
+    )
+    return fitted, notes
+
+
+def _append_characterization(report: Path, ident: Path, notes: list[str]) -> None:
+    """The component tests' results and plots at the end of the report."""
+    lines = ["", "## Characterization: component tests on the rig, identified", ""]
+    for note in notes:
+        lines += ["```", note.strip(), "```", ""]
+    for png, title in (
+        ("actuator_frf.png", "G_Act: frequency response, fit and coherence"),
+        ("actuator_validation.png", "G_Act: validation on the held-out data"),
+        ("spring_stiffness.png", "Air spring: |K*| and loss angle over frequency"),
+        ("spring_loops.png", "Air spring: hysteresis loops"),
+    ):
+        shutil.copy(ident / png, report / png)
+        lines += [f"### {title}", "", f"![{title}]({png})", ""]
+    with open(report / "report.md", "a", encoding="utf-8") as fh:
+        fh.write("\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -21,7 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from airspring_graph import metrics
+from quarter_car_sim import fitted as fitted_models
+from quarter_car_sim.fitted import FittedModels
 from quarter_car_sim.models import ParameterError
+from quarter_car_sim.models.quarter_car import QuarterCarParams
 from suspension_controller import design
 from suspension_controller.control import (
     PAPER_PREVIEW_GAINS,
@@ -32,6 +35,7 @@ from suspension_controller.design import (
     DESIGN_MEAS,
     SCALE,
     STRUCTURES,
+    DesignModel,
     cost,
     design_model,
     evaluate,
@@ -92,20 +96,44 @@ def _graph_sigmas(mode: str, ideal_actuator: bool, gains: dict[str, float]) -> d
     }
 
 
+def _model(args: argparse.Namespace) -> DesignModel:
+    """The design model, with the fitted models of ``--actuator-model`` / ``--spring-model``
+    in place of the paper's (eq. (8), c_S of Table 2)."""
+    f = _fitted(args)
+    params = QuarterCarParams(c_s=f.stiffness_n_per_m) if f.stiffness_n_per_m else None
+    return design_model(args.ideal_actuator, params, f.g_act)
+
+
+def _fitted(args: argparse.Namespace) -> FittedModels:
+    return fitted_models.load(
+        getattr(args, "actuator_model", None),
+        getattr(args, "spring_model", None),
+        getattr(args, "spring_amplitude_mm", None),
+    )
+
+
+def _models_used(args: argparse.Namespace) -> Output:
+    f = _fitted(args)
+    return {"models": f.describe() if f.any else "paper: G_Act of eq. (8), c_S = 10 000 N/m"}
+
+
 def cmd_evaluate(args: argparse.Namespace) -> Output:
     """``evaluate``: sigma of a controller on the design model or (``--graph``) the graph's."""
     gains = _controller_gains(args.controller, args.gain)
     if args.graph:
+        if _fitted(args).any:
+            raise ParameterError("--graph evaluates the graph's own models; drop the model files")
         out: Output = {**_graph_sigmas(args.graph, args.ideal_actuator, gains)}
     else:
-        out = {**evaluate(gains, design_model(args.ideal_actuator)).as_dict()}
+        out = {**evaluate(gains, _model(args)).as_dict(), **_models_used(args)}
     return {**out, "controller": args.controller, "gains": gains}
 
 
 def cmd_optimize(args: argparse.Namespace) -> Output:
     """``optimize``: eq. (10) over a static structure; ``--export`` writes a params file."""
-    d = optimize_static(args.structure, args.alpha_f, design_model(args.ideal_actuator))
+    d = optimize_static(args.structure, args.alpha_f, _model(args))
     out: Output = {
+        **_models_used(args),
         "structure": args.structure,
         "alpha_f": args.alpha_f,
         "gains": d.gains,
@@ -125,8 +153,9 @@ def cmd_optimize(args: argparse.Namespace) -> Output:
 
 def cmd_free(args: argparse.Namespace) -> Output:
     """``free``: H2 synthesis of eq. (11); ``--export`` writes the discretized controller."""
-    d = free_h2(args.alpha_f, design_model(args.ideal_actuator), args.preview)
+    d = free_h2(args.alpha_f, _model(args), args.preview)
     out: Output = {
+        **_models_used(args),
         "alpha_f": args.alpha_f,
         "preview": args.preview,
         "controller_order": d.order,
@@ -194,6 +223,14 @@ def plot_pareto_file(data: dict[str, object], path: str) -> None:
     plt.close(fig)
 
 
+def _add_models(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--actuator-model", metavar="FILE", help="a fitted G_Act (scripts/identify)")
+    p.add_argument("--spring-model", metavar="FILE", help="a fitted air spring: its stiffness")
+    p.add_argument(
+        "--spring-amplitude-mm", type=float, help="the spring's stiffness at this amplitude"
+    )
+
+
 def _add_evaluate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     ev = sub.add_parser("evaluate", help="sigma of a controller configuration")
     ev.set_defaults(run=cmd_evaluate)
@@ -206,6 +243,7 @@ def _add_evaluate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         help=f"static gain, e.g. dz_b={PAPER_SKYHOOK_GAIN_NS_PER_M:g} (N per unit)",
     )
     ev.add_argument("--ideal-actuator", action="store_true")
+    _add_models(ev)
     ev.add_argument(
         "--graph",
         choices=("sim", "hil"),
@@ -220,6 +258,7 @@ def _add_optimize(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
     op.add_argument("--structure", choices=sorted(STRUCTURES), default="skyhook")
     op.add_argument("--alpha-f", type=float, default=0.0, help="weight alpha_F [m/s^2]")
     op.add_argument("--ideal-actuator", action="store_true")
+    _add_models(op)
     op.add_argument("--export", metavar="FILE", help="write the gains as a params file")
     op.add_argument("--json", action="store_true")
 
@@ -230,6 +269,7 @@ def _add_free(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     fr.add_argument("--alpha-f", type=float, default=1.0)
     fr.add_argument("--preview", action="store_true")
     fr.add_argument("--ideal-actuator", action="store_true")
+    _add_models(fr)
     fr.add_argument("--export", metavar="FILE", help="write the discretized controller (YAML)")
     fr.add_argument("--json", action="store_true")
 

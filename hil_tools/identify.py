@@ -450,7 +450,7 @@ def thermo_kstar(
 class SpringFit:
     """The air spring's models fitted to a grid of dwells."""
 
-    linear: dict[str, float]
+    linear: dict[str, Any]
     thermo: dict[str, float]
     thermo_ci95: dict[str, list[float]]
     thermo_rms_rel_error: float
@@ -518,8 +518,16 @@ def fit_spring(dwells: list[DwellStiffness]) -> SpringFit:
         half = np.full(4, np.inf)
     c, log_tau, k_fric, f_fric = (float(v) for v in best.x)
     tau = 10.0**log_tau
+    by_amp = {
+        round(a * 1e3, 6): float(np.mean([d.k_storage for d in dwells if d.amplitude_m == a]))
+        for a in sorted({d.amplitude_m for d in dwells})
+    }
     return SpringFit(
-        linear={"stiffness_n_per_m": c_lin, "damping_ns_per_m": d_eq},
+        linear={
+            "stiffness_n_per_m": c_lin,
+            "damping_ns_per_m": d_eq,
+            "stiffness_by_amplitude_mm": by_amp,
+        },
         thermo={
             "stiffness_n_per_m": c,
             "tau_th_s": tau,

@@ -281,7 +281,7 @@ def graph_matrices(cfg: GraphConfig) -> GraphLTI:
         raise ParameterError("the linear analysis needs the linear spring and geometry")
     dt = SAMPLE_TIME_S
     mode = StrutMode(cfg.mode)
-    act = HydraulicActuator(ideal=cfg.ideal_actuator, dt=dt)
+    act = HydraulicActuator(ideal=cfg.ideal_actuator, dt=dt, g_act=cfg.g_act)
     ctrl = cfg.control()
     ss = ctrl.state_space
     d_ticks = cfg.rig.delay_ticks

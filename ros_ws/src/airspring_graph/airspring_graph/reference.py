@@ -134,6 +134,10 @@ class GraphConfig:
         return actuator_config(self.params["actuator_valve"]).ideal
 
     @property
+    def g_act(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        return actuator_config(self.params["actuator_valve"]).g_act
+
+    @property
     def linear_geometry(self) -> bool:
         return actuator_config(self.params["actuator_valve"]).linear_geometry
 

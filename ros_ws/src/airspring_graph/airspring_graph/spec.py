@@ -84,7 +84,7 @@ def build_loop(node: str, v: Mapping[str, Value]) -> LoopCore:
         return plant_loop(v)
     if node == "actuator_valve":
         a = actuator_config(v)
-        return ActuatorLoop(a.geometry, a.ideal, a.linear_geometry, watchdog)
+        return ActuatorLoop(a.geometry, a.ideal, a.linear_geometry, watchdog, a.g_act)
     if node == "controller":
         return ControllerLoop(controller_config(v), watchdog)
     if node == "bridge":

@@ -17,7 +17,13 @@ import numpy as np
 
 from .loopcore import Fields, InputSpec, Level, LoopCore, LoopStatus, all_finite, guard_status
 from .models import SAMPLE_TIME_S, ParameterError
-from .models.actuator import ActuatorOutput, AirSpringGeometry, HydraulicActuator
+from .models.actuator import (
+    G_ACT_DEN,
+    G_ACT_NUM,
+    ActuatorOutput,
+    AirSpringGeometry,
+    HydraulicActuator,
+)
 from .models.quarter_car import OUTPUT_NAMES, QuarterCar, QuarterCarParams, StrutMode
 from .models.road import Road
 from .ticks import Selected
@@ -93,8 +99,9 @@ class ActuatorCore:
         geometry: AirSpringGeometry | None = None,
         ideal: bool = False,
         linear_geometry: bool = True,
+        g_act: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
     ) -> None:
-        self.model = HydraulicActuator(geometry, ideal=ideal)
+        self.model = HydraulicActuator(geometry, ideal=ideal, g_act=g_act or (G_ACT_NUM, G_ACT_DEN))
         self.linear_geometry = linear_geometry
         self.x = self.model.initial_state()
 
@@ -212,9 +219,12 @@ class ActuatorLoop(LoopCore):
         ideal: bool = False,
         linear_geometry: bool = True,
         watchdog_ticks: int = 20,
+        g_act: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
     ) -> None:
         super().__init__()
-        self.core = ActuatorCore(geometry, ideal=ideal, linear_geometry=linear_geometry)
+        self.core = ActuatorCore(
+            geometry, ideal=ideal, linear_geometry=linear_geometry, g_act=g_act
+        )
         self.watchdog_ticks = watchdog_ticks
         self.inputs = (
             InputSpec("actuator/command", (0.0, int(LoopStatus.OK)), lambda m: (m.u_act, m.status)),

@@ -22,7 +22,7 @@ from typing import Any
 
 from .excitation import Chirp, Hold, SineGrid, parse_list
 from .models import ParameterError
-from .models.actuator import AirSpringGeometry
+from .models.actuator import G_ACT_DEN, G_ACT_NUM, AirSpringGeometry
 from .models.quarter_car import QuarterCarParams, StrutMode
 from .models.road import PAPER_SPEED_MPS, ROAD_TYPES, BumpSpec, Road, SweepSpec, make_road
 from .runtime.bagwriter import COMPRESSIONS, INDEXES
@@ -504,6 +504,14 @@ ACTUATOR = ParamTable(
         param_of(AirSpringGeometry, "r_p2_0", "lower piston radius", "m", lo=1e-3, hi=1.0),
         param_of(AirSpringGeometry, "dr_p1", "upper piston radius range", "m", lo=1e-5, hi=0.1),
         param_of(AirSpringGeometry, "dr_p2", "lower piston radius range", "m", lo=1e-5, hi=0.1),
+        Param(
+            "g_act_num",
+            str,
+            ", ".join(f"{c:g}" for c in G_ACT_NUM),
+            "G_Act numerator, descending powers of s (eq. 8; or a fitted model's, "
+            "scripts/identify)",
+        ),
+        Param("g_act_den", str, ", ".join(f"{c:g}" for c in G_ACT_DEN), "G_Act denominator"),
     ),
 )
 
@@ -513,6 +521,7 @@ class ActuatorConfig:
     geometry: AirSpringGeometry
     ideal: bool
     linear_geometry: bool
+    g_act: tuple[tuple[float, ...], tuple[float, ...]] = (G_ACT_NUM, G_ACT_DEN)
 
 
 def actuator_config(v: Mapping[str, Value]) -> ActuatorConfig:
@@ -520,7 +529,22 @@ def actuator_config(v: Mapping[str, Value]) -> ActuatorConfig:
     geometry = AirSpringGeometry(
         **{n: float(v[n]) for n in ("p0_abs", "r_p1_0", "r_p2_0", "dr_p1", "dr_p2")}
     )
-    return ActuatorConfig(geometry, bool(v["ideal"]), bool(v["linear_geometry"]))
+    g_act = (
+        coefficients(str(v["g_act_num"]), "g_act_num"),
+        coefficients(str(v["g_act_den"]), "g_act_den"),
+    )
+    return ActuatorConfig(geometry, bool(v["ideal"]), bool(v["linear_geometry"]), g_act)
+
+
+def coefficients(text: str, name: str) -> tuple[float, ...]:
+    """``"1, 209.1, 2.391e4"`` -> the polynomial's coefficients (finite, the first not 0)."""
+    try:
+        c = tuple(float(x) for x in text.replace(";", ",").split(",") if x.strip())
+    except ValueError:
+        raise ParameterError(f"{name} must be comma-separated numbers, got {text!r}") from None
+    if not c or not all(math.isfinite(x) for x in c) or c[0] == 0.0:
+        raise ParameterError(f"{name} must be finite numbers, the first not 0, got {text!r}")
+    return c
 
 
 # --- sim_clock (the recorder) ---------------------------------------------------------------

@@ -115,6 +115,7 @@ class DesignModel:
 
 def _actuator_matrices(
     ideal_actuator: bool,
+    g_act: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``G_Act`` of eq. (8) in state space.
 
@@ -126,7 +127,8 @@ def _actuator_matrices(
     """
     if ideal_actuator:
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
-    aa, ba, ca, da = signal.tf2ss(G_ACT_NUM, G_ACT_DEN)
+    num, den = g_act if g_act is not None else (G_ACT_NUM, G_ACT_DEN)
+    aa, ba, ca, da = signal.tf2ss(num, den)
     return aa, ba, ca, da
 
 
@@ -232,14 +234,17 @@ def _open_loop(parts: _Parts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def design_model(
-    ideal_actuator: bool = False, params: QuarterCarParams | None = None
+    ideal_actuator: bool = False,
+    params: QuarterCarParams | None = None,
+    g_act: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
 ) -> DesignModel:
-    """The paper's design model (Fig. 7) with the identified or the ideal actuator."""
+    """The paper's design model (Fig. 7) with the identified (eq. 8, or ``g_act``: a fitted
+    one, ``scripts/identify``) or the ideal actuator."""
     p = params or QuarterCarParams()
     parts = _Parts(
         *white_noise_filter_road_matrices(FORM_FILTER_GAIN_M, FORM_FILTER_DEN),
         *continuous_matrices(p, StrutMode.INTERNAL),
-        *_actuator_matrices(ideal_actuator),
+        *_actuator_matrices(ideal_actuator, g_act),
     )
     a, bn, bu = _open_loop(parts)
     perf = [parts.car_row(k) for k in ("ddz_b", "f_w", "z")]

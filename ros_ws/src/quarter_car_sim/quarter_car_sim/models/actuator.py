@@ -151,6 +151,7 @@ class HydraulicActuator:
         geometry: AirSpringGeometry | None = None,
         dt: float = SAMPLE_TIME_S,
         ideal: bool = False,
+        g_act: tuple[tuple[float, ...], tuple[float, ...]] = (G_ACT_NUM, G_ACT_DEN),
     ) -> None:
         require_positive("dt", dt)
         self.geometry = geometry or AirSpringGeometry()
@@ -165,10 +166,13 @@ class HydraulicActuator:
             self.bd = np.ones((1, 1))
             self.cd = np.ones((1, 1))
         else:
-            ss = signal.tf2ss(G_ACT_NUM, G_ACT_DEN)
-            ad, bd, cd, dd, _ = signal.cont2discrete(ss, dt, method="zoh")
-            if np.any(np.abs(dd) > 0.0):
-                raise AssertionError("G_Act must be strictly proper")
+            num, den = g_act
+            if len(num) >= len(den):
+                raise ParameterError("G_Act must be strictly proper (fewer zeros than poles)")
+            if np.any(np.roots(den).real >= 0):
+                raise ParameterError(f"G_Act must be stable; its poles are {np.roots(den)}")
+            ss = signal.tf2ss(num, den)
+            ad, bd, cd, _dd, _ = signal.cont2discrete(ss, dt, method="zoh")
             self.ad, self.bd, self.cd = ad, bd, cd
         self.n_states: int = self.ad.shape[0]
 
