@@ -800,6 +800,8 @@ def _gap_closed(run: float | None, paper: float | None, fitted: float | None) ->
     run, 0 % when it is no better than the paper's model, negative when worse."""
     if run is None or paper is None or fitted is None or paper == run:
         return "n/a"
+    if abs(paper - run) < 0.01 * abs(run):
+        return "- (the paper's model within 1 %)"
     return f"{(1 - abs(fitted - run) / abs(paper - run)) * 100:+.0f} %"
 
 
@@ -827,8 +829,9 @@ def _fitted_table(runs: list[RunData], results: list[dict[str, Any]]) -> list[st
             if run_v is None or paper_v is None:
                 continue
             lines.append(
-                f"{r.scenario.name} | {label} | {_fmt(run_v)} | {_fmt(paper_v)} | "
-                f"{_fmt(fit_v)} | {_gap_closed(run_v, paper_v, fit_v)}"
+                f"{r.scenario.name} | {label} | {run_v:.4g} | {paper_v:.4g} | "
+                f"{'n/a' if fit_v is None else f'{fit_v:.4g}'} | "
+                f"{_gap_closed(run_v, paper_v, fit_v)}"
             )
     return lines
 

@@ -390,7 +390,23 @@ def validate(sc: Scenario, source: str) -> None:
             graph_spec.resolve(node, sc.node_parameters(node))
         except ParameterError as exc:
             raise ScenarioError(f"{source}: nodes.{exc}") from None
+    _check_actuator(sc, source)
     _check_component_test(sc, source)
+
+
+def _check_actuator(sc: Scenario, source: str) -> None:
+    """The actuator's model built (a fitted G_Act that is not strictly proper or not stable
+    is refused before the run, not when the node starts)."""
+    from quarter_car_sim.models.actuator import HydraulicActuator
+    from quarter_car_sim.params import actuator_config
+
+    try:
+        a = actuator_config(
+            graph_spec.resolve("actuator_valve", sc.node_parameters("actuator_valve"))
+        )
+        HydraulicActuator(a.geometry, ideal=a.ideal, g_act=a.g_act)
+    except ParameterError as exc:
+        raise ScenarioError(f"{source}: nodes.actuator_valve: {exc}") from None
 
 
 def _check_component_test(sc: Scenario, source: str) -> None:
