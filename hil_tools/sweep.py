@@ -136,6 +136,8 @@ def _write_tables(out: Path, rows: list[dict[str, Any]]) -> None:
 ROW_FIELDS = ("run", "overrides", "status", "cause", "host", "wall_s")
 #: a task checks this often whether the sweep asked it to stop [s]
 STOP_POLL_S = 0.5
+#: the scheduler unreachable this long: a task's watcher stops looking [s]
+WATCH_GIVE_UP_S = 60.0
 #: after Ctrl-C: how long a task may take to stop its graph (the orchestrator's SIGINT,
 #: SIGTERM, SIGKILL and the recorder's safe stop) [s]
 STOP_WAIT_S = 120.0
@@ -185,14 +187,23 @@ def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None)
 
 
 def _watch(ev: Any, run: Run, done: threading.Event) -> None:
-    """Stop ``run`` once the sweep's Event ``ev`` is set (or return when the run is done)."""
+    """Stop ``run`` once the sweep's Event ``ev`` is set (or return when the run is done).
+
+    A failed look at the Event is tried again: under a lockstep graph (SCHED_FIFO on every
+    core) the worker's link to the scheduler can time out for a while, and giving up then
+    left the graph running after a Ctrl-C. Only after ``WATCH_GIVE_UP_S`` without one good
+    look is the scheduler taken for gone."""
+    last_ok = time.monotonic()
     while not done.is_set():
         try:
             if ev.wait(timeout=STOP_POLL_S):
                 run.stop()
                 return
-        except Exception:  # the scheduler is gone: nobody can ask any more
-            return
+            last_ok = time.monotonic()
+        except Exception:  # the scheduler unreachable: now, or for good
+            if time.monotonic() - last_ok > WATCH_GIVE_UP_S:
+                return
+            done.wait(STOP_POLL_S)
 
 
 def finished_row(folder: Path) -> dict[str, Any] | None:
