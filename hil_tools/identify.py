@@ -44,8 +44,8 @@ import numpy as np
 from scipy import optimize, signal
 
 from quarter_car_sim.excitation import Dwell
+from quarter_car_sim.models.air_spring import GAMMA_AIR
 
-GAMMA_AIR = 1.4
 #: a fitted air spring's stiffness is searched in these bounds [N/m] (a strut, not a bridge)
 _K_BOUNDS = (1.0, 1e8)
 

@@ -29,7 +29,7 @@ from test_rig_bridge.params import rig_config
 from test_rig_bridge.rig import butterworth_coefficients
 
 from . import identify as ident
-from .analysis import RunData, _plt, load_run
+from .analysis import RunData, _plt, _save, load_run
 from .bagscan import BagError
 
 
@@ -182,9 +182,7 @@ def _plot_actuator(fit: ident.ActuatorFit, paper: dict[str, Any], out: Path) -> 
         f"-3 dB {fit.f_3db_hz:.3f} Hz (eq. 8: {paper['f_3db_hz']:.3f})",
         fontsize=9,
     )
-    fig.tight_layout()
-    fig.savefig(out / "actuator_frf.png", dpi=110)
-    plt.close(fig)
+    _save(plt, fig, out, "", "actuator_frf.png")
     t, y, yh = (np.asarray(fr[k]) for k in ("t_s", "y", "y_hat"))
     fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.plot(t, y, lw=0.6, label="measured dF_Act")
@@ -196,9 +194,7 @@ def _plot_actuator(fit: ident.ActuatorFit, paper: dict[str, Any], out: Path) -> 
         f"validation: fit {fit.fit_percent_holdout:.1f} % on the held-out data", fontsize=9
     )
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "actuator_validation.png", dpi=110)
-    plt.close(fig)
+    _save(plt, fig, out, "", "actuator_validation.png")
 
 
 def _plot_spring(fit: ident.SpringFit, out: Path) -> None:
@@ -229,9 +225,7 @@ def _plot_spring(fit: ident.SpringFit, out: Path) -> None:
         f"k_fric = {th['k_fric_n_per_m']:.0f} N/m, f_fric = {th['f_fric_n']:.1f} N",
         fontsize=9,
     )
-    fig.tight_layout()
-    fig.savefig(out / "spring_stiffness.png", dpi=110)
-    plt.close(fig)
+    _save(plt, fig, out, "", "spring_stiffness.png")
     freqs = sorted({d.frequency_hz for d in fit.dwells})
     fig, axs = plt.subplots(1, len(freqs), figsize=(3 * len(freqs), 3), squeeze=False)
     for ax_, f0 in zip(axs[0], freqs, strict=True):
@@ -248,9 +242,7 @@ def _plot_spring(fit: ident.SpringFit, out: Path) -> None:
         ax_.grid(True, alpha=0.3)
     axs[0][0].set_ylabel("F - mean F [N] (measured, filtered)")
     axs[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "spring_loops.png", dpi=110)
-    plt.close(fig)
+    _save(plt, fig, out, "", "spring_loops.png")
 
 
 def _summary_actuator(doc: dict[str, Any]) -> str:

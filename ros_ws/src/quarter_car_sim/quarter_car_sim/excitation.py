@@ -97,11 +97,14 @@ class SineGrid:
                 self.dwells.append(Dwell(a, f, k, m0, m1, end))
                 k = end
         self.n_ticks = k + round(lead_s / dt)
+        # the whole program once: value(k) runs in the plant's slot every 1 ms
+        self._z, self._dz = self.values(np.arange(self.n_ticks))
 
     def value(self, k: int) -> tuple[float, float]:
         """Compression set-point and its rate at sample ``k`` ([m], [m/s])."""
-        z, dz = self.values(np.asarray([k]))
-        return float(z[0]), float(dz[0])
+        if 0 <= k < self.n_ticks:
+            return float(self._z[k]), float(self._dz[k])
+        return self.offset_m, 0.0
 
     def values(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         z = np.full(k.shape, self.offset_m, dtype=float)
