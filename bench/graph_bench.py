@@ -89,7 +89,7 @@ def _tick(log: Path) -> int:
 
 def _profile(r: Run, window_s: float = 8.0) -> dict:
     """CPU per sample of each thread kind over ``window_s`` of the running graph."""
-    log = r.out / "logs" / "sim_clock.log"
+    log = r.recorder_log
     deadline = time.monotonic() + 60
     while _tick(log) == 0 and time.monotonic() < deadline:
         time.sleep(0.1)

@@ -169,9 +169,9 @@ def ros_env(domain_id: int) -> dict[str, str]:
     return env
 
 
-def _params_file(path: Path, params: dict[str, Any]) -> None:
+def _params_file(path: Path, params: dict[str, Any], node: str = "/**") -> None:
     path.write_text(
-        yaml.safe_dump({"/**": {"ros__parameters": params}}, sort_keys=True), encoding="utf-8"
+        yaml.safe_dump({node: {"ros__parameters": params}}, sort_keys=True), encoding="utf-8"
     )
 
 
@@ -281,6 +281,11 @@ class Run:
         self._stop_requested = False
         self._rt = 0
 
+    @property
+    def recorder_log(self) -> Path:
+        """The log of the recorder's process (the composed graph's, when composed)."""
+        return self.out / "logs" / ("compose.log" if self.sc.compose else "sim_clock.log")
+
     # ---------------------------------------------------------------- process control
     def _start(
         self, name: str, package: str, executable: str, params: dict[str, Any], env: dict[str, str]
@@ -289,6 +294,16 @@ class Run:
         _params_file(pfile, params)
         cmd = ["ros2", "run", package, executable, "--ros-args", "--params-file", str(pfile)]
         return self._spawn(name, cmd, env)
+
+    def _start_composed(self, params: dict[str, dict[str, Any]], env: dict[str, str]) -> Proc:
+        """The whole graph in one process (``compose``): one parameter file per node, each
+        keyed by its node's name (a ``/**`` file would set every node's parameters)."""
+        cmd = ["ros2", "run", "airspring_compose", "compose", "--ros-args"]
+        for name, p in params.items():
+            pfile = self.out / "params" / f"{name}.yaml"
+            _params_file(pfile, p, node=name)
+            cmd += ["--params-file", str(pfile)]
+        return self._spawn("compose", cmd, env)
 
     def _spawn(self, name: str, cmd: list[str], env: dict[str, str]) -> Proc:
         log = self.out / "logs" / f"{name}.log"
@@ -387,12 +402,15 @@ class Run:
             self._start_emulator(params["bridge"], env)
             if self.live is not None:
                 self._start_live(env)
-            for name, (pkg, exe) in NODES.items():
-                if name == "plant" and params[name].get("test_signal", "none") != "none":
-                    exe = "component_test"  # the component test in the plant's place
-                self._start(name, pkg, exe, params[name], env)
-            clock_params = self._clock_params(rt)
-            clock = self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)
+            if self.sc.compose:
+                clock = self._start_composed({**params, "sim_clock": self._clock_params(rt)}, env)
+            else:
+                for name, (pkg, exe) in NODES.items():
+                    if name == "plant" and params[name].get("test_signal", "none") != "none":
+                        exe = "component_test"  # the component test in the plant's place
+                    self._start(name, pkg, exe, params[name], env)
+                clock_params = self._clock_params(rt)
+                clock = self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)
             self._write_manifest(lease.domain_id, rt, latency.reason)
             if self.progress:
                 print(
@@ -594,7 +612,7 @@ class Run:
             if "stopped_after_s" in safe:
                 text += f", STOPPED {safe['stopped_after_s']} s (wall) after the e-stop"
             return text
-        return f"sim_clock exited with code {rc}:\n{_tail(clock.log)}"
+        return f"{clock.name} exited with code {rc}:\n{_tail(clock.log)}"
 
     def _a_node_died(self, clock: Proc) -> bool:
         """True once a node (not the recorder) has exited; its reason in ``node_died``."""

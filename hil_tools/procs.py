@@ -28,7 +28,7 @@ def run_in_thread(run: Any) -> tuple[threading.Thread, dict[str, Any]]:
 
 def wait_progress(run: Any, timeout: float = 60.0) -> None:
     """Until the sim_clock reports its first progress line (the run is under way)."""
-    log = run.out / "logs" / "sim_clock.log"
+    log = run.recorder_log
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if log.exists() and "progress tick=" in log.read_text():

@@ -63,6 +63,12 @@ def main(argv: list[str] | None = None) -> int:
         metavar="HZ",
         help="rate of the loop topics in the live view, by message stamp (default 100)",
     )
+    ap.add_argument(
+        "--compose",
+        action="store_true",
+        help="run the graph composed: the five nodes and the recorder in one process, one "
+        "loop (the scenario field compose: true); default: one process per node",
+    )
     ap.add_argument("--list", action="store_true", help="list the named scenarios")
     args = ap.parse_args(argv)
     if args.list:
@@ -72,7 +78,9 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("SCENARIO and --out are required")
     lease = None
     try:
-        sc = apply_overrides(load(args.scenario), args.overrides)
+        sc = apply_overrides(
+            load(args.scenario), args.overrides + (["compose=true"] if args.compose else [])
+        )
         if args.domain is not None:
             lease = DomainLease(preferred=args.domain)
         if not 0 < args.live_rate <= 1000:

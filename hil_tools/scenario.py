@@ -52,6 +52,7 @@ TOP_KEYS = {
     "bag_index",
     "bag_split_mb",
     "bag_split_s",
+    "compose",
     "min_fidelity",
     "name",
     "description",
@@ -91,6 +92,9 @@ class Scenario:
     #: a run whose worst node computed fewer of its samples from fresh inputs is flagged
     #: (``fidelity_ok`` false) and never ``complete``
     min_fidelity: float = 0.99
+    #: run the graph composed: the five nodes and the recorder in one process, one loop
+    #: (``ros2 run airspring_compose compose``) instead of one ``ros2 run`` per node
+    compose: bool = False
 
     @property
     def n_ticks(self) -> int:
@@ -132,6 +136,8 @@ class Scenario:
             **({"bag_index": self.bag_index} if self.bag_index != "full" else {}),
             **({"bag_split_mb": self.bag_split_mb} if self.bag_split_mb else {}),
             **({"bag_split_s": self.bag_split_s} if self.bag_split_s else {}),
+            **({"min_fidelity": self.min_fidelity} if self.min_fidelity != 0.99 else {}),
+            **({"compose": True} if self.compose else {}),
         }
 
     @property
@@ -366,9 +372,17 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         bag_split_mb=_num(data, source, "bag_split_mb", 0.0),
         bag_split_s=_num(data, source, "bag_split_s", 0.0),
         min_fidelity=_fraction(data, source, "min_fidelity", 0.99),
+        compose=_flag(data, source, "compose", False),
     )
     validate(sc, source)
     return sc
+
+
+def _flag(data: dict[str, Any], source: str, key: str, default: bool) -> bool:
+    v = data.get(key, default)
+    if not isinstance(v, bool):
+        raise ScenarioError(f"{source}: field {key!r} must be true or false, got {v!r}")
+    return v
 
 
 def _fraction(data: dict[str, Any], source: str, key: str, default: float) -> float:

@@ -13,6 +13,7 @@ OURS = {
     "test_rig_bridge",
     "suspension_controller",
     "airspring_graph",
+    "airspring_compose",
     "hil_tools",
 }
 #: package -> the packages of ours it may import
@@ -21,6 +22,7 @@ ALLOWED = {
     "test_rig_bridge": {"quarter_car_sim"},
     "suspension_controller": {"quarter_car_sim"},
     "airspring_graph": {"quarter_car_sim", "test_rig_bridge", "suspension_controller"},
+    "airspring_compose": {"quarter_car_sim", "test_rig_bridge", "suspension_controller"},
 }
 #: modules that must not import ROS (rclpy or anything built on it)
 ROS = {

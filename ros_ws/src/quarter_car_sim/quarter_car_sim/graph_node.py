@@ -34,7 +34,7 @@ from .runtime import events
 from .runtime.declare import declare_table
 from .runtime.diagnostics import EventSink, LoopTiming, publish_timing
 from .runtime.lifecycle import OrphanCheck, apply_realtime, quiet_gc
-from .runtime.pacing import Decision, PacedInput, make_pacing
+from .runtime.pacing import Decision, PacedInput, Realtime, make_pacing
 from .runtime.publish import InputGuard, LoopPublisher, input_handler
 from .runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
 from .runtime.waitloop import WaitLoop, Watched, serve_services, take_all
@@ -86,6 +86,8 @@ class GraphNode(Node):
         self._pubs: dict[str, LoopPublisher] = {}
         self._aux: list[Watched] = []
         self.next_tick = 0
+        self._next_diag = 0.0
+        self._orphan = OrphanCheck(float(v["orphan_timeout_s"]))
         self.timing = LoopTiming()
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DIAG_QOS)
         self.events = EventSink(self, self.create_publisher(DiagnosticStatus, "events", EVENT_QOS))
@@ -223,15 +225,20 @@ class GraphNode(Node):
     def _finished(self, k: int) -> bool:
         return 0 <= self.end_tick < k
 
-    def _compute_ready(self) -> None:
+    def compute_ready(self, limit: int = -1) -> int:
+        """Compute every sample the pacing allows now (at most ``limit`` of them, if
+        ``limit`` >= 0); the number computed."""
         paced, decide = self._paced, self.pacing.decide
-        while not self._finished(self.next_tick):
+        n = 0
+        while n != limit and not self._finished(self.next_tick):
             d = decide(self.next_tick, time.monotonic_ns(), paced)
             if not d.compute:
-                return
+                break
             for p in d.newly_missing:
                 self.emit(events.missing(p.tick_input.name, self.values["input_timeout_s"]))
             self._compute(d)
+            n += 1
+        return n
 
     def _compute(self, d: Decision) -> None:
         k = self.next_tick
@@ -272,35 +279,65 @@ class GraphNode(Node):
     def on_published(self, k: int, held: bool) -> None:
         """Called after sample ``k`` was published (or held); for node-specific timing."""
 
-    def _timeout_ns(self, next_diag: float) -> int:
-        timeout = round((next_diag - time.monotonic()) * 1e9)
+    def timeout_ns(self) -> int:
+        """How long the loop may wait before this node must look again [ns]."""
+        timeout = round((self._next_diag - time.monotonic()) * 1e9)
         if not self._finished(self.next_tick):
             own = self.pacing.timeout_ns(self.next_tick, time.monotonic_ns(), self._paced)
             if own is not None:
                 timeout = min(timeout, own)
         return max(timeout, 0)
 
+    def watched(self) -> list[Watched]:
+        """What the node's wait set holds: the inputs taken on arrival (all of them in
+        lockstep; in real time only the eager ones, the rest are taken when a sample is
+        due), the auxiliary subscriptions and /clock."""
+        return [*self.eager_watched(), *self._aux, self._clock_watch]
+
+    def eager_watched(self) -> list[Watched]:
+        """The inputs taken on arrival (in real time: only those the node times)."""
+        return [i.watched for i in self._inputs.values() if i.eager or not self.pacing.lazy_inputs]
+
+    def next_due_ns(self) -> int | None:
+        """Real time: when the node's next sample is due (CLOCK_MONOTONIC ns); None when it
+        has none (finished, the epoch not yet known, or lockstep)."""
+        pacing = self.pacing
+        if not isinstance(pacing, Realtime) or pacing.epoch_ns is None:
+            return None
+        return None if self._finished(self.next_tick) else pacing.due_ns(self.next_tick)
+
+    def begin(self) -> None:
+        """Start the loop's bookkeeping (diagnostics period, orphan check)."""
+        self._next_diag = time.monotonic() + self.diagnostics_period_s
+        self._orphan = OrphanCheck(float(self.values["orphan_timeout_s"]))
+
+    def housekeeping(self, last_ready: float) -> int | None:
+        """Diagnostics when due; :data:`ORPHAN_RC` once the graph is gone (``last_ready``:
+        when a message last arrived), else None."""
+        if time.monotonic() < self._next_diag:
+            return None
+        self.publish_diagnostics()
+        self._next_diag = time.monotonic() + self.diagnostics_period_s
+        why = self._orphan.gone(self.pacing.started, last_ready)
+        if why:
+            self.get_logger().error(f"{why}: exiting")
+            return ORPHAN_RC
+        return None
+
     def run(self) -> int | None:
         """Serve the node until shutdown (SIGINT/SIGTERM), or until its graph is gone."""
-        lazy = self.pacing.lazy_inputs
-        watched = [i.watched for i in self._inputs.values() if i.eager or not lazy]
-        loop = WaitLoop(self, [*watched, *self._aux, self._clock_watch])
+        loop = WaitLoop(self, self.watched())
         quiet_gc()
         apply_realtime(self.rt_priority, self.get_logger())
-        next_diag = time.monotonic() + self.diagnostics_period_s
-        orphan = OrphanCheck(float(self.values["orphan_timeout_s"]))
+        self.begin()
         try:
-            with serve_services(self, loop):
+            with serve_services([self], loop.guard):
                 while loop.ok():
-                    self._compute_ready()
-                    if time.monotonic() >= next_diag:
-                        self.publish_diagnostics()
-                        next_diag = time.monotonic() + self.diagnostics_period_s
-                        why = orphan.gone(self.pacing.started, loop.last_ready)
-                        if why:
-                            self.get_logger().error(f"{why}: exiting")
-                            return ORPHAN_RC
-                    loop.wait(self._timeout_ns(next_diag))
+                    self.compute_ready()
+                    rc = self.housekeeping(loop.last_ready)
+                    if rc is not None:
+                        return rc
+                    loop.wait(self.timeout_ns())
         finally:
             if loop.ok():
                 self.publish_diagnostics()

@@ -140,6 +140,8 @@ class SimClockNode(Node):
         self.safe = SafeStop(self, float(v["safe_stop_timeout_s"]))
         self._stop_signal = False
         signal.signal(signal.SIGUSR1, self._on_usr1)
+        #: set when the graph runs composed (airspring_compose): its loop's rounds and waits
+        self.composed: dict[str, int] = {}
 
     def _on_usr1(self, _signum: int, _frame: Any) -> None:
         self._stop_signal = True
@@ -324,17 +326,25 @@ class SimClockNode(Node):
     # -------------------------------------------------------------------------------- the loop
     def run(self) -> int:
         try:
-            if not self.wait_for_graph():
+            if not self.ready():
                 return 2
-            self.get_logger().info(
-                f"graph ready; running {self.n_ticks} samples ({self.clock_mode})"
-            )
-            self.status = "running"
             return self._loop()
         finally:
-            if self.recorder is not None:
-                self.recorder.close()
-            self._write_timing()
+            self.finish()
+
+    def ready(self) -> bool:
+        """Wait for the graph (every loop topic matched); False if it did not come."""
+        if not self.wait_for_graph():
+            return False
+        self.get_logger().info(f"graph ready; running {self.n_ticks} samples ({self.clock_mode})")
+        self.status = "running"
+        return True
+
+    def finish(self) -> None:
+        """Close the bag and write timing.json (after the loop, whatever ended it)."""
+        if self.recorder is not None:
+            self.recorder.close()
+        self._write_timing()
 
     def _bag_summary(self) -> dict[str, Any]:
         rec = self.recorder
@@ -351,56 +361,78 @@ class SimClockNode(Node):
             "bag_out_of_order": rec.out_of_order,
         }
 
+    def watched(self) -> list[Watched]:
+        """Every subscription of the recorder: the loop topics, then the others."""
+        return [*self.loop_subs.values(), *self.aux_subs]
+
     def _loop(self) -> int:
-        watched = [*self.loop_subs.values(), *self.aux_subs]
         realtime = self.clock_mode == "realtime"
         # real time: the recorder wakes once per sample and takes whatever has arrived, so
         # its wait set holds no subscription; lockstep: it wakes for every message
-        loop = WaitLoop(self, [] if realtime else watched)
+        loop = WaitLoop(self, [] if realtime else self.watched())
         quiet_gc()
         apply_realtime(self.rt_priority, self.get_logger())
+        self.begin()
+        try:
+            while loop.ok():
+                rc, timeout_s = self.step()
+                if rc is not None:
+                    return rc
+                loop.wait(round(timeout_s * 1e9))
+            return self.interrupted()
+        finally:
+            loop.destroy()
+
+    def interrupted(self) -> int:
+        """The loop ended by SIGINT/SIGTERM: the status and exit code of that."""
+        self.status = "interrupted"
+        return 130
+
+    def begin(self) -> None:
+        """Start the clock: /clock 0 now, the pacing, progress and flush bookkeeping."""
         start = time.monotonic()
         self._awake.reset(time.monotonic_ns())
         self._awake_origin_s = start
         self.last_rx = {t: start + STARTUP_GRACE_S for t in self.last_rx}
-        pace = _RealtimeClock(self, watched) if realtime else _LockstepClock(self)
+        realtime = self.clock_mode == "realtime"
+        self._pace = _RealtimeClock(self, self.watched()) if realtime else _LockstepClock(self)
         self._publish_clock(0)
-        self.t_start = pace.t_start
-        progress = _Progress(self)
-        flush_every = max(1, round(self.flush_period_s / self.dt))
-        next_flush = flush_every
-        next_check = time.monotonic()
-        try:
-            while loop.ok():
-                done = self._done()
-                progress.report(done)
-                now = time.monotonic()
-                if now >= next_check:
-                    next_check = now + WRITER_CHECK_S
-                    self._check_writers()
-                    if self._stop_signal:
-                        self._stop_signal = False
-                        self.safe.request("safe stop requested by the orchestrator", done)
-                if self.safe.cause and self.safe.finished(now):
-                    self.wall_s = time.perf_counter() - pace.t_start
-                    self.status = "failed: " + self.safe.cause
-                    return FOREIGN_RC if self.foreign else SAFE_STOP_RC
-                if done >= self.n_ticks:
-                    self.wall_s = time.perf_counter() - pace.t_start
-                    self.status = "failed: " + self.safe.cause if self.safe.cause else "completed"
-                    return (FOREIGN_RC if self.foreign else SAFE_STOP_RC) if self.safe.cause else 0
-                timeout_s = pace.step(done)
-                if progress.stalled(done):
-                    return 3
-                if self.recorder is not None and done >= next_flush:
-                    # an unindexed bag holds back what is newer than the clock (lookahead)
-                    self.recorder.flush(max(self.clock, 0) * self.dt_ns)
-                    next_flush = done + flush_every
-                loop.wait(round(timeout_s * 1e9))
-            self.status = "interrupted"
-            return 130
-        finally:
-            loop.destroy()
+        self.t_start = self._pace.t_start
+        self._progress = _Progress(self)
+        self._flush_every = max(1, round(self.flush_period_s / self.dt))
+        self._next_flush = self._flush_every
+        self._next_check = time.monotonic()
+
+    def step(self) -> tuple[int | None, float]:
+        """One look of the recorder (after the messages that arrived were taken): /clock,
+        the checks, the flush. Returns the exit code once the run is over (else None) and
+        how long it may wait before the next look [s]."""
+        done = self._done()
+        self._progress.report(done)
+        now = time.monotonic()
+        if now >= self._next_check:
+            self._next_check = now + WRITER_CHECK_S
+            self._check_writers()
+            if self._stop_signal:
+                self._stop_signal = False
+                self.safe.request("safe stop requested by the orchestrator", done)
+        if self.safe.cause and self.safe.finished(now):
+            self.wall_s = time.perf_counter() - self._pace.t_start
+            self.status = "failed: " + self.safe.cause
+            return (FOREIGN_RC if self.foreign else SAFE_STOP_RC), 0.0
+        if done >= self.n_ticks:
+            self.wall_s = time.perf_counter() - self._pace.t_start
+            self.status = "failed: " + self.safe.cause if self.safe.cause else "completed"
+            rc = (FOREIGN_RC if self.foreign else SAFE_STOP_RC) if self.safe.cause else 0
+            return rc, 0.0
+        timeout_s = self._pace.step(done)
+        if self._progress.stalled(done):
+            return 3, 0.0
+        if self.recorder is not None and done >= self._next_flush:
+            # an unindexed bag holds back what is newer than the clock (lookahead)
+            self.recorder.flush(max(self.clock, 0) * self.dt_ns)
+            self._next_flush = done + self._flush_every
+        return None, timeout_s
 
     def _quiet_now(self) -> float:
         """The clock of the silence checks [s]: in real time the wall clock; in lockstep the
@@ -455,6 +487,8 @@ class SimClockNode(Node):
                 {"sent": self.live.sent, "dropped": self.live.dropped} if self.live.on else {}
             ),
             "nodes": self.node_timing,
+            # composed: the loop's rounds and waits; the CPU time below is then the graph's
+            "composed": self.composed or None,
             # the recorder's own CPU time (every thread of this process), and per sample
             "recorder_cpu_s": round(time.process_time(), 3),
             "recorder_cpu_us_per_sample": round(

@@ -71,7 +71,8 @@ def run_node(
     rclpy.init(args=args)
     try:
         node = factory()
-        reject_undeclared(node)
+        for each in getattr(node, "nodes", [node]):  # a composed graph: each of its nodes
+            reject_undeclared(each)
     except (ParameterError, ParameterException) as exc:
         print(f"error: {exc}", flush=True)
         rclpy.try_shutdown()

@@ -91,12 +91,13 @@ def _serve(srv: Any) -> None:
     srv.send_response(response, header)
 
 
-def _serve_loop(node: Any, stop: Any, guard: Any) -> None:
-    services = list(node.services)
+def _serve_loop(nodes: list[Any], stop: Any, guard: Any) -> None:
+    context = nodes[0].context
+    services = [s for node in nodes for s in node.services]
     ptrs = [s.handle.pointer for s in services]
-    ws = _rclpy.WaitSet(0, 2, 0, 0, len(services), 0, node.context.handle)
+    ws = _rclpy.WaitSet(0, 2, 0, 0, len(services), 0, context.handle)
     stop_ptr = stop.handle.pointer
-    while rclpy.ok(context=node.context):
+    while rclpy.ok(context=context):
         ws.clear_entities()
         for s in services:
             ws.add_service(s.handle)
@@ -112,11 +113,12 @@ def _serve_loop(node: Any, stop: Any, guard: Any) -> None:
 
 
 @contextmanager
-def serve_services(node: Any, loop: WaitLoop) -> Iterator[None]:
-    """Answer ``node``'s parameter services in a thread of their own while the block runs."""
-    stop = node.create_guard_condition(lambda: None)
+def serve_services(nodes: list[Any], guard: Any) -> Iterator[None]:
+    """Answer the parameter services of ``nodes`` (one process, one context) in a thread of
+    their own while the block runs; ``guard`` is the loop's signal guard condition."""
+    stop = nodes[0].create_guard_condition(lambda: None)
     server = threading.Thread(
-        target=_serve_loop, args=(node, stop, loop.guard), name="services", daemon=True
+        target=_serve_loop, args=(nodes, stop, guard), name="services", daemon=True
     )
     server.start()
     try:

@@ -1,0 +1,180 @@
+"""compose: the whole graph in one process: the five loop nodes and the recorder, one loop.
+
+``ros2 run airspring_compose compose --ros-args --params-file road_preview.yaml ...`` (one
+file per node, each keyed by its node's name; the orchestrator writes them: ``run_scenario
+--compose`` or the scenario field ``compose: true``).
+
+It is what a ROS 2 component container is for: several nodes in one process. Each node is
+the same rclpy node as in its own process (:class:`~quarter_car_sim.graph_node.GraphNode`,
+:class:`~quarter_car_sim.nodes.sim_clock.SimClockNode`), with its name, parameters,
+parameter services and topics, over the same rmw: Fast DDS delivers between the nodes of one
+participant within the process (no shared-memory transport, no other thread woken). What
+changes is who runs them: instead of six processes each waiting in its own wait set, one
+thread runs them in rounds (:class:`ComposedLoop`):
+
+1. wait on one wait set of every subscription the nodes take on arrival, and take what is
+   ready (no wait at all when the last round computed anything);
+2. lockstep: each loop node, in the wiring's order, computes every sample its inputs allow;
+   real time: every sample due by now, in the order of the due times (each node's
+   ``epoch + k dt + release offset``), so that after a stall the graph catches up in the
+   schedule's own order and each node still finds its inputs' previous samples (the run's
+   fidelity holds: tests/test_compose.py);
+3. the recorder records, advances /clock and runs its checks, as in its own process.
+
+A sample's values do not depend on the schedule (each node computes sample k from its inputs'
+samples k-1), so a lockstep run gives the multi-process graph's bag to the last bit
+(tests/test_compose.py). The nodes' release offsets stay as wired: in real time the loop
+wakes at each node's due time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+
+from quarter_car_sim.graph_node import GraphNode
+from quarter_car_sim.nodes.actuator_valve import ActuatorValveNode
+from quarter_car_sim.nodes.plant import PlantNode
+from quarter_car_sim.nodes.road_preview import RoadPreviewNode
+from quarter_car_sim.nodes.sim_clock import SimClockNode
+from quarter_car_sim.runtime.lifecycle import apply_realtime, quiet_gc, run_node
+from quarter_car_sim.runtime.waitloop import WaitLoop, serve_services, take_all
+from quarter_car_sim.wiring import NODE_NAMES
+from suspension_controller.node import ControllerNode
+from test_rig_bridge.node import BridgeNode
+
+#: The loop nodes' classes by node name.
+FACTORIES: dict[str, Callable[[], GraphNode]] = {
+    "road_preview": RoadPreviewNode,
+    "controller": ControllerNode,
+    "actuator_valve": ActuatorValveNode,
+    "bridge": BridgeNode,
+    "plant": PlantNode,
+}
+if set(FACTORIES) != set(NODE_NAMES):  # pragma: no cover - a wiring/factory mismatch
+    raise RuntimeError(f"compose: node classes {sorted(FACTORIES)} != nodes {NODE_NAMES}")
+
+
+class ComposedLoop:
+    """The loop nodes (in the wiring's order) and the recorder, run by one thread."""
+
+    def __init__(self) -> None:
+        self.nodes: list[Any] = []
+        try:
+            self.loop_nodes: list[GraphNode] = []
+            for name in NODE_NAMES:
+                node = FACTORIES[name]()
+                self.loop_nodes.append(node)
+                self.nodes.append(node)
+            self.recorder = SimClockNode()
+            self.nodes.append(self.recorder)
+        except BaseException:
+            self.destroy_node()  # the ones already made
+            raise
+        #: rounds of the loop, and waits (for the benchmark's profile: timing.json)
+        self.rounds = 0
+        self.waits = 0
+
+    def get_name(self) -> str:
+        return "compose"
+
+    def _watched(self) -> list[Any]:
+        """What the loop takes on arrival: each node's own choice, the recorder's in lockstep
+        (in real time it takes its inputs once per sample, itself)."""
+        out = [w for node in self.loop_nodes for w in node.watched()]
+        if self.recorder.clock_mode != "realtime":
+            out += self.recorder.watched()
+        return out
+
+    def run(self) -> int:
+        rec = self.recorder
+        try:
+            if not rec.ready():
+                return 2
+            return self._loop()
+        finally:
+            if rclpy.ok(context=rec.context):
+                # the nodes' last diagnostics, into the bag and timing.json
+                for node in self.loop_nodes:
+                    node.publish_diagnostics()
+                for w in rec.watched():
+                    take_all(w)
+            rec.composed = {"rounds": self.rounds, "waits": self.waits}
+            rec.finish()
+
+    def _loop(self) -> int:
+        rec, nodes = self.recorder, self.loop_nodes
+        realtime = rec.clock_mode == "realtime"
+        loop = WaitLoop(rec, self._watched())
+        quiet_gc()
+        apply_realtime(rec.rt_priority, rec.get_logger())
+        for node in nodes:
+            node.begin()
+        rec.begin()
+        timeout_ns = 0
+        try:
+            with serve_services(nodes, loop.guard):
+                while loop.ok():
+                    loop.wait(timeout_ns)
+                    self.waits += timeout_ns > 0
+                    self.rounds += 1
+                    busy = self._realtime_samples() if realtime else self._lockstep_round()
+                    for node in nodes:
+                        orphan = node.housekeeping(loop.last_ready)
+                        if orphan is not None:
+                            return orphan
+                    rc, rec_timeout_s = rec.step()
+                    if rc is not None:
+                        return rc
+                    if busy:
+                        timeout_ns = 0
+                    else:
+                        timeout_ns = min(
+                            round(rec_timeout_s * 1e9), *(n.timeout_ns() for n in nodes)
+                        )
+                return rec.interrupted()
+        finally:
+            loop.destroy()
+
+    def _lockstep_round(self) -> int:
+        """Each node, in the wiring's order, computes every sample its inputs allow."""
+        return sum(node.compute_ready() for node in self.loop_nodes)
+
+    def _realtime_samples(self) -> int:
+        """Every sample due by now, in the order of their due times, as if the process had
+        never been late: the node whose next sample is due first computes it (its eager
+        inputs taken just before), until none is due (or one per node: then the recorder's
+        turn). After a stall the graph thus catches
+        up in the schedule's own order, and each node finds its inputs' previous samples."""
+        n = 0
+        # at most one sample per node before the recorder's turn: a graph far behind (a
+        # stall, a slow machine) must not fill the recorder's history while it catches up
+        while n < len(self.loop_nodes):
+            due = [
+                (t, i)
+                for i, node in enumerate(self.loop_nodes)
+                if (t := node.next_due_ns()) is not None
+            ]
+            if not due:
+                return n
+            node = self.loop_nodes[min(due)[1]]
+            for w in node.eager_watched():
+                take_all(w)
+            if not node.compute_ready(1):
+                return n
+            n += 1
+        return n
+
+    def destroy_node(self) -> None:
+        for node in reversed(self.nodes):
+            node.destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ComposedLoop, args, interrupted_rc=130)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

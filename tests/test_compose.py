@@ -1,0 +1,136 @@
+"""The composed graph (``compose: true``): the five nodes and the recorder in one process, one
+loop, over the same topics and rmw; through the orchestrator, real DDS."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from graphutil import children, run_in_thread, wait_progress
+from test_graph import _assert_equals_reference
+
+from hil_tools.bagio import read_topics, tick_report
+from hil_tools.orchestrator import Run, ros_env
+from hil_tools.scenario import ScenarioError, apply_overrides, named
+from quarter_car_sim import wiring
+
+pytestmark = pytest.mark.graph
+
+ROOT = Path(__file__).resolve().parents[1]
+ROS2 = str(ROOT / "tools" / "ros2cli" / "ros2")
+
+
+def _last_diagnostics(bag) -> dict:  # type: ignore[no-untyped-def]
+    last: dict = {}
+    for d in bag.diagnostics:
+        last[d["name"]] = d
+    return last
+
+
+@pytest.mark.parametrize("mode", ["sim", "hil"])
+def test_composed_lockstep_equals_offline_reference(tmp_path: Path, mode: str) -> None:
+    """One process (not six), the same record: every sample of every loop topic equals the
+    offline reference to 1e-9, as the graph of one process per node does."""
+    sc = apply_overrides(named(f"bump-preview-{mode}"), ["duration_s=2.0", "compose=true"])
+    run = Run(sc, tmp_path / "run", progress=False)
+    result = run.execute()
+    assert result.ok, result.reason
+    assert [p.name for p in run.procs] == ["compose"]
+    assert "airspring_compose" in run.procs[0].cmd and "compose" in run.procs[0].cmd
+    timing = json.loads((tmp_path / "run" / "timing.json").read_text())
+    assert timing["composed"]["rounds"] >= sc.n_ticks
+    bag = read_topics(tmp_path / "run")
+    assert not bag.truncated
+    report = tick_report(bag, sc.n_ticks)
+    assert all(r["missing"] == 0 and r["duplicates"] == 0 for r in report.values()), report
+    last = _last_diagnostics(bag)
+    assert set(last) == {f"/{n}" for n in wiring.NODE_NAMES}
+    for name, d in last.items():  # the last report is the one after the last sample
+        assert int(d["tick"]) == sc.n_ticks, (name, d["tick"])
+        if "fresh_fraction" in d:
+            assert float(d["fresh_fraction"]) == 1.0, name
+    _assert_equals_reference(bag, sc)
+
+
+def test_composed_realtime_keeps_every_input_fresh_through_a_stall(tmp_path: Path) -> None:
+    """Real time, composed: the process stopped for 300 ms (SIGSTOP, SIGCONT) catches up
+    sample by sample, every node in turn, so every node still computes every sample from its
+    inputs' previous samples (fidelity 1.0, no late input) and the bag misses nothing; the
+    graph of one process per node cannot promise that (test_graph: a stalled node's readers
+    count late inputs)."""
+    sc = apply_overrides(
+        named("stochastic-passive-hil"),
+        ["duration_s=4.0", "transient_s=0.0", "clock_mode=realtime", "compose=true"],
+    )
+    run = Run(sc, tmp_path / "run", progress=False)
+    th, box = run_in_thread(run)
+    wait_progress(run)
+    (pid,) = children(run.procs[0].popen.pid)
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(0.3)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    th.join(timeout=120)
+    assert box["result"].ok, box["result"].reason
+    timing = json.loads((tmp_path / "run" / "timing.json").read_text())
+    assert timing["clock_mode"] == "realtime"
+    assert timing["wall_time_s"] >= 0.95 * timing["sim_time_s"]
+    bag = read_topics(tmp_path / "run")
+    report = tick_report(bag, sc.n_ticks)
+    assert all(r["missing"] == 0 for r in report.values()), report
+    last = _last_diagnostics(bag)
+    assert set(last) == {f"/{n}" for n in wiring.NODE_NAMES}
+    for name, d in last.items():
+        assert int(d["late_inputs"]) == 0, (name, d["late_inputs"])
+        assert int(d["release_n"]) >= sc.n_ticks, name
+        if "fresh_fraction" in d:
+            assert float(d["fresh_fraction"]) == 1.0, name
+    # the stall was seen: samples computed 300 ms late
+    assert max(float(d["release_max_us"]) for d in last.values()) >= 250_000
+
+
+def test_composed_nodes_answer_the_operators_verbs(tmp_path: Path) -> None:
+    """Each node of the composed process is a node of its own for the operator: listed by
+    name, its parameters served (one services thread for all of them)."""
+    sc = apply_overrides(
+        named("stochastic-skyhook-sim"),
+        ["duration_s=120", "transient_s=0", "clock_mode=realtime", "compose=true"],
+    )
+    run = Run(sc, tmp_path / "run", progress=False)
+    th, _box = run_in_thread(run)
+    try:
+        wait_progress(run)
+        env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
+        env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
+
+        def ros2(*args: str) -> subprocess.CompletedProcess:
+            return subprocess.run(
+                [ROS2, *args], capture_output=True, text=True, timeout=40, env=env
+            )
+
+        nodes = ros2("node", "list").stdout.split()
+        assert {f"/{n}" for n in (*wiring.NODE_NAMES, "sim_clock")} <= set(nodes), nodes
+        got = ros2("param", "get", "/controller", "k_dz_b")
+        assert got.returncode == 0 and "Double value is:" in got.stdout, got
+        res = ros2("param", "set", "/controller", "k_dz_b", "-2500.0")
+        assert res.returncode == 0 and "Set parameter successful" in res.stdout, res
+        assert "-2500.0" in ros2("param", "get", "/controller", "k_dz_b").stdout
+        assert "Double value is:" in ros2("param", "get", "/plant", "m_b").stdout
+    finally:
+        run._on_signal(signal.SIGINT, None)
+        th.join(timeout=180)
+    bag = read_topics(run.out)
+    assert any(e["key"].startswith("param_set:k_dz_b") for e in bag.events), bag.events
+
+
+def test_compose_must_be_a_boolean() -> None:
+    with pytest.raises(ScenarioError, match="'compose' must be true or false"):
+        apply_overrides(named("bump-preview-hil"), ["compose=maybe"])
+    assert apply_overrides(named("bump-preview-hil"), ["compose=true"]).compose
+    assert not named("bump-preview-hil").compose
