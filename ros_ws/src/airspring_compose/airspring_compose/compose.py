@@ -12,8 +12,9 @@ participant within the process (no shared-memory transport, no other thread woke
 changes is who runs them: instead of six processes each waiting in its own wait set, one
 thread runs them in rounds (:class:`ComposedLoop`):
 
-1. wait on one wait set of every subscription the nodes take on arrival, and take what is
-   ready (no wait at all when the last round computed anything);
+1. take every message that has arrived for the nodes (and, in lockstep, the recorder):
+   directly, without a wait set (a rcl wait costs about 2 us per entity it holds); the
+   loop waits only when a round found nothing to do;
 2. lockstep: each loop node, in the wiring's order, computes every sample its inputs allow;
    real time: every sample due by now, in the order of the due times (each node's
    ``epoch + k dt + release offset``), so that after a stall the graph catches up in the
@@ -30,6 +31,8 @@ wakes at each node's due time.
 from __future__ import annotations
 
 from collections.abc import Callable
+import time
+from time import perf_counter
 from typing import Any
 
 import rclpy
@@ -76,6 +79,9 @@ class ComposedLoop:
         #: rounds of the loop, and waits (for the benchmark's profile: timing.json)
         self.rounds = 0
         self.waits = 0
+        #: wall time [s] in: takes without waiting, waits (sleep and takes), the nodes'
+        #: samples, the recorder's steps
+        self.spent_s = [0.0, 0.0, 0.0, 0.0]
 
     def get_name(self) -> str:
         return "compose"
@@ -101,39 +107,64 @@ class ComposedLoop:
                     node.publish_diagnostics()
                 for w in rec.watched():
                     take_all(w)
-            rec.composed = {"rounds": self.rounds, "waits": self.waits}
+            rec.composed = self.profile()
             rec.finish()
+
+    def profile(self) -> dict[str, Any]:
+        """The loop's rounds and waits, and where its wall time went, per sample [us]."""
+        n = max(self.recorder.n_ticks, 1)
+        names = ("take_us", "wait_us", "nodes_us", "recorder_us")
+        return {
+            "rounds": self.rounds,
+            "waits": self.waits,
+            "per_sample": {k: round(t / n * 1e6, 1) for k, t in zip(names, self.spent_s)},
+        }
 
     def _loop(self) -> int:
         rec, nodes = self.recorder, self.loop_nodes
         realtime = rec.clock_mode == "realtime"
-        loop = WaitLoop(rec, self._watched())
+        takes = self._watched()
+        # what may wake the loop when it has nothing to do: a rcl wait costs about 2 us per
+        # entity it holds (bench/RESULTS.md), so a busy round takes directly (about 0.8 us per
+        # empty subscription) and waits only when idle; in real time nothing but a signal
+        # needs to wake it (every node's inputs are taken when its sample is due)
+        loop = WaitLoop(rec, [] if realtime else takes)
         quiet_gc()
         apply_realtime(rec.rt_priority, rec.get_logger())
         for node in nodes:
             node.begin()
         rec.begin()
-        timeout_ns = 0
         try:
             with serve_services(nodes, loop.guard):
+                spent = self.spent_s
                 while loop.ok():
-                    loop.wait(timeout_ns)
-                    self.waits += timeout_ns > 0
+                    t0 = perf_counter()
+                    taken = 0
+                    for w in takes:
+                        taken += take_all(w)
+                    if taken:
+                        loop.last_ready = time.monotonic()
+                    t1 = perf_counter()
                     self.rounds += 1
                     busy = self._realtime_samples() if realtime else self._lockstep_round()
                     for node in nodes:
                         orphan = node.housekeeping(loop.last_ready)
                         if orphan is not None:
                             return orphan
+                    t2 = perf_counter()
                     rc, rec_timeout_s = rec.step()
+                    t3 = perf_counter()
+                    spent[0] += t1 - t0
+                    spent[2] += t2 - t1
+                    spent[3] += t3 - t2
                     if rc is not None:
                         return rc
-                    if busy:
-                        timeout_ns = 0
-                    else:
-                        timeout_ns = min(
-                            round(rec_timeout_s * 1e9), *(n.timeout_ns() for n in nodes)
-                        )
+                    if busy or taken or rec_timeout_s <= 0.0:
+                        continue
+                    timeout_ns = min(round(rec_timeout_s * 1e9), *(n.timeout_ns() for n in nodes))
+                    loop.wait(timeout_ns)
+                    self.waits += 1
+                    spent[1] += perf_counter() - t3
                 return rec.interrupted()
         finally:
             loop.destroy()

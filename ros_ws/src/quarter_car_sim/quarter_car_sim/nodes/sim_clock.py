@@ -141,7 +141,7 @@ class SimClockNode(Node):
         self._stop_signal = False
         signal.signal(signal.SIGUSR1, self._on_usr1)
         #: set when the graph runs composed (airspring_compose): its loop's rounds and waits
-        self.composed: dict[str, int] = {}
+        self.composed: dict[str, Any] = {}
 
     def _on_usr1(self, _signum: int, _frame: Any) -> None:
         self._stop_signal = True
