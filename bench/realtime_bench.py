@@ -37,7 +37,6 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import graph_bench  # noqa: E402
-import machine_latency  # noqa: E402
 from results import append  # noqa: E402
 
 from hil_tools.bagio import read_topics  # noqa: E402
@@ -128,7 +127,7 @@ def main() -> None:
         for i, (label, overrides, late_bound) in enumerate(variants):
             fl = graph_bench.floor(rt_s)
             out = tmp_p / f"rt{i}"
-            r = graph_bench.run(SCENARIO, overrides, out, 20, profile=8.0)
+            r = graph_bench.run(SCENARIO, overrides, out, 20, profile=min(8.0, rt_s / 3))
             s = _summary(r, out, 1.0)
             res["realtime"].append(
                 {"label": label, "floor": fl, "run": s, "goals": _goals(s, fl, late_bound)}
@@ -136,7 +135,7 @@ def main() -> None:
             print(label, json.dumps(s), flush=True)
         for label, extra in (("multi-process", []), ("composed", ["compose=true"])):
             out = tmp_p / f"ls_{label}"
-            r = graph_bench.run(SCENARIO, [*ls, *extra], out, 20, profile=8.0)
+            r = graph_bench.run(SCENARIO, [*ls, *extra], out, 20, profile=min(8.0, ls_s / 4))
             _, rows = graph_bench._profile_rows(r["profile"])
             total = sum(
                 v["cpu_us"]

@@ -62,7 +62,7 @@ def test_composed_realtime_keeps_every_input_fresh_through_a_stall(tmp_path: Pat
     sample by sample, every node in turn, so every node still computes every sample from its
     inputs' previous samples (fidelity 1.0, no late input) and the bag misses nothing; the
     graph of one process per node cannot promise that (test_graph: a stalled node's readers
-    count late inputs)."""
+    count late inputs). So the real-time run's record is the offline reference's, to 1e-9."""
     sc = apply_overrides(
         named("stochastic-passive-hil"),
         ["duration_s=4.0", "transient_s=0.0", "clock_mode=realtime", "compose=true"],
@@ -93,6 +93,8 @@ def test_composed_realtime_keeps_every_input_fresh_through_a_stall(tmp_path: Pat
             assert float(d["fresh_fraction"]) == 1.0, name
     # the stall was seen: samples computed 300 ms late
     assert max(float(d["release_max_us"]) for d in last.values()) >= 250_000
+    # and yet the record is the lockstep one: every sample from its inputs' samples k-1
+    _assert_equals_reference(bag, sc)
 
 
 def test_composed_nodes_answer_the_operators_verbs(tmp_path: Path) -> None:

@@ -30,8 +30,8 @@ wakes at each node's due time.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 import time
+from collections.abc import Callable
 from time import perf_counter
 from typing import Any
 
@@ -117,7 +117,9 @@ class ComposedLoop:
         return {
             "rounds": self.rounds,
             "waits": self.waits,
-            "per_sample": {k: round(t / n * 1e6, 1) for k, t in zip(names, self.spent_s)},
+            "per_sample": {
+                k: round(t / n * 1e6, 1) for k, t in zip(names, self.spent_s, strict=True)
+            },
         }
 
     def _loop(self) -> int:

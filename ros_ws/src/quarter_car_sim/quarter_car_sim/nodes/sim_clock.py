@@ -52,7 +52,7 @@ from ..runtime.events import writer_names
 from ..runtime.lifecycle import apply_realtime, quiet_gc, run_node
 from ..runtime.pacing import STARTUP_TICKS, AwakeTimer
 from ..runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
-from ..runtime.waitloop import WaitLoop, Watched, take_all
+from ..runtime.waitloop import WaitLoop, Watched, raw_publisher, take_all
 from ..ticks import RunningStats
 
 #: Other topics of the graph, recorded with the time of arrival mapped to the last tick.
@@ -101,6 +101,7 @@ class SimClockNode(Node):
         self.rt_priority = int(v["rt_priority"])
         self.clock_stride = int(v["clock_stride_ticks"])
         self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self._publish_raw_clock = raw_publisher(self.pub_clock)
         self.loop_subs = {
             t: self._watch(t, m, LOOP_QOS, self._recorder_of_loop(t)) for t, m in LOOP_TOPICS
         }
@@ -279,7 +280,7 @@ class SimClockNode(Node):
 
     def _publish_clock(self, k: int) -> None:
         data = encode_clock(k * self.dt_ns)
-        self.pub_clock.publish(data)
+        self._publish_raw_clock(data)
         self.clock = k
         if self.recorder is not None:
             self.recorder.write("/clock", k * self.dt_ns, data)

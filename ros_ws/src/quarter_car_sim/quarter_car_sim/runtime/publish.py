@@ -10,6 +10,7 @@ from ..cdr import LoopCodec
 from ..loopcore import Event
 from .events import undecodable
 from .pacing import PacedInput
+from .waitloop import raw_publisher
 
 
 class LoopPublisher:
@@ -17,6 +18,7 @@ class LoopPublisher:
 
     def __init__(self, publisher: Any, codec: LoopCodec, dt_ns: int) -> None:
         self.publisher = publisher
+        self._publish = raw_publisher(publisher)
         self.codec = codec
         self.dt_ns = dt_ns
         #: set by the node while it catches up in real time: samples computed, not sent
@@ -28,14 +30,14 @@ class LoopPublisher:
         if self.hold:
             self.dropped += 1
             return
-        self.publisher.publish(self.codec.encode_fields(tick, tick * self.dt_ns, fields))
+        self._publish(self.codec.encode_fields(tick, tick * self.dt_ns, fields))
 
     def publish_fields(self, tick: int, fields: dict[str, Any]) -> None:
         """:meth:`publish` with the fields as a mapping."""
         if self.hold:
             self.dropped += 1
             return
-        self.publisher.publish(self.codec.encode_fields(tick, tick * self.dt_ns, fields))
+        self._publish(self.codec.encode_fields(tick, tick * self.dt_ns, fields))
 
 
 class InputGuard:

@@ -10,6 +10,7 @@ waits with the GIL released: kept out of the loop's wait set, they cost nothing 
 
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -34,16 +35,30 @@ class Watched:
     handler: Callable[[Any, dict[str, Any]], None]
     raw: bool = True
 
+    def __post_init__(self) -> None:
+        # rclpy's properties cost a Python call each; a take is made for every subscription
+        # in every round of a loop (bench/RESULTS.md)
+        self.take = functools.partial(
+            self.subscription.handle.take_message, self.subscription.msg_type, self.raw
+        )
+
 
 def take_all(w: Watched) -> int:
     """Hand every message waiting on ``w`` to its handler; the number taken."""
-    handle, msg_type, n = w.subscription.handle, w.subscription.msg_type, 0
+    take, handler, n = w.take, w.handler, 0
     while True:
-        info = handle.take_message(msg_type, w.raw)
+        info = take()
         if info is None:
             return n
         n += 1
-        w.handler(info[0], info[1])
+        handler(info[0], info[1])
+
+
+def raw_publisher(publisher: Any) -> Callable[[bytes], None]:
+    """``publisher``'s publish of serialized bytes, without rclpy's wrapper (its type checks
+    and handle guard, about 3 us per message here). The loop owns the publisher: it is not
+    destroyed while the loop publishes."""
+    return publisher.handle.publish_raw
 
 
 class WaitLoop:
