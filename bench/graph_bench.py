@@ -213,8 +213,8 @@ def run(
     }
 
 
-def publish_costs(cpu_latency: bool) -> list[dict]:
-    cmd = [sys.executable, str(HERE / "publish_bench.py"), "--readers", "0", "1", "3"]
+def publish_costs(cpu_latency: bool, args: list[str] | None = None) -> list[dict]:
+    cmd = [sys.executable, str(HERE / "publish_bench.py"), *(args or ["--readers", "0", "1", "3"])]
     if cpu_latency:
         cmd.append("--cpu-latency")
     out = subprocess.run(cmd, capture_output=True, text=True, check=True, timeout=600)

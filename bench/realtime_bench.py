@@ -152,6 +152,10 @@ def main() -> None:
                 "sigma_ddz_b": _sigma(out, 5.0),
             }
             print(label, "lockstep", res["lockstep"][label]["rtf"], total, flush=True)
+    res["publish"] = {
+        kind: graph_bench.publish_costs(True, ["--type", kind, "--readers", "1", "3"])
+        for kind in ("rig_command", "clock")
+    }
     (HERE / "realtime.json").write_text(json.dumps(res, indent=2, default=str))
     append(_section(res, rt_s, ls_s))
 
@@ -223,6 +227,19 @@ def _section(res: dict, rt_s: float, ls_s: float) -> list[str]:
             f"{ps['recorder_us']} us, waits {ps['wait_us']} us; {prof['rounds']} rounds, "
             f"{prof['waits']} waits.",
         ]
+    pub = res["publish"]
+    lines += [
+        "",
+        "Data sharing (bench/publish_bench.py, one publish to 1 / 3 reader processes, the "
+        "loop's QoS and Fast DDS profile): the loop's RigCommand (std_msgs/Header: an "
+        "unbounded string) "
+        + " / ".join(f"{r['median_us']}" for r in pub["rig_command"])
+        + " us; rosgraph_msgs/Clock, a bounded plain type "
+        + " / ".join(f"{r['median_us']}" for r in pub["clock"])
+        + " us; data-sharing segments Fast DDS made for it: "
+        + ", ".join(str(r["datasharing_segments"]) for r in pub["clock"])
+        + ".",
+    ]
     lines += ["", "CPU per sample by thread, lockstep:", ""]
     for label, v in ls.items():
         lines += [f"* {label}: " + "; ".join(v["rows"])]
