@@ -45,9 +45,9 @@ import machine_latency  # noqa: E402
 HZ = os.sysconf("SC_CLK_TCK")
 
 
-def _threads(pid: int) -> dict[tuple[int, str], tuple[float, int]]:
-    """CPU seconds and voluntary context switches of every thread of ``pid``."""
-    out: dict[tuple[int, str], tuple[float, int]] = {}
+def _threads(pid: int) -> dict[tuple[int, str], tuple[float, int, int]]:
+    """CPU seconds, voluntary context switches and page faults of every thread of ``pid``."""
+    out: dict[tuple[int, str], tuple[float, int, int]] = {}
     task_dir = Path(f"/proc/{pid}/task")
     if not task_dir.exists():
         return out
@@ -64,7 +64,7 @@ def _threads(pid: int) -> dict[tuple[int, str], tuple[float, int]]:
             for line in status.splitlines()
             if line.startswith("voluntary_ctxt_switches")
         )
-        out[(int(t.name), comm)] = ((int(f[11]) + int(f[12])) / HZ, cs)
+        out[(int(t.name), comm)] = ((int(f[11]) + int(f[12])) / HZ, cs, int(f[7]) + int(f[9]))
     return out
 
 
@@ -103,19 +103,22 @@ def _profile(r: Run, window_s: float = 8.0) -> dict:
         raise RuntimeError("the run ended before the profile window closed: make it longer")
     n = max(_tick(log) - k0, 1)
     prof: dict = {"samples": n}
+    faults: dict[str, float] = {}
     for name in b:
         kinds: dict[str, list[float]] = {}
-        for key, (cpu, cs) in b[name].items():
-            c0, s0 = a.get(name, {}).get(key, (0.0, 0))
+        for key, (cpu, cs, flt) in b[name].items():
+            c0, s0, f0 = a.get(name, {}).get(key, (0.0, 0, 0))
             kind = "main" if key[1] == name[:15] else re.sub(r"[.\d]+$", "", key[1])
             acc = kinds.setdefault(kind, [0.0, 0.0])
             acc[0] += (cpu - c0) / n * 1e6
             acc[1] += (cs - s0) / n
+            faults[name] = faults.get(name, 0.0) + (flt - f0) / n
         prof[name] = {
             k: {"cpu_us": round(v[0]), "wakeups": round(v[1], 2)}
             for k, v in kinds.items()
             if v[0] >= 0.5 or v[1] >= 0.005
         }
+    prof["page_faults_per_sample"] = {k: round(v, 4) for k, v in faults.items()}
     return prof
 
 
@@ -223,17 +226,21 @@ def publish_costs(cpu_latency: bool, args: list[str] | None = None) -> list[dict
 
 def _profile_rows(prof: dict) -> tuple[int, list[str]]:
     total = sum(
-        v["cpu_us"] for name, kinds in prof.items() if name != "samples" for v in kinds.values()
+        v["cpu_us"] for name, kinds in prof.items() if name not in _META for v in kinds.values()
     )
     rows = []
     for name, kinds in prof.items():
-        if name == "samples":
+        if name in _META:
             continue
         rows.append(
             f"{name} | {sum(v['cpu_us'] for v in kinds.values())} | "
             + ", ".join(f"{k} {v['cpu_us']} us ({v['wakeups']} wake-ups)" for k, v in kinds.items())
         )
     return total, rows
+
+
+#: keys of a profile that are not processes
+_META = ("samples", "page_faults_per_sample")
 
 
 def _rtf(x: dict) -> str:

@@ -7,7 +7,9 @@ In one sitting, each graph run right after the floor it is judged against:
    (stochastic-preview-hil, ``--seconds``), with the CPU per sample of every thread;
 2. a floor again, then the composed graph (``compose: true``) in real time;
 3. a floor again, then the composed graph with every node's release offset 0 (one wake-up
-   per period instead of six: the nodes computed back to back in the wiring's order);
+   per period instead of six: the nodes computed back to back in the wiring's order); the
+   same with the memory locked (``lock_memory``), and awake 50 us ahead of the due times
+   (``wake_ahead_us``), each after a floor of its own;
 4. lockstep, 35 s: the multi-process graph and the composed one (real-time factor, CPU per
    sample, the composed loop's own profile: takes, waits, nodes, recorder).
 
@@ -63,9 +65,7 @@ def _summary(r: dict, out: Path, transient_s: float) -> dict:
         if "fresh_fraction" in v
     }
     prof = r["profile"] or {}
-    cpu = sum(
-        v["cpu_us"] for name, kinds in prof.items() if name != "samples" for v in kinds.values()
-    )
+    cpu, _ = graph_bench._profile_rows(prof) if prof else (0, [])
     return {
         "status": r["status"],
         "speed_index_us": r["speed_index_us"],
@@ -80,6 +80,7 @@ def _summary(r: dict, out: Path, transient_s: float) -> dict:
         "steal_s": r["cpu"]["steal_s"],
         "sigma_ddz_b": _sigma(out, transient_s),
         "missing_in_bag": max(r["missing_in_bag"].values()),
+        "page_faults_per_sample": prof.get("page_faults_per_sample", {}),
         "composed": r["timing"].get("composed"),
     }
 
@@ -120,6 +121,16 @@ def main() -> None:
         ("multi-process", rt, 0.01),
         ("composed", [*rt, "compose=true"], 0.005),
         ("composed, one wake-up per period", [*rt, "compose=true", *one_wake], 0.005),
+        (
+            "composed, one wake-up, memory locked",
+            [*rt, "compose=true", *one_wake, *(f"{n}.lock_memory=true" for n in wiring.NODE_NAMES)],
+            0.005,
+        ),
+        (
+            "composed, one wake-up, awake 50 us ahead",
+            [*rt, "compose=true", *one_wake, *(f"{n}.wake_ahead_us=50" for n in wiring.NODE_NAMES)],
+            0.005,
+        ),
     )
     res: dict = {"date": time.strftime("%Y-%m-%d %H:%M"), "realtime": [], "lockstep": {}}
     with tempfile.TemporaryDirectory() as tmp:
@@ -136,13 +147,7 @@ def main() -> None:
         for label, extra in (("multi-process", []), ("composed", ["compose=true"])):
             out = tmp_p / f"ls_{label}"
             r = graph_bench.run(SCENARIO, [*ls, *extra], out, 20, profile=min(8.0, ls_s / 4))
-            _, rows = graph_bench._profile_rows(r["profile"])
-            total = sum(
-                v["cpu_us"]
-                for name, kinds in r["profile"].items()
-                if name != "samples"
-                for v in kinds.values()
-            )
+            total, rows = graph_bench._profile_rows(r["profile"])
             res["lockstep"][label] = {
                 "rtf": r["timing"]["real_time_factor"],
                 "speed_index_us": r["speed_index_us"],
@@ -185,6 +190,14 @@ def _section(res: dict, rt_s: float, ls_s: float) -> list[str]:
             f"{100 * s['inputs_late']:.2f} % | {fid} | {s['cpu_us_per_sample']} us | "
             f"{s['sigma_ddz_b']:.4f} m/s2"
         )
+    lines += [
+        "",
+        "Page faults per sample (minor and major, every thread, over the profile window):",
+        "",
+    ]
+    for v in res["realtime"]:
+        pf = v["run"]["page_faults_per_sample"]
+        lines.append(f"* {v['label']}: {sum(pf.values()):.4f} ({pf})")
     lines += ["", "Goals (issue 13):", ""]
     for v in res["realtime"]:
         marks = "; ".join(f"{k} {_mark(ok)}: {text}" for k, (ok, text) in v["goals"].items())

@@ -169,3 +169,20 @@ def test_realtime_is_due_at_epoch_plus_k_dt_plus_offset_and_reports_lateness() -
 
 def test_realtime_takes_inputs_lazily_lockstep_does_not() -> None:
     assert Realtime(MS, 0, 1).lazy_inputs and not Lockstep(MS, 1, 1.0, 0.0).lazy_inputs
+
+
+def test_realtime_wakes_ahead_but_computes_only_when_due() -> None:
+    """wake_ahead: the loop stops sleeping that long before the due time, then looks again at
+    once until the sample is due; it never computes early."""
+    p = Realtime(MS, offset_ns=250_000, catchup_ticks=5, wake_ahead_ns=50_000)
+    p.on_clock(0, 1_000_000_000)
+    due = p.due_ns(3)
+    assert p.timeout_ns(3, due - 400_000, []) == 350_000
+    for now in (due - 50_000, due - 49_000, due - 1):
+        assert p.timeout_ns(3, now, []) == 0
+        assert not p.decide(3, now, []).compute
+    assert p.decide(3, due, []).compute
+    # without it, the sleep lasts to the due time
+    q = Realtime(MS, offset_ns=250_000, catchup_ticks=5)
+    q.on_clock(0, 1_000_000_000)
+    assert q.timeout_ns(3, due - 400_000, []) == 400_000

@@ -42,7 +42,7 @@ from quarter_car_sim.nodes.actuator_valve import ActuatorValveNode
 from quarter_car_sim.nodes.plant import PlantNode
 from quarter_car_sim.nodes.road_preview import RoadPreviewNode
 from quarter_car_sim.nodes.sim_clock import SimClockNode
-from quarter_car_sim.runtime.lifecycle import apply_realtime, quiet_gc, run_node
+from quarter_car_sim.runtime.lifecycle import apply_realtime, lock_memory, quiet_gc, run_node
 from quarter_car_sim.runtime.waitloop import WaitLoop, serve_services, take_all
 from quarter_car_sim.wiring import NODE_NAMES
 from suspension_controller.node import ControllerNode
@@ -133,6 +133,8 @@ class ComposedLoop:
         loop = WaitLoop(rec, [] if realtime else takes)
         quiet_gc()
         apply_realtime(rec.rt_priority, rec.get_logger())
+        if any(node.values["lock_memory"] for node in nodes):
+            lock_memory(rec.get_logger())
         for node in nodes:
             node.begin()
         rec.begin()

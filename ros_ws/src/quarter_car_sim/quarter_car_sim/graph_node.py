@@ -33,7 +33,7 @@ from .params import STARTUP_GRACE_S, ParamTable, Value, parse_schedule
 from .runtime import events
 from .runtime.declare import declare_table
 from .runtime.diagnostics import EventSink, LoopTiming, publish_timing
-from .runtime.lifecycle import OrphanCheck, apply_realtime, quiet_gc
+from .runtime.lifecycle import OrphanCheck, apply_realtime, lock_memory, quiet_gc
 from .runtime.pacing import Decision, PacedInput, Realtime, make_pacing
 from .runtime.publish import InputGuard, LoopPublisher, input_handler
 from .runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
@@ -329,6 +329,8 @@ class GraphNode(Node):
         loop = WaitLoop(self, self.watched())
         quiet_gc()
         apply_realtime(self.rt_priority, self.get_logger())
+        if self.values["lock_memory"]:
+            lock_memory(self.get_logger())
         self.begin()
         try:
             with serve_services([self], loop.guard):

@@ -264,6 +264,17 @@ LOOP = ParamTable(
             900.0,
         ),
         Param(
+            "wake_ahead_us",
+            float,
+            0.0,
+            "realtime: the loop stops sleeping this long before a sample is due and waits "
+            "for the due time awake (a busy wait: it trades CPU for the wake-up latency; "
+            "bench/RESULTS.md)",
+            "us",
+            0.0,
+            500.0,
+        ),
+        Param(
             "rt_priority",
             int,
             0,
@@ -271,6 +282,13 @@ LOOP = ParamTable(
             "",
             0,
             98,
+        ),
+        Param(
+            "lock_memory",
+            bool,
+            False,
+            "lock the process's memory (mlockall: current and future pages, so no page "
+            "fault in the loop; with rt_priority)",
         ),
         Param(
             "end_tick",

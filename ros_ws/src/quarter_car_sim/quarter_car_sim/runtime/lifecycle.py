@@ -45,6 +45,26 @@ def apply_realtime(priority: int, logger: Any) -> bool:
     return True
 
 
+#: mlockall flags: the pages mapped now and every page mapped later (Linux)
+MCL_CURRENT, MCL_FUTURE = 1, 2
+
+
+def lock_memory(logger: Any) -> bool:
+    """Lock every page of the process in RAM, now and later (``mlockall``): no page fault,
+    and no page paged out, while the loop runs. Needs CAP_IPC_LOCK (root) or a large enough
+    RLIMIT_MEMLOCK; without, a warning and nothing else."""
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+            raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
+    except (OSError, AttributeError) as exc:
+        logger.warning(f"lock_memory not applied ({exc})")
+        return False
+    return True
+
+
 def quiet_gc() -> None:
     """Keep Python's cyclic garbage collector out of the 1 ms loop.
 

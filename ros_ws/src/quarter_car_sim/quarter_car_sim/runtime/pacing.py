@@ -177,10 +177,14 @@ class Realtime(Pacing):
 
     lazy_inputs = True
 
-    def __init__(self, dt_ns: int, offset_ns: int, catchup_ticks: int) -> None:
+    def __init__(
+        self, dt_ns: int, offset_ns: int, catchup_ticks: int, wake_ahead_ns: int = 0
+    ) -> None:
         super().__init__(dt_ns)
         self.offset_ns = offset_ns
         self.catchup_ticks = catchup_ticks
+        #: stop sleeping this long before the due time (then wait for it awake)
+        self.wake_ahead_ns = wake_ahead_ns
         #: the estimated CLOCK_MONOTONIC time of /clock 0 [ns]
         self.epoch_ns: int | None = None
 
@@ -205,14 +209,19 @@ class Realtime(Pacing):
     def timeout_ns(self, k: int, now_ns: int, inputs: Sequence[PacedInput]) -> int | None:
         if self.epoch_ns is None:
             return None
-        return max(self.due_ns(k) - now_ns, 0)
+        left = self.due_ns(k) - now_ns
+        # within wake_ahead of the due time: look again at once (awake until it is due)
+        return max(left - self.wake_ahead_ns, 0) if left > self.wake_ahead_ns else 0
 
 
 def make_pacing(clock_mode: str, dt_ns: int, values: dict[str, Any], grace_s: float) -> Pacing:
     """The pacing of ``clock_mode`` from a node's loop parameters ``values``."""
     if clock_mode == "realtime":
         return Realtime(
-            dt_ns, round(float(values["release_offset_us"]) * 1e3), int(values["catchup_ticks"])
+            dt_ns,
+            round(float(values["release_offset_us"]) * 1e3),
+            int(values["catchup_ticks"]),
+            round(float(values.get("wake_ahead_us", 0.0)) * 1e3),
         )
     if clock_mode == "lockstep":
         return Lockstep(
