@@ -175,16 +175,16 @@ def _section(res: dict, rt_s: float, ls_s: float) -> list[str]:
         "own floor (the empty 1 kHz SCHED_FIFO loop, as long as the run). Release delay: "
         "start of computing sample k minus its due time; the worst node of each run.",
         "",
-        "run | speed index [us] | floor p50 / 1 ms or later | release p50 | p99 | 200 us or "
-        "later | 1 ms or later | inputs late | fidelity | CPU per sample | sigma ddz_B",
-        "---|---|---|---|---|---|---|---|---|---|---",
+        "run | status | speed index [us] | floor p50 / 1 ms or later | release p50 | p99 | "
+        "200 us or later | 1 ms or later | inputs late | fidelity | CPU per sample | sigma ddz_B",
+        "---|---|---|---|---|---|---|---|---|---|---|---",
     ]
     for v in res["realtime"]:
         s, fl = v["run"], v["floor"]
         fid = "-" if s["fidelity"] is None else f"{s['fidelity']:.4f}"
         p99 = "50000 or more" if s["release_p99_us"] >= 50_000 else f"{s['release_p99_us']:.0f}"
         lines.append(
-            f"{v['label']} | {s['speed_index_us']} | {fl['p50_us']:.0f} us / "
+            f"{v['label']} | {s['status']} | {s['speed_index_us']} | {fl['p50_us']:.0f} us / "
             f"{100 * fl['over_1ms'] / fl['samples']:.2f} % | {s['release_p50_us']:.0f} us | "
             f"{p99} us | {100 * s['late_200us']:.1f} % | {100 * s['late_1ms']:.2f} % | "
             f"{100 * s['inputs_late']:.2f} % | {fid} | {s['cpu_us_per_sample']} us | "

@@ -82,6 +82,8 @@ class ComposedLoop:
         #: wall time [s] in: takes without waiting, waits (sleep and takes), the nodes'
         #: samples, the recorder's steps
         self.spent_s = [0.0, 0.0, 0.0, 0.0]
+        #: each loop node's inputs taken on arrival (real time: taken before its sample)
+        self._eager: list[list[Any]] = []
 
     def get_name(self) -> str:
         return "compose"
@@ -126,6 +128,7 @@ class ComposedLoop:
         rec, nodes = self.recorder, self.loop_nodes
         realtime = rec.clock_mode == "realtime"
         takes = self._watched()
+        self._eager = [node.eager_watched() for node in nodes]
         # what may wake the loop when it has nothing to do: a rcl wait costs about 2 us per
         # entity it holds (bench/RESULTS.md), so a busy round takes directly (about 0.8 us per
         # empty subscription) and waits only when idle; in real time nothing but a signal
@@ -146,11 +149,13 @@ class ComposedLoop:
                     taken = 0
                     for w in takes:
                         taken += take_all(w)
-                    if taken:
-                        loop.last_ready = time.monotonic()
                     t1 = perf_counter()
                     self.rounds += 1
                     busy = self._realtime_samples() if realtime else self._lockstep_round()
+                    if taken or busy:
+                        # the graph is alive (its nodes are this process: a real-time graph
+                        # behind its clock computes long after the last /clock came)
+                        loop.last_ready = time.monotonic()
                     for node in nodes:
                         orphan = node.housekeeping(loop.last_ready)
                         if orphan is not None:
@@ -181,24 +186,30 @@ class ComposedLoop:
         """Every sample due by now, in the order of their due times, as if the process had
         never been late: the node whose next sample is due first computes it (its eager
         inputs taken just before), until none is due (or one per node: then the recorder's
-        turn). After a stall the graph thus catches
-        up in the schedule's own order, and each node finds its inputs' previous samples."""
+        turn, so that a graph far behind, after a stall or on a slow machine, does not fill
+        the recorder's history while it catches up). After a stall the graph thus catches up
+        in the schedule's own order, and each node finds its inputs' previous samples."""
+        nodes, eager = self.loop_nodes, self._eager
+        dues = [node.next_due_ns() for node in nodes]
         n = 0
-        # at most one sample per node before the recorder's turn: a graph far behind (a
-        # stall, a slow machine) must not fill the recorder's history while it catches up
-        while n < len(self.loop_nodes):
-            due = [
-                (t, i)
-                for i, node in enumerate(self.loop_nodes)
-                if (t := node.next_due_ns()) is not None
-            ]
-            if not due:
+        now = time.monotonic_ns()
+        while n < len(nodes):
+            best, t_best = -1, 0
+            for i, t in enumerate(dues):
+                if t is not None and (best < 0 or t < t_best):
+                    best, t_best = i, t
+            if best < 0:
                 return n
-            node = self.loop_nodes[min(due)[1]]
-            for w in node.eager_watched():
+            if t_best > now:  # not due at the last look: look at the clock again
+                now = time.monotonic_ns()
+                if t_best > now:
+                    return n
+            node = nodes[best]
+            for w in eager[best]:
                 take_all(w)
             if not node.compute_ready(1):
                 return n
+            dues[best] = node.next_due_ns()
             n += 1
         return n
 
