@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import os
+import signal
 import threading
 import time
 from pathlib import Path
@@ -35,3 +37,15 @@ def wait_progress(run: Any, timeout: float = 60.0) -> None:
             return
         time.sleep(0.05)
     raise AssertionError("the run did not start")
+
+
+def stall(pids: list[int], seconds: float) -> None:
+    """Stop the processes ``pids`` (SIGSTOP) for ``seconds``, then let them go on (SIGCONT,
+    whatever happened meanwhile): a stall of theirs, as when the host takes the vCPUs."""
+    for pid in pids:
+        os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(seconds)
+    finally:
+        for pid in pids:
+            os.kill(pid, signal.SIGCONT)

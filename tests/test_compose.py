@@ -7,11 +7,10 @@ import json
 import os
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
-from graphutil import children, run_in_thread, wait_progress
+from graphutil import children, run_in_thread, stall, wait_progress
 from test_graph import _assert_equals_reference
 
 from hil_tools.bagio import read_topics, tick_report
@@ -70,12 +69,7 @@ def test_composed_realtime_keeps_every_input_fresh_through_a_stall(tmp_path: Pat
     run = Run(sc, tmp_path / "run", progress=False)
     th, box = run_in_thread(run)
     wait_progress(run)
-    (pid,) = children(run.procs[0].popen.pid)
-    os.kill(pid, signal.SIGSTOP)
-    try:
-        time.sleep(0.3)
-    finally:
-        os.kill(pid, signal.SIGCONT)
+    stall(children(run.procs[0].popen.pid), 0.3)
     th.join(timeout=120)
     assert box["result"].ok, box["result"].reason
     timing = json.loads((tmp_path / "run" / "timing.json").read_text())

@@ -5,14 +5,13 @@ from __future__ import annotations
 import json
 import os
 import signal
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 from graphutil import children as _children
-from graphutil import run_in_thread, wait_progress
+from graphutil import run_in_thread, stall, wait_progress
 
 from airspring_graph.reference import simulate
 from hil_tools.bagio import BagData, read_topics, tick_report
@@ -88,13 +87,7 @@ def test_lockstep_outlives_a_stall_of_the_whole_machine(tmp_path: Path) -> None:
     th, box = run_in_thread(run)
     wait_progress(run)
     pids = [c for p in run.procs for c in (p.popen.pid, *_children(p.popen.pid))]
-    for pid in pids:
-        os.kill(pid, signal.SIGSTOP)
-    try:
-        time.sleep(4.0)
-    finally:
-        for pid in pids:
-            os.kill(pid, signal.SIGCONT)
+    stall(pids, 4.0)
     th.join(timeout=120)
     result = box["result"]
     assert result.ok, result.reason
@@ -313,11 +306,7 @@ def test_realtime_catch_up_after_a_stall_drops_and_counts_the_stale_samples(tmp_
     wait_progress(run)
     ctrl = next(p for p in run.procs if p.name == "controller")
     (pid,) = _children(ctrl.popen.pid)
-    os.kill(pid, signal.SIGSTOP)
-    try:
-        time.sleep(0.3)
-    finally:
-        os.kill(pid, signal.SIGCONT)
+    stall([pid], 0.3)
     th.join(timeout=120)
     assert box["result"].ok, box["result"].reason
     bag = read_topics(tmp_path / "run")

@@ -64,15 +64,11 @@ class ComposedLoop:
     """The loop nodes (in the wiring's order) and the recorder, run by one thread."""
 
     def __init__(self) -> None:
-        self.nodes: list[Any] = []
+        self.loop_nodes: list[GraphNode] = []
         try:
-            self.loop_nodes: list[GraphNode] = []
             for name in NODE_NAMES:
-                node = FACTORIES[name]()
-                self.loop_nodes.append(node)
-                self.nodes.append(node)
+                self.loop_nodes.append(FACTORIES[name]())
             self.recorder = SimClockNode()
-            self.nodes.append(self.recorder)
         except BaseException:
             self.destroy_node()  # the ones already made
             raise
@@ -84,6 +80,12 @@ class ComposedLoop:
         self.spent_s = [0.0, 0.0, 0.0, 0.0]
         #: each loop node's inputs taken on arrival (real time: taken before its sample)
         self._eager: list[list[Any]] = []
+
+    @property
+    def nodes(self) -> list[Any]:
+        """Every node of the process (run_node checks each one's parameters)."""
+        rec = getattr(self, "recorder", None)
+        return [*self.loop_nodes, *([rec] if rec is not None else [])]
 
     def get_name(self) -> str:
         return "compose"

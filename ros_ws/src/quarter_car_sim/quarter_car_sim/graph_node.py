@@ -307,9 +307,8 @@ class GraphNode(Node):
         return None if self._finished(self.next_tick) else pacing.due_ns(self.next_tick)
 
     def begin(self) -> None:
-        """Start the loop's bookkeeping (diagnostics period, orphan check)."""
+        """Start the loop's bookkeeping (the diagnostics period)."""
         self._next_diag = time.monotonic() + self.diagnostics_period_s
-        self._orphan = OrphanCheck(float(self.values["orphan_timeout_s"]))
 
     def housekeeping(self, last_ready: float) -> int | None:
         """Diagnostics when due; :data:`ORPHAN_RC` once the graph is gone (``last_ready``:
