@@ -41,11 +41,18 @@ def _feedback_status(run_dir: Path) -> np.ndarray:
     return np.asarray(fb["status"])[np.argsort(fb["tick"])]
 
 
-@pytest.mark.parametrize("topic", [lk.topic for lk in wiring.LOOP])
+@pytest.mark.parametrize(
+    ("topic", "compose"),
+    [
+        *((lk.topic, False) for lk in wiring.LOOP),
+        ("actuator/command", True),
+        ("rig/feedback", True),
+    ],
+)
 def test_a_foreign_publisher_on_any_loop_topic_fails_the_run_and_stops_the_rig(
-    tmp_path: Path, topic: str
+    tmp_path: Path, topic: str, compose: bool
 ) -> None:
-    run, th, box = _run(tmp_path, "stochastic-passive-hil")
+    run, th, box = _run(tmp_path, "stochastic-passive-hil", f"compose={str(compose).lower()}")
     env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
     env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
     intruder = subprocess.Popen(
