@@ -40,20 +40,30 @@ def cpu_seconds() -> tuple[float, float]:
 
 
 def speed_index(steps: int = 20_000) -> float:
-    """The machine's speed right now: microseconds per step of the plant's core model (pure
-    Python and numpy, single-threaded; lower is faster). This VM's speed varies from minute to
-    minute, and the graph's real-time factor with it."""
-    from quarter_car_sim.cores import PlantCore
-    from quarter_car_sim.models.quarter_car import QuarterCarParams, StrutMode
+    """The machine's speed right now: microseconds per step of the quarter car as the plant's
+    core stepped it before issue 22 (numpy, ``Ad @ x + Bd @ u`` and ``C @ x + D @ u``;
+    single-threaded, lower is faster), kept so that the index stays comparable with the
+    earlier benches. This VM's speed varies from minute to minute, and the graph's real-time
+    factor with it."""
+    import numpy as np
 
-    core = PlantCore(QuarterCarParams(), StrutMode("hil"))
+    from quarter_car_sim.models.quarter_car import QuarterCar, QuarterCarParams, StrutMode
+
+    qc = QuarterCar(QuarterCarParams(), StrutMode("hil"))
+
+    def step(x: np.ndarray, r0: float, r1: float) -> np.ndarray:
+        x = qc.step(x, np.array([0.5 * (r0 + r1), 0.0, 0.0]))
+        qc.output(x, np.array([r1, 0.0, 0.0]))
+        return x
+
+    x = np.zeros(4)
     for k in range(2000):  # warm-up
-        core.step((1e-3 * (k % 7), 0.0), (1e-3 * (k % 5), 0.0), 0.0)
+        x = step(x, 1e-3 * (k % 7), 1e-3 * (k % 5))
     times = []
     for _ in range(5):
         t0 = time.perf_counter()
         for k in range(steps // 5):
-            core.step((1e-3 * (k % 7), 0.0), (1e-3 * (k % 5), 0.0), 0.0)
+            x = step(x, 1e-3 * (k % 7), 1e-3 * (k % 5))
         times.append((time.perf_counter() - t0) / (steps // 5) * 1e6)
     return sorted(times)[2]
 

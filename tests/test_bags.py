@@ -402,3 +402,42 @@ def test_bag_options_are_checked(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="bag_index must be one of"):
         BagRecorder(tmp_path / "b", [], index="some")
     assert not (tmp_path / "b").exists()
+
+
+def test_the_recorders_packed_message_records_are_the_bytes_rosbags_writes(
+    tmp_path: Path,
+) -> None:
+    """BagRecorder packs each MCAP Message record itself (the 1 ms path); the file, summary and
+    metadata.yaml included, must be the one rosbags' own Writer.write makes from the same
+    messages (with the same chunk close), byte for byte; also across a chunk boundary."""
+    from quarter_car_sim.runtime.bagwriter import BagRecorder
+
+    topics = [("a/x", "std_msgs/msg/Float64"), ("b/y", "std_msgs/msg/Float64")]
+    rng = np.random.default_rng(5)
+    msgs = [
+        (topics[int(i % 2)][0], 1_000_000 * i + int(i % 3), rng.bytes(8 + int(i % 40)))
+        for i in range(40_000)
+    ]
+
+    class RosbagsPut(BagRecorder):
+        def _put(self, topic: str, t_ns: int, data: bytes) -> None:
+            self.writer.write(self.conns[topic], t_ns, data)
+            part = self._part
+            part["count"] += 1
+            part["start"] = min(part["start"], t_ns)
+            part["end"] = max(part["end"], t_ns)
+
+    files = []
+    for cls, name in ((BagRecorder, "ours"), (RosbagsPut, "rosbags")):
+        (tmp_path / name).mkdir()
+        rec = cls(tmp_path / name / "bag", topics, "none")
+        for i, (topic, t_ns, data) in enumerate(msgs):
+            rec.write(topic, t_ns, data)
+            if i % 7_000 == 6_999:
+                rec.flush()
+        rec.close()
+        files.append(tmp_path / name / "bag")
+    a, b = files
+    assert (a / "bag.mcap").stat().st_size > 2**20  # a chunk was closed by its size too
+    assert (a / "bag.mcap").read_bytes() == (b / "bag.mcap").read_bytes()
+    assert (a / "metadata.yaml").read_text() == (b / "metadata.yaml").read_text()

@@ -42,7 +42,15 @@ def test_composed_lockstep_equals_offline_reference(tmp_path: Path, mode: str) -
     assert [p.name for p in run.procs] == ["compose"]
     assert "airspring_compose" in run.procs[0].cmd and "compose" in run.procs[0].cmd
     timing = json.loads((tmp_path / "run" / "timing.json").read_text())
-    assert timing["composed"]["rounds"] >= sc.n_ticks
+    # one thread in rounds; the samples handed over in the process, so a round computes as many
+    # samples as the wiring allows (the loop's cycle, plant -> controller -> actuator -> bridge
+    # -> plant, takes one round per hop), never fewer rounds than ticks per lookahead
+    lookahead = max(
+        int(sc.node_parameters(n).get("lookahead_ticks", 10)) for n in wiring.NODE_NAMES
+    )
+    assert sc.n_ticks / (lookahead + 1) <= timing["composed"]["rounds"] <= 2 * sc.n_ticks
+    # nothing between the nodes of the process went through the middleware: no take per sample
+    assert timing["composed"]["per_sample"]["take_us"] < 20.0
     bag = read_topics(tmp_path / "run")
     assert not bag.truncated
     report = tick_report(bag, sc.n_ticks)

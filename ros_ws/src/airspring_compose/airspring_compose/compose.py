@@ -12,6 +12,14 @@ participant within the process (no shared-memory transport, no other thread woke
 changes is who runs them: instead of six processes each waiting in its own wait set, one
 thread runs them in rounds (:class:`ComposedLoop`):
 
+0. in the process, what needs no middleware does not go through it, as with rclcpp's
+   intra-process communication: each loop sample's bytes go from its publisher to its
+   readers in the process (the consumers' inputs, ``GraphNode.local_inputs``, and the
+   recorder, ``SimClockNode.record_locally``), and through the middleware only while a
+   reader outside the process is matched (an operator's ``ros2 topic echo``); the nodes get
+   /clock from this loop (``GraphNode.in_process``), and /clock is still published for the
+   operator's tools. The samples, their bytes and their order are those of the
+   multi-process graph;
 1. take every message that has arrived for the nodes (and, in lockstep, the recorder):
    directly, without a wait set (a rcl wait costs about 2 us per entity it holds); the
    loop waits only when a round found nothing to do;
@@ -69,9 +77,19 @@ class ComposedLoop:
             for name in NODE_NAMES:
                 self.loop_nodes.append(FACTORIES[name]())
             self.recorder = SimClockNode()
+            # the recorder is fed by the publishers, the nodes' /clock by this loop: no sample
+            # goes through the middleware to a reader in this process that needs no copy
+            sinks = {t: [tap] for t, tap in self.recorder.record_locally().items()}
+            for node in self.loop_nodes:
+                for topic, handle in node.local_inputs().items():
+                    sinks[topic].append(handle)
+            for node in self.loop_nodes:
+                node.in_process(sinks)
         except BaseException:
             self.destroy_node()  # the ones already made
             raise
+        #: the newest /clock tick handed to the nodes
+        self._clock_fed = -1
         #: rounds of the loop, and waits (for the benchmark's profile: timing.json)
         self.rounds = 0
         self.waits = 0
@@ -143,6 +161,7 @@ class ComposedLoop:
         for node in nodes:
             node.begin()
         rec.begin()
+        self._feed_clock()
         try:
             with serve_services(nodes, loop.guard):
                 spent = self.spent_s
@@ -164,6 +183,8 @@ class ComposedLoop:
                             return orphan
                     t2 = perf_counter()
                     rc, rec_timeout_s = rec.step()
+                    if rec.clock != self._clock_fed:
+                        self._feed_clock()
                     t3 = perf_counter()
                     spent[0] += t1 - t0
                     spent[2] += t2 - t1
@@ -179,6 +200,13 @@ class ComposedLoop:
                 return rec.interrupted()
         finally:
             loop.destroy()
+
+    def _feed_clock(self) -> None:
+        """The recorder's /clock to every node, as its subscription would have delivered it."""
+        tick, now = self.recorder.clock, time.monotonic_ns()
+        for node in self.loop_nodes:
+            node.on_clock_tick(tick, now)
+        self._clock_fed = tick
 
     def _lockstep_round(self) -> int:
         """Each node, in the wiring's order, computes every sample its inputs allow."""

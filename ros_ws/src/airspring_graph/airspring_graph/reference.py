@@ -202,24 +202,33 @@ def simulate(cfg: GraphConfig, n_ticks: int) -> dict[str, TopicArrays]:
         node: parse_schedule(str(cfg.params[node]["schedule"]), spec.table(node), node)
         for node in loops
     }
+    retunes = {node: sched for node, sched in schedules.items() if sched}
+    steps = [(held[node], core.compute) for node, core in loops.items()]
     for k in range(n_ticks + 1):
-        # a node's scheduled changes apply before it computes k, as in the node
-        for node, sched in schedules.items():
-            for name, value in sched.get(k, ()):
-                loops[node].retune(name, value)
+        if retunes:  # a node's scheduled changes apply before it computes k, as in the node
+            _retune(loops, retunes, k)
         # every node computes k from the samples k-1 (in the graph: in parallel)
-        published = [core.compute(k, held[node]) for node, core in loops.items()]
+        published = [compute(k, inputs) for inputs, compute in steps]
         for out in published:
             for topic, fields in out.items():
                 rows[topic].append(fields)
-                if topic not in views:  # the message's fields as a named tuple, as in a node
-                    views[topic] = namedtuple("Msg", ["tick", *fields])
-                msg = views[topic](k, *fields.values())
+                view = views.get(topic)
+                if view is None:  # the message's fields as a named tuple, as in a node
+                    make: Any = namedtuple  # fields known at run time only (mypy: a literal)
+                    view = views[topic] = make("Msg", ["tick", *fields])._make
+                msg = view((k, *fields.values()))
                 for inputs, convert in readers[topic]:
                     inputs[topic] = Selected(convert(msg), k, 0)
         for core in loops.values():
-            core.take_events()
+            if core.pending_events:
+                core.take_events()
     return {topic: _arrays(r) for topic, r in rows.items()}
+
+
+def _retune(loops: dict[str, LoopCore], schedules: dict[str, Any], k: int) -> None:
+    for node, sched in schedules.items():
+        for name, value in sched.get(k, ()):
+            loops[node].retune(name, value)
 
 
 def _arrays(rows: list[dict[str, Any]]) -> TopicArrays:

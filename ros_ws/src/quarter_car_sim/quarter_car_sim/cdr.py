@@ -8,6 +8,7 @@ CDR-serialized loop message (all start ``std_msgs/Header header; uint64 tick``).
 from __future__ import annotations
 
 import importlib
+import operator
 import struct
 from pathlib import Path
 from typing import Any
@@ -103,7 +104,7 @@ _PRIMITIVES: dict[str, tuple[str, int]] = {
 }
 #: encapsulation (CDR little endian), stamp sec / nanosec, frame_id "" (length 1, the NUL),
 #: padding to the 8-aligned tick: 20 bytes in all, the tick at payload offset 16
-_HEAD = struct.Struct("<4siII B3x")
+_HEAD = struct.Struct("<4siIIB3x")
 
 
 class LoopCodec:
@@ -152,12 +153,23 @@ class LoopCodec:
             self.scalars.append(name)
         self.name = msg_type.__name__
         self._fixed = {"<": struct.Struct("<" + fmt), ">": struct.Struct(">" + fmt)}
+        #: the whole fixed part of a message as this codec writes it (little endian, empty
+        #: frame_id): the encapsulation, the stamp, frame_id (length 1, the NUL), the
+        #: padding, the tick and the scalars, in one pack / unpack
+        self._own = struct.Struct(_HEAD.format + fmt)
+        self._own_in = struct.Struct("<xB10xI4x" + fmt)
+        self._get = operator.itemgetter(*self.scalars) if self.scalars else None
         self._fixed_len = pos
         names = ["tick", *self.scalars, *self.sequences]
         # a named tuple built at run time from the message's fields (mypy cannot type it)
         self.tuple_type: Any = namedtuple(self.name + "Fields", names)  # type: ignore[misc]
 
     def decode(self, buf: bytes) -> Any:
+        if not self.sequences and len(buf) >= self._own_in.size:
+            # the common case, a message as encode writes it, in one unpack
+            vals = self._own_in.unpack_from(buf)
+            if vals[0] == 1 and vals[1] == 1:
+                return self.tuple_type._make(vals[2:])
         order, off = tick_offset(buf)
         vals = self._fixed[order].unpack_from(buf, off)
         if self.sequences:
@@ -183,19 +195,21 @@ class LoopCodec:
 
     def encode_fields(self, tick: int, stamp_ns: int, fields: dict[str, Any]) -> bytes:
         """:meth:`encode` with the fields as a mapping (not changed)."""
+        get = self._get
         try:
-            vals = [fields[n] for n in self.scalars]
+            got = get(fields) if get is not None else ()
         except KeyError as exc:
             raise ValueError(f"{self.name}: field {exc.args[0]} not given") from None
-        seqs = [fields.get(n, ()) for n in self.sequences]
+        vals = (got,) if len(self.scalars) == 1 else got
         if len(fields) > len(self.scalars):
             extra = set(fields) - set(self.scalars) - set(self.sequences)
             if extra:
                 raise ValueError(f"{self.name}: unknown field(s) {sorted(extra)}")
         sec, nsec = divmod(stamp_ns, 1_000_000_000)
-        out = _HEAD.pack(_CDR_LE, sec, nsec, 1, 0) + self._fixed["<"].pack(tick, *vals)
+        out = self._own.pack(_CDR_LE, sec, nsec, 1, 0, tick, *vals)
         if not self.sequences:
             return out
+        seqs = [fields.get(n, ()) for n in self.sequences]
         parts = [out]
         pos = self._fixed_len
         for s in seqs:

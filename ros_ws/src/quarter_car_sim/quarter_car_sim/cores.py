@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
-from typing import Any
+from operator import attrgetter
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -24,6 +24,7 @@ from .models.actuator import (
     AirSpringGeometry,
     HydraulicActuator,
 )
+from .models.linear import AffineMap
 from .models.quarter_car import OUTPUT_NAMES, QuarterCar, QuarterCarParams, StrutMode
 from .models.road import Road
 from .ticks import Selected
@@ -35,31 +36,44 @@ _Z, _DZ = OUTPUT_NAMES.index("z"), OUTPUT_NAMES.index("dz")
 
 
 class RoadStream:
-    """Road samples by tick, generated in blocks so that any lookahead is cheap."""
+    """Road samples by tick, generated in blocks so that any lookahead is cheap.
+
+    The samples are kept as three plain-float columns (z_R, dz_R, ddz_R): the 1 ms path
+    indexes and slices lists, it does not convert numpy rows per sample."""
 
     BLOCK = 1000
 
     def __init__(self, road: Road) -> None:
         self.road = road
-        self._buf = np.zeros((0, 3))
-        self._first = 0
+        self.z: list[float] = []
+        self.dz: list[float] = []
+        self.ddz: list[float] = []
+        self._first = 0  # the tick of z[0]
+
+    def at(self, k: int, n: int = 1) -> int:
+        """Make ticks ``k .. k+n-1`` available; their index in the columns is the return
+        value. ``k`` must not go back before the last call."""
+        if k < self._first:
+            raise ParameterError(f"road sample {k} was already discarded")
+        i = k - self._first
+        if i >= self.BLOCK:  # drop what is behind, a block at a time
+            del self.z[:i], self.dz[:i], self.ddz[:i]
+            self._first, i = k, 0
+        while len(self.z) < i + n:
+            block = self.road.sample_block(self.BLOCK)
+            self.z += block[:, 0].tolist()
+            self.dz += block[:, 1].tolist()
+            self.ddz += block[:, 2].tolist()
+        return i
 
     def samples(self, k: int, n: int = 1) -> np.ndarray:
         """Rows ``k .. k+n-1`` (shape (n, 3)); ``k`` must not go back before the last call."""
-        if k < self._first:
-            raise ParameterError(f"road sample {k} was already discarded")
-        drop = k - self._first
-        if drop > 0:
-            self._buf = self._buf[min(drop, self._buf.shape[0]) :]
-            self._first = k
-        while self._buf.shape[0] < n:
-            self._buf = np.vstack([self._buf, self.road.sample_block(self.BLOCK)])
-        return self._buf[:n]
+        i = self.at(k, n)
+        return np.array([self.z[i : i + n], self.dz[i : i + n], self.ddz[i : i + n]]).T
 
 
-@dataclass(frozen=True)
-class PlantOutput:
-    y: np.ndarray  # quarter-car outputs at sample k (OUTPUT_NAMES)
+class PlantOutput(NamedTuple):
+    y: tuple[float, ...]  # quarter-car outputs at sample k (OUTPUT_NAMES)
     z_set: float  # rig set-point: compression [m]
     dz_set: float  # rig set-point: compression rate [m/s]
 
@@ -72,27 +86,33 @@ class PlantCore:
     and t_k (a hold of z_R, dz_R at either end would shift the road by half a sample against
     the wheel), and the outputs, F_W among them, combine the state and the road of the same
     instant t_k. ``f`` is dF_Act of the actuator (mode ``sim``) or ``F_meas - F_0`` of the rig
-    (``hil``), held over the interval.
+    (``hil``), held over the interval. The maps are the model's ``(Ad, Bd)`` and ``(C, D)`` in
+    plain floats (:class:`~quarter_car_sim.models.linear.AffineMap`); the state is a tuple.
     """
 
     def __init__(
         self, params: QuarterCarParams | None = None, mode: StrutMode = StrutMode.INTERNAL
     ) -> None:
         self.model = QuarterCar(params, mode)
-        self.x = np.zeros(4)
+        m = self.model
+        self._map = AffineMap(m.ad, m.bd, m.c, m.d)
+        self.x: tuple[float, ...] = self._map.zero_state()
 
     def step(
         self, road_prev: tuple[float, float], road_now: tuple[float, float], f: float
     ) -> PlantOutput:
         """One sample: ``road_prev`` = (z_R, dz_R) at t_{k-1}, ``road_now`` at t_k."""
         (z0, dz0), (z1, dz1) = road_prev, road_now
-        self.x = self.model.step(self.x, np.array([0.5 * (z0 + z1), 0.5 * (dz0 + dz1), f]))
-        y = self.model.output(self.x, np.array([z1, dz1, f]))
-        return PlantOutput(y=y, z_set=float(y[_Z]), dz_set=float(y[_DZ]))
+        x = self.x = self._map.step(*self.x, 0.5 * (z0 + z1), 0.5 * (dz0 + dz1), f)
+        y = self._map.output(*x, z1, dz1, f)
+        return PlantOutput(y, y[_Z], y[_DZ])
 
 
 class ActuatorCore:
-    """The actuator model stepped once per sample: command of sample k-1 in, state of k out."""
+    """The actuator model stepped once per sample: command of sample k-1 in, state of k out.
+
+    ``G_Act``'s ``(Ad, Bd)`` and ``Cd`` in plain floats
+    (:class:`~quarter_car_sim.models.linear.AffineMap`); the state is a tuple."""
 
     def __init__(
         self,
@@ -103,11 +123,14 @@ class ActuatorCore:
     ) -> None:
         self.model = HydraulicActuator(geometry, ideal=ideal, g_act=g_act or (G_ACT_NUM, G_ACT_DEN))
         self.linear_geometry = linear_geometry
-        self.x = self.model.initial_state()
+        m = self.model
+        self._map = AffineMap(m.ad, m.bd, m.cd[:1])
+        self.x: tuple[float, ...] = self._map.zero_state()
 
     def step(self, u_act: float) -> ActuatorOutput:
-        self.x = self.model.step(self.x, u_act)
-        return self.model.output(self.x, linear_geometry=self.linear_geometry)
+        x = self.x = self._map.step(*self.x, u_act)
+        (force,) = self._map.output(*x, 0.0)
+        return self.model.output_of_force(force, self.linear_geometry)
 
 
 # --- the loop cores of this package's nodes (quarter_car_sim.loopcore) -------------------------
@@ -121,21 +144,22 @@ class RoadLoop(LoopCore):
         self.dt = dt
 
     def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
-        rows = self.stream.samples(k, max(2, 1 + self.preview_ticks))
-        z_r, dz_r, ddz_r = (float(v) for v in rows[0])
+        s, p = self.stream, self.preview_ticks
+        i = s.at(k, max(2, 1 + p))
+        z, dz = s.z, s.dz
         fields: Fields = {
-            "z_r": z_r,
-            "dz_r": dz_r,
-            "ddz_r": ddz_r,
-            "z_r_next": float(rows[1, 0]),
-            "dz_r_next": float(rows[1, 1]),
+            "z_r": z[i],
+            "dz_r": dz[i],
+            "ddz_r": s.ddz[i],
+            "z_r_next": z[i + 1],
+            "dz_r_next": dz[i + 1],
             "preview_dt": 0.0,
         }
-        if self.preview_ticks:
+        if p:
             fields["preview_dt"] = self.dt
-            fields["z_r_ahead"] = rows[1 : 1 + self.preview_ticks, 0].tolist()
-            fields["dz_r_ahead"] = rows[1 : 1 + self.preview_ticks, 1].tolist()
-            fields["ddz_r_ahead"] = rows[1 : 1 + self.preview_ticks, 2].tolist()
+            fields["z_r_ahead"] = z[i + 1 : i + 1 + p]
+            fields["dz_r_ahead"] = dz[i + 1 : i + 1 + p]
+            fields["ddz_r_ahead"] = s.ddz[i + 1 : i + 1 + p]
         return {"road/preview": fields}
 
 
@@ -153,7 +177,7 @@ class PlantLoop(LoopCore):
         road = InputSpec(
             "road/preview",
             (0.0, 0.0, 0.0, 0.0),
-            lambda m: (m.z_r, m.dz_r, m.z_r_next, m.dz_r_next),
+            attrgetter("z_r", "dz_r", "z_r_next", "dz_r_next"),
         )
         if mode is StrutMode.INTERNAL:
             force = InputSpec("actuator/state", 0.0, lambda m: m.delta_f_act)
@@ -171,7 +195,7 @@ class PlantLoop(LoopCore):
             f = f if math.isfinite(f) else 0.0
         z_r, dz_r, z_r_next, dz_r_next = road
         out = self.core.step((z_r, dz_r), (z_r_next, dz_r_next), f)
-        state = {name: float(out.y[i]) for i, name in enumerate(STATE_FIELDS)}
+        state = dict(zip(STATE_FIELDS, out.y, strict=True))
         return {
             "quarter_car/state": state,
             "rig/command": {"z_set": out.z_set, "dz_set": out.dz_set},
@@ -227,7 +251,7 @@ class ActuatorLoop(LoopCore):
         )
         self.watchdog_ticks = watchdog_ticks
         self.inputs = (
-            InputSpec("actuator/command", (0.0, int(LoopStatus.OK)), lambda m: (m.u_act, m.status)),
+            InputSpec("actuator/command", (0.0, int(LoopStatus.OK)), attrgetter("u_act", "status")),
         )
 
     def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
@@ -246,15 +270,15 @@ class ActuatorLoop(LoopCore):
             self.report("invalid_input", Level.ERROR, "non-finite actuator command: valve to u = 0")
         elif upstream != LoopStatus.OK:
             status = LoopStatus(upstream)  # the controller's own watchdog / invalid input
-        out = self.core.step(u if status is LoopStatus.OK else 0.0)
+        d_f, y, r1, r2, a_l, sat = self.core.step(u if status is LoopStatus.OK else 0.0)
         return {
             "actuator/state": {
-                "delta_f_act": float(out.delta_f_act),
-                "y_act": float(out.y_act),
-                "r_p1": float(out.r_p1),
-                "r_p2": float(out.r_p2),
-                "a_l": float(out.a_l),
-                "saturated": bool(out.saturated),
+                "delta_f_act": d_f,
+                "y_act": y,
+                "r_p1": r1,
+                "r_p2": r2,
+                "a_l": a_l,
+                "saturated": sat,
                 "status": int(status),
             }
         }

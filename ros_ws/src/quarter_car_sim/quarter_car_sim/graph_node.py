@@ -35,7 +35,7 @@ from .runtime.declare import declare_table
 from .runtime.diagnostics import EventSink, LoopTiming, publish_timing
 from .runtime.lifecycle import OrphanCheck, apply_realtime, lock_memory, quiet_gc
 from .runtime.pacing import Decision, PacedInput, Realtime, make_pacing
-from .runtime.publish import InputGuard, LoopPublisher, input_handler
+from .runtime.publish import InputGuard, LoopPublisher, input_handler, local_input_handler
 from .runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
 from .runtime.waitloop import WaitLoop, Watched, serve_services, take_all
 from .ticks import TickInput
@@ -47,6 +47,8 @@ class _Input:
     watched: Watched
     eager: bool
     guard: InputGuard
+    #: the handler of a sample handed over in the process (composed)
+    local: Callable[[int, bytes], None]
 
 
 #: Exit code of a node that found its graph gone (OrphanCheck).
@@ -84,6 +86,8 @@ class GraphNode(Node):
         self.samples_computed = 0
         self.stale_samples = 0
         self._pubs: dict[str, LoopPublisher] = {}
+        #: the inputs are handed over in the process (local_inputs: composed)
+        self._local = False
         self._aux: list[Watched] = []
         self.next_tick = 0
         self._next_diag = 0.0
@@ -92,7 +96,7 @@ class GraphNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", DIAG_QOS)
         self.events = EventSink(self, self.create_publisher(DiagnosticStatus, "events", EVENT_QOS))
         clock_sub = self.create_subscription(Clock, "/clock", lambda _m: None, CLOCK_QOS, raw=True)
-        self._clock_watch = Watched(clock_sub, self._on_clock)
+        self._clock_watch: Watched | None = Watched(clock_sub, self._on_clock)
 
     # ------------------------------------------------------------------ wiring
     def attach(
@@ -128,7 +132,8 @@ class GraphNode(Node):
                 functools.partial(events.writer_names, self, link.topic),
             )
             handler = input_handler(paced, decode, spec.convert, hook, self.emit, guard)
-            self._inputs[link.topic] = _Input(paced, Watched(sub, handler), eager, guard)
+            local = local_input_handler(paced, decode, spec.convert, hook)
+            self._inputs[link.topic] = _Input(paced, Watched(sub, handler), eager, guard, local)
             self._paced.append(paced)
             self._ticks.append((link.topic, ti))
         for link in wiring.outputs_of(self.get_name()):
@@ -142,6 +147,35 @@ class GraphNode(Node):
         """A subscription outside the tick semantics (e.g. the emergency stop)."""
         sub = self.create_subscription(msg_type, topic, lambda _m: None, EVENT_QOS)
         self._aux.append(Watched(sub, lambda msg, _info: callback(msg), raw=False))
+
+    def local_inputs(self) -> dict[str, Callable[[int, bytes], None]]:
+        """The composed graph: this node's inputs are handed over in the process by their
+        publishers instead of taken from the middleware. The input subscriptions are
+        destroyed, and ``{topic: handle(tick, data)}`` returned for the publishers'
+        :meth:`LoopPublisher.hand_over` (a stranger's samples then reach no node at all; the
+        recorder's count of each topic's publishers finds the stranger and stops the run)."""
+        out = {}
+        for topic, inp in self._inputs.items():
+            self.destroy_subscription(inp.watched.subscription)
+            out[topic] = inp.local
+        self._local = True
+        return out
+
+    def in_process(self, sinks: dict[str, list[Callable[[int, bytes], None]]]) -> None:
+        """Run inside one process with every reader of its outputs (the composed graph): each
+        output's bytes go to ``sinks[topic]`` (the recorder's :meth:`record_locally`, the
+        consumers' :meth:`local_inputs`) and to the middleware only for a reader outside the
+        process; /clock comes from the process's loop (:meth:`on_clock_tick`) instead of a
+        subscription, so a stranger's /clock on the domain reaches none of the nodes."""
+        for topic, pub in self._pubs.items():
+            pub.hand_over(sinks[topic])
+        if self._clock_watch is not None:
+            self.destroy_subscription(self._clock_watch.subscription)
+            self._clock_watch = None
+
+    def on_clock_tick(self, tick: int, now_ns: int) -> None:
+        """The run's clock reached ``tick`` at ``now_ns`` (CLOCK_MONOTONIC)."""
+        self.pacing.on_clock(tick, now_ns)
 
     def _refuse(self, topic: str, why: str) -> None:
         """A loop input had a foreign writer: refused, reported, the core told."""
@@ -244,22 +278,17 @@ class GraphNode(Node):
         k = self.next_tick
         assert self.core is not None
         if self.pacing.lazy_inputs:
-            # the inputs that do not wake the loop: whatever has arrived by now
-            for inp in self._inputs.values():
-                if not inp.eager:
-                    take_all(inp.watched)
-            self.timing.released(d.late_ns, self.dt_ns)
-            if d.hold:
-                self.emit(events.catching_up(d.late_ns))
+            self._release(d)
         if self._retunes or self.schedule:
             self._apply_retunes(k)
         t0 = time.perf_counter()
-        sel = {t: ti.select(k - 1) for t, ti in self._ticks}
+        prev, sel, stale = k - 1, {}, 0
+        for t, ti in self._ticks:
+            x = sel[t] = ti.select(prev)
+            stale |= x.age  # an older sample than k-1 was used: computed from a stale input
         self.samples_computed += 1
-        for x in sel.values():
-            if x.age:  # an older sample than k-1 was used: computed from a stale input
-                self.stale_samples += 1
-                break
+        if stale:
+            self.stale_samples += 1
         out = self.core.compute(k, sel)
         pubs = self._pubs
         for topic, fields in out.items():
@@ -274,6 +303,26 @@ class GraphNode(Node):
         self.next_tick = k + 1
         self.pacing.computed(time.monotonic_ns())
         if k % WRITER_CHECK_TICKS == 0:
+            self._periodic_checks()
+
+    def _release(self, d: Decision) -> None:
+        """Real time, a sample due: the inputs that do not wake the loop taken (whatever has
+        arrived by now), the release delay timed, a catch-up reported."""
+        if not self._local:
+            for inp in self._inputs.values():
+                if not inp.eager:
+                    take_all(inp.watched)
+        self.timing.released(d.late_ns, self.dt_ns)
+        if d.hold:
+            self.emit(events.catching_up(d.late_ns))
+
+    def _periodic_checks(self) -> None:
+        """Every WRITER_CHECK_TICKS samples: one writer per input (through the middleware),
+        or (in the process) whether an output has a reader outside it."""
+        if self._local:
+            for pub in self._pubs.values():
+                pub.refresh()
+        else:
             self._check_writers()
 
     def on_published(self, k: int, held: bool) -> None:
@@ -292,10 +341,13 @@ class GraphNode(Node):
         """What the node's wait set holds: the inputs taken on arrival (all of them in
         lockstep; in real time only the eager ones, the rest are taken when a sample is
         due), the auxiliary subscriptions and /clock."""
-        return [*self.eager_watched(), *self._aux, self._clock_watch]
+        clock = [] if self._clock_watch is None else [self._clock_watch]
+        return [*self.eager_watched(), *self._aux, *clock]
 
     def eager_watched(self) -> list[Watched]:
         """The inputs taken on arrival (in real time: only those the node times)."""
+        if self._local:
+            return []
         return [i.watched for i in self._inputs.values() if i.eager or not self.pacing.lazy_inputs]
 
     def next_due_ns(self) -> int | None:

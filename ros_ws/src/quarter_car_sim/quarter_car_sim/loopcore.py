@@ -62,7 +62,12 @@ class InputSpec:
 
 
 def all_finite(values: tuple[float, ...] | list[float]) -> bool:
-    """True when every value is a finite number."""
+    """True when every value is a finite number.
+
+    One ``isfinite`` of the sum first (a NaN or an infinity makes any sum non-finite), the
+    values one by one only when the sum is not finite (an overflow of finite values)."""
+    if math.isfinite(sum(values)):
+        return True
     return all(math.isfinite(v) for v in values)
 
 

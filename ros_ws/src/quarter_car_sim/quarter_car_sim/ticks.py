@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
-from typing import Generic, TypeVar
+from typing import Generic, NamedTuple, TypeVar
 
 T = TypeVar("T")
 
 
-@dataclass
-class Selected(Generic[T]):
+class Selected(NamedTuple, Generic[T]):
+    """The sample an input gives for a tick (a named tuple: one per input per sample)."""
+
     value: T
     tick: int  # tick of the sample used (-1: the initial value)
     age: int  # wanted tick minus used tick (0: fresh)
@@ -54,6 +54,8 @@ class TickInput(Generic[T]):
 
     def select(self, tick: int) -> Selected[T]:
         """The sample for ``tick``, else the newest older one (counted as late)."""
+        if self.newest_tick == tick and self._ticks:  # the usual case: the newest is wanted
+            return Selected(self._values[-1], tick, 0)
         for i in range(len(self._ticks) - 1, -1, -1):
             t = self._ticks[i]
             if t <= tick:

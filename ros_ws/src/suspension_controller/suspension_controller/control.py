@@ -21,10 +21,11 @@ direction that would deepen the saturation (both are frozen for that sample).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from enum import Enum
-from typing import Any
+from operator import attrgetter
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -39,6 +40,7 @@ from quarter_car_sim.loopcore import (
 )
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError, require_positive
 from quarter_car_sim.models.actuator import TABLE1_FORCE_RANGE_N
+from quarter_car_sim.models.linear import AffineMap
 from quarter_car_sim.ticks import Selected
 
 #: Measured variables available to a controller, in this order (m, m/s, m/s^2).
@@ -147,44 +149,59 @@ class ControllerParams:
         return np.array([self.gains.get(n, 0.0) for n in MEASUREMENTS])
 
 
-@dataclass
-class ControllerOutput:
+class ControllerOutput(NamedTuple):
     u_act: float
     u_unsat: float
     saturated: bool
 
 
 class Controller:
-    """Stateful controller; :meth:`step` takes the measurement vector of sample k-1."""
+    """Stateful controller; :meth:`step` takes the measurements of sample k-1.
+
+    In plain floats (no numpy per sample): the static law is the sum over the non-zero gains,
+    in the order of :data:`MEASUREMENTS`; a state-space controller steps through
+    :class:`~quarter_car_sim.models.linear.AffineMap` (states, then its inputs)."""
 
     def __init__(self, params: ControllerParams) -> None:
-        self.params = params
-        self._k = params.gain_vector()
         self._iz = MEASUREMENTS.index("z")
         self.integral = 0.0  # I = int z dt [m s]
+        self.params = params  # the setter below derives the gains
         ss = params.state_space
         self._ss_idx = [MEASUREMENTS.index(n) for n in ss.inputs] if ss else []
-        self.xc = np.zeros(ss.a.shape[0]) if ss else np.zeros(0)
+        self._ss_map = AffineMap(ss.a, ss.b, ss.c, ss.d) if ss else None
+        self.xc: tuple[float, ...] = self._ss_map.zero_state() if self._ss_map else ()
 
-    def step(self, m_prev: np.ndarray) -> ControllerOutput:
-        """``m_prev``: :data:`MEASUREMENTS` of sample k-1, shape (9,)."""
-        p = self.params
-        integral = self.integral + p.dt * float(m_prev[self._iz])
-        u = float(self._k @ m_prev) + p.k_i * integral
-        ss = p.state_space
+    @property
+    def params(self) -> ControllerParams:
+        return self._params
+
+    @params.setter
+    def params(self, params: ControllerParams) -> None:
+        """New parameters (a retune): the gains' (index, value) pairs taken again."""
+        self._params = params
+        k = params.gain_vector().tolist()
+        self._gains = tuple((i, g) for i, g in enumerate(k) if g != 0.0)
+
+    def step(self, m_prev: Sequence[float]) -> ControllerOutput:
+        """``m_prev``: :data:`MEASUREMENTS` of sample k-1 (9 floats)."""
+        p = self._params
+        integral = self.integral + p.dt * m_prev[self._iz]
+        u = 0.0
+        for i, g in self._gains:
+            u += g * m_prev[i]
+        u += p.k_i * integral
+        ss = self._ss_map
+        xc = self.xc
         if ss is not None:
-            mi = m_prev[self._ss_idx]
-            xc = ss.a @ self.xc + ss.b @ mi
-            u += float(ss.c[0] @ xc + ss.d[0] @ mi)
-        else:
-            xc = self.xc
-        u = float(u)
-        sat = bool(abs(u) > p.u_max)
+            mi = [m_prev[i] for i in self._ss_idx]
+            xc = ss.step(*self.xc, *mi)
+            u += ss.output(*xc, *mi)[0]
+        sat = abs(u) > p.u_max
         u_out = max(-p.u_max, min(p.u_max, u))
         if not sat:
             self.integral = integral
             self.xc = xc
-        return ControllerOutput(u_act=u_out, u_unsat=u, saturated=sat)
+        return ControllerOutput(u_out, u, sat)
 
 
 #: The controller's inputs: the fields of quarter_car/state and road/preview it measures, in
@@ -208,12 +225,12 @@ class ControllerLoop(LoopCore):
             InputSpec(
                 "quarter_car/state",
                 (0.0,) * len(STATE_MEASUREMENTS),
-                lambda m: tuple(getattr(m, n) for n in STATE_MEASUREMENTS),
+                attrgetter(*STATE_MEASUREMENTS),
             ),
             InputSpec(
                 "road/preview",
                 (0.0,) * len(ROAD_MEASUREMENTS),
-                lambda m: tuple(getattr(m, n) for n in ROAD_MEASUREMENTS),
+                attrgetter(*ROAD_MEASUREMENTS),
             ),
         )
 
@@ -231,7 +248,6 @@ class ControllerLoop(LoopCore):
             super().retune(name, value)
             return
         self.law.params = new
-        self.law._k = new.gain_vector()
 
     def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
         st, rd = inputs["quarter_car/state"], inputs["road/preview"]
@@ -254,8 +270,7 @@ class ControllerLoop(LoopCore):
             saturated = abs(u_unsat) > u_max
             u_act = max(-u_max, min(u_max, u_unsat))
         else:
-            out = self.law.step(np.array(m))
-            u_act, u_unsat, saturated = out.u_act, out.u_unsat, out.saturated
+            u_act, u_unsat, saturated = self.law.step(m)
         return {
             "actuator/command": {
                 "u_act": float(u_act),

@@ -23,6 +23,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -135,9 +136,9 @@ class DelayLine:
         return out
 
 
-@dataclass(frozen=True)
-class RigInputs:
-    """What the rig received for sample k-1 (the newest it has)."""
+class RigInputs(NamedTuple):
+    """What the rig received for sample k-1 (the newest it has); a named tuple (made once per
+    sample in the 1 ms path)."""
 
     z_set: float  # compression set-point [m]
     command_age_ticks: int  # k-1 minus the tick of that set-point (0 when fresh)
@@ -147,8 +148,7 @@ class RigInputs:
     estop: bool  # emergency stop requested
 
 
-@dataclass(frozen=True)
-class RigOutput:
+class RigOutput(NamedTuple):
     z_meas: float
     f_meas: float
     f_static: float
@@ -173,6 +173,9 @@ class TestRig:
             self.f_static = tp.geometry.static_force_n
         b, a = butterworth_coefficients(p.filter_cutoff_hz, p.dt)
         self._filter = Biquad(b, a, initial_value=self.f_static)
+        self._linear = isinstance(self._spring, LinearAirSpring)
+        #: the spring's force of (z, dF_Act) (linear) or (z, A_L) (thermodynamic)
+        self._force = self._spring.force
         self._delay = DelayLine(p.delay_ticks)
         self._rng = np.random.default_rng(p.noise_seed)
         self.status = RigStatus.RUNNING
@@ -191,10 +194,7 @@ class TestRig:
         p = self.params
         z = self._move(self._delay(self._checked_command(inp)))
         # The actuator belongs to the air spring, not to the rig: its force acts in every state.
-        if isinstance(self._spring, LinearAirSpring):
-            force = self._spring.force(z, inp.delta_f_act)
-        else:
-            force = self._spring.force(z, inp.a_l)
+        force = self._force(z, inp.delta_f_act if self._linear else inp.a_l)
         if p.noise_std_n > 0.0:
             force += p.noise_std_n * float(self._rng.standard_normal())
         f_meas = self._filter(force)

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -127,9 +128,8 @@ class AirSpringGeometry:
         )
 
 
-@dataclass(frozen=True)
-class ActuatorOutput:
-    """Actuator state at one sample."""
+class ActuatorOutput(NamedTuple):
+    """Actuator state at one sample (a named tuple: made once per sample in the 1 ms path)."""
 
     delta_f_act: float  # [N]
     y_act: float  # [m]
@@ -175,6 +175,17 @@ class HydraulicActuator:
             ad, bd, cd, _dd, _ = signal.cont2discrete(ss, dt, method="zoh")
             self.ad, self.bd, self.cd = ad, bd, cd
         self.n_states: int = self.ad.shape[0]
+        g = self.geometry
+        #: the chain's constants: K_F, y_max, A_L0, p_0 - p_a, r_p1,0, r_p2,0, dr_p2 / dr_p1
+        self._chain = (
+            g.force_gain_n_per_m,
+            g.y_max,
+            g.a_l0,
+            g.p0_gauge,
+            g.r_p1_0,
+            g.r_p2_0,
+            g.dr_p2 / g.dr_p1,
+        )
 
     def initial_state(self) -> NDArray[np.float64]:
         return np.zeros(self.n_states)
@@ -195,16 +206,22 @@ class HydraulicActuator:
         ``A_L = A_L0 + dF_Act / (p_0 - p_a)``. ``False``: eqs. (5), (6) exactly (with their
         quadratic term).
         """
-        g = self.geometry
-        y_unsat = self.linear_force(x) / g.force_gain_n_per_m
-        y = min(max(y_unsat, -g.y_max), g.y_max)
-        r1, r2 = g.radii(y)
+        return self.output_of_force(self.linear_force(x), linear_geometry)
+
+    def output_of_force(
+        self, linear_force_n: float, linear_geometry: bool = True
+    ) -> ActuatorOutput:
+        """:meth:`output` from ``G_Act u`` of this sample [N] (:meth:`linear_force`): the stroke
+        limit and the geometric chain, in plain floats (the geometry's constants taken once)."""
+        k_f, y_max, a_l0, p0_gauge, r_p1_0, r_p2_0, ratio = self._chain
+        y_unsat = linear_force_n / k_f
+        y = min(max(y_unsat, -y_max), y_max)
+        r1, r2 = r_p1_0 + y, r_p2_0 - ratio * y  # AirSpringGeometry.radii
         if linear_geometry:
-            d_f = g.force_gain_n_per_m * y
-            a_l = g.a_l0 + d_f / g.p0_gauge
+            d_f = k_f * y
+            a_l = a_l0 + d_f / p0_gauge
         else:
+            g = self.geometry
             d_f = g.delta_force(y)
             a_l = g.area_total(y)
-        return ActuatorOutput(
-            delta_f_act=d_f, y_act=y, r_p1=r1, r_p2=r2, a_l=a_l, saturated=abs(y_unsat) > g.y_max
-        )
+        return ActuatorOutput(d_f, y, r1, r2, a_l, abs(y_unsat) > y_max)

@@ -12,7 +12,7 @@ import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -115,6 +115,7 @@ class FilteredNoiseRoad:
         p = stationary_covariance(a, b)
         w, v = np.linalg.eigh(0.5 * (p + p.T))
         self._x = v @ (np.sqrt(np.clip(w, 0.0, None)) * rng.standard_normal(a.shape[0]))
+        self._map: Any = None  # the plain-float maps, made at the first block
 
     def stationary_std(self) -> NDArray[np.float64]:
         """Continuous (= sampled) standard deviations of z_R, dz_R, ddz_R."""
@@ -122,14 +123,23 @@ class FilteredNoiseRoad:
         return np.sqrt(np.diag(self.c @ p @ self.c.T))
 
     def sample_block(self, n: int) -> NDArray[np.float64]:
-        noise = self._rng.standard_normal((n, self.a.shape[0]))
-        out = np.empty((n, 3))
-        x = self._x
-        for k in range(n):
-            out[k] = self.c @ x
-            x = self.ad @ x + self.l_fac @ noise[k]
-        self._x = x
-        return out
+        """The next ``n`` samples: ``y_k = C x_k``, ``x_{k+1} = Ad x_k + L w_k``, stepped in plain
+        floats (:class:`~quarter_car_sim.models.linear.AffineMap`, a few microseconds less per
+        sample than numpy on 3-vectors)."""
+        from .linear import AffineMap
+
+        if self._map is None:
+            self._map = AffineMap(self.ad, self.l_fac, self.c)
+        step, output, n_x = self._map.step, self._map.output, self._map.n_states
+        noise = self._rng.standard_normal((n, self.a.shape[0])).tolist()
+        zeros = (0.0,) * self._map.n_inputs
+        rows = []
+        x = tuple(float(v) for v in self._x)
+        for w in noise:
+            rows.append(output(*x, *zeros))
+            x = step(*x, *w)
+        self._x = np.array(x[:n_x])
+        return np.array(rows, dtype=np.float64).reshape(n, 3)
 
 
 def paper_road(rng: np.random.Generator, dt: float = SAMPLE_TIME_S) -> FilteredNoiseRoad:

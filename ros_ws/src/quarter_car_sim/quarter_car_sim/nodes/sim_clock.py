@@ -83,6 +83,11 @@ STARTUP_GRACE_S = 10.0
 
 
 class SimClockNode(Node):
+    #: the loop topics are recorded from the publishers in the process (record_locally)
+    local_loop = False
+    #: the silence checks' clock at the recorder's last step (_quiet_now)
+    _step_now = 0.0
+
     def __init__(self) -> None:
         super().__init__("sim_clock")
         self.dt = SAMPLE_TIME_S
@@ -193,7 +198,15 @@ class SimClockNode(Node):
             self.safe.request(cause, self.clock)
 
     def _check_writers(self) -> None:
-        """A loop topic with a second writer: refused, the run fails, the rig is stopped."""
+        """A loop topic with a second writer: refused, the run fails, the rig is stopped.
+        Recording locally (composed), the count is the ROS graph's (every publisher of the
+        topic the discovery knows: the process's own one, and a stranger's)."""
+        if self.local_loop:
+            for topic, _ in LOOP_TOPICS:
+                n = self.count_publishers(topic)
+                if n > 1 and topic not in self.foreign:
+                    self._second_writer(topic, n)
+            return
         for topic, w in self.loop_subs.items():
             n = w.subscription.get_publisher_count()
             if n > 1 and topic not in self.foreign:
@@ -220,17 +233,22 @@ class SimClockNode(Node):
 
     # -------------------------------------------------------------------------------- recording
     def _recorder_of_loop(self, topic: str) -> Any:
-        watch_rig = topic == "rig/feedback"
+        """The handler of ``topic``'s samples as the recorder's subscription takes them: the
+        writer checks, then :meth:`_sample_recorder`'s bookkeeping and bag write."""
+        keep = self._sample_recorder(topic)
 
         def record(data: bytes, info: dict[str, Any]) -> None:
+            seq = info.get("publication_sequence_number") or 0
+            last_seq = self.last_seq[topic]
             # a sample arrives only from a matched writer: a second one shows in the count at
-            # once, whatever the sequence number of its first sample (not recorded, see below)
-            if topic not in self.foreign:
+            # once, whatever the sequence number of its first sample (not recorded, see below).
+            # The genuine writer's numbers come in steps of one: the count (a call into the
+            # middleware) is asked for any other number, not per sample (and every
+            # WRITER_CHECK_S by step())
+            if topic not in self.foreign and seq != last_seq + 1:
                 n = self.loop_subs[topic].subscription.get_publisher_count()
                 if n > 1:
                     self._second_writer(topic, n)
-            seq = info.get("publication_sequence_number") or 0
-            last_seq = self.last_seq[topic]
             # a second writer's numbers may overtake the genuine one's; once one is known,
             # only the genuine writer's next number is recorded
             if seq and (seq <= last_seq or (topic in self.foreign and seq != last_seq + 1)):
@@ -241,6 +259,19 @@ class SimClockNode(Node):
                 self._far_ahead(topic, seq)
                 return
             self.last_seq[topic] = seq
+            keep(tick, data)
+
+        return record
+
+    def _sample_recorder(self, topic: str) -> Any:
+        """``keep(tick, data)``: a genuine sample of ``topic``: the gap and duplicate counts,
+        the rig's status, the silence check's time, the bag and the live view."""
+        watch_rig = topic == "rig/feedback"
+        index = LIVE_TOPICS.index(topic)
+        live = self.live
+        dt_ns = self.dt_ns
+
+        def keep(tick: int, data: bytes) -> None:
             last = self.last_tick[topic]
             if tick <= last:
                 self.duplicates[topic] += 1
@@ -249,19 +280,33 @@ class SimClockNode(Node):
             if watch_rig:
                 self._on_rig_feedback(data, tick)
             self.last_tick[topic] = max(last, tick)
-            self.last_rx[topic] = self._quiet_now()
+            # recording in the process, the time of the recorder's last step (a round of the
+            # composed loop, microseconds ago); from the middleware, the time now
+            self.last_rx[topic] = self._step_now if self.local_loop else self._quiet_now()
             self.counts[topic] += 1
             if topic in self.missing:
                 self.missing.discard(topic)
                 self.get_logger().warning(f"loop topic {topic} is back at sample {tick}")
             if self.recorder is not None:
-                self.recorder.write(topic, tick * self.dt_ns, data)
+                self.recorder.write(topic, tick * dt_ns, data)
             if live.on and tick % live.every == 0:
                 live.send(index, data)
 
-        index = LIVE_TOPICS.index(topic)
-        live = self.live
-        return record
+        return keep
+
+    def record_locally(self) -> dict[str, Any]:
+        """The loop topics handed over in the process instead of subscribed to (the composed
+        graph: :mod:`airspring_compose`): the recorder's loop subscriptions are destroyed, and
+        the returned ``{topic: tap(tick, data)}`` records each sample its publisher sends (the
+        publisher calls it with the bytes it publishes). Each sample then reaches one reader
+        less: no delivery, no take, no writer check per sample. A second writer on a loop topic
+        is still found: by the readers of the topic (their InputGuard) and by the recorder's
+        count of the topic's publishers in the ROS graph every ``WRITER_CHECK_S``."""
+        for w in self.loop_subs.values():
+            self.destroy_subscription(w.subscription)
+        self.loop_subs = {}
+        self.local_loop = True
+        return {t: self._sample_recorder(t) for t, _ in LOOP_TOPICS}
 
     def _recorder_of_aux(self, topic: str) -> Any:
         diagnostics = topic == "diagnostics"
@@ -289,6 +334,8 @@ class SimClockNode(Node):
     def _missing_matches(self) -> list[str]:
         missing = []
         exp = wiring.expected_subscribers(self.mode)
+        if self.local_loop:  # every reader is in the process: none through the middleware
+            exp = dict.fromkeys(exp, 0)
         for topic, _ in LOOP_TOPICS:
             n = self.count_publishers(topic)
             if n < 1:
@@ -400,6 +447,7 @@ class SimClockNode(Node):
         self._publish_clock(0)
         self.t_start = self._pace.t_start
         self._progress = _Progress(self)
+        self._step_now = self._quiet_now()
         self._flush_every = max(1, round(self.flush_period_s / self.dt))
         self._next_flush = self._flush_every
         self._next_check = time.monotonic()
@@ -408,6 +456,7 @@ class SimClockNode(Node):
         """One look of the recorder (after the messages that arrived were taken): /clock,
         the checks, the flush. Returns the exit code once the run is over (else None) and
         how long it may wait before the next look [s]."""
+        self._step_now = self._quiet_now()
         done = self._done()
         self._progress.report(done)
         now = time.monotonic()
@@ -447,7 +496,7 @@ class SimClockNode(Node):
         """Newest sample that every live loop topic has delivered; a topic lagging for more
         than topic_timeout_s (:meth:`_quiet_now`) is declared missing (once) and not waited
         for."""
-        now = self._quiet_now()
+        now = self._step_now
         lead = max(self.last_tick.values())
         for t, v in self.last_tick.items():
             limit = self.topic_timeout_s + (STARTUP_GRACE_S if v < STARTUP_TICKS else 0.0)

@@ -33,6 +33,7 @@ Two options for long bags (scenario fields ``bag_index`` and ``bag_split_mb`` /
 
 from __future__ import annotations
 
+import struct
 import zlib
 from collections import defaultdict
 from collections.abc import Callable
@@ -48,6 +49,11 @@ from ..cdr import airspring_types
 COMPRESSIONS = ("zstd", "zstd_small", "lz4", "none")
 #: ``bag_index``: "full" (message and chunk indexes, as ros2 bag writes), "none" (see above)
 INDEXES = ("full", "none")
+#: an MCAP Message record's head: opcode, record length, channel id, sequence, log time,
+#: publish time (the data follows)
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+#: a chunk is closed when it holds more than this (rosbags' McapWriter's limit)
+_CHUNK_BYTES = 2**20
 
 
 def compressor(name: str) -> tuple[str, Callable[[bytes], bytes]]:
@@ -194,6 +200,11 @@ class BagRecorder:
         self.path = Path(path)
         self.writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
+        from rosbags.rosbag2.writer import CompressionMode
+
+        # _put writes the records itself: rosbags' per-message compression is not used
+        if self.writer.compression_mode is CompressionMode.MESSAGE:  # pragma: no cover
+            raise RuntimeError("BagRecorder: rosbags' per-message compression is not supported")
         #: (connection, its QoS as rosbags dumped it): to open the next part with
         self._registered: list[tuple[Any, str]] = []
         #: the closed parts: name, first and last log time, messages
@@ -258,11 +269,43 @@ class BagRecorder:
             self._put(topic, t_ns, data)
 
     def _put(self, topic: str, t_ns: int, data: bytes) -> None:
-        self.writer.write(self.conns[topic], t_ns, data)
+        """One message into the open chunk: what rosbags' ``Writer.write`` and
+        ``McapWriter.write`` do, the same record (MCAP Message, opcode 0x05: channel id,
+        sequence 0, log time, publish time = log time, data) and the same bookkeeping, with the
+        record packed by one ``struct`` call instead of six writes into a fresh BytesIO
+        (about a microsecond instead of four or five per message; tests/test_bags.py checks
+        the file against one rosbags writes)."""
+        conn = self.conns[topic]
+        cid = conn.id
+        w = self.writer
+        st: Any = w.storage
+        chunk = st.chunk
+        if t_ns < st.message_start_time:
+            st.message_start_time = t_ns
+        if t_ns > st.message_end_time:
+            st.message_end_time = t_ns
+        st.channel_stats[cid] += 1
+        if t_ns < chunk.message_start_time:
+            chunk.message_start_time = t_ns
+        if t_ns > chunk.message_end_time:
+            chunk.message_end_time = t_ns
+        bio = chunk.bio
+        chunk.msgs[cid].append((t_ns, bio.tell()))
+        bio.write(_MESSAGE_HEAD.pack(0x05, 22 + len(data), cid, 0, t_ns, t_ns))
+        bio.write(data)
+        if bio.tell() > _CHUNK_BYTES:
+            st.close_chunk()
+        w.counts[cid] += 1
+        if t_ns < w.min_timestamp:
+            w.min_timestamp = t_ns
+        if t_ns > w.max_timestamp:
+            w.max_timestamp = t_ns
         part = self._part
         part["count"] += 1
-        part["start"] = min(part["start"], t_ns)
-        part["end"] = max(part["end"], t_ns)
+        if t_ns < part["start"]:
+            part["start"] = t_ns
+        if t_ns > part["end"]:
+            part["end"] = t_ns
 
     def _write_pending(self, upto: int | None) -> None:
         """Unindexed: write the pending messages up to log time ``upto`` (all: None), in time

@@ -149,9 +149,13 @@ class Lockstep(Pacing):
     def decide(self, k: int, now_ns: int, inputs: Sequence[PacedInput]) -> Decision:
         if not self.started or self.clock_tick < k - self.lookahead_ticks:
             return _WAIT
-        waiting = [i for i in inputs if not i.missing and i.tick_input.newest_tick < k - 1]
-        if not waiting:
+        prev = k - 1
+        for i in inputs:  # the usual case first: every input holds k-1, nothing to time
+            if i.tick_input.newest_tick < prev and not i.missing:
+                break
+        else:
             return _GO
+        waiting = [i for i in inputs if not i.missing and i.tick_input.newest_tick < prev]
         # the first samples get a start-up grace period on top: a node whose /clock or first
         # inputs come late (discovery on a loaded machine) holds up every node downstream of
         # it, whose inputs have spoken once (their sample 0 needs no input) but wait too

@@ -14,7 +14,14 @@ from .waitloop import raw_publisher
 
 
 class LoopPublisher:
-    """Publishes one loop topic as CDR bytes (:class:`~quarter_car_sim.cdr.LoopCodec`)."""
+    """Publishes one loop topic as CDR bytes (:class:`~quarter_car_sim.cdr.LoopCodec`).
+
+    In the composed graph the readers in the process get each sample from the publisher
+    itself, as rclcpp's intra-process communication hands a message to the subscriptions of
+    its process: ``sinks`` (each ``sink(tick, data)``: the recorder, the consumers' inputs)
+    get the bytes, and the middleware gets them only while a reader outside the process is
+    matched (:attr:`to_middleware`, refreshed by the node every few samples: an operator's
+    ``ros2 topic echo`` starts receiving within a few milliseconds)."""
 
     def __init__(self, publisher: Any, codec: LoopCodec, dt_ns: int) -> None:
         self.publisher = publisher
@@ -24,20 +31,38 @@ class LoopPublisher:
         #: set by the node while it catches up in real time: samples computed, not sent
         self.hold = False
         self.dropped = 0
+        self.sinks: tuple[Callable[[int, bytes], None], ...] = ()
+        #: publish through the middleware (always, unless the readers are in the process)
+        self.to_middleware = True
+        self.local = False
 
     def publish(self, tick: int, **fields: Any) -> None:
         """Sample ``tick`` (stamp ``tick * dt``) with every scalar field given by name."""
-        if self.hold:
-            self.dropped += 1
-            return
-        self._publish(self.codec.encode_fields(tick, tick * self.dt_ns, fields))
+        self.publish_fields(tick, fields)
 
     def publish_fields(self, tick: int, fields: dict[str, Any]) -> None:
         """:meth:`publish` with the fields as a mapping."""
         if self.hold:
             self.dropped += 1
             return
-        self._publish(self.codec.encode_fields(tick, tick * self.dt_ns, fields))
+        data = self.codec.encode_fields(tick, tick * self.dt_ns, fields)
+        if self.to_middleware:
+            self._publish(data)
+        for sink in self.sinks:
+            sink(tick, data)
+
+    def hand_over(self, sinks: list[Callable[[int, bytes], None]]) -> None:
+        """From now on the readers in the process are ``sinks``; the middleware is used only
+        for readers outside it (:meth:`refresh`)."""
+        self.sinks = tuple(sinks)
+        self.local = True
+        self.refresh()
+
+    def refresh(self) -> None:
+        """In-process: whether a reader outside the process is matched (one call into the
+        middleware; the node asks every few samples, not per sample)."""
+        if self.local:
+            self.to_middleware = self.publisher.get_subscription_count() > 0
 
 
 class InputGuard:
@@ -47,10 +72,17 @@ class InputGuard:
     sequence number, not the publisher's GID), so a second writer is recognised in two ways:
     by the publication sequence number, which a DDS writer raises by one with every sample
     (a sample whose number is not above the last one's comes from another writer, or is a
-    replay), and by the number of matched publishers (:meth:`check`), asked with every sample
-    when ``publishers`` is given: a DDS reader takes samples only from a writer it has matched,
-    so a stranger's first sample arrives when the count already says 2, whatever its sequence
-    number. Once refused, the input takes nothing more: its samples age and the watchdogs act.
+    replay), and by the number of matched publishers (:meth:`check`): a DDS reader takes
+    samples only from a writer it has matched, so a stranger's first sample arrives when the
+    count already says 2, whatever its sequence number.
+
+    The count is asked (``publishers``) for every sample whose number is not the last one's
+    plus one: a gap (a sample lost, or a stranger's number above ours) or a first sample.
+    The genuine writer's samples come in steps of one, so the count, a call into the
+    middleware, is not asked per sample on the 1 ms path; a stranger whose number happens to
+    be exactly the next one is refused by the genuine writer's next sample (then a repeat)
+    and by the node's own count every :data:`~quarter_car_sim.graph_node.WRITER_CHECK_TICKS`
+    samples. Once refused, the input takes nothing more: its samples age and the watchdogs act.
     """
 
     def __init__(
@@ -67,15 +99,21 @@ class InputGuard:
         self.last_seq = 0
         self.refused = False
         self.dropped = 0
+        #: how often the count was asked (the bench's check that it is off the 1 ms path)
+        self.count_checks = 0
 
     def admit(self, info: dict[str, Any]) -> bool:
         """True when the sample of ``info`` may be taken."""
-        if not self.refused and self.publishers is not None:
-            self.check(self.publishers(), self.names)
         if self.refused:
             self.dropped += 1
             return False
         seq = info.get("publication_sequence_number")
+        if (seq is None or seq != self.last_seq + 1) and self.publishers is not None:
+            self.count_checks += 1
+            self.check(self.publishers(), self.names)
+            if self.refused:
+                self.dropped += 1
+                return False
         if seq is not None:
             if seq <= self.last_seq:
                 self.refuse(
@@ -122,6 +160,28 @@ def input_handler(
         if hook is not None:
             hook(fields)
         paced.tick_input.add(fields.tick, convert(fields))
+        paced.missing = False
+
+    return handle
+
+
+def local_input_handler(
+    paced: PacedInput,
+    decode: Callable[[bytes], Any],
+    convert: Callable[[Any], Any],
+    hook: Callable[[Any], None] | None,
+) -> Callable[[int, bytes], None]:
+    """``handle(tick, data)``: a sample handed over in the process by its publisher (the
+    composed graph, :meth:`LoopPublisher.publish_fields`'s sinks), kept as
+    :func:`input_handler` keeps one taken from the middleware. Only the process's own
+    publisher calls it, so there is no writer to check and nothing foreign to decode."""
+    add = paced.tick_input.add
+
+    def handle(tick: int, data: bytes) -> None:
+        fields = decode(data)
+        if hook is not None:
+            hook(fields)
+        add(tick, convert(fields))
         paced.missing = False
 
     return handle
