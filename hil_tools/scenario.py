@@ -110,7 +110,12 @@ class Scenario:
         if node == "road_preview":
             params.setdefault("seed", self.seed)
         if self.clock_mode == "realtime":
-            params.setdefault("release_offset_us", wiring.node(node).release_offset_us)
+            # one process per node: staggered within the period, so that a sample k-1 has
+            # crossed to its readers before they compute k; composed, a sample is handed over
+            # as it is published, so every node computes at the period's start, in the
+            # wiring's order (one wake-up per period instead of six: bench/RESULTS.md)
+            offset = 0.0 if self.compose else wiring.node(node).release_offset_us
+            params.setdefault("release_offset_us", offset)
         changes = [
             [round(e["t"] / SAMPLE_TIME_S), key.split(".", 1)[1], value]
             for e in self.schedule

@@ -404,12 +404,14 @@ def test_bag_options_are_checked(tmp_path: Path) -> None:
     assert not (tmp_path / "b").exists()
 
 
+@pytest.mark.parametrize(("background", "split_ns"), [(False, 0), (True, 0), (True, 10**10)])
 def test_the_recorders_packed_message_records_are_the_bytes_rosbags_writes(
-    tmp_path: Path,
+    tmp_path: Path, background: bool, split_ns: int
 ) -> None:
     """BagRecorder packs each MCAP Message record itself (the 1 ms path); the file, summary and
     metadata.yaml included, must be the one rosbags' own Writer.write makes from the same
-    messages (with the same chunk close), byte for byte; also across a chunk boundary."""
+    messages (with the same chunk close), byte for byte; also across a chunk boundary, and
+    with the chunks compressed and written by the background writer."""
     from quarter_car_sim.runtime.bagwriter import BagRecorder
 
     topics = [("a/x", "std_msgs/msg/Float64"), ("b/y", "std_msgs/msg/Float64")]
@@ -430,14 +432,57 @@ def test_the_recorders_packed_message_records_are_the_bytes_rosbags_writes(
     files = []
     for cls, name in ((BagRecorder, "ours"), (RosbagsPut, "rosbags")):
         (tmp_path / name).mkdir()
-        rec = cls(tmp_path / name / "bag", topics, "none")
+        bg = background and cls is BagRecorder
+        rec = cls(tmp_path / name / "bag", topics, "zstd", split_ns=split_ns, background=bg)
         for i, (topic, t_ns, data) in enumerate(msgs):
             rec.write(topic, t_ns, data)
-            if i % 7_000 == 6_999:
+            if i % 25_000 == 24_999 or (split_ns and i % 1_000 == 999):
                 rec.flush()
         rec.close()
         files.append(tmp_path / name / "bag")
     a, b = files
-    assert (a / "bag.mcap").stat().st_size > 2**20  # a chunk was closed by its size too
-    assert (a / "bag.mcap").read_bytes() == (b / "bag.mcap").read_bytes()
+    parts = sorted(p.name for p in a.glob("*.mcap"))
+    assert len(parts) == (4 if split_ns else 1)
+    assert parts == sorted(p.name for p in b.glob("*.mcap"))
+    if not split_ns:  # a chunk was closed by its size too (1 MiB), not only by a flush
+        assert (a / "bag.mcap").stat().st_size > 1.2 * 2**20
+    for name in parts:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
     assert (a / "metadata.yaml").read_text() == (b / "metadata.yaml").read_text()
+
+
+def test_the_message_index_records_point_at_every_message(tmp_path: Path) -> None:
+    """The Message Index records the recorder packs (one per channel and chunk) hold, read by
+    the mcap library, each message's log time and its offset in the chunk: decompressing the
+    chunk and reading at that offset gives a Message record of that channel and time."""
+    import struct
+
+    from mcap.records import Chunk, MessageIndex
+    from mcap.stream_reader import StreamReader
+
+    from quarter_car_sim.runtime.bagwriter import BagRecorder, compressor
+
+    rec = BagRecorder(tmp_path / "bag", [("a", "std_msgs/msg/Float64")], "lz4")
+    for i in range(3000):
+        rec.write("a", 1_000 * i, struct.pack("<4sd", b"\x00\x01\x00\x00", float(i)))
+        if i % 1000 == 999:
+            rec.flush()
+    rec.close()
+    import lz4.frame  # type: ignore[import-untyped]
+
+    assert compressor("lz4")[0] == "lz4"
+    chunks, indexes = [], []
+    with open(mcap_file(tmp_path / "bag"), "rb") as fh:
+        for r in StreamReader(fh, emit_chunks=True).records:
+            if isinstance(r, Chunk):
+                chunks.append(lz4.frame.decompress(r.data))
+            elif isinstance(r, MessageIndex):
+                indexes.append(r)
+    assert len(chunks) == len(indexes) == 3
+    seen = 0
+    for raw, idx in zip(chunks, indexes, strict=True):
+        for log_time, offset in idx.records:
+            op, _length, cid, _seq, t_log, t_pub = struct.unpack_from("<BQHIQQ", raw, offset)
+            assert (op, cid, t_log, t_pub) == (0x05, idx.channel_id, log_time, log_time)
+            seen += 1
+    assert seen == 3000

@@ -61,6 +61,9 @@ def test_realtime_scenarios_stagger_the_nodes_within_the_period() -> None:
         named("bump-passive-sim"), ["clock_mode=realtime", "plant.release_offset_us=0"]
     )
     assert pinned.node_parameters("plant")["release_offset_us"] == 0
+    # composed, the samples are handed over in the process: every node at the period's start
+    comp = apply_overrides(named("stochastic-preview-hil"), ["clock_mode=realtime", "compose=true"])
+    assert {comp.node_parameters(n)["release_offset_us"] for n in NODES} == {0.0}
 
 
 @pytest.mark.parametrize(

@@ -149,7 +149,7 @@ def test_loop_codec_agrees_with_rclpy_both_ways(n_seq: int) -> None:
     from airspring_msgs import msg as am
     from rclpy.serialization import deserialize_message, serialize_message
 
-    from quarter_car_sim.cdr import LoopCodec
+    from quarter_car_sim.cdr import LoopCodec, header_tick
 
     rng = np.random.default_rng(n_seq)
     for msg_type in (
@@ -166,6 +166,8 @@ def test_loop_codec_agrees_with_rclpy_both_ways(n_seq: int) -> None:
         data = codec.encode(tick, tick * 1_000_000, **dict(fields))
         back = deserialize_message(data, msg_type)
         assert back.tick == tick and back.header.frame_id == ""
+        # what a reader in the publisher's process is given instead of the bytes
+        assert codec.view(tick, fields) == codec.decode(data)
         assert back.header.stamp.sec * 10**9 + back.header.stamp.nanosec == tick * 1_000_000
         for name, v in fields.items():
             got = getattr(back, name)
@@ -176,10 +178,14 @@ def test_loop_codec_agrees_with_rclpy_both_ways(n_seq: int) -> None:
         for name, v in fields.items():
             setattr(m, name, v)
         dec = codec.decode(serialize_message(m))
-        assert dec.tick == tick
+        assert dec.tick == tick and header_tick(serialize_message(m)) == tick
         for name, v in fields.items():
             got = getattr(dec, name)
             assert (list(got) == v) if isinstance(v, list) else got == v, (msg_type, name)
+        # an empty frame_id, as the nodes write: the decoders' one-unpack path
+        m.header.frame_id = ""
+        assert codec.decode(serialize_message(m)) == dec
+        assert header_tick(serialize_message(m)) == tick == header_tick(data)
     with pytest.raises(ValueError, match="not given"):
         LoopCodec(am.RigCommand).encode(1, 1, z_set=0.0)
     with pytest.raises(ValueError, match="unknown field"):

@@ -80,11 +80,12 @@ class ComposedLoop:
             # the recorder is fed by the publishers, the nodes' /clock by this loop: no sample
             # goes through the middleware to a reader in this process that needs no copy
             sinks = {t: [tap] for t, tap in self.recorder.record_locally().items()}
+            readers: dict[str, list[Any]] = {t: [] for t in sinks}
             for node in self.loop_nodes:
                 for topic, handle in node.local_inputs().items():
-                    sinks[topic].append(handle)
+                    readers[topic].append(handle)
             for node in self.loop_nodes:
-                node.in_process(sinks)
+                node.in_process(sinks, readers)
         except BaseException:
             self.destroy_node()  # the ones already made
             raise
@@ -96,6 +97,14 @@ class ComposedLoop:
         #: wall time [s] in: takes without waiting, waits (sleep and takes), the nodes'
         #: samples, the recorder's steps
         self.spent_s = [0.0, 0.0, 0.0, 0.0]
+        #: the longest housekeeping (the nodes' diagnostics), nodes' part and recorder's part
+        #: of one round [s]: what can hold the loop up for a whole period
+        self.housekeeping_max_s = 0.0
+        self.step_max_s = [0.0, 0.0]
+        #: when the nodes' housekeeping and (real time) the recorder's next step are due
+        #: (CLOCK_MONOTONIC and perf_counter s): a round does only what is due
+        self._next_house = 0.0
+        self._rec_due = 0.0
         #: each loop node's inputs taken on arrival (real time: taken before its sample)
         self._eager: list[list[Any]] = []
 
@@ -139,6 +148,11 @@ class ComposedLoop:
         return {
             "rounds": self.rounds,
             "waits": self.waits,
+            "max_us": {
+                "housekeeping": round(self.housekeeping_max_s * 1e6),
+                "nodes": round(self.step_max_s[0] * 1e6),
+                "recorder": round(self.step_max_s[1] * 1e6),
+            },
             "per_sample": {
                 k: round(t / n * 1e6, 1) for k, t in zip(names, self.spent_s, strict=True)
             },
@@ -158,48 +172,71 @@ class ComposedLoop:
         apply_realtime(rec.rt_priority, rec.get_logger())
         if any(node.values["lock_memory"] for node in nodes):
             lock_memory(rec.get_logger())
-        for node in nodes:
-            node.begin()
+        for i, node in enumerate(nodes):
+            node.begin(phase=i / len(nodes))  # one node's report at a time, not all five
         rec.begin()
         self._feed_clock()
         try:
             with serve_services(nodes, loop.guard):
-                spent = self.spent_s
+                self._next_house, self._rec_due = 0.0, 0.0
                 while loop.ok():
-                    t0 = perf_counter()
-                    taken = 0
-                    for w in takes:
-                        taken += take_all(w)
-                    t1 = perf_counter()
-                    self.rounds += 1
-                    busy = self._realtime_samples() if realtime else self._lockstep_round()
-                    if taken or busy:
-                        # the graph is alive (its nodes are this process: a real-time graph
-                        # behind its clock computes long after the last /clock came)
-                        loop.last_ready = time.monotonic()
-                    for node in nodes:
-                        orphan = node.housekeeping(loop.last_ready)
-                        if orphan is not None:
-                            return orphan
-                    t2 = perf_counter()
-                    rc, rec_timeout_s = rec.step()
-                    if rec.clock != self._clock_fed:
-                        self._feed_clock()
-                    t3 = perf_counter()
-                    spent[0] += t1 - t0
-                    spent[2] += t2 - t1
-                    spent[3] += t3 - t2
+                    rc, idle_s = self._round(loop, takes, realtime)
                     if rc is not None:
                         return rc
-                    if busy or taken or rec_timeout_s <= 0.0:
+                    if idle_s <= 0.0:
                         continue
-                    timeout_ns = min(round(rec_timeout_s * 1e9), *(n.timeout_ns() for n in nodes))
-                    loop.wait(timeout_ns)
+                    t3 = perf_counter()
+                    loop.wait(min(round(idle_s * 1e9), *(n.timeout_ns() for n in nodes)))
                     self.waits += 1
-                    spent[1] += perf_counter() - t3
+                    self.spent_s[1] += perf_counter() - t3
                 return rec.interrupted()
         finally:
             loop.destroy()
+
+    def _round(self, loop: WaitLoop, takes: list[Any], realtime: bool) -> tuple[int | None, float]:
+        """One round: the takes, the nodes' samples, the housekeeping when due (the nodes'
+        diagnostics, staggered), the recorder's step (lockstep: every round, /clock follows
+        the samples; real time: when it asked to be woken, its /clock and drain times).
+        Returns the exit code once the run is over, and how long the loop may wait (0: go
+        on at once, there was something to do)."""
+        rec, nodes, spent = self.recorder, self.loop_nodes, self.spent_s
+        t0 = perf_counter()
+        taken = 0
+        for w in takes:
+            taken += take_all(w)
+        t1 = perf_counter()
+        self.rounds += 1
+        busy = self._realtime_samples() if realtime else self._lockstep_round()
+        if taken or busy:
+            # the graph is alive (its nodes are this process: a real-time graph behind its
+            # clock computes long after the last /clock came)
+            loop.last_ready = time.monotonic()
+        if time.monotonic() >= self._next_house:
+            th = perf_counter()
+            for node in nodes:
+                orphan = node.housekeeping(loop.last_ready)
+                if orphan is not None:
+                    return orphan, 0.0
+            self._next_house = min(node.next_housekeeping_s for node in nodes)
+            self.housekeeping_max_s = max(self.housekeeping_max_s, perf_counter() - th)
+        t2 = perf_counter()
+        rc = None
+        if not realtime or t2 >= self._rec_due:
+            rc, rec_timeout_s = rec.step()
+            self._rec_due = perf_counter() + rec_timeout_s
+            if rec.clock != self._clock_fed:
+                self._feed_clock()
+        else:
+            rec_timeout_s = self._rec_due - t2
+        t3 = perf_counter()
+        self.step_max_s[0] = max(self.step_max_s[0], t2 - t1)
+        self.step_max_s[1] = max(self.step_max_s[1], t3 - t2)
+        spent[0] += t1 - t0
+        spent[2] += t2 - t1
+        spent[3] += t3 - t2
+        if rc is not None or busy or taken:
+            return rc, 0.0
+        return None, rec_timeout_s
 
     def _feed_clock(self) -> None:
         """The recorder's /clock to every node, as its subscription would have delivered it."""

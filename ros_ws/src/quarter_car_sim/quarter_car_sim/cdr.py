@@ -43,8 +43,17 @@ def tick_offset(buf: bytes | memoryview) -> tuple[str, int]:
     return order, 4 + (((8 + 4 + n) + 7) & ~7)
 
 
+#: the head of a loop message with an empty frame_id (as every node writes it): the byte order
+#: byte, frame_id's length, the tick
+_OWN_TICK = struct.Struct("<xB10xI4xQ")
+
+
 def header_tick(buf: bytes | memoryview) -> int:
     """``tick`` of a CDR-serialized loop message, without deserializing it."""
+    if len(buf) >= 28:
+        little, n, tick = _OWN_TICK.unpack_from(buf)
+        if little == 1 and n == 1:  # the common case, in one unpack
+            return int(tick)
     order, off = tick_offset(buf)
     (tick,) = struct.unpack_from(order + "Q", buf, off)
     return int(tick)
@@ -187,6 +196,18 @@ class LoopCodec:
                     seqs.append(())
             vals = (*vals, *seqs)
         return self.tuple_type._make(vals)
+
+    def view(self, tick: int, fields: dict[str, Any]) -> Any:
+        """What :meth:`decode` returns for the bytes :meth:`encode_fields` makes of
+        ``fields``, without the bytes: the named tuple of the tick, the scalars and the
+        sequences (as tuples). A reader in the publisher's process gets this (the doubles are
+        the same numbers, the integers and booleans the same values: tests/test_stream.py)."""
+        get = self._get
+        got = get(fields) if get is not None else ()
+        vals = (got,) if len(self.scalars) == 1 else got
+        if self.sequences:
+            vals = (*vals, *(tuple(fields.get(n, ())) for n in self.sequences))
+        return self.tuple_type._make((tick, *vals))
 
     def encode(self, tick: int, stamp_ns: int, **fields: Any) -> bytes:
         """The serialized message (little endian, empty frame_id); every scalar field must be

@@ -41,7 +41,7 @@ class RoadStream:
     The samples are kept as three plain-float columns (z_R, dz_R, ddz_R): the 1 ms path
     indexes and slices lists, it does not convert numpy rows per sample."""
 
-    BLOCK = 1000
+    BLOCK = 100  # small blocks: generating one is a stall of the real-time loop
 
     def __init__(self, road: Road) -> None:
         self.road = road

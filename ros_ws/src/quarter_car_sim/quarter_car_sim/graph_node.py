@@ -48,7 +48,7 @@ class _Input:
     eager: bool
     guard: InputGuard
     #: the handler of a sample handed over in the process (composed)
-    local: Callable[[int, bytes], None]
+    local: Callable[[int, Any], None]
 
 
 #: Exit code of a node that found its graph gone (OrphanCheck).
@@ -132,7 +132,7 @@ class GraphNode(Node):
                 functools.partial(events.writer_names, self, link.topic),
             )
             handler = input_handler(paced, decode, spec.convert, hook, self.emit, guard)
-            local = local_input_handler(paced, decode, spec.convert, hook)
+            local = local_input_handler(paced, spec.convert, hook)
             self._inputs[link.topic] = _Input(paced, Watched(sub, handler), eager, guard, local)
             self._paced.append(paced)
             self._ticks.append((link.topic, ti))
@@ -148,7 +148,7 @@ class GraphNode(Node):
         sub = self.create_subscription(msg_type, topic, lambda _m: None, EVENT_QOS)
         self._aux.append(Watched(sub, lambda msg, _info: callback(msg), raw=False))
 
-    def local_inputs(self) -> dict[str, Callable[[int, bytes], None]]:
+    def local_inputs(self) -> dict[str, Callable[[int, Any], None]]:
         """The composed graph: this node's inputs are handed over in the process by their
         publishers instead of taken from the middleware. The input subscriptions are
         destroyed, and ``{topic: handle(tick, data)}`` returned for the publishers'
@@ -161,14 +161,19 @@ class GraphNode(Node):
         self._local = True
         return out
 
-    def in_process(self, sinks: dict[str, list[Callable[[int, bytes], None]]]) -> None:
+    def in_process(
+        self,
+        sinks: dict[str, list[Callable[[int, bytes], None]]],
+        readers: dict[str, list[Callable[[int, Any], None]]],
+    ) -> None:
         """Run inside one process with every reader of its outputs (the composed graph): each
-        output's bytes go to ``sinks[topic]`` (the recorder's :meth:`record_locally`, the
-        consumers' :meth:`local_inputs`) and to the middleware only for a reader outside the
+        output's bytes go to ``sinks[topic]`` (the recorder's :meth:`record_locally`), its
+        decoded message to ``readers[topic]`` (the consumers' :meth:`local_inputs`), and the
+        bytes to the middleware only for a reader outside the
         process; /clock comes from the process's loop (:meth:`on_clock_tick`) instead of a
         subscription, so a stranger's /clock on the domain reaches none of the nodes."""
         for topic, pub in self._pubs.items():
-            pub.hand_over(sinks[topic])
+            pub.hand_over(sinks[topic], readers[topic])
         if self._clock_watch is not None:
             self.destroy_subscription(self._clock_watch.subscription)
             self._clock_watch = None
@@ -358,9 +363,16 @@ class GraphNode(Node):
             return None
         return None if self._finished(self.next_tick) else pacing.due_ns(self.next_tick)
 
-    def begin(self) -> None:
-        """Start the loop's bookkeeping (the diagnostics period)."""
-        self._next_diag = time.monotonic() + self.diagnostics_period_s
+    def begin(self, phase: float = 0.0) -> None:
+        """Start the loop's bookkeeping: the first diagnostics after ``(1 + phase)`` periods
+        (``phase`` in [0, 1): the composed graph staggers its nodes' reports so that no round
+        makes all of them at once)."""
+        self._next_diag = time.monotonic() + (1.0 + phase) * self.diagnostics_period_s
+
+    @property
+    def next_housekeeping_s(self) -> float:
+        """When :meth:`housekeeping` has something to do next (CLOCK_MONOTONIC s)."""
+        return self._next_diag
 
     def housekeeping(self, last_ready: float) -> int | None:
         """Diagnostics when due; :data:`ORPHAN_RC` once the graph is gone (``last_ready``:

@@ -27,6 +27,7 @@ import math
 import signal
 import socket
 import time
+from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -122,6 +123,7 @@ class SimClockNode(Node):
                 index=str(v["bag_index"]),
                 split_bytes=round(float(v["bag_split_mb"]) * 1e6),
                 split_ns=round(float(v["bag_split_s"]) * 1e9),
+                background=True,  # a flush costs the loop a swap, not a compression
             )
         self.last_tick = {t: -1 for t, _ in LOOP_TOPICS}
         self._awake = AwakeTimer()
@@ -140,6 +142,8 @@ class SimClockNode(Node):
         self.foreign_samples: dict[str, int] = {}
         self.last_seq = {t: 0 for t, _ in LOOP_TOPICS}
         self.node_timing: dict[str, dict[str, str]] = {}
+        #: the newest diagnostics messages, serialized (every node reports once a period)
+        self._diag_raw: deque[bytes] = deque(maxlen=256)
         self.status = "starting"
         self._rig_codec = LoopCodec(message_class(wiring.link("rig/feedback").msg_type))
         self.pub_estop = self.create_publisher(Bool, "rig/estop", EVENT_QOS)
@@ -153,12 +157,20 @@ class SimClockNode(Node):
         self._stop_signal = True
 
     def _note_diagnostics(self, data: bytes) -> None:
+        """Keep a node's timing report for timing.json: the bytes now (deserializing one
+        costs the loop about a millisecond), decoded at the end (:meth:`_decode_timing`)."""
+        self._diag_raw.append(data)
+
+    def _decode_timing(self) -> None:
+        """The newest timing report of every node, from the reports kept (newest first)."""
         from rclpy.serialization import deserialize_message
 
-        arr = deserialize_message(data, DiagnosticArray)
-        for st in arr.status:
-            if st.hardware_id == "timing":
-                self.node_timing[st.name] = {kv.key: kv.value for kv in st.values}
+        for data in reversed(self._diag_raw):
+            arr = deserialize_message(data, DiagnosticArray)
+            for st in arr.status:
+                if st.hardware_id == "timing" and st.name not in self.node_timing:
+                    self.node_timing[st.name] = {kv.key: kv.value for kv in st.values}
+        self._diag_raw.clear()
 
     def _on_rig_feedback(self, data: bytes, tick: int) -> None:
         """The rig's status after a failure; a fault that fails the run (the rig link lost, a
@@ -511,6 +523,7 @@ class SimClockNode(Node):
         return min(live) if live else lead
 
     def _write_timing(self) -> None:
+        self._decode_timing()
         if not self.timing_path:
             return
         wall = getattr(self, "wall_s", float("nan"))

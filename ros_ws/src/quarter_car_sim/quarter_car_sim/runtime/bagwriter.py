@@ -33,11 +33,16 @@ Two options for long bags (scenario fields ``bag_index`` and ``bag_split_mb`` /
 
 from __future__ import annotations
 
+import contextlib
+import os
+import queue
 import struct
+import threading
 import zlib
 from collections import defaultdict
 from collections.abc import Callable
 from io import BytesIO
+from itertools import chain
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +59,8 @@ INDEXES = ("full", "none")
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 #: a chunk is closed when it holds more than this (rosbags' McapWriter's limit)
 _CHUNK_BYTES = 2**20
+#: an MCAP Message Index record's head: opcode, record length, channel id, length of the pairs
+_INDEX_HEAD = struct.Struct("<BQHI")
 
 
 def compressor(name: str) -> tuple[str, Callable[[bytes], bytes]]:
@@ -79,15 +86,28 @@ def compressor(name: str) -> tuple[str, Callable[[bytes], bytes]]:
     raise ValueError(f"bag_compression must be one of {', '.join(COMPRESSIONS)}, got {name!r}")
 
 
+def take_chunk(storage: Any) -> Any:
+    """The open chunk of a rosbags ``McapWriter``, replaced by an empty one."""
+    from rosbags.rosbag2.storage_mcap import PendingChunk
+
+    chunk = storage.chunk
+    storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+    return chunk
+
+
 def close_chunk(
-    storage: Any, compression: str, compress: Callable[[bytes], bytes], index: bool = True
+    storage: Any,
+    compression: str,
+    compress: Callable[[bytes], bytes],
+    index: bool = True,
+    chunk: Any = None,
 ) -> None:
-    """Close the open chunk of a rosbags ``McapWriter``: rosbags' ``close_chunk`` with the
-    chunk's CRC-32 and ``compression`` (the records and the summary it keeps are the same).
-    ``index`` False: no message index records and no chunk index (the file's chunk count is
-    kept in ``storage.chunks``, a :class:`_ChunkCount`)."""
+    """Close the open chunk of a rosbags ``McapWriter`` (or ``chunk``, one taken from it by
+    :func:`take_chunk`): rosbags' ``close_chunk`` with the chunk's CRC-32 and
+    ``compression`` (the records and the summary it keeps are the same). ``index`` False: no
+    message index records and no chunk index (the file's chunk count is kept in
+    ``storage.chunks``, a :class:`_ChunkCount`)."""
     from rosbags.rosbag2.storage_mcap import (
-        PendingChunk,
         write_record,
         write_string,
         write_uint16,
@@ -95,7 +115,8 @@ def close_chunk(
         write_uint64,
     )
 
-    chunk = storage.chunk
+    if chunk is None:
+        chunk = take_chunk(storage)
     raw = chunk.bio.getvalue()
     rec = BytesIO()
     write_uint64(rec, chunk.message_start_time)
@@ -110,7 +131,6 @@ def close_chunk(
     chunk_start = storage.bio.tell()
     write_record(storage.bio, 0x06, rec)
     chunk_end = storage.bio.tell()
-    storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
     if not index:
         storage.chunks.append(None)
         return
@@ -118,13 +138,11 @@ def close_chunk(
     offsets: list[tuple[int, int]] = []
     for cid, msgs in chunk.msgs.items():
         offsets.append((cid, storage.bio.tell()))
-        rec = BytesIO()
-        write_uint16(rec, cid)
-        write_uint32(rec, len(msgs) * 16)
-        for ts, offset in msgs:
-            write_uint64(rec, ts)
-            write_uint64(rec, offset)
-        write_record(storage.bio, 0x07, rec)
+        # the Message Index record (opcode 0x07: channel id, then (log time, offset) pairs),
+        # packed in one call (the same bytes as write_uint64 per value, a fifth of the time)
+        n = len(msgs)
+        storage.bio.write(_INDEX_HEAD.pack(0x07, 2 + 4 + 16 * n, cid, 16 * n))
+        storage.bio.write(struct.pack(f"<{2 * n}Q", *chain.from_iterable(msgs)))
 
     rec = BytesIO()  # the chunk index, written into the summary at close
     write_uint64(rec, chunk.message_start_time)
@@ -172,6 +190,13 @@ class BagRecorder:
     split_bytes, split_ns : int
         Start a new part at the first flush after the open part reached this many bytes on
         disk, or this much log time (0: never).
+    background : bool
+        Compress and write each closed chunk in a thread of its own (below the loop's
+        priority) instead of in the caller's: a flush then costs the loop a swap of the open
+        chunk, not the milliseconds of compressing, indexing and writing it (as
+        realtime_tools' publisher hands its message to a non-real-time thread). The chunks
+        reach the file in order; :meth:`close` waits for them. A recorder killed with SIGKILL
+        may lose the chunk being written as well as the open one.
     """
 
     def __init__(
@@ -183,6 +208,7 @@ class BagRecorder:
         index: str = "full",
         split_bytes: int = 0,
         split_ns: int = 0,
+        background: bool = False,
     ):
         from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.typesys import Stores, get_typestore
@@ -210,6 +236,13 @@ class BagRecorder:
         #: the closed parts: name, first and last log time, messages
         self.parts: list[dict[str, Any]] = []
         self._part = {"start": 2**63 - 1, "end": 0, "count": 0}
+        #: background: the chunks to compress and write, and what went wrong doing it
+        self._jobs: queue.Queue[tuple[Any, Any] | None] | None = None
+        self._writer_error: BaseException | None = None
+        if background:
+            self._jobs = queue.Queue()
+            self._thread = threading.Thread(target=self._write_jobs, name="bag-writer", daemon=True)
+            self._thread.start()
         self._adopt(self.writer.storage)
         if self.splitting:
             self._rename(part_name(0))
@@ -241,7 +274,14 @@ class BagRecorder:
         index = self.index == "full"
         if not index:
             storage.chunks = _ChunkCount()
-        storage.close_chunk = lambda: close_chunk(storage, self._mcap, self._compress, index)
+
+        def close_open_chunk() -> None:
+            if self._jobs is None:
+                close_chunk(storage, self._mcap, self._compress, index)
+            else:
+                self._jobs.put((storage, take_chunk(storage)))
+
+        storage.close_chunk = close_open_chunk
         add = storage.add_connection
 
         def add_connection(conn: Any, dumped: str) -> None:
@@ -249,6 +289,44 @@ class BagRecorder:
             add(conn, dumped)
 
         storage.add_connection = add_connection
+
+    def _write_jobs(self) -> None:
+        """The background writer: each chunk closed, compressed and written, in order."""
+        assert self._jobs is not None
+        index = self.index == "full"
+        if hasattr(os, "sched_setscheduler"):
+            with contextlib.suppress(OSError):  # not the loop's SCHED_FIFO (apply_realtime)
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        while True:
+            job = self._jobs.get()
+            try:
+                if job is None:
+                    return
+                storage, chunk = job
+                if self._writer_error is None:
+                    with contextlib.suppress(OSError):  # once per chunk: FIFO set it again
+                        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+                    close_chunk(storage, self._mcap, self._compress, index, chunk=chunk)
+                    storage.bio.flush()
+            except BaseException as exc:
+                self._writer_error = exc
+            finally:
+                self._jobs.task_done()
+
+    def _drain(self) -> None:
+        """Background: wait until every closed chunk is written; raise what went wrong."""
+        if self._jobs is not None:
+            self._jobs.join()
+        if self._writer_error is not None:
+            err, self._writer_error = self._writer_error, None
+            raise OSError(f"the bag writer failed: {err}") from err
+
+    def _stop_background(self) -> None:
+        if self._jobs is not None:
+            self._drain()
+            self._jobs.put(None)
+            self._thread.join(timeout=10.0)
+            self._jobs = None
 
     def _rename(self, name: str) -> None:
         storage: Any = self.writer.storage
@@ -331,10 +409,14 @@ class BagRecorder:
         storage: Any = self.writer.storage  # rosbags has no public chunk flush
         if storage is None:
             return
+        if self._writer_error is not None:
+            self._drain()
         if storage.chunk.bio.tell():
             storage.close_chunk()
-            storage.bio.flush()
+            if self._jobs is None:
+                storage.bio.flush()
         if self.splitting and self._part["count"] and self._full(storage):
+            self._drain()
             self._next_part()
 
     def _full(self, storage: Any) -> bool:
@@ -367,6 +449,7 @@ class BagRecorder:
 
     def close(self) -> None:
         self._write_pending(None)
+        self._stop_background()
         if self.writer.storage is None:
             return
         last = {"path": self.files[-1], **self._part}

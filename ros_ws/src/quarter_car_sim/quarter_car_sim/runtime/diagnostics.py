@@ -87,7 +87,8 @@ class LoopTiming:
 
     def __init__(self) -> None:
         self.compute_time = RunningStats()
-        self.period = RunningStats()
+        #: a histogram, not a reservoir to sort: the report is made in the loop's thread
+        self.period = Histogram()
         self.release_delay = Histogram()
         self.overruns = 0
         self._last: float | None = None

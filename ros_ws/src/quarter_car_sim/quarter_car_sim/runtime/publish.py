@@ -32,6 +32,7 @@ class LoopPublisher:
         self.hold = False
         self.dropped = 0
         self.sinks: tuple[Callable[[int, bytes], None], ...] = ()
+        self.readers: tuple[Callable[[int, Any], None], ...] = ()
         #: publish through the middleware (always, unless the readers are in the process)
         self.to_middleware = True
         self.local = False
@@ -50,11 +51,22 @@ class LoopPublisher:
             self._publish(data)
         for sink in self.sinks:
             sink(tick, data)
+        if self.readers:
+            msg = self.codec.view(tick, fields)  # what decoding ``data`` would give
+            for reader in self.readers:
+                reader(tick, msg)
 
-    def hand_over(self, sinks: list[Callable[[int, bytes], None]]) -> None:
-        """From now on the readers in the process are ``sinks``; the middleware is used only
-        for readers outside it (:meth:`refresh`)."""
+    def hand_over(
+        self,
+        sinks: list[Callable[[int, bytes], None]],
+        readers: list[Callable[[int, Any], None]] = (),  # type: ignore[assignment]
+    ) -> None:
+        """From now on the readers in the process are ``sinks`` (given the bytes: the
+        recorder) and ``readers`` (given the decoded message, :meth:`LoopCodec.view`: the
+        consumers' inputs); the middleware is used only for readers outside it
+        (:meth:`refresh`)."""
         self.sinks = tuple(sinks)
+        self.readers = tuple(readers)
         self.local = True
         self.refresh()
 
@@ -167,18 +179,17 @@ def input_handler(
 
 def local_input_handler(
     paced: PacedInput,
-    decode: Callable[[bytes], Any],
     convert: Callable[[Any], Any],
     hook: Callable[[Any], None] | None,
-) -> Callable[[int, bytes], None]:
-    """``handle(tick, data)``: a sample handed over in the process by its publisher (the
-    composed graph, :meth:`LoopPublisher.publish_fields`'s sinks), kept as
-    :func:`input_handler` keeps one taken from the middleware. Only the process's own
-    publisher calls it, so there is no writer to check and nothing foreign to decode."""
+) -> Callable[[int, Any], None]:
+    """``handle(tick, fields)``: a sample handed over in the process by its publisher (the
+    composed graph, :meth:`LoopPublisher.publish_fields`'s readers), as the decoded message
+    (:meth:`~quarter_car_sim.cdr.LoopCodec.view`), kept as :func:`input_handler` keeps one
+    taken from the middleware. Only the process's own publisher calls it, so there is no
+    writer to check and nothing foreign to decode."""
     add = paced.tick_input.add
 
-    def handle(tick: int, data: bytes) -> None:
-        fields = decode(data)
+    def handle(tick: int, fields: Any) -> None:
         if hook is not None:
             hook(fields)
         add(tick, convert(fields))
