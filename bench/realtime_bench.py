@@ -1,28 +1,19 @@
-"""Real time against the machine's floor, one process per node and composed (issue 13).
+"""The loop's cost against its period (issue 22): lockstep and real time, one process per node
+and composed, the pure cores, each real-time run beside the machine's floor of the same sitting.
 
-In one sitting, each graph run right after the floor it is judged against:
+1. the pure cores, each alone, and the offline reference (bench/loop_cost.py);
+2. lockstep, ``--lockstep-seconds`` of stochastic-preview-hil: multi-process and composed
+   (real-time factor, steady-state CPU per sample of every thread, the composed loop's own
+   profile, sigma ddz_B with its 95 % interval by batch means);
+3. real time, ``--seconds`` each, every run right after its own floor (an empty SCHED_FIFO
+   1 kHz loop that only sleeps to its due times, bench/machine_latency.py): multi-process;
+   composed (its default: every node at the period's start, one wake-up per period);
+   composed with the nodes staggered in the period as the multi-process graph is (the
+   wiring's release offsets); composed awake 100 us before each due time (``wake_ahead_us``).
 
-1. the floor: an empty SCHED_FIFO 1 kHz loop that only sleeps to its due times
-   (bench/machine_latency.py), ``--seconds`` long, then the multi-process graph in real time
-   (stochastic-preview-hil, ``--seconds``), with the CPU per sample of every thread;
-2. a floor again, then the composed graph (``compose: true``) in real time;
-3. a floor again, then the composed graph with every node's release offset 0 (one wake-up
-   per period instead of six: the nodes computed back to back in the wiring's order); the
-   same with the memory locked (``lock_memory``), and awake 50 us ahead of the due times
-   (``wake_ahead_us``), each after a floor of its own;
-4. lockstep, 35 s: the multi-process graph and the composed one (real-time factor, CPU per
-   sample, the composed loop's own profile: takes, waits, nodes, recorder).
-
-Goals (issue 13), each marked met or not:
-
-* real time, multi-process: share of samples 1 ms or more late (worst node) at most
-  1.5 x the floor's + 0.2 percentage points; release p50 (worst node) at most the floor's
-  + 50 us; inputs late at most 1 % on every node;
-* real time, composed: the same, with at most 0.5 % inputs late;
-* CPU per sample in real time at most the lockstep figure (each wiring);
-* lockstep: multi-process at least 3x real time, composed at least 8x.
-
-Appends a section to bench/RESULTS.md. Usage: bench/run_bench --realtime [--seconds S]
+Issue 22's goals 1-3 are marked met or not (:func:`issue22_goals`). Appends a section to
+bench/RESULTS.md and writes bench/realtime.json.
+Usage: bench/run_bench --realtime [--seconds S] [--lockstep-seconds S]
 """
 
 from __future__ import annotations
@@ -39,6 +30,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import graph_bench  # noqa: E402
+import loop_cost  # noqa: E402
 from results import append  # noqa: E402
 
 from hil_tools.bagio import read_topics  # noqa: E402
@@ -47,10 +39,28 @@ from quarter_car_sim import wiring  # noqa: E402
 SCENARIO = "stochastic-preview-hil"
 
 
-def _sigma(out: Path, transient_s: float) -> float:
+def _sigma(out: Path, transient_s: float, end_s: float | None = None) -> float:
+    """sigma ddz_B of the run from ``transient_s`` (to ``end_s``) [m/s2]."""
+    return _sigma_ci(out, transient_s, end_s)[0]
+
+
+def _sigma_ci(
+    out: Path, transient_s: float, end_s: float | None = None, batch_s: float = 1.0
+) -> tuple[float, float, float]:
+    """sigma ddz_B from ``transient_s`` to ``end_s`` and its 95 % interval by batch means:
+    the record cut into ``batch_s`` batches (each several body periods, about independent),
+    the interval sigma -+ 1.96 x the standard error of the batches' sigmas."""
     qc = read_topics(out).topics["quarter_car/state"]
-    keep = qc["tick"] >= round(transient_s * 1000)
-    return float(np.std(qc["ddz_b"][keep]))
+    tick = qc["tick"]
+    keep = tick >= round(transient_s * 1000)
+    if end_s is not None:
+        keep &= tick < round(end_s * 1000)
+    acc = qc["ddz_b"][keep]
+    sigma = float(np.std(acc))
+    n = round(batch_s * 1000)
+    batches = [float(np.std(acc[i : i + n])) for i in range(0, acc.size - n + 1, n)]
+    half = 1.96 * float(np.std(batches, ddof=1)) / np.sqrt(len(batches)) if len(batches) > 1 else 0
+    return sigma, sigma - half, sigma + half
 
 
 def _summary(r: dict, out: Path, transient_s: float) -> dict:
@@ -110,74 +120,173 @@ def _mark(ok: bool) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=60.0, help="each real-time run and floor")
-    ap.add_argument("--lockstep-seconds", type=float, default=35.0)
+    ap.add_argument("--seconds", type=float, default=20.0, help="each real-time run and floor")
+    ap.add_argument("--lockstep-seconds", type=float, default=60.0)
     args = ap.parse_args()
-    rt_s, ls_s = args.seconds, args.lockstep_seconds
+    rt_s, ls_s = args.seconds, max(args.lockstep_seconds, args.seconds)
     rt = [f"duration_s={rt_s}", "transient_s=1", "clock_mode=realtime"]
-    one_wake = [f"{n}.release_offset_us=0" for n in wiring.NODE_NAMES]
-    ls = [f"duration_s={ls_s + 5}", "transient_s=5"]
+    staggered = [
+        f"{n.name}.release_offset_us={n.release_offset_us}" for n in wiring.NODES if n.loop
+    ]
     variants = (
-        ("multi-process", rt, 0.01),
-        ("composed", [*rt, "compose=true"], 0.005),
-        ("composed, one wake-up per period", [*rt, "compose=true", *one_wake], 0.005),
+        ("multi-process", [*rt, "compose=false"], 0.01),
+        ("composed", [*rt, "compose=true"], 0.0),
+        ("composed, the nodes staggered in the period", [*rt, "compose=true", *staggered], 0.0),
         (
-            "composed, one wake-up, memory locked",
-            [*rt, "compose=true", *one_wake, *(f"{n}.lock_memory=true" for n in wiring.NODE_NAMES)],
-            0.005,
-        ),
-        (
-            "composed, one wake-up, awake 50 us ahead",
-            [*rt, "compose=true", *one_wake, *(f"{n}.wake_ahead_us=50" for n in wiring.NODE_NAMES)],
-            0.005,
+            "composed, awake 100 us ahead",
+            [*rt, "compose=true", *(f"{n}.wake_ahead_us=100" for n in wiring.NODE_NAMES)],
+            0.0,
         ),
     )
     res: dict = {"date": time.strftime("%Y-%m-%d %H:%M"), "realtime": [], "lockstep": {}}
+    res["cores"] = loop_cost.cores()
+    print("cores", json.dumps(res["cores"]), flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         tmp_p = Path(tmp)
-        for i, (label, overrides, late_bound) in enumerate(variants):
-            fl = graph_bench.floor(rt_s)
-            out = tmp_p / f"rt{i}"
-            r = graph_bench.run(SCENARIO, overrides, out, 20, profile=min(8.0, rt_s / 3))
-            s = _summary(r, out, 1.0)
-            res["realtime"].append(
-                {"label": label, "floor": fl, "run": s, "goals": _goals(s, fl, late_bound)}
-            )
-            print(label, json.dumps(s), flush=True)
-        for label, extra in (("multi-process", []), ("composed", ["compose=true"])):
+        for label, extra in (("multi-process", ["compose=false"]), ("composed", ["compose=true"])):
             out = tmp_p / f"ls_{label}"
-            r = graph_bench.run(SCENARIO, [*ls, *extra], out, 20, profile=min(8.0, ls_s / 4))
+            ls = [f"duration_s={ls_s}", "transient_s=1", *extra]
+            r = graph_bench.run(SCENARIO, ls, out, 20, profile=min(8.0, ls_s / 8))
             total, rows = graph_bench._profile_rows(r["profile"])
+            sigma, lo, hi = _sigma_ci(out, 1.0, rt_s)
             res["lockstep"][label] = {
+                "status": r["status"],
                 "rtf": r["timing"]["real_time_factor"],
                 "speed_index_us": r["speed_index_us"],
                 "cpu_us_per_sample": total,
                 "rows": rows,
                 "composed": r["timing"].get("composed"),
-                "sigma_ddz_b": _sigma(out, 5.0),
+                "sigma_ddz_b": sigma,
+                "sigma_ci": [lo, hi],
             }
-            print(label, "lockstep", res["lockstep"][label]["rtf"], total, flush=True)
-    res["publish"] = {
-        kind: graph_bench.publish_costs(True, ["--type", kind, "--readers", "1", "3"])
-        for kind in ("rig_command", "clock")
-    }
+            print(label, "lockstep", json.dumps(res["lockstep"][label]), flush=True)
+        for i, (label, overrides, late_bound) in enumerate(variants):
+            fl = graph_bench.floor(rt_s)
+            out = tmp_p / f"rt{i}"
+            r = graph_bench.run(SCENARIO, overrides, out, 20, profile=min(8.0, rt_s / 3))
+            s = _summary(r, out, 1.0)
+            s["release_p50_by_node"] = {k.strip("/"): v["p50"] for k, v in r["release_us"].items()}
+            res["realtime"].append(
+                {"label": label, "floor": fl, "run": s, "goals": _goals(s, fl, late_bound)}
+            )
+            print(label, json.dumps(s), flush=True)
     (HERE / "realtime.json").write_text(json.dumps(res, indent=2, default=str))
     append(_section(res, rt_s, ls_s))
+
+
+def _rt(res: dict, label: str) -> dict:
+    return next(v for v in res["realtime"] if v["label"] == label)
+
+
+def issue22_goals(res: dict) -> list[tuple[str, bool, str]]:
+    """Issue 22's goals 1-3, each (name, met, the figures)."""
+    ls_m, ls_c = res["lockstep"]["multi-process"], res["lockstep"]["composed"]
+    rt_c, rt_m = _rt(res, "composed"), _rt(res, "multi-process")
+    c, fl = rt_c["run"], rt_c["floor"]
+    floor_1ms = fl["over_1ms"] / fl["samples"]
+    lo, hi = ls_c["sigma_ci"]
+    out = [
+        (
+            "1: composed lockstep CPU <= 250 us",
+            ls_c["cpu_us_per_sample"] <= 250,
+            f"{ls_c['cpu_us_per_sample']} us ({ls_c['rtf']:.2f}x real time)",
+        ),
+        (
+            "1: composed real-time CPU <= 300 us",
+            c["cpu_us_per_sample"] <= 300,
+            f"{c['cpu_us_per_sample']} us",
+        ),
+        (
+            "1: composed, every node's share 1 ms or later <= 1.5 x floor + 0.2 pp",
+            c["late_1ms"] <= 1.5 * floor_1ms + 0.002,
+            f"{100 * c['late_1ms']:.2f} % (floor {100 * floor_1ms:.2f} %, bound "
+            f"{100 * (1.5 * floor_1ms + 0.002):.2f} %)",
+        ),
+        (
+            "1: composed, release p50 <= floor + 50 us",
+            c["release_p50_us"] <= fl["p50_us"] + 50,
+            f"worst node {c['release_p50_us']:.0f} us (floor {fl['p50_us']:.0f} us); by node "
+            + ", ".join(f"{k} {v:.0f}" for k, v in c["release_p50_by_node"].items()),
+        ),
+        ("1: composed, no input late", c["inputs_late"] == 0.0, f"{100 * c['inputs_late']:.3f} %"),
+        ("1: composed, fidelity 1", c["fidelity"] == 1.0, f"{c['fidelity']}"),
+        (
+            "1: composed, sigma ddz_B inside the lockstep run's 95 % interval",
+            lo <= c["sigma_ddz_b"] <= hi,
+            f"{c['sigma_ddz_b']:.4f} in [{lo:.4f}, {hi:.4f}] m/s2",
+        ),
+        (
+            "2: multi-process lockstep CPU <= 900 us",
+            ls_m["cpu_us_per_sample"] <= 900,
+            f"{ls_m['cpu_us_per_sample']} us ({ls_m['rtf']:.2f}x)",
+        ),
+        (
+            "2: multi-process real time fidelity >= 0.99",
+            (rt_m["run"]["fidelity"] or 0.0) >= 0.99,
+            f"{rt_m['run']['fidelity']}",
+        ),
+        (
+            "2: multi-process real time inputs late <= 1 %",
+            rt_m["run"]["inputs_late"] <= 0.01,
+            f"{100 * rt_m['run']['inputs_late']:.2f} %",
+        ),
+        (
+            "2: multi-process sigma ddz_B inside the lockstep run's interval",
+            ls_m["sigma_ci"][0] <= rt_m["run"]["sigma_ddz_b"] <= ls_m["sigma_ci"][1],
+            f"{rt_m['run']['sigma_ddz_b']:.4f} in [{ls_m['sigma_ci'][0]:.4f}, "
+            f"{ls_m['sigma_ci'][1]:.4f}] m/s2",
+        ),
+    ]
+    for c3 in res["cores"]:
+        out.append(
+            (
+                f"3: the five cores <= 30 us ({c3['case']})",
+                c3["cores_total_us"] <= 30,
+                f"{c3['cores_total_us']} us ({c3['cores_us']})",
+            )
+        )
+        out.append(
+            (
+                f"3: offline reference >= 25 000 samples/s ({c3['case']})",
+                c3["reference_samples_per_s"] >= 25_000,
+                f"{c3['reference_samples_per_s']} samples/s",
+            )
+        )
+    return out
 
 
 def _section(res: dict, rt_s: float, ls_s: float) -> list[str]:
     lines = [
         "",
-        f"## Real time against the floor, multi-process and composed, {res['date']}",
+        f"## The loop's cost against its period (issue 22), {res['date']}",
         "",
-        f"Command: `bench/run_bench --realtime --seconds {rt_s:g}` ({SCENARIO}, real time "
-        f"{rt_s:g} s each, SCHED_FIFO, CPU latency request 0 us). Each run right after its "
-        "own floor (the empty 1 kHz SCHED_FIFO loop, as long as the run). Release delay: "
-        "start of computing sample k minus its due time; the worst node of each run.",
+        f"Command: `bench/run_bench --realtime --seconds {rt_s:g} --lockstep-seconds {ls_s:g}` "
+        f"({SCENARIO}). CPU per sample: every thread of every graph process over a window "
+        "after start-up (steady state, /proc). Real time: SCHED_FIFO, CPU latency request "
+        "0 us, each run right after its own floor (the empty 1 kHz SCHED_FIFO loop, as long "
+        "as the run). Release delay: start of computing sample k minus its due time. sigma "
+        f"ddz_B over 1 .. {rt_s:g} s of each run, the lockstep runs' 95 % interval by batch "
+        "means (1 s batches).",
         "",
-        "run | status | speed index [us] | floor p50 / 1 ms or later | release p50 | p99 | "
-        "200 us or later | 1 ms or later | inputs late | fidelity | CPU per sample | sigma ddz_B",
-        "---|---|---|---|---|---|---|---|---|---|---|---",
+        "Lockstep:",
+        "",
+        "run | status | real-time factor | speed index [us] | CPU per sample | sigma ddz_B "
+        "(95 % interval)",
+        "---|---|---|---|---|---",
+    ]
+    for label, v in res["lockstep"].items():
+        lo, hi = v["sigma_ci"]
+        lines.append(
+            f"{label} | {v['status']} | {v['rtf']:.2f} | {v['speed_index_us']} | "
+            f"{v['cpu_us_per_sample']} us | {v['sigma_ddz_b']:.4f} ({lo:.4f} .. {hi:.4f}) m/s2"
+        )
+    lines += [
+        "",
+        "Real time:",
+        "",
+        "run | status | speed index [us] | floor p50 / 1 ms or later | release p50 (worst "
+        "node) | p99 | 1 ms or later | inputs late | fidelity | CPU per sample | sigma ddz_B",
+        "---|---|---|---|---|---|---|---|---|---|---",
     ]
     for v in res["realtime"]:
         s, fl = v["run"], v["floor"]
@@ -186,75 +295,30 @@ def _section(res: dict, rt_s: float, ls_s: float) -> list[str]:
         lines.append(
             f"{v['label']} | {s['status']} | {s['speed_index_us']} | {fl['p50_us']:.0f} us / "
             f"{100 * fl['over_1ms'] / fl['samples']:.2f} % | {s['release_p50_us']:.0f} us | "
-            f"{p99} us | {100 * s['late_200us']:.1f} % | {100 * s['late_1ms']:.2f} % | "
-            f"{100 * s['inputs_late']:.2f} % | {fid} | {s['cpu_us_per_sample']} us | "
-            f"{s['sigma_ddz_b']:.4f} m/s2"
+            f"{p99} us | {100 * s['late_1ms']:.2f} % | {100 * s['inputs_late']:.2f} % | {fid} | "
+            f"{s['cpu_us_per_sample']} us | {s['sigma_ddz_b']:.4f} m/s2"
         )
-    lines += [
-        "",
-        "Page faults per sample (minor and major, every thread, over the profile window):",
-        "",
-    ]
-    for v in res["realtime"]:
-        pf = v["run"]["page_faults_per_sample"]
-        lines.append(f"* {v['label']}: {sum(pf.values()):.4f} ({pf})")
-    lines += ["", "Goals (issue 13):", ""]
-    for v in res["realtime"]:
-        marks = "; ".join(f"{k} {_mark(ok)}: {text}" for k, (ok, text) in v["goals"].items())
-        lines.append(f"* {v['label']}: {marks}")
-    ls = res["lockstep"]
-    lines += [
-        "",
-        f"Lockstep, {ls_s + 5:g} s:",
-        "",
-        "run | real-time factor | speed index [us] | CPU per sample | sigma ddz_B",
-        "---|---|---|---|---",
-    ]
-    for label, v in ls.items():
+    lines += ["", "The pure cores (each alone, inputs held) and the offline reference:", ""]
+    for c in res["cores"]:
         lines.append(
-            f"{label} | {v['rtf']:.2f} | {v['speed_index_us']} | {v['cpu_us_per_sample']} us | "
-            f"{v['sigma_ddz_b']:.4f} m/s2"
+            f"* {c['case']}: {c['cores_total_us']} us for the five ({c['cores_us']}); the "
+            f"reference {c['reference_samples_per_s']} samples/s"
         )
-    m, c = ls["multi-process"], ls["composed"]
-    lines += [
-        "",
-        f"* lockstep multi-process at least 3x: {_mark(m['rtf'] >= 3.0)} ({m['rtf']:.2f}x); "
-        f"composed at least 8x: {_mark(c['rtf'] >= 8.0)} ({c['rtf']:.2f}x)",
-    ]
-    for v in res["realtime"]:
-        ref = c if v["label"].startswith("composed") else m
-        cpu = v["run"]["cpu_us_per_sample"]
-        lines.append(
-            f"* CPU per sample in real time at most lockstep's, {v['label']}: "
-            f"{_mark(cpu <= ref['cpu_us_per_sample'])} ({cpu} against "
-            f"{ref['cpu_us_per_sample']} us)"
-        )
-    prof = c["composed"] or {}
+    lines += ["", "Goals (issue 22):", ""]
+    for name, ok, text in issue22_goals(res):
+        lines.append(f"* {name}: {_mark(ok)}: {text}")
+    prof = res["lockstep"]["composed"]["composed"] or {}
     if prof:
         ps = prof["per_sample"]
         lines += [
             "",
             f"The composed loop's own profile in lockstep (wall time per sample): takes "
-            f"(with the recorder's bag writes and the nodes' input checks) {ps['take_us']} us, "
-            f"the nodes' samples {ps['nodes_us']} us, the recorder's steps "
-            f"{ps['recorder_us']} us, waits {ps['wait_us']} us; {prof['rounds']} rounds, "
-            f"{prof['waits']} waits.",
+            f"{ps['take_us']} us, the nodes' samples (with the in-process hand-over and the "
+            f"recorder's bag writes) {ps['nodes_us']} us, the recorder's steps "
+            f"{ps['recorder_us']} us; {prof['rounds']} rounds, {prof['waits']} waits.",
         ]
-    pub = res["publish"]
-    lines += [
-        "",
-        "Data sharing (bench/publish_bench.py, one publish to 1 / 3 reader processes, the "
-        "loop's QoS and Fast DDS profile): the loop's RigCommand (std_msgs/Header: an "
-        "unbounded string) "
-        + " / ".join(f"{r['median_us']}" for r in pub["rig_command"])
-        + " us; rosgraph_msgs/Clock, a bounded plain type "
-        + " / ".join(f"{r['median_us']}" for r in pub["clock"])
-        + " us; data-sharing segments Fast DDS made for it: "
-        + ", ".join(str(r["datasharing_segments"]) for r in pub["clock"])
-        + ".",
-    ]
     lines += ["", "CPU per sample by thread, lockstep:", ""]
-    for label, v in ls.items():
+    for label, v in res["lockstep"].items():
         lines += [f"* {label}: " + "; ".join(v["rows"])]
     return lines
 
