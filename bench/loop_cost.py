@@ -32,8 +32,11 @@ CORE_CASES = (("stochastic", "preview", "hil"), ("bump", "skyhook", "sim"))
 def cores(n: int = 20_000) -> list[dict[str, Any]]:
     """Each loop core alone (inputs held at their initial values, age 0), and the offline
     reference with its bookkeeping: microseconds per sample, best of three."""
+    import machine_latency
+
     out = []
     for road, ctl, mode in CORE_CASES:
+        speed = machine_latency.speed_index()
         cfg = GraphConfig(road=road, controller=ctl, mode=mode)
         per: dict[str, float] = {}
         for name, core in cfg.loops().items():
@@ -53,6 +56,7 @@ def cores(n: int = 20_000) -> list[dict[str, Any]]:
         out.append(
             {
                 "case": f"{road}-{ctl}-{mode}",
+                "speed_index_us": round(speed, 2),
                 "cores_us": per,
                 "cores_total_us": round(sum(per.values()), 2),
                 "reference_samples_per_s": round((n + 1) / best),

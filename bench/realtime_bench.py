@@ -7,9 +7,10 @@ and composed, the pure cores, each real-time run beside the machine's floor of t
    profile, sigma ddz_B with its 95 % interval by batch means);
 3. real time, ``--seconds`` each, every run right after its own floor (an empty SCHED_FIFO
    1 kHz loop that only sleeps to its due times, bench/machine_latency.py): multi-process;
-   composed (its default: every node at the period's start, one wake-up per period);
-   composed with the nodes staggered in the period as the multi-process graph is (the
-   wiring's release offsets); composed awake 100 us before each due time (``wake_ahead_us``).
+   composed (the default in real time: the nodes staggered in the period by the wiring's
+   release offsets, as in the multi-process graph); composed with every node at the period's
+   start (one wake-up per period); composed awake 100 us before each due time
+   (``wake_ahead_us``).
 
 Issue 22's goals 1-3 are marked met or not (:func:`issue22_goals`). Appends a section to
 bench/RESULTS.md and writes bench/realtime.json.
@@ -125,13 +126,11 @@ def main() -> None:
     args = ap.parse_args()
     rt_s, ls_s = args.seconds, max(args.lockstep_seconds, args.seconds)
     rt = [f"duration_s={rt_s}", "transient_s=1", "clock_mode=realtime"]
-    staggered = [
-        f"{n.name}.release_offset_us={n.release_offset_us}" for n in wiring.NODES if n.loop
-    ]
+    one_wake = [f"{n}.release_offset_us=0" for n in wiring.NODE_NAMES]
     variants = (
         ("multi-process", [*rt, "compose=false"], 0.01),
         ("composed", [*rt, "compose=true"], 0.0),
-        ("composed, the nodes staggered in the period", [*rt, "compose=true", *staggered], 0.0),
+        ("composed, every node at the period's start", [*rt, "compose=true", *one_wake], 0.0),
         (
             "composed, awake 100 us ahead",
             [*rt, "compose=true", *(f"{n}.wake_ahead_us=100" for n in wiring.NODE_NAMES)],
@@ -301,8 +300,9 @@ def _section(res: dict, rt_s: float, ls_s: float) -> list[str]:
     lines += ["", "The pure cores (each alone, inputs held) and the offline reference:", ""]
     for c in res["cores"]:
         lines.append(
-            f"* {c['case']}: {c['cores_total_us']} us for the five ({c['cores_us']}); the "
-            f"reference {c['reference_samples_per_s']} samples/s"
+            f"* {c['case']} (speed index {c.get('speed_index_us', '-')} us): "
+            f"{c['cores_total_us']} us for the five ({c['cores_us']}); the reference "
+            f"{c['reference_samples_per_s']} samples/s"
         )
     lines += ["", "Goals (issue 22):", ""]
     for name, ok, text in issue22_goals(res):

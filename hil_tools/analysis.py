@@ -114,6 +114,8 @@ def _describe(run: RunData) -> dict[str, Any]:
         "road": sc.road,
         "seed": sc.seed,
         "clock_mode": sc.clock_mode,
+        # which wiring ran: the graph in one process, or one process per node
+        "wiring": "composed" if sc.compose else "multi-process",
         "run_status": run.status.get("status"),
     }
 
@@ -631,6 +633,8 @@ def _fidelity_text(m: dict[str, Any]) -> str:
     if f is None:
         return "-"
     text = f"{f:.2%}"
+    if m.get("wiring"):
+        text += f" ({m['wiring']}, {m.get('clock_mode', '')})"
     if not m.get(schema.FIDELITY_OK.name, True):
         text += f" LOW (< {m.get('min_fidelity', 0.99):.0%}: not complete)"
     return text

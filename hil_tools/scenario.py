@@ -93,7 +93,10 @@ class Scenario:
     #: (``fidelity_ok`` false) and never ``complete``
     min_fidelity: float = 0.99
     #: run the graph composed: the five nodes and the recorder in one process, one loop
-    #: (``ros2 run airspring_compose compose``) instead of one ``ros2 run`` per node
+    #: (``ros2 run airspring_compose compose``) instead of one ``ros2 run`` per node. The
+    #: default is the clock's (:func:`default_compose`): composed in real time (the wiring that
+    #: keeps every input fresh at 1 kHz here: bench/RESULTS.md, issue 22), one process per node
+    #: in lockstep
     compose: bool = False
 
     @property
@@ -110,12 +113,12 @@ class Scenario:
         if node == "road_preview":
             params.setdefault("seed", self.seed)
         if self.clock_mode == "realtime":
-            # one process per node: staggered within the period, so that a sample k-1 has
-            # crossed to its readers before they compute k; composed, a sample is handed over
-            # as it is published, so every node computes at the period's start, in the
-            # wiring's order (one wake-up per period instead of six: bench/RESULTS.md)
-            offset = 0.0 if self.compose else wiring.node(node).release_offset_us
-            params.setdefault("release_offset_us", offset)
+            # staggered within the period: one process per node, so that a sample k-1 has
+            # crossed to its readers before they compute k; composed too, where every node
+            # at the period's start (one wake-up per period) cost less CPU but made the last
+            # node of the chain start 300 us late and 0.28 % of the samples 1 ms late, against
+            # 40 us and 0.05 % staggered (bench/RESULTS.md, issue 22)
+            params.setdefault("release_offset_us", wiring.node(node).release_offset_us)
         changes = [
             [round(e["t"] / SAMPLE_TIME_S), key.split(".", 1)[1], value]
             for e in self.schedule
@@ -142,7 +145,11 @@ class Scenario:
             **({"bag_split_mb": self.bag_split_mb} if self.bag_split_mb else {}),
             **({"bag_split_s": self.bag_split_s} if self.bag_split_s else {}),
             **({"min_fidelity": self.min_fidelity} if self.min_fidelity != 0.99 else {}),
-            **({"compose": True} if self.compose else {}),
+            **(
+                {"compose": self.compose}
+                if self.compose != default_compose(self.clock_mode)
+                else {}
+            ),
         }
 
     @property
@@ -362,10 +369,11 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
             f"{source}: field 'transient_s' ({transient}) must be shorter "
             f"than 'duration_s' ({duration})"
         )
+    clock_mode = _choice(data, source, "clock_mode", "lockstep", wiring.CLOCK_MODES)
     sc = Scenario(
         name=data["name"],
         duration_s=duration,
-        clock_mode=_choice(data, source, "clock_mode", "lockstep", wiring.CLOCK_MODES),
+        clock_mode=clock_mode,
         mode=_choice(data, source, "mode", "hil", MODES),
         seed=data.get("seed", 0),
         transient_s=transient,
@@ -377,10 +385,18 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         bag_split_mb=_num(data, source, "bag_split_mb", 0.0),
         bag_split_s=_num(data, source, "bag_split_s", 0.0),
         min_fidelity=_fraction(data, source, "min_fidelity", 0.99),
-        compose=_flag(data, source, "compose", False),
+        compose=_flag(data, source, "compose", default_compose(clock_mode)),
     )
     validate(sc, source)
     return sc
+
+
+def default_compose(clock_mode: str) -> bool:
+    """Which wiring a scenario that does not say uses: composed in real time, where one
+    process per node computed 13-50 % of its samples from a stale input on this 2-core machine
+    and the composed graph none (bench/RESULTS.md, issue 22), so that a HiL run measures what
+    lockstep measures; one process per node in lockstep, where both give the same record."""
+    return clock_mode == "realtime"
 
 
 def _flag(data: dict[str, Any], source: str, key: str, default: bool) -> bool:

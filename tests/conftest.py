@@ -10,3 +10,50 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+import subprocess  # noqa: E402
+
+import pytest  # noqa: E402
+
+#: What marks a command as a ROS process (a node, the graph, a verb, a DDS participant).
+_ROS_WORDS = ("ros2", "run_scenario", "scripts/demo", "rclpy.init", "create_node")
+
+
+def _is_ros_command(args: object) -> bool:
+    words = [str(a) for a in args] if isinstance(args, list | tuple) else [str(args)]
+    text = " ".join(words)
+    return any(w in text for w in _ROS_WORDS)
+
+
+class UnmarkedGraphTestError(AssertionError):
+    """A test without the ``graph`` marker started a ROS process or a DDS participant."""
+
+
+@pytest.fixture(autouse=True)
+def _markers_tell_the_truth(
+    request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The pure suite (``-m "not graph"``) starts no ROS process and no DDS participant: a
+    test without the ``graph`` marker that does fails, naming what it started (issue 23)."""
+    if request.node.get_closest_marker("graph") is not None:
+        return
+    name = request.node.nodeid
+    real_init = subprocess.Popen.__init__
+
+    def guarded_init(self: subprocess.Popen, args: object, *a: object, **kw: object) -> None:
+        if _is_ros_command(args):
+            raise UnmarkedGraphTestError(
+                f"{name} starts a ROS process ({args!r}) but has no @pytest.mark.graph"
+            )
+        real_init(self, args, *a, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(subprocess.Popen, "__init__", guarded_init)
+    try:
+        import rclpy
+    except ImportError:  # pragma: no cover - rclpy is in the environment
+        return
+
+    def guarded_rclpy_init(*_a: object, **_kw: object) -> None:
+        raise UnmarkedGraphTestError(f"{name} calls rclpy.init (DDS) but has no @pytest.mark.graph")
+
+    monkeypatch.setattr(rclpy, "init", guarded_rclpy_init)

@@ -252,7 +252,9 @@ def test_realtime_mode_is_paced_by_the_wall_clock_and_records_every_sample(tmp_p
     every sample still reaches the bag, and every node reports its release delay, overruns and
     late inputs; the plant reports the set-point -> force loop latency on its own clock, which
     in real time cannot be shorter than the bridge's wait for its next due sample."""
-    sc = apply_overrides(named("bump-preview-hil"), ["duration_s=2.0", "clock_mode=realtime"])
+    sc = apply_overrides(
+        named("bump-preview-hil"), ["duration_s=2.0", "clock_mode=realtime", "compose=false"]
+    )
     result = Run(sc, tmp_path / "run", progress=False).execute()
     assert result.ok, result.reason
     timing = json.loads((tmp_path / "run" / "timing.json").read_text())
@@ -299,7 +301,13 @@ def test_realtime_catch_up_after_a_stall_drops_and_counts_the_stale_samples(tmp_
     and its readers count them as late inputs instead of receiving a burst of stale samples."""
     sc = apply_overrides(
         named("stochastic-passive-hil"),
-        ["duration_s=4.0", "transient_s=0.0", "clock_mode=realtime", "controller.catchup_ticks=5"],
+        [
+            "duration_s=4.0",
+            "transient_s=0.0",
+            "clock_mode=realtime",
+            "compose=false",  # a node process of its own, stopped
+            "controller.catchup_ticks=5",
+        ],
     )
     run = Run(sc, tmp_path / "run", progress=False)
     th, box = run_in_thread(run)

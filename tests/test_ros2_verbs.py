@@ -20,6 +20,8 @@ from hil_tools.orchestrator import Run, ros_env
 from hil_tools.scenario import apply_overrides, named
 from quarter_car_sim import wiring
 
+pytestmark = pytest.mark.graph  # every test here talks to a running graph
+
 ROOT = Path(__file__).resolve().parents[1]
 ROS2 = str(ROOT / "tools" / "ros2cli" / "ros2")
 
@@ -34,7 +36,8 @@ def live(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-d
     the run and its thread."""
     out = tmp_path_factory.mktemp("verbs") / "r"
     sc = apply_overrides(
-        named("stochastic-skyhook-sim"), ["duration_s=300", "transient_s=0", "clock_mode=realtime"]
+        named("stochastic-skyhook-sim"),
+        ["duration_s=300", "transient_s=0", "clock_mode=realtime", "compose=false"],
     )
     run = Run(sc, out, progress=False)
     th, _box = run_in_thread(run)

@@ -47,7 +47,7 @@ def test_realtime_scenarios_stagger_the_nodes_within_the_period() -> None:
     """Real time: each node gets its own release offset, after the recorder's (0) and inside
     the period, and every hop of the graph keeps at least half a period between the release
     of a sample and the release of the sample that uses it; lockstep passes no offsets."""
-    rt = apply_overrides(named("stochastic-preview-hil"), ["clock_mode=realtime"])
+    rt = apply_overrides(named("stochastic-preview-hil"), ["clock_mode=realtime", "compose=false"])
     offsets = {n: rt.node_parameters(n)["release_offset_us"] for n in NODES}
     assert len(set(offsets.values())) == len(NODES)
     assert all(0.0 < o < 1000.0 for o in offsets.values())
@@ -58,12 +58,20 @@ def test_realtime_scenarios_stagger_the_nodes_within_the_period() -> None:
     ls = named("stochastic-preview-hil")
     assert all("release_offset_us" not in ls.node_parameters(n) for n in NODES)
     pinned = apply_overrides(
-        named("bump-passive-sim"), ["clock_mode=realtime", "plant.release_offset_us=0"]
+        named("bump-passive-sim"),
+        ["clock_mode=realtime", "compose=false", "plant.release_offset_us=0"],
     )
     assert pinned.node_parameters("plant")["release_offset_us"] == 0
-    # composed, the samples are handed over in the process: every node at the period's start
-    comp = apply_overrides(named("stochastic-preview-hil"), ["clock_mode=realtime", "compose=true"])
-    assert {comp.node_parameters(n)["release_offset_us"] for n in NODES} == {0.0}
+    # real time is composed unless a scenario says otherwise, staggered as well
+    comp = apply_overrides(named("stochastic-preview-hil"), ["clock_mode=realtime"])
+    assert comp.compose
+    assert {n: comp.node_parameters(n)["release_offset_us"] for n in NODES} == offsets
+    # the default follows the clock, and a scenario's own choice is kept through --set
+    assert not named("stochastic-preview-hil").compose
+    back = apply_overrides(comp, ["clock_mode=lockstep"])
+    assert not back.compose
+    multi = apply_overrides(comp, ["compose=false", "duration_s=3"])
+    assert not multi.compose and multi.clock_mode == "realtime"
 
 
 @pytest.mark.parametrize(

@@ -88,6 +88,10 @@ class SimClockNode(Node):
     local_loop = False
     #: the silence checks' clock at the recorder's last step (_quiet_now)
     _step_now = 0.0
+    #: (process CPU time [s], sample) when the steady state began: the first 10 % of the run
+    #: (at least 1 s of sim time) are start-up, left out of the steady CPU per sample
+    _cpu_mark: tuple[float, int] | None = None
+    _cpu_mark_tick = 1000
 
     def __init__(self) -> None:
         super().__init__("sim_clock")
@@ -460,6 +464,7 @@ class SimClockNode(Node):
         self.t_start = self._pace.t_start
         self._progress = _Progress(self)
         self._step_now = self._quiet_now()
+        self._cpu_mark_tick = max(1000, self.n_ticks // 10)
         self._flush_every = max(1, round(self.flush_period_s / self.dt))
         self._next_flush = self._flush_every
         self._next_check = time.monotonic()
@@ -471,6 +476,8 @@ class SimClockNode(Node):
         self._step_now = self._quiet_now()
         done = self._done()
         self._progress.report(done)
+        if self._cpu_mark is None and done >= self._cpu_mark_tick:
+            self._cpu_mark = (time.process_time(), done)
         now = time.monotonic()
         if now >= self._next_check:
             self._next_check = now + WRITER_CHECK_S
@@ -522,6 +529,13 @@ class SimClockNode(Node):
         live = [v for t, v in self.last_tick.items() if t not in self.missing]
         return min(live) if live else lead
 
+    def _steady_cpu_us(self) -> float | None:
+        if self._cpu_mark is None:
+            return None
+        cpu0, k0 = self._cpu_mark
+        n = max(self.last_tick.values(), default=-1) - k0
+        return round((time.process_time() - cpu0) / n * 1e6, 1) if n > 0 else None
+
     def _write_timing(self) -> None:
         self._decode_timing()
         if not self.timing_path:
@@ -557,6 +571,9 @@ class SimClockNode(Node):
             "recorder_cpu_us_per_sample": round(
                 time.process_time() / max(self.n_ticks, 1) * 1e6, 1
             ),
+            # the same after start-up: from 10 % of the run (at least 1 s) to its last sample
+            # (composed: the whole graph's steady CPU per sample)
+            "cpu_us_per_sample_steady": self._steady_cpu_us(),
             "bag_compression": self.recorder.compression if self.recorder is not None else None,
             **(self._bag_summary() if self.recorder is not None else {}),
         }
