@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import threading
 import time
@@ -28,15 +29,25 @@ def run_in_thread(run: Any) -> tuple[threading.Thread, dict[str, Any]]:
     return th, box
 
 
-def wait_progress(run: Any, timeout: float = 60.0) -> None:
-    """Until the sim_clock reports its first progress line (the run is under way)."""
+def wait_progress(run: Any, timeout: float = 60.0, min_tick: int = 100) -> None:
+    """Until the sim_clock reports a progress line at sample ``min_tick`` or later: the run is
+    under way and every loop topic has delivered (a first line at tick 0 says only that the
+    clock started; a test that kills a node then finds a graph still starting up)."""
     log = run.recorder_log
     deadline = time.monotonic() + timeout
+    newest = -1
     while time.monotonic() < deadline:
-        if log.exists() and "progress tick=" in log.read_text():
-            return
+        if log.exists():
+            ticks = re.findall(r"progress tick=(\d+)", log.read_text())
+            newest = int(ticks[-1]) if ticks else -1
+            if newest >= min_tick:
+                return
         time.sleep(0.05)
-    raise AssertionError("the run did not start")
+    raise AssertionError(
+        f"the run did not get under way within {timeout} s: waited for a progress line at "
+        f"sample {min_tick} or later in {log}, the newest was "
+        + (f"sample {newest}" if newest >= 0 else "none")
+    )
 
 
 def stall(pids: list[int], seconds: float) -> None:

@@ -11,18 +11,22 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
+import re  # noqa: E402
 import subprocess  # noqa: E402
 
 import pytest  # noqa: E402
 
-#: What marks a command as a ROS process (a node, the graph, a verb, a DDS participant).
-_ROS_WORDS = ("ros2", "run_scenario", "scripts/demo", "rclpy.init", "create_node")
+#: What marks a command as a ROS process: a ``ros2`` verb that joins the graph, the
+#: orchestrator or the demo, or Python code that makes a DDS participant.
+_ROS_COMMAND = re.compile(
+    r"\bros2\s+(run|topic|node|param|service|bag|launch)\b"
+    r"|run_scenario|scripts/demo|rclpy\.init|create_node"
+)
 
 
 def _is_ros_command(args: object) -> bool:
     words = [str(a) for a in args] if isinstance(args, list | tuple) else [str(args)]
-    text = " ".join(words)
-    return any(w in text for w in _ROS_WORDS)
+    return _ROS_COMMAND.search(" ".join(words)) is not None
 
 
 class UnmarkedGraphTestError(AssertionError):

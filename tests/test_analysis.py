@@ -127,6 +127,7 @@ def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:
     assert m[metrics.BODY_ACC_STD_0P1_1HZ.name] == pytest.approx(amp / math.sqrt(2), rel=1e-2)
     # every number of metrics.json is a metric of the schema (the rest describes the run)
     described = {"scenario", "controller", "mode", "road", "seed", "clock_mode", "run_status"}
+    described |= {"wiring"}  # composed or multi-process
     described |= {"bag_note", "min_fidelity"}
     structured = {"window_s", "parameter_changes", "segments", "fidelity_by_node"}
     assert set(m) - described - structured <= set(metrics.BY_NAME)

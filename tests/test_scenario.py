@@ -70,7 +70,7 @@ def test_realtime_scenarios_stagger_the_nodes_within_the_period() -> None:
     assert not named("stochastic-preview-hil").compose
     back = apply_overrides(comp, ["clock_mode=lockstep"])
     assert not back.compose
-    multi = apply_overrides(comp, ["compose=false", "duration_s=3"])
+    multi = apply_overrides(comp, ["compose=false", "duration_s=30"])
     assert not multi.compose and multi.clock_mode == "realtime"
 
 

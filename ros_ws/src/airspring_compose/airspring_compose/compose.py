@@ -105,6 +105,7 @@ class ComposedLoop:
         #: (CLOCK_MONOTONIC and perf_counter s): a round does only what is due
         self._next_house = 0.0
         self._rec_due = 0.0
+        self._next_take = 0.0
         #: each loop node's inputs taken on arrival (real time: taken before its sample)
         self._eager: list[list[Any]] = []
 
@@ -202,8 +203,11 @@ class ComposedLoop:
         rec, nodes, spent = self.recorder, self.loop_nodes, self.spent_s
         t0 = perf_counter()
         taken = 0
-        for w in takes:
-            taken += take_all(w)
+        if not realtime or t0 >= self._next_take:
+            # real time: the auxiliary topics (the e-stop) once per period, not every round
+            for w in takes:
+                taken += take_all(w)
+            self._next_take = t0 + 0.001
         t1 = perf_counter()
         self.rounds += 1
         busy = self._realtime_samples() if realtime else self._lockstep_round()

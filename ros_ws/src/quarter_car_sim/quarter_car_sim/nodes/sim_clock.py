@@ -26,6 +26,7 @@ import json
 import math
 import signal
 import socket
+import sys
 import time
 from collections import deque
 from pathlib import Path
@@ -127,7 +128,9 @@ class SimClockNode(Node):
                 index=str(v["bag_index"]),
                 split_bytes=round(float(v["bag_split_mb"]) * 1e6),
                 split_ns=round(float(v["bag_split_s"]) * 1e9),
-                background=True,  # a flush costs the loop a swap, not a compression
+                # real time: a flush costs the loop a swap, not a compression (lockstep
+                # loops never sleep: the flush stays in the loop, which then waits for it)
+                background=self.clock_mode == "realtime",
             )
         self.last_tick = {t: -1 for t, _ in LOOP_TOPICS}
         self._awake = AwakeTimer()
@@ -454,6 +457,10 @@ class SimClockNode(Node):
 
     def begin(self) -> None:
         """Start the clock: /clock 0 now, the pacing, progress and flush bookkeeping."""
+        if self.clock_mode == "realtime":
+            # the bag writer's thread gives the GIL back within 0.5 ms, not 5 ms, when the
+            # loop wants it (it holds it only between its compression and write calls)
+            sys.setswitchinterval(0.0005)
         start = time.monotonic()
         self._awake.reset(time.monotonic_ns())
         self._awake_origin_s = start

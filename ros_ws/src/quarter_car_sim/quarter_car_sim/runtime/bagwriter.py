@@ -33,8 +33,6 @@ Two options for long bags (scenario fields ``bag_index`` and ``bag_split_mb`` /
 
 from __future__ import annotations
 
-import contextlib
-import os
 import queue
 import struct
 import threading
@@ -191,12 +189,14 @@ class BagRecorder:
         Start a new part at the first flush after the open part reached this many bytes on
         disk, or this much log time (0: never).
     background : bool
-        Compress and write each closed chunk in a thread of its own (below the loop's
-        priority) instead of in the caller's: a flush then costs the loop a swap of the open
-        chunk, not the milliseconds of compressing, indexing and writing it (as
-        realtime_tools' publisher hands its message to a non-real-time thread). The chunks
-        reach the file in order; :meth:`close` waits for them. A recorder killed with SIGKILL
-        may lose the chunk being written as well as the open one.
+        Compress and write each closed chunk in a thread of its own instead of in the
+        caller's: a flush then costs the loop a swap of the open chunk, not the milliseconds
+        of compressing, indexing and writing it (as realtime_tools' publisher hands its
+        message to another thread). For a real-time loop, which sleeps most of its period:
+        the thread runs at the loop's priority (a lower one starved behind the SCHED_FIFO
+        loop threads of a lockstep graph, which never sleep, and nothing reached the disk).
+        The chunks reach the file in order; :meth:`close` waits for them. A recorder killed
+        with SIGKILL may lose the chunk being written as well as the open one.
     """
 
     def __init__(
@@ -294,9 +294,6 @@ class BagRecorder:
         """The background writer: each chunk closed, compressed and written, in order."""
         assert self._jobs is not None
         index = self.index == "full"
-        if hasattr(os, "sched_setscheduler"):
-            with contextlib.suppress(OSError):  # not the loop's SCHED_FIFO (apply_realtime)
-                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         while True:
             job = self._jobs.get()
             try:
@@ -304,8 +301,6 @@ class BagRecorder:
                     return
                 storage, chunk = job
                 if self._writer_error is None:
-                    with contextlib.suppress(OSError):  # once per chunk: FIFO set it again
-                        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
                     close_chunk(storage, self._mcap, self._compress, index, chunk=chunk)
                     storage.bio.flush()
             except BaseException as exc:

@@ -78,7 +78,16 @@ class WaitLoop:
         return bool(rclpy.ok(context=self.node.context))
 
     def wait(self, timeout_ns: int) -> None:
-        """Wait up to ``timeout_ns`` for a message or a signal; take every ready message."""
+        """Wait up to ``timeout_ns`` for a message or a signal; take every ready message.
+
+        With nothing to watch (real time: the loop wakes at its due times, not for messages)
+        it sleeps instead (``clock_nanosleep``, a system call, against an rcl wait set's
+        build, wait and scan), at most 10 ms at a time: a signal shuts the context down and
+        the caller's next :meth:`ok` ends the loop."""
+        if not self.watched:
+            if timeout_ns > 0:
+                time.sleep(min(timeout_ns, 10_000_000) * 1e-9)
+            return
         ws = self._ws
         ws.clear_entities()
         for w in self.watched:
