@@ -358,11 +358,20 @@ class Warmup:
 
 
 def hz_text(stamps_ns: list[int]) -> str:
-    """ros2 topic hz's report of the receive times ``stamps_ns``."""
+    """ros2 topic hz's report of the receive times ``stamps_ns``.
+
+    The rate is the reciprocal of the topic's period, the median of the intervals between
+    arrivals that are not part of a burst (at least half the 75th percentile), not of the
+    mean: a window that starts while a writer catches up after a stall holds the burst of its
+    backlog (intervals of a few microseconds) without the stall itself, and its mean read
+    1 340 Hz on a 1 kHz topic (issue 23). min, max and std dev are of every interval, as
+    ros2 topic hz's."""
     import numpy as np
 
-    d = np.diff(np.asarray(stamps_ns, dtype=np.int64)) * 1e-9
-    rate = 1.0 / d.mean() if d.mean() > 0 else 0.0
+    d = np.diff(np.asarray(stamps_ns, dtype=np.float64)) * 1e-9
+    steady = d[d >= 0.5 * float(np.percentile(d, 75))]
+    med = float(np.median(steady)) if steady.size else 0.0
+    rate = 1.0 / med if med > 0 else 0.0
     return (
         f"average rate: {rate:.3f}\n"
         f"\tmin: {d.min():.3f}s max: {d.max():.3f}s std dev: {d.std():.5f}s window: {d.size + 1}"
