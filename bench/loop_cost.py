@@ -66,22 +66,29 @@ def cores(n: int = 20_000) -> list[dict[str, Any]]:
 
 
 def graph(
-    label: str, overrides: list[str], seconds: float, window_s: float = 6.0
+    label: str,
+    overrides: list[str],
+    seconds: float,
+    window_s: float = 6.0,
+    out: Path | None = None,
 ) -> dict[str, Any]:
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "run"
-        ov = [f"duration_s={seconds}", "transient_s=1", *overrides]
-        r = graph_bench.run(SCENARIO, ov, out, 20, profile=window_s)
-        total, rows = graph_bench._profile_rows(r["profile"])
-        return {
-            "label": label,
-            "status": r["status"],
-            "rtf": r["timing"]["real_time_factor"],
-            "speed_index_us": r["speed_index_us"],
-            "cpu_us_per_sample": total,
-            "rows": rows,
-            "composed": r["timing"].get("composed"),
-        }
+    """One run of ``seconds`` (transient 1 s) and its steady-state CPU per sample; the run
+    folder is ``out`` (kept) or a temporary one."""
+    if out is None:
+        with tempfile.TemporaryDirectory() as tmp:
+            return graph(label, overrides, seconds, window_s, Path(tmp) / "run")
+    ov = [f"duration_s={seconds}", "transient_s=1", *overrides]
+    r = graph_bench.run(SCENARIO, ov, out, 20, profile=window_s)
+    total, rows = graph_bench._profile_rows(r["profile"])
+    return {
+        "label": label,
+        "status": r["status"],
+        "rtf": r["timing"]["real_time_factor"],
+        "speed_index_us": r["speed_index_us"],
+        "cpu_us_per_sample": total,
+        "rows": rows,
+        "composed": r["timing"].get("composed"),
+    }
 
 
 def main() -> None:

@@ -144,20 +144,9 @@ def main() -> None:
         tmp_p = Path(tmp)
         for label, extra in (("multi-process", ["compose=false"]), ("composed", ["compose=true"])):
             out = tmp_p / f"ls_{label}"
-            ls = [f"duration_s={ls_s}", "transient_s=1", *extra]
-            r = graph_bench.run(SCENARIO, ls, out, 20, profile=min(8.0, ls_s / 8))
-            total, rows = graph_bench._profile_rows(r["profile"])
+            g = loop_cost.graph(label, extra, ls_s, min(8.0, ls_s / 8), out)
             sigma, lo, hi = _sigma_ci(out, 1.0, rt_s)
-            res["lockstep"][label] = {
-                "status": r["status"],
-                "rtf": r["timing"]["real_time_factor"],
-                "speed_index_us": r["speed_index_us"],
-                "cpu_us_per_sample": total,
-                "rows": rows,
-                "composed": r["timing"].get("composed"),
-                "sigma_ddz_b": sigma,
-                "sigma_ci": [lo, hi],
-            }
+            res["lockstep"][label] = {**g, "sigma_ddz_b": sigma, "sigma_ci": [lo, hi]}
             print(label, "lockstep", json.dumps(res["lockstep"][label]), flush=True)
         for i, (label, overrides, late_bound) in enumerate(variants):
             fl = graph_bench.floor(rt_s)

@@ -106,8 +106,6 @@ class ComposedLoop:
         self._next_house = 0.0
         self._rec_due = 0.0
         self._next_take = 0.0
-        #: each loop node's inputs taken on arrival (real time: taken before its sample)
-        self._eager: list[list[Any]] = []
 
     @property
     def nodes(self) -> list[Any]:
@@ -163,7 +161,6 @@ class ComposedLoop:
         rec, nodes = self.recorder, self.loop_nodes
         realtime = rec.clock_mode == "realtime"
         takes = self._watched()
-        self._eager = [node.eager_watched() for node in nodes]
         # what may wake the loop when it has nothing to do: a rcl wait costs about 2 us per
         # entity it holds (bench/RESULTS.md), so a busy round takes directly (about 0.8 us per
         # empty subscription) and waits only when idle; in real time nothing but a signal
@@ -255,12 +252,13 @@ class ComposedLoop:
 
     def _realtime_samples(self) -> int:
         """Every sample due by now, in the order of their due times, as if the process had
-        never been late: the node whose next sample is due first computes it (its eager
-        inputs taken just before), until none is due (or one per node: then the recorder's
-        turn, so that a graph far behind, after a stall or on a slow machine, does not fill
-        the recorder's history while it catches up). After a stall the graph thus catches up
-        in the schedule's own order, and each node finds its inputs' previous samples."""
-        nodes, eager = self.loop_nodes, self._eager
+        never been late: the node whose next sample is due first computes it (its inputs
+        were handed over as they were published), until none is due (or one per node: then
+        the recorder's turn, so that a graph far behind, after a stall or on a slow machine,
+        does not fill the recorder's history while it catches up). After a stall the graph
+        thus catches up in the schedule's own order, and each node finds its inputs' previous
+        samples."""
+        nodes = self.loop_nodes  # their inputs are handed over in the process: nothing to take
         dues = [node.next_due_ns() for node in nodes]
         n = 0
         now = time.monotonic_ns()
@@ -276,8 +274,6 @@ class ComposedLoop:
                 if t_best > now:
                     return n
             node = nodes[best]
-            for w in eager[best]:
-                take_all(w)
             if not node.compute_ready(1):
                 return n
             dues[best] = node.next_due_ns()

@@ -59,7 +59,7 @@ class LoopPublisher:
     def hand_over(
         self,
         sinks: list[Callable[[int, bytes], None]],
-        readers: list[Callable[[int, Any], None]] = (),  # type: ignore[assignment]
+        readers: list[Callable[[int, Any], None]],
     ) -> None:
         """From now on the readers in the process are ``sinks`` (given the bytes: the
         recorder) and ``readers`` (given the decoded message, :meth:`LoopCodec.view`: the
