@@ -3,11 +3,14 @@
 ``scripts/analyze_bag RUN_DIR...`` writes into each run folder ``metrics.json``, ``csv/`` (every
 loop topic) and ``plots/``; ``--report OUT_DIR`` also writes ``OUT_DIR/report.md`` with the
 figures of the paper (Figs. 8, 9, 10) and the comparison table run / linear model / paper.
+Exit code 0 when every run is complete (:func:`incomplete_because`), 1 when a run was analysed
+but is not complete (the line says why), 2 on an error.
 """
 
 from __future__ import annotations
 
 import csv
+import functools
 import itertools
 import json
 import math
@@ -24,7 +27,7 @@ from quarter_car_sim.models import SAMPLE_TIME_S
 
 from .bagio import BagData, read_topics, tick_report
 from .bagscan import BagError
-from .scenario import Scenario, from_dict
+from .scenario import Scenario, ScenarioError, from_dict
 
 if TYPE_CHECKING:
     from quarter_car_sim.fitted import FittedModels
@@ -64,27 +67,48 @@ STREAM_THRESHOLD = 3_000_000
 
 
 def message_count(bag: Path) -> int:
-    """Messages in a bag, from its metadata (0 when it has none: a truncated bag)."""
+    """Messages in a bag, from its metadata (0 when it has none, a truncated bag, or one that
+    cannot be read: the bag's reader then says what it found)."""
     meta = bag / "metadata.yaml"
     if not meta.is_file():
         return 0
-    info = yaml.safe_load(meta.read_text())
-    return int(info["rosbag2_bagfile_information"]["message_count"])
+    try:
+        info = yaml.safe_load(meta.read_bytes().decode("utf8"))
+        return int(info["rosbag2_bagfile_information"]["message_count"])
+    except (yaml.YAMLError, UnicodeDecodeError, KeyError, TypeError, ValueError):
+        return 0
+
+
+class RunFolderError(ValueError):
+    """A file of a run folder that cannot be read (said with its path)."""
+
+
+def _json_of(path: Path) -> dict[str, Any]:
+    """A run's JSON file as a mapping ({} when it is not there)."""
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise RunFolderError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise RunFolderError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    return data
 
 
 def load_run(path: str | Path, read_bag: bool = True) -> RunData:
     path = Path(path)
     if not (path / "scenario.yaml").is_file():
         raise FileNotFoundError(f"{path} is not a run folder (no scenario.yaml)")
-    sc = from_dict(yaml.safe_load((path / "scenario.yaml").read_text()), str(path))
-    status = (
-        json.loads((path / "status.json").read_text())
-        if (path / "status.json").is_file()
-        else {"status": "unknown (no status.json: the orchestrator did not finish)"}
-    )
-    timing = (
-        json.loads((path / "timing.json").read_text()) if (path / "timing.json").is_file() else {}
-    )
+    try:
+        sc_data = yaml.safe_load((path / "scenario.yaml").read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise RunFolderError(f"{path / 'scenario.yaml'}: not valid YAML ({exc})") from None
+    sc = from_dict(sc_data, str(path))
+    status = _json_of(path / "status.json") or {
+        "status": "unknown (no status.json: the orchestrator did not finish)"
+    }
+    timing = _json_of(path / "timing.json")
     from .bagio import BagData
 
     bag = read_topics(path / "bag") if read_bag else BagData(path=path / "bag", truncated=False)
@@ -172,8 +196,49 @@ def fidelity(timing: dict[str, Any], threshold: float) -> dict[str, Any]:
     }
 
 
-def _intact(integ: dict[str, Any]) -> bool:
-    return all(integ[m.name] == 0 for m in schema.INTEGRITY)
+#: The key of metrics.json that says why a run is not complete (empty when it is).
+INCOMPLETE_BECAUSE = "incomplete_because"
+
+
+def incomplete_because(m: dict[str, Any]) -> list[str]:
+    """Why the run of metrics ``m`` is not complete, one phrase per reason (empty: complete).
+
+    The one rule every path uses (metrics.json, the streamed metrics of a long run, the
+    report, analyze_bag's exit code, the sweep's table): a run is complete only if it ran to
+    its end (``run_status`` completed), every sample of the window is in an intact bag, the
+    recorder and the nodes saw no gap, duplicate, out-of-order input or foreign writer, the rig
+    link lost no sample, no watchdog fired, and the fidelity met the scenario's threshold.
+    """
+    why: list[str] = []
+    status = m.get("run_status")
+    if status != "completed":
+        why.append(f"run {status or 'status unknown'}")
+    if m.get(schema.TICKS.name) != m.get(schema.EXPECTED_TICKS.name):
+        why.append(
+            f"{m.get(schema.TICKS.name)} of {m.get(schema.EXPECTED_TICKS.name)} samples recorded"
+        )
+    if m.get(schema.MISSING_TICKS.name):
+        why.append(f"{m[schema.MISSING_TICKS.name]} loop samples missing")
+    if m.get(schema.BAG_TRUNCATED.name):
+        why.append("bag truncated")
+    if m.get(schema.BAG_DAMAGED.name):
+        why.append("bag damaged")
+    for metric in (*schema.INTEGRITY, schema.LINK_LOST, schema.WATCHDOG_EVENTS):
+        if m.get(metric.name):
+            why.append(f"{metric.name} {_fmt(m[metric.name])}")
+    if m.get(schema.FIDELITY_OK.name) is False:
+        why.append(
+            f"fidelity {_fmt(m.get(schema.FIDELITY.name), 3)} < {m.get('min_fidelity', 0.99)}"
+        )
+    return why
+
+
+def judge(m: dict[str, Any]) -> dict[str, Any]:
+    """``m`` with ``complete`` and ``incomplete_because`` set by :func:`incomplete_because`."""
+    why = incomplete_because(m)
+    m[schema.COMPLETE.name] = not why
+    m[INCOMPLETE_BECAUSE] = why
+    return m
 
 
 def _std(x: np.ndarray) -> float | None:
@@ -256,9 +321,6 @@ def metrics(run: RunData) -> dict[str, Any]:
     events = run.bag.events
     integ = integrity(run.timing)
     fid = fidelity(run.timing, fidelity_threshold(run.scenario))
-    complete = (
-        acc.size == expected and missing == 0 and not run.bag.truncated and not run.bag.damaged
-    )
     sigma_of = {
         schema.BODY_ACC_STD.name: (acc, None, 1.0),
         schema.BODY_ACC_STD_0P1_1HZ.name: (acc, (0.1, 1.0), 1.0),
@@ -267,7 +329,7 @@ def metrics(run: RunData) -> dict[str, Any]:
         schema.ACTUATOR_FORCE_STD.name: (dfa, None, 1.0),
     }
     changes = parameter_changes(events)
-    return {
+    m = {
         **_describe(run),
         **{schema.CI95[k].name: _ci(*v) for k, v in sigma_of.items()},
         "parameter_changes": changes,
@@ -276,7 +338,8 @@ def metrics(run: RunData) -> dict[str, Any]:
         schema.BAG_DAMAGED.name: run.bag.damaged,
         BAG_NOTE: run.bag.note,
         **fid,
-        schema.COMPLETE.name: complete and _intact(integ) and fid[schema.FIDELITY_OK.name],
+        schema.COMPLETE.name: None,  # set by judge(), below
+        INCOMPLETE_BECAUSE: [],
         **integ,
         "window_s": [k0 * DT, k1 * DT],
         schema.TICKS.name: int(acc.size),
@@ -300,6 +363,7 @@ def metrics(run: RunData) -> dict[str, Any]:
         schema.REAL_TIME_FACTOR.name: run.timing.get("real_time_factor"),
         schema.STATIC_WHEEL_LOAD.name: fw0,
     }
+    return judge(m)
 
 
 def export_csv(run: RunData) -> Path:
@@ -328,7 +392,22 @@ def export_csv(run: RunData) -> Path:
 def model_prediction(sc: Scenario, fitted: FittedModels | None = None) -> dict[str, Any]:
     """The linear model of the same configuration: analytic sigma (Lyapunov) for the stochastic
     road, the offline reference's peaks for the bump; None where the model does not apply.
-    ``fitted``: with the fitted component models in place of the paper's."""
+    ``fitted``: with the fitted component models in place of the paper's.
+
+    The paper's model of a scenario is computed once per process (a report or a sweep over
+    runs of one scenario asks for it once per run); the result is shared, not to be changed.
+    """
+    if fitted is None or not fitted.any:
+        return _paper_model(json.dumps(sc.to_dict(), sort_keys=True, default=str))
+    return _model_prediction(sc, fitted)
+
+
+@functools.lru_cache(maxsize=8)
+def _paper_model(scenario_json: str) -> dict[str, Any]:
+    return _model_prediction(from_dict(json.loads(scenario_json), "<model>"), None)
+
+
+def _model_prediction(sc: Scenario, fitted: FittedModels | None) -> dict[str, Any]:
     from airspring_graph.analysis import graph_matrices, model_band_std, stationary_std
     from airspring_graph.reference import GraphConfig, simulate
     from quarter_car_sim.models import ParameterError
@@ -397,17 +476,19 @@ def plot_run(run: RunData, model: dict[str, Any]) -> list[Path]:
     out = run.path / "plots"
     out.mkdir(exist_ok=True)
     files = []
+    # each signal on its own topic's ticks: a damaged bag may hold more samples of one topic
+    # than of another (issue 24)
     t, z_r = _series(run, "road/preview", "z_r")
-    _, z_b = _series(run, "quarter_car/state", "z_b")
-    tk, acc = _series(run, "quarter_car/state", "ddz_b")
-    _, dfa = _series(run, "actuator/state", "delta_f_act")
+    tk, z_b = _series(run, "quarter_car/state", "z_b")
+    _, acc = _series(run, "quarter_car/state", "ddz_b")
+    ta, dfa = _series(run, "actuator/state", "delta_f_act")
     ref = model.get("_reference")
     fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
     ax[0].plot(t * DT, z_r * 1e3, label="recorded")
     ax[0].set_ylabel("z_R [mm]")
     ax[1].plot(tk * DT, z_b * 1e3, label="recorded")
     ax[2].plot(tk * DT, acc, label="recorded")
-    ax[3].plot(tk * DT, dfa, label="recorded")
+    ax[3].plot(ta * DT, dfa, label="recorded")
     if ref is not None:
         rt = ref["quarter_car/state"]["tick"] * DT
         ax[1].plot(rt, ref["quarter_car/state"]["z_b"] * 1e3, "--", label="model")
@@ -483,12 +564,17 @@ def _runs_table(results: list[dict[str, Any]]) -> list[str]:
     ]
     for m in results:
         lines.append(
-            f"{m['scenario']} | {m['run_status']} | {m[schema.COMPLETE.name]} | "
+            f"{m['scenario']} | {m['run_status']} | {_complete_cell(m)} | "
             f"{m[schema.TICKS.name]} | {m[schema.MISSING_TICKS.name]} | "
             f"{m[schema.OVERRUNS.name]} | {m[schema.WATCHDOG_EVENTS.name]} | "
             f"{_fmt(m[schema.REAL_TIME_FACTOR.name], 2)}"
         )
     return lines
+
+
+def _complete_cell(m: dict[str, Any]) -> str:
+    why = m.get(INCOMPLETE_BECAUSE) or []
+    return "yes" if m[schema.COMPLETE.name] else "**INCOMPLETE**: " + "; ".join(why)
 
 
 def _segments_table(results: list[dict[str, Any]]) -> list[str]:
@@ -921,14 +1007,7 @@ def _analyze_streaming(path: Path) -> dict[str, Any]:
     m.update(integ)
     fid = fidelity(run.timing, fidelity_threshold(run.scenario))
     m.update(fid)
-    m[schema.COMPLETE.name] = (
-        s[schema.MISSING_TICKS.name] == 0
-        and s[schema.TICKS.name] == s[schema.EXPECTED_TICKS.name]
-        and not s[schema.BAG_TRUNCATED.name]
-        and not s[schema.BAG_DAMAGED.name]
-        and _intact(integ)
-        and fid[schema.FIDELITY_OK.name]
-    )
+    judge(m)
     (path / "metrics.json").write_text(json.dumps(m, indent=2), encoding="utf-8")
     return m
 
@@ -960,16 +1039,12 @@ def main(argv: list[str] | None = None) -> int:
     except ParameterError as exc:
         print(f"analyze_bag: error: {exc}", file=sys.stderr)
         return 2
-    except (FileNotFoundError, BagError) as exc:
+    except (FileNotFoundError, BagError, RunFolderError, ScenarioError) as exc:
         print(f"analyze_bag: error: {exc}", file=sys.stderr)
         return 2
     for m in results:
-        flag = (
-            ""
-            if m[schema.COMPLETE.name]
-            else f"  [INCOMPLETE: see {schema.MISSING_TICKS.name} / {schema.BAG_TRUNCATED.name}"
-            f" / {schema.BAG_DAMAGED.name}]"
-        )
+        why = m.get(INCOMPLETE_BECAUSE) or []
+        flag = f"  [INCOMPLETE: {'; '.join(why)}]" if why else ""
         if m.get(BAG_NOTE):
             flag += f"\n  bag: {m[BAG_NOTE]}"
         print(
@@ -979,7 +1054,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     if args.report:
         print(f"report: {args.report / 'report.md'}")
-    return 0
+    # 1: analysed, but a run is not complete (its numbers are not the scenario's); 2: error
+    return 0 if all(m[schema.COMPLETE.name] for m in results) else 1
 
 
 if __name__ == "__main__":

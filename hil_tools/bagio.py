@@ -156,14 +156,16 @@ def _read(path: Path, fallback: str | None) -> BagData:
 
 def _event(msg: Any) -> dict[str, Any]:
     """A ``diagnostic_msgs/DiagnosticStatus`` event as a dict (its key values included)."""
+    # the status's own fields win over a key value of the same name (a parameter event once
+    # carried the parameter's name as "name", which hid the node's: issue 24)
     return {
+        **{kv.key: kv.value for kv in msg.values},
         "level": int.from_bytes(bytes(msg.level), "little")
         if isinstance(msg.level, (bytes, bytearray))
         else int(msg.level),
         "name": msg.name,
         "message": msg.message,
         "key": msg.hardware_id,
-        **{kv.key: kv.value for kv in msg.values},
     }
 
 

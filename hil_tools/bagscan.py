@@ -286,23 +286,18 @@ def _walk(fh: BinaryIO, rep: ScanReport, state: _State) -> Iterator[Block]:
 
 
 # ------------------------------------------------------------------ bags split into parts
-def bag_files(bag: str | Path) -> tuple[list[Path], list[str]]:
+def bag_files(bag: str | Path, report: BagReport | None = None) -> tuple[list[Path], list[str]]:
     """The MCAP files of a rosbag2 folder, in order, and the ones its ``metadata.yaml`` lists
     that are not there. With ``metadata.yaml``: as it lists them; without (a killed
-    recorder): every ``*.mcap``, parts in the order of their number (``bag_2`` before
-    ``bag_10``)."""
+    recorder), or with one that cannot be read (garbled, empty: said in ``report.metadata``,
+    the .mcap files are what counts): every ``*.mcap``, parts in the order of their number
+    (``bag_2`` before ``bag_10``)."""
     bag = Path(bag)
     if bag.is_file():
         return [bag], []
     meta = bag / "metadata.yaml"
-    if meta.is_file():
-        import yaml
-
-        try:
-            info = yaml.safe_load(meta.read_text("utf8"))["rosbag2_bagfile_information"]
-            names = [Path(str(x)).name for x in info["relative_file_paths"]]
-        except (yaml.YAMLError, KeyError, TypeError) as exc:
-            raise BagError(f"{meta}: not a rosbag2 metadata file ({exc})") from None
+    names = _listed(meta, report) if meta.is_file() else None
+    if names is not None:
         files = [bag / n for n in names]
         present = [f for f in files if f.is_file()]
         if present:
@@ -318,6 +313,20 @@ def bag_files(bag: str | Path) -> tuple[list[Path], list[str]]:
     return files, []
 
 
+def _listed(meta: Path, report: BagReport | None) -> list[str] | None:
+    """The files ``metadata.yaml`` lists, or None when it cannot be read (said in ``report``)."""
+    import yaml
+
+    try:
+        info = yaml.safe_load(meta.read_bytes().decode("utf8"))["rosbag2_bagfile_information"]
+        return [Path(str(x)).name for x in info["relative_file_paths"]]
+    except (yaml.YAMLError, UnicodeDecodeError, KeyError, TypeError, ValueError) as exc:
+        why = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        if report is not None:
+            report.metadata = f"metadata.yaml is not a rosbag2 metadata file ({why})"
+        return None
+
+
 @dataclass
 class BagReport:
     """What the scans of a bag's files found (one :class:`ScanReport` per file), with the
@@ -327,6 +336,8 @@ class BagReport:
     parts: list[ScanReport] = field(default_factory=list)
     #: files the bag's metadata.yaml lists that are not there
     missing: list[str] = field(default_factory=list)
+    #: what was wrong with metadata.yaml ("" when it was read, or when there is none)
+    metadata: str = ""
 
     @property
     def path(self) -> Path:
@@ -340,6 +351,8 @@ class BagReport:
     def damaged(self) -> list[tuple[int, str]]:
         """The damaged chunks of every part, and each missing part (offset 0)."""
         lost = [(0, f"{name}, listed in metadata.yaml, is missing") for name in self.missing]
+        if self.metadata:
+            lost.append((0, self.metadata))
         return [d for p in self.parts for d in p.damaged] + lost
 
     @property
@@ -360,21 +373,23 @@ class BagReport:
 
     @property
     def complete(self) -> bool:
-        return not self.missing and all(p.complete for p in self.parts)
+        return not self.missing and not self.metadata and all(p.complete for p in self.parts)
 
     def summary(self) -> str:
-        if len(self.parts) == 1 and not self.missing:
+        if len(self.parts) == 1 and not self.missing and not self.metadata:
             return self.parts[0].summary()
         said = [f"{p.path.name}: {p.summary()}" for p in self.parts if not p.complete]
         if self.missing:
             said.append(f"listed but missing: {', '.join(self.missing)}")
+        if self.metadata:
+            said.append(self.metadata + "; every .mcap of the folder read")
         return "; ".join(said) or f"complete ({len(self.parts)} parts)"
 
 
 def scan_bag_blocks(bag: str | Path, report: BagReport | None = None) -> Iterator[Block]:
     """:func:`scan_blocks` over every file of the bag (see :func:`bag_files`), in order."""
     rep = report if report is not None else BagReport(Path(bag))
-    files, rep.missing = bag_files(bag)
+    files, rep.missing = bag_files(bag, rep)
     for f in files:
         part = ScanReport(f)
         rep.parts.append(part)

@@ -472,7 +472,7 @@ class Run:
             self._stop([clock])  # the recorder first: it closes the bag
         self._stop(nodes)
         if rig:  # last: the bridge's BYE (or its silence) puts it in its safe state
-            _wait_for_rig_stop(self.out / "logs" / "rig_emulator.jsonl", RIG_STOP_WAIT_S)
+            _wait_for_rig_stop(self.out / "logs" / "rig_emulator.jsonl", RIG_STOP_WAIT_S, rig[0])
         self._stop(rig)
         if self.proxy is not None:
             self.proxy.stop()
@@ -715,12 +715,15 @@ def _group_alive(pgid: int) -> bool:
     return True
 
 
-def _wait_for_rig_stop(log: Path, timeout_s: float) -> bool:
-    """Wait until the rig emulator's log says STOPPED (its safe state reached)."""
+def _wait_for_rig_stop(log: Path, timeout_s: float, rig: Proc | None = None) -> bool:
+    """Wait until the rig emulator's log says STOPPED (its safe state reached); not for a
+    rig process that has already exited (a dead emulator logs nothing more: issue 24)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         with contextlib.suppress(OSError):
             if '"status": "STOPPED"' in log.read_text(encoding="utf-8"):
                 return True
+        if rig is not None and rig.popen.poll() is not None:
+            return False
         time.sleep(0.1)
     return False

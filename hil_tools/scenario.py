@@ -29,6 +29,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -256,6 +257,19 @@ def component_test(name: str) -> Scenario:
     )
 
 
+class ScenarioLoader(yaml.SafeLoader):
+    """YAML's safe loader that also reads ``1e12`` and ``5E-3`` as numbers (YAML 1.1 reads
+    an exponent without a dot as a string, so ``--set duration_s=1e12`` was refused as "not a
+    number": issue 24)."""
+
+
+ScenarioLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
 def _num(
     data: dict[str, Any], source: str, key: str, default: float, strict: bool = False
 ) -> float:
@@ -427,6 +441,40 @@ def validate(sc: Scenario, source: str) -> None:
             raise ScenarioError(f"{source}: nodes.{exc}") from None
     _check_actuator(sc, source)
     _check_component_test(sc, source)
+    _check_recorder(sc, source)
+    _check_road(sc, source)
+
+
+def _check_recorder(sc: Scenario, source: str) -> None:
+    """The recorder's (sim_clock's) parameters that come from the scenario, against its table:
+    a duration past its range is refused here, not by the node after the graph has started."""
+    try:
+        graph_spec.resolve(
+            "sim_clock",
+            {
+                "duration_s": float(sc.duration_s),
+                "bag_compression": sc.bag_compression,
+                "bag_index": sc.bag_index,
+                "bag_split_mb": float(sc.bag_split_mb),
+                "bag_split_s": float(sc.bag_split_s),
+            },
+        )
+    except ParameterError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+def _check_road(sc: Scenario, source: str) -> None:
+    """A road read from a file (``road: csv``) read and checked before the run, with the
+    road's own message (a NaN row, a gap in time, a missing column)."""
+    from quarter_car_sim.params import road_config
+
+    v = graph_spec.resolve("road_preview", sc.node_parameters("road_preview"))
+    if v["road"] != "csv":
+        return
+    try:
+        road_config(v)
+    except ParameterError as exc:
+        raise ScenarioError(f"{source}: nodes.road_preview: {exc}") from None
 
 
 def _check_actuator(sc: Scenario, source: str) -> None:
@@ -485,7 +533,7 @@ def load(spec: str) -> Scenario:
         if not p.is_file():
             raise ScenarioError(f"scenario file {spec} does not exist")
         try:
-            data = yaml.safe_load(p.read_text(encoding="utf-8"))
+            data = yaml.load(p.read_text(encoding="utf-8"), Loader=ScenarioLoader)  # noqa: S506
         except yaml.YAMLError as exc:
             raise ScenarioError(f"{spec}: not valid YAML: {exc}") from None
         return from_dict(data, str(p))
@@ -500,7 +548,7 @@ def apply_overrides(sc: Scenario, overrides: list[str]) -> Scenario:
             raise ScenarioError(f"--set {item!r}: expected key=value")
         key, raw = item.split("=", 1)
         try:
-            value = yaml.safe_load(raw)
+            value = yaml.load(raw, Loader=ScenarioLoader)  # noqa: S506 (a SafeLoader)
         except yaml.YAMLError:
             value = raw
         if "." in key:

@@ -60,6 +60,8 @@ def make_run(
     codecs = {t: c for t, c in loop_codecs().items() if topics is None or t in topics}
     path.mkdir(parents=True)
     (path / "scenario.yaml").write_text(_scenario_yaml(n, transient_s))
+    # as the orchestrator leaves a run that ended by itself (a run without it is incomplete)
+    (path / "status.json").write_text('{"status": "completed"}')
     wanted = [(t, m) for t, m in LOOP_TOPICS if t in codecs]
     if compression is not None:
         rec = BagRecorder(path / "bag", wanted, compression, **bag)

@@ -137,3 +137,109 @@ def test_realtime_steps_on_its_own_clock_with_the_newest_command() -> None:
     fbs = c.take(emu.on_clock(0)) + c.take(emu.on_clock(1 * MS)) + c.take(emu.on_clock(2 * MS))
     assert len(fbs) == 3 and all(isinstance(f, Feedback) for f in fbs)
     assert emu.next_wake_ns(2 * MS) == 3 * MS
+
+
+def _until_stopped(emu: RigEmulator, t: int, limit_ms: int = 2_000) -> int:
+    """Own clock steps until STOPPED; the time it was reached [ns] (or the limit)."""
+    end = t + limit_ms * MS
+    while emu.rig.status is not RigStatus.STOPPED and t < end:
+        t += MS
+        emu.on_clock(t)
+    return t
+
+
+STRANGER = ("10.0.0.66", 5555)
+
+
+def test_a_hello_replayed_after_bye_neither_halts_the_safe_stop_nor_locks_the_client_out() -> None:
+    """Issue 24, finding 1: a HELLO captured on the link and sent again after the session's BYE
+    gets an offer nobody can use; the safe stop runs to STOPPED as without it, and the client's
+    fresh HELLO opens a session at once."""
+    from test_rig_bridge.rig_link import Bye
+
+    stopped: dict[bool, int] = {}
+    for replay in (False, True):
+        emu, log = emulator(timeout_ms=50.0)
+        c = Client()
+        captured = c.hello()
+        c.take(emu.on_datagram(captured, PEER, 0))
+        for k in range(30):
+            c.take(emu.on_datagram(c.command(k, z=0.02), PEER, k * MS // 10))
+        emu.on_datagram(c.tx.pack(Bye(), 4 * MS), PEER, 4 * MS)
+        assert emu.session is None and emu.rig.status is RigStatus.SAFE_HOLD
+        if replay:
+            assert len(emu.on_datagram(captured, STRANGER, 5 * MS)) == 1  # a WELCOME: an offer
+            assert emu.session is None  # ... and nothing else
+        stopped[replay] = _until_stopped(emu, 5 * MS)
+        assert emu.rig.status is RigStatus.STOPPED
+        # the legitimate client comes back: a fresh HELLO is answered, its COMMAND opens it
+        c2 = Client()
+        (w,) = c2.take(emu.on_datagram(c2.hello(), PEER, stopped[replay] + MS))
+        assert isinstance(w, Welcome) and emu.hello_refused == 0
+        rearm = CommandFlag.ENABLE | CommandFlag.REARM
+        (fb,) = c2.take(emu.on_datagram(c2.command(100, rearm), PEER, stopped[replay] + 2 * MS))
+        assert emu.session is not None and emu.session.peer == PEER
+        assert isinstance(fb, Feedback) and fb.status is RigStatus.RUNNING
+    assert stopped[True] == stopped[False]  # the replay changed nothing of the safe stop
+
+
+def test_a_replayed_hello_before_and_during_a_session_takes_nothing() -> None:
+    emu, _ = emulator()
+    c = Client()
+    captured = c.hello()
+    # before: the stranger replays the client's HELLO first; the client's own offer still opens
+    assert len(emu.on_datagram(captured, STRANGER, 0)) == 1
+    (w,) = c.take(emu.on_datagram(c.hello(), PEER, MS))
+    assert isinstance(w, Welcome)
+    (fb,) = c.take(emu.on_datagram(c.command(0), PEER, 2 * MS))
+    assert isinstance(fb, Feedback) and emu.session is not None and emu.session.peer == PEER
+    assert emu.receiver.offers == ()  # the stranger's offer was withdrawn
+    # during: refused while the session is live, and the session goes on
+    assert emu.on_datagram(captured, STRANGER, 3 * MS) == []
+    assert emu.hello_refused == 1
+    (fb1,) = c.take(emu.on_datagram(c.command(1), PEER, 4 * MS))
+    assert fb1.tick == 1
+
+
+def test_a_hello_flood_neither_opens_a_session_nor_stops_the_safe_sequence() -> None:
+    emu, _ = emulator(timeout_ms=50.0)
+    c = Client()
+    c.take(emu.on_datagram(c.hello(), PEER, 0))
+    for k in range(30):
+        c.take(emu.on_datagram(c.command(k, z=0.02), PEER, k * MS // 10))
+    flood = [Client().hello() for _ in range(200)]
+    t = 3 * MS
+    while emu.rig.status is not RigStatus.STOPPED and t < 2_000 * MS:
+        t += MS
+        emu.on_clock(t)  # the command timeout, then the safe stop
+        for h in flood[(t // MS) % 200 : (t // MS) % 200 + 5]:
+            emu.on_datagram(h, STRANGER, t)  # 5 HELLOs per millisecond
+    assert emu.rig.status is RigStatus.STOPPED and emu.session is None
+    assert len(emu.receiver.offers) <= emu.receiver.MAX_OFFERS
+    # the client gets in between two HELLOs of the flood
+    c2 = Client()
+    c2.take(emu.on_datagram(c2.hello(), PEER, t + MS))
+    for h in flood[:3]:
+        emu.on_datagram(h, STRANGER, t + MS)
+    (fb,) = c2.take(emu.on_datagram(c2.command(200), PEER, t + 2 * MS))
+    assert isinstance(fb, Feedback) and emu.session is not None and emu.session.peer == PEER
+
+
+def test_a_command_of_a_new_session_does_not_interrupt_the_safe_sequence() -> None:
+    """The safe-state sequence runs to STOPPED whatever arrives: a new session's plain
+    COMMANDs step nothing and are answered with the rig's state; only REARM once STOPPED
+    ends it."""
+    emu, c, _ = connected()
+    for k in range(30):
+        c.take(emu.on_datagram(c.command(k, z=0.02), PEER, k * MS // 10))
+    emu.on_clock(60 * MS)  # 50 ms without a command: the safe stop starts
+    assert emu.session is None and emu.self_stepping
+    c2 = Client()
+    c2.take(emu.on_datagram(c2.hello(), PEER, 61 * MS))
+    answers = c2.take(emu.on_datagram(c2.command(30, z=0.02), PEER, 62 * MS))
+    assert all(a.status is not RigStatus.RUNNING for a in answers)
+    assert emu.self_stepping
+    t = _until_stopped(emu, 62 * MS)
+    assert emu.rig.status is RigStatus.STOPPED
+    c2.take(emu.on_datagram(c2.command(31, CommandFlag.ENABLE | CommandFlag.REARM), PEER, t))
+    assert emu.rig.status is RigStatus.RUNNING and not emu.self_stepping

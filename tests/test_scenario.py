@@ -98,3 +98,30 @@ def test_named_bump_is_the_road_tables_bump() -> None:
     bump = graph_config(named("bump-passive-sim")).bump
     assert (bump.length_m, bump.height_m, bump.start_s) == (1.0, 0.05, 0.5)
     assert bump.speed_mps == pytest.approx(10 / 3.6)
+
+
+def test_values_the_graph_would_refuse_are_refused_before_it_starts(tmp_path: Path) -> None:
+    """Issue 24, 10: ``1e12`` is a number (YAML 1.1 reads it as a string); a duration past the
+    recorder's range and a road CSV with a NaN row are refused by the scenario check, with the
+    table's or the road's own message, not seconds after the graph has started."""
+    sc = apply_overrides(named("bump-skyhook-sim"), ["duration_s=2.5e0"])
+    assert sc.duration_s == 2.5
+    for value in ("1e12", "5000000"):
+        with pytest.raises(ScenarioError, match=r"sim_clock: parameter duration_s=.* <= 1e\+06"):
+            apply_overrides(named("bump-skyhook-sim"), [f"duration_s={value}"])
+    p = tmp_path / "s.yaml"
+    p.write_text("name: x\nduration_s: 1e12\n")
+    with pytest.raises(ScenarioError, match="duration_s"):
+        load(str(p))
+    road = tmp_path / "road.csv"
+    road.write_text("t,z_r\n0,0\n0.001,nan\n0.002,0\n")
+    with pytest.raises(ScenarioError, match=r"road.csv:3: NaN or infinite value"):
+        apply_overrides(
+            named("bump-skyhook-sim"),
+            ["road_preview.road=csv", f"road_preview.csv_path={road}"],
+        )
+    road.write_text("t,z_r\n0,0\n0.001,0.001\n0.002,0\n")
+    ok = apply_overrides(
+        named("bump-skyhook-sim"), ["road_preview.road=csv", f"road_preview.csv_path={road}"]
+    )
+    assert ok.nodes["road_preview"]["road"] == "csv"

@@ -14,6 +14,7 @@ import pytest
 
 from airspring_graph import spec
 from airspring_graph.reference import GraphConfig, simulate
+from hil_tools.analysis import parameter_changes
 from hil_tools.scenario import ScenarioError, apply_overrides, from_dict, named
 from quarter_car_sim.models import ParameterError
 from quarter_car_sim.params import parse_schedule
@@ -108,6 +109,9 @@ def test_lockstep_run_with_a_schedule_equals_the_reference(tmp_path: Path) -> No
     assert np.max(np.abs(got["u_act"][order][~late])) > 300.0
     sets = {e["key"]: e for e in bag.events if str(e["key"]).startswith("param_set:")}
     assert set(sets) == {"param_set:k_dz_b@300", "param_set:u_max@650"}
+    # metrics.json's parameter_changes name the node and the parameter apart (issue 24, 9)
+    changes = [(c["node"], c["name"], c["tick"]) for c in parameter_changes(bag.events)]
+    assert changes == [("controller", "k_dz_b", 300), ("controller", "u_max", 650)]
 
 
 def _ros2(env: dict[str, str], *args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:

@@ -7,6 +7,8 @@ CDR-serialized loop message (all start ``std_msgs/Header header; uint64 tick``).
 
 from __future__ import annotations
 
+
+import functools
 import importlib
 import operator
 import struct
@@ -67,11 +69,17 @@ def msg_dir() -> Path:
 
 
 def airspring_types() -> dict[str, Any]:
-    """The airspring_msgs definitions for a rosbags typestore, from the installed .msg files."""
+    """The airspring_msgs definitions for a rosbags typestore, from the installed .msg files
+    (parsed once per process: 40-60 ms each time, and every bag reader and writer asks)."""
+    return dict(_airspring_types(msg_dir()))
+
+
+@functools.cache
+def _airspring_types(folder: Path) -> dict[str, Any]:
     from rosbags.typesys import get_types_from_msg
 
     types: dict[str, Any] = {}
-    for f in sorted(msg_dir().glob("*.msg")):
+    for f in sorted(folder.glob("*.msg")):
         types.update(
             get_types_from_msg(f.read_text(encoding="utf-8"), f"airspring_msgs/msg/{f.stem}")
         )

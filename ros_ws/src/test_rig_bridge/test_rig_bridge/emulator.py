@@ -9,6 +9,10 @@ sensor noise) and whose interlocks are its own, as a real machine's are:
   state (hold, then ramp to zero compression) and steps on its own 1 kHz clock until STOPPED;
 * travel and force limits (the rig's), an e-stop latched until re-armed (REARM, only once
   STOPPED), one authenticated session at a time (a HELLO while a session is live is ignored).
+* a HELLO only gets an *offer* (a WELCOME); the session opens with its first valid COMMAND
+  (protocol 1.1). A HELLO replayed by a stranger therefore opens nothing: it neither locks
+  the client out nor touches the rig's state, and a safe-state sequence, once started, runs to
+  STOPPED on the rig's own clock whatever arrives; only a REARM once STOPPED ends it.
 
 ``lockstep``: one step per accepted COMMAND of the next tick (a retransmitted COMMAND of a tick
 already stepped gets that tick's feedback again, nothing is stepped twice), so a lockstep run
@@ -68,8 +72,16 @@ class _Session:
     peer: Address
     receiver_id: int
     last_valid_ns: int
-    commanded: bool = False
+    commanded: bool = True  # a session exists only from its first valid COMMAND on
     stepped: OrderedDict[int, Feedback] = field(default_factory=OrderedDict)
+
+
+@dataclass
+class _Offer:
+    """A session offered in a WELCOME: where it goes, and when (it expires unused)."""
+
+    peer: Address
+    t_ns: int
 
 
 class RigEmulator:
@@ -106,6 +118,8 @@ class RigEmulator:
         self.receiver = Receiver(key, Role.RIG)
         self.sender = Sender(key)
         self.session: _Session | None = None
+        self.offers: dict[int, _Offer] = {}
+        self.last_feedback: Feedback | None = None
         self.tick = -1  # the newest tick stepped
         self.newest: Command | None = None
         self.newest_seq = 0
@@ -125,6 +139,8 @@ class RigEmulator:
             return []
         if isinstance(d.body, Hello):
             return self._hello(d.body, peer, now_ns)
+        if self.session is None or self.session.receiver_id != self.receiver.session_id:
+            self._open(d.session_id, now_ns)  # the first COMMAND of an offered session
         s = self.session
         if s is None or peer != s.peer:
             return []
@@ -138,23 +154,33 @@ class RigEmulator:
 
     def _live(self, now_ns: int) -> bool:
         s = self.session
-        if s is None:
-            return False
-        limit = self.timeout_ns if s.commanded else FIRST_COMMAND_GRACE_NS
-        return now_ns - s.last_valid_ns <= limit
+        return s is not None and now_ns - s.last_valid_ns <= self.timeout_ns
 
     def _hello(self, body: Hello, peer: Address, now_ns: int) -> list[Reply]:
+        """An offer (WELCOME, seq 1 of the offered session), unless a session is live. It
+        changes nothing else: not the rig, not the safe-state sequence, not the session."""
         if self._live(now_ns):
             self.hello_refused += 1
             return []
         welcome, sid = new_session(self.key, body.client_nonce)
-        self.receiver.session_id = sid
-        self.sender.session_id = sid
-        self.session = _Session(peer, sid, now_ns)
-        self.interlock &= ~Interlock.COMMAND_TIMEOUT
-        self.self_stepping = False
-        self.log({"t_ns": now_ns, "event": "session", "peer": f"{peer[0]}:{peer[1]}"})
-        return [(self.sender.pack(welcome, now_ns), peer)]
+        withdrawn = self.receiver.offer(sid)
+        if withdrawn is not None:
+            self.offers.pop(withdrawn, None)
+        self.offers[sid] = _Offer(peer, now_ns)
+        self.log({"t_ns": now_ns, "event": "offer", "peer": f"{peer[0]}:{peer[1]}"})
+        return [(Sender(self.key, sid).pack(welcome, now_ns), peer)]
+
+    def _open(self, sid: int, now_ns: int) -> None:
+        """The receiver opened offered session ``sid`` on its first valid COMMAND."""
+        offer = self.offers.pop(sid, None)
+        self.offers.clear()
+        if offer is None or self.receiver.session_id != sid:
+            return
+        if self.session is not None:  # a session that was no longer live is replaced
+            self._end_session(now_ns, "replaced", reset_receiver=False)
+        self.session = _Session(offer.peer, sid, now_ns)
+        self.sender.resume(sid, 2)  # the WELCOME was seq 1
+        self.log({"t_ns": now_ns, "event": "session", "peer": f"{offer.peer[0]}:{offer.peer[1]}"})
 
     def _command(self, d: Datagram, cmd: Command, now_ns: int) -> list[Reply]:
         assert self.session is not None
@@ -162,11 +188,17 @@ class RigEmulator:
         if rearm and self.rig.status is RigStatus.STOPPED:
             self.rig = TestRig(self.cfg.rig, self.cfg.thermo)
             self.interlock = Interlock.NONE
+            self.self_stepping = False  # the safe-state sequence ends here, and only here
             self.log({"t_ns": now_ns, "event": "rearmed"})
         self.newest, self.newest_seq, self.newest_t_send = cmd, d.seq, d.t_sender_ns
         if self.realtime:
             self._since_cmd = 0
             return []
+        if self.self_stepping:
+            # the safe-state sequence steps on the rig's own clock; a COMMAND steps nothing
+            # and is answered with the rig's state (SAFE_HOLD, SAFE_RAMP or STOPPED)
+            fb = self.last_feedback
+            return [] if fb is None else [(self.sender.pack(fb, now_ns), self.session.peer)]
         cached = self.session.stepped.get(cmd.tick)
         if cached is not None:  # a retransmission: the same answer again, nothing stepped
             return [(self.sender.pack(cached, now_ns), self.session.peer)]
@@ -200,7 +232,8 @@ class RigEmulator:
             fault=out.fault,
             interlock=self.interlock,
         )
-        if self.session is not None:
+        self.last_feedback = fb
+        if self.session is not None and not self.self_stepping:
             self.session.stepped[fb.tick] = fb
             while len(self.session.stepped) > 64:
                 self.session.stepped.popitem(last=False)
@@ -225,10 +258,11 @@ class RigEmulator:
                 }
             )
 
-    def _end_session(self, now_ns: int, why: str) -> None:
+    def _end_session(self, now_ns: int, why: str, reset_receiver: bool = True) -> None:
         last = self.session.last_valid_ns if self.session is not None else now_ns
         self.session = None
-        self.receiver.reset()
+        if reset_receiver:
+            self.receiver.reset()
         self.sender.session_id = None
         self.rig.trip(RigFault.STALE_COMMAND)
         self.self_stepping = True
@@ -244,6 +278,9 @@ class RigEmulator:
         if s is not None and not self._live(now_ns):
             self.interlock |= Interlock.COMMAND_TIMEOUT
             self._end_session(now_ns, "command_timeout")
+        for sid in [k for k, o in self.offers.items() if now_ns - o.t_ns > FIRST_COMMAND_GRACE_NS]:
+            del self.offers[sid]  # an offer nobody took
+            self.receiver.withdraw(sid)
         own = self.self_stepping or (self.realtime and self.newest is not None)
         if not own or (self.rig.status is RigStatus.STOPPED and self.self_stepping):
             return []
@@ -259,7 +296,8 @@ class RigEmulator:
                 self.tick = self.newest.tick  # the sample the newest command is for
             fb = self._step(self.newest, self._age(), now_ns)
             self._since_cmd += 1
-            if self.session is not None and not self.self_stepping:
+            if self.session is not None and (self.realtime or not self.self_stepping):
+                # real time: a session opened during the safe-state sequence sees it too
                 replies.append((self.sender.pack(fb, now_ns), self.session.peer))
         return replies
 

@@ -435,7 +435,16 @@ class Receiver:
       the session, its seq becomes the last accepted one.
     - otherwise: session_id must be the current session, seq greater than the last accepted.
       An accepted BYE ends the session.
+    - rig: a COMMAND of a session the rig offered in a WELCOME (``offer``) and that passes
+      every check opens that session (it becomes the current one, its seq the last accepted,
+      the other offers are withdrawn). An offer is not a session: a HELLO replayed by a
+      stranger gets an offer that nobody can use, and it locks nobody out (protocol 1.1).
     """
+
+    #: Offers kept at once (the oldest is withdrawn by a newer one): a flood of replayed
+    #: HELLOs cannot push out the client's own offer in the 1 ms before its first COMMAND
+    #: unless it sends more than this many HELLOs in that time.
+    MAX_OFFERS = 8
 
     def __init__(self, key: bytes, role: Role, session_id: int | None = None) -> None:
         _check_key(key)
@@ -448,6 +457,7 @@ class Receiver:
         self._session_id: int | None = None
         self._last_seq = 0
         self._pending_nonce: bytes | None = None
+        self._offers: dict[int, None] = {}
         self.session_id = session_id
 
     @property
@@ -471,8 +481,34 @@ class Receiver:
         return self._last_seq
 
     def reset(self) -> None:
-        """End the session (and any pending handshake); the counters are kept."""
+        """End the session (and any pending handshake or offer); the counters are kept."""
         self.session_id = None
+        self._offers.clear()
+
+    @property
+    def offers(self) -> tuple[int, ...]:
+        """Rig: the sessions offered in a WELCOME and not yet opened, oldest first."""
+        return tuple(self._offers)
+
+    def offer(self, session_id: int) -> int | None:
+        """Rig: a WELCOME offered ``session_id``; its first valid COMMAND will open it. Returns
+        the offer withdrawn to make room (at most :data:`MAX_OFFERS` are kept), or None."""
+        if self.role is not Role.RIG:
+            raise ValueError("only the rig offers sessions")
+        _check_uint("session_id", session_id, 64)
+        if session_id == 0:
+            raise ValueError("session id 0 is reserved for HELLO")
+        self._offers.pop(session_id, None)
+        self._offers[session_id] = None
+        if len(self._offers) > self.MAX_OFFERS:
+            oldest = next(iter(self._offers))
+            del self._offers[oldest]
+            return oldest
+        return None
+
+    def withdraw(self, session_id: int) -> None:
+        """Rig: an offer expired unused."""
+        self._offers.pop(session_id, None)
 
     def expect_welcome(self, client_nonce: bytes) -> None:
         """Client: a HELLO with ``client_nonce`` was sent; ends the current session."""
@@ -501,6 +537,14 @@ class Receiver:
             return
         if isinstance(d.body, Welcome):
             self._check_welcome(d, d.body)
+            return
+        if d.kind is Kind.COMMAND and d.session_id in self._offers:
+            if d.seq <= 0:
+                raise RejectedDatagram(Reject.SEQUENCE, f"seq {d.seq} <= 0")
+            # every check passed: the offered session opens, the other offers are withdrawn
+            self.session_id = d.session_id
+            self._offers.clear()
+            self._last_seq = d.seq
             return
         if self._session_id is None:
             raise RejectedDatagram(Reject.SESSION, f"{d.kind.name} while no session is open")
@@ -554,6 +598,13 @@ class Sender:
     def next_seq(self) -> int:
         """The seq the next datagram gets."""
         return self._next_seq
+
+    def resume(self, session_id: int, next_seq: int) -> None:
+        """Continue ``session_id`` at ``next_seq`` (the rig: a session it offered in a WELCOME,
+        seq 1, is opened by the client's first COMMAND, and its FEEDBACK goes on at 2)."""
+        self.session_id = session_id
+        _check_uint("next_seq", next_seq, 64)
+        self._next_seq = next_seq
 
     def pack(self, body: Body, t_sender_ns: int) -> bytes:
         """Encode ``body`` with the next seq (HELLO: session 0)."""

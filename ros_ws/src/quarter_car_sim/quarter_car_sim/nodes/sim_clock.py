@@ -409,6 +409,10 @@ class SimClockNode(Node):
 
     def finish(self) -> None:
         """Close the bag and write timing.json (after the loop, whatever ended it)."""
+        if self.status == "running":  # the loop did not end by itself
+            self.status = _ended_by(sys.exc_info()[1])
+            if getattr(self, "_pace", None) is not None and not hasattr(self, "wall_s"):
+                self.wall_s = time.perf_counter() - self._pace.t_start
         if self.recorder is not None:
             self.recorder.close()
         self._write_timing()
@@ -547,15 +551,20 @@ class SimClockNode(Node):
         self._decode_timing()
         if not self.timing_path:
             return
-        wall = getattr(self, "wall_s", float("nan"))
-        sim = self.n_ticks * self.dt
+        wall = getattr(self, "wall_s", None)
+        # what was run, not what was planned: the last sample every live loop topic
+        # delivered (a run stopped at sample 1 000 of 30 000 says 1 000)
+        live = [v for t, v in self.last_tick.items() if t not in self.missing]
+        ticks = min(self.n_ticks, max(min(live, default=0), 0))
+        sim = ticks * self.dt
         data = {
             "status": self.status,
             "clock_mode": self.clock_mode,
-            "ticks": self.n_ticks,
+            "ticks": ticks,
+            "planned_ticks": self.n_ticks,
             "sim_time_s": sim,
             "wall_time_s": wall,
-            "real_time_factor": sim / wall if wall and math.isfinite(wall) else None,
+            "real_time_factor": sim / wall if wall else None,
             "received": self.counts,
             "gaps": self.gaps,
             "last_tick": self.last_tick,
@@ -600,7 +609,30 @@ class SimClockNode(Node):
                 "p99": jit[int(0.99 * (len(jit) - 1))] * us,
                 "max": jit[-1] * us,
             }
-        Path(self.timing_path).write_text(json.dumps(data, indent=2), encoding="utf-8")
+        # strict JSON (a parser that follows RFC 8259 refuses NaN): a value that is not a
+        # finite number is written as null
+        text = json.dumps(_finite(data), indent=2, allow_nan=False)
+        Path(self.timing_path).write_text(text, encoding="utf-8")
+
+
+def _finite(x: Any) -> Any:
+    """``x`` with every float that is not finite replaced by None (for strict JSON)."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    return x
+
+
+def _ended_by(exc: BaseException | None) -> str:
+    """The status of a run whose loop did not finish by itself: interrupted by a signal (the
+    orchestrator's stop, Ctrl-C, SIGTERM: rclpy's handler shuts the context down) or failed
+    on an error."""
+    if exc is None or isinstance(exc, KeyboardInterrupt) or not rclpy.ok():
+        return "interrupted: stopped by a signal before the last sample"
+    return f"failed: {type(exc).__name__}: {exc}"
 
 
 class _LockstepClock:
@@ -778,7 +810,14 @@ class SafeStop:
             out["stopped_after_s"] = round(self.stopped_s - self.requested_s, 3)
             out["stopped_after_sim_s"] = round((self.stopped_tick - self.requested_tick) * dt, 3)
         else:
-            out["note"] = f"the rig did not report STOPPED within {self.timeout_s} s"
+            # what the record covers: the recorder may have ended before its own limit (the
+            # orchestrator's stop, a dead rig), and the note says the time it recorded
+            waited = time.monotonic() - self.requested_s
+            out["recorded_after_s"] = round(waited, 3)
+            out["note"] = (
+                f"the rig did not report STOPPED in the {waited:.1f} s recorded after the "
+                f"e-stop (the recorder waits at most {self.timeout_s} s)"
+            )
         return out
 
 

@@ -51,5 +51,5 @@ def param_set(name: str, value: Any, tick: int, source: str) -> Event:
         f"param_set:{name}@{tick}",
         Level.OK,
         f"parameter {name} = {value!r} from sample {tick} on ({source})",
-        {"name": name, "value": value, "source": source},
+        {"parameter": name, "value": value, "source": source},
     )

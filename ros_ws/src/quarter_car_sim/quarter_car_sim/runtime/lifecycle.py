@@ -14,6 +14,7 @@ from typing import Any
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy._rclpy_pybind11 import RCLError  # rclpy has no public name for it
 
 from ..models import ParameterError
 from .declare import reject_undeclared
@@ -101,6 +102,12 @@ def run_node(
     try:
         rc = node.run() or 0
     except (KeyboardInterrupt, ExternalShutdownException):
+        rc = interrupted_rc
+    except RCLError:
+        # SIGTERM: rclpy's handler shuts the context down, and the loop's next publish or
+        # take fails on it; that is the signal's end, not an error (issue 24)
+        if rclpy.ok():
+            raise
         rc = interrupted_rc
     finally:
         # the run is over: no real-time priority for the clean-up (a clean-up that waits on
