@@ -132,6 +132,7 @@ def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:
     described |= {"wiring"}  # composed or multi-process
     described |= {"bag_note", "min_fidelity"}
     structured = {"window_s", "parameter_changes", "segments", "fidelity_by_node"}
+    structured |= {"incomplete_because"}  # why not complete (empty: complete)
     assert set(m) - described - structured <= set(metrics.BY_NAME)
 
 
@@ -273,3 +274,38 @@ def test_a_run_below_its_minimum_fidelity_is_flagged_and_never_complete(
     assert m[metrics.FIDELITY.name] == pytest.approx(fresh)
     assert m["fidelity_by_node"] == {"plant": 0.999, "controller": fresh}
     assert m[metrics.FIDELITY_OK.name] is ok and m[metrics.COMPLETE.name] is ok
+
+
+@pytest.mark.parametrize(
+    ("status", "bridge", "events", "why"),
+    [
+        ("failed", {"link_lost": "1.0"}, 0, ["run failed", "link_lost 1"]),
+        ("completed", {"link_lost": "3"}, 0, ["link_lost 3"]),
+        ("completed", {}, 2, ["watchdog_events 2"]),
+        ("completed", {}, 0, []),
+    ],
+)
+def test_one_rule_for_complete(
+    tmp_path: Path, status: str, bridge: dict[str, str], events: int, why: list[str]
+) -> None:
+    """Issue 24, finding 3: a run that lost its rig link was ``complete: true`` (with
+    ``run_status: failed``, ``link_lost: 1.0``) and the report had no INCOMPLETE mark. Now one
+    function decides for metrics.json, the report's runs table and analyze_bag's exit code."""
+    import json
+
+    from hil_tools.analysis import INCOMPLETE_BECAUSE, _runs_table, main
+
+    run = make_run(tmp_path / "r", 1_001, {})
+    (run / "status.json").write_text(json.dumps({"status": status}))
+    (run / "timing.json").write_text(json.dumps({"nodes": {"/bridge": bridge}}))
+    m = run_metrics(load_run(run))
+    m[metrics.WATCHDOG_EVENTS.name] = events  # as the nodes' watchdog events count
+    from hil_tools.analysis import judge
+
+    judge(m)
+    assert m[metrics.COMPLETE.name] is (not why)
+    assert all(any(w in got for got in m[INCOMPLETE_BECAUSE]) for w in why), m[INCOMPLETE_BECAUSE]
+    row = _runs_table([m])[-1]
+    assert ("**INCOMPLETE**" in row) is bool(why), row
+    if not events:  # analyze_bag itself: exit 1 for a run that is not complete, 0 else
+        assert main([str(run), "--no-plots"]) == (1 if why else 0)

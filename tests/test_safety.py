@@ -168,3 +168,59 @@ def test_no_process_is_left_behind_when_the_orchestrator_is_killed(tmp_path: Pat
     finally:
         if orch.poll() is None:
             orch.kill()
+
+
+CLOCK_INTRUDER = """
+import time, rclpy
+from rosgraph_msgs.msg import Clock
+rclpy.init()
+node = rclpy.create_node("clock_intruder")
+pub = node.create_publisher(Clock, "/clock", 10)
+t_end = time.monotonic() + 60
+while time.monotonic() < t_end:
+    m = Clock()
+    m.clock.sec = 1_000_000_000  # far ahead of any run
+    pub.publish(m)
+    time.sleep(0.002)
+"""
+
+
+@pytest.mark.parametrize(
+    ("clock_mode", "compose"),
+    [("realtime", False), ("lockstep", False), ("realtime", True)],
+    ids=["realtime-multi", "lockstep-multi", "realtime-composed"],
+)
+def test_a_strangers_clock_is_named_fails_the_run_and_stops_the_rig(
+    tmp_path: Path, clock_mode: str, compose: bool
+) -> None:
+    """Issue 24, finding 2: /clock is guarded as the loop topics are. Before, a stranger's
+    /clock made the real-time bridge compute samples "999984491 ms behind" and the run said
+    "completed"; in lockstep road_preview ran to its last tick and the run named road/preview."""
+    run, th, box = _run(
+        tmp_path, "stochastic-passive-hil", f"clock_mode={clock_mode}", f"compose={compose}"
+    )
+    env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
+    env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
+    intruder = subprocess.Popen(
+        [sys.executable, "-c", CLOCK_INTRUDER],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        th.join(timeout=120)  # type: ignore[attr-defined]
+    finally:
+        intruder.kill()
+        intruder.wait(timeout=10)
+    assert not th.is_alive(), "the run went on with a stranger's /clock"  # type: ignore[attr-defined]
+    res = box["result"]
+    assert res.status == "failed", res.reason  # type: ignore[attr-defined]
+    assert "foreign writer on /clock" in res.reason, res.reason  # type: ignore[attr-defined]
+    timing = json.loads((run.out / "timing.json").read_text())
+    assert "/clock" in timing["foreign_writers"], timing["foreign_writers"]
+    assert "clock_intruder" in timing["foreign_writers"]["/clock"]
+    status = _feedback_status(run.out)
+    assert status[0] == 0 and status[-1] != 0  # the rig went to its safe state, recorded
+    m = metrics(load_run(run.out))
+    assert m["complete"] is False and m["foreign_writers"] >= 1

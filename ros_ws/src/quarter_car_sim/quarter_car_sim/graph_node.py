@@ -97,6 +97,14 @@ class GraphNode(Node):
         self.events = EventSink(self, self.create_publisher(DiagnosticStatus, "events", EVENT_QOS))
         clock_sub = self.create_subscription(Clock, "/clock", lambda _m: None, CLOCK_QOS, raw=True)
         self._clock_watch: Watched | None = Watched(clock_sub, self._on_clock)
+        # /clock is trusted as the loop inputs are: one writer (the run's sim_clock); a
+        # stranger's /clock is refused and reported, and the recorder fails the run (issue 24)
+        self._clock_guard = InputGuard(
+            "/clock",
+            self._refuse_clock,
+            clock_sub.get_publisher_count,
+            functools.partial(events.writer_names, self, "/clock"),
+        )
 
     # ------------------------------------------------------------------ wiring
     def attach(
@@ -188,13 +196,23 @@ class GraphNode(Node):
         assert self.core is not None
         self.core.refuse(topic)
 
+    def _refuse_clock(self, topic: str, why: str) -> None:
+        """A second writer of /clock: its ticks are taken no more (the run fails)."""
+        self.emit(events.foreign_writer(topic, why))
+
     def _check_writers(self) -> None:
         for topic, inp in self._inputs.items():
             n = inp.watched.subscription.get_publisher_count()
             if n > 1:
                 inp.guard.check(n, functools.partial(events.writer_names, self, topic))
+        if self._clock_watch is not None:
+            n = self._clock_watch.subscription.get_publisher_count()
+            if n > 1:
+                self._clock_guard.check(n, functools.partial(events.writer_names, self, "/clock"))
 
-    def _on_clock(self, data: bytes, _info: dict[str, Any]) -> None:
+    def _on_clock(self, data: bytes, info: dict[str, Any]) -> None:
+        if not self._clock_guard.admit(info):
+            return
         try:
             tick = round(clock_stamp_ns(data) / self.dt_ns)
         except (ValueError, struct.error) as exc:

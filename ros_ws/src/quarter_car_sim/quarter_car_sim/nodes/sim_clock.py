@@ -220,6 +220,11 @@ class SimClockNode(Node):
         """A loop topic with a second writer: refused, the run fails, the rig is stopped.
         Recording locally (composed), the count is the ROS graph's (every publisher of the
         topic the discovery knows: the process's own one, and a stranger's)."""
+        # /clock is this node's own: a second writer is a stranger's (the nodes refuse it;
+        # composed, it reaches none of them), and the run cannot be trusted either way
+        n = self.count_publishers("/clock")
+        if n > 1 and "/clock" not in self.foreign:
+            self._second_writer("/clock", n)
         if self.local_loop:
             for topic, _ in LOOP_TOPICS:
                 n = self.count_publishers(topic)
