@@ -172,10 +172,15 @@ def test_no_process_is_left_behind_when_the_orchestrator_is_killed(tmp_path: Pat
 
 CLOCK_INTRUDER = """
 import time, rclpy
+from rclpy.qos import QoSProfile, HistoryPolicy, ReliabilityPolicy, DurabilityPolicy
 from rosgraph_msgs.msg import Clock
 rclpy.init()
 node = rclpy.create_node("clock_intruder")
-pub = node.create_publisher(Clock, "/clock", 10)
+# the run's own /clock QoS (a writer the nodes' readers match: transient local, reliable)
+qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                 reliability=ReliabilityPolicy.RELIABLE,
+                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+pub = node.create_publisher(Clock, "/clock", qos)
 t_end = time.monotonic() + 60
 while time.monotonic() < t_end:
     m = Clock()
@@ -219,7 +224,7 @@ def test_a_strangers_clock_is_named_fails_the_run_and_stops_the_rig(
     assert "foreign writer on /clock" in res.reason, res.reason  # type: ignore[attr-defined]
     timing = json.loads((run.out / "timing.json").read_text())
     assert "/clock" in timing["foreign_writers"], timing["foreign_writers"]
-    assert "clock_intruder" in timing["foreign_writers"]["/clock"]
+    assert "2 publishers" in timing["foreign_writers"]["/clock"]
     status = _feedback_status(run.out)
     assert status[0] == 0 and status[-1] != 0  # the rig went to its safe state, recorded
     m = metrics(load_run(run.out))

@@ -414,7 +414,7 @@ class SimClockNode(Node):
 
     def finish(self) -> None:
         """Close the bag and write timing.json (after the loop, whatever ended it)."""
-        if self.status == "running":  # the loop did not end by itself
+        if self.status == "running":  # the loop did not end by itself (an exception)
             self.status = _ended_by(sys.exc_info()[1])
             if getattr(self, "_pace", None) is not None and not hasattr(self, "wall_s"):
                 self.wall_s = time.perf_counter() - self._pace.t_start
@@ -461,7 +461,9 @@ class SimClockNode(Node):
 
     def interrupted(self) -> int:
         """The loop ended by SIGINT/SIGTERM: the status and exit code of that."""
-        self.status = "interrupted"
+        self.status = _ended_by(None)
+        if getattr(self, "_pace", None) is not None:
+            self.wall_s = time.perf_counter() - self._pace.t_start
         return 130
 
     def begin(self) -> None:
