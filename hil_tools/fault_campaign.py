@@ -252,6 +252,120 @@ def bridge_killed(out: Path) -> Row:
     return row
 
 
+class _HelloReplayer:
+    """A stranger on the link who captured the bridge's HELLO (as the proxy forwards it) and
+    sends it again to the rig from its own address: ``before`` (at once, ahead of the
+    original), ``during`` (every 100 ms of the run), ``after`` (1, 10 and 50 ms after the
+    session's BYE) or ``flood`` (every millisecond from the HELLO on, past the BYE)."""
+
+    def __init__(self, mode: str) -> None:
+        import socket
+        import threading
+
+        self.mode = mode
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.rig: tuple[str, int] | None = None
+        self.hello: bytes | None = None
+        self.sent = 0
+        self.bye = threading.Event()
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def see(self, data: bytes) -> bytes:
+        """The proxy's mutate hook (client -> rig): watch, change nothing."""
+        kind = data[5] if len(data) > 5 else 0
+        if kind == 1 and self.hello is None:  # HELLO
+            self.hello = bytes(data)
+            if self.mode == "before":
+                self._send()
+            self.thread.start()
+        elif kind == 5:  # BYE
+            self.bye.set()
+        return data
+
+    def _send(self) -> None:
+        if self.hello is not None and self.rig is not None:
+            self.sock.sendto(self.hello, self.rig)
+            self.sent += 1
+
+    def _run(self) -> None:
+        if self.mode == "during":
+            while not self.stop.wait(0.1) and not self.bye.is_set():
+                self._send()
+        elif self.mode == "after":
+            self.bye.wait()
+            for delay in (0.001, 0.009, 0.040):
+                time.sleep(delay)
+                self._send()
+        elif self.mode == "flood":
+            while not self.stop.wait(0.001):
+                self._send()
+
+
+def hello_replay(mode: str) -> Callable[[Path], Row]:
+    """A row for a replayed HELLO (``mode``: before, during, after a session; a flood)."""
+    from .fault_proxy import Faults
+
+    said = {
+        "before": "sent to the rig from a stranger's address just ahead of the bridge's own",
+        "during": "sent to the rig from a stranger's address every 100 ms of the session",
+        "after": "sent to the rig from a stranger's address 1, 10 and 50 ms after the BYE",
+        "flood": "sent to the rig from a stranger's address every 1 ms, through the BYE",
+    }
+
+    def run(out: Path) -> Row:
+        row = Row(
+            f"hello_{mode}",
+            f"the bridge's HELLO, captured on the link, {said[mode]}",
+            "record = reference (1e-9); rig RUNNING; after the BYE the safe stop runs to "
+            "STOPPED; the stranger opened no session",
+        )
+        sc = _scenario()
+        stranger = _HelloReplayer(mode)
+        run = Run(
+            sc,
+            out,
+            progress=False,
+            rig_faults=Faults(direction="to_rig", mutate=stranger.see, mutate_p=1.0),
+        )
+        real_start = run._start_emulator
+
+        def start_emulator(bridge: dict[str, Any], env: dict[str, str]) -> Any:
+            proc = real_start(bridge, env)
+            stranger.rig = run.proxy._usock.getpeername() if run.proxy is not None else None
+            return proc
+
+        run._start_emulator = start_emulator  # type: ignore[method-assign]
+        try:
+            res = run.execute()
+        finally:
+            stranger.stop.set()
+        err = _record_error(out, sc)
+        status = np.asarray(read_topics(out).topics["rig/feedback"]["status"])
+        log = _rig_log(out)
+        bye = next((e for e in log if e.get("event") == "bye"), None)
+        stopped = [e for e in log if e.get("status") == "STOPPED"]
+        sessions = [e for e in log if e.get("event") == "session"]
+        end = next((e for e in log if e.get("event") == "exit"), {})
+        row.rig = (
+            f"{'RUNNING throughout' if not status.any() else 'left RUNNING'}; "
+            f"after the BYE: {'STOPPED' if bye and stopped else 'not STOPPED'}"
+            + (f" {(stopped[-1]['t_ns'] - bye['t_ns']) * 1e-9:.3f} s after it" if bye and stopped else "")
+            + f"; sessions {len(sessions)}, HELLOs refused {end.get('hello_refused')}"
+        )
+        row.run = f"{res.status}; the stranger sent {stranger.sent} HELLO(s)"
+        row.bag = f"max |record - reference| = {err:.2g}"
+        _check(row, stranger.sent > 0, "the stranger sent nothing")
+        _check(row, res.ok, "the run did not complete")
+        _check(row, err <= 1e-9, f"record differs from the reference by {err:.3g}")
+        _check(row, not status.any(), "the rig left RUNNING")
+        _check(row, bye is not None and bool(stopped), "no STOPPED after the BYE")
+        _check(row, len(sessions) == 1, f"{len(sessions)} sessions opened (the bridge's: 1)")
+        return row
+
+    return run
+
+
 #: The intruder's first tick: far beyond any run's, so its samples are easy to find in a bag.
 INTRUDER_TICK0 = 10_000_000
 #: how late the emulator may reach STOPPED on this VM beyond its own hold and ramp [s]
@@ -384,6 +498,7 @@ ROWS: dict[str, Callable[[Path], Row]] = {
     "emulator_killed": emulator_killed_and_restarted,
     "bridge_killed": bridge_killed,
     "foreign_publisher": foreign_publisher,
+    **{f"hello_{m}": hello_replay(m) for m in ("before", "during", "after", "flood")},
 }
 
 
