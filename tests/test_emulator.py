@@ -216,11 +216,13 @@ def test_a_hello_flood_neither_opens_a_session_nor_stops_the_safe_sequence() -> 
             emu.on_datagram(h, STRANGER, t)  # 5 HELLOs per millisecond
     assert emu.rig.status is RigStatus.STOPPED and emu.session is None
     assert len(emu.receiver.offers) <= emu.receiver.MAX_OFFERS
-    # the client gets in between two HELLOs of the flood
+    # the client gets in, though its first COMMAND comes after 200 more HELLOs of the flood
+    # (one offer per address: the stranger's replace each other, never the client's)
     c2 = Client()
     c2.take(emu.on_datagram(c2.hello(), PEER, t + MS))
-    for h in flood[:3]:
+    for h in flood:
         emu.on_datagram(h, STRANGER, t + MS)
+    assert len(emu.receiver.offers) == 2
     (fb,) = c2.take(emu.on_datagram(c2.command(200), PEER, t + 2 * MS))
     assert isinstance(fb, Feedback) and emu.session is not None and emu.session.peer == PEER
 

@@ -163,6 +163,12 @@ class RigEmulator:
             self.hello_refused += 1
             return []
         welcome, sid = new_session(self.key, body.client_nonce)
+        # one offer per address: the next HELLO from there replaces it, so a stranger who
+        # replays HELLOs from its address, however often, holds one offer and never pushes
+        # out the client's (the client's first COMMAND may come seconds after its WELCOME)
+        for old in [k for k, o in self.offers.items() if o.peer == peer]:
+            del self.offers[old]
+            self.receiver.withdraw(old)
         withdrawn = self.receiver.offer(sid)
         if withdrawn is not None:
             self.offers.pop(withdrawn, None)

@@ -441,9 +441,9 @@ class Receiver:
       stranger gets an offer that nobody can use, and it locks nobody out (protocol 1.1).
     """
 
-    #: Offers kept at once (the oldest is withdrawn by a newer one): a flood of replayed
-    #: HELLOs cannot push out the client's own offer in the 1 ms before its first COMMAND
-    #: unless it sends more than this many HELLOs in that time.
+    #: Offers kept at once (the oldest is withdrawn by a newer one). The rig keeps one offer
+    #: per source address (a new HELLO from an address replaces its offer), so only HELLOs
+    #: from more than this many addresses can push out the client's offer.
     MAX_OFFERS = 8
 
     def __init__(self, key: bytes, role: Role, session_id: int | None = None) -> None:
