@@ -39,7 +39,7 @@ from quarter_car_sim import wiring
 
 from .bagio import read_topics
 from .fault_proxy import Faults
-from .orchestrator import Run, ros_env
+from .orchestrator import RIG_STOP_WAIT_S, Run, ros_env
 from .procs import children, run_in_thread, wait_progress
 from .reference import graph_config
 from .scenario import Scenario, apply_overrides, named
@@ -183,6 +183,7 @@ def emulator_killed_and_restarted(out: Path) -> Row:
     emu = next(p for p in run.procs if p.name == "rig_emulator")
     for c in children(emu.popen.pid):
         os.kill(c, signal.SIGKILL)
+    killed_at = time.monotonic()
     restarted = subprocess.Popen(
         emu.cmd, env=run._env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
@@ -191,6 +192,7 @@ def emulator_killed_and_restarted(out: Path) -> Row:
     finally:
         restarted.send_signal(signal.SIGINT)
         restarted.wait(timeout=10)
+    ended_s = time.monotonic() - killed_at
     res = box["result"]
     bag = read_topics(out)
     faults = set(np.asarray(bag.topics["rig/feedback"]["fault_code"]).tolist())
@@ -208,6 +210,12 @@ def emulator_killed_and_restarted(out: Path) -> Row:
     _check(row, "rig link lost" in res.reason, "the cause does not name the lost link")
     _check(row, 7 in faults, "no LINK_LOST fault in the bag")
     _check(row, not bag.truncated, "the bag is truncated")
+    # the orchestrator does not wait for a STOPPED that the dead emulator will never log
+    # (it waited RIG_STOP_WAIT_S, 15 s, before: issue 24), and the note says what it recorded
+    row.run += f"; run ended {ended_s:.1f} s after the kill"
+    _check(row, ended_s < RIG_STOP_WAIT_S, f"the run ended {ended_s:.1f} s after the kill")
+    note = safe.get("note", "")
+    _check(row, not note or "recorded after the e-stop" in note, f"safe_stop note: {note!r}")
     return row
 
 
@@ -350,7 +358,11 @@ def hello_replay(mode: str) -> Callable[[Path], Row]:
         row.rig = (
             f"{'RUNNING throughout' if not status.any() else 'left RUNNING'}; "
             f"after the BYE: {'STOPPED' if bye and stopped else 'not STOPPED'}"
-            + (f" {(stopped[-1]['t_ns'] - bye['t_ns']) * 1e-9:.3f} s after it" if bye and stopped else "")
+            + (
+                f" {(stopped[-1]['t_ns'] - bye['t_ns']) * 1e-9:.3f} s after it"
+                if bye and stopped
+                else ""
+            )
             + f"; sessions {len(sessions)}, HELLOs refused {end.get('hello_refused')}"
         )
         row.run = f"{res.status}; the stranger sent {stranger.sent} HELLO(s)"

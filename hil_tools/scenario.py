@@ -533,7 +533,7 @@ def load(spec: str) -> Scenario:
         if not p.is_file():
             raise ScenarioError(f"scenario file {spec} does not exist")
         try:
-            data = yaml.load(p.read_text(encoding="utf-8"), Loader=ScenarioLoader)  # noqa: S506
+            data = yaml.load(p.read_text(encoding="utf-8"), Loader=ScenarioLoader)
         except yaml.YAMLError as exc:
             raise ScenarioError(f"{spec}: not valid YAML: {exc}") from None
         return from_dict(data, str(p))
@@ -548,7 +548,7 @@ def apply_overrides(sc: Scenario, overrides: list[str]) -> Scenario:
             raise ScenarioError(f"--set {item!r}: expected key=value")
         key, raw = item.split("=", 1)
         try:
-            value = yaml.load(raw, Loader=ScenarioLoader)  # noqa: S506 (a SafeLoader)
+            value = yaml.load(raw, Loader=ScenarioLoader)
         except yaml.YAMLError:
             value = raw
         if "." in key:

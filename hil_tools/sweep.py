@@ -377,7 +377,10 @@ def main(argv: list[str] | None = None) -> int:
     if interrupted:
         return 130
     return (
-        0 if len(table) == len(scenarios) and all(r["status"] == "completed" and r.get("complete") for r in table) else 1
+        0
+        if len(table) == len(scenarios)
+        and all(r["status"] == "completed" and r.get("complete") for r in table)
+        else 1
     )
 
 

@@ -172,7 +172,7 @@ def test_damaged_bags_are_read_as_far_as_they_go_and_never_end_in_a_traceback(
         damage(case / "bag")
         try:
             why = _check_one(case, plots=i % 40 == 0, capsys=capsys, reread=i % 4 == 0)
-        except BaseException:  # noqa: BLE001 - a traceback is the finding
+        except BaseException:
             why = "traceback:\n" + traceback.format_exc(limit=-4)
         if why:
             bad.append(f"{name}: {why}")

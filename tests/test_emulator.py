@@ -159,7 +159,7 @@ def test_a_hello_replayed_after_bye_neither_halts_the_safe_stop_nor_locks_the_cl
 
     stopped: dict[bool, int] = {}
     for replay in (False, True):
-        emu, log = emulator(timeout_ms=50.0)
+        emu, _log = emulator(timeout_ms=50.0)
         c = Client()
         captured = c.hello()
         c.take(emu.on_datagram(captured, PEER, 0))

@@ -7,7 +7,6 @@ CDR-serialized loop message (all start ``std_msgs/Header header; uint64 tick``).
 
 from __future__ import annotations
 
-
 import functools
 import importlib
 import operator

@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError  # rclpy has no public name for it
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
-from rclpy._rclpy_pybind11 import RCLError  # rclpy has no public name for it
 
 from ..models import ParameterError
 from .declare import reject_undeclared
