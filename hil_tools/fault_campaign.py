@@ -46,8 +46,13 @@ from .scenario import Scenario, apply_overrides, named
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the campaign's scenario: lockstep, 2 s of the bump, a short reply timeout so that a lost
-#: datagram costs little wall time
-BASE = ("bump-preview-hil-udp", ["duration_s=2.0", "bridge.rig_reply_timeout_ms=5"])
+#: datagram costs little wall time; the graph composed in one process (the link's two ends are
+#: the bridge and the emulator either way, and a composed lockstep graph starts and runs in a
+#: third of the time), one process per node where a row kills the bridge
+BASE = (
+    "bump-preview-hil-udp",
+    ["duration_s=2.0", "bridge.rig_reply_timeout_ms=5", "compose=true"],
+)
 WRONG_KEY = bytes(range(100, 132))
 
 
@@ -212,8 +217,18 @@ def emulator_killed_and_restarted(out: Path) -> Row:
     _check(row, not bag.truncated, "the bag is truncated")
     # the orchestrator does not wait for a STOPPED that the dead emulator will never log
     # (it waited RIG_STOP_WAIT_S, 15 s, before: issue 24), and the note says what it recorded
-    row.run += f"; run ended {ended_s:.1f} s after the kill"
-    _check(row, ended_s < RIG_STOP_WAIT_S, f"the run ended {ended_s:.1f} s after the kill")
+    recorded = float(safe.get("recorded_after_s") or safe.get("stopped_after_s") or 0.0)
+    row.run += (
+        f"; run ended {ended_s:.1f} s after the kill, the recorder {recorded:.1f} s after "
+        "its e-stop"
+    )
+    # what is left after the recorder's own wait for STOPPED is the orchestrator's stop of the
+    # processes (before: RIG_STOP_WAIT_S more, for the dead emulator's log)
+    _check(
+        row,
+        ended_s < recorded + RIG_STOP_WAIT_S / 2,
+        f"the run ended {ended_s - recorded:.1f} s after the recorder's wait",
+    )
     note = safe.get("note", "")
     _check(row, not note or "recorded after the e-stop" in note, f"safe_stop note: {note!r}")
     return row
@@ -228,7 +243,7 @@ def bridge_killed(out: Path) -> Row:
     )
     from .orchestrator import EMULATOR_TIMEOUT_MS
 
-    sc = apply_overrides(_scenario(), ["duration_s=30"])
+    sc = apply_overrides(_scenario(), ["duration_s=30", "compose=false"])  # a bridge process
     run = Run(sc, out, progress=False)
     th, box = _start_and_wait(run)
     bridge = next(p for p in run.procs if p.name == "bridge")

@@ -645,6 +645,9 @@ class Run:
             "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "commands": {p.name: p.cmd for p in self.procs},
             "pids": {p.name: p.popen.pid for p in self.procs},
+            # the ROS nodes of the run (`ros2 node list` in a shell that joined it waits for
+            # these, or says which are missing)
+            "ros_nodes": sorted(f"/{n}" for n in (*NODES, "sim_clock")),
         }
         (self.out / "manifest.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
 

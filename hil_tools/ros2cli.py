@@ -15,7 +15,9 @@ with a 1 kHz topic; ``topic echo`` prints YAML from the message's own field list
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -472,14 +474,48 @@ def topic_pub(a: argparse.Namespace) -> int:
 
 
 # -------------------------------------------------------------------------------------- node
+#: how long a list waits for the nodes a joined run's manifest names, at the least [s]
+EXPECTED_WAIT_S = 15.0
+
+
+def _expected_nodes() -> tuple[str, set[str]]:
+    """The run this shell joined (``AIRSPRING_RUN``, set by ``env.sh RUN_DIR`` and
+    ``scripts/attach``) and the ROS nodes its manifest names (empty when none)."""
+    run = os.environ.get("AIRSPRING_RUN", "")
+    if not run:
+        return "", set()
+    try:
+        manifest = json.loads((Path(run) / "manifest.json").read_text(encoding="utf-8"))
+        return run, {str(n) for n in manifest.get("ros_nodes", [])}
+    except (OSError, ValueError, AttributeError):
+        return run, set()
+
+
 def node_list(a: argparse.Namespace) -> int:
+    run, expected = _expected_nodes()
+    wait = a.spin_time if a.spin_time is not None else EXPECTED_WAIT_S if expected else 3.0
     with _node() as node:
-        _settle(node, a.spin_time)
+
+        def names() -> list[str]:
+            return sorted(
+                (ns.rstrip("/") + "/" + n) for n, ns in node.get_node_names_and_namespaces()
+            )
+
+        if expected:  # every node of the joined run, or the time runs out
+            _settle(node, wait, lambda: expected <= set(names()))
+        else:
+            _settle(node, wait)
         own = _own(node)
-        names = sorted((ns.rstrip("/") + "/" + n) for n, ns in node.get_node_names_and_namespaces())
-        for n in names:
+        seen = names()
+        for n in seen:
             if n not in own:
                 print(n)
+    missing = sorted(expected - set(seen))
+    if missing:
+        raise VerbError(
+            f"not seen within {wait:g} s: {', '.join(missing)} "
+            f"(the nodes of run {run}, as its manifest names them)"
+        )
     return 0
 
 
@@ -816,7 +852,7 @@ def interface_show(a: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------------------------ parser
-def _spin(p: argparse.ArgumentParser, default: float = 5.0) -> None:
+def _spin(p: argparse.ArgumentParser, default: float | None = 5.0) -> None:
     """``--spin-time``: how long discovery may take at most (a command that looks for one
     node or topic goes on as soon as it is found; a list waits until the graph is stable)."""
     p.add_argument(
@@ -885,8 +921,12 @@ def _add_topic(sub: Sub[argparse.ArgumentParser]) -> None:
 def _add_node(sub: Sub[argparse.ArgumentParser]) -> None:
     node = sub.add_parser("node", help="Various node related sub-commands")
     ns = node.add_subparsers(dest="verb", metavar="Call `ros2 node <command> -h`")
-    p = ns.add_parser("list", help="Output a list of available nodes")
-    _spin(p, 3.0)
+    p = ns.add_parser(
+        "list",
+        help="Output a list of available nodes (in a shell that joined a run: waits up to "
+        f"{EXPECTED_WAIT_S:.0f} s, or --spin-time, for every node of its manifest)",
+    )
+    _spin(p, None)
     p.set_defaults(func=node_list)
     p = ns.add_parser("info", help="Output information about a node")
     p.add_argument("node_name")

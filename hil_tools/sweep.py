@@ -41,6 +41,7 @@ import sys
 import threading
 import time
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -104,10 +105,14 @@ def _scenarios(sweep: Path, out: Path, resume: bool = False) -> list[tuple[Any, 
         raise ScenarioError("sweep: the file must be a mapping")
     combos = combinations(spec)
     base = apply_overrides(load(str(spec["base"])), [str(s) for s in spec.get("set", [])])
-    scenarios = []
+    scenarios: list[tuple[Any, list[str]]] = []
     for i, combo in enumerate(combos):
-        sc = apply_overrides(base, combo)
-        sc.name = f"{base.name}--{i:03d}"
+        name = f"{base.name}--{i:03d}"
+        try:
+            sc: Any = apply_overrides(base, combo)
+        except ScenarioError as exc:  # refused before any graph starts: a row, not the end
+            sc = Refused(name, str(exc))
+        sc.name = name
         scenarios.append((sc, combo))
     if not resume and out.exists() and any(out.iterdir()):
         raise RunError(
@@ -143,6 +148,15 @@ WATCH_GIVE_UP_S = 60.0
 STOP_WAIT_S = 120.0
 
 
+@dataclass
+class Refused:
+    """A combination of the sweep that the scenario check refused (a value the nodes would
+    refuse, a road file that is not there): its row says why, and no graph is started."""
+
+    name: str
+    reason: str
+
+
 def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None) -> dict[str, Any]:
     """One run of a sweep, on a Dask worker (or in-process): the scenario run into ``out``,
     analysed, its row of the table returned and written to ``out/row.json``. Never raises: a
@@ -158,6 +172,11 @@ def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None)
         "wall_s": None,
     }
     m: dict[str, Any] = {}
+    if isinstance(sc, Refused):
+        row["cause"] = f"refused before the run: {sc.reason}".splitlines()[0]
+        row["wall_s"] = 0.0
+        row.update(dict.fromkeys(COLUMNS))
+        return row
     run = Run(sc, Path(out), progress=False)
     done = threading.Event()
     if stop_event is not None:

@@ -183,7 +183,8 @@ def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
     params = yaml.safe_load(f.read_text())["/**"]["ros__parameters"]
     assert params["controller"] == "static"
     sets = [f"controller.{k}={v}" for k, v in params.items()]
-    sc = apply_overrides(named("stochastic-passive-sim"), [*sets, "seed=3"])
+    # composed: the controller node's own code in one process, in a third of the wall time
+    sc = apply_overrides(named("stochastic-passive-sim"), [*sets, "seed=3", "compose=true"])
     res = Run(sc, tmp_path / "run", progress=False).execute()
     assert res.ok, res.reason
     run = load_run(tmp_path / "run")
@@ -230,6 +231,7 @@ def test_exported_h2_controller_runs_in_the_node_as_in_the_reference(tmp_path: P
             "controller.controller=state_space",
             f"controller.state_space_file={f}",
             "controller.u_max=100000.0",
+            "compose=true",
         ],
     )
     res = Run(sc, tmp_path / "run", progress=False).execute()

@@ -19,7 +19,6 @@ from suspension_controller.pareto import (
     Point,
     below,
     check_line,
-    compute_line,
     pareto_lines,
 )
 
@@ -126,16 +125,18 @@ def test_the_ideal_actuator_reaches_a_lower_wheel_load_and_the_same_comfort(
     assert min_x["free_preview_ideal"] < min_x["free_preview"]
 
 
-def test_alpha_f_is_refined_where_the_line_bends() -> None:
+def test_alpha_f_is_refined_where_the_line_bends(data: dict[str, Any]) -> None:
     """A segment of a line is at most MAX_SEGMENT of the line's span unless the point budget
-    ran out; the refined points are not on the first grid."""
-    pts = compute_line("state", initial_points=5, max_points=15)
-    grid = set(np.round(np.geomspace(0.1, 300.0, 5), 9))
-    extra = [p for p in pts if round(p.alpha_f, 9) not in grid]
+    ran out; the refined points are not on the first grid (the module's lines, computed once)."""
+    pts = _pts(data["lines"]["state"])
+    lo, hi = data["alpha_range"]
+    grid = set(np.round(np.geomspace(lo, hi, GRID["initial_points"]), 9))
+    extra = [p for p in pts if round(p["alpha_f"], 9) not in grid]
     assert extra
-    x, y = np.array([p.x for p in pts]), np.array([p.y for p in pts])
+    x = np.array([p["wheel_load_std_rel"] for p in pts])
+    y = np.array([p["body_acc_std_mps2"] for p in pts])
     seg = np.hypot(np.diff(x) / np.ptp(x), np.diff(y) / np.ptp(y)) / math.sqrt(2)
-    assert len(pts) == 15 or seg.max() <= 0.08
+    assert len(pts) == GRID["max_points"] or seg.max() <= 0.08
 
 
 def test_cli_pareto_writes_every_line_as_json(tmp_path: Path) -> None:

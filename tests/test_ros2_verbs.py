@@ -44,6 +44,7 @@ def live(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-d
     wait_progress(run)
     env = ros_env(int(json.loads((out / "manifest.json").read_text())["ros_domain_id"]))
     env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
+    env["AIRSPRING_RUN"] = str(out)  # as `. ./env.sh RUN_DIR` and scripts/attach set it
     yield env, run, th
     run._on_signal(signal.SIGINT, None)  # as Ctrl-C on run_scenario: the run stops safely
     th.join(timeout=180)  # type: ignore[attr-defined]
@@ -70,8 +71,19 @@ def test_topic_list_info_and_node_verbs(live) -> None:  # type: ignore[no-untype
     assert "Reliability: RELIABLE" in info.stdout
     unknown = _ros2(env, "topic", "info", "/no/such/topic", "--spin-time", "0.5")
     assert unknown.returncode == 1 and "Unknown topic '/no/such/topic'" in unknown.stderr
-    nodes = _ros2(env, "node", "list").stdout.split()
-    assert {f"/{n}" for n in wiring.NODE_NAMES} <= set(nodes)
+    # the list waits for every node the joined run's manifest names (the flake: five of seven
+    # listed 12 s into a run), or says which it did not see
+    listed = _ros2(env, "node", "list")
+    assert listed.returncode == 0, listed.stderr
+    assert {f"/{n}" for n in (*wiring.NODE_NAMES, "sim_clock")} <= set(listed.stdout.split())
+    fake = Path(env["AIRSPRING_RUN"]).parent / "fake"
+    fake.mkdir(exist_ok=True)
+    (fake / "manifest.json").write_text(json.dumps({"ros_nodes": ["/controller", "/no_such"]}))
+    missing = _ros2(
+        {**env, "AIRSPRING_RUN": str(fake)}, "node", "list", "--spin-time", "3", timeout=60
+    )
+    assert missing.returncode == 1, missing.stdout + missing.stderr
+    assert "not seen within 3 s: /no_such (the nodes of run" in missing.stderr, missing.stderr
     ni = _ros2(env, "node", "info", "/controller")
     assert ni.returncode == 0, ni.stderr
     subs = ni.stdout.split("Publishers:")[0]

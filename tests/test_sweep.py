@@ -19,7 +19,7 @@ pytestmark = pytest.mark.graph
 
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = (
-    "base: bump-skyhook-sim\nset: [duration_s=1.0]\nlist:\n"
+    "base: bump-skyhook-sim\nset: [duration_s=1.0, compose=true]\nlist:\n"
     "  - [controller.k_dz_b=-1000]\n"
     "  - [road_preview.road=csv, road_preview.csv_path=/nonexistent/road.csv]\n"
     "  - [controller.k_dz_b=-2500]\n"

@@ -87,6 +87,7 @@ def test_lockstep_run_with_a_schedule_equals_the_reference(tmp_path: Path) -> No
         {
             **base,
             "duration_s": 1.5,
+            "compose": True,  # the nodes' own schedule code, in one process
             "schedule": [
                 {"t": 0.3, "set": {"controller.k_dz_b": -3000.0}},
                 {"t": 0.65, "set": {"controller.u_max": 300.0}},
