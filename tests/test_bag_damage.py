@@ -157,21 +157,39 @@ def _check_one(
     return ""
 
 
+#: the campaign in four parts (one per kind of damage), which pytest-xdist runs side by side
+FAMILIES = ("cut", "flipped", "zeroed", "metadata")
+
+
+def _family(name: str) -> str:
+    """The kind of damage a case of :func:`damages` is (one of :data:`FAMILIES`)."""
+    if name.startswith("metadata"):
+        return "metadata"
+    return next(f for f in FAMILIES if f in name)
+
+
+def test_every_damage_is_of_one_family() -> None:
+    names = list(damages(bytes(8) + bytes((1,)) + bytes(8) + bytes(8) + bytes(8)))
+    assert {_family(n) for n in names} == set(FAMILIES)
+
+
+@pytest.mark.parametrize("family", FAMILIES)
 def test_damaged_bags_are_read_as_far_as_they_go_and_never_end_in_a_traceback(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], family: str
 ) -> None:
     acc = np.sin(np.arange(N) * 2 * np.pi * 1.5 * 1e-3)
     src = make_run(tmp_path / "src", N, {"quarter_car/state": {"ddz_b": acc}}, compression="zstd")
     data = _mcap(src / "bag").read_bytes()
-    cases = damages(data)
-    assert len(cases) >= 150
+    every = damages(data)
+    assert len(every) >= 150
+    cases = {name: d for name, d in every.items() if _family(name) == family}
     bad: list[str] = []
     for i, (name, damage) in enumerate(cases.items()):
         case = tmp_path / f"c{i}"
         shutil.copytree(src, case)
         damage(case / "bag")
         try:
-            why = _check_one(case, plots=i % 40 == 0, capsys=capsys, reread=i % 4 == 0)
+            why = _check_one(case, plots=i % 30 == 0, capsys=capsys, reread=i % 4 == 0)
         except BaseException:
             why = "traceback:\n" + traceback.format_exc(limit=-4)
         if why:

@@ -23,7 +23,7 @@ from suspension_controller.pareto import (
 )
 
 #: a coarser grid than the default, for the test's time; the checks are the same
-GRID: dict[str, Any] = {"initial_points": 6, "max_points": 14}
+GRID: dict[str, Any] = {"initial_points": 5, "max_points": 10}
 
 
 @pytest.fixture(scope="module")

@@ -33,12 +33,15 @@ def _ros2(env: dict[str, str], *args: str, timeout: float = 40.0) -> subprocess.
 @pytest.fixture(scope="module")
 def live(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
     """A real-time run (long enough for every verb; the last test stops it), its environment,
-    the run and its thread."""
+    the run and its thread. Composed, the wiring a real-time scenario runs by default: one
+    process per node on this 2-core machine falls behind now and then (its writers then skip
+    samples and a rate of 860-900 Hz is the truth of the topic, not a fault of the verb)."""
     out = tmp_path_factory.mktemp("verbs") / "r"
     sc = apply_overrides(
         named("stochastic-skyhook-sim"),
-        ["duration_s=300", "transient_s=0", "clock_mode=realtime", "compose=false"],
+        ["duration_s=300", "transient_s=0", "clock_mode=realtime"],
     )
+    assert sc.compose
     run = Run(sc, out, progress=False)
     th, _box = run_in_thread(run)
     wait_progress(run)

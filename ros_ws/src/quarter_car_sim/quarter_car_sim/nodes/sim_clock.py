@@ -51,7 +51,7 @@ from ..params import SIM_CLOCK
 from ..runtime.bagwriter import BagRecorder
 from ..runtime.declare import declare_table
 from ..runtime.events import writer_names
-from ..runtime.lifecycle import apply_realtime, quiet_gc, run_node
+from ..runtime.lifecycle import apply_realtime, ignore_stop_signals, quiet_gc, run_node
 from ..runtime.pacing import STARTUP_TICKS, AwakeTimer
 from ..runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
 from ..runtime.waitloop import WaitLoop, Watched, raw_publisher, take_all
@@ -413,7 +413,9 @@ class SimClockNode(Node):
         return True
 
     def finish(self) -> None:
-        """Close the bag and write timing.json (after the loop, whatever ended it)."""
+        """Close the bag and write timing.json (after the loop, whatever ended it); a stop
+        request that comes now is ignored: it must not cut the bag's closing short."""
+        ignore_stop_signals()
         if self.status == "running":  # the loop did not end by itself (an exception)
             self.status = _ended_by(sys.exc_info()[1])
             if getattr(self, "_pace", None) is not None and not hasattr(self, "wall_s"):

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import os
+import signal
 import sys
 import threading
 import time
@@ -113,14 +115,30 @@ def run_node(
         # the run is over: no real-time priority for the clean-up (a clean-up that waits on
         # another thread must not be able to starve a core), and a bounded one: seen once
         # here, rclpy's destroy_node spun in Fast DDS and never returned
+        ignore_stop_signals()
         drop_realtime()
         watchdog = threading.Timer(SHUTDOWN_TIMEOUT_S, _exit_stuck, (rc,))
         watchdog.daemon = True
         watchdog.start()
         node.destroy_node()
         rclpy.try_shutdown()
+        ignore_stop_signals()  # rclpy's shutdown puts back the handlers it found at init
         watchdog.cancel()
     return rc
+
+
+#: The signals that ask a node to stop (SIGUSR1: the recorder's safe stop).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1)
+
+
+def ignore_stop_signals() -> None:
+    """Once the node is stopping, a second stop request has nothing left to do: ignored, it can
+    neither raise KeyboardInterrupt in the clean-up (a traceback) nor kill the process while
+    Python exits (Python puts its handlers back to the default action then, not an ignored
+    one): seen as exit codes -10 and 254 when SIGTERM and the orchestrator's stop crossed."""
+    for sig in STOP_SIGNALS:
+        with contextlib.suppress(ValueError, OSError):  # not the main thread: nothing to do
+            signal.signal(sig, signal.SIG_IGN)
 
 
 #: Wall time the node's clean-up (destroy_node, shutdown) may take before the process exits.
