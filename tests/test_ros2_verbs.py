@@ -60,7 +60,9 @@ def test_topic_list_info_and_node_verbs(live) -> None:  # type: ignore[no-untype
     listed = dict(re.findall(r"^(\S+) \[(.+)\]$", res.stdout, re.M))
     for lk in wiring.LOOP:
         assert listed[f"/{lk.topic}"] == lk.msg_type
-    readers = len(wiring.link("quarter_car/state").readers_in("sim")) + 1  # and the recorder
+    # composed: the nodes' and the recorder's inputs are handed over inside the process, so
+    # the middleware has no reader of a loop topic (tests/test_compose.py has the rest)
+    readers = 0
     # without a daemon each command discovers the graph anew; on a loaded machine a writer's
     # announcement may come late, so the command is asked again (at most three times)
     for _ in range(3):

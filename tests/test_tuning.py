@@ -137,7 +137,7 @@ def test_realtime_run_retuned_by_ros2_param_set(tmp_path: Path) -> None:
 
     sc = apply_overrides(
         named("stochastic-skyhook-sim"),
-        ["duration_s=40", "transient_s=0", "clock_mode=realtime", "compose=false"],
+        ["duration_s=25", "transient_s=0", "clock_mode=realtime"],  # composed, the default
     )
     run = Run(sc, tmp_path / "r", progress=False)
     th, box = run_in_thread(run)
