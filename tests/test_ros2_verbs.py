@@ -93,8 +93,8 @@ def test_topic_list_info_and_node_verbs(live) -> None:  # type: ignore[no-untype
     assert ni.returncode == 0, ni.stderr
     subs = ni.stdout.split("Publishers:")[0]
     pubs = ni.stdout.split("Publishers:")[1].split("Service Servers:")[0]
-    for lk in wiring.inputs_of("controller", "sim"):
-        assert f"/{lk.topic}: {lk.msg_type}" in subs
+    for lk in wiring.inputs_of("controller", "sim"):  # composed: handed over, no DDS reader
+        assert f"/{lk.topic}:" not in subs, subs
     assert "/actuator/command: airspring_msgs/msg/ActuatorCommand" in pubs
     assert "/controller/get_parameters: rcl_interfaces/srv/GetParameters" in ni.stdout
 
