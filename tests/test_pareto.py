@@ -22,8 +22,12 @@ from suspension_controller.pareto import (
     pareto_lines,
 )
 
+#: every test of the module on one pytest-xdist worker (scripts/test: --dist loadgroup), so
+#: that the module's lines are computed once
+pytestmark = pytest.mark.xdist_group("pareto")
+
 #: a coarser grid than the default, for the test's time; the checks are the same
-GRID: dict[str, Any] = {"initial_points": 5, "max_points": 10}
+GRID: dict[str, Any] = {"initial_points": 6, "max_points": 14}
 
 
 @pytest.fixture(scope="module")
