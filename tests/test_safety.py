@@ -201,9 +201,13 @@ def test_a_strangers_clock_is_named_fails_the_run_and_stops_the_rig(
     """Issue 24, finding 2: /clock is guarded as the loop topics are. Before, a stranger's
     /clock made the real-time bridge compute samples "999984491 ms behind" and the run said
     "completed"; in lockstep road_preview ran to its last tick and the run named road/preview."""
-    run, th, box = _run(
-        tmp_path, "stochastic-passive-hil", f"clock_mode={clock_mode}", f"compose={compose}"
+    # lockstep: the nodes that refused the stranger's /clock take no more ticks and the graph
+    # halts, so nothing steps an in-process rig; the rig behind the rig link (udp) stops on its
+    # own command timeout, as a real rig controller does
+    scenario = (
+        "stochastic-passive-hil-udp" if clock_mode == "lockstep" else "stochastic-passive-hil"
     )
+    run, th, box = _run(tmp_path, scenario, f"clock_mode={clock_mode}", f"compose={compose}")
     env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
     env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
     intruder = subprocess.Popen(
@@ -225,7 +229,11 @@ def test_a_strangers_clock_is_named_fails_the_run_and_stops_the_rig(
     timing = json.loads((run.out / "timing.json").read_text())
     assert "/clock" in timing["foreign_writers"], timing["foreign_writers"]
     assert "2 publishers" in timing["foreign_writers"]["/clock"]
-    status = _feedback_status(run.out)
-    assert status[0] == 0 and status[-1] != 0  # the rig went to its safe state, recorded
+    if clock_mode == "lockstep":
+        rig_log = (run.out / "logs" / "rig_emulator.jsonl").read_text()
+        assert '"status": "STOPPED"' in rig_log, rig_log[-2000:]
+    else:
+        status = _feedback_status(run.out)
+        assert status[0] == 0 and status[-1] != 0  # the rig went to its safe state, recorded
     m = metrics(load_run(run.out))
     assert m["complete"] is False and m["foreign_writers"] >= 1
