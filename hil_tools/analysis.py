@@ -26,7 +26,7 @@ from quarter_car_sim.cdr import LOOP_TOPICS
 from quarter_car_sim.models import SAMPLE_TIME_S
 
 from .bagio import BagData, read_topics, tick_report
-from .bagscan import BagError
+from .bagscan import BagError, bag_info
 from .scenario import Scenario, ScenarioError, from_dict
 
 if TYPE_CHECKING:
@@ -72,11 +72,8 @@ def message_count(bag: Path) -> int:
     meta = bag / "metadata.yaml"
     if not meta.is_file():
         return 0
-    try:
-        info = yaml.safe_load(meta.read_bytes().decode("utf8"))
-        return int(info["rosbag2_bagfile_information"]["message_count"])
-    except (yaml.YAMLError, UnicodeDecodeError, KeyError, TypeError, ValueError):
-        return 0
+    info, _why = bag_info(meta)
+    return 0 if info is None else int(info["message_count"])
 
 
 class RunFolderError(ValueError):

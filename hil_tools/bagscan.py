@@ -24,7 +24,7 @@ import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 MAGIC = b"\x89MCAP0\r\n"
 _HEADER = struct.Struct("<BQ")
@@ -313,18 +313,28 @@ def bag_files(bag: str | Path, report: BagReport | None = None) -> tuple[list[Pa
     return files, []
 
 
-def _listed(meta: Path, report: BagReport | None) -> list[str] | None:
-    """The files ``metadata.yaml`` lists, or None when it cannot be read (said in ``report``)."""
+def bag_info(meta: Path) -> tuple[dict[str, Any] | None, str]:
+    """A bag's ``metadata.yaml`` read: its ``rosbag2_bagfile_information`` with the file list
+    and message count checked, or None and one line on why it cannot be read (garbled, empty,
+    not a mapping, a field missing)."""
     import yaml
 
     try:
         info = yaml.safe_load(meta.read_bytes().decode("utf8"))["rosbag2_bagfile_information"]
-        return [Path(str(x)).name for x in info["relative_file_paths"]]
+        info["relative_file_paths"] = [Path(str(x)).name for x in info["relative_file_paths"]]
+        info["message_count"] = int(info.get("message_count", 0))
+        return info, ""
     except (yaml.YAMLError, UnicodeDecodeError, KeyError, TypeError, ValueError) as exc:
         why = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
-        if report is not None:
-            report.metadata = f"metadata.yaml is not a rosbag2 metadata file ({why})"
-        return None
+        return None, f"metadata.yaml is not a rosbag2 metadata file ({why})"
+
+
+def _listed(meta: Path, report: BagReport | None) -> list[str] | None:
+    """The files ``metadata.yaml`` lists, or None when it cannot be read (said in ``report``)."""
+    info, why = bag_info(meta)
+    if info is None and report is not None:
+        report.metadata = why
+    return None if info is None else list(info["relative_file_paths"])
 
 
 @dataclass

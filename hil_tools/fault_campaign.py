@@ -281,13 +281,13 @@ class _HelloReplayer:
     original), ``during`` (every 100 ms of the run), ``after`` (1, 10 and 50 ms after the
     session's BYE) or ``flood`` (every millisecond from the HELLO on, past the BYE)."""
 
-    def __init__(self, mode: str) -> None:
+    def __init__(self, mode: str, run: Run) -> None:
         import socket
         import threading
 
         self.mode = mode
+        self.run = run  # its proxy forwards to the rig: the address the stranger sends to
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.rig: tuple[str, int] | None = None
         self.hello: bytes | None = None
         self.sent = 0
         self.bye = threading.Event()
@@ -307,8 +307,8 @@ class _HelloReplayer:
         return data
 
     def _send(self) -> None:
-        if self.hello is not None and self.rig is not None:
-            self.sock.sendto(self.hello, self.rig)
+        if self.hello is not None and self.run.proxy is not None:
+            self.sock.sendto(self.hello, self.run.proxy.target)
             self.sent += 1
 
     def _run(self) -> None:
@@ -344,21 +344,9 @@ def hello_replay(mode: str) -> Callable[[Path], Row]:
             "STOPPED; the stranger opened no session",
         )
         sc = _scenario()
-        stranger = _HelloReplayer(mode)
-        run = Run(
-            sc,
-            out,
-            progress=False,
-            rig_faults=Faults(direction="to_rig", mutate=stranger.see, mutate_p=1.0),
-        )
-        real_start = run._start_emulator
-
-        def start_emulator(bridge: dict[str, Any], env: dict[str, str]) -> Any:
-            proc = real_start(bridge, env)
-            stranger.rig = run.proxy._usock.getpeername() if run.proxy is not None else None
-            return proc
-
-        run._start_emulator = start_emulator  # type: ignore[method-assign]
+        run = Run(sc, out, progress=False)
+        stranger = _HelloReplayer(mode, run)
+        run.rig_faults = Faults(direction="to_rig", mutate=stranger.see, mutate_p=1.0)
         try:
             res = run.execute()
         finally:

@@ -395,6 +395,12 @@ class UdpFaultProxy:
         self._sel.register(self._wake_r, selectors.EVENT_READ, "wake")
 
     @property
+    def target(self) -> Address:
+        """The (host, port) the proxy forwards to (the server)."""
+        host, port = self._usock.getpeername()[:2]
+        return host, port
+
+    @property
     def address(self) -> Address:
         """The (host, port) the proxy listens on (clients send here)."""
         host, port = self._lsock.getsockname()[:2]

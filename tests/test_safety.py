@@ -36,6 +36,25 @@ def _run(tmp_path: Path, scenario: str, *over: str) -> tuple[Run, object, dict[s
     return run, th, box
 
 
+def _with_intruder(run: Run, th: object, script: str, *argv: str) -> None:
+    """A stranger's process (``script`` with ``argv``) on the run's domain until the run ends
+    (at most 120 s), then stopped."""
+    env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
+    env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
+    intruder = subprocess.Popen(
+        [sys.executable, "-c", script, *argv],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        th.join(timeout=120)  # type: ignore[attr-defined]
+    finally:
+        intruder.kill()
+        intruder.wait(timeout=10)
+
+
 def _feedback_status(run_dir: Path) -> np.ndarray:
     fb = read_topics(run_dir).topics["rig/feedback"]
     return np.asarray(fb["status"])[np.argsort(fb["tick"])]
@@ -53,20 +72,7 @@ def test_a_foreign_publisher_on_any_loop_topic_fails_the_run_and_stops_the_rig(
     tmp_path: Path, topic: str, compose: bool
 ) -> None:
     run, th, box = _run(tmp_path, "stochastic-passive-hil", f"compose={str(compose).lower()}")
-    env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
-    env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
-    intruder = subprocess.Popen(
-        [sys.executable, "-c", INTRUDER, topic, wiring.link(topic).msg_type],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    try:
-        th.join(timeout=120)  # type: ignore[attr-defined]
-    finally:
-        intruder.kill()
-        intruder.wait(timeout=10)
+    _with_intruder(run, th, INTRUDER, topic, wiring.link(topic).msg_type)
     res = box["result"]
     assert res.status == "failed", res.reason  # type: ignore[attr-defined]
     reason = res.reason  # type: ignore[attr-defined]
@@ -208,20 +214,7 @@ def test_a_strangers_clock_is_named_fails_the_run_and_stops_the_rig(
         "stochastic-passive-hil-udp" if clock_mode == "lockstep" else "stochastic-passive-hil"
     )
     run, th, box = _run(tmp_path, scenario, f"clock_mode={clock_mode}", f"compose={compose}")
-    env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
-    env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
-    intruder = subprocess.Popen(
-        [sys.executable, "-c", CLOCK_INTRUDER],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    try:
-        th.join(timeout=120)  # type: ignore[attr-defined]
-    finally:
-        intruder.kill()
-        intruder.wait(timeout=10)
+    _with_intruder(run, th, CLOCK_INTRUDER)
     assert not th.is_alive(), "the run went on with a stranger's /clock"  # type: ignore[attr-defined]
     res = box["result"]
     assert res.status == "failed", res.reason  # type: ignore[attr-defined]
