@@ -41,7 +41,6 @@ if [ -n "${1:-}" ] && [ -f "${1:-}/manifest.json" ]; then
     # the run joined: `ros2 node list` waits for the nodes its manifest names (or says which)
     AIRSPRING_RUN="$(cd "$1" && pwd)"; export AIRSPRING_RUN
     export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_airspring_root/config/fastdds_profile.xml}"
-    case ":${PYTHONPATH:-}:" in *":$_airspring_root:"*) ;; *) export PYTHONPATH="$_airspring_root${PYTHONPATH:+:$PYTHONPATH}";; esac
     echo "env.sh: joined run $1 (ROS_DOMAIN_ID=$ROS_DOMAIN_ID, discovery LOCALHOST)" >&2
   else
     echo "env.sh: $1/manifest.json names no ros_domain_id; not joined" >&2

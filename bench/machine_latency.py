@@ -19,8 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
 CLOCK_MONOTONIC = 1
 TIMER_ABSTIME = 1
 

@@ -423,7 +423,7 @@ def foreign_publisher(out: Path) -> Row:
     run = Run(sc, out, progress=False)
     th, box = _start_and_wait(run)
     domain = json.loads((out / "manifest.json").read_text())["ros_domain_id"]
-    env = {**ros_env(int(domain)), "PYTHONPATH": os.environ.get("PYTHONPATH", "")}
+    env = ros_env(int(domain))
     topic = "rig/command"
     intruder = subprocess.Popen(
         [sys.executable, "-c", INTRUDER, topic, wiring.link(topic).msg_type],

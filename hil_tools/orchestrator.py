@@ -152,12 +152,6 @@ AUX_PROCS = ("rig_emulator", "live")
 FASTDDS_PROFILE = ROOT / "config" / "fastdds_profile.xml"
 
 
-def _pypath() -> str:
-    """PYTHONPATH with the toolkit's root first (hil_tools is not an installed package)."""
-    rest = os.environ.get("PYTHONPATH", "")
-    return str(ROOT) + (os.pathsep + rest if rest else "")
-
-
 def ros_env(domain_id: int) -> dict[str, str]:
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
@@ -535,7 +529,7 @@ class Run:
         port, rate = self.live
         ready = self.out / "live.port"
         cmd = [sys.executable, "-m", "hil_tools.live", "--port", str(port), "--rate", str(rate)]
-        proc = self._spawn("live", [*cmd, "--ready", str(ready)], {**env, "PYTHONPATH": _pypath()})
+        proc = self._spawn("live", [*cmd, "--ready", str(ready)], env)
         deadline = time.monotonic() + 30.0
         while not ready.exists():
             if proc.popen.poll() is not None or time.monotonic() > deadline:

@@ -4,7 +4,6 @@ loop, over the same topics and rmw; through the orchestrator, real DDS."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 from pathlib import Path
@@ -111,7 +110,6 @@ def test_composed_nodes_answer_the_operators_verbs(tmp_path: Path) -> None:
     try:
         wait_progress(run)
         env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
-        env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
 
         def ros2(*args: str) -> subprocess.CompletedProcess:
             return subprocess.run(

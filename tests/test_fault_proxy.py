@@ -464,7 +464,7 @@ def test_proxy_survives_odd_datagrams(echo: EchoServer) -> None:
 
 
 def test_cli_prints_stats_on_sigterm(echo: EchoServer) -> None:
-    env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    env = dict(os.environ)
     host, port = echo.address
     cmd = [sys.executable, "-m", "hil_tools.fault_proxy", "--listen", "127.0.0.1:0",
            "--target", f"{host}:{port}", "--loss", "0.0", "--seed", "1"]  # fmt: skip

@@ -46,7 +46,6 @@ def live(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-d
     th, _box = run_in_thread(run)
     wait_progress(run)
     env = ros_env(int(json.loads((out / "manifest.json").read_text())["ros_domain_id"]))
-    env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
     env["AIRSPRING_RUN"] = str(out)  # as `. ./env.sh RUN_DIR` and scripts/attach set it
     yield env, run, th
     run._on_signal(signal.SIGINT, None)  # as Ctrl-C on run_scenario: the run stops safely

@@ -40,7 +40,6 @@ def _with_intruder(run: Run, th: object, script: str, *argv: str) -> None:
     """A stranger's process (``script`` with ``argv``) on the run's domain until the run ends
     (at most 120 s), then stopped."""
     env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
-    env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
     intruder = subprocess.Popen(
         [sys.executable, "-c", script, *argv],
         env=env,

@@ -9,7 +9,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -59,42 +58,34 @@ def test_local_cluster_cluster_and_serial_sweeps_agree_and_a_failed_run_is_a_row
     assert "3/3 done, 1 failed" in serial.stdout
     two, rows2 = _sweep(tmp_path, "two", "--jobs", "2")
     assert two.returncode == 1 and _same(rows2) == _same(rows1), two.stdout + two.stderr
-    # a cluster of its own processes: one scheduler, two single-threaded workers
-    sched_file = tmp_path / "scheduler.json"
-    dask = str(Path(sys.executable).with_name("dask"))
-    procs = [
-        subprocess.Popen(
-            [
-                dask,
-                "scheduler",
-                "--port",
-                "0",
-                "--scheduler-file",
-                str(sched_file),
-                "--no-dashboard",
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
-    ]
+    # A cluster as a lab starts it (README, "Sweeps on Dask"): one scheduler, two
+    # single-threaded workers, each from a shell that sourced env.sh, in a folder outside the
+    # repository, with no variable of this test's environment (env -i): the workers import
+    # hil_tools as the installed package, with no PYTHONPATH set by hand.
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    sched_file = outside / "scheduler.json"
+    procs = [_lab_shell(outside, f"dask scheduler --port 0 --scheduler-file {sched_file}")]
     try:
         end = time.monotonic() + 60
         while not sched_file.exists() and time.monotonic() < end:
+            assert procs[0].poll() is None, f"dask scheduler exited: {_log(outside, 0)}"
             time.sleep(0.2)
+        assert sched_file.exists(), f"no scheduler file after 60 s: {_log(outside, 0)}"
         address = json.loads(sched_file.read_text())["address"]
-        procs.append(
-            subprocess.Popen(
-                [dask, "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL,
-                start_new_session=True,
-            )
-        )
-        cluster, rows3 = _sweep(tmp_path, "cluster", "--scheduler", address)
+        procs.append(_lab_shell(outside, f"dask worker {address} --nworkers 2 --nthreads 1"))
+        cluster = subprocess.run(
+            ["env", "-i", *_LAB_ENV, "bash", "-c",
+             f"{ROOT}/scripts/run_sweep {tmp_path / 'sweep.yaml'} --out {tmp_path / 'cluster'}"
+             f" --scheduler {address}"],
+            cwd=outside, capture_output=True, text=True, timeout=600,
+        )  # fmt: skip
+        with open(tmp_path / "cluster" / "results.csv") as fh:
+            rows3 = list(csv.DictReader(fh))
         assert cluster.returncode == 1 and _same(rows3) == _same(rows1), (
-            cluster.stdout + cluster.stderr
+            cluster.stdout + cluster.stderr + _log(outside, 0) + _log(outside, 1)
         )
+        assert "ModuleNotFoundError" not in _log(outside, 0) + _log(outside, 1)
     finally:
         for p in reversed(procs):
             os.killpg(p.pid, signal.SIGTERM)
@@ -104,6 +95,25 @@ def test_local_cluster_cluster_and_serial_sweeps_agree_and_a_failed_run_is_a_row
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(timeout=10)
+
+
+#: the whole environment of a lab's fresh login shell (env -i), nothing of this test's
+_LAB_ENV = [f"HOME={os.environ.get('HOME', '/root')}", "PATH=/usr/local/bin:/usr/bin:/bin"]
+
+
+def _lab_shell(cwd: Path, command: str) -> subprocess.Popen[bytes]:
+    """``command`` in a fresh shell that sourced env.sh, in ``cwd``; its output in cwd/N.log."""
+    n = len(list(cwd.glob("*.log")))
+    with open(cwd / f"{n}.log", "wb") as log:
+        return subprocess.Popen(
+            ["env", "-i", *_LAB_ENV, "bash", "-c", f". {ROOT}/env.sh && exec {command}"],
+            cwd=cwd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+        )  # fmt: skip
+
+
+def _log(cwd: Path, n: int) -> str:
+    path = cwd / f"{n}.log"
+    return f"\n--- {path}:\n" + (path.read_text(errors="replace")[-3000:] if path.exists() else "")
 
 
 def test_resume_keeps_complete_runs_and_redoes_the_rest(tmp_path: Path) -> None:

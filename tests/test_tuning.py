@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import subprocess
 from pathlib import Path
 
@@ -143,7 +142,6 @@ def test_realtime_run_retuned_by_ros2_param_set(tmp_path: Path) -> None:
     th, box = run_in_thread(run)
     wait_progress(run)
     env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
-    env["PYTHONPATH"] = os.environ.get("PYTHONPATH", "")
     try:
         refused = _ros2(env, "param", "set", "/controller", "controller", "preview")
         assert refused.returncode == 1 and "Setting parameter failed" in refused.stdout, (
