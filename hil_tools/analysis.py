@@ -27,6 +27,7 @@ from quarter_car_sim.models import SAMPLE_TIME_S
 
 from .bagio import BagData, read_topics, tick_report
 from .bagscan import BagError, bag_info
+from .matexport import MatExportError
 from .scenario import Scenario, ScenarioError, from_dict
 
 if TYPE_CHECKING:
@@ -950,14 +951,25 @@ def write_report(
     return path
 
 
+def export_mat(run: RunData, m: dict[str, Any]) -> Path:
+    """``run.mat`` of a run folder: its topics, metrics and scenario (MATLAB 5 format)."""
+    from . import __version__
+    from .matexport import write_mat
+
+    info = {"run": str(run.path), "toolkit_version": __version__, "bag_note": run.bag.note}
+    return write_mat(run.path / "run.mat", run.bag.topics, m, run.scenario.to_dict(), info)
+
+
 def analyze(
     paths: list[Path],
     report_dir: Path | None = None,
     plots: bool = True,
     fitted: FittedModels | None = None,
+    mat: bool = False,
 ) -> list[dict[str, Any]]:
     """Metrics of every run against the linear model (the paper's, and with ``fitted``: also
-    the fitted models' as ``model_fitted``), the plots, and the report in ``report_dir``."""
+    the fitted models' as ``model_fitted``), the plots, the report in ``report_dir`` and, with
+    ``mat``, each run as ``run.mat`` (:mod:`hil_tools.matexport`)."""
     runs, results, models = [], [], []
     for p in paths:
         if message_count(Path(p) / "bag") > STREAM_THRESHOLD:
@@ -972,6 +984,8 @@ def analyze(
             m["model_fitted"] = {k: v for k, v in mf.items() if not k.startswith("_")}
         (run.path / "metrics.json").write_text(json.dumps(m, indent=2), encoding="utf-8")
         export_csv(run)
+        if mat:
+            export_mat(run, m)
         if plots:
             plot_run(run, mo)
         runs.append(run)
@@ -1019,6 +1033,9 @@ def main(argv: list[str] | None = None) -> int:
         "--report", type=Path, metavar="OUT_DIR", help="also write OUT_DIR/report.md over all runs"
     )
     ap.add_argument("--no-plots", action="store_true", help="metrics and CSV only")
+    ap.add_argument(
+        "--mat", action="store_true", help="also write RUN_DIR/run.mat (MATLAB 5 format)"
+    )
     ap.add_argument("--actuator-model", metavar="FILE", help="a fitted G_Act (scripts/identify)")
     ap.add_argument("--spring-model", metavar="FILE", help="a fitted air spring")
     ap.add_argument(
@@ -1032,11 +1049,13 @@ def main(argv: list[str] | None = None) -> int:
         fitted = fitted_models.load(
             args.actuator_model, args.spring_model, args.spring_amplitude_mm
         )
-        results = analyze(args.runs, args.report, plots=not args.no_plots, fitted=fitted)
+        results = analyze(
+            args.runs, args.report, plots=not args.no_plots, fitted=fitted, mat=args.mat
+        )
     except ParameterError as exc:
         print(f"analyze_bag: error: {exc}", file=sys.stderr)
         return 2
-    except (FileNotFoundError, BagError, RunFolderError, ScenarioError) as exc:
+    except (FileNotFoundError, BagError, RunFolderError, ScenarioError, MatExportError) as exc:
         print(f"analyze_bag: error: {exc}", file=sys.stderr)
         return 2
     for m in results:
@@ -1044,6 +1063,11 @@ def main(argv: list[str] | None = None) -> int:
         flag = f"  [INCOMPLETE: {'; '.join(why)}]" if why else ""
         if m.get(BAG_NOTE):
             flag += f"\n  bag: {m[BAG_NOTE]}"
+        if args.mat and m.get("streamed"):
+            flag += (
+                "\n  run.mat not written: a run this long is analysed in one streaming pass, "
+                "its signals are not held in memory (scripts/reindex_bag, then the bag itself)"
+            )
         print(
             f"{m['scenario']}: sigma ddz_B {_fmt(m[schema.BODY_ACC_STD.name])} m/s^2, peak "
             f"{_fmt(m[schema.BODY_ACC_PEAK.name])} m/s^2, sigma F_W/F_W0 "

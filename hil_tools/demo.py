@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
             runs.append(out / name)
             if not result.ok:
                 failed.append(name)
-    analyze(runs, out / "report", fitted=fitted)
+    analyze(runs, out / "report", fitted=fitted, mat=True)
     if notes:
         _append_characterization(out / "report", out / "characterize" / "identified", notes)
     print(f"demo: report {out / 'report' / 'report.md'} ({time.monotonic() - t0:.0f} s in all)")

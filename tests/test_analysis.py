@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -11,6 +12,7 @@ import pytest
 import yaml
 
 from airspring_graph import metrics
+from hil_tools import analysis
 from hil_tools.analysis import frf, load_run
 from hil_tools.analysis import metrics as run_metrics
 from hil_tools.bagio import loop_codecs, read_topics, typestore
@@ -309,3 +311,85 @@ def test_one_rule_for_complete(
     assert ("**INCOMPLETE**" in row) is bool(why), row
     if not events:  # analyze_bag itself: exit 1 for a run that is not complete, 0 else
         assert main([str(run), "--no-plots"]) == (1 if why else 0)
+
+
+def _same_as_json(mat: Any, value: Any, where: str) -> None:
+    """A value loaded by loadmat (struct_as_record=False, squeeze_me=False) against its JSON."""
+    if isinstance(value, dict):
+        s = mat[0, 0]
+        assert sorted(s._fieldnames) == sorted(value), where
+        for k, v in value.items():
+            _same_as_json(getattr(s, k), v, f"{where}.{k}")
+    elif value is None:
+        assert mat.size == 0, where
+    elif isinstance(value, bool):
+        assert mat.dtype == np.uint8 and int(mat[0, 0]) == int(value), where
+    elif isinstance(value, int | float):
+        assert mat.dtype == np.float64 and mat.shape == (1, 1), where
+        assert mat[0, 0].tobytes() == np.float64(value).tobytes(), (where, mat, value)
+    elif isinstance(value, str):
+        assert (str(mat[0]) if mat.size else "") == value, where
+    elif isinstance(value, list) and value and all(isinstance(v, int | float) for v in value):
+        assert mat.shape == (len(value), 1), where
+        assert mat.ravel().tobytes() == np.asarray(value, dtype=np.float64).tobytes(), where
+    elif isinstance(value, list):
+        assert mat.shape == (len(value), 1) or (not value and mat.size == 0), where
+        for i, v in enumerate(value):
+            _same_as_json(mat[i, 0], v, f"{where}{{{i + 1}}}")
+    else:
+        raise AssertionError(f"{where}: {type(value)}")
+
+
+def test_run_mat_round_trips_the_bag_to_the_last_bit(tmp_path: Path) -> None:
+    """`analyze_bag --mat`: every topic's columns in tick order, the metrics and the scenario,
+    read back with scipy.io.loadmat, equal the bag's and metrics.json's bit for bit."""
+    from scipy.io import loadmat
+
+    n = 3_000
+    rng = np.random.default_rng(7)
+    odd = rng.standard_normal(n) * 10.0 ** rng.integers(-300, 300, n)
+    odd[:4] = [-0.0, 5e-324, 1.7976931348623157e308, -2.2250738585072014e-308]
+    signals = {
+        "quarter_car/state": {"ddz_b": rng.standard_normal(n), "z_b": odd},
+        "actuator/command": {"saturated": rng.random(n) < 0.3, "u_act": rng.random(n)},
+        "rig/feedback": {
+            "f_meas": 3000.0 + rng.standard_normal(n),
+            "status": rng.integers(0, 4, n),
+        },
+    }
+    run = make_run(tmp_path / "r", n, signals, drop={10, 11, 2999})
+    # 1: analysed, and incomplete (three ticks are missing): run.mat is written all the same
+    assert analysis.main([str(run), "--mat", "--no-plots"]) == 1
+    got = loadmat(run / "run.mat", squeeze_me=False, struct_as_record=False)
+    bag = analysis.load_run(run).bag
+    topics = got["info"][0, 0].topics[0, 0]
+    assert sorted(topics._fieldnames) == sorted(t.replace("/", "_") for t in bag.topics)
+    for topic, cols in bag.topics.items():
+        var = topic.replace("/", "_")
+        assert str(getattr(topics, var)[0]) == topic
+        s = got[var][0, 0]
+        assert s._fieldnames == ["t", *cols], topic
+        order = np.argsort(cols["tick"], kind="stable")
+        assert s.tick.shape == (n - 3, 1) and (np.diff(s.tick.ravel()) > 0).all()
+        assert s.t.ravel().tobytes() == (cols["tick"][order] * DT).tobytes()
+        for f, col in cols.items():
+            want = col[order].astype(np.uint8) if col.dtype == np.bool_ else col[order]
+            m = getattr(s, f)
+            assert m.shape == (n - 3, 1) and m.dtype == want.dtype, (topic, f, m.dtype)
+            assert m.ravel().tobytes() == want.tobytes(), (topic, f)
+    assert got["quarter_car_state"][0, 0].z_b.ravel()[0].tobytes() == np.float64(-0.0).tobytes()
+    _same_as_json(got["metrics"], json.loads((run / "metrics.json").read_text()), "metrics")
+    _same_as_json(got["scenario"], analysis.load_run(run).scenario.to_dict(), "scenario")
+
+
+def test_run_mat_refuses_names_matlab_cannot_hold(tmp_path: Path) -> None:
+    from hil_tools.matexport import MatExportError, write_mat
+
+    cols = {"tick": np.arange(3)}
+    with pytest.raises(MatExportError, match="both 'a_b'"):
+        write_mat(tmp_path / "x.mat", {"a/b": cols, "a_b": cols}, {}, {}, {})
+    with pytest.raises(MatExportError, match="63"):
+        write_mat(tmp_path / "x.mat", {"t" * 70: cols}, {}, {}, {})
+    with pytest.raises(MatExportError, match="variable 'metrics'"):
+        write_mat(tmp_path / "x.mat", {"metrics": cols}, {}, {}, {})
+    assert not list(tmp_path.iterdir())  # nothing half-written is left
