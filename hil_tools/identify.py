@@ -67,7 +67,7 @@ def tf_response(num: np.ndarray, den: np.ndarray, f_hz: np.ndarray) -> np.ndarra
 
 
 def f_3db(num: np.ndarray, den: np.ndarray) -> float:
-    """The lowest frequency [Hz] where |G| falls to |G(0)| / sqrt 2."""
+    """The lowest frequency [Hz] where abs(G) falls to abs(G(0)) / sqrt 2."""
     g0 = abs(np.polyval(num, 0.0) / np.polyval(den, 0.0))
     f = np.logspace(-3, 3, 2000)
     mag = np.abs(tf_response(num, den, f))

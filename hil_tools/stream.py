@@ -34,7 +34,7 @@ TOPICS = tuple(t for t, _ in LOOP_TOPICS)
 
 
 class Running:
-    """Mean, variance (merged chunk by chunk) and the peak of |x|."""
+    """Mean, variance (merged chunk by chunk) and the peak of abs(x)."""
 
     def __init__(self) -> None:
         self.n = 0

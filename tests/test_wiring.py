@@ -116,11 +116,12 @@ def test_physical_defaults_come_from_the_models() -> None:
         assert set(LOOP.names) <= set(spec.table(node).names)
 
 
-def test_readme_tables_are_generated_from_the_specification() -> None:
-    """README blocks between <!-- spec:NAME --> and <!-- /spec:NAME --> are current
-    (regenerate with `python tools/readme_tables.py`)."""
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    for name, body in spec.readme_sections().items():
-        m = re.search(rf"<!-- spec:{name} -->\n(.*?)\n<!-- /spec:{name} -->", text, re.S)
-        assert m, f"README has no block spec:{name}"
-        assert m.group(1) == body, f"README block spec:{name} is stale"
+def test_reference_tables_are_generated_from_the_specification() -> None:
+    """The reference pages' blocks between <!-- spec:NAME --> and <!-- /spec:NAME --> are
+    current (regenerate with `python tools/doc_tables.py`), each in one page."""
+    pages = [ROOT / "docs" / "reference" / f"{p}.md" for p in ("topics", "nodes")]
+    text = "\n".join(p.read_text(encoding="utf-8") for p in pages)
+    for name, body in spec.doc_sections().items():
+        found = re.findall(rf"<!-- spec:{name} -->\n(.*?)\n<!-- /spec:{name} -->", text, re.S)
+        assert len(found) == 1, f"docs/reference has {len(found)} blocks spec:{name}"
+        assert found[0] == body, f"docs/reference block spec:{name} is stale"

@@ -48,7 +48,7 @@ class ModelRow:
 
 
 def model_rows(mode: str = "hil", bump_ticks: int = 3000) -> list[ModelRow]:
-    """Analytic sigma under eq. (9) and the bump's peak |ddz_B| for the three controllers."""
+    """Analytic sigma under eq. (9) and the bump's peak abs(ddz_B) for the three controllers."""
     rows = []
     for ctrl in CONTROLLERS:
         cfg = GraphConfig(road="stochastic", controller=ctrl, mode=mode)

@@ -136,8 +136,9 @@ def topic_table() -> str:
     return "\n".join(rows)
 
 
-def readme_sections() -> dict[str, str]:
-    """The generated blocks of the README, by marker name."""
+def doc_sections() -> dict[str, str]:
+    """The generated blocks of the reference pages (docs/reference/topics.md and nodes.md), by
+    marker name (tools/doc_tables.py writes them)."""
     out = {"topics": topic_table(), "params-loop": parameter_table(LOOP)}
     for node, tab in OWN_TABLES.items():
         out[f"params-{node}"] = parameter_table(tab)
