@@ -412,7 +412,7 @@ def main() -> None:
         f"## Real time, {rt_s} s at 1 kHz (goal: no overrun, p99 jitter under 200 us)",
         "",
         f"SCHED_FIFO and the CPU latency request ({r['cpu_dma_latency']}); the nodes "
-        'staggered within the period (README, "Timing"); speed index '
+        'staggered within the period (docs, "Timing"); speed index '
         f"{r['speed_index_us']} us.",
         "",
         f"* ticks: {ticks}, received per topic: {t['received']}",
@@ -448,7 +448,7 @@ def main() -> None:
         *rel_rows,
         "",
         "The same run with `catchup_ticks` = 10 on every node (a node 10 or more samples "
-        'behind computes without publishing, README "Timing"): '
+        'behind computes without publishing, docs, "Timing"): '
         f"overruns at most {c_over} per node ({_pct(c_over, ticks)}), release p99 at most "
         f"{c_rel:.0f} us, loop latency p50 / p99 / max "
         + (

@@ -7,7 +7,7 @@
 
   * no heartbeat piggybacked on the data: otherwise the writers' heartbeats make the readers
     answer with ACKNACKs and re-arm the writers' heartbeat timer about once per sample, which
-    wakes the Fast DDS event and shared-memory threads of both processes (measured, README
+    wakes the Fast DDS event and shared-memory threads of both processes (measured, docs
     "Performance": lockstep about 18 % less CPU per sample without it, the mean of an
     4 + 4 runs with and without it, in alternating rounds: 793 against 972 us);
   * a periodic heartbeat every 100 ms instead of 3 s: a sample a reader has lost (a full

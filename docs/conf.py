@@ -9,7 +9,7 @@ import hil_tools
 
 project = "airspring-hil"
 author = "the airspring-hil developers"
-copyright = "2026, the airspring-hil developers"  # noqa: A001 (Sphinx's name)
+copyright = "2026, the airspring-hil developers"
 version = release = hil_tools.__version__
 
 extensions = ["myst_parser", "sphinx.ext.autodoc", "numpydoc", "sphinx.ext.mathjax"]

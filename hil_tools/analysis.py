@@ -869,7 +869,7 @@ _HOW_TO_READ = [
     "analysed without simulation (Lyapunov) for sigma; the offline reference for peaks.",
     "* *paper HiL*: section 6 of the paper, measured with the real air spring.",
     "* The run and the model agree when the rig's spring is linear; where the paper's "
-    "measurements differ from the model, README section 'Model vs paper' says why.",
+    "measurements differ from the model, the docs' page 'Model vs paper' says why.",
     "",
 ]
 

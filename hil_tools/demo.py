@@ -3,7 +3,7 @@
 ``--characterize`` first runs the lab's first step on the virtual thermodynamic rig: the
 component tests (``actuator-prbs-hil``, ``spring-sine-grid-hil``), identifies G_Act and the air
 spring from their bags (``scripts/identify``), and then compares the six runs with the fitted
-models' linear prediction as well as with the paper's (README, "Characterize")."""
+models' linear prediction as well as with the paper's (docs, "Characterize before HiL")."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Identification of the strut's components from the bags of their component tests (pure:
-numpy and scipy; README, "Characterize"). ``scripts/identify`` is the command.
+numpy and scipy; docs, "Characterize before HiL"). ``scripts/identify`` is the command.
 
 Actuator (``actuator-prbs-hil``): G_Act from u_Act to dF_Act, the rig's measured force minus
 its value at the held compression (the mean before the excitation starts), with the paper's

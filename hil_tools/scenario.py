@@ -9,7 +9,7 @@ A scenario file::
     mode: hil                # sim: strut force in the plant; hil: measured rig force
     seed: 0                  # white noise of stochastic roads
     transient_s: 0.0         # start of the analysis window [s]
-    nodes:                   # ROS parameters per node (see README, "Nodes")
+    nodes:                   # ROS parameters per node (see docs/reference/nodes.md)
       road_preview: {road: bump}
       controller: {controller: preview}
       plant: {}
@@ -215,7 +215,7 @@ def all_named() -> list[str]:
     return out + [n + sfx for n in COMPONENT_TESTS for sfx in ("", "-udp")]
 
 
-#: The component tests (README, "Characterize"): the virtual rig's thermodynamic air spring
+#: The component tests (docs, "Characterize before HiL"): the virtual rig's thermodynamic air spring
 #: with its bellows friction and 5 N of force-sensor noise, driven from the plant's slot.
 COMPONENT_TESTS = ("spring-sine-grid-hil", "actuator-prbs-hil")
 #: the rig of the component tests

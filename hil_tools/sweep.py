@@ -13,11 +13,11 @@ A sweep file::
 Each run is one task (:func:`run_task`) on a Dask worker (``dask.distributed``): by default an
 embedded ``LocalCluster`` of ``--jobs`` single-threaded worker processes (one graph per two
 cores: a graph takes both of them), or the cluster of ``--scheduler`` that a lab already has
-(for Slurm or PBS, ``dask-jobqueue``: README). A task runs its scenario on a ROS domain of its
-own on its worker's machine and writes its run folder under ``--out`` itself: on a cluster
-``--out`` must be on a file system every worker shares, at the same path (the folders are not
-copied back). It returns its row of the table, never an exception: a failed or hung run is a
-row with its cause; the sweep goes on.
+(for Slurm or PBS, ``dask-jobqueue``: docs/guides/sweeps.md). A task runs its scenario on a
+ROS domain of its own on its worker's machine and writes its run folder under ``--out``
+itself: on a cluster ``--out`` must be on a file system every worker shares, at the same
+path (the folders are not copied back). It returns its row of the table, never an exception:
+a failed or hung run is a row with its cause; the sweep goes on.
 
 ``--resume`` keeps the runs whose folders are complete (their ``row.json`` says completed) and
 runs the others again, an incomplete folder first moved aside as ``<run>.incomplete-N``

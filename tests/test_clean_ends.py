@@ -53,7 +53,7 @@ def test_sigterm_ends_every_process_without_a_traceback(
         assert "Traceback" not in text, f"{log.name}:\n{text[-3000:]}"
     codes = strict_json(tmp_path / "r" / "status.json")["returncodes"]
     recorder = "compose" if compose else "sim_clock"
-    assert codes[recorder] == 130, codes  # interrupted (documented in the README)
+    assert codes[recorder] == 130, codes  # interrupted (documented in docs/guides/scenarios.md)
     assert all(rc in (0, 130) for rc in codes.values()), codes
     timing = strict_json(tmp_path / "r" / "timing.json")
     assert timing["status"].startswith("interrupted"), timing["status"]

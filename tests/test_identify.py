@@ -191,7 +191,7 @@ def test_dwell_stiffness_of_the_noise_free_rig_is_the_analytic_model() -> None:
 
 
 def test_spring_fit_recovers_the_thermodynamic_parameters_with_sensor_noise() -> None:
-    """Tolerances (README, "Characterize"): c within 2 %, the friction element within 10 %,
+    """Tolerances (docs, "Characterize before HiL"): c within 2 %, the friction element within 10 %,
     the thermal time constant within 25 % (above 0.5 Hz its loss angle is about 1 degree),
     with 5 measured cycles a dwell as spring-sine-grid-hil measures."""
     fit = ident.fit_spring(_dwells(5.0, GRID_DEFAULT))

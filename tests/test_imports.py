@@ -1,4 +1,4 @@
-"""What each package may import (README, "Layout"), checked on the source (no import run)."""
+"""What each package may import (docs/reference/layout.md), checked on the source."""
 
 from __future__ import annotations
 

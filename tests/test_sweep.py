@@ -58,7 +58,7 @@ def test_local_cluster_cluster_and_serial_sweeps_agree_and_a_failed_run_is_a_row
     assert "3/3 done, 1 failed" in serial.stdout
     two, rows2 = _sweep(tmp_path, "two", "--jobs", "2")
     assert two.returncode == 1 and _same(rows2) == _same(rows1), two.stdout + two.stderr
-    # A cluster as a lab starts it (README, "Sweeps on Dask"): one scheduler, two
+    # A cluster as a lab starts it (docs/guides/sweeps.md): one scheduler, two
     # single-threaded workers, each from a shell that sourced env.sh, in a folder outside the
     # repository, with no variable of this test's environment (env -i): the workers import
     # hil_tools as the installed package, with no PYTHONPATH set by hand.

@@ -4,7 +4,7 @@ The tables live beside the models they configure (``quarter_car_sim.params``,
 ``suspension_controller.params``, ``test_rig_bridge.params``) and the wiring in
 ``quarter_car_sim.wiring``; this module puts them together: the full table of each node (the
 loop parameters every node shares, then its own), the validation of a run's parameters, the
-loop cores built from them (the same objects the nodes run), and the README's tables.
+loop cores built from them (the same objects the nodes run), and the reference's tables.
 """
 
 from __future__ import annotations
@@ -92,7 +92,7 @@ def build_loop(node: str, v: Mapping[str, Value]) -> LoopCore:
     raise ParameterError(f"unknown node {node!r}")
 
 
-# --- the README's tables ------------------------------------------------------------------
+# --- the reference's tables ------------------------------------------------------------------
 def _fmt(value: Any) -> str:
     if callable(value):
         return "the law's"

@@ -1,5 +1,5 @@
 """Test signals of the component tests on the rig (pure, no ROS): what a lab runs on its strut
-before any HiL run, to identify the air spring and the actuator (README, "Characterize").
+before any HiL run, to identify the air spring and the actuator (docs, "Characterize before HiL").
 
 * :class:`SineGrid`: sine dwells of the compression over a grid of amplitudes and frequencies,
   as a single-axis testing machine runs them for a dynamic stiffness test. Each dwell is faded

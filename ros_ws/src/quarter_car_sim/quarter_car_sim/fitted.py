@@ -1,6 +1,6 @@
 """Fitted component models (``scripts/identify``'s model files) carried into the linear model
-of the design tools and of the analysis, in place of the paper's (pure; README,
-"Characterize").
+of the design tools and of the analysis, in place of the paper's (pure; docs,
+"Characterize before HiL").
 
 * the actuator file (``actuator.yaml``): G_Act(s) = num / den in place of eq. (8);
 * the spring file (``spring.yaml``): its linear stiffness in place of c = 10 000 N/m (the mean

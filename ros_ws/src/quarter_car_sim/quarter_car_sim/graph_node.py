@@ -6,7 +6,7 @@ to the inputs of its loop core and publishes its outputs as the wiring says
 (:mod:`quarter_car_sim.loopcore`) and publishes what it returns. When it may compute is the
 pacing's business (:mod:`.runtime.pacing`: lockstep or real time); waiting and taking messages
 is the wait-set loop's (:mod:`.runtime.waitloop`); events and timing go out through
-:mod:`.runtime.diagnostics`. README, "Timing", describes the semantics.
+:mod:`.runtime.diagnostics`. docs, "Timing", describes the semantics.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ A :class:`ParamTable` lists a node's parameters (name, type, default, descriptio
 or choices, tunable or read-only). From it are derived: the ROS declarations with their
 descriptors (:mod:`quarter_car_sim.runtime.declare`), the validation of a scenario's
 parameters before a run (:mod:`airspring_graph.spec`), the model objects the node and the
-offline reference build (the ``*_config`` functions beside each table), and the README's
+offline reference build (the ``*_config`` functions beside each table), and the reference's
 parameter tables. Defaults of physical parameters are read from the model's dataclass, so a
 default has one home.
 
@@ -60,7 +60,7 @@ class Param:
     default : value or callable
         The default, or a function of the values of the parameters listed before it.
     description, unit : str
-        For the descriptor, the README and error messages (unit "" for none).
+        For the descriptor, the reference pages and error messages (unit "" for none).
     lo, hi : float
         Inclusive range of a number (infinite: open).
     choices : tuple of str

@@ -1,6 +1,6 @@
 """Tick bookkeeping shared by every node of the graph, pure Python (no rclpy).
 
-The graph's semantics (README, "Timing"): the output of every node for sample k is computed
+The graph's semantics (docs, "Timing"): the output of every node for sample k is computed
 from the outputs of its inputs for sample k-1. :class:`TickInput` keeps the newest few
 samples of one input by tick and answers "the value for k-1", with its age and whether it was
 late (the k-1 sample had not arrived and an older one was used).

@@ -3,10 +3,10 @@
 Which nodes there are (package, executable, real-time release offset), and for every loop
 topic its message type, its one publisher and its readers (some only in one graph mode). Every
 loop hop has the same semantics: a node computes its sample k from its inputs' samples k-1, so
-each hop adds exactly one sample (README, "Timing").
+each hop adds exactly one sample (docs, "Timing").
 
 The nodes subscribe and publish by these names, the recorder (sim_clock) derives the
-subscribers it waits for from them, the offline reference follows them, and the README's
+subscribers it waits for from them, the offline reference follows them, and the reference's
 topic table is generated from them (``airspring_graph.spec.topic_table``).
 """
 

@@ -1,4 +1,4 @@
-"""The QoS of the graph's topics, each chosen on purpose (README, "Topics")."""
+"""The QoS of the graph's topics, each chosen on purpose (docs, "Topics")."""
 
 from __future__ import annotations
 
