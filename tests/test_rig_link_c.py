@@ -21,6 +21,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
 from test_rig_bridge import rig_link as rl
 from test_rig_bridge.rig import RigFault, RigStatus
 
@@ -160,6 +161,19 @@ def _rig_episode(s: Script) -> None:
     if rng.random() < 0.1:
         s.accept(rl.encode(key, 0, 1, 0, rl.Hello(rng.randbytes(16)))[:8] + b"x" * 72, "junk")
     sid = rng.choice(sids)
+    seq, tick = _commands(s, sid)
+    if rng.random() < 0.6:
+        seq += 1
+        s.accept(rl.encode(key, sid, seq, 0, rl.Bye()), "bye")
+        s.accept(rl.encode(key, sid, seq + 1, 0, _command(rng, tick + 1)), "after bye")
+    if rng.random() < 0.3:
+        s.reset()
+
+
+def _commands(s: Script, sid: int) -> tuple[int, int]:
+    """COMMANDs of ``sid`` with loss, replays, duplicates, reorders and corruptions; the last
+    seq and tick."""
+    rng, key = s.rng, s.key
     seq, tick, sent = 0, 0, []
     for _ in range(rng.randrange(5, 60)):
         seq += rng.choice([1, 1, 1, 2, 5])  # gaps: loss
@@ -187,12 +201,7 @@ def _rig_episode(s: Script) -> None:
             hello = rl.encode(key, 0, 1, 0, rl.Hello(rng.randbytes(16)))
             bad = _resign(key, hello[:8] + struct.pack("<Q", other) + hello[16:])
             s.accept(bad, "hello with a session id")
-    if rng.random() < 0.6:
-        seq += 1
-        s.accept(rl.encode(key, sid, seq, 0, rl.Bye()), "bye")
-        s.accept(rl.encode(key, sid, seq + 1, 0, _command(rng, tick + 1)), "after bye")
-    if rng.random() < 0.3:
-        s.reset()
+    return seq, tick
 
 
 def _client_episode(s: Script) -> None:
