@@ -75,8 +75,14 @@ class Row:
     problems: list[str] = field(default_factory=list)
 
 
-def _scenario() -> Scenario:
-    return apply_overrides(named(BASE[0]), list(BASE[1]))
+#: the rig servers a row can run against (scenario field ``rig_server``)
+SERVERS = ("python", "c")
+
+
+def _scenario(server: str = "python") -> Scenario:
+    """The campaign's scenario against ``server``: the Python emulator or the C rig server
+    (rig_link_c's example server)."""
+    return apply_overrides(named(BASE[0]), [*BASE[1], f"rig_server={server}"])
 
 
 def _bridge_diag(run_dir: Path) -> dict[str, Any]:
@@ -110,9 +116,9 @@ def _record_error(run_dir: Path, sc: Scenario) -> float:
 def link_fault(name: str, text: str, faults: Faults, counter: str) -> Callable[[Path], Row]:
     """A row for a fault of the link: the record must equal the reference, ``counter`` > 0."""
 
-    def run(out: Path) -> Row:
+    def run(out: Path, server: str = "python") -> Row:
         row = Row(name, text, f"record = reference (1e-9); {counter} > 0; rig RUNNING")
-        sc = _scenario()
+        sc = _scenario(server)
         res = Run(sc, out, progress=False, rig_faults=faults).execute()
         diag = _bridge_diag(out)
         proxy = json.loads((out / "rig_proxy.json").read_text())
@@ -175,18 +181,19 @@ def _start_and_wait(run: Run) -> tuple[Any, dict[str, Any]]:
     return th, box
 
 
-def emulator_killed_and_restarted(out: Path) -> Row:
+def emulator_killed_and_restarted(out: Path, server: str = "python") -> Row:
     row = Row(
         "emulator_killed",
         "the rig emulator SIGKILLed mid-run, then started again on its port",
         "run failed, cause the lost link; bag readable up to there; the bridge "
         "does not resume with the new rig (it latches the lost link)",
     )
-    sc = apply_overrides(_scenario(), ["duration_s=30"])
+    sc = apply_overrides(_scenario(server), ["duration_s=30"])
     run = Run(sc, out, progress=False)
     th, box = _start_and_wait(run)
     emu = next(p for p in run.procs if p.name == "rig_emulator")
-    for c in children(emu.popen.pid):
+    # the Python emulator runs under `ros2 run`; the C server is the process itself
+    for c in children(emu.popen.pid) or [emu.popen.pid]:
         os.kill(c, signal.SIGKILL)
     killed_at = time.monotonic()
     restarted = subprocess.Popen(
@@ -234,7 +241,7 @@ def emulator_killed_and_restarted(out: Path) -> Row:
     return row
 
 
-def bridge_killed(out: Path) -> Row:
+def bridge_killed(out: Path, server: str = "python") -> Row:
     row = Row(
         "bridge_killed",
         "the bridge SIGKILLed mid-run",
@@ -243,7 +250,7 @@ def bridge_killed(out: Path) -> Row:
     )
     from .orchestrator import EMULATOR_TIMEOUT_MS
 
-    sc = apply_overrides(_scenario(), ["duration_s=30", "compose=false"])  # a bridge process
+    sc = apply_overrides(_scenario(server), ["duration_s=30", "compose=false"])  # a bridge
     run = Run(sc, out, progress=False)
     th, box = _start_and_wait(run)
     bridge = next(p for p in run.procs if p.name == "bridge")
@@ -336,14 +343,14 @@ def hello_replay(mode: str) -> Callable[[Path], Row]:
         "flood": "sent to the rig from a stranger's address every 1 ms, through the BYE",
     }
 
-    def run(out: Path) -> Row:
+    def run(out: Path, server: str = "python") -> Row:
         row = Row(
             f"hello_{mode}",
             f"the bridge's HELLO, captured on the link, {said[mode]}",
             "record = reference (1e-9); rig RUNNING; after the BYE the safe stop runs to "
             "STOPPED; the stranger opened no session",
         )
-        sc = _scenario()
+        sc = _scenario(server)
         run = Run(sc, out, progress=False)
         stranger = _HelloReplayer(mode, run)
         run.rig_faults = Faults(direction="to_rig", mutate=stranger.see, mutate_p=1.0)
@@ -412,14 +419,14 @@ while time.monotonic() < t_end:
 """.replace("INTRUDER_TICK0", str(INTRUDER_TICK0))
 
 
-def foreign_publisher(out: Path) -> Row:
+def foreign_publisher(out: Path, server: str = "python") -> Row:
     row = Row(
         "foreign_publisher",
         "a second ROS process publishes rig/command (20 mm) on the run's domain",
         "run failed with the cause named; rig to its safe state; "
         "nothing of the stranger's in the bag",
     )
-    sc = apply_overrides(_scenario(), ["duration_s=30"])
+    sc = apply_overrides(_scenario(server), ["duration_s=30"])
     run = Run(sc, out, progress=False)
     th, box = _start_and_wait(run)
     domain = json.loads((out / "manifest.json").read_text())["ros_domain_id"]
@@ -457,7 +464,7 @@ def foreign_publisher(out: Path) -> Row:
     return row
 
 
-ROWS: dict[str, Callable[[Path], Row]] = {
+ROWS: dict[str, Callable[..., Row]] = {
     "loss_1pct": link_fault(
         "loss_1pct",
         "1 % of datagrams lost, both ways",
@@ -517,25 +524,47 @@ ROWS: dict[str, Callable[[Path], Row]] = {
 }
 
 
-def write_table(rows: list[Row], path: Path, seconds: float) -> None:
+def write_table(rows: dict[str, list[Row]], path: Path, seconds: float) -> None:
+    """``bench/FAULTS.md``: a verdict per fault and server side by side, then each server's
+    rows in full."""
+    servers = list(rows)
+    names = list(dict.fromkeys(r.name for rs in rows.values() for r in rs))
+    by = {(srv, r.name): r for srv, rs in rows.items() for r in rs}
+    said = {"python": "Python emulator (test_rig_bridge.emulator)",
+            "c": "C rig server (rig_link_c, the linear spring)"}  # fmt: skip
     lines = [
         "# Rig link fault campaign",
         "",
         f"Written by `scripts/fault_campaign` ({time.strftime('%Y-%m-%d %H:%M')}, "
-        f"{seconds:.0f} s). Scenario `{BASE[0]}` {' '.join(BASE[1])}, lockstep, the rig "
-        "emulator behind the rig link; link faults injected by `hil_tools.fault_proxy` "
-        "(seeded) between the bridge and the emulator. Each row is also a test "
-        "(tests/test_faults.py).",
+        f"{seconds:.0f} s). Scenario `{BASE[0]}` {' '.join(BASE[1])}, lockstep, a rig server "
+        "behind the rig link: "
+        + " and ".join(f"the {said.get(srv, srv)}" for srv in servers)
+        + "; link faults injected by `hil_tools.fault_proxy` (seeded) between the bridge and "
+        "the server. Each row is also a test (tests/test_faults.py).",
         "",
-        "| fault | what was done | expected | what the rig did | what the run reported | "
-        "what the bag holds | as expected |",
-        "|---|---|---|---|---|---|---|",
+        "| fault | " + " | ".join(f"as expected: {srv}" for srv in servers) + " |",
+        "|---|" + "---|" * len(servers),
     ]
-    for r in rows:
-        verdict = "yes" if r.ok else "NO: " + "; ".join(r.problems)
-        lines.append(
-            f"| {r.name} | {r.fault} | {r.expected} | {r.rig} | {r.run} | {r.bag} | {verdict} |"
-        )
+    for name in names:
+        cells = []
+        for srv in servers:
+            r = by.get((srv, name))
+            cells.append("not run" if r is None else "yes" if r.ok else "NO")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    for srv in servers:
+        lines += [
+            "",
+            f"## Against the {said.get(srv, srv)}",
+            "",
+            "| fault | what was done | expected | what the rig did | what the run reported | "
+            "what the bag holds | as expected |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in rows[srv]:
+            verdict = "yes" if r.ok else "NO: " + "; ".join(r.problems)
+            lines.append(
+                f"| {r.name} | {r.fault} | {r.expected} | {r.rig} | {r.run} | {r.bag} | {verdict} |"
+            )
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
@@ -543,19 +572,28 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="fault_campaign", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=str(ROOT / "runs" / "faults"), help="run folders")
     ap.add_argument("--only", nargs="*", choices=sorted(ROWS), help="a subset of the rows")
+    ap.add_argument(
+        "--server",
+        nargs="*",
+        choices=SERVERS,
+        default=list(SERVERS),
+        help="the rig servers to run against (default: both, side by side)",
+    )
     ap.add_argument("--table", default=str(ROOT / "bench" / "FAULTS.md"))
     args = ap.parse_args(argv)
     out = Path(args.out)
     out = out if not out.exists() else out.with_name(out.name + time.strftime("-%H%M%S"))
     t0 = time.monotonic()
-    rows = []
-    for name in args.only or list(ROWS):
-        row = ROWS[name](out / name)
-        print(f"{name}: {'ok' if row.ok else 'NOT AS EXPECTED: ' + '; '.join(row.problems)}")
-        rows.append(row)
+    rows: dict[str, list[Row]] = {}
+    for server in args.server:
+        for name in args.only or list(ROWS):
+            row = ROWS[name](out / server / name, server=server)
+            verdict = "ok" if row.ok else "NOT AS EXPECTED: " + "; ".join(row.problems)
+            print(f"{server} {name}: {verdict}", flush=True)
+            rows.setdefault(server, []).append(row)
     write_table(rows, Path(args.table), time.monotonic() - t0)
     print(f"table: {args.table}")
-    return 0 if all(r.ok for r in rows) else 1
+    return 0 if all(r.ok for rs in rows.values() for r in rs) else 1
 
 
 if __name__ == "__main__":

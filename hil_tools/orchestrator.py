@@ -152,6 +152,40 @@ AUX_PROCS = ("rig_emulator", "live")
 FASTDDS_PROFILE = ROOT / "config" / "fastdds_profile.xml"
 
 
+#: rig_link_c's example rig server (scripts/setup builds it), for ``rig_server: c``
+RIG_SERVER_C = ROOT / "rig_link_c" / "build" / "rig_server"
+
+
+def _c_server_args(bridge: dict[str, Any]) -> list[str]:
+    """The C rig server's options for the bridge's rig parameters (``params/rig_emulator.yaml``
+    for the Python emulator): the same rig, its filter's coefficients as exact hex floats (so
+    that its force is the Python rig's to the bit), its SCHED_FIFO priority the nodes'."""
+    from test_rig_bridge.params import BRIDGE, rig_config
+    from test_rig_bridge.rig import butterworth_coefficients
+
+    if not RIG_SERVER_C.exists():
+        raise RunError(f"{RIG_SERVER_C} is not built (scripts/setup builds rig_link_c)")
+    v = BRIDGE.resolve({k: x for k, x in bridge.items() if k in BRIDGE.names})
+    cfg = rig_config(v, int(bridge.get("watchdog_ticks", 20)))
+    r = cfg.rig
+    b, a = butterworth_coefficients(r.filter_cutoff_hz, r.dt)
+    opts = {
+        "--delay-ticks": str(r.delay_ticks),
+        "--stiffness": float(r.stiffness_n_per_m).hex(),
+        "--static-force": float(r.static_force_n).hex(),
+        "--travel-limit": float(r.travel_limit_m).hex(),
+        "--force-limit": float(r.force_limit_n).hex(),
+        "--hold-ticks": str(r.hold_ticks),
+        "--ramp-speed": float(r.ramp_speed_mps).hex(),
+        "--watchdog-ticks": str(r.watchdog_ticks),
+        "--cutoff-hz": float(r.filter_cutoff_hz).hex(),
+        "--a-l0": float(cfg.thermo.geometry.a_l0).hex(),
+        "--filter": ",".join(float(x).hex() for x in [*b, *a]),
+        "--rt-priority": str(int(bridge.get("rt_priority", 0))),
+    }
+    return [x for kv in opts.items() for x in kv]
+
+
 def ros_env(domain_id: int) -> dict[str, str]:
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
@@ -504,9 +538,11 @@ class Run:
             "--log",
             str(self.out / "logs" / "rig_emulator.jsonl"),
         ]
-        proc = self._spawn(
-            "rig_emulator", ["ros2", "run", "test_rig_bridge", "rig_emulator", *args], env
-        )
+        if self.sc.rig_server == "c":
+            cmd = [str(RIG_SERVER_C), *args, *_c_server_args(bridge)]
+        else:
+            cmd = ["ros2", "run", "test_rig_bridge", "rig_emulator", *args]
+        proc = self._spawn("rig_emulator", cmd, env)
         deadline = time.monotonic() + 30.0
         while not ready.exists():
             if proc.popen.poll() is not None or time.monotonic() > deadline:

@@ -46,6 +46,8 @@ from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, INDEXES
 #: node name -> (package, executable), from the wiring
 NODES: dict[str, tuple[str, str]] = {n.name: (n.package, n.executable) for n in wiring.NODES}
 ROADS = ("stochastic", "bump")
+#: the rig servers the orchestrator can start behind the rig link
+RIG_SERVERS = ("python", "c")
 CONTROLLERS = ("passive", "skyhook", "preview")
 MODES = wiring.MODES
 TOP_KEYS = {
@@ -55,6 +57,7 @@ TOP_KEYS = {
     "bag_split_s",
     "compose",
     "min_fidelity",
+    "rig_server",
     "name",
     "description",
     "duration_s",
@@ -99,6 +102,10 @@ class Scenario:
     #: keeps every input fresh at 1 kHz here: bench/RESULTS.md, issue 22), one process per node
     #: in lockstep
     compose: bool = False
+    #: which rig server the orchestrator starts for ``bridge.rig_backend: udp`` without a
+    #: ``rig_port``: ``python`` (test_rig_bridge.emulator) or ``c`` (rig_link_c's example
+    #: rig_server: the linear spring, no sensor noise)
+    rig_server: str = "python"
 
     @property
     def n_ticks(self) -> int:
@@ -151,6 +158,7 @@ class Scenario:
                 if self.compose != default_compose(self.clock_mode)
                 else {}
             ),
+            **({"rig_server": self.rig_server} if self.rig_server != "python" else {}),
         }
 
     @property
@@ -400,6 +408,7 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         bag_split_s=_num(data, source, "bag_split_s", 0.0),
         min_fidelity=_fraction(data, source, "min_fidelity", 0.99),
         compose=_flag(data, source, "compose", default_compose(clock_mode)),
+        rig_server=_choice(data, source, "rig_server", "python", RIG_SERVERS),
     )
     validate(sc, source)
     return sc
@@ -443,6 +452,24 @@ def validate(sc: Scenario, source: str) -> None:
     _check_component_test(sc, source)
     _check_recorder(sc, source)
     _check_road(sc, source)
+    _check_rig_server(sc, source)
+
+
+def _check_rig_server(sc: Scenario, source: str) -> None:
+    """``rig_server: c`` is the C example server: a rig behind the rig link, the linear
+    spring, no sensor noise (what its example I/O computes)."""
+    if sc.rig_server == "python":
+        return
+    bridge = graph_spec.resolve("bridge", sc.node_parameters("bridge"))
+    why = []
+    if bridge["rig_backend"] != "udp":
+        why.append("bridge.rig_backend udp (a ...-hil-udp scenario)")
+    if bridge["spring"] != "linear":
+        why.append("bridge.spring linear (its example I/O is the linear spring)")
+    if float(bridge["noise_std_n"]) != 0.0:
+        why.append("bridge.noise_std_n 0 (its example I/O has no sensor noise)")
+    if why:
+        raise ScenarioError(f"{source}: field 'rig_server' c needs " + ", ".join(why))
 
 
 def _check_recorder(sc: Scenario, source: str) -> None:

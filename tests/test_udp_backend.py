@@ -22,29 +22,41 @@ pytestmark = pytest.mark.graph
 def test_lockstep_over_the_rig_link_records_what_the_in_process_rig_records(
     tmp_path: Path,
 ) -> None:
+    """The in-process rig, the Python emulator and the C rig server (rig_link_c, the linear
+    spring): three records equal to 1e-9 (here: to the bit)."""
     runs = {}
-    for name in ("bump-preview-hil", "bump-preview-hil-udp"):
-        sc = apply_overrides(named(name), ["duration_s=2.0"])
-        res = Run(sc, tmp_path / name, progress=False).execute()
+    for label, name, extra in (
+        ("in-process", "bump-preview-hil", []),
+        ("python", "bump-preview-hil-udp", []),
+        ("c", "bump-preview-hil-udp", ["rig_server=c"]),
+    ):
+        sc = apply_overrides(named(name), ["duration_s=2.0", *extra])
+        res = Run(sc, tmp_path / label, progress=False).execute()
         assert res.ok, res.reason
-        runs[name] = read_topics(tmp_path / name)
-    a, b = runs["bump-preview-hil"], runs["bump-preview-hil-udp"]
-    for topic, cols in a.topics.items():
-        ia, ib = np.argsort(cols["tick"]), np.argsort(b.topics[topic]["tick"])
-        for f, x in cols.items():
-            if np.asarray(x).dtype == object:
-                continue
-            np.testing.assert_allclose(
-                np.asarray(b.topics[topic][f])[ib].astype(float),
-                np.asarray(x)[ia].astype(float),
-                rtol=0,
-                atol=1e-9,
-                err_msg=f"{topic}.{f}",
-            )
+        runs[label] = read_topics(tmp_path / label)
+    a = runs["in-process"]
+    for label in ("python", "c"):
+        b = runs[label]
+        for topic, cols in a.topics.items():
+            ia, ib = np.argsort(cols["tick"]), np.argsort(b.topics[topic]["tick"])
+            for f, x in cols.items():
+                if np.asarray(x).dtype == object:
+                    continue
+                np.testing.assert_allclose(
+                    np.asarray(b.topics[topic][f])[ib].astype(float),
+                    np.asarray(x)[ia].astype(float),
+                    rtol=0,
+                    atol=1e-9,
+                    err_msg=f"{label}: {topic}.{f}",
+                )
+        bridge = [d for d in b.diagnostics if d["name"].endswith("bridge")][-1]
+        assert int(bridge["link_lost"]) == 0 and int(bridge["link_rejected"]) == 0, label
+        assert float(bridge["link_rtt_p50_us"]) > 0
     assert np.max(np.abs(a.topics["rig/feedback"]["f_meas"])) > 100  # not a record of zeros
-    bridge = [d for d in b.diagnostics if d["name"].endswith("bridge")][-1]
-    assert int(bridge["link_lost"]) == 0 and int(bridge["link_rejected"]) == 0
-    assert float(bridge["link_rtt_p50_us"]) > 0
+    listening = _rig_log(tmp_path / "c")[0]
+    assert listening["event"] == "listening" and listening["server"] == "c", listening
+    exit_ = _rig_log(tmp_path / "c")[-1]
+    assert exit_["event"] == "exit" and exit_["rejected"] == {} and exit_["accepted"] > 2000
 
 
 def _rig_log(run_dir: Path) -> list[dict[str, object]]:
@@ -52,11 +64,15 @@ def _rig_log(run_dir: Path) -> list[dict[str, object]]:
     return [json.loads(x) for x in lines]
 
 
-def test_killing_the_bridge_brings_the_rig_to_its_safe_state_on_its_own(tmp_path: Path) -> None:
+@pytest.mark.parametrize("server", ["python", "c"])
+def test_killing_the_bridge_brings_the_rig_to_its_safe_state_on_its_own(
+    tmp_path: Path, server: str
+) -> None:
     sc = apply_overrides(
         named("stochastic-passive-hil-udp"),
-        ["duration_s=60", "transient_s=0", "bridge.hold_ticks=100", "bridge.ramp_speed_mps=0.05"],
-    )
+        ["duration_s=60", "transient_s=0", "bridge.hold_ticks=100", "bridge.ramp_speed_mps=0.05",
+         f"rig_server={server}"],
+    )  # fmt: skip
     run = Run(sc, tmp_path / "r", progress=False)
     th, box = run_in_thread(run)
     wait_progress(run)
