@@ -1,10 +1,11 @@
 """``ros2 topic hz`` on a 1 kHz loop topic, as an operator reads it (issue 23): N tries against
-one real-time run (one process per node, the wiring whose readers see catch-up bursts), every
-fourth try started while the graph is stalled for 0.4 s (SIGSTOP of its node processes, as when
-the host takes the vCPUs), so that its window opens on the writers' catch-up burst. Each try's
-rate must read 980-1 020 Hz.
+one real-time run (``--wiring multi``: one process per node, the wiring whose readers see
+catch-up bursts; ``composed``: the default real-time wiring, one process), every fourth try
+started while the graph is stalled for 0.4 s (SIGSTOP of its node processes, as when the host
+takes the vCPUs), so that its window opens on the writers' catch-up burst. Each try's rate must
+read 980-1 020 Hz.
 
-Usage: python bench/hz_bench.py [--tries 20] [--out bench/hz.json]
+Usage: python bench/hz_bench.py [--tries 20] [--wiring multi|composed] [--out FILE]
 Writes the rates to the JSON file and prints one line per try and a summary.
 """
 
@@ -32,11 +33,16 @@ LOW, HIGH = 980.0, 1020.0
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--tries", type=int, default=20)
-    ap.add_argument("--out", type=Path, default=ROOT / "bench" / "hz.json")
+    ap.add_argument("--wiring", choices=("multi", "composed"), default="multi")
+    ap.add_argument("--out", type=Path, help="default bench/hz.json (multi), hz_composed.json")
     args = ap.parse_args(argv)
+    if args.out is None:
+        name = "hz.json" if args.wiring == "multi" else "hz_composed.json"
+        args.out = ROOT / "bench" / name
+    compose = "true" if args.wiring == "composed" else "false"
     sc = apply_overrides(
         named("stochastic-skyhook-sim"),
-        ["duration_s=900", "transient_s=0", "clock_mode=realtime", "compose=false"],
+        ["duration_s=900", "transient_s=0", "clock_mode=realtime", f"compose={compose}"],
     )
     out = Path(tempfile.mkdtemp(prefix="hz_bench_")) / "run"
     run = Run(sc, out, progress=False)
@@ -45,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         wait_progress(run)
         env = ros_env(int(json.loads((out / "manifest.json").read_text())["ros_domain_id"]))
+        # the processes that compute the loop (composed: the one process of the graph)
         nodes = [c for p in run.procs if p.name != "sim_clock" for c in children(p.popen.pid)]
         for i in range(args.tries):
             stalled = i % 4 == 3
@@ -70,7 +77,14 @@ def main(argv: list[str] | None = None) -> int:
         run._on_signal(signal.SIGINT, None)
         th.join(timeout=180)
     good = sum(bool(t["ok"]) for t in tries)
-    summary = {"tries": tries, "in_band": good, "of": len(tries), "band_hz": [LOW, HIGH]}
+    summary = {
+        "wiring": args.wiring,
+        "date": time.strftime("%Y-%m-%d %H:%M"),
+        "tries": tries,
+        "in_band": good,
+        "of": len(tries),
+        "band_hz": [LOW, HIGH],
+    }
     args.out.write_text(json.dumps(summary, indent=2), encoding="utf-8")
     print(f"{good} of {len(tries)} tries read {LOW:.0f}-{HIGH:.0f} Hz -> {args.out}")
     return 0 if good == len(tries) else 1

@@ -529,8 +529,6 @@ class Run:
             str(ready),
             "--key-file",
             str(key_file),
-            "--params",
-            str(pfile),
             "--clock",
             self.sc.clock_mode,
             "--command-timeout-ms",
@@ -538,10 +536,10 @@ class Run:
             "--log",
             str(self.out / "logs" / "rig_emulator.jsonl"),
         ]
-        if self.sc.rig_server == "c":
+        if self.sc.rig_server == "c":  # the same rig, as options (the C server reads no YAML)
             cmd = [str(RIG_SERVER_C), *args, *_c_server_args(bridge)]
         else:
-            cmd = ["ros2", "run", "test_rig_bridge", "rig_emulator", *args]
+            cmd = ["ros2", "run", "test_rig_bridge", "rig_emulator", *args, "--params", str(pfile)]
         proc = self._spawn("rig_emulator", cmd, env)
         deadline = time.monotonic() + 30.0
         while not ready.exists():
