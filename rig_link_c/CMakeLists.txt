@@ -52,6 +52,8 @@ foreach(be IN LISTS backends)
   add_test(NAME vectors_${be} COMMAND test_vectors_${be})
   add_executable(rl_replay_${be} test/rl_replay.c)
   target_link_libraries(rl_replay_${be} rig_link_${be})
+  add_executable(rl_rig_replay_${be} test/rl_rig_replay.c)
+  target_link_libraries(rl_rig_replay_${be} rig_link_${be})
 endforeach()
 
 add_executable(rig_server examples/rig_server.c)

@@ -8,6 +8,10 @@
   and to :class:`test_rig_bridge.rig_link.Receiver`: the same accept or reject reason, the same
   session and last seq after every one, and the same counters at the end; again under
   AddressSanitizer and UndefinedBehaviorSanitizer (``rig_link_c/build-asan``).
+- The rig controller (``rl_rig`` over the example's linear rig, ``rl_rig_replay``) against
+  :class:`test_rig_bridge.emulator.RigEmulator`: the same datagrams at the same times, the same
+  clock ticks and rig nonces; the same replies byte for byte, log events and state, in
+  lockstep and in real time, with and without the sanitizers.
 
 scripts/setup builds rig_link_c (rig_link_c/build, rig_link_c/build-asan).
 """
@@ -306,3 +310,204 @@ def test_the_c_receiver_agrees_with_the_reference_on_every_datagram(
     got = _replay(_binary(build, f"rl_replay_{backend}"), script)
     bad = _disagreements(script, got)
     assert bad == [], f"{len(bad)} disagreements, the first: " + "; ".join(bad[:5])
+
+
+# --- the rig controller: rl_rig against test_rig_bridge.emulator.RigEmulator -------------------
+
+_MS = 1_000_000
+
+
+class RigScript:
+    """Datagrams (each with its source and time) and clock ticks for ``rl_rig_replay``, fed at
+    the same time to the Python emulator; the lines it says they give (replies, log events)."""
+
+    def __init__(self, seed: int, realtime: bool, monkeypatch: pytest.MonkeyPatch) -> None:
+        from test_rig_bridge.emulator import RigEmulator
+        from test_rig_bridge.params import BRIDGE, rig_config
+        from test_rig_bridge.rig import butterworth_coefficients
+
+        self.rng = random.Random(seed)
+        self.key = self.rng.randbytes(32)
+        self.nonces: list[bytes] = []
+        monkeypatch.setattr(rl, "new_nonce", lambda: self.nonces.pop(0))
+        cfg = rig_config(BRIDGE.resolve({"hold_ticks": 50, "ramp_speed_mps": 0.05}), 20)
+        r = cfg.rig
+        b, a = butterworth_coefficients(r.filter_cutoff_hz, r.dt)
+        self.timeout_ms = 30.0 if realtime else 200.0
+        self.ops = [f"K {self.key.hex()}"]
+        params = {
+            "delay": r.delay_ticks, "stiffness": r.stiffness_n_per_m,
+            "static_force": r.static_force_n, "travel": r.travel_limit_m,
+            "force_limit": r.force_limit_n, "hold": r.hold_ticks, "ramp": r.ramp_speed_mps,
+            "watchdog": r.watchdog_ticks, "a_l0": cfg.thermo.geometry.a_l0,
+            **{f"b{i}": float(x) for i, x in enumerate(b)},
+            **{f"a{i}": float(x) for i, x in enumerate(a)},
+        }  # fmt: skip
+        self.ops += [f"P {k} {float(v).hex()}" for k, v in params.items()]
+        self.ops.append(f"I {int(realtime)} {round(self.timeout_ms * _MS)}")
+        self.expected: list[str] = []
+        self.emu = RigEmulator(self.key, cfg, realtime, self.timeout_ms, self._log)
+        self.peers: dict[int, tuple[str, int]] = {}
+        self.now = 10**12
+        self.n_datagrams = 0
+
+    def _log(self, e: dict[str, object]) -> None:
+        emu = getattr(self, "emu", None)
+        status = e.get("status") or (emu.rig.status.name if emu else "RUNNING")
+        tick = emu.tick if emu else -1
+        self.expected.append(f"E {e['event']} {status} {tick}")
+
+    def _addr(self, peer: int) -> tuple[str, int]:
+        return self.peers.setdefault(peer, (f"10.0.0.{peer}", 40000 + peer))
+
+    def _replies(self, replies: list[tuple[bytes, tuple[str, int]]]) -> list[bytes]:
+        ids = {v: k for k, v in self.peers.items()}
+        for data, addr in replies:
+            self.expected.append(f"R {ids[addr]} {data.hex()}")
+        return [d for d, _ in replies]
+
+    def datagram(self, peer: int, data: bytes) -> list[bytes]:
+        """``data`` from ``peer`` now. A HELLO gets a fresh rig nonce in the queue of both;
+        one the emulator did not draw (a refused HELLO) is taken out again, so that the two
+        queues stay the same."""
+        nonce = self.rng.randbytes(16)
+        self.nonces.append(nonce)
+        replies = self.emu.on_datagram(data, self._addr(peer), self.now)
+        if self.nonces and self.nonces[-1] == nonce:
+            self.nonces.pop()
+        else:
+            self.ops.append(f"N {nonce.hex()}")
+        self.ops.append(f"D {peer} {self.now} {data.hex()}")
+        self.n_datagrams += 1
+        return self._replies(replies)
+
+    def clock(self) -> list[bytes]:
+        self.ops.append(f"T {self.now}")
+        return self._replies(self.emu.on_clock(self.now))
+
+    def state(self) -> None:
+        e = self.emu
+        self.ops.append("S")
+        self.expected.append(
+            f"S {e.rig.status.name} {e.rig.fault.name} {int(e.interlock)} {e.hello_refused} "
+            f"{e.overruns} {e.tick} {int(e.self_stepping)} {int(e.session is not None)}"
+        )
+
+
+def _session(s: RigScript, peer: int = 1) -> tuple[rl.Sender, rl.Receiver] | None:
+    """A client's handshake from ``peer``; its Sender and Receiver once a WELCOME came."""
+    rx = rl.Receiver(s.key, rl.Role.CLIENT)
+    nonce = s.rng.randbytes(16)
+    rx.expect_welcome(nonce)
+    for data in s.datagram(peer, rl.encode(s.key, 0, 1, s.now, rl.Hello(nonce))):
+        rx.accept(data)
+    if rx.session_id is None:
+        return None
+    return rl.Sender(s.key, rx.session_id), rx
+
+
+def _flags(rng: random.Random, stopped: bool) -> rl.CommandFlag:
+    f = rl.CommandFlag.ENABLE
+    roll = rng.random()
+    if roll < 0.004:
+        f |= rl.CommandFlag.ESTOP
+    elif roll < 0.006:
+        f |= rl.CommandFlag.ACTUATOR_FAULT
+    if stopped and rng.random() < 0.3:
+        f |= rl.CommandFlag.REARM
+    return f
+
+
+def _rig_run(s: RigScript, realtime: bool) -> None:  # noqa: C901 - one client's life
+    rng = s.rng
+    link = _session(s)
+    if link is None:  # refused (a session is live): let it time out
+        for _ in range(round(s.timeout_ms) + 2):
+            s.now += _MS
+            s.clock()
+        return
+    tx, _rx = link
+    tick = 0
+    for _ in range(rng.randrange(200, 1500)):
+        s.now += _MS if realtime else rng.randrange(50_000, 2 * _MS)
+        z = 0.01 * ((tick % 97) / 97.0 - 0.5)
+        roll = rng.random()
+        if roll < 0.002:
+            z = float("nan")
+        elif roll < 0.004:
+            z = rng.choice([0.5, -0.5])  # beyond the travel limit
+        df = 1e5 if rng.random() < 0.002 else 100.0 * ((tick % 13) - 6)
+        stopped = s.emu.rig.status is RigStatus.STOPPED
+        cmd = rl.Command(tick, z, 0.0, df, 0.0022, rng.choice([0] * 20 + [25]),
+                         _flags(rng, stopped))  # fmt: skip
+        roll = rng.random()
+        if roll < 0.02:  # a retransmission: the same tick, a new seq
+            s.datagram(1, tx.pack(cmd, s.now))
+            s.datagram(1, tx.pack(cmd, s.now))
+        elif roll < 0.03 and tick > 3:  # an older tick
+            s.datagram(1, tx.pack(rl.Command(tick - 3, *list(vars(cmd).values())[1:]), s.now))
+        elif roll < 0.04:  # the client's own frame from another address
+            s.datagram(2, tx.pack(cmd, s.now))
+        elif roll < 0.05:  # a stranger's HELLO (one of several addresses), or a replayed one
+            s.datagram(
+                rng.randrange(2, 12), rl.encode(s.key, 0, 1, s.now, rl.Hello(rng.randbytes(16)))
+            )
+        elif roll < 0.055:  # silence long enough for the command timeout
+            for _ in range(round(s.timeout_ms) + rng.randrange(1, 20)):
+                s.now += _MS
+                s.clock()
+            if rng.random() < 0.5:
+                link = _session(s)
+                if link is None:
+                    return
+                tx, _rx = link
+            continue
+        elif roll < 0.057:
+            s.datagram(1, tx.pack(rl.Bye(), s.now))
+            for _ in range(rng.randrange(0, 400)):
+                s.now += _MS
+                s.clock()
+            link = _session(s, peer=rng.choice([1, 1, 1, 3]))
+            if link is None:
+                return
+            tx, _rx = link
+            continue
+        else:
+            s.datagram(1, tx.pack(cmd, s.now))
+        tick += 1
+        s.clock()
+        if rng.random() < 0.01:
+            s.state()
+    s.state()
+
+
+@pytest.mark.parametrize("realtime", [False, True], ids=["lockstep", "realtime"])
+def test_the_c_rig_controller_answers_as_the_python_emulator(
+    monkeypatch: pytest.MonkeyPatch, realtime: bool
+) -> None:
+    """rl_rig over the example's linear rig and RigEmulator over the virtual rig, fed the same
+    datagrams at the same times with the same rig nonces: the same replies byte for byte, the
+    same log events, the same state. The script has handshakes, retransmissions, old ticks,
+    frames from a wrong address, strangers' HELLOs, command timeouts, BYEs and new sessions,
+    e-stops, actuator faults, NaN and out-of-range set-points, forces past the limit, REARMs."""
+    s = RigScript(seed=7 + realtime, realtime=realtime, monkeypatch=monkeypatch)
+    while s.n_datagrams < 20_000:
+        _rig_run(s, realtime)
+    kinds = {line.split()[1] for line in s.expected if line.startswith("E ")}
+    assert {"offer", "session", "status", "bye", "command_timeout", "rearmed"} <= kinds, kinds
+    for build, backend in ((BUILD, "openssl"), (ASAN, "openssl")):
+        res = subprocess.run(
+            [str(_binary(build, f"rl_rig_replay_{backend}"))],
+            input="\n".join(s.ops) + "\n", capture_output=True, text=True, timeout=600,
+        )  # fmt: skip
+        assert res.returncode == 0, res.stderr[-3000:]
+        got = res.stdout.splitlines()
+        bad = [
+            f"line {i}: python {w!r}, C {g!r}"
+            for i, (w, g) in enumerate(zip(s.expected, got, strict=False))
+            if w != g
+        ]
+        assert len(got) == len(s.expected) and not bad, (
+            f"{build.name}: {len(bad)} disagreements of {len(s.expected)} lines "
+            f"({len(got)} from C): " + "; ".join(bad[:4])
+        )
