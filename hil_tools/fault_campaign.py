@@ -314,9 +314,15 @@ class _HelloReplayer:
         return data
 
     def _send(self) -> None:
-        if self.hello is not None and self.run.proxy is not None:
-            self.sock.sendto(self.hello, self.run.proxy.target)
-            self.sent += 1
+        if self.hello is None or self.run.proxy is None:
+            return
+        try:
+            target = self.run.proxy.target
+        except OSError:  # the run is over and its proxy closed: the stranger has no one to send to
+            self.stop.set()
+            return
+        self.sock.sendto(self.hello, target)
+        self.sent += 1
 
     def _run(self) -> None:
         if self.mode == "during":

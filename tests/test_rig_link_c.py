@@ -18,6 +18,7 @@ scripts/setup builds rig_link_c (rig_link_c/build, rig_link_c/build-asan).
 
 from __future__ import annotations
 
+import os
 import random
 import struct
 import subprocess
@@ -30,8 +31,10 @@ from test_rig_bridge import rig_link as rl
 from test_rig_bridge.rig import RigFault, RigStatus
 
 ROOT = Path(__file__).resolve().parents[1]
-BUILD = ROOT / "rig_link_c" / "build"
-ASAN = ROOT / "rig_link_c" / "build-asan"
+#: the builds under test; a port of the rig side points RIG_LINK_C_BUILD at its own build of the
+#: drivers (rl_replay_openssl, rl_rig_replay_openssl, ...: docs/rig_link.md, "Porting")
+BUILD = Path(os.environ.get("RIG_LINK_C_BUILD", ROOT / "rig_link_c" / "build"))
+ASAN = Path(os.environ.get("RIG_LINK_C_BUILD_ASAN", ROOT / "rig_link_c" / "build-asan"))
 N_DATAGRAMS = 100_000
 REASONS = list(rl.Reject)
 
