@@ -42,7 +42,7 @@ from .fault_proxy import Faults
 from .orchestrator import RIG_STOP_WAIT_S, Run, ros_env
 from .procs import children, run_in_thread, wait_progress
 from .reference import graph_config
-from .scenario import Scenario, apply_overrides, named
+from .scenario import RIG_SERVERS, Scenario, apply_overrides, named
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the campaign's scenario: lockstep, 2 s of the bump, a short reply timeout so that a lost
@@ -73,10 +73,6 @@ class Row:
     bag: str = ""
     ok: bool = False
     problems: list[str] = field(default_factory=list)
-
-
-#: the rig servers a row can run against (scenario field ``rig_server``)
-SERVERS = ("python", "c")
 
 
 def _scenario(server: str = "python") -> Scenario:
@@ -581,8 +577,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--server",
         nargs="*",
-        choices=SERVERS,
-        default=list(SERVERS),
+        choices=RIG_SERVERS,
+        default=list(RIG_SERVERS),
         help="the rig servers to run against (default: both, side by side)",
     )
     ap.add_argument("--table", default=str(ROOT / "bench" / "FAULTS.md"))

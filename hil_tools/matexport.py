@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-#: the loop period (s): a tick's time is ``tick * DT``
-DT = 1e-3
+from quarter_car_sim.models import SAMPLE_TIME_S as DT  # a tick's time is tick * DT
+
 #: MATLAB's longest variable and field name (``namelengthmax``)
 NAME_MAX = 63
 

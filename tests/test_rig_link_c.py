@@ -18,6 +18,7 @@ scripts/setup builds rig_link_c (rig_link_c/build, rig_link_c/build-asan).
 
 from __future__ import annotations
 
+import hmac
 import os
 import random
 import struct
@@ -123,7 +124,9 @@ def _command(rng: random.Random, tick: int) -> rl.Command:
 
 
 def _resign(key: bytes, frame: bytes) -> bytes:
-    return frame[:-32] + rl._mac(key, frame[:-32])
+    """``frame`` with its HMAC made anew over its (changed) bytes: authentic, so that a later
+    check is the one that fails."""
+    return frame[:-32] + hmac.digest(key, frame[:-32], "sha256")
 
 
 def _corruptions(s: Script, frame: bytes) -> Iterator[tuple[bytes, str]]:

@@ -246,7 +246,6 @@ typedef struct {
 } rl_reply;
 
 typedef struct {
-    int valid;
     uint64_t tick;
     rl_feedback fb;
 } rl_cached;
@@ -271,11 +270,9 @@ typedef struct {
     void *log_ctx;
     /* link state */
     rl_receiver rx;
-    int has_send_session;
-    uint64_t send_sid, next_seq;
-    int has_session;
+    int has_session; /* the current session: its id, client, FEEDBACK seq and last COMMAND */
     rl_peer peer;
-    uint64_t sid;
+    uint64_t sid, next_seq;
     int64_t last_valid_ns;
     rl_cached cache[RL_CACHE_TICKS]; /* ticks stepped in this session, oldest first (a ring) */
     int cache_head, cache_n;

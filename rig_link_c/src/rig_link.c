@@ -345,8 +345,8 @@ static rl_reply *next_reply(rl_rig *rig, const rl_peer *peer) {
 
 static void send_feedback(rl_rig *rig, const rl_feedback *fb, int64_t now_ns) {
     rl_reply *r = next_reply(rig, &rig->peer);
-    if (r == NULL || !rig->has_send_session) return;
-    r->len = rl_encode_feedback(rig->key, rig->send_sid, rig->next_seq, (uint64_t)now_ns, fb,
+    if (r == NULL || !rig->has_session) return;
+    r->len = rl_encode_feedback(rig->key, rig->sid, rig->next_seq, (uint64_t)now_ns, fb,
                                 r->data);
     if (r->len) {
         rig->next_seq++;
@@ -441,7 +441,6 @@ static void cache_put(rl_rig *rig, const rl_feedback *fb) {
         rig->cache_n--;
     }
     rl_cached *c = &rig->cache[(rig->cache_head + rig->cache_n) % RL_CACHE_TICKS];
-    c->valid = 1;
     c->tick = fb->tick;
     c->fb = *fb;
     rig->cache_n++;
@@ -517,7 +516,6 @@ static void end_session(rl_rig *rig, int64_t now_ns, rl_event_kind why, int rese
     rig->cache_n = 0;
     rig->cache_head = 0;
     if (reset_receiver) rl_receiver_reset(&rig->rx);
-    rig->has_send_session = 0;
     rl_rig_trip(rig, RL_FAULT_STALE_COMMAND);
     rig->self_stepping = 1;
     rig->next_step_ns = now_ns;
@@ -594,9 +592,7 @@ static void open_session(rl_rig *rig, uint64_t sid, int64_t now_ns) {
     rig->last_valid_ns = now_ns;
     rig->cache_n = 0;
     rig->cache_head = 0;
-    rig->has_send_session = 1; /* the WELCOME was seq 1 */
-    rig->send_sid = sid;
-    rig->next_seq = 2;
+    rig->next_seq = 2; /* the WELCOME was seq 1 */
     emit(rig, RL_EV_SESSION, now_ns, &peer, 0);
 }
 
