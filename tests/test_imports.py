@@ -81,3 +81,35 @@ def test_pure_modules_import_no_ros(rel: str) -> None:
     for f in files:
         bad = _imports(f) & ROS
         assert not bad, f"{f.relative_to(SRC)} imports {sorted(bad)}"
+
+
+#: every executable a run starts, by module; each starts in a fresh interpreter per run
+NODE_MODULES = [
+    "quarter_car_sim.nodes.road_preview",
+    "quarter_car_sim.nodes.plant",
+    "quarter_car_sim.nodes.actuator_valve",
+    "quarter_car_sim.nodes.sim_clock",
+    "suspension_controller.node",
+    "test_rig_bridge.node",
+    "test_rig_bridge.emulator",
+    "airspring_compose.compose",
+]
+#: what a node must not import at start-up: scipy.signal and python-control cost about 1 s
+#: and 2 s of CPU per process, paid by every node of every run (issue 23); a node that needs
+#: scipy.linalg for a stochastic road imports it when it builds that road
+HEAVY = ("scipy", "control", "matplotlib", "pandas", "rosbags")
+
+
+def test_node_executables_start_without_scipy_or_control() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import importlib, sys\n"
+        f"for m in {NODE_MODULES!r}: importlib.import_module(m)\n"
+        f"print(sorted({{k.split('.')[0] for k in sys.modules}} & set({HEAVY!r})))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
+    )
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr

@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 from scipy import linalg
 
-from quarter_car_sim.models import ParameterError
+from quarter_car_sim.models import ParameterError, zoh
 from quarter_car_sim.models.actuator import (
     G_ACT_DEN,
     G_ACT_NUM,
     AirSpringGeometry,
     HydraulicActuator,
+    tf2ss,
 )
 from quarter_car_sim.models.air_spring import (
     GAMMA_AIR,
@@ -276,6 +277,44 @@ def test_butterworth_minus_3db_at_170_hz() -> None:
     # DC passes unchanged, and the filter starts in steady state
     f2 = Biquad(np.asarray(b), np.asarray(a), initial_value=2850.0)
     assert f2(2850.0) == pytest.approx(2850.0, rel=1e-12)
+
+
+def test_butterworth_design_is_scipys_to_the_last_bit() -> None:
+    """The rig's filter is designed without scipy.signal (a node's start-up); it must be
+    scipy.signal.butter's design exactly, over the cut-offs a rig can have."""
+    from scipy import signal
+
+    rng = np.random.default_rng(20261218)
+    for dt in (1e-3, 5e-4, 2e-3):
+        nyq = 0.5 / dt
+        cutoffs = [*rng.uniform(1e-3, 0.999 * nyq, 400), 1.0, 30.0, 170.0, 0.998 * nyq]
+        for fc in cutoffs:
+            b, a = butterworth_coefficients(float(fc), dt)
+            rb, ra = signal.butter(2, float(fc), btype="low", fs=1.0 / dt)
+            assert b.tobytes() == rb.tobytes() and a.tobytes() == ra.tobytes(), (fc, dt)
+    for bad in (0.0, -1.0, 500.0, 600.0):
+        with pytest.raises(ValueError, match="cut-off"):
+            butterworth_coefficients(bad, 1e-3)
+
+
+def test_actuator_realization_is_scipys_to_the_last_bit() -> None:
+    """G_Act's state space without scipy.signal: tf2ss and the ZOH are scipy.signal's
+    tf2ss and cont2discrete(method="zoh") exactly."""
+    from scipy import signal
+
+    cases = [(G_ACT_NUM, G_ACT_DEN), ((3.0,), (2.0, 5.0)), ((1.0, 2.0, 3.0), (4.0, 1.0, 2.0, 9.0))]
+    for num, den in cases:
+        a, b, c = tf2ss(num, den)
+        ra, rb, rc, _rd = signal.tf2ss(num, den)
+        assert a.tobytes() == ra.tobytes() and b.tobytes() == rb.tobytes()
+        assert c.tobytes() == rc.tobytes()
+        ad, bd = zoh(a, b, 1e-3)
+        rad, rbd, *_ = signal.cont2discrete((ra, rb, rc, _rd), 1e-3, method="zoh")
+        assert ad.tobytes() == rad.tobytes() and bd.tobytes() == rbd.tobytes()
+    act = HydraulicActuator()
+    assert act.ad.tobytes() == zoh(*tf2ss(G_ACT_NUM, G_ACT_DEN)[:2], 1e-3)[0].tobytes()
+    with pytest.raises(ParameterError, match="strictly proper"):
+        tf2ss((1.0, 2.0), (1.0, 3.0))
 
 
 def test_delay_line_and_rig_delay_of_10_ms() -> None:

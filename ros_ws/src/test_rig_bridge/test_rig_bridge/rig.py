@@ -23,11 +23,10 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal
 
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError, require_positive
 from quarter_car_sim.models.actuator import AirSpringGeometry
@@ -116,9 +115,41 @@ class Biquad:
 def butterworth_coefficients(
     cutoff_hz: float, dt: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``(b, a)`` of the rig's 2nd-order Butterworth low pass."""
-    b, a = signal.butter(2, cutoff_hz, btype="low", fs=1.0 / dt)
+    """``(b, a)`` of the rig's 2nd-order Butterworth low pass: ``scipy.signal.butter(2,
+    cutoff_hz, fs=1/dt)`` to the last bit, by scipy's own steps (analog prototype, pre-warped
+    cut-off, bilinear transform, polynomials from the roots) in numpy, so that the bridge and
+    the emulator do not import ``scipy.signal`` (about 1 s of CPU per process at start-up).
+    ``tests/test_models.py`` compares it with scipy bit for bit."""
+    fs = 1.0 / dt
+    wn = float(cutoff_hz) / (fs / 2)
+    if not 0.0 < wn < 1.0:
+        raise ValueError(f"the cut-off must be in (0, {fs / 2} Hz), got {cutoff_hz!r}")
+    # buttap(2): the analog prototype's poles, no zeros, gain 1
+    pole = -np.exp(1j * np.pi * np.arange(-1.0, 2.0, 2.0) / 4)
+    zero = np.asarray([], dtype=np.float64)
+    wo = float(4.0 * np.tan(np.pi * np.float64(wn) / 2.0))  # pre-warped, scipy's fs = 2
+    zero, pole, gain = wo * zero, wo * pole, wo**2  # lp2lp_zpk
+    fs2 = 4.0  # bilinear_zpk with fs = 2
+    z_z = np.concatenate(((fs2 + zero) / (fs2 - zero), -np.ones(2)))
+    p_z = (fs2 + pole) / (fs2 - pole)
+    k_z = gain * np.real(np.prod(fs2 - zero) / np.prod(fs2 - pole))
+    b = np.multiply(np.atleast_1d(np.float64(k_z)), _poly(z_z))
+    a = _poly(p_z)
     return np.asarray(b, dtype=np.float64), np.asarray(a, dtype=np.float64)
+
+
+def _poly(roots: NDArray[Any]) -> NDArray[Any]:
+    """The polynomial with these roots, highest power first (``numpy.poly``'s steps, as
+    scipy.signal's ``zpk2tf`` takes them); real when the roots come in conjugate pairs."""
+    a = np.ones((1,), dtype=roots.dtype)
+    one = np.ones_like(roots[0])
+    for r in roots:
+        a = np.convolve(a, np.stack((one, -r)), mode="full")
+    if np.iscomplexobj(a):
+        rc = np.asarray(roots, dtype=np.complex128)
+        if np.all(np.sort(np.imag(rc)) == np.sort(np.imag(np.conj(rc)))):
+            a = np.real(a).copy()
+    return a
 
 
 class DelayLine:

@@ -30,9 +30,8 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal
 
-from . import SAMPLE_TIME_S, ParameterError, require_positive
+from . import SAMPLE_TIME_S, ParameterError, require_positive, zoh
 
 #: eq. (8): numerator and denominator of G_Act(s), descending powers of s.
 G_ACT_NUM: tuple[float, ...] = (6_097.0, 5.226e5)
@@ -139,6 +138,25 @@ class ActuatorOutput(NamedTuple):
     saturated: bool
 
 
+def tf2ss(
+    num: tuple[float, ...], den: tuple[float, ...]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """``(A, B, C)`` of the strictly proper ``num(s) / den(s)`` in controller canonical form,
+    the realization (and the arithmetic) of ``scipy.signal.tf2ss``; here so that a node does
+    not import ``scipy.signal`` (about 1 s of CPU per process at start-up)."""
+    d = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=np.float64)), "f")
+    n = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=np.float64)), "f")
+    if d.size < 2 or n.size >= d.size:
+        raise ParameterError("G_Act must be strictly proper (fewer zeros than poles)")
+    n, d = n / d[0], d / d[0]
+    k = d.size
+    padded = np.concatenate((np.zeros(k - n.size), n))[np.newaxis, :]
+    a = np.r_[-np.array([d[1:]]), np.eye(k - 2, k - 1)]
+    b = np.eye(k - 1, 1)
+    c = padded[:, 1:] - np.outer(padded[:, 0], d[1:])
+    return a, b, c
+
+
 class HydraulicActuator:
     """Discrete actuator: ``G_Act`` by zero-order hold at ``dt``, then the geometric chain.
 
@@ -171,9 +189,9 @@ class HydraulicActuator:
                 raise ParameterError("G_Act must be strictly proper (fewer zeros than poles)")
             if np.any(np.roots(den).real >= 0):
                 raise ParameterError(f"G_Act must be stable; its poles are {np.roots(den)}")
-            ss = signal.tf2ss(num, den)
-            ad, bd, cd, _dd, _ = signal.cont2discrete(ss, dt, method="zoh")
-            self.ad, self.bd, self.cd = ad, bd, cd
+            a_c, b_c, c_c = tf2ss(num, den)
+            self.ad, self.bd = zoh(a_c, b_c, dt)
+            self.cd = c_c
         self.n_states: int = self.ad.shape[0]
         g = self.geometry
         #: the chain's constants: K_F, y_max, A_L0, p_0 - p_a, r_p1,0, r_p2,0, dr_p2 / dr_p1

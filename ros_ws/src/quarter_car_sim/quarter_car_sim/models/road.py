@@ -16,7 +16,6 @@ from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import linalg
 
 from . import SAMPLE_TIME_S, ParameterError, require_positive
 
@@ -76,6 +75,8 @@ def covariance_matched_discretization(
     m[:n, :n] = -a
     m[:n, n:] = b @ b.T
     m[n:, n:] = a.T
+    from scipy import linalg  # here, not at import: a node that draws no noise never loads it
+
     e = linalg.expm(m * dt)
     ad = e[n:, n:].T
     qd = ad @ e[:n, n:]
@@ -88,6 +89,8 @@ def covariance_matched_discretization(
 
 def stationary_covariance(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Continuous Lyapunov solution ``A P + P A^T + B B^T = 0``."""
+    from scipy import linalg
+
     p: NDArray[np.float64] = linalg.solve_continuous_lyapunov(a, -b @ b.T)
     return p
 
