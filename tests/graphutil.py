@@ -2,6 +2,6 @@
 
 from __future__ import annotations
 
-from hil_tools.procs import children, run_in_thread, stall, wait_progress
+from hil_tools.procs import at_graph_priority, children, run_in_thread, stall, wait_progress
 
-__all__ = ["children", "run_in_thread", "stall", "wait_progress"]
+__all__ = ["at_graph_priority", "children", "run_in_thread", "stall", "wait_progress"]

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from graphutil import children, run_in_thread, wait_progress
+from graphutil import at_graph_priority, children, run_in_thread, wait_progress
 
 from hil_tools.analysis import load_run, metrics
 from hil_tools.bagio import read_topics
@@ -38,7 +38,8 @@ def _run(tmp_path: Path, scenario: str, *over: str) -> tuple[Run, object, dict[s
 
 def _with_intruder(run: Run, th: object, script: str, *argv: str) -> None:
     """A stranger's process (``script`` with ``argv``) on the run's domain until the run ends
-    (at most 120 s), then stopped."""
+    (at most 120 s), then stopped; at the graph's priority (``at_graph_priority``: it starts in
+    about a second beside a lockstep graph, not in three to five)."""
     env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
     intruder = subprocess.Popen(
         [sys.executable, "-c", script, *argv],
@@ -46,6 +47,7 @@ def _with_intruder(run: Run, th: object, script: str, *argv: str) -> None:
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
+        preexec_fn=at_graph_priority(run.out),
     )
     try:
         th.join(timeout=120)  # type: ignore[attr-defined]

@@ -80,15 +80,20 @@ def main() -> None:
             i += 1
             rclpy.spin_once(node, timeout_sec=0.05)
     else:
-        topics = sys.argv[2].split(",")
+        # TOPIC or TOPIC:N, N the messages to wait for (default: 3, or the /clock ticks driven)
         n_clock = int(sys.argv[3]) if len(sys.argv) > 3 else 0
+        want = {
+            spec.partition(":")[0]: int(spec.partition(":")[2] or max(3, n_clock))
+            for spec in sys.argv[2].split(",")
+        }
+        topics = list(want)
         got: dict[str, list[dict[str, object]]] = {t: [] for t in topics}
         for t in topics:
             node.create_subscription(TYPES[t], t, lambda m, t=t: got[t].append(fields_of(m)), QOS)
         clock = node.create_publisher(Clock, "/clock", QOS)
         end = time.monotonic() + 30.0
         k = 0
-        while time.monotonic() < end and not all(len(v) >= max(3, n_clock) for v in got.values()):
+        while time.monotonic() < end and not all(len(got[t]) >= want[t] for t in topics):
             if n_clock and k < n_clock and clock.get_subscription_count() >= 2:
                 c = Clock()
                 c.clock.nanosec = k * 1_000_000
