@@ -22,8 +22,10 @@ from quarter_car_sim.cdr import LOOP_TOPICS, LoopCodec, airspring_types
 from .bagscan import BagError, BagReport, bag_files, scan_bag
 
 
+@functools.cache
 def typestore() -> Any:
-    """A Jazzy typestore with the airspring_msgs definitions registered from the .msg files."""
+    """A Jazzy typestore with the airspring_msgs definitions registered from the .msg files;
+    built once per process (9 ms each time: the damage fuzz reads a bag 250 times)."""
     from rosbags.typesys import Stores, get_typestore
 
     ts = get_typestore(Stores.ROS2_JAZZY)

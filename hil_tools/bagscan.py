@@ -320,7 +320,10 @@ def bag_info(meta: Path) -> tuple[dict[str, Any] | None, str]:
     import yaml
 
     try:
-        info = yaml.safe_load(meta.read_bytes().decode("utf8"))["rosbag2_bagfile_information"]
+        # libyaml's safe loader where PyYAML has it: 10x faster than the pure-Python one
+        loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+        text = meta.read_bytes().decode("utf8")
+        info = yaml.load(text, Loader=loader)["rosbag2_bagfile_information"]
         info["relative_file_paths"] = [Path(str(x)).name for x in info["relative_file_paths"]]
         info["message_count"] = int(info.get("message_count", 0))
         return info, ""

@@ -1,8 +1,13 @@
 """Every row of the rig link's fault campaign (hil_tools.fault_campaign) as a test, against
 the Python emulator; against the C rig server (rig_link_c) the rows that try each of its parts:
 a corrupted datagram (the checks), a replay (the sequence), a HELLO replayed after the BYE (the
-offers of protocol 1.1), the bridge killed (its own command timeout and safe stop) and the
-server killed. ``scripts/fault_campaign`` runs every row against both (bench/FAULTS.md)."""
+offers of protocol 1.1) and the server killed. ``scripts/fault_campaign`` runs every row
+against both (bench/FAULTS.md).
+
+The row ``bridge_killed`` is not run here: ``tests/test_udp_backend.py::
+test_killing_the_bridge_brings_the_rig_to_its_safe_state_on_its_own`` kills the bridge against
+both servers with tighter bounds (the same run; 20 s each, most of it the rig's 10 s lockstep
+command timeout)."""
 
 from __future__ import annotations
 
@@ -14,13 +19,20 @@ from hil_tools.fault_campaign import ROWS
 
 pytestmark = pytest.mark.graph
 
-C_ROWS = ["bit_flip", "replay", "hello_after", "bridge_killed", "emulator_killed"]
+#: the rows of test_udp_backend's bridge-killed test
+ELSEWHERE = {"bridge_killed"}
+PY_ROWS = [n for n in ROWS if n not in ELSEWHERE]
+C_ROWS = ["bit_flip", "replay", "hello_after", "emulator_killed"]
+
+
+def test_every_row_is_tested_here_or_elsewhere() -> None:
+    assert set(ROWS) >= ELSEWHERE and set(ROWS) == set(PY_ROWS) | ELSEWHERE
 
 
 @pytest.mark.parametrize(
     ("name", "server"),
-    [(n, "python") for n in ROWS] + [(n, "c") for n in C_ROWS],
-    ids=[f"{n}" for n in ROWS] + [f"{n}-c" for n in C_ROWS],
+    [(n, "python") for n in PY_ROWS] + [(n, "c") for n in C_ROWS],
+    ids=[f"{n}" for n in PY_ROWS] + [f"{n}-c" for n in C_ROWS],
 )
 def test_fault_campaign_row_is_as_expected(tmp_path: Path, name: str, server: str) -> None:
     row = ROWS[name](tmp_path / name, server=server)

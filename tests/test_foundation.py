@@ -142,9 +142,7 @@ def test_two_nodes_started_by_ros2_run_deliver_over_dds(procs: Procs) -> None:
     procs.start(["ros2", "run", "quarter_car_sim", "actuator_valve"])
     # actuator_valve, in lockstep with no command, publishes its first state only: one is
     # waited for (waiting for more ran into the helper's 30 s limit)
-    rx = procs.start(
-        [sys.executable, str(HELPER), "receive", "road/preview,actuator/state:1", "5"]
-    )
+    rx = procs.start([sys.executable, str(HELPER), "receive", "road/preview,actuator/state:1", "5"])
     out, _ = rx.communicate(timeout=60)
     got = {
         json.loads(line)["topic"]: json.loads(line)["messages"]
