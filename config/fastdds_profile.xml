@@ -14,7 +14,13 @@
     shared-memory port) is repaired within about 0.1 s instead of 3 s; in the same A/B it was
     a little faster than piggyback off alone (a mean of 2.37x against 2.18x over 4 runs
     each, with overlapping ranges), probably because
-    the readers' acknowledgements keep each writer's per-reader state short.
+    the readers' acknowledgements keep each writer's per-reader state short;
+  * every participant announces itself every 250 ms instead of every 3 s (leaseAnnouncement;
+    the lease stays 20 s): a process that joins a running graph (an operator's verb, the live
+    view, a stranger the recorder must name) learns of the graph's participants from their
+    next announcement, and waited 1.7-2.6 s for it (measured, issue 23: a parameter client
+    saw /controller 1.7-2.6 s after it started; with 250 ms, 0.1-0.3 s). Seven participants
+    announcing four times a second are a few dozen small datagrams a second on localhost.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <data_writer profile_name="airspring_writer" is_default_profile="true">
@@ -25,4 +31,13 @@
       <disable_heartbeat_piggyback>true</disable_heartbeat_piggyback>
     </qos>
   </data_writer>
+  <participant profile_name="airspring_participant" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <leaseAnnouncement><sec>0</sec><nanosec>250000000</nanosec></leaseAnnouncement>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
 </profiles>
