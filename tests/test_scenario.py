@@ -125,3 +125,21 @@ def test_values_the_graph_would_refuse_are_refused_before_it_starts(tmp_path: Pa
         named("bump-skyhook-sim"), ["road_preview.road=csv", f"road_preview.csv_path={road}"]
     )
     assert ok.nodes["road_preview"]["road"] == "csv"
+
+
+def test_the_readmes_example_sweep_expands_to_its_three_gains(
+    tmp_path: Path,
+) -> None:
+    """scenarios/sweep_skyhook_gain.yaml (the README's example) expands to its three skyhook
+    gains on the bump, each a valid scenario (no graph: the cluster test runs a sweep)."""
+    from hil_tools.sweep import _scenarios
+
+    got = _scenarios(
+        Path(__file__).resolve().parents[1] / "scenarios" / "sweep_skyhook_gain.yaml",
+        tmp_path / "out",
+    )
+    assert [combo for _, combo in got] == [
+        [f"controller.k_dz_b={k}"] for k in (-1000, -1750, -2500)
+    ]
+    assert [sc.node_parameters("controller")["k_dz_b"] for sc, _ in got] == [-1000, -1750, -2500]
+    assert all(sc.mode == "hil" and "bump" in sc.name for sc, _ in got)

@@ -61,18 +61,10 @@ def test_local_cluster_cluster_and_serial_sweeps_agree_and_a_failed_run_is_a_row
     # A cluster as a lab starts it (docs/guides/sweeps.md): one scheduler, two
     # single-threaded workers, each from a shell that sourced env.sh, in a folder outside the
     # repository, with no variable of this test's environment (env -i): the workers import
-    # hil_tools as the installed package, with no PYTHONPATH set by hand. It runs the
-    # README's example sweep, whose table must equal the serial one.
-    example = ROOT / "scenarios" / "sweep_skyhook_gain.yaml"
-    ex_serial = subprocess.run(
-        [str(ROOT / "scripts" / "run_sweep"), str(example), "--out", str(tmp_path / "ex-serial"),
-         "--jobs", "1"],
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
-    assert ex_serial.returncode == 0, ex_serial.stdout + ex_serial.stderr
-    with open(tmp_path / "ex-serial" / "results.csv") as fh:
-        rows_ex = list(csv.DictReader(fh))
-    assert len(rows_ex) == 3 and all(r["status"] == "completed" for r in rows_ex), rows_ex
+    # hil_tools as the installed package, with no PYTHONPATH set by hand. It runs the same
+    # sweep (its failed run included), whose table must equal the serial one. (The README's
+    # example sweep ran here too, serially and on the cluster, 30-40 s more; its expansion is
+    # tests/test_scenario.py)
     outside = tmp_path / "elsewhere"
     outside.mkdir()
     sched_file = outside / "scheduler.json"
@@ -87,13 +79,15 @@ def test_local_cluster_cluster_and_serial_sweeps_agree_and_a_failed_run_is_a_row
         procs.append(_lab_shell(outside, f"dask worker {address} --nworkers 2 --nthreads 1"))
         cluster = subprocess.run(
             ["env", "-i", *_LAB_ENV, "bash", "-c",
-             f"{ROOT}/scripts/run_sweep {example} --out {tmp_path / 'cluster'}"
+             f"{ROOT}/scripts/run_sweep {tmp_path / 'sweep.yaml'} --out {tmp_path / 'cluster'}"
              f" --scheduler {address}"],
             cwd=outside, capture_output=True, text=True, timeout=600,
         )  # fmt: skip
-        with open(tmp_path / "cluster" / "results.csv") as fh:
+        table = tmp_path / "cluster" / "results.csv"
+        assert table.exists(), cluster.stdout + cluster.stderr + _log(outside, 1)
+        with open(table) as fh:
             rows3 = list(csv.DictReader(fh))
-        assert cluster.returncode == 0 and _same(rows3) == _same(rows_ex), (
+        assert cluster.returncode == 1 and _same(rows3) == _same(rows1), (
             cluster.stdout + cluster.stderr + _log(outside, 0) + _log(outside, 1)
         )
         assert "ModuleNotFoundError" not in _log(outside, 0) + _log(outside, 1)
