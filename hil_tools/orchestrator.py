@@ -284,8 +284,12 @@ class Run:
         cpu_latency: bool = True,
         rig_faults: Any = None,
         live: tuple[int, float] | None = None,
+        rig_command_timeout_ms: float | None = None,
     ) -> None:
         self.sc = scenario
+        #: the rig emulator's own command timeout [ms]; None: EMULATOR_TIMEOUT_MS of the
+        #: clock mode (a test of the timeout need not wait the lockstep's 10 s)
+        self.rig_command_timeout_ms = rig_command_timeout_ms
         #: ``(port, rate_hz)``: serve the run to Foxglove (hil_tools.live); port 0: any free
         self.live = live
         self.live_port: int | None = None
@@ -304,6 +308,8 @@ class Run:
         self.extra_clock_params = extra_clock_params or {}
         self.stop_on_node_exit = stop_on_node_exit
         self.node_died: str | None = None
+        #: the name of the node whose exit ``node_died`` tells
+        self.dead_node: str | None = None
         self.procs: list[Proc] = []
         self._env: dict[str, str] = {}
         self._stop_requested = False
@@ -449,7 +455,17 @@ class Run:
             status, reason = self._supervise(clock)
             started = bool(_last_progress(clock.log))
             if status == "failed" and clock.popen.poll() is None and self.node_died and started:
-                reason += self._safe_stop(clock)
+                if self.dead_node == "bridge":
+                    # the graph's only way to the rig and the only writer of rig/feedback:
+                    # no e-stop can reach the rig and nothing can report STOPPED (the recorder
+                    # would wait its 15 s for it); a rig behind the link stops on its own
+                    # command timeout, an in-process rig ended with the bridge
+                    reason += (
+                        "\nno safe stop through the graph: the bridge is gone (a rig behind the "
+                        "link stops on its own command timeout)"
+                    )
+                else:
+                    reason += self._safe_stop(clock)
         finally:
             self._stop_all(clock)
             if clock is not None and clock.returncode is None:
@@ -506,6 +522,12 @@ class Run:
             self.proxy.stop()
             (self.out / "rig_proxy.json").write_text(json.dumps(self.proxy.stats(), indent=2))
 
+    def rig_timeout_ms(self) -> float:
+        """The rig emulator's command timeout of this run [ms]."""
+        if self.rig_command_timeout_ms is not None:
+            return float(self.rig_command_timeout_ms)
+        return EMULATOR_TIMEOUT_MS[self.sc.clock_mode]
+
     def _start_emulator(self, bridge: dict[str, Any], env: dict[str, str]) -> Proc | None:
         """``rig_backend: udp`` without a ``rig_port``: start the rig emulator for the run, with
         a new key (mode 0600, in the run folder) and the bridge's rig parameters; the bridge
@@ -532,7 +554,7 @@ class Run:
             "--clock",
             self.sc.clock_mode,
             "--command-timeout-ms",
-            str(EMULATOR_TIMEOUT_MS[self.sc.clock_mode]),
+            str(self.rig_timeout_ms()),
             "--log",
             str(self.out / "logs" / "rig_emulator.jsonl"),
         ]
@@ -648,6 +670,7 @@ class Run:
             return True
         for p in self.procs:
             if p is not clock and p.name not in AUX_PROCS and p.popen.poll() is not None:
+                self.dead_node = p.name
                 self.node_died = (
                     f"node '{p.name}' exited with code {p.popen.returncode} "
                     f"during the run; last output:\n{_tail(p.log)}"

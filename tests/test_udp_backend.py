@@ -13,7 +13,7 @@ import pytest
 from graphutil import children, run_in_thread, wait_progress
 
 from hil_tools.bagio import read_topics
-from hil_tools.orchestrator import EMULATOR_TIMEOUT_MS, Run
+from hil_tools.orchestrator import Run
 from hil_tools.scenario import apply_overrides, named
 
 pytestmark = pytest.mark.graph
@@ -73,7 +73,9 @@ def test_killing_the_bridge_brings_the_rig_to_its_safe_state_on_its_own(
         ["duration_s=60", "transient_s=0", "bridge.hold_ticks=100", "bridge.ramp_speed_mps=0.05",
          f"rig_server={server}"],
     )  # fmt: skip
-    run = Run(sc, tmp_path / "r", progress=False)
+    # the rig's own timeout at 3 s, not the lockstep's 10 s: what is tested is that it acts,
+    # on time, and brings the rig to STOPPED (the campaign's row keeps the 10 s)
+    run = Run(sc, tmp_path / "r", progress=False, rig_command_timeout_ms=3000.0)
     th, box = run_in_thread(run)
     wait_progress(run)
     bridge = next(p for p in run.procs if p.name == "bridge")
@@ -81,19 +83,22 @@ def test_killing_the_bridge_brings_the_rig_to_its_safe_state_on_its_own(
         os.kill(c, signal.SIGKILL)
     th.join(timeout=180)
     assert box["result"].status == "failed"
+    # no wait for a STOPPED nothing can report: the bridge was the rig/feedback writer
+    assert "no safe stop through the graph: the bridge is gone" in box["result"].reason
     log = _rig_log(run.out)
     events = [e["event"] for e in log]
     assert "command_timeout" in events  # the rig's own interlock, not a BYE
     timeout = next(e for e in log if e["event"] == "command_timeout")
     t_stop = next(e["t_ns"] for e in log if e.get("status") == "STOPPED")
     t_last = timeout["last_command_ns"]
-    limit_s = EMULATOR_TIMEOUT_MS["lockstep"] * 1e-3
+    limit_s = run.rig_timeout_ms() * 1e-3
+    assert limit_s == 3.0
     # the timeout acted on time, and the rig was STOPPED within the timeout plus one safe
     # stop: hold 100 samples, then at most 70 mm at 0.05 m/s (its own 1 kHz clock). The
     # emulator is an ordinary process on a loaded two-core machine: it may wake up to a few
     # hundred ms late (0.10 s in one CI run, 0.6 s over the whole stop in a fresh clone's
     # first run, beside pip's and colcon's work); a rig controller on a real-time target
-    # would not, and the bound stays far below the 10 s timeout itself
+    # would not
     late_s = 1.0
     assert limit_s <= (timeout["t_ns"] - t_last) * 1e-9 <= limit_s + late_s
     assert (t_stop - t_last) * 1e-9 <= limit_s + 0.1 + 0.07 / 0.05 + late_s
