@@ -189,7 +189,8 @@ def test_damaged_bags_are_read_as_far_as_they_go_and_never_end_in_a_traceback(
         shutil.copytree(src, case)
         damage(case / "bag")
         try:
-            why = _check_one(case, plots=i % 30 == 0, capsys=capsys, reread=i % 4 == 0)
+            # plots for the first case of each family (matplotlib is the slowest part of a case)
+            why = _check_one(case, plots=i == 0, capsys=capsys, reread=i % 4 == 0)
         except BaseException:
             why = "traceback:\n" + traceback.format_exc(limit=-4)
         if why:

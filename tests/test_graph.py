@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import time
 from pathlib import Path
 from typing import Any
 
@@ -130,7 +131,7 @@ def test_watchdog_brings_the_rig_to_its_safe_state_when_the_controller_dies(tmp_
     sc = apply_overrides(
         named("stochastic-skyhook-hil"),
         [
-            "duration_s=12.0",
+            "duration_s=8.0",
             "transient_s=0.0",
             "bridge.hold_ticks=100",
             "bridge.ramp_speed_mps=0.05",
@@ -142,9 +143,18 @@ def test_watchdog_brings_the_rig_to_its_safe_state_when_the_controller_dies(tmp_
     ctrl = next(p for p in run.procs if p.name == "controller")
     for child in _children(ctrl.popen.pid):  # the node itself, below our ros2 run
         os.kill(child, signal.SIGKILL)
+    # once the bridge says STOPPED the record holds the whole sequence: the run is stopped
+    # then (without the controller the lockstep graph crawls on at a few hundred samples a
+    # second, its nodes waiting for the dead one's topic at every sample)
+    bridge_log = run.out / "logs" / "bridge.log"
+    deadline = time.monotonic() + 120
+    while th.is_alive() and "rig STOPPED" not in bridge_log.read_text(errors="replace"):
+        assert time.monotonic() < deadline, "no 'rig STOPPED' in bridge.log within 120 s"
+        time.sleep(0.1)
+    run.stop()
     th.join(timeout=120)
     result = box["result"]
-    assert result.status == "failed" and "controller" in result.reason  # a node died
+    assert result.status == "failed" and run.dead_node == "controller", result.reason
     bag = read_topics(tmp_path / "run")
     cmd, act, fb = (bag.topics[t] for t in ("actuator/command", "actuator/state", "rig/feedback"))
     last_cmd = int(cmd["tick"].max())

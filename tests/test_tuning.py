@@ -136,7 +136,10 @@ def test_realtime_run_retuned_by_ros2_param_set(tmp_path: Path) -> None:
 
     sc = apply_overrides(
         named("stochastic-skyhook-sim"),
-        ["duration_s=25", "transient_s=0", "clock_mode=realtime"],  # composed, the default
+        # composed, the default; 12 s: the four verbs take about 1 s each (the graph's
+        # participants announce every 250 ms, config/fastdds_profile.xml), and each side of the
+        # retune needs more than 100 samples
+        ["duration_s=12", "transient_s=0", "clock_mode=realtime"],
     )
     run = Run(sc, tmp_path / "r", progress=False)
     th, box = run_in_thread(run)
