@@ -179,6 +179,7 @@ def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None)
         return row
     run = Run(sc, Path(out), progress=False)
     done = threading.Event()
+    watcher: threading.Thread | None = None
     if stop_event is not None:
         from distributed import Event
 
@@ -187,7 +188,8 @@ def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None)
             row.update(status="not run", cause="the sweep was interrupted before this run")
             row.update(dict.fromkeys(COLUMNS))
             return row
-        threading.Thread(target=_watch, args=(ev, run, done), daemon=True).start()
+        watcher = threading.Thread(target=_watch, args=(ev, run, done), daemon=True)
+        watcher.start()
     try:
         res = run.execute()
         row["status"] = res.status
@@ -198,6 +200,11 @@ def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None)
         row["cause"] = f"{type(exc).__name__}: {exc}".splitlines()[0]
     finally:
         done.set()
+        if watcher is not None:
+            # its look at the Event ends within STOP_POLL_S; a look still pending when the
+            # sweep closes its cluster was cancelled there, and the scheduler printed that as
+            # an ERROR with a traceback at the end of every sweep
+            watcher.join(timeout=2 * STOP_POLL_S)
     row["wall_s"] = round(time.monotonic() - t0, 1)
     row.update({c: m.get(c) for c in COLUMNS})
     if Path(out).is_dir():

@@ -208,7 +208,7 @@ def test_emergency_stop_topic_stops_the_rig(tmp_path: Path) -> None:
     sc = apply_overrides(
         named("stochastic-passive-hil"),
         [
-            "duration_s=15.0",
+            "duration_s=6.0",  # pressed at about 1.5 s; hold 50 samples, ramp at most 1.4 s
             "transient_s=0.0",
             "bridge.hold_ticks=50",
             "bridge.ramp_speed_mps=0.05",

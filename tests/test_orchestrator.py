@@ -208,7 +208,8 @@ def test_two_runs_in_parallel_do_not_see_each_other(tmp_path: Path) -> None:
 def test_sweep_runs_a_grid_and_writes_one_table(tmp_path: Path) -> None:
     spec = tmp_path / "sweep.yaml"
     spec.write_text(
-        "base: bump-skyhook-sim\nset: [duration_s=1.0]\n"
+        # composed and serial: the grid's table is tested here (tests/test_sweep.py has Dask)
+        "base: bump-skyhook-sim\nset: [duration_s=1.0, compose=true]\n"
         "grid:\n  controller.k_dz_b: [-1000, -2500]\n"
     )
     out = subprocess.run(
@@ -218,7 +219,7 @@ def test_sweep_runs_a_grid_and_writes_one_table(tmp_path: Path) -> None:
             "--out",
             str(tmp_path / "out"),
             "--jobs",
-            "2",
+            "1",
         ],
         capture_output=True,
         text=True,

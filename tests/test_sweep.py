@@ -56,6 +56,9 @@ def test_local_cluster_cluster_and_serial_sweeps_agree_and_a_failed_run_is_a_row
     assert "road" in rows1[1]["cause"] or "road_preview" in rows1[1]["cause"], rows1[1]
     assert rows1[0]["body_acc_std_mps2"] != rows1[2]["body_acc_std_mps2"]
     assert "3/3 done, 1 failed" in serial.stdout
+    # nothing but the sweep's own lines: no traceback of Dask's at the end (its Event's wait,
+    # cancelled when the cluster closed, was printed as an ERROR after every sweep)
+    assert "Traceback" not in serial.stdout + serial.stderr, serial.stderr
     two, rows2 = _sweep(tmp_path, "two", "--jobs", "2")
     assert two.returncode == 1 and _same(rows2) == _same(rows1), two.stdout + two.stderr
     # A cluster as a lab starts it (docs/guides/sweeps.md): one scheduler, two
@@ -122,14 +125,15 @@ def _log(cwd: Path, n: int) -> str:
 
 
 def test_resume_keeps_complete_runs_and_redoes_the_rest(tmp_path: Path) -> None:
-    first, rows1 = _sweep(tmp_path, "out", "--jobs", "2")
+    # serially: what is tested is the resume, not Dask (the cluster test has the workers)
+    first, rows1 = _sweep(tmp_path, "out", "--jobs", "1")
     assert len(rows1) == 3, first.stdout + first.stderr
     # the first run lost its row (killed before the end): incomplete
     victim = tmp_path / "out" / rows1[0]["run"]
     (victim / "row.json").unlink()
-    again, _ = _sweep(tmp_path, "out", "--jobs", "2")
+    again, _ = _sweep(tmp_path, "out", "--jobs", "1")
     assert again.returncode == 2 and "--resume" in again.stderr  # never over a full folder
-    resumed, rows2 = _sweep(tmp_path, "out", "--jobs", "2", "--resume")
+    resumed, rows2 = _sweep(tmp_path, "out", "--jobs", "1", "--resume")
     assert "1 complete run(s) kept, 2 to run" in resumed.stdout, resumed.stdout
     assert _same(rows2) == _same(rows1)
     assert (victim.parent / f"{victim.name}.incomplete-1" / "bag").is_dir()  # nothing deleted
