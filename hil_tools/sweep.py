@@ -49,7 +49,6 @@ import yaml
 
 from airspring_graph import metrics
 
-from .analysis import analyze
 from .orchestrator import Run, RunError
 from .scenario import ScenarioError, apply_overrides, load
 
@@ -195,6 +194,8 @@ def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None)
         row["status"] = res.status
         row["cause"] = "" if res.ok else (res.reason.strip().splitlines() or [""])[0]
         if (res.out / "bag").exists():
+            from .analysis import analyze  # here: the sweep's own process never analyses
+
             m = analyze([res.out], plots=False)[0]
     except Exception as exc:  # a run that cannot even start is a row, not the sweep's end
         row["cause"] = f"{type(exc).__name__}: {exc}".splitlines()[0]

@@ -72,7 +72,15 @@ def _feedback_status(run_dir: Path) -> np.ndarray:
 def test_a_foreign_publisher_on_any_loop_topic_fails_the_run_and_stops_the_rig(
     tmp_path: Path, topic: str, compose: bool
 ) -> None:
-    run, th, box = _run(tmp_path, "stochastic-passive-hil", f"compose={str(compose).lower()}")
+    # the nodes that refuse the topic wait input_timeout_s for it, then go on without it and
+    # the rig reaches STOPPED: 1 s instead of the default 2 s (each such wait, up to two in a
+    # row, was most of the test's time)
+    quick = [
+        f"{n}.input_timeout_s=1.0" for n in ("plant", "controller", "actuator_valve", "bridge")
+    ]
+    run, th, box = _run(
+        tmp_path, "stochastic-passive-hil", f"compose={str(compose).lower()}", *quick
+    )
     _with_intruder(run, th, INTRUDER, topic, wiring.link(topic).msg_type)
     res = box["result"]
     assert res.status == "failed", res.reason  # type: ignore[attr-defined]

@@ -30,7 +30,9 @@ def test_lockstep_over_the_rig_link_records_what_the_in_process_rig_records(
         ("python", "bump-preview-hil-udp", []),
         ("c", "bump-preview-hil-udp", ["rig_server=c"]),
     ):
-        sc = apply_overrides(named(name), ["duration_s=2.0", *extra])
+        # composed (the record does not depend on the wiring: tests/test_compose.py); the
+        # bridge-killed test below runs one process per node over the link
+        sc = apply_overrides(named(name), ["duration_s=2.0", "compose=true", *extra])
         res = Run(sc, tmp_path / label, progress=False).execute()
         assert res.ok, res.reason
         runs[label] = read_topics(tmp_path / label)
