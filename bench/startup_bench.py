@@ -58,10 +58,11 @@ def import_cpu(module: str, tries: int = 3) -> float:
 def _ready_after(out: Path) -> float:
     """Seconds from manifest.json (every process started) to the recorder's "graph ready"."""
     started = (out / "manifest.json").stat().st_mtime
-    for line in (out / "logs" / "sim_clock.log").read_text().splitlines():
-        if "graph ready" in line:
-            return float(line.split("[")[2].split("]")[0]) - started
-    raise RuntimeError(f"no 'graph ready' in {out}/logs/sim_clock.log")
+    for log in sorted((out / "logs").glob("*.log")):  # sim_clock.log, or compose.log
+        for line in log.read_text().splitlines():
+            if "graph ready" in line:
+                return float(line.split("[")[2].split("]")[0]) - started
+    raise RuntimeError(f"no 'graph ready' in {out}/logs")
 
 
 def run_phases(compose: bool, work: Path) -> dict[str, float]:
