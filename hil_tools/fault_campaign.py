@@ -54,6 +54,8 @@ BASE = (
     ["duration_s=2.0", "bridge.rig_reply_timeout_ms=5", "compose=true"],
 )
 WRONG_KEY = bytes(range(100, 132))
+#: the rig's command timeout in the link rows [ms] (their runs are 2 s of lockstep)
+LINK_ROW_TIMEOUT_MS = 3000.0
 
 
 def resign_with_wrong_key(data: bytes) -> bytes:
@@ -115,7 +117,12 @@ def link_fault(name: str, text: str, faults: Faults, counter: str) -> Callable[[
     def run(out: Path, server: str = "python") -> Row:
         row = Row(name, text, f"record = reference (1e-9); {counter} > 0; rig RUNNING")
         sc = _scenario(server)
-        res = Run(sc, out, progress=False, rig_faults=faults).execute()
+        # the rig's own command timeout at 3 s (the lockstep's is 10 s): the run is 2 s, and
+        # where the proxy drops the bridge's BYE the rig ends the session by that timeout,
+        # which the orchestrator waits for at the end (10 s of loss_10pct's 17 s before)
+        res = Run(
+            sc, out, progress=False, rig_faults=faults, rig_command_timeout_ms=LINK_ROW_TIMEOUT_MS
+        ).execute()
         diag = _bridge_diag(out)
         proxy = json.loads((out / "rig_proxy.json").read_text())
         err = _record_error(out, sc)
@@ -184,7 +191,9 @@ def emulator_killed_and_restarted(out: Path, server: str = "python") -> Row:
         "run failed, cause the lost link; bag readable up to there; the bridge "
         "does not resume with the new rig (it latches the lost link)",
     )
-    sc = apply_overrides(_scenario(server), ["duration_s=30"])
+    # 10 s: the kill comes at about 1.5 s; the recorder records on after its e-stop until the
+    # run's end (a dead rig never reports STOPPED), 30 s of which took 6 s of wall time
+    sc = apply_overrides(_scenario(server), ["duration_s=10"])
     run = Run(sc, out, progress=False)
     th, box = _start_and_wait(run)
     emu = next(p for p in run.procs if p.name == "rig_emulator")
