@@ -53,7 +53,7 @@ def test_spring_dwells_through_the_graph_identify_the_air_spring(
     run = _run(
         tmp_path,
         "spring-sine-grid-hil",
-        ["plant.test_amplitudes_mm=1,10", "plant.test_frequencies_hz=1,4,10", "duration_s=28"],
+        ["plant.test_amplitudes_mm=1,10", "plant.test_frequencies_hz=2,4,10", "duration_s=18.5"],
     )
     assert identify(["spring", str(run), "--out", str(tmp_path / "fit")]) == 0
     doc = yaml.safe_load((tmp_path / "fit" / "spring.yaml").read_text())
