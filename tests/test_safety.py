@@ -27,9 +27,11 @@ pytestmark = pytest.mark.graph
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _run(tmp_path: Path, scenario: str, *over: str) -> tuple[Run, object, dict[str, object]]:
+def _run(
+    tmp_path: Path, scenario: str, *over: str, rig_timeout_ms: float | None = None
+) -> tuple[Run, object, dict[str, object]]:
     sc = apply_overrides(named(scenario), ["duration_s=60", "transient_s=0", *over])
-    run = Run(sc, tmp_path / "r", progress=False)
+    run = Run(sc, tmp_path / "r", progress=False, rig_command_timeout_ms=rig_timeout_ms)
     th, box = run_in_thread(run)
     wait_progress(run)
     assert th.is_alive(), "the run ended before the test acted"
@@ -222,7 +224,12 @@ def test_a_strangers_clock_is_named_fails_the_run_and_stops_the_rig(
     scenario = (
         "stochastic-passive-hil-udp" if clock_mode == "lockstep" else "stochastic-passive-hil"
     )
-    run, th, box = _run(tmp_path, scenario, f"clock_mode={clock_mode}", f"compose={compose}")
+    # the rig behind the link at a 3 s command timeout, not the lockstep's 10 s (the wait for
+    # it was most of the lockstep case's time)
+    timeout = 3000.0 if clock_mode == "lockstep" else None
+    run, th, box = _run(
+        tmp_path, scenario, f"clock_mode={clock_mode}", f"compose={compose}", rig_timeout_ms=timeout
+    )
     _with_intruder(run, th, CLOCK_INTRUDER)
     assert not th.is_alive(), "the run went on with a stranger's /clock"  # type: ignore[attr-defined]
     res = box["result"]
