@@ -287,9 +287,14 @@ class Run:
         rig_command_timeout_ms: float | None = None,
     ) -> None:
         self.sc = scenario
-        #: the rig emulator's own command timeout [ms]; None: EMULATOR_TIMEOUT_MS of the
-        #: clock mode (a test of the timeout need not wait the lockstep's 10 s)
-        self.rig_command_timeout_ms = rig_command_timeout_ms
+        #: the rig emulator's own command timeout [ms]: ``rig_command_timeout_ms``, or
+        #: EMULATOR_TIMEOUT_MS of the clock mode (a test of the timeout need not wait the
+        #: lockstep's 10 s)
+        self.rig_timeout_ms = float(
+            EMULATOR_TIMEOUT_MS[scenario.clock_mode]
+            if rig_command_timeout_ms is None
+            else rig_command_timeout_ms
+        )
         #: ``(port, rate_hz)``: serve the run to Foxglove (hil_tools.live); port 0: any free
         self.live = live
         self.live_port: int | None = None
@@ -459,7 +464,10 @@ class Run:
                     # the graph's only way to the rig and the only writer of rig/feedback:
                     # no e-stop can reach the rig and nothing can report STOPPED (the recorder
                     # would wait its 15 s for it); a rig behind the link stops on its own
-                    # command timeout, an in-process rig ended with the bridge
+                    # command timeout, an in-process rig ended with the bridge. Decided here,
+                    # where the process's exit is known at once: the recorder learns of a
+                    # killed writer only from DDS discovery (its participant's lease, Fast DDS's
+                    # default 20 s)
                     reason += (
                         "\nno safe stop through the graph: the bridge is gone (a rig behind the "
                         "link stops on its own command timeout)"
@@ -522,12 +530,6 @@ class Run:
             self.proxy.stop()
             (self.out / "rig_proxy.json").write_text(json.dumps(self.proxy.stats(), indent=2))
 
-    def rig_timeout_ms(self) -> float:
-        """The rig emulator's command timeout of this run [ms]."""
-        if self.rig_command_timeout_ms is not None:
-            return float(self.rig_command_timeout_ms)
-        return EMULATOR_TIMEOUT_MS[self.sc.clock_mode]
-
     def _start_emulator(self, bridge: dict[str, Any], env: dict[str, str]) -> Proc | None:
         """``rig_backend: udp`` without a ``rig_port``: start the rig emulator for the run, with
         a new key (mode 0600, in the run folder) and the bridge's rig parameters; the bridge
@@ -554,7 +556,7 @@ class Run:
             "--clock",
             self.sc.clock_mode,
             "--command-timeout-ms",
-            str(self.rig_timeout_ms()),
+            str(self.rig_timeout_ms),
             "--log",
             str(self.out / "logs" / "rig_emulator.jsonl"),
         ]

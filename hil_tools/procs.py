@@ -64,14 +64,14 @@ def stall(pids: list[int], seconds: float) -> None:
 
 def at_graph_priority(run_dir: Path) -> Any:
     """A ``preexec_fn`` that puts a process started beside a running graph (a stranger's
-    writer, an operator's verb in a test) at the run's SCHED_FIFO priority (its manifest's
+    writer in a test) at the run's SCHED_FIFO priority (its manifest's
     ``rt_priority``); None when the run has none.
 
     Why: a lockstep graph runs as fast as it can at SCHED_FIFO on both cores, and a normally
-    scheduled process beside it gets a small share: rclpy's start-up (0.4 s of CPU) then took
-    2.3-4.2 s of wall time here instead of 0.3-1.0 s (``bench`` notes of issue 23). What such a
-    process tests (a writer refused, a verb's answer) does not depend on its priority; the
-    wait for it does."""
+    scheduled process beside it gets a small share: rclpy's start-up (0.4 s of CPU) took
+    2.3-4.2 s of wall time beside such a graph here, 0.4-1.0 s beside the same graph run at
+    normal priority (a probe process, four tries each, 2026-12-18). What such a process tests
+    (a writer refused) does not depend on its priority; the wait for it does."""
     import json
 
     try:

@@ -29,7 +29,8 @@ def _run(tmp_path: Path, name: str, overrides: list[str] | None = None) -> Path:
 
 
 def test_actuator_test_through_the_graph_identifies_eq8(tmp_path: Path) -> None:
-    # two of the four PRBS periods (one to fit, one to hold out): 1 + 2 x 5.115 + 0.5 s
+    # two of the four PRBS periods, 1 + 2 x 5.115 + 0.5 s (identify fits the first 70 % of the
+    # record and checks the fit on the last 30 %)
     run = _run(tmp_path, "actuator-prbs-hil", ["duration_s=11.8"])
     assert (run / "logs" / "plant.log").is_file()
     manifest = (run / "manifest.json").read_text()

@@ -6,8 +6,7 @@ against both (bench/FAULTS.md).
 
 The row ``bridge_killed`` is not run here: ``tests/test_udp_backend.py::
 test_killing_the_bridge_brings_the_rig_to_its_safe_state_on_its_own`` kills the bridge against
-both servers with tighter bounds (the same run; 20 s each, most of it the rig's 10 s lockstep
-command timeout)."""
+both servers with tighter bounds (the same run, with the rig's command timeout at 3 s)."""
 
 from __future__ import annotations
 
@@ -25,8 +24,9 @@ PY_ROWS = [n for n in ROWS if n not in ELSEWHERE]
 C_ROWS = ["bit_flip", "replay", "hello_after", "emulator_killed"]
 
 
-def test_every_row_is_tested_here_or_elsewhere() -> None:
-    assert set(ROWS) >= ELSEWHERE and set(ROWS) == set(PY_ROWS) | ELSEWHERE
+def test_the_rows_left_to_other_tests_are_rows_of_the_campaign() -> None:
+    """A row renamed in the campaign must not silently drop out of both tests."""
+    assert set(ROWS) >= ELSEWHERE, sorted(ELSEWHERE - set(ROWS))
 
 
 @pytest.mark.parametrize(

@@ -75,8 +75,8 @@ def test_a_foreign_publisher_on_any_loop_topic_fails_the_run_and_stops_the_rig(
     tmp_path: Path, topic: str, compose: bool
 ) -> None:
     # the nodes that refuse the topic wait input_timeout_s for it, then go on without it and
-    # the rig reaches STOPPED: 1 s instead of the default 2 s (each such wait, up to two in a
-    # row, was most of the test's time)
+    # the rig reaches STOPPED: 1 s instead of the default 2 s (up to two such waits in a row,
+    # 4 s of a 12 s test)
     quick = [
         f"{n}.input_timeout_s=1.0" for n in ("plant", "controller", "actuator_valve", "bridge")
     ]

@@ -66,8 +66,8 @@ def test_local_cluster_cluster_and_serial_sweeps_agree_and_a_failed_run_is_a_row
     # repository, with no variable of this test's environment (env -i): the workers import
     # hil_tools as the installed package, with no PYTHONPATH set by hand. It runs the same
     # sweep (its failed run included), whose table must equal the serial one. (The README's
-    # example sweep ran here too, serially and on the cluster, 30-40 s more; its expansion is
-    # tests/test_scenario.py)
+    # example sweep ran here too, serially and on the cluster: the test took 53 s, now 22-34 s;
+    # the example's expansion is tested in tests/test_scenario.py)
     outside = tmp_path / "elsewhere"
     outside.mkdir()
     sched_file = outside / "scheduler.json"

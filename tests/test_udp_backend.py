@@ -93,7 +93,7 @@ def test_killing_the_bridge_brings_the_rig_to_its_safe_state_on_its_own(
     timeout = next(e for e in log if e["event"] == "command_timeout")
     t_stop = next(e["t_ns"] for e in log if e.get("status") == "STOPPED")
     t_last = timeout["last_command_ns"]
-    limit_s = run.rig_timeout_ms() * 1e-3
+    limit_s = run.rig_timeout_ms * 1e-3
     assert limit_s == 3.0
     # the timeout acted on time, and the rig was STOPPED within the timeout plus one safe
     # stop: hold 100 samples, then at most 70 mm at 0.05 m/s (its own 1 kHz clock). The
