@@ -24,6 +24,8 @@ from suspension_controller.design import (
     Limits,
     UnstableError,
     _FreeProblem,
+    _Schur,
+    _StaticProblem,
     cost,
     design_model,
     evaluate,
@@ -44,6 +46,46 @@ def test_h2_norm_closed_forms() -> None:
     assert h2_norm(A, np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])) == pytest.approx(
         math.sqrt(1 / (4 * z * w**3)), rel=1e-12
     )
+
+
+def test_the_schur_lyapunov_solve_is_scipys_to_the_last_bit() -> None:
+    from scipy import linalg
+
+    m = design_model()
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        acl = m.a + np.outer(m.bu[:, 0], rng.normal(0.0, 300.0, m.n))
+        q = -m.bn @ m.bn.T
+        assert np.array_equal(_Schur(acl).lyap(q), linalg.solve_continuous_lyapunov(acl, q))
+        assert _Schur(acl).max_real == pytest.approx(np.max(np.linalg.eigvals(acl).real))
+
+
+@pytest.mark.parametrize("structure", ["state", "skyhook", "preview"])
+def test_the_searchs_exact_gradients_are_the_central_differences(structure: str) -> None:
+    """The adjoint gradients of eq. (10) and of the limits' slack, against central differences
+    (step 1e-5 of a scaled gain), at stable and unstable gain sets; passive has no u to
+    differentiate (a zero row)."""
+    m = design_model()
+    rng = np.random.default_rng(7)
+    seen = set()
+    for alpha_f in (1.0, 30.0):
+        prob = _StaticProblem(structure, alpha_f, m, Limits())
+        n = len(prob.names)
+        for _ in range(6):
+            x = rng.uniform(-0.3, 0.3, n)
+            seen.add(isinstance(prob.sigmas(x), float))
+            h = 1e-5
+            steps = np.eye(n) * h
+            g = np.array([prob.objective(x + e) - prob.objective(x - e) for e in steps]) / (2 * h)
+            j = np.array([prob.slack(x + e) - prob.slack(x - e) for e in steps]).T / (2 * h)
+            # central differences' round-off: the values' own (about 1e-10 relative) / h
+            f, sl = prob.objective(x), prob.slack(x)
+            np.testing.assert_allclose(prob.objective_grad(x), g, rtol=1e-5, atol=2e-5 * abs(f))
+            np.testing.assert_allclose(
+                prob.slack_jac(x), j, rtol=1e-5, atol=2e-5 * np.max(np.abs(sl))
+            )
+        assert prob.slack_jac(np.zeros(n))[1].tolist() == [0.0] * n
+    assert seen == {True, False}  # both the stable and the unstable branch were checked
 
 
 def test_design_model_passive_matches_the_graph_model() -> None:

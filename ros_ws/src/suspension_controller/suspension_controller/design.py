@@ -23,13 +23,15 @@ The command line ``scripts/design_controller`` is :mod:`hil_tools.design_cli`.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 import numpy.typing as npt
 from scipy import linalg, optimize, signal
+from scipy.linalg import lapack
 
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
 from quarter_car_sim.models.actuator import G_ACT_DEN, G_ACT_NUM, TABLE1_FORCE_RANGE_N
@@ -309,27 +311,102 @@ class Sigmas:
         return dict(self.__dict__)
 
 
+class _Schur:
+    """``acl = u t u^T`` (real Schur form, LAPACK ``dgees``) with its eigenvalues' largest real
+    part, and continuous Lyapunov equations in ``acl`` solved on it (Bartels-Stewart,
+    ``dtrsyl``): one factorization for the stability test, the controllability Gramian and any
+    number of observability Gramians (the adjoints of :class:`_StaticProblem`'s gradients).
+
+    ``lyap(q)`` takes scipy's ``solve_continuous_lyapunov(acl, q)``'s steps one by one (the
+    same LAPACK calls, work size and products), so its result is scipy's to the last bit;
+    scipy's argument checks and copies, which cost more than the solve at these sizes, are
+    left out."""
+
+    #: dgees's work size by matrix size, from LAPACK's own query
+    _lwork: ClassVar[dict[int, int]] = {}
+
+    def __init__(self, acl: np.ndarray) -> None:
+        n = acl.shape[0]
+        lwork = self._lwork.get(n)
+        if lwork is None:
+            lwork = int(lapack.dgees(_no_sort, acl, lwork=-1)[-2][0].real)
+            self._lwork[n] = lwork
+        t, _, wr, _, u, _, info = lapack.dgees(_no_sort, acl, lwork=lwork)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"Schur form not found (dgees info {info})")
+        self.t, self.u = t, u
+        self.max_real = float(np.max(wr))
+
+    def lyap(self, q: np.ndarray) -> np.ndarray:
+        """X of ``acl X + X acl^T = q``."""
+        return self._solve(q, "N", "T")
+
+    def lyap_adjoint(self, q: np.ndarray) -> np.ndarray:
+        """X of ``acl^T X + X acl = q``."""
+        return self._solve(q, "T", "N")
+
+    def _solve(self, q: np.ndarray, trana: str, tranb: str) -> np.ndarray:
+        t, u = self.t, self.u
+        f = u.T.dot(q.dot(u))
+        y, scale, info = lapack.dtrsyl(t, t, f, trana=trana, tranb=tranb)
+        if info < 0:
+            raise ValueError(f"dtrsyl: illegal value in argument {-info}")
+        if info == 1:
+            warnings.warn(
+                'Input "a" has an eigenvalue pair whose sum is very close to or exactly zero. '
+                "The solution is obtained via perturbing the coefficients.",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+        y *= scale
+        out: np.ndarray = u.dot(y).dot(u.T)
+        return out
+
+
+def _no_sort(x: float, y: float | None = None) -> None:
+    """dgees's selection function when no ordering of the eigenvalues is wanted."""
+
+
 def _closed_loop_sigmas(
     acl: np.ndarray, bcl: np.ndarray, c_out: np.ndarray, f_w0: float, band: bool = True
 ) -> Sigmas:
-    max_real = float(np.max(np.linalg.eigvals(acl).real))
-    if max_real >= 0:
-        raise UnstableError(max_real)
-    p = linalg.solve_continuous_lyapunov(acl, -bcl @ bcl.T)
+    sigmas, _, _ = _closed_loop_gramian(acl, bcl, c_out, f_w0, band)
+    return sigmas
+
+
+def _closed_loop_gramian(
+    acl: np.ndarray, bcl: np.ndarray, c_out: np.ndarray, f_w0: float, band: bool = True
+) -> tuple[Sigmas, np.ndarray, _Schur]:
+    """Sigmas of the closed loop's outputs ``c_out``, its controllability Gramian and its
+    Schur form; :class:`UnstableError` when an eigenvalue is not in the open left half-plane."""
+    schur = _Schur(acl)
+    if schur.max_real >= 0:
+        raise UnstableError(schur.max_real)
+    p = schur.lyap(-bcl @ bcl.T)
     var = np.einsum("ij,jk,ik->i", c_out, p, c_out)
     sd = np.sqrt(np.clip(var, 0.0, None))
     if not band:  # inside an optimization: the band integral is not needed there
-        return Sigmas(
+        s = Sigmas(
             float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[4]), math.nan, float(sd[3])
         )
+        return s, p, schur
     # band 0.1-1 Hz of ddz_b by integrating the PSD
     f = np.linspace(0.1, 1.0, 400)
     eye = np.eye(acl.shape[0])
     h = np.array([c_out[0] @ np.linalg.solve(2j * np.pi * fi * eye - acl, bcl[:, 0]) for fi in f])
     band_std = float(np.sqrt(np.trapezoid(2 * np.abs(h) ** 2, f)))
-    return Sigmas(
+    s = Sigmas(
         float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[4]), band_std, float(sd[3])
     )
+    return s, p, schur
+
+
+def _static_loop(m: DesignModel, ku: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The closed loop ``u = ku x`` without integral action: ``A_cl`` and the output rows
+    ddz_b, f_w, z, u, dF_Act (shapes (n, n), (5, n))."""
+    acl = m.a + np.outer(m.bu[:, 0], ku)
+    c_out = np.vstack([m.c_perf + np.outer(m.d_perf_u, ku), ku, m.c_force + m.d_force_u * ku])
+    return acl, c_out
 
 
 def evaluate(
@@ -350,8 +427,7 @@ def evaluate(
     denom = 1.0 - float(kvec @ m.d_meas_u)
     ku = (kvec @ m.c_meas) / denom
     if k_int == 0.0:
-        acl = m.a + np.outer(m.bu[:, 0], ku)
-        c_out = np.vstack([m.c_perf + np.outer(m.d_perf_u, ku), ku, m.c_force + m.d_force_u * ku])
+        acl, c_out = _static_loop(m, ku)
         return _closed_loop_sigmas(acl, m.bn, c_out, m.f_w0, band)
     # the weak integral action: x_I' = z, augmented as one more state
     ki = k_int / denom
@@ -444,35 +520,93 @@ def paper_start(structure: str) -> np.ndarray:
     return out
 
 
+@dataclass
+class _Point:
+    """One evaluated gain set of a :class:`_StaticProblem`; the gradients are made on demand."""
+
+    sigmas: Sigmas | float  # a float: the closed loop's largest eigenvalue real part (>= 0)
+    acl: np.ndarray | None = None
+    c_out: np.ndarray | None = None
+    ku: np.ndarray | None = None
+    denom: float = 1.0
+    p: np.ndarray | None = None
+    schur: _Schur | None = None
+    grad_objective: np.ndarray | None = None
+    jac_slack: np.ndarray | None = None
+
+
+def _d_sigma(d_var: np.ndarray, sigma: float) -> np.ndarray:
+    """The derivative of ``sigma = sqrt(var)`` from var's; 0 where sigma is 0 (no gain on the
+    output yet, as passive for u: sigma is not differentiable there, 0 is a subgradient)."""
+    if sigma == 0.0:
+        return np.zeros_like(d_var)
+    out: np.ndarray = d_var / (2.0 * sigma)
+    return out
+
+
 class _StaticProblem:
     """Eq. (10) over the scaled gains ``x`` of a structure, with the limits as constraints.
 
     An unstable ``x`` gets a cost and constraint values that grow with its largest closed-loop
-    eigenvalue's real part, so that a search is led back into the stable region."""
+    eigenvalue's real part, so that a search is led back into the stable region.
+
+    The search gets exact gradients (:meth:`objective_grad`, :meth:`slack_jac`) for structures
+    without integral action: with ``A_cl P + P A_cl^T + B B^T = 0`` and, for an output row
+    ``c``, ``A_cl^T Q + Q A_cl + c^T c = 0``, the variance ``c P c^T`` changes with a gain
+    ``g`` as ``2 c P dc^T + 2 dk^T P Q b_u``, where ``dk`` is the feedback row's derivative
+    (``u = ku x``, ``A_cl = A + b_u ku``) and ``dc`` the output row's. That is one Schur form and
+    three adjoint Lyapunov solves on it (objective, sigma_z, sigma_u) per gradient, where
+    finite differences needed a full evaluation per gain. A structure with ``int_z`` is
+    searched with SLSQP's finite differences."""
 
     UNSTABLE_COST = 1e3
 
     def __init__(self, structure: str, alpha_f: float, m: DesignModel, limits: Limits) -> None:
         self.names, self.scale = _scaled(structure)
         self.alpha_f, self.m, self.limits = alpha_f, m, limits
-        self._cache: dict[bytes, Sigmas | float] = {}
+        self._cache: dict[bytes, _Point] = {}
+        self.exact = "int_z" not in self.names
+        if self.exact:
+            rows = [_meas_index(n) for n in self.names]
+            self._cm, self._dm = m.c_meas[rows], m.d_meas_u[rows]
+            # the output rows' feedthrough of u: c_out = c0 + d ku
+            self._d = np.concatenate([m.d_perf_u, [1.0, m.d_force_u]])
 
     def gains(self, x: np.ndarray) -> dict[str, float]:
         return {n: float(v) for n, v in zip(self.names, np.asarray(x) * self.scale, strict=True)}
 
-    def sigmas(self, x: np.ndarray) -> Sigmas | float:
-        """Sigma of ``x``, or the largest real part of the closed loop's eigenvalues (>= 0)."""
+    def _point(self, x: np.ndarray) -> _Point:
         key = np.asarray(x, dtype=float).tobytes()
         hit = self._cache.get(key)
         if hit is None:
-            try:
-                hit = evaluate(self.gains(x), self.m, band=False)
-            except UnstableError as exc:
-                hit = exc.max_real
+            hit = self._evaluate(np.asarray(x, dtype=float))
             if len(self._cache) > 4096:
                 self._cache.clear()
             self._cache[key] = hit
         return hit
+
+    def _evaluate(self, x: np.ndarray) -> _Point:
+        if not self.exact:
+            try:
+                return _Point(evaluate(self.gains(x), self.m, band=False))
+            except UnstableError as exc:
+                return _Point(exc.max_real)
+        m = self.m
+        kvec = np.zeros(len(DESIGN_MEAS) + 1)
+        for name, g in self.gains(x).items():
+            kvec[_meas_index(name)] = g
+        denom = 1.0 - float(kvec @ m.d_meas_u)
+        ku = (kvec @ m.c_meas) / denom
+        acl, c_out = _static_loop(m, ku)
+        try:
+            s, p, schur = _closed_loop_gramian(acl, m.bn, c_out, m.f_w0, band=False)
+        except UnstableError as exc:
+            return _Point(exc.max_real, acl=acl, ku=ku, denom=denom)
+        return _Point(s, acl, c_out, ku, denom, p, schur)
+
+    def sigmas(self, x: np.ndarray) -> Sigmas | float:
+        """Sigma of ``x``, or the largest real part of the closed loop's eigenvalues (>= 0)."""
+        return self._point(x).sigmas
 
     def objective(self, x: np.ndarray) -> float:
         s = self.sigmas(x)
@@ -492,6 +626,64 @@ class _StaticProblem:
             ]
         )
 
+    def objective_grad(self, x: np.ndarray) -> np.ndarray:
+        """The gradient of :meth:`objective` in ``x`` (structures without ``int_z``)."""
+        pt = self._gradients(x)
+        assert pt.grad_objective is not None
+        return pt.grad_objective
+
+    def slack_jac(self, x: np.ndarray) -> np.ndarray:
+        """The Jacobian of :meth:`slack` in ``x``, shape (2, len(x))."""
+        pt = self._gradients(x)
+        assert pt.jac_slack is not None
+        return pt.jac_slack
+
+    def _gradients(self, x: np.ndarray) -> _Point:
+        if not self.exact:
+            raise DesignError("exact gradients are made for structures without int_z only")
+        pt = self._point(x)
+        if pt.grad_objective is not None:
+            return pt
+        m, bu = self.m, self.m.bu[:, 0]
+        assert pt.ku is not None and pt.acl is not None
+        # dku / dg_j for each gain g_j of the structure, as rows
+        dk = (self._cm + np.outer(self._dm, pt.ku)) / pt.denom
+        if isinstance(pt.sigmas, float):
+            # the largest real part's derivative: Re (w^H b_u)(dk v) / (w^H v)
+            lam, vl, vr = linalg.eig(pt.acl, left=True, right=True)
+            i = int(np.argmax(lam.real))
+            wh, v = vl[:, i].conj(), vr[:, i]
+            d_max_real = np.real((wh @ bu) * (dk @ v) / (wh @ v)) * self.scale
+            pt.grad_objective = self.UNSTABLE_COST * d_max_real
+            pt.jac_slack = -np.vstack([d_max_real, d_max_real])
+            return pt
+        assert pt.p is not None and pt.schur is not None and pt.c_out is not None
+        p, c, s = pt.p, pt.c_out, pt.sigmas
+        own = 2.0 * self._d[:, None] * ((c @ p) @ dk.T)  # 2 d_i c_i P dk_j, shape (5, n_gains)
+        pbu_rows = dk @ p  # dk_j P, to be dotted with Q b_u
+
+        def through_a(weights: dict[int, float]) -> np.ndarray:
+            rows = np.array([c[i] * math.sqrt(w) for i, w in weights.items()])
+            q = pt.schur.lyap_adjoint(-(rows.T @ rows))  # type: ignore[union-attr]
+            out: np.ndarray = 2.0 * pbu_rows @ (q @ bu)
+            return out
+
+        w_fw = (self.alpha_f / m.f_w0) ** 2
+        d_cost = own[0] + w_fw * own[1] + through_a({0: 1.0, 1: w_fw})
+        d_var_z = own[2] + through_a({2: 1.0})
+        d_var_u = own[3] + through_a({3: 1.0})
+        pt.grad_objective = d_cost * self.scale
+        pt.jac_slack = (
+            np.vstack(
+                [
+                    _d_sigma(d_var_z, s.compression_std_m) / -self.limits.sigma_z_m,
+                    _d_sigma(d_var_u, s.actuator_command_std_n) / -self.limits.sigma_u_n,
+                ]
+            )
+            * self.scale
+        )
+        return pt
+
     def feasible_cost(self, x: np.ndarray) -> float:
         """Eq. (10) of ``x`` when stable and within the limits (to LIMIT_RTOL/10), else inf."""
         s = self.sigmas(x)
@@ -504,8 +696,12 @@ class _StaticProblem:
             self.objective,
             x0,
             method="SLSQP",
+            jac=self.objective_grad if self.exact else None,
             bounds=[(-1.0, 1.0)] * len(self.names),
-            constraints=[{"type": "ineq", "fun": self.slack}],
+            constraints=[
+                {"type": "ineq", "fun": self.slack}
+                | ({"jac": self.slack_jac} if self.exact else {})
+            ],
             options={"maxiter": 300, "ftol": 1e-12},
         )
         out: np.ndarray = np.clip(np.asarray(res.x, dtype=float), -1.0, 1.0)
