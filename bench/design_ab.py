@@ -1,10 +1,35 @@
-"""A/B of the Pareto lines at the test grid (6/14 points): run once with the tree's
-suspension_controller and once with an old one on PYTHONPATH (see bench/RESULTS.md)."""
-import sys, time, json
-t = time.process_time()
-from suspension_controller.pareto import pareto_lines
-import suspension_controller.design as d
-d0 = pareto_lines(initial_points=6, max_points=14)
-print(json.dumps({"src": d.__file__, "cpu_s": round(time.process_time() - t, 2),
-  "lines": {k: v["seconds"] for k, v in d0["lines"].items()},
-  "ok": all(v["check"]["ok"] for v in d0["lines"].values())}))
+"""A/B of the Pareto lines at the test grid (tests/test_pareto.py's 6/14 points), one line of
+JSON per run: its CPU time, each line's seconds, whether every check holds. Alternate it with
+an older ``suspension_controller`` first on PYTHONPATH, e.g.::
+
+    git archive OLD ros_ws/src/suspension_controller/suspension_controller | tar -x -C /tmp/old
+    PYTHONPATH=/tmp/old/ros_ws/src/suspension_controller:$PYTHONPATH python bench/design_ab.py
+    python bench/design_ab.py
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+
+def main() -> None:
+    t = time.process_time()
+    import suspension_controller.design as design
+    from suspension_controller.pareto import pareto_lines
+
+    data = pareto_lines(initial_points=6, max_points=14)
+    print(
+        json.dumps(
+            {
+                "src": design.__file__,
+                "cpu_s": round(time.process_time() - t, 2),
+                "lines": {k: v["seconds"] for k, v in data["lines"].items()},
+                "ok": all(v["check"]["ok"] for v in data["lines"].values()),
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
