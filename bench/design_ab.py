@@ -1,10 +1,8 @@
 """A/B of the Pareto lines at the test grid (tests/test_pareto.py's 6/14 points), one line of
-JSON per run: its CPU time, each line's seconds, whether every check holds. Alternate it with
-an older ``suspension_controller`` first on PYTHONPATH, e.g.::
-
-    git archive OLD ros_ws/src/suspension_controller/suspension_controller | tar -x -C /tmp/old
-    PYTHONPATH=/tmp/old/ros_ws/src/suspension_controller:$PYTHONPATH python bench/design_ab.py
-    python bench/design_ab.py
+JSON per run: its CPU time, each line's seconds, whether every check holds. Alternate runs
+of the installed package with runs where an older one comes first on the import path: unpack
+``git archive OLD ros_ws/src/suspension_controller/suspension_controller`` into /tmp/old and
+prepend /tmp/old/ros_ws/src/suspension_controller to PYTHONPATH for those runs.
 """
 
 from __future__ import annotations

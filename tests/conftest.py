@@ -7,6 +7,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # the pure suite runs one pytest-xdist worker per core: OpenBLAS's own threads (one per
+    # core in each worker, spinning between calls) would book each core twice. Measured here:
+    # the bag damage fuzz took 47 s of CPU in 30 s with them, 25 s of CPU in 27 s without.
+    # Set before numpy is first imported (the test modules'); the graph suite is left as is.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import re  # noqa: E402
 import subprocess  # noqa: E402
