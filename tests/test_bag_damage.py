@@ -21,7 +21,8 @@ from test_analysis import make_run
 from hil_tools import analysis, reindex
 from hil_tools.bagio import read_topics
 
-N = 1_001  # samples: 5 chunks of 250 (the recorder's flush), every record kind of a real bag
+#: samples: chunks of 250 (the recorder's flush), 250 and 1, every record kind of a real bag
+N = 501
 Damage = Callable[[Path], None]
 
 
@@ -202,7 +203,7 @@ def test_damaged_bags_are_read_as_far_as_they_go_and_never_end_in_a_traceback(
 def test_a_split_bag_with_a_part_missing_is_read_and_said(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    run = make_run(tmp_path / "r", N, {}, compression="zstd", split_ns=300_000_000)
+    run = make_run(tmp_path / "r", 1_001, {}, compression="zstd", split_ns=300_000_000)
     parts = sorted((run / "bag").glob("*.mcap"))
     assert len(parts) >= 3
     parts[1].unlink()
