@@ -122,7 +122,9 @@ def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:
     t = np.arange(n) * DT
     amp = 0.8
     acc = amp * np.sin(2 * math.pi * 0.5 * t)  # inside the 0.1-1 Hz band
-    run = load_run(make_run(tmp_path / "r", n, {"quarter_car/state": {"ddz_b": acc}}))
+    run = load_run(
+        make_run(tmp_path / "r", n, {"quarter_car/state": {"ddz_b": acc}}, compression="none")
+    )
     m = run_metrics(run)
     assert m[metrics.COMPLETE.name] and m[metrics.MISSING_TICKS.name] == 0
     assert m[metrics.TICKS.name] == n
@@ -147,7 +149,11 @@ def test_every_sigma_of_a_run_carries_its_interval(tmp_path: Path) -> None:
     fw = rng.standard_normal(n) * 200.0
     run = load_run(
         make_run(
-            tmp_path / "r", n, {"quarter_car/state": {"ddz_b": acc, "f_w": fw}}, transient_s=5.0
+            tmp_path / "r",
+            n,
+            {"quarter_car/state": {"ddz_b": acc, "f_w": fw}},
+            transient_s=5.0,
+            compression="none",
         )
     )
     m = run_metrics(run)
@@ -209,15 +215,14 @@ def test_wk_rms_of_a_sine() -> None:
 
 def test_frf_of_white_noise_through_a_known_filter(tmp_path: Path) -> None:
     """y_k = a u_{k-1} + b u_{k-2}: relative to u_{k-1}, H(f) = a + b exp(-j 2 pi f dt)."""
-    n = 30_001
+    n = 10_001
     rng = np.random.default_rng(5)
     u = rng.standard_normal(n) * 0.01
     a, b = 2.0, -1.5
     y = np.zeros(n)
     y[2:] = a * u[1:-1] + b * u[:-2]
-    run = load_run(
-        make_run(tmp_path / "r", n, {"road/preview": {"z_r": u}, "quarter_car/state": {"ddz_b": y}})
-    )
+    signals = {"road/preview": {"z_r": u}, "quarter_car/state": {"ddz_b": y}}
+    run = load_run(make_run(tmp_path / "r", n, signals, compression="none"))
     est = frf(run)
     assert est is not None
     for f0 in (2.0, 50.0, 200.0):
@@ -237,7 +242,7 @@ def test_missing_ticks_are_reported_not_averaged(tmp_path: Path) -> None:
 
 
 def test_truncated_bag_is_read_and_flagged(tmp_path: Path) -> None:
-    n = 30_001
+    n = 6_001  # 4 MB: several of rosbags' chunks, the cut falls inside one
     acc = np.sin(np.arange(n) * DT)
     path = make_run(tmp_path / "r", n, {"quarter_car/state": {"ddz_b": acc}})
     (path / "bag" / "metadata.yaml").unlink()
