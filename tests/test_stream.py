@@ -32,8 +32,10 @@ def test_streaming_metrics_equal_in_memory_metrics(tmp_path: Path) -> None:
                 "actuator/state": {"delta_f_act": fw / 10, "saturated": sat},
             },
             drop={5, 6},
-            # the two topics the metrics read (writing 140 s of all six takes long)
+            # the two topics the metrics read (writing 140 s of all six takes long), by the
+            # recorder (a chunk every 250 samples, as the graph's bags)
             topics=("quarter_car/state", "actuator/state"),
+            compression="none",
         )
     )
     full = run_metrics(run)
@@ -85,6 +87,7 @@ def test_streamed_intervals_equal_the_in_memory_ones_for_gaussian_noise(tmp_path
             n,
             {"quarter_car/state": {"ddz_b": acc, "f_w": fw}, "actuator/state": {"delta_f_act": fw}},
             topics=("quarter_car/state", "actuator/state"),
+            compression="none",
         )
     )
     full = run_metrics(run)
