@@ -11,13 +11,14 @@ silently as complete; a bag of which nothing can be read raises
 from __future__ import annotations
 
 import functools
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from quarter_car_sim.cdr import LOOP_TOPICS, LoopCodec, airspring_types
+from quarter_car_sim.cdr import LOOP_TOPICS, LoopCodec, airspring_types, tick_offset
 
 from .bagscan import BagError, BagReport, bag_files, scan_bag
 
@@ -89,6 +90,66 @@ def loop_codecs() -> dict[str, LoopCodec]:
     return codecs
 
 
+def _gather(arr: np.ndarray, pos: np.ndarray, code: str, order: str) -> np.ndarray:
+    """The values of struct ``code`` at byte offsets ``pos`` of ``arr`` (uint8)."""
+    size = struct.calcsize(code)
+    return arr[pos[:, None] + np.arange(size)].view(order + code).ravel()
+
+
+def decode_columns(
+    raw: memoryview, starts: np.ndarray, ends: np.ndarray, codec: Any, names: tuple[str, ...]
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Ticks and fields ``names`` of the messages at ``starts`` .. ``ends`` of ``raw``: all at
+    once where they share one layout (byte order and frame_id length: always, for the graph's
+    messages), else one by one."""
+    arr = np.frombuffer(raw, np.uint8)
+    first = bytes(raw[int(starts[0]) : int(ends[0])])
+    order, off = tick_offset(first)
+    need = off + max(
+        (codec.layout[n][0] + struct.calcsize(codec.layout[n][1]) for n in names), default=8
+    )
+    uniform = (
+        bool(np.all(ends - starts >= need))
+        and bool(np.all(arr[starts + 1] == first[1]))
+        and bool(
+            np.all(
+                _gather(arr, starts + 12, "I", order)
+                == int.from_bytes(first[12:16], "little" if order == "<" else "big")
+            )
+        )
+    )
+    if uniform:
+        base = starts + off
+        ticks = _gather(arr, base, "Q", order).astype(np.int64)
+        return ticks, {
+            n: _gather(arr, base + codec.layout[n][0], codec.layout[n][1], order) for n in names
+        }
+    rows = [codec.decode(bytes(raw[int(a) : int(b)])) for a, b in zip(starts, ends, strict=True)]
+    return (
+        np.asarray([r.tick for r in rows], np.int64),
+        {n: np.asarray([getattr(r, n) for r in rows]) for n in names},
+    )
+
+
+#: the column dtype of each struct code: what ``np.asarray`` makes of the values ``decode`` returns
+_COLUMN_DTYPE = {"d": np.float64, "f": np.float64, "?": np.bool_}
+
+
+def decode_messages(raws: list[bytes], codec: LoopCodec) -> dict[str, np.ndarray]:
+    """The tick and every scalar field of serialized loop messages ``raws`` of one type, as
+    columns: joined and decoded at once (:func:`decode_columns`), with the column types a
+    message-by-message ``decode`` gives (float64, int64, bool)."""
+    lens = np.fromiter(map(len, raws), np.int64, len(raws))
+    ends = np.cumsum(lens)
+    ticks, vals = decode_columns(
+        memoryview(b"".join(raws)), ends - lens, ends, codec, tuple(codec.scalars)
+    )
+    out = {"tick": ticks}
+    for name in codec.scalars:
+        out[name] = np.asarray(vals[name], _COLUMN_DTYPE.get(codec.layout[name][1], np.int64))
+    return out
+
+
 def mcap_file(path: Path) -> Path:
     """The bag's (first) MCAP file."""
     return bag_files(path)[0][0]
@@ -114,15 +175,14 @@ def _read(path: Path, fallback: str | None) -> BagData:
     (``fallback``: why)."""
     ts = typestore()
     codecs = {msgtype: loop_codecs()[topic] for topic, msgtype in LOOP_TOPICS}
-    rows: dict[str, list[tuple[Any, ...]]] = {}
+    raws: dict[str, list[bytes]] = {}  # the loop topics' messages, decoded at the end
     data = BagData(path=path, truncated=False)
 
     def handle(topic: str, msgtype: str, raw: bytes) -> None:
         data.counts[topic] = data.counts.get(topic, 0) + 1
         data.msgtypes[topic] = msgtype
-        codec = codecs.get(msgtype)
-        if codec is not None:
-            rows.setdefault(topic, []).append(codec.decode(raw)[: 1 + len(codec.scalars)])
+        if msgtype in codecs:
+            raws.setdefault(topic, []).append(raw)
         elif msgtype == "diagnostic_msgs/msg/DiagnosticStatus":
             data.events.append(_event(ts.deserialize_cdr(raw, msgtype)))
         elif msgtype == "diagnostic_msgs/msg/DiagnosticArray":
@@ -146,10 +206,8 @@ def _read(path: Path, fallback: str | None) -> BagData:
         data.damaged = bool(rep.damaged)
         data.stopped_at_byte = None if rep.ended == "footer" else rep.read_to
         data.note = f"{fallback}; read record by record: {rep.summary()}"
-    for topic, r in rows.items():
-        fields = ("tick", *codecs[data.msgtypes[topic]].scalars)
-        cols = list(zip(*r, strict=True))
-        data.topics[topic] = {f: np.asarray(c) for f, c in zip(fields, cols, strict=True)}
+    for topic, r in raws.items():
+        data.topics[topic] = decode_messages(r, codecs[data.msgtypes[topic]])
         data.last_tick = max(data.last_tick, int(data.topics[topic]["tick"].max()))
     if data.note and data.last_tick >= 0:
         data.note += f"; newest loop sample read: tick {data.last_tick}"

@@ -12,7 +12,6 @@ length of the bag.
 from __future__ import annotations
 
 import math
-import struct
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -20,10 +19,10 @@ from typing import Any
 import numpy as np
 
 from airspring_graph import metrics
-from quarter_car_sim.cdr import LOOP_TOPICS, tick_offset
+from quarter_car_sim.cdr import LOOP_TOPICS
 from quarter_car_sim.models import SAMPLE_TIME_S
 
-from .bagio import loop_codecs
+from .bagio import decode_columns, loop_codecs
 from .bagscan import BagError, BagReport, Block, scan_bag_blocks
 from .signals import wk_response
 
@@ -215,47 +214,6 @@ def stream_metrics(bag: str | Path, n_ticks: int, k0: int, f_w0: float) -> dict[
     return out
 
 
-def _gather(arr: np.ndarray, pos: np.ndarray, code: str, order: str) -> np.ndarray:
-    """The values of struct ``code`` at byte offsets ``pos`` of ``arr`` (uint8)."""
-    size = struct.calcsize(code)
-    return arr[pos[:, None] + np.arange(size)].view(order + code).ravel()
-
-
-def _decode(
-    raw: memoryview, starts: np.ndarray, ends: np.ndarray, codec: Any, names: tuple[str, ...]
-) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Ticks and fields ``names`` of the messages at ``starts`` .. ``ends`` of ``raw``: all at
-    once where they share one layout (byte order and frame_id length: always, for the graph's
-    messages), else one by one."""
-    arr = np.frombuffer(raw, np.uint8)
-    first = bytes(raw[int(starts[0]) : int(ends[0])])
-    order, off = tick_offset(first)
-    need = off + max(
-        (codec.layout[n][0] + struct.calcsize(codec.layout[n][1]) for n in names), default=8
-    )
-    uniform = (
-        bool(np.all(ends - starts >= need))
-        and bool(np.all(arr[starts + 1] == first[1]))
-        and bool(
-            np.all(
-                _gather(arr, starts + 12, "I", order)
-                == int.from_bytes(first[12:16], "little" if order == "<" else "big")
-            )
-        )
-    )
-    if uniform:
-        base = starts + off
-        ticks = _gather(arr, base, "Q", order).astype(np.int64)
-        return ticks, {
-            n: _gather(arr, base + codec.layout[n][0], codec.layout[n][1], order) for n in names
-        }
-    rows = [codec.decode(bytes(raw[int(a) : int(b)])) for a, b in zip(starts, ends, strict=True)]
-    return (
-        np.asarray([r.tick for r in rows], np.int64),
-        {n: np.asarray([getattr(r, n) for r in rows]) for n in names},
-    )
-
-
 def _pass(
     blocks: Iterator[Block], n_ticks: int, k0: int, f_w0: float
 ) -> tuple[dict[str, Any], int]:
@@ -274,7 +232,7 @@ def _pass(
             sel = cids == cid
             if not sel.any():
                 continue
-            ticks, vals = _decode(
+            ticks, vals = decode_columns(
                 blk.raw, starts[sel], ends[sel], codecs[topic], FIELDS.get(topic, ())
             )
             ok = (ticks >= 0) & (ticks <= n_ticks)

@@ -210,8 +210,8 @@ def _with_frame_id(msg: bytes, frame_id: bytes) -> bytes:
 def test_streamed_decoding_of_mixed_layouts_falls_back_message_by_message() -> None:
     """Within one chunk, messages of a topic whose frame_ids differ in length have their tick
     elsewhere: decoded one by one, the same values."""
+    from hil_tools.bagio import decode_columns as _decode
     from hil_tools.bagio import loop_codecs
-    from hil_tools.stream import _decode
 
     codec = loop_codecs()["quarter_car/state"]
     fields = dict.fromkeys(codec.scalars, 0.0)
