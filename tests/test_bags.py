@@ -17,14 +17,18 @@ from hil_tools.bagio import mcap_file, read_topics
 from hil_tools.bagscan import BagError, ScanReport, scan
 from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, compressor
 
-N = 5_001
+N = 2_001  # samples: 8 of the recorder's chunks (250 samples each)
+N_ROSBAGS = 5_001  # rosbags' own writer makes chunks of 1 MiB: 3 of them
 RNG = np.random.default_rng(11)
-ACC = RNG.normal(0.0, 0.3, N)
+ACC_LONG = RNG.normal(0.0, 0.3, N_ROSBAGS)
+ACC = ACC_LONG[:N]
 
 
-def _run(tmp_path: Path, compression: str | None = "zstd", name: str = "r") -> Path:
+def _run(
+    tmp_path: Path, compression: str | None = "zstd", name: str = "r", n: int = N
+) -> Path:
     return make_run(
-        tmp_path / name, N, {"quarter_car/state": {"ddz_b": ACC}}, compression=compression
+        tmp_path / name, n, {"quarter_car/state": {"ddz_b": ACC_LONG[:n]}}, compression=compression
     )
 
 
@@ -90,15 +94,16 @@ def test_a_cut_file_is_read_to_its_last_complete_chunk(
 ) -> None:
     """Cut in the middle of a chunk, with its metadata.yaml present (rosbags: "File end magic
     is invalid") or not (a killed recorder)."""
-    run = _run(tmp_path, compression)
+    n = N if compression else N_ROSBAGS
+    run = _run(tmp_path, compression, n=n)
     if not metadata:
         (run / "bag" / "metadata.yaml").unlink()
     _cut(run, 0.6)
     bag = read_topics(run / "bag")
     assert bag.truncated and not bag.damaged
     ticks = bag.topics["quarter_car/state"]["tick"]
-    assert 0.2 * N < ticks.size < 0.7 * N  # rosbags own writer: chunks of 1 MiB
-    np.testing.assert_array_equal(bag.topics["quarter_car/state"]["ddz_b"], ACC[: ticks.size])
+    assert 0.2 * n < ticks.size < 0.7 * n
+    np.testing.assert_array_equal(bag.topics["quarter_car/state"]["ddz_b"], ACC_LONG[: ticks.size])
     assert bag.stopped_at_byte is not None and f"tick {bag.last_tick}" in bag.note
     assert "cut at byte" in bag.note
     m = run_metrics(load_run(run))
@@ -312,7 +317,7 @@ def _split_run(tmp_path: Path, name: str = "split", **bag: object) -> Path:
         N,
         {"quarter_car/state": {"ddz_b": ACC}},
         compression="zstd",
-        split_ns=1_000_000_000,
+        split_ns=400_000_000,
         **bag,
     )
 
@@ -359,7 +364,7 @@ def test_a_killed_split_recorders_parts_are_read_in_order_as_far_as_they_go(
     assert f"{last.name}: cut at byte" in bag.note
     ticks = np.sort(bag.topics["quarter_car/state"]["tick"])
     np.testing.assert_array_equal(ticks, np.arange(ticks.size))  # every earlier part, in full
-    assert ticks.size > (len(parts) - 1) * 1000
+    assert ticks.size > (len(parts) - 1) * 400  # parts of 0.4 s
     s = _analyze_streaming(run)
     assert s[metrics.BAG_TRUNCATED.name] and last.name in s["bag_note"]
 
@@ -370,7 +375,7 @@ def test_a_missing_part_is_said_and_the_rest_is_read(tmp_path: Path) -> None:
     bag = read_topics(run / "bag")
     assert bag.damaged and "listed but missing: bag_1.mcap" in bag.note
     ticks = bag.topics["quarter_car/state"]["tick"]
-    assert 0 in ticks and N - 1 in ticks and 1500 not in ticks
+    assert 0 in ticks and N - 1 in ticks and 600 not in ticks  # bag_1: 0.4-0.8 s
     s = _analyze_streaming(run)
     assert s[metrics.BAG_DAMAGED.name] and "bag_1.mcap" in s["bag_note"]
 
