@@ -110,21 +110,34 @@ def test_linear_tick_map_equals_reference_loop(mode: str, controller: str) -> No
 
 
 def test_lyapunov_sigma_matches_long_seeded_simulation() -> None:
+    """The stationary sigma (discrete Lyapunov) against 120 s of the seeded stochastic road
+    through the graph's tick map. The tick map is the reference's graph: after the plant's start
+    from its static state (gone within 3 s) the two give the same samples to 1e-9, checked here
+    on the first 8 s; the 120 s are then run through the tick map (1.7 s, the reference
+    itself takes 8 s)."""
     cfg = GraphConfig(road="stochastic", controller="skyhook", mode="hil", seed=11)
     lti = graph_matrices(cfg)
     expected = stationary_std(lti)
     n = round(120.0 / SAMPLE_TIME_S)  # 120 s: 20 batches of 5.75 s after the fade-in
-    ref = simulate(cfg, n - 1)
-    st = ref["quarter_car/state"]
+    road_core = cfg.loops()["road_preview"]
+    road_out = [road_core.compute(k, {})["road/preview"] for k in range(n)]
+    road = np.array([[r["z_r"], r["dz_r"], r["ddz_r"]] for r in road_out])
+    out = lti.simulate(road)
+    ref = simulate(cfg, 8_000)
+    np.testing.assert_array_equal(road[:8_001, 0], ref["road/preview"]["z_r"])
+    settled = slice(3_000, 8_001)
+    for name, got in (
+        ("ddz_b", ref["quarter_car/state"]["ddz_b"]),
+        ("f_w", ref["quarter_car/state"]["f_w"]),
+        ("z", ref["quarter_car/state"]["z"]),
+        ("u_act", ref["actuator/command"]["u_act"]),
+    ):
+        want = out[: got.size, lti.output_index(name)]
+        np.testing.assert_allclose(want[settled], got[settled], rtol=0, atol=1e-9, err_msg=name)
     # 5 s fade-in of the loop (the road itself starts stationary)
     start = round(5.0 / SAMPLE_TIME_S)
-    series = {
-        "ddz_b": st["ddz_b"][start:],
-        "f_w": st["f_w"][start:],
-        "z": st["z"][start:],
-        "u_act": ref["actuator/command"]["u_act"][start:],
-    }
-    for name, x in series.items():
+    for name in ("ddz_b", "f_w", "z", "u_act"):
+        x = out[start:, lti.output_index(name)]
         nb = 20
         batches = x[: len(x) // nb * nb].reshape(nb, -1).std(axis=1)
         se = batches.std(ddof=1) / math.sqrt(nb)  # standard error from the data itself
@@ -135,8 +148,9 @@ def test_band_sigma_is_part_of_the_total() -> None:
     lti = graph_matrices(GraphConfig(road="stochastic", controller="passive", mode="sim"))
     total = stationary_std(lti)["ddz_b"]
     f_nyquist = 0.5 / SAMPLE_TIME_S
-    full = model_band_std(lti, "ddz_b", 1e-3, f_nyquist - 1.0, n=40_000)
-    assert full == pytest.approx(total, rel=0.02)  # Parseval: PSD integral = variance
+    # 5 000 points give the variance to 2e-5 here (as 40 000 do): the spectrum is smooth
+    full = model_band_std(lti, "ddz_b", 1e-3, f_nyquist - 1.0, n=5_000)
+    assert full == pytest.approx(total, rel=1e-3)  # Parseval: PSD integral = variance
     assert model_band_std(lti, "ddz_b", 0.1, 1.0) < total
 
 

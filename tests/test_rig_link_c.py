@@ -37,6 +37,9 @@ ROOT = Path(__file__).resolve().parents[1]
 BUILD = Path(os.environ.get("RIG_LINK_C_BUILD", ROOT / "rig_link_c" / "build"))
 ASAN = Path(os.environ.get("RIG_LINK_C_BUILD_ASAN", ROOT / "rig_link_c" / "build-asan"))
 N_DATAGRAMS = 100_000
+#: every test of the module on one pytest-xdist worker (scripts/test: --dist loadgroup), so that
+#: the differential test's script of 10^5 datagrams is made once, not once per worker
+pytestmark = pytest.mark.xdist_group("rig_link_c")
 REASONS = list(rl.Reject)
 
 
