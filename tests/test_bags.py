@@ -24,9 +24,7 @@ ACC_LONG = RNG.normal(0.0, 0.3, N_ROSBAGS)
 ACC = ACC_LONG[:N]
 
 
-def _run(
-    tmp_path: Path, compression: str | None = "zstd", name: str = "r", n: int = N
-) -> Path:
+def _run(tmp_path: Path, compression: str | None = "zstd", name: str = "r", n: int = N) -> Path:
     return make_run(
         tmp_path / name, n, {"quarter_car/state": {"ddz_b": ACC_LONG[:n]}}, compression=compression
     )
