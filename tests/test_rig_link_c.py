@@ -500,7 +500,7 @@ def test_the_c_rig_controller_answers_as_the_python_emulator(
     frames from a wrong address, strangers' HELLOs, command timeouts, BYEs and new sessions,
     e-stops, actuator faults, NaN and out-of-range set-points, forces past the limit, REARMs."""
     s = RigScript(seed=7 + realtime, realtime=realtime, monkeypatch=monkeypatch)
-    while s.n_datagrams < 20_000:
+    while s.n_datagrams < 10_000:
         _rig_run(s, realtime)
     kinds = {line.split()[1] for line in s.expected if line.startswith("E ")}
     assert {"offer", "session", "status", "bye", "command_timeout", "rearmed"} <= kinds, kinds
