@@ -387,25 +387,31 @@ def export_csv(run: RunData) -> Path:
 
 
 # ------------------------------------------------------------------------------------ model side
-def model_prediction(sc: Scenario, fitted: FittedModels | None = None) -> dict[str, Any]:
+def model_prediction(
+    sc: Scenario, fitted: FittedModels | None = None, upto: int | None = None
+) -> dict[str, Any]:
     """The linear model of the same configuration: analytic sigma (Lyapunov) for the stochastic
     road, the offline reference's peaks for the bump; None where the model does not apply.
-    ``fitted``: with the fitted component models in place of the paper's.
+    ``fitted``: with the fitted component models in place of the paper's. ``upto``: the newest
+    tick a run cut short recorded; the reference then runs to it, not to the planned end (its
+    peaks are over the samples the run has; an interrupted hour-long run is not simulated for
+    the hour), and no peak is given when that is before the transient's end.
 
     The paper's model of a scenario is computed once per process (a report or a sweep over
     runs of one scenario asks for it once per run); the result is shared, not to be changed.
     """
+    n = sc.n_ticks if upto is None else max(0, min(sc.n_ticks, upto))
     if fitted is None or not fitted.any:
-        return _paper_model(json.dumps(sc.to_dict(), sort_keys=True, default=str))
-    return _model_prediction(sc, fitted)
+        return _paper_model(json.dumps(sc.to_dict(), sort_keys=True, default=str), n)
+    return _model_prediction(sc, fitted, n)
 
 
 @functools.lru_cache(maxsize=8)
-def _paper_model(scenario_json: str) -> dict[str, Any]:
-    return _model_prediction(from_dict(json.loads(scenario_json), "<model>"), None)
+def _paper_model(scenario_json: str, n_ticks: int) -> dict[str, Any]:
+    return _model_prediction(from_dict(json.loads(scenario_json), "<model>"), None, n_ticks)
 
 
-def _model_prediction(sc: Scenario, fitted: FittedModels | None) -> dict[str, Any]:
+def _model_prediction(sc: Scenario, fitted: FittedModels | None, n_ticks: int) -> dict[str, Any]:
     from airspring_graph.analysis import graph_matrices, model_band_std, stationary_std
     from airspring_graph.reference import GraphConfig, simulate
     from quarter_car_sim.models import ParameterError
@@ -444,16 +450,17 @@ def _model_prediction(sc: Scenario, fitted: FittedModels | None) -> dict[str, An
                 schema.ACTUATOR_FORCE_STD.name: s["delta_f_act"],
             }
         )
-    ref = simulate(cfg, sc.n_ticks)
+    ref = simulate(cfg, n_ticks)
     k0 = round(sc.transient_s / DT)
     st = ref["quarter_car/state"]
-    out.update(
-        {
-            schema.BODY_ACC_PEAK.name: float(np.max(np.abs(st["ddz_b"][k0:]))),
-            schema.WHEEL_LOAD_PEAK.name: float(np.max(np.abs(st["f_w"][k0:]))),
-            schema.COMPRESSION_PEAK.name: float(np.max(np.abs(st["z"][k0:]))),
-        }
-    )
+    if st["ddz_b"].size > k0:
+        out.update(
+            {
+                schema.BODY_ACC_PEAK.name: float(np.max(np.abs(st["ddz_b"][k0:]))),
+                schema.WHEEL_LOAD_PEAK.name: float(np.max(np.abs(st["f_w"][k0:]))),
+                schema.COMPRESSION_PEAK.name: float(np.max(np.abs(st["z"][k0:]))),
+            }
+        )
     out["_reference"] = ref
     out["_lti"] = lti
     return out
@@ -977,10 +984,12 @@ def analyze(
             continue
         run = load_run(p)
         m = metrics(run)
-        mo = model_prediction(run.scenario)
+        # a run cut short (interrupted, failed, a bag read in part): the model to its last tick
+        upto = run.bag.last_tick if run.bag.last_tick < run.n_ticks else None
+        mo = model_prediction(run.scenario, upto=upto)
         m["model"] = {k: v for k, v in mo.items() if not k.startswith("_")}
         if fitted is not None and fitted.any:
-            mf = model_prediction(run.scenario, fitted)
+            mf = model_prediction(run.scenario, fitted, upto)
             m["model_fitted"] = {k: v for k, v in mf.items() if not k.startswith("_")}
         (run.path / "metrics.json").write_text(json.dumps(m, indent=2), encoding="utf-8")
         export_csv(run)

@@ -13,17 +13,20 @@ A sweep file::
 Each run is one task (:func:`run_task`) on a Dask worker (``dask.distributed``): by default an
 embedded ``LocalCluster`` of ``--jobs`` single-threaded worker processes (one graph per two
 cores: a graph takes both of them), or the cluster of ``--scheduler`` that a lab already has
-(for Slurm or PBS, ``dask-jobqueue``: docs/guides/sweeps.md). A task runs its scenario on a
-ROS domain of its own on its worker's machine and writes its run folder under ``--out``
-itself: on a cluster ``--out`` must be on a file system every worker shares, at the same
-path (the folders are not copied back). It returns its row of the table, never an exception:
-a failed or hung run is a row with its cause; the sweep goes on.
+(for Slurm or PBS, ``dask-jobqueue``: docs/guides/sweeps.md). ``--jobs 1`` (the default on a
+2-core machine) runs the tasks one after the other in this process, with no cluster: a
+scheduler and one worker process cost about 3 s of every sweep here and add nothing. A task
+runs its scenario on a ROS domain of its own on its worker's machine and writes its run folder
+under ``--out`` itself: on a cluster ``--out`` must be on a file system every worker shares,
+at the same path (the folders are not copied back). It returns its row of the table, never an
+exception: a failed or hung run is a row with its cause; the sweep goes on.
 
 ``--resume`` keeps the runs whose folders are complete (their ``row.json`` says completed) and
 runs the others again, an incomplete folder first moved aside as ``<run>.incomplete-N``
 (nothing is deleted). Ctrl-C asks every running task to stop its graph (a Dask ``Event`` the
-tasks watch: the graph is stopped as SIGINT stops it), waits for them, and writes the table of
-what finished. Progress: runs done / running / failed and an estimate of the time left.
+tasks watch, or in the serial sweep a ``threading.Event``: the graph is stopped as SIGINT stops
+it), waits for them, and writes the table of what finished; the runs not yet started are rows
+"not run". Progress: runs done / running / failed and an estimate of the time left.
 
 Writes DIR/<run name>/ for every combination (run folder, metrics.json, row.json) and
 DIR/results.csv, DIR/results.md.
@@ -36,6 +39,7 @@ import csv
 import itertools
 import json
 import os
+import signal
 import socket
 import sys
 import threading
@@ -156,11 +160,14 @@ class Refused:
     reason: str
 
 
-def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None) -> dict[str, Any]:
+def run_task(
+    sc: Any, combo: list[str], out: str, stop_event: str | threading.Event | None = None
+) -> dict[str, Any]:
     """One run of a sweep, on a Dask worker (or in-process): the scenario run into ``out``,
     analysed, its row of the table returned and written to ``out/row.json``. Never raises: a
     run that failed, hung or could not start is a row with its cause. ``stop_event``: the
-    name of a ``distributed.Event``; once set, the run's graph is stopped."""
+    name of a ``distributed.Event`` (on a worker), or a ``threading.Event`` (in-process);
+    once set, the run's graph is stopped, and a run not yet started is not started."""
     t0 = time.monotonic()
     row: dict[str, Any] = {
         "run": sc.name,
@@ -180,9 +187,11 @@ def run_task(sc: Any, combo: list[str], out: str, stop_event: str | None = None)
     done = threading.Event()
     watcher: threading.Thread | None = None
     if stop_event is not None:
-        from distributed import Event
+        ev: Any = stop_event
+        if isinstance(stop_event, str):
+            from distributed import Event
 
-        ev = Event(stop_event)  # made here, in the task: it needs the worker's client
+            ev = Event(stop_event)  # made here, in the task: it needs the worker's client
         if ev.is_set():
             row.update(status="not run", cause="the sweep was interrupted before this run")
             row.update(dict.fromkeys(COLUMNS))
@@ -295,10 +304,64 @@ def _client(args: argparse.Namespace) -> tuple[Any, Any, int]:
     return Client(cluster), cluster, args.jobs
 
 
+def run_serial(
+    todo: list[tuple[Any, list[str]]], out: Path
+) -> tuple[dict[str, dict[str, Any]], bool]:
+    """Every run of ``todo`` in this process, one after the other (``--jobs 1``, no cluster);
+    (rows by run name, interrupted?). Each task runs in a thread of its own, so that Ctrl-C
+    reaches this one: it sets the tasks' stop Event, the running graph is stopped, and every
+    task left returns at once as "not run". SIGTERM is taken as Ctrl-C (the graph runs in
+    process groups of its own, which the sweep's end by a signal would leave running)."""
+    rows: dict[str, dict[str, Any]] = {}
+    progress = Progress(len(todo), 1)
+    stop = threading.Event()
+    old = signal.signal(signal.SIGTERM, signal.default_int_handler)
+    try:
+        for sc, combo in todo:
+            got: list[dict[str, Any]] = []
+            ended = threading.Event()
+            task = threading.Thread(
+                target=_serial_task,
+                args=(got, ended, sc, combo, str(out / sc.name), stop),
+                name=f"run-{sc.name}",
+            )
+            task.start()
+            # polled with sleeps, not Thread.join: a KeyboardInterrupt inside join can leave
+            # is_alive() False for a thread still running (CPython 3.11, gh-90882)
+            while not ended.is_set():
+                try:
+                    time.sleep(0.1)
+                except KeyboardInterrupt:
+                    if not stop.is_set():
+                        print(
+                            "run_sweep: interrupted: stopping every graph of the sweep ...",
+                            flush=True,
+                        )
+                        stop.set()
+            task.join()
+            row = got[0] if got else _lost(sc, combo, "the task ended without a row")
+            rows[sc.name] = row
+            if not stop.is_set():
+                print(progress.finished(row), flush=True)
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    return rows, stop.is_set()
+
+
+def _serial_task(into: list[dict[str, Any]], ended: threading.Event, *task: Any) -> None:
+    """:func:`run_task` in the serial sweep's thread: its row into ``into``, then ``ended``."""
+    try:
+        into.append(run_task(*task))
+    finally:
+        ended.set()
+
+
 def run_all(
     todo: list[tuple[Any, list[str]]], out: Path, args: argparse.Namespace
 ) -> tuple[dict[str, dict[str, Any]], bool]:
     """Every run of ``todo`` as a task; (rows by run name, interrupted?)."""
+    if args.jobs == 1 and not args.scheduler:
+        return run_serial(todo, out)
     from distributed import Event, as_completed
 
     client, cluster, workers = _client(args)
@@ -341,16 +404,21 @@ def _collect(
     try:
         row = fut.result(timeout=timeout)
     except Exception as exc:  # the worker died under the task, or the task was lost
-        row = {
-            "run": sc.name,
-            "overrides": " ".join(combo),
-            "status": "failed",
-            "cause": f"the task was lost: {type(exc).__name__}: {exc}".splitlines()[0],
-            "host": "",
-            "wall_s": None,
-            **dict.fromkeys(COLUMNS),
-        }
+        row = _lost(sc, combo, f"{type(exc).__name__}: {exc}")
     return {sc.name: row}
+
+
+def _lost(sc: Any, combo: list[str], why: str) -> dict[str, Any]:
+    """The row of a task that returned none."""
+    return {
+        "run": sc.name,
+        "overrides": " ".join(combo),
+        "status": "failed",
+        "cause": f"the task was lost: {why}".splitlines()[0],
+        "host": "",
+        "wall_s": None,
+        **dict.fromkeys(COLUMNS),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -362,7 +430,8 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=max(1, (os.cpu_count() or 2) // 2),
         help="workers of the embedded LocalCluster, one graph each (default: one per two "
-        "cores; each graph is six processes, their CPU load: bench/RESULTS.md)",
+        "cores; each graph is six processes, their CPU load: bench/RESULTS.md); 1: the runs "
+        "one after the other in this process, no cluster",
     )
     ap.add_argument(
         "--scheduler",

@@ -398,3 +398,30 @@ def test_run_mat_refuses_names_matlab_cannot_hold(tmp_path: Path) -> None:
     with pytest.raises(MatExportError, match="variable 'metrics'"):
         write_mat(tmp_path / "x.mat", {"metrics": cols}, {}, {}, {})
     assert not list(tmp_path.iterdir())  # nothing half-written is left
+
+
+def test_a_run_cut_short_is_compared_with_the_model_over_the_samples_it_has(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An interrupted run of a long scenario: the offline reference runs to the run's newest
+    tick, not to the planned end (a Ctrl-C'd hour-long run was simulated for the hour), and
+    its peaks are those of the same samples."""
+    from airspring_graph import reference
+
+    n = 8_001  # 8 s planned
+    path = make_run(tmp_path / "r", n, {}, compression="zstd")
+    (path / "bag" / "metadata.yaml").unlink()
+    mcap = next((path / "bag").glob("*.mcap"))
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 4])  # about the first 2 s
+    asked: list[int] = []
+    real = reference.simulate
+    monkeypatch.setattr(reference, "simulate", lambda cfg, k: asked.append(k) or real(cfg, k))
+    m = analysis.analyze([path], plots=False)[0]
+    last = read_topics(path / "bag").last_tick
+    assert 0 < last < n // 2 and asked == [last]
+    assert m["model"] == {
+        k: v
+        for k, v in analysis.model_prediction(load_run(path).scenario, upto=last).items()
+        if not k.startswith("_")
+    }
+    assert m["model"][metrics.BODY_ACC_PEAK.name] > 0
