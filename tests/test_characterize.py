@@ -54,7 +54,14 @@ def test_spring_dwells_through_the_graph_identify_the_air_spring(
     run = _run(
         tmp_path,
         "spring-sine-grid-hil",
-        ["plant.test_amplitudes_mm=1,10", "plant.test_frequencies_hz=2,4,10", "duration_s=18.5"],
+        # composed: lockstep's record does not depend on the wiring (the actuator test above
+        # runs one process per node, the component test's own executable in the plant's place)
+        [
+            "plant.test_amplitudes_mm=1,10",
+            "plant.test_frequencies_hz=2,4,10",
+            "duration_s=18.5",
+            "compose=true",
+        ],
     )
     assert identify(["spring", str(run), "--out", str(tmp_path / "fit")]) == 0
     doc = yaml.safe_load((tmp_path / "fit" / "spring.yaml").read_text())
