@@ -308,52 +308,42 @@ def run_serial(
     todo: list[tuple[Any, list[str]]], out: Path
 ) -> tuple[dict[str, dict[str, Any]], bool]:
     """Every run of ``todo`` in this process, one after the other (``--jobs 1``, no cluster);
-    (rows by run name, interrupted?). Each task runs in a thread of its own, so that Ctrl-C
-    reaches this one: it sets the tasks' stop Event, the running graph is stopped, and every
-    task left returns at once as "not run". SIGTERM is taken as Ctrl-C (the graph runs in
-    process groups of its own, which the sweep's end by a signal would leave running)."""
+    (rows by run name, interrupted?). Each task runs in a thread of its own; Ctrl-C (SIGINT)
+    and SIGTERM, taken by this thread, set the tasks' stop Event: the running graph is stopped
+    and every task left returns at once as "not run". No KeyboardInterrupt is raised here:
+    one inside ``Thread.join`` can leave ``is_alive()`` False for a thread still running
+    (CPython 3.11, gh-90882), and one between two runs would end the sweep without its table."""
     rows: dict[str, dict[str, Any]] = {}
     progress = Progress(len(todo), 1)
     stop = threading.Event()
-    old = signal.signal(signal.SIGTERM, signal.default_int_handler)
+
+    def on_signal(_signum: int, _frame: Any) -> None:
+        if not stop.is_set():
+            print("run_sweep: interrupted: stopping every graph of the sweep ...", flush=True)
+            stop.set()
+
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         for sc, combo in todo:
             got: list[dict[str, Any]] = []
-            ended = threading.Event()
             task = threading.Thread(
-                target=_serial_task,
-                args=(got, ended, sc, combo, str(out / sc.name), stop),
+                target=lambda into, *a: into.append(run_task(*a)),
+                args=(got, sc, combo, str(out / sc.name), stop),
                 name=f"run-{sc.name}",
             )
             task.start()
-            # polled with sleeps, not Thread.join: a KeyboardInterrupt inside join can leave
-            # is_alive() False for a thread still running (CPython 3.11, gh-90882)
-            while not ended.is_set():
-                try:
-                    time.sleep(0.1)
-                except KeyboardInterrupt:
-                    if not stop.is_set():
-                        print(
-                            "run_sweep: interrupted: stopping every graph of the sweep ...",
-                            flush=True,
-                        )
-                        stop.set()
-            task.join()
+            while task.is_alive():
+                task.join(timeout=0.2)  # the signal handler runs between two waits
             row = got[0] if got else _lost(sc, combo, "the task ended without a row")
             rows[sc.name] = row
             if not stop.is_set():
                 print(progress.finished(row), flush=True)
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
     return rows, stop.is_set()
-
-
-def _serial_task(into: list[dict[str, Any]], ended: threading.Event, *task: Any) -> None:
-    """:func:`run_task` in the serial sweep's thread: its row into ``into``, then ``ended``."""
-    try:
-        into.append(run_task(*task))
-    finally:
-        ended.set()
 
 
 def run_all(

@@ -17,7 +17,7 @@ from hil_tools.stream import stream_metrics
 
 
 def test_streaming_metrics_equal_in_memory_metrics(tmp_path: Path) -> None:
-    n = 140_001  # long enough for two PSD segments
+    n = 100_001  # long enough for two PSD segments (65 536 samples each, 50 % overlap)
     rng = np.random.default_rng(2)
     t = np.arange(n) * 1e-3
     acc = 0.3 * np.sin(2 * math.pi * 0.5 * t) + 0.1 * rng.standard_normal(n)
@@ -76,7 +76,7 @@ def test_streamed_intervals_equal_the_in_memory_ones_for_gaussian_noise(tmp_path
     count, and the two spectra smear it differently.)"""
     from scipy import signal
 
-    n = 140_001
+    n = 100_001  # two PSD segments (65 536 samples, 50 % overlap)
     rng = np.random.default_rng(2)
     b, a = signal.butter(2, 2.0, fs=1000)
     acc = 10 * signal.lfilter(b, a, rng.standard_normal(n))
