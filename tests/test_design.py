@@ -74,6 +74,10 @@ def test_the_searchs_exact_gradients_are_the_central_differences(structure: str)
         for _ in range(6):
             x = rng.uniform(-0.3, 0.3, n)
             seen.add(isinstance(prob.sigmas(x), float))
+            if not isinstance(prob.sigmas(x), float):  # the search's own closed loop is evaluate's
+                mine = list(prob.sigmas(x).as_dict().values())  # type: ignore[union-attr]
+                ref = list(evaluate(prob.gains(x), m, band=False).as_dict().values())
+                assert np.array_equal(mine, ref, equal_nan=True)
             h = 1e-5
             steps = np.eye(n) * h
             g = np.array([prob.objective(x + e) - prob.objective(x - e) for e in steps]) / (2 * h)

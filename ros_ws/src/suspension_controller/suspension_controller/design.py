@@ -567,9 +567,11 @@ class _StaticProblem:
         self._cache: dict[bytes, _Point] = {}
         self.exact = "int_z" not in self.names
         if self.exact:
-            rows = [_meas_index(n) for n in self.names]
-            self._cm, self._dm = m.c_meas[rows], m.d_meas_u[rows]
-            # the output rows' feedthrough of u: c_out = c0 + d ku
+            self._rows = np.array([_meas_index(n) for n in self.names])
+            self._cm, self._dm = m.c_meas[self._rows], m.d_meas_u[self._rows]
+            # the output rows ddz_b, f_w, z, u, dF_Act as c_out = c0 + d ku (the same numbers
+            # as _static_loop's, in one product)
+            self._c0 = np.vstack([m.c_perf, np.zeros(m.n), m.c_force])
             self._d = np.concatenate([m.d_perf_u, [1.0, m.d_force_u]])
 
     def gains(self, x: np.ndarray) -> dict[str, float]:
@@ -593,11 +595,11 @@ class _StaticProblem:
                 return _Point(exc.max_real)
         m = self.m
         kvec = np.zeros(len(DESIGN_MEAS) + 1)
-        for name, g in self.gains(x).items():
-            kvec[_meas_index(name)] = g
+        kvec[self._rows] = x * self.scale
         denom = 1.0 - float(kvec @ m.d_meas_u)
         ku = (kvec @ m.c_meas) / denom
-        acl, c_out = _static_loop(m, ku)
+        acl = m.a + np.outer(m.bu[:, 0], ku)
+        c_out = self._c0 + np.outer(self._d, ku)
         try:
             s, p, schur = _closed_loop_gramian(acl, m.bn, c_out, m.f_w0, band=False)
         except UnstableError as exc:
