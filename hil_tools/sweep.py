@@ -15,7 +15,8 @@ embedded ``LocalCluster`` of ``--jobs`` single-threaded worker processes (one gr
 cores: a graph takes both of them), or the cluster of ``--scheduler`` that a lab already has
 (for Slurm or PBS, ``dask-jobqueue``: docs/guides/sweeps.md). ``--jobs 1`` (the default on a
 2-core machine) runs the tasks one after the other in this process, with no cluster: a
-scheduler and one worker process cost about 3 s of every sweep here and add nothing. A task
+scheduler and one worker process took 1.4-1.7 s to start and close here (before the worker
+imports the toolkit), and add nothing for one graph at a time. A task
 runs its scenario on a ROS domain of its own on its worker's machine and writes its run folder
 under ``--out`` itself: on a cluster ``--out`` must be on a file system every worker shares,
 at the same path (the folders are not copied back). It returns its row of the table, never an
@@ -311,8 +312,9 @@ def run_serial(
     (rows by run name, interrupted?). Each task runs in a thread of its own; Ctrl-C (SIGINT)
     and SIGTERM, taken by this thread, set the tasks' stop Event: the running graph is stopped
     and every task left returns at once as "not run". No KeyboardInterrupt is raised here:
-    one inside ``Thread.join`` can leave ``is_alive()`` False for a thread still running
-    (CPython 3.11, gh-90882), and one between two runs would end the sweep without its table."""
+    one inside ``Thread.join`` left ``is_alive()`` False for a thread still running (seen here,
+    CPython 3.11: a row lost, the graph outliving the sweep), and one between two runs would
+    leave the loop without its table."""
     rows: dict[str, dict[str, Any]] = {}
     progress = Progress(len(todo), 1)
     stop = threading.Event()

@@ -569,9 +569,7 @@ class _StaticProblem:
         if self.exact:
             self._rows = np.array([_meas_index(n) for n in self.names])
             self._cm, self._dm = m.c_meas[self._rows], m.d_meas_u[self._rows]
-            # the output rows ddz_b, f_w, z, u, dF_Act as c_out = c0 + d ku (the same numbers
-            # as _static_loop's, in one product)
-            self._c0 = np.vstack([m.c_perf, np.zeros(m.n), m.c_force])
+            # the output rows' feedthrough of u (ddz_b, f_w, z, u, dF_Act: _static_loop's rows)
             self._d = np.concatenate([m.d_perf_u, [1.0, m.d_force_u]])
 
     def gains(self, x: np.ndarray) -> dict[str, float]:
@@ -598,8 +596,7 @@ class _StaticProblem:
         kvec[self._rows] = x * self.scale
         denom = 1.0 - float(kvec @ m.d_meas_u)
         ku = (kvec @ m.c_meas) / denom
-        acl = m.a + np.outer(m.bu[:, 0], ku)
-        c_out = self._c0 + np.outer(self._d, ku)
+        acl, c_out = _static_loop(m, ku)
         try:
             s, p, schur = _closed_loop_gramian(acl, m.bn, c_out, m.f_w0, band=False)
         except UnstableError as exc:
