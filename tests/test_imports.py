@@ -95,9 +95,20 @@ NODE_MODULES = [
     "airspring_compose.compose",
 ]
 #: what a node must not import at start-up: scipy.signal and python-control cost about 1 s
-#: and 2 s of CPU per process, paid by every node of every run (issue 23); a node that needs
-#: scipy.linalg for a stochastic road imports it when it builds that road
+#: and 2 s of CPU per process, scipy.linalg about 0.4 s, paid by every node of every run
+#: (issue 23): the models' discretizations are in numpy (quarter_car_sim.models.matrix)
 HEAVY = ("scipy", "control", "matplotlib", "pandas", "rosbags")
+#: what the nodes build when they start: the quarter car, the actuator, every road, the rig
+NODE_MODELS = (
+    "from quarter_car_sim.cores import ActuatorLoop, PlantLoop, RoadLoop\n"
+    "from quarter_car_sim.models.quarter_car import QuarterCarParams, StrutMode\n"
+    "from quarter_car_sim.models.road import make_road\n"
+    "from test_rig_bridge.rig import TestRig\n"
+    "ActuatorLoop(); TestRig()\n"
+    "for mode in StrutMode: PlantLoop(QuarterCarParams(), mode)\n"
+    "for kind in ('stochastic', 'iso8608', 'bump', 'sweep', 'flat'):\n"
+    "    RoadLoop(make_road(kind, seed=1), preview_ticks=100).compute(0, {})\n"
+)
 
 
 def test_node_executables_start_without_scipy_or_control() -> None:
@@ -107,6 +118,7 @@ def test_node_executables_start_without_scipy_or_control() -> None:
     code = (
         "import importlib, sys\n"
         f"for m in {NODE_MODULES!r}: importlib.import_module(m)\n"
+        f"{NODE_MODELS}"
         f"print(sorted({{k.split('.')[0] for k in sys.modules}} & set({HEAVY!r})))\n"
     )
     out = subprocess.run(

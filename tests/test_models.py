@@ -298,8 +298,9 @@ def test_butterworth_design_is_scipys_to_the_last_bit() -> None:
 
 
 def test_actuator_realization_is_scipys_to_the_last_bit() -> None:
-    """G_Act's state space without scipy.signal: tf2ss and the ZOH are scipy.signal's
-    tf2ss and cont2discrete(method="zoh") exactly."""
+    """G_Act's state space without scipy.signal: tf2ss is scipy.signal's tf2ss exactly, and
+    the ZOH is its cont2discrete(method="zoh") to the round-off of the matrix exponential
+    (numpy's, not scipy.linalg's: see test_expm_and_lyapunov_are_scipys)."""
     from scipy import signal
 
     cases = [(G_ACT_NUM, G_ACT_DEN), ((3.0,), (2.0, 5.0)), ((1.0, 2.0, 3.0), (4.0, 1.0, 2.0, 9.0))]
@@ -310,11 +311,56 @@ def test_actuator_realization_is_scipys_to_the_last_bit() -> None:
         assert c.tobytes() == rc.tobytes()
         ad, bd = zoh(a, b, 1e-3)
         rad, rbd, *_ = signal.cont2discrete((ra, rb, rc, _rd), 1e-3, method="zoh")
-        assert ad.tobytes() == rad.tobytes() and bd.tobytes() == rbd.tobytes()
+        np.testing.assert_allclose(ad, rad, rtol=1e-13, atol=1e-15 * np.abs(rad).max())
+        np.testing.assert_allclose(bd, rbd, rtol=1e-13, atol=1e-15 * np.abs(rbd).max())
     act = HydraulicActuator()
     assert act.ad.tobytes() == zoh(*tf2ss(G_ACT_NUM, G_ACT_DEN)[:2], 1e-3)[0].tobytes()
     with pytest.raises(ParameterError, match="strictly proper"):
         tf2ss((1.0, 2.0), (1.0, 3.0))
+
+
+def test_expm_and_lyapunov_are_scipys() -> None:
+    """The nodes' matrix exponential and Lyapunov solve (numpy only, so that no node imports
+    scipy.linalg at start-up) agree with scipy.linalg's: on the models' own matrices to a few
+    units of round-off, and on random matrices whose norms take every Pade degree (3 to 13)
+    and several squarings, to the conditioning of the exponential."""
+    from quarter_car_sim.models import matrix
+
+    def augmented(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        n = a.shape[0]
+        b = b.reshape(n, -1)
+        big = np.zeros((n + b.shape[1], n + b.shape[1]))
+        big[:n, :n], big[:n, n:] = a, b
+        return big * 1e-3
+
+    qc = QuarterCar(QuarterCarParams(), StrutMode.INTERNAL)
+    ff_a, ff_b, _ = white_noise_filter_road_matrices(FORM_FILTER_GAIN_M, FORM_FILTER_DEN)
+    van_loan = np.block([[-ff_a, ff_b @ ff_b.T], [np.zeros((3, 3)), ff_a.T]]) * 1e-3
+    models = [augmented(qc.a, qc.b), augmented(*tf2ss(G_ACT_NUM, G_ACT_DEN)[:2]), van_loan]
+    for big in models:
+        ref = linalg.expm(big)
+        assert np.abs(matrix.expm(big) - ref).max() <= 4e-16 * np.abs(ref).max()
+    rng = np.random.default_rng(7)
+    for n in (2, 3, 4, 6):
+        for norm in (1e-3, 0.1, 0.5, 1.5, 3.0, 10.0, 100.0):
+            a = rng.standard_normal((n, n))
+            a *= norm / np.abs(a).sum(axis=0).max()
+            ref = linalg.expm(a)
+            # a few units of round-off where no squaring is needed; beyond, the two algorithms'
+            # round-off grows with the norm (and the exponential's conditioning, >= ||A||)
+            tol = 2e-15 if norm <= 3.0 else 5e-14 * norm
+            assert np.abs(matrix.expm(a) - ref).max() <= tol * np.abs(ref).max(), (n, norm)
+    assert matrix.expm(np.zeros((3, 3))).tobytes() == np.eye(3).tobytes()
+    with pytest.raises(ValueError, match="square"):
+        matrix.expm(np.ones((2, 3)))
+    with pytest.raises(ValueError, match="finite"):
+        matrix.expm(np.array([[0.0, np.nan], [0.0, 0.0]]))
+    for a, b in ((ff_a, ff_b), (qc.a, qc.b.reshape(4, -1)[:, :1])):
+        q = -b @ b.T
+        ref = linalg.solve_continuous_lyapunov(a, q)
+        x = matrix.solve_continuous_lyapunov(a, q)
+        assert np.abs(x - ref).max() <= 1e-12 * np.abs(ref).max()
+        np.testing.assert_allclose(a @ x + x @ a.T, q, atol=1e-12 * np.abs(q).max())
 
 
 def test_delay_line_and_rig_delay_of_10_ms() -> None:

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Repair the CMake exports of the ROS 2 Jazzy PyPI wheels so that colcon can build messages.
+"""Repair the CMake exports of the ROS 2 Jazzy PyPI wheels so that colcon can build messages,
+and make the import of every message module lighter.
 
 The wheels were built in a manylinux container and their exported CMake files still name
 that machine's paths:
@@ -13,7 +14,17 @@ that machine's paths:
   as parent prefix, which does not exist here.
 
 This script rewrites those paths to this interpreter's include directory, numpy's include
-directory and the virtual environment prefix. It is idempotent: a second run changes nothing.
+directory and the virtual environment prefix.
+
+Every generated message module imports ``rosidl_generator_py`` for its ``import_type_support``,
+and that package's ``__init__`` imports its code generator (``generate_py``: rosidl_parser and
+the lark parser) as well, for no reader of messages: about 75 ms of CPU in every ROS process
+here, so in every node of every run. The script makes that one import lazy (a module
+``__getattr__``, PEP 562): ``from rosidl_generator_py import generate_py``, which colcon's
+message build uses, still works, and a failed import of the generator is still logged at debug
+level and raises as before.
+
+It is idempotent: a second run changes nothing.
 Usage: ``python tools/fix_ros_wheels.py PREFIX`` (the virtual environment).
 """
 
@@ -64,11 +75,54 @@ def fix_prefix(prefix: Path) -> int:
     return changed
 
 
+_EAGER_GENERATOR = """try:
+    from .generate_py_impl import generate_py
+    assert generate_py
+    __all__.append('generate_py')
+except ImportError:
+    logger = logging.getLogger('rosidl_generator_py')
+    logger.debug(
+        'Failed to import modules for generating Python structures:\\n' + traceback.format_exc())
+"""
+_LAZY_GENERATOR = """__all__.append('generate_py')
+
+
+def __getattr__(name):
+    # the code generator, imported when it is asked for (tools/fix_ros_wheels.py of airspring-hil:
+    # the eager import cost every reader of messages about 75 ms of CPU)
+    if name != 'generate_py':
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    try:
+        from .generate_py_impl import generate_py
+    except ImportError:
+        logger = logging.getLogger('rosidl_generator_py')
+        logger.debug(
+            'Failed to import modules for generating Python structures:\\n'
+            + traceback.format_exc())
+        raise
+    return generate_py
+"""
+
+
+def lazy_generator_import(prefix: Path) -> int:
+    """Make ``rosidl_generator_py``'s import of its code generator lazy; 1 if changed."""
+    changed = 0
+    for init in prefix.glob("lib/python3*/site-packages/rosidl_generator_py/__init__.py"):
+        text = init.read_text(encoding="utf-8")
+        if _EAGER_GENERATOR in text:
+            init.write_text(text.replace(_EAGER_GENERATOR, _LAZY_GENERATOR), encoding="utf-8")
+            changed += 1
+        elif _LAZY_GENERATOR not in text:
+            print(f"fix_ros_wheels: {init} is not the wheel's; left as it is", file=sys.stderr)
+    return changed
+
+
 def main(argv: list[str]) -> int:
     if len(argv) != 2:
         print(__doc__, file=sys.stderr)
         return 2
-    n = fix_prefix(Path(argv[1]).resolve())
+    prefix = Path(argv[1]).resolve()
+    n = fix_prefix(prefix) + lazy_generator_import(prefix)
     print(f"fix_ros_wheels: {n} file(s) corrected")
     return 0
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:  # numpy and scipy are imported where zoh runs: importing the package stays light
+if TYPE_CHECKING:  # numpy is imported where zoh runs: importing the package stays light
     import numpy as np
     from numpy.typing import ArrayLike, NDArray
 
@@ -34,7 +34,8 @@ def zoh(a: ArrayLike, b: ArrayLike, dt: float) -> tuple[NDArray[np.float64], NDA
     ``[[Ad, Bd], [0, I]] = expm([[A, B], [0, 0]] dt)``.
     """
     import numpy as np
-    from scipy.linalg import expm
+
+    from .matrix import expm
 
     a_m = np.atleast_2d(np.asarray(a, dtype=np.float64))
     b_m = np.asarray(b, dtype=np.float64).reshape(a_m.shape[0], -1)

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import SAMPLE_TIME_S, ParameterError, require_positive
+from .matrix import expm, solve_continuous_lyapunov
 
 #: eq. (9): F_R,LP(s) = K / (a3 s^3 + a2 s^2 + a1 s + 1) [1 s s^2]^T, K in m.
 FORM_FILTER_GAIN_M = 2.1515e-2
@@ -75,9 +76,7 @@ def covariance_matched_discretization(
     m[:n, :n] = -a
     m[:n, n:] = b @ b.T
     m[n:, n:] = a.T
-    from scipy import linalg  # here, not at import: a node that draws no noise never loads it
-
-    e = linalg.expm(m * dt)
+    e = expm(m * dt)
     ad = e[n:, n:].T
     qd = ad @ e[:n, n:]
     qd = 0.5 * (qd + qd.T)
@@ -89,10 +88,7 @@ def covariance_matched_discretization(
 
 def stationary_covariance(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Continuous Lyapunov solution ``A P + P A^T + B B^T = 0``."""
-    from scipy import linalg
-
-    p: NDArray[np.float64] = linalg.solve_continuous_lyapunov(a, -b @ b.T)
-    return p
+    return solve_continuous_lyapunov(a, -b @ b.T)
 
 
 class FilteredNoiseRoad:
