@@ -229,8 +229,11 @@ def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
     params = yaml.safe_load(f.read_text())["/**"]["ros__parameters"]
     assert params["controller"] == "static"
     sets = [f"controller.{k}={v}" for k, v in params.items()]
-    # composed: the controller node's own code in one process, in a third of the wall time
-    sc = apply_overrides(named("stochastic-passive-sim"), [*sets, "seed=3", "compose=true"])
+    # composed: the controller node's own code in one process, in a third of the wall time;
+    # 12 s (7 s after the transient), since the check is against the run's own standard error
+    sc = apply_overrides(
+        named("stochastic-passive-sim"), [*sets, "seed=3", "compose=true", "duration_s=12"]
+    )
     res = Run(sc, tmp_path / "run", progress=False).execute()
     assert res.ok, res.reason
     run = load_run(tmp_path / "run")

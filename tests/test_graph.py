@@ -62,8 +62,11 @@ def test_an_unindexed_bag_in_parts_holds_the_same_record(tmp_path: Path) -> None
     """bag_index none and bag_split_s: the recorder writes its held-back lookahead samples in
     time order, so rosbags reads the unindexed parts as it reads an indexed bag (no fallback
     to our own scan) and the record still equals the offline reference."""
+    # composed: the recorder and its bag are the same in either wiring, and lockstep's record
+    # does not depend on it (tests/test_compose.py); started and run in half the wall time
     sc = apply_overrides(
-        named("bump-preview-hil"), ["duration_s=2.0", "bag_index=none", "bag_split_s=0.5"]
+        named("bump-preview-hil"),
+        ["duration_s=2.0", "bag_index=none", "bag_split_s=0.5", "compose=true"],
     )
     result = Run(sc, tmp_path / "run", progress=False).execute()
     assert result.ok, result.reason
@@ -212,6 +215,9 @@ def test_emergency_stop_topic_stops_the_rig(tmp_path: Path) -> None:
             "transient_s=0.0",
             "bridge.hold_ticks=50",
             "bridge.ramp_speed_mps=0.05",
+            # composed: the button's topic reaches the bridge through the middleware in either
+            # wiring (only the loop topics are handed over in the process)
+            "compose=true",
         ],
     )
     # the button is up (and discovering) before the graph starts, so that pressing it once the

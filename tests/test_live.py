@@ -45,14 +45,25 @@ def test_a_websocket_client_sees_the_bags_values_and_presses_the_estop(tmp_path:
     from hil_tools.orchestrator import Run
     from hil_tools.scenario import apply_overrides, named
 
-    sc = apply_overrides(named("stochastic-passive-hil"), ["duration_s=120", "transient_s=0"])
+    # composed: the view is fed by the recorder and sets parameters through the nodes' services
+    # in either wiring; composed, the graph starts in half the time
+    sc = apply_overrides(
+        named("stochastic-passive-hil"), ["duration_s=120", "transient_s=0", "compose=true"]
+    )
     run = Run(sc, tmp_path / "r", progress=False, live=(0, 100.0))
     th, box = run_in_thread(run)
     wait_progress(run)
     assert run.live_port
     client = WsClient("127.0.0.1", run.live_port)
     try:
-        client.pump(2.0)
+        expected = {f"/{lk.topic}" for lk in wiring.LOOP} | {"/diagnostics", "/events"}
+
+        def advertised() -> bool:
+            return expected <= {ch["topic"] for ch in client.channels.values()}
+
+        client.pump(10.0, until=lambda: bool(client.server_info) and advertised())
+        assert client.server_info, "no serverInfo from the live view in 10 s"
+        assert advertised(), f"the live view advertised only {sorted(client.channels)} in 10 s"
         assert client.server_info["name"] == "airspring-hil"
         by_topic = {ch["topic"]: ch for ch in client.channels.values()}
         for lk in wiring.LOOP:
@@ -108,7 +119,12 @@ def test_a_websocket_client_sees_the_bags_values_and_presses_the_estop(tmp_path:
                 "id": "s1",
             }
         )
-        client.pump(3.0)
+
+        def answered() -> bool:
+            ids = {r.get("id") for r in client.replies if r.get("op") == "parameterValues"}
+            return {"g1", "s1"} <= ids
+
+        client.pump(10.0, until=answered)  # bounded: _check_parameters names what is missing
         client.send_binary(b"\x01" + struct.pack("<I", 8) + b'{"z_set": 0.02}')
         client.send_binary(b"\x01" + struct.pack("<I", 7) + b'{"data": true}')
         client.pump(1.0)
@@ -123,6 +139,9 @@ def test_a_websocket_client_sees_the_bags_values_and_presses_the_estop(tmp_path:
 
 def _check_parameters(replies: list[dict[str, object]]) -> None:
     by_id = {r.get("id"): r for r in replies if r.get("op") == "parameterValues"}
+    assert {"g1", "s1"} <= set(by_id), (
+        f"getParameters/setParameters not answered in 10 s: {replies}"
+    )
     got_params = {p["name"]: p["value"] for p in by_id["g1"]["parameters"]}  # type: ignore[index, union-attr]
     assert got_params["/controller.k_dz_b"] == 0.0  # passive: the static gain is 0
     assert "/controller.controller" not in got_params  # only tunable parameters are served

@@ -84,10 +84,10 @@ def test_topic_list_info_and_node_verbs(live) -> None:  # type: ignore[no-untype
     fake.mkdir(exist_ok=True)
     (fake / "manifest.json").write_text(json.dumps({"ros_nodes": ["/controller", "/no_such"]}))
     missing = _ros2(
-        {**env, "AIRSPRING_RUN": str(fake)}, "node", "list", "--spin-time", "3", timeout=60
+        {**env, "AIRSPRING_RUN": str(fake)}, "node", "list", "--spin-time", "1", timeout=60
     )
     assert missing.returncode == 1, missing.stdout + missing.stderr
-    assert "not seen within 3 s: /no_such (the nodes of run" in missing.stderr, missing.stderr
+    assert "not seen within 1 s: /no_such (the nodes of run" in missing.stderr, missing.stderr
     ni = _ros2(env, "node", "info", "/controller")
     assert ni.returncode == 0, ni.stderr
     subs = ni.stdout.split("Publishers:")[0]

@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import time
@@ -47,10 +48,22 @@ def _same(rows: list[dict[str, str]]) -> list[tuple[str, ...]]:
     return [tuple(r[k] for k in SAME) for r in rows]
 
 
+Sweep = tuple[Path, subprocess.CompletedProcess[str], list[dict[str, str]]]
+
+
+@pytest.fixture(scope="module")
+def serial_sweep(tmp_path_factory: pytest.TempPathFactory) -> Sweep:
+    """The serial sweep, run once: the cluster test compares its tables with it, the resume
+    test resumes a copy of it."""
+    tmp_path = tmp_path_factory.mktemp("sweep")
+    res, rows = _sweep(tmp_path, "serial", "--jobs", "1")
+    return tmp_path, res, rows
+
+
 def test_local_cluster_cluster_and_serial_sweeps_agree_and_a_failed_run_is_a_row(
-    tmp_path: Path,
+    tmp_path: Path, serial_sweep: Sweep
 ) -> None:
-    serial, rows1 = _sweep(tmp_path, "serial", "--jobs", "1")
+    _, serial, rows1 = serial_sweep
     assert serial.returncode == 1, serial.stdout + serial.stderr  # one run failed
     assert [r["status"] for r in rows1] == ["completed", "failed", "completed"]
     assert "road" in rows1[1]["cause"] or "road_preview" in rows1[1]["cause"], rows1[1]
@@ -124,10 +137,14 @@ def _log(cwd: Path, n: int) -> str:
     return f"\n--- {path}:\n" + (path.read_text(errors="replace")[-3000:] if path.exists() else "")
 
 
-def test_resume_keeps_complete_runs_and_redoes_the_rest(tmp_path: Path) -> None:
-    # serially: what is tested is the resume, not Dask (the cluster test has the workers)
-    first, rows1 = _sweep(tmp_path, "out", "--jobs", "1")
+def test_resume_keeps_complete_runs_and_redoes_the_rest(
+    tmp_path: Path, serial_sweep: Sweep
+) -> None:
+    # serially: what is tested is the resume, not Dask (the cluster test has the workers); of a
+    # copy of the serial sweep's folder
+    done, first, rows1 = serial_sweep
     assert len(rows1) == 3, first.stdout + first.stderr
+    shutil.copytree(done / "serial", tmp_path / "out", symlinks=True)
     # the first run lost its row (killed before the end): incomplete
     victim = tmp_path / "out" / rows1[0]["run"]
     (victim / "row.json").unlink()

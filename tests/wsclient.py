@@ -9,6 +9,7 @@ import os
 import socket
 import struct
 import time
+from collections.abc import Callable
 from typing import Any
 
 SUBPROTOCOLS = "foxglove.sdk.v1, foxglove.websocket.v1"
@@ -81,12 +82,17 @@ class WsClient:
     def send_binary(self, payload: bytes) -> None:
         self._send(0x2, payload)
 
-    def pump(self, seconds: float, want: int = 0) -> list[tuple[int, int, bytes]]:
-        """Read for ``seconds`` (or until ``want`` data messages): the message data received,
-        as (subscription id, log time, payload); JSON messages update channels/server info."""
+    def pump(
+        self, seconds: float, want: int = 0, until: Callable[[], bool] | None = None
+    ) -> list[tuple[int, int, bytes]]:
+        """Read for ``seconds`` (or until ``want`` data messages, or until ``until()`` holds):
+        the message data received, as (subscription id, log time, payload); JSON messages
+        update channels/server info/replies."""
         out: list[tuple[int, int, bytes]] = []
         end = time.monotonic() + seconds
         while time.monotonic() < end and (want == 0 or len(out) < want):
+            if until is not None and until():
+                break
             self.sock.settimeout(max(0.05, end - time.monotonic()))
             try:
                 op, payload = self.recv()
