@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 from hil_tools import identify as ident
+from hil_tools.bagio import read_topics
 from hil_tools.identify_cli import main as identify
 from hil_tools.orchestrator import Run
 from hil_tools.scenario import apply_overrides, named
@@ -28,13 +29,19 @@ def _run(tmp_path: Path, name: str, overrides: list[str] | None = None) -> Path:
     return out
 
 
-def test_actuator_test_through_the_graph_identifies_eq8(tmp_path: Path) -> None:
-    # two of the four PRBS periods, 1 + 2 x 5.115 + 0.5 s (identify fits the first 70 % of the
-    # record and checks the fit on the last 30 %)
-    run = _run(tmp_path, "actuator-prbs-hil", ["duration_s=11.8"])
-    assert (run / "logs" / "plant.log").is_file()
-    manifest = (run / "manifest.json").read_text()
-    assert "component_test" in manifest  # the component test took the plant's place
+@pytest.fixture(scope="module")
+def actuator_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The actuator test, composed: two of the four PRBS periods, 1 + 2 x 5.115 + 0.5 s
+    (identify fits the first 70 % of the record and checks the fit on the last 30 %)."""
+    return _run(
+        tmp_path_factory.mktemp("actuator"),
+        "actuator-prbs-hil",
+        ["duration_s=11.8", "compose=true"],
+    )
+
+
+def test_actuator_test_through_the_graph_identifies_eq8(actuator_run: Path) -> None:
+    run = actuator_run
     assert identify(["actuator", str(run)]) == 0
     doc = yaml.safe_load((run / "identified" / "actuator.yaml").read_text())
     dc = G_ACT_NUM[-1] / G_ACT_DEN[-1]
@@ -48,14 +55,40 @@ def test_actuator_test_through_the_graph_identifies_eq8(tmp_path: Path) -> None:
     assert identify(["spring", str(run)]) == 2
 
 
+def test_the_component_test_executable_takes_the_plants_place(
+    tmp_path: Path, actuator_run: Path
+) -> None:
+    """One process per node: ``component_test`` runs in the plant's place, and its record of
+    the first 1.5 s is the composed graph's (lockstep: the record does not depend on the
+    wiring), so the identification above holds for it too."""
+    run = _run(tmp_path, "actuator-prbs-hil", ["duration_s=1.5", "compose=false"])
+    assert (run / "logs" / "plant.log").is_file()
+    manifest = (run / "manifest.json").read_text()
+    assert "component_test" in manifest  # the component test took the plant's place
+    multi, composed = read_topics(run), read_topics(actuator_run)
+    for topic in ("quarter_car/state", "actuator/command", "actuator/state", "rig/feedback"):
+        a, b = multi.topics[topic], composed.topics[topic]
+        ia = np.argsort(a["tick"])
+        ib = np.argsort(b["tick"])[: ia.size]
+        assert ia.size >= 1400, (topic, ia.size)
+        np.testing.assert_array_equal(a["tick"][ia], b["tick"][ib])
+        for f in a:
+            np.testing.assert_allclose(
+                np.asarray(a[f][ia], float), np.asarray(b[f][ib], float), rtol=0, atol=1e-9,
+                err_msg=f"{topic}.{f}",
+            )  # fmt: skip
+    # the PRBS was on: the actuator moved
+    assert np.ptp(multi.topics["actuator/command"]["u_act"]) > 100.0
+
+
 def test_spring_dwells_through_the_graph_identify_the_air_spring(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     run = _run(
         tmp_path,
         "spring-sine-grid-hil",
-        # composed: lockstep's record does not depend on the wiring (the actuator test above
-        # runs one process per node, the component test's own executable in the plant's place)
+        # composed: lockstep's record does not depend on the wiring (one process per node, with
+        # the component test's own executable in the plant's place: the test above)
         [
             "plant.test_amplitudes_mm=1,10",
             "plant.test_frequencies_hz=2,4,10",
