@@ -393,7 +393,9 @@ def _closed_loop_gramian(
     # band 0.1-1 Hz of ddz_b by integrating the PSD
     f = np.linspace(0.1, 1.0, 400)
     eye = np.eye(acl.shape[0])
-    h = np.array([c_out[0] @ np.linalg.solve(2j * np.pi * fi * eye - acl, bcl[:, 0]) for fi in f])
+    # the 400 resolvents in one batched solve (the same LAPACK solve per frequency as a loop)
+    res = np.linalg.solve(2j * np.pi * f[:, None, None] * eye - acl, bcl[:, :1])
+    h = res[:, :, 0] @ c_out[0]
     band_std = float(np.sqrt(np.trapezoid(2 * np.abs(h) ** 2, f)))
     s = Sigmas(
         float(sd[0]), float(sd[1]) / f_w0, float(sd[2]), float(sd[4]), band_std, float(sd[3])
