@@ -5,6 +5,8 @@ specification (tools/doc_tables.py, checked by tests/test_wiring.py)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import hil_tools
 
 project = "airspring-hil"
@@ -46,3 +48,42 @@ def _skip_aliases(app, what, name, obj, skip, options):  # type: ignore[no-untyp
 
 def setup(app):  # type: ignore[no-untyped-def]
     app.connect("autodoc-skip-member", _skip_aliases)
+    _numpydoc_template_once()
+
+
+def _numpydoc_template_once() -> None:
+    """numpydoc (1.x) loads and compiles its docstring template anew for every docstring and
+    every signature it renders: about 1 600 compilations here, a fifth of the build's CPU.
+    ``numpydoc.numpydoc`` calls the module-level ``get_doc_object`` (the hook its ``setup``
+    takes as ``get_doc_object_``); this one is numpydoc's own, with the template compiled once
+    per builder. What it renders is the same."""
+    from numpydoc import docscrape_sphinx as ds
+    from numpydoc import numpydoc as nd
+
+    templates: dict[int, object] = {}
+
+    def get_doc_object(obj, what=None, doc=None, config=None, builder=None):  # type: ignore[no-untyped-def]
+        config = {} if config is None else config
+        key = id(builder)
+        if key not in templates:
+            dirs = [str(Path(ds.__file__).parent / "templates")]
+            if builder is not None:
+                loader = ds.BuiltinTemplateLoader()
+                loader.init(builder, dirs=dirs)
+            else:
+                loader = ds.FileSystemLoader(dirs)
+            templates[key] = ds.SandboxedEnvironment(loader=loader).get_template(
+                "numpydoc_docstring.rst"
+            )
+        config["template"] = templates[key]
+        return ds.get_doc_object_orig(
+            obj,
+            what=what,
+            doc=doc,
+            config=config,
+            class_doc=ds.SphinxClassDoc,
+            func_doc=ds.SphinxFunctionDoc,
+            obj_doc=ds.SphinxObjDoc,
+        )
+
+    nd.get_doc_object = get_doc_object

@@ -4,8 +4,6 @@ loop, over the same topics and rmw; through the orchestrator, real DDS."""
 from __future__ import annotations
 
 import json
-import signal
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -13,14 +11,11 @@ from graphutil import children, run_in_thread, stall, wait_progress
 from test_graph import _assert_equals_reference
 
 from hil_tools.bagio import read_topics, tick_report
-from hil_tools.orchestrator import Run, ros_env
+from hil_tools.orchestrator import Run
 from hil_tools.scenario import ScenarioError, apply_overrides, named
 from quarter_car_sim import wiring
 
 pytestmark = pytest.mark.graph
-
-ROOT = Path(__file__).resolve().parents[1]
-ROS2 = str(ROOT / "tools" / "ros2cli" / "ros2")
 
 
 def _last_diagnostics(bag) -> dict:  # type: ignore[no-untyped-def]
@@ -98,37 +93,10 @@ def test_composed_realtime_keeps_every_input_fresh_through_a_stall(tmp_path: Pat
     _assert_equals_reference(bag, sc)
 
 
-def test_composed_nodes_answer_the_operators_verbs(tmp_path: Path) -> None:
-    """Each node of the composed process is a node of its own for the operator: listed by
-    name, its parameters served (one services thread for all of them)."""
-    sc = apply_overrides(
-        named("stochastic-skyhook-sim"),
-        ["duration_s=120", "transient_s=0", "clock_mode=realtime", "compose=true"],
-    )
-    run = Run(sc, tmp_path / "run", progress=False)
-    th, _box = run_in_thread(run)
-    try:
-        wait_progress(run)
-        env = ros_env(int(json.loads((run.out / "manifest.json").read_text())["ros_domain_id"]))
-
-        def ros2(*args: str) -> subprocess.CompletedProcess:
-            return subprocess.run(
-                [ROS2, *args], capture_output=True, text=True, timeout=40, env=env
-            )
-
-        nodes = ros2("node", "list").stdout.split()
-        assert {f"/{n}" for n in (*wiring.NODE_NAMES, "sim_clock")} <= set(nodes), nodes
-        got = ros2("param", "get", "/controller", "k_dz_b")
-        assert got.returncode == 0 and "Double value is:" in got.stdout, got
-        res = ros2("param", "set", "/controller", "k_dz_b", "-2500.0")
-        assert res.returncode == 0 and "Set parameter successful" in res.stdout, res
-        assert "-2500.0" in ros2("param", "get", "/controller", "k_dz_b").stdout
-        assert "Double value is:" in ros2("param", "get", "/plant", "m_b").stdout
-    finally:
-        run._on_signal(signal.SIGINT, None)
-        th.join(timeout=180)
-    bag = read_topics(run.out)
-    assert any(e["key"].startswith("param_set:k_dz_b") for e in bag.events), bag.events
+# The composed nodes answer the operator's verbs as nodes of their own (listed by name, each
+# one's parameters served by the process's one services thread): tests/test_ros2_verbs.py,
+# whose run is composed (node list, node info, and param list/get/describe/dump of /controller
+# and get of /plant), and tests/test_tuning.py (param set, applied at a named sample).
 
 
 def test_compose_must_be_a_boolean() -> None:

@@ -139,6 +139,9 @@ def test_param_verbs_show_the_declared_parameters(live) -> None:  # type: ignore
     dump = yaml.safe_load(_ros2(env, "param", "dump", "/controller").stdout)
     params = dump["/controller"]["ros__parameters"]
     assert params["k_dz_b"] == -1750.0 and params["controller"] == "skyhook"
+    # composed: every node of the process serves its own parameters (one services thread)
+    plant = _ros2(env, "param", "get", "/plant", "m_b")
+    assert plant.returncode == 0 and "Double value is:" in plant.stdout, plant.stdout + plant.stderr
     missing = _ros2(env, "param", "get", "/no_such_node", "x", "--spin-time", "0.5")
     assert missing.returncode == 1 and "Node not found" in missing.stderr
 
