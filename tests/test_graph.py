@@ -215,9 +215,9 @@ def test_emergency_stop_topic_stops_the_rig(tmp_path: Path) -> None:
             "transient_s=0.0",
             "bridge.hold_ticks=50",
             "bridge.ramp_speed_mps=0.05",
-            # composed: the button's topic reaches the bridge through the middleware in either
-            # wiring (only the loop topics are handed over in the process)
-            "compose=true",
+            # one process per node, lockstep's default: composed, the 6 s ran at about 6x real
+            # time and were over before the recorder's first progress line (a second of wall
+            # time), so the button came after the loop's end
         ],
     )
     # the button is up (and discovering) before the graph starts, so that pressing it once the
