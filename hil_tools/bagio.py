@@ -18,20 +18,21 @@ from typing import Any
 
 import numpy as np
 
-from quarter_car_sim.cdr import LOOP_TOPICS, LoopCodec, airspring_types, tick_offset
+from quarter_car_sim.cdr import (
+    LOOP_TOPICS,
+    LoopCodec,
+    airspring_types,
+    jazzy_typestore,
+    tick_offset,
+)
 
 from .bagscan import BagError, BagReport, bag_files, scan_bag
 
 
-@functools.cache
 def typestore() -> Any:
     """A Jazzy typestore with the airspring_msgs definitions registered from the .msg files;
-    built once per process (9 ms each time: the damage fuzz reads a bag 250 times)."""
-    from rosbags.typesys import Stores, get_typestore
-
-    ts = get_typestore(Stores.ROS2_JAZZY)
-    ts.register(airspring_types())
-    return ts
+    built once per process (:func:`quarter_car_sim.cdr.jazzy_typestore`)."""
+    return jazzy_typestore()
 
 
 @dataclass

@@ -74,6 +74,18 @@ def airspring_types() -> dict[str, Any]:
 
 
 @functools.cache
+def jazzy_typestore() -> Any:
+    """A rosbags Jazzy typestore with the airspring_msgs definitions registered, built once per
+    process (9 ms each time; the damage fuzz writes and reads a bag 250 times) and shared by
+    the bag writers and readers, which only look types up in it."""
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    ts.register(airspring_types())
+    return ts
+
+
+@functools.cache
 def _airspring_types(folder: Path) -> dict[str, Any]:
     from rosbags.typesys import get_types_from_msg
 

@@ -4,9 +4,11 @@ A node discretizes its model once when it starts: the quarter car's and the actu
 zero-order hold (``expm``), the stochastic road's covariance-matched noise (``expm``) and its
 stationary start (a continuous Lyapunov equation). With ``scipy.linalg`` for these, every such
 node imported it, about 0.4 s of CPU per process here (scipy 1.17 builds its array-API
-namespace and parses docstrings on import) and so per node and per run. These are the same
-algorithms on the same small matrices (2 to 6 states): ``tests/test_models.py`` checks them
-against scipy to 1e-13 relative, with every Pade degree and the squaring taken.
+namespace and parses docstrings on import) and so per node and per run. The exponential is
+scipy's algorithm; the Lyapunov equation, of 3 states here, is solved in its Kronecker form.
+``tests/test_models.py`` checks both against scipy: the exponential to a few units of
+round-off on the models' own matrices (and on random ones whose norms take every Pade degree
+and the squaring), the Lyapunov solve to 1e-12 on the road's and the quarter car's.
 """
 
 from __future__ import annotations

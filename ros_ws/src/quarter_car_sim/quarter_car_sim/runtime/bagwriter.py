@@ -46,7 +46,7 @@ from typing import Any
 
 import yaml
 
-from ..cdr import airspring_types
+from ..cdr import jazzy_typestore
 
 #: ``bag_compression``: name -> (MCAP compression string, compressor)
 COMPRESSIONS = ("zstd", "zstd_small", "lz4", "none")
@@ -211,7 +211,6 @@ class BagRecorder:
         background: bool = False,
     ):
         from rosbags.rosbag2 import StoragePlugin, Writer
-        from rosbags.typesys import Stores, get_typestore
 
         if index not in INDEXES:
             raise ValueError(f"bag_index must be one of {', '.join(INDEXES)}, got {index!r}")
@@ -221,8 +220,7 @@ class BagRecorder:
         self.compression = compression
         self.index = index
         self.split_bytes, self.split_ns = split_bytes, split_ns
-        self.typestore = get_typestore(Stores.ROS2_JAZZY)
-        self.typestore.register(airspring_types())
+        self.typestore = jazzy_typestore()
         self.path = Path(path)
         self.writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
