@@ -63,7 +63,10 @@ def test_a_websocket_client_sees_the_bags_values_and_presses_the_estop(tmp_path:
 
         client.pump(10.0, until=lambda: bool(client.server_info) and advertised())
         assert client.server_info, "no serverInfo from the live view in 10 s"
-        assert advertised(), f"the live view advertised only {sorted(client.channels)} in 10 s"
+        assert advertised(), (
+            "the live view advertised only "
+            f"{sorted(ch['topic'] for ch in client.channels.values())} in 10 s"
+        )
         assert client.server_info["name"] == "airspring-hil"
         by_topic = {ch["topic"]: ch for ch in client.channels.values()}
         for lk in wiring.LOOP:
