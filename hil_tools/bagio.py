@@ -29,12 +29,6 @@ from quarter_car_sim.cdr import (
 from .bagscan import BagError, BagReport, bag_files, scan_bag
 
 
-def typestore() -> Any:
-    """A Jazzy typestore with the airspring_msgs definitions registered from the .msg files;
-    built once per process (:func:`quarter_car_sim.cdr.jazzy_typestore`)."""
-    return jazzy_typestore()
-
-
 @dataclass
 class BagData:
     path: Path
@@ -174,7 +168,7 @@ def read_topics(path: str | Path) -> BagData:
 def _read(path: Path, fallback: str | None) -> BagData:
     """The bag with the rosbags reader (``fallback`` None), or scanned record by record
     (``fallback``: why)."""
-    ts = typestore()
+    ts = jazzy_typestore()
     codecs = {msgtype: loop_codecs()[topic] for topic, msgtype in LOOP_TOPICS}
     raws: dict[str, list[bytes]] = {}  # the loop topics' messages, decoded at the end
     data = BagData(path=path, truncated=False)

@@ -201,11 +201,9 @@ def _tunable(names: list[str]) -> dict[str, list[str]]:
 def _channels(rate_hz: float) -> tuple[dict[str, Any], dict[str, str]]:
     import foxglove
 
-    from quarter_car_sim.cdr import LOOP_TOPICS
+    from quarter_car_sim.cdr import LOOP_TOPICS, jazzy_typestore
 
-    from .bagio import typestore
-
-    ts = typestore()
+    ts = jazzy_typestore()
     types = dict(LOOP_TOPICS) | dict(AUX)
     chans = {}
     for topic, msgtype in types.items():

@@ -15,9 +15,9 @@ from airspring_graph import metrics
 from hil_tools import analysis
 from hil_tools.analysis import frf, load_run
 from hil_tools.analysis import metrics as run_metrics
-from hil_tools.bagio import loop_codecs, read_topics, typestore
+from hil_tools.bagio import loop_codecs, read_topics
 from hil_tools.signals import band_std, wk_response, wk_rms
-from quarter_car_sim.cdr import LOOP_TOPICS
+from quarter_car_sim.cdr import LOOP_TOPICS, jazzy_typestore
 from quarter_car_sim.runtime.bagwriter import BagRecorder
 
 DT = 1e-3
@@ -72,7 +72,7 @@ def make_run(
     else:
         w = Writer(path / "bag", version=9, storage_plugin=StoragePlugin.MCAP)
         w.open()
-        conns = {t: w.add_connection("/" + t, m, typestore=typestore()) for t, m in wanted}
+        conns = {t: w.add_connection("/" + t, m, typestore=jazzy_typestore()) for t, m in wanted}
     # every scalar field: the given signal (as the field's Python type), else 0
     columns = {}
     for topic, codec in codecs.items():
@@ -109,7 +109,7 @@ class _RecorderAsWriter:
 def _field_kinds(topic: str) -> dict[str, type]:
     """Python type of every scalar field of a loop topic (bool, int or float)."""
     msgtype = dict(LOOP_TOPICS)[topic]
-    cls = typestore().types[msgtype]
+    cls = jazzy_typestore().types[msgtype]
     out: dict[str, type] = {}
     for name, ftype in cls.__dataclass_fields__.items():
         t = str(ftype.type)

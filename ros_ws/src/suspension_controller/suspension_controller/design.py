@@ -403,6 +403,13 @@ def _closed_loop_gramian(
     return s, p, schur
 
 
+def _static_feedback(m: DesignModel, kvec: np.ndarray) -> tuple[np.ndarray, float]:
+    """The state feedback ``u = ku x`` of the measurement gains ``kvec`` and its ``denom``:
+    ``u = K (Cm x + Dm u)``  ->  ``u = K Cm x / (1 - K Dm)``."""
+    denom = 1.0 - float(kvec @ m.d_meas_u)
+    return (kvec @ m.c_meas) / denom, denom
+
+
 def _static_loop(m: DesignModel, ku: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The closed loop ``u = ku x`` without integral action: ``A_cl`` and the output rows
     ddz_b, f_w, z, u, dF_Act (shapes (n, n), (5, n))."""
@@ -426,8 +433,7 @@ def evaluate(
         else:
             kvec[_meas_index(name)] = g
     # u = K (Cm x + Dm u) + k_int x_I  ->  u = (K Cm x + k_int x_I) / (1 - K Dm)
-    denom = 1.0 - float(kvec @ m.d_meas_u)
-    ku = (kvec @ m.c_meas) / denom
+    ku, denom = _static_feedback(m, kvec)
     if k_int == 0.0:
         acl, c_out = _static_loop(m, ku)
         return _closed_loop_sigmas(acl, m.bn, c_out, m.f_w0, band)
@@ -596,8 +602,7 @@ class _StaticProblem:
         m = self.m
         kvec = np.zeros(len(DESIGN_MEAS) + 1)
         kvec[self._rows] = x * self.scale
-        denom = 1.0 - float(kvec @ m.d_meas_u)
-        ku = (kvec @ m.c_meas) / denom
+        ku, denom = _static_feedback(m, kvec)
         acl, c_out = _static_loop(m, ku)
         try:
             s, p, schur = _closed_loop_gramian(acl, m.bn, c_out, m.f_w0, band=False)
