@@ -170,6 +170,107 @@ def integrity(timing: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+#: RigFeedback's STATUS_* and FAULT_* names, by value
+_RIG_STATUS = ("RUNNING", "SAFE_HOLD", "SAFE_RAMP", "STOPPED")
+_RIG_FAULT = (
+    "NONE",
+    "TRAVEL_LIMIT",
+    "FORCE_LIMIT",
+    "STALE_COMMAND",
+    "INVALID_COMMAND",
+    "EMERGENCY_STOP",
+    "ACTUATOR_FAULT",
+    "LINK_LOST",
+    "FOREIGN_WRITER",
+)
+
+
+def _rig_name(names: tuple[str, ...], value: int) -> str:
+    return names[value] if 0 <= value < len(names) else str(value)
+
+
+def rig_state(
+    ticks: np.ndarray, status: np.ndarray, fault: np.ndarray, log: list[dict[str, Any]]
+) -> dict[str, Any]:
+    """Issue 34's rule, its inputs: was the rig RUNNING with no fault in every sample?
+
+    Parameters
+    ----------
+    ticks, status, fault
+        ``rig/feedback``'s tick, status and fault_code columns over the whole run (not only
+        the analysis window: a rig that stopped in the transient stopped the run), shape (n,).
+    log
+        The rig server's own log (JSON lines, ``logs/rig_emulator.jsonl``), [] without one.
+
+    Returns
+    -------
+    dict
+        ``rig_not_running`` (samples), ``rig_stop`` (the first: tick, status, fault; or None)
+        and ``rig_log_stops`` (the log's status changes away from RUNNING and its command
+        timeouts during the run's session, i.e. before the session's BYE).
+    """
+    bad = (np.asarray(status) != 0) | (np.asarray(fault) != 0)
+    first = None
+    if bad.any():
+        order = np.argsort(ticks, kind="stable")
+        i = int(order[int(np.argmax(bad[order]))])
+        first = {
+            "tick": int(ticks[i]),
+            "status": _rig_name(_RIG_STATUS, int(status[i])),
+            "fault": _rig_name(_RIG_FAULT, int(fault[i])),
+        }
+    stops: list[dict[str, Any]] = []
+    for e in log:
+        if e.get("event") == "bye":
+            break
+        if e.get("event") == "command_timeout" or (
+            e.get("event") == "status" and e.get("status") != "RUNNING"
+        ):
+            stops.append({k: e[k] for k in ("event", "status", "fault", "tick") if k in e})
+    return {
+        schema.RIG_NOT_RUNNING.name: int(np.count_nonzero(bad)),
+        schema.RIG_STOP.name: first,
+        schema.RIG_LOG_STOPS.name: stops,
+    }
+
+
+def rig_log(run_dir: Path) -> list[dict[str, Any]]:
+    """The rig server's log of a run folder (``logs/rig_emulator.jsonl``), [] when there is
+    none; a line that is not JSON (a log cut by a crash) is skipped."""
+    path = run_dir / "logs" / "rig_emulator.jsonl"
+    if not path.is_file():
+        return []
+    out = []
+    for line in path.read_text(encoding="utf-8", errors="replace").splitlines():
+        try:
+            entry = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(entry, dict):
+            out.append(entry)
+    return out
+
+
+def _rig_phrase(m: dict[str, Any]) -> list[str]:
+    """The reasons of issue 34's rule: the rig not RUNNING in a sample, or its log says so."""
+    why = []
+    n = m.get(schema.RIG_NOT_RUNNING.name)
+    if n:
+        first = m.get(schema.RIG_STOP.name) or {}
+        why.append(
+            f"rig not RUNNING in {n} samples (first: {first.get('status')}, fault "
+            f"{first.get('fault')} at tick {first.get('tick')})"
+        )
+    stops = m.get(schema.RIG_LOG_STOPS.name) or []
+    if stops and not n:
+        e = stops[0]
+        why.append(
+            f"the rig's log: {e.get('event')} {e.get('status', '')} {e.get('fault', '')} "
+            f"at tick {e.get('tick', '?')} during the run".replace("  ", " ")
+        )
+    return why
+
+
 def fidelity_threshold(sc: Scenario) -> float:
     """The fidelity a run must reach to be complete: every sample fresh in lockstep (a
     lockstep node that went on without an input is not the deterministic run), the scenario's
@@ -205,7 +306,9 @@ def incomplete_because(m: dict[str, Any]) -> list[str]:
     report, analyze_bag's exit code, the sweep's table): a run is complete only if it ran to
     its end (``run_status`` completed), every sample of the window is in an intact bag, the
     recorder and the nodes saw no gap, duplicate, out-of-order input or foreign writer, the rig
-    link lost no sample, no watchdog fired, and the fidelity met the scenario's threshold.
+    link lost no sample, no watchdog fired, the fidelity met the scenario's threshold, and the
+    rig was RUNNING with no fault in every sample of rig/feedback and by its own log
+    (issue 34: :func:`rig_state`).
     """
     why: list[str] = []
     status = m.get("run_status")
@@ -228,6 +331,7 @@ def incomplete_because(m: dict[str, Any]) -> list[str]:
         why.append(
             f"fidelity {_fmt(m.get(schema.FIDELITY.name), 3)} < {m.get('min_fidelity', 0.99)}"
         )
+    why.extend(_rig_phrase(m))
     return why
 
 
@@ -327,6 +431,13 @@ def metrics(run: RunData) -> dict[str, Any]:
         schema.ACTUATOR_FORCE_STD.name: (dfa, None, 1.0),
     }
     changes = parameter_changes(events)
+    fb = run.bag.topics.get("rig/feedback") or {}
+    rig = rig_state(
+        np.asarray(fb.get("tick", np.zeros(0, dtype=int))),
+        np.asarray(fb.get("status", np.zeros(0, dtype=int))),
+        np.asarray(fb.get("fault_code", np.zeros(0, dtype=int))),
+        rig_log(run.path),
+    )
     m = {
         **_describe(run),
         **{schema.CI95[k].name: _ci(*v) for k, v in sigma_of.items()},
@@ -339,6 +450,7 @@ def metrics(run: RunData) -> dict[str, Any]:
         schema.COMPLETE.name: None,  # set by judge(), below
         INCOMPLETE_BECAUSE: [],
         **integ,
+        **rig,
         "window_s": [k0 * DT, k1 * DT],
         schema.TICKS.name: int(acc.size),
         schema.EXPECTED_TICKS.name: int(expected),
@@ -1014,6 +1126,16 @@ def _analyze_streaming(path: Path) -> dict[str, Any]:
     k0, k1 = window(run)
     fw0 = static_wheel_load(run.scenario)
     s = stream_metrics(path / "bag", run.n_ticks, k0, fw0)
+    rig_bad, (tick, status, fault) = s.pop("_rig")
+    # issue 34's rule, as for a run read into memory: the counts from the pass, the first
+    # sample named the same way
+    rig = rig_state(
+        np.asarray([tick] if tick >= 0 else [], dtype=np.int64),
+        np.asarray([status] if tick >= 0 else [], dtype=np.int64),
+        np.asarray([fault] if tick >= 0 else [], dtype=np.int64),
+        rig_log(path),
+    )
+    rig[schema.RIG_NOT_RUNNING.name] = rig_bad
     m = {
         **_describe(run),
         "window_s": [k0 * DT, k1 * DT],
@@ -1025,6 +1147,7 @@ def _analyze_streaming(path: Path) -> dict[str, Any]:
     }
     integ = integrity(run.timing)
     m.update(integ)
+    m.update(rig)
     fid = fidelity(run.timing, fidelity_threshold(run.scenario))
     m.update(fid)
     judge(m)

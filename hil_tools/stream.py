@@ -186,6 +186,7 @@ def _interval(
 FIELDS = {
     "quarter_car/state": ("ddz_b", "f_w", "z"),
     "actuator/state": ("delta_f_act", "saturated"),
+    "rig/feedback": ("status", "fault_code"),
 }
 
 
@@ -222,6 +223,8 @@ def _pass(
     st = _Accumulators()
     codecs = loop_codecs()
     newest = -1
+    #: issue 34's rule: the samples whose rig was not RUNNING or had a fault, and the first
+    rig_bad, rig_first = 0, (-1, 0, 0)
     for blk in blocks:
         cids = np.asarray(blk.cids)
         starts, ends = np.asarray(blk.starts), np.asarray(blk.ends)
@@ -255,6 +258,15 @@ def _pass(
                 st.dfa.add_many(dfa)
                 st.psd_dfa.add_many(dfa)
                 st.sat += int(np.count_nonzero(vals["saturated"][win]))
+            elif topic == "rig/feedback":
+                status, fault = vals["status"][ok], vals["fault_code"][ok]
+                bad = (status != 0) | (fault != 0)
+                if bad.any():
+                    rig_bad += int(np.count_nonzero(bad))
+                    i = int(np.argmin(np.where(bad, ticks[ok], np.iinfo(np.int64).max)))
+                    tick = int(ticks[ok][i])
+                    if rig_first[0] < 0 or tick < rig_first[0]:
+                        rig_first = (tick, int(status[i]), int(fault[i]))
     missing = {t: int(np.sum(s[: n_ticks + 1] == 0)) for t, s in seen.items()}
     dups = {t: int(np.sum(np.clip(s.astype(int) - 1, 0, None))) for t, s in seen.items()}
     m = st.result(f_w0)
@@ -265,5 +277,6 @@ def _pass(
         "missing_by_topic": missing,
         metrics.DUPLICATE_TICKS.name: sum(dups.values()),
         metrics.SAMPLES_BEYOND_END.name: sum(beyond.values()),
+        "_rig": (rig_bad, rig_first),
         **m,
     }, newest

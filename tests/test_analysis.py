@@ -425,3 +425,90 @@ def test_a_run_cut_short_is_compared_with_the_model_over_the_samples_it_has(
         if not k.startswith("_")
     }
     assert m["model"][metrics.BODY_ACC_PEAK.name] > 0
+
+
+def _stopped_rig_run(path: Path, n: int = 3_001, stop: int = 1_200) -> Path:
+    """A run whose rig left RUNNING at ``stop`` (STALE_COMMAND: hold, ramp, stopped), as a
+    real-time run over the link recorded it before issue 34: ``status.json`` completed."""
+    status = np.zeros(n, dtype=int)
+    status[stop:] = 1
+    status[stop + 200 :] = 2
+    status[stop + 600 :] = 3
+    fault = np.where(np.arange(n) >= stop, 3, 0)
+    acc = np.sin(np.arange(n) * DT * 2 * math.pi)
+    return make_run(
+        path,
+        n,
+        {
+            "rig/feedback": {"status": status, "fault_code": fault},
+            "quarter_car/state": {"ddz_b": acc},
+        },
+        compression="zstd",
+    )
+
+
+def test_a_run_whose_rig_stopped_is_never_complete_in_memory_or_streamed(tmp_path: Path) -> None:
+    """Issue 34, rule 1, on a recorded bag: the run said completed, yet its rig was STOPPED in
+    most samples. Both paths (the run read into memory, the one-pass stream of a long run)
+    count the samples and name the first; the report's runs table marks it INCOMPLETE."""
+    from hil_tools.analysis import INCOMPLETE_BECAUSE, _analyze_streaming, _runs_table, main
+
+    run = _stopped_rig_run(tmp_path / "r")
+    m = run_metrics(load_run(run))
+    assert m[metrics.RIG_NOT_RUNNING.name] == 3_001 - 1_200
+    assert m[metrics.RIG_STOP.name] == {
+        "tick": 1_200,
+        "status": "SAFE_HOLD",
+        "fault": "STALE_COMMAND",
+    }
+    assert m[metrics.COMPLETE.name] is False
+    why = [w for w in m[INCOMPLETE_BECAUSE] if w.startswith("rig not RUNNING")]
+    assert why == [
+        "rig not RUNNING in 1801 samples (first: SAFE_HOLD, fault STALE_COMMAND at tick 1200)"
+    ]
+    assert "**INCOMPLETE**" in _runs_table([m])[-1] and "STALE_COMMAND" in _runs_table([m])[-1]
+    s = _analyze_streaming(run)
+    assert s[metrics.RIG_NOT_RUNNING.name] == m[metrics.RIG_NOT_RUNNING.name]
+    assert s[metrics.RIG_STOP.name] == m[metrics.RIG_STOP.name]
+    assert s[INCOMPLETE_BECAUSE] == m[INCOMPLETE_BECAUSE][-len(s[INCOMPLETE_BECAUSE]) :]
+    assert main([str(run), "--no-plots"]) == 1
+
+
+def test_the_rig_servers_log_fails_a_run_whose_bag_shows_no_stop(tmp_path: Path) -> None:
+    """The rig's own log is the other witness: a safe stop it logged during the session (before
+    the BYE) fails the run even where the bag's feedback says RUNNING; the stop after the BYE
+    (the run's end) does not."""
+    from hil_tools.analysis import INCOMPLETE_BECAUSE
+
+    run = make_run(tmp_path / "r", 1_001, {})
+    (run / "logs").mkdir()
+    log = run / "logs" / "rig_emulator.jsonl"
+    after_bye = [
+        {"t_ns": 5, "event": "bye", "status": "RUNNING"},
+        {
+            "t_ns": 6,
+            "event": "status",
+            "status": "SAFE_HOLD",
+            "fault": "STALE_COMMAND",
+            "tick": 1000,
+        },
+    ]
+    log.write_text("".join(json.dumps(e) + "\n" for e in after_bye))
+    m = run_metrics(load_run(run))
+    assert m[metrics.COMPLETE.name] is True and m[metrics.RIG_LOG_STOPS.name] == []
+    during = [
+        {"t_ns": 1, "event": "session", "peer": "127.0.0.1:1"},
+        {"t_ns": 2, "event": "command_timeout", "status": "SAFE_HOLD"},
+        {
+            "t_ns": 3,
+            "event": "status",
+            "status": "SAFE_HOLD",
+            "fault": "STALE_COMMAND",
+            "tick": 700,
+        },
+    ]
+    log.write_text("".join(json.dumps(e) + "\n" for e in during) + "{not json\n")
+    m = run_metrics(load_run(run))
+    assert m[metrics.COMPLETE.name] is False
+    assert len(m[metrics.RIG_LOG_STOPS.name]) == 2
+    assert any(w.startswith("the rig's log: command_timeout") for w in m[INCOMPLETE_BECAUSE])

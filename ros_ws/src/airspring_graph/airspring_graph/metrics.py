@@ -165,6 +165,26 @@ FIDELITY_OK = Metric(
 )
 ALL = (*ALL, FIDELITY, FIDELITY_OK)
 
+# --- the rig's own state (issue 34: a run whose rig stopped is never complete) ----------------
+RIG_NOT_RUNNING = Metric(
+    "rig_not_running",
+    "",
+    "samples of rig/feedback (the whole run) whose rig was not RUNNING or reported a fault",
+)
+RIG_STOP = Metric(
+    "rig_stop",
+    "",
+    "the first such sample: tick, status and fault names (from the bag), or null",
+)
+RIG_LOG_STOPS = Metric(
+    "rig_log_stops",
+    "",
+    "status changes away from RUNNING, and command timeouts, in the rig server's own log "
+    "during the run's session (before its BYE)",
+)
+RIG: tuple[Metric, ...] = (RIG_NOT_RUNNING, RIG_STOP, RIG_LOG_STOPS)
+ALL = (*ALL, *RIG)
+
 # --- the uncertainty of a run's sigma (hil_tools.signals.std_ci) ---------------------------------
 #: confidence level of the intervals
 CI_LEVEL = 0.95

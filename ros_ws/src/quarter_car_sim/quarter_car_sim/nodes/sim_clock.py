@@ -76,6 +76,35 @@ FAILING_FAULTS = {
     7: "rig link lost (the rig controller stopped answering)",
     8: "foreign writer on an input of the bridge",
 }
+#: RigFeedback's STATUS_* and FAULT_* by value (the names the rig's log uses)
+RIG_STATUS_NAMES = ("RUNNING", "SAFE_HOLD", "SAFE_RAMP", "STOPPED")
+RIG_FAULT_NAMES = (
+    "NONE",
+    "TRAVEL_LIMIT",
+    "FORCE_LIMIT",
+    "STALE_COMMAND",
+    "INVALID_COMMAND",
+    "EMERGENCY_STOP",
+    "ACTUATOR_FAULT",
+    "LINK_LOST",
+    "FOREIGN_WRITER",
+)
+
+
+def _name(names: tuple[str, ...], value: int) -> str:
+    return names[value] if 0 <= value < len(names) else str(value)
+
+
+def rig_stop_cause(status: int, fault: int, tick: int) -> str:
+    """The one-line cause of a run whose rig left RUNNING (or reported a fault) at ``tick``,
+    e.g. "rig stopped itself: STALE_COMMAND at tick 6958 (SAFE_HOLD)"."""
+    state = _name(RIG_STATUS_NAMES, status)
+    if fault == 5:  # EMERGENCY_STOP: the e-stop (the operator's or a node's), not the rig's own
+        return f"rig stopped by the e-stop: EMERGENCY_STOP at tick {tick} ({state})"
+    what = _name(RIG_FAULT_NAMES, fault) if fault else "left RUNNING without a fault"
+    return f"rig stopped itself: {what} at tick {tick} ({state})"
+
+
 #: The cause of fault 8 until the recorder has seen the writer itself and can name the topic.
 BRIDGE_SAW_FOREIGN = FAILING_FAULTS[8]
 #: Key of ``foreign_writers`` (timing.json) for such a writer until the topic is known.
@@ -93,6 +122,9 @@ class SimClockNode(Node):
     #: (at least 1 s of sim time) are start-up, left out of the steady CPU per sample
     _cpu_mark: tuple[float, int] | None = None
     _cpu_mark_tick = 1000
+    #: the first sample whose rig/feedback was not RUNNING without a fault: (tick, status,
+    #: fault), or None (issue 34)
+    rig_left_running: tuple[int, int, int] | None = None
 
     def __init__(self) -> None:
         super().__init__("sim_clock")
@@ -180,15 +212,21 @@ class SimClockNode(Node):
         self._diag_raw.clear()
 
     def _on_rig_feedback(self, data: bytes, tick: int) -> None:
-        """The rig's status after a failure; a fault that fails the run (the rig link lost, a
-        foreign writer seen by the bridge) starts the safe stop."""
+        """The rig's status, sample by sample (issue 34's rule): a rig that leaves RUNNING, or
+        reports any fault, fails the run at once and starts the safe stop, which is recorded
+        to STOPPED. A fault of the bridge's own (the rig link lost, a foreign writer seen by
+        the bridge) is named as such; any other is the rig's: "rig stopped itself"."""
         fb = self._rig_codec.decode(data)
-        if fb.fault_code in FAILING_FAULTS and not self.safe.cause:
-            cause = FAILING_FAULTS[fb.fault_code]
-            if fb.fault_code == 8:
-                inputs = " or ".join(lk.topic for lk in wiring.inputs_of("bridge", self.mode))
-                cause = f"{cause} ({inputs})"
-                self.foreign[BRIDGE_INPUT] = f"seen by the bridge on {inputs}"
+        if (fb.status or fb.fault_code) and not self.safe.cause:
+            if fb.fault_code in FAILING_FAULTS:
+                cause = FAILING_FAULTS[fb.fault_code]
+                if fb.fault_code == 8:
+                    inputs = " or ".join(lk.topic for lk in wiring.inputs_of("bridge", self.mode))
+                    cause = f"{cause} ({inputs})"
+                    self.foreign[BRIDGE_INPUT] = f"seen by the bridge on {inputs}"
+            else:
+                cause = rig_stop_cause(fb.status, fb.fault_code, tick)
+            self.rig_left_running = (tick, int(fb.status), int(fb.fault_code))
             self.safe.request(cause, tick)
             if fb.fault_code == 8:
                 self._check_writers()  # names the topic if this participant sees the writer too
@@ -585,6 +623,11 @@ class SimClockNode(Node):
             "foreign_writers": self.foreign,
             "foreign_samples_refused": self.foreign_samples,
             "safe_stop": self.safe.summary(),
+            "rig_left_running": (
+                None
+                if self.rig_left_running is None
+                else dict(zip(("tick", "status", "fault"), self.rig_left_running, strict=True))
+            ),
             "live_view": (
                 {"sent": self.live.sent, "dropped": self.live.dropped} if self.live.on else {}
             ),
