@@ -140,3 +140,29 @@ def test_bridge_runs_with_fresh_inputs() -> None:
     core = _bridge()
     fb = core.compute(0, _rig_inputs())["rig/feedback"]
     assert fb["status"] == RigStatus.RUNNING and core.take_events() == []
+
+
+@pytest.mark.parametrize(("spring", "latency"), [("linear", 1), ("thermo", 3)])
+def test_the_rig_links_latency_budget_delays_the_feedback_by_as_many_samples(
+    spring: str, latency: int
+) -> None:
+    """Lockstep over the link (and its offline reference): the rig's answer to command k is the
+    feedback of sample k + rig_latency_ticks, as in real time; before it, the rig at rest."""
+    base = spec.resolve("bridge", {"spring": spring})
+    link = spec.resolve(
+        "bridge", {"spring": spring, "rig_backend": "udp", "rig_latency_ticks": latency}
+    )
+    plain = BridgeLoop(rig_config(base, 20))
+    late = BridgeLoop(rig_config(link, 20))
+    rows = []
+    for k in range(40):
+        z = 0.01 * math.sin(0.3 * k)
+        inp = {"rig/command": sel((z, 0.0)), "actuator/state": sel((5.0 * k, 0.0022, 0))}
+        rows.append((plain.compute(k, inp)["rig/feedback"], late.compute(k, inp)["rig/feedback"]))
+    for k in range(latency):
+        rest = rows[k][1]
+        assert (
+            rest["z_meas"] == 0.0 and rest["f_meas"] == rest["f_static"] == rows[0][0]["f_static"]
+        )
+    for k in range(latency, 40):
+        assert rows[k][1] == rows[k - latency][0]

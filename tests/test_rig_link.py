@@ -506,3 +506,91 @@ def test_write_key_refuses_to_overwrite(tmp_path: Path) -> None:
     with pytest.raises(KeyFileError, match="refusing to overwrite"):
         write_key(link)
     assert not (tmp_path / "dangling").exists()
+
+
+# --- the real-time fast paths (issue 34) ----------------------------------------------------
+
+
+def test_pack_command_is_the_vector_and_packs_as_pack_does() -> None:
+    """Sender.pack_command gives the bytes of Sender.pack(Command(...)): the vector of
+    docs/rig_link.md, and a run of commands with every flag."""
+    s = Sender(KEY)
+    s.resume(SID, 7)
+    got = s.pack_command(1234, 0.0125, -0.5, 150.0, 0.0314, 0, 1, 1_000_000_000)
+    assert got.hex() == "".join(VECTOR_HEX)
+    fast, slow = Sender(KEY, SID), Sender(KEY, SID)
+    for k, flags in enumerate((1, 3, 9, 11, 15)):
+        cmd = Command(k, 0.01 * k, -0.1, float(k), 0.03, k * 7, CommandFlag(flags))
+        assert fast.pack_command(k, 0.01 * k, -0.1, float(k), 0.03, k * 7, flags, 5 + k) == (
+            slow.pack(cmd, 5 + k)
+        )
+    with pytest.raises(ValueError, match="out of range"):
+        fast.pack_command(-1, 0.0, 0.0, 0.0, 0.0, 0, 1, 0)
+    with pytest.raises(ValueError, match="no session"):
+        Sender(KEY).pack_command(1, 0.0, 0.0, 0.0, 0.0, 0, 1, 0)
+
+
+def _bad_feedbacks() -> list[bytes]:
+    """One FEEDBACK of session SID, seq 3, and every kind of damage to it."""
+    good = bytes.fromhex("".join(FEEDBACK_VECTOR_HEX))
+    out = [good]
+    flipped = bytearray(good)
+    flipped[40] ^= 1
+    out.append(bytes(flipped))  # HMAC
+    out.append(good[:-1])  # LENGTH
+    out.append(b"XSRL" + good[4:])  # MAGIC
+    out.append(_remac(good[:4] + b"\x02" + good[5:]))  # VERSION
+    other = bytearray(good)
+    other[8:16] = struct.pack("<Q", SID + 1)
+    out.append(_remac(other))  # SESSION
+    field = bytearray(good)
+    field[32 + 48] = 9  # status 9
+    out.append(_remac(field))  # FIELD
+    out.append(encode(KEY, SID, 3, 1, FB))  # SEQUENCE, once the good one is in
+    out.append(encode(KEY, SID, 2, 1, FB))  # SEQUENCE: older
+    out.append(encode(KEY, SID, 4, 1, Welcome(CN, RN)))  # another kind: the slow path
+    out.append(encode(OTHER_KEY, SID, 5, 1, FB))  # HMAC: another key
+    out.append(encode(KEY, SID, 6, 9, FB))  # good again, newer
+    return out
+
+
+def test_accept_feedback_accepts_and_rejects_exactly_as_accept() -> None:
+    """The fast path and Receiver.accept side by side on the same datagrams, in order: the
+    same datagrams accepted (the same fields), the same reasons counted, the same state."""
+    fast, slow = _client(), _client()
+    for data in _bad_feedbacks():
+        a, b = fast.accept_feedback(data), slow.accept(data)
+        if b is None:
+            assert a is None
+        elif isinstance(b.body, Feedback):
+            f = b.body
+            want = (f.tick, f.echo_seq, f.echo_t_send_ns, f.z_meas_m, f.f_meas_n, f.f_static_n)
+            want += (int(f.status), int(f.fault), int(f.interlock))
+            assert a == want
+        else:
+            assert isinstance(a, Datagram) and a == b
+        assert fast.counts == slow.counts and fast.last_seq == slow.last_seq
+        assert fast.accepted == slow.accepted
+    assert slow.accepted == 2 and sum(slow.counts.values()) == 10
+
+
+def test_phase_lock_moves_the_send_time_so_the_rig_steps_mid_period() -> None:
+    """A rig that steps 80 us after each command arrives (the worst phase: any jitter moves a
+    command past the step): one move of the send time by -420 us (= +580 modulo 1 ms) puts the
+    step at 500 us; a rig already mid-period is left alone; a drift out of the tolerance is
+    followed."""
+    from test_rig_bridge.remote import PhaseLock
+
+    lock = PhaseLock(1_000_000, window=50)
+    for _ in range(49):
+        lock.add(80_000)
+    assert lock.take_shift() == 0
+    lock.add(80_000)
+    assert lock.median_ns == 80_000 and lock.take_shift() == 580_000
+    assert lock.take_shift() == 0  # taken once
+    for rtt in [500_000 + 10_000 * (i % 5) for i in range(200)]:
+        lock.add(rtt)
+    assert lock.take_shift() == 0 and len(lock.shifts) == 1
+    for _ in range(50):
+        lock.add(780_000)  # the rig's clock drifted by 260 us
+    assert lock.take_shift() == 280_000

@@ -22,31 +22,42 @@ pytestmark = pytest.mark.graph
 def test_lockstep_over_the_rig_link_records_what_the_in_process_rig_records(
     tmp_path: Path,
 ) -> None:
-    """The in-process rig, the Python emulator and the C rig server (rig_link_c, the linear
-    spring): three records equal to 1e-9 (here: to the bit)."""
+    """The Python emulator and the C rig server (rig_link_c, the linear spring) over the link:
+    both records equal the offline reference of the same scenario to 1e-9 (here: to the bit),
+    the reference carrying the link's latency budget (bridge.rig_latency_ticks, issue 34), as
+    real time over the link does: the in-process rig of the same TestRig, one sample later."""
+    from airspring_graph.reference import simulate
+
+    from hil_tools.reference import graph_config
+
+    sc = apply_overrides(named("bump-preview-hil-udp"), ["duration_s=2.0", "compose=true"])
+    ref = simulate(graph_config(sc), sc.n_ticks)
+    virtual = simulate(graph_config(apply_overrides(named("bump-preview-hil"), ["duration_s=2.0"])),
+                       sc.n_ticks)  # fmt: skip
+    # the latency is in the reference: its loop is not the virtual rig's
+    assert (
+        np.max(np.abs(ref["quarter_car/state"]["ddz_b"] - virtual["quarter_car/state"]["ddz_b"]))
+        > 1e-3
+    )
     runs = {}
-    for label, name, extra in (
-        ("in-process", "bump-preview-hil", []),
-        ("python", "bump-preview-hil-udp", []),
-        ("c", "bump-preview-hil-udp", ["rig_server=c"]),
-    ):
+    for label, extra in (("python", []), ("c", ["rig_server=c"])):
         # composed (the record does not depend on the wiring: tests/test_compose.py); the
         # bridge-killed test below runs one process per node over the link
-        sc = apply_overrides(named(name), ["duration_s=2.0", "compose=true", *extra])
+        sc = apply_overrides(
+            named("bump-preview-hil-udp"), ["duration_s=2.0", "compose=true", *extra]
+        )
         res = Run(sc, tmp_path / label, progress=False).execute()
         assert res.ok, res.reason
         runs[label] = read_topics(tmp_path / label)
-    a = runs["in-process"]
     for label in ("python", "c"):
         b = runs[label]
-        for topic, cols in a.topics.items():
-            ia, ib = np.argsort(cols["tick"]), np.argsort(b.topics[topic]["tick"])
+        for topic, cols in ref.items():
+            ib = np.argsort(b.topics[topic]["tick"])
+            np.testing.assert_array_equal(b.topics[topic]["tick"][ib], cols["tick"])
             for f, x in cols.items():
-                if np.asarray(x).dtype == object:
-                    continue
                 np.testing.assert_allclose(
                     np.asarray(b.topics[topic][f])[ib].astype(float),
-                    np.asarray(x)[ia].astype(float),
+                    np.asarray(x).astype(float),
                     rtol=0,
                     atol=1e-9,
                     err_msg=f"{label}: {topic}.{f}",
@@ -54,6 +65,7 @@ def test_lockstep_over_the_rig_link_records_what_the_in_process_rig_records(
         bridge = [d for d in b.diagnostics if d["name"].endswith("bridge")][-1]
         assert int(bridge["link_lost"]) == 0 and int(bridge["link_rejected"]) == 0, label
         assert float(bridge["link_rtt_p50_us"]) > 0
+    a = runs["python"]
     assert np.max(np.abs(a.topics["rig/feedback"]["f_meas"])) > 100  # not a record of zeros
     listening = _rig_log(tmp_path / "c")[0]
     assert listening["event"] == "listening" and listening["server"] == "c", listening

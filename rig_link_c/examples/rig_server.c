@@ -304,7 +304,8 @@ static void serve(int fd, rl_rig *rig, int realtime) {
                 if (stop_requested) return;
             t = now_ns();
             note_delay(t - next);
-            if (t - next > RL_PERIOD_NS) next = t; /* missed periods are missed */
+            /* missed periods are missed; the loop stays on its grid (a timer's) */
+            if (t - next > RL_PERIOD_NS) next += (t - next) / RL_PERIOD_NS * RL_PERIOD_NS;
         } else { /* lockstep: a datagram at once, else the next period */
             struct pollfd p = {fd, POLLIN, 0};
             int64_t wait = rl_rig_next_wake_ns(rig, now_ns()) - now_ns();
@@ -312,7 +313,9 @@ static void serve(int fd, rl_rig *rig, int realtime) {
             (void)ppoll(&p, 1, &ts, NULL);
         }
         drain(fd, rig);
-        rl_rig_on_clock(rig, now_ns());
+        /* real time: the step on the period's due time (the timer's grid), not on the wake-up's
+         * latency after it, so that no step is skipped by a wake-up earlier than the first */
+        rl_rig_on_clock(rig, realtime ? next : now_ns());
         send_replies(fd, rig);
     }
 }

@@ -518,7 +518,8 @@ static void end_session(rl_rig *rig, int64_t now_ns, rl_event_kind why, int rese
     if (reset_receiver) rl_receiver_reset(&rig->rx);
     rl_rig_trip(rig, RL_FAULT_STALE_COMMAND);
     rig->self_stepping = 1;
-    rig->next_step_ns = now_ns;
+    /* the safe stop steps on the rig's own clock: in real time its grid runs on */
+    if (!rig->realtime || rig->next_step_ns == 0) rig->next_step_ns = now_ns;
     emit(rig, why, now_ns, NULL, last);
 }
 
@@ -673,10 +674,13 @@ void rl_rig_on_clock(rl_rig *rig, int64_t now_ns) {
     if (!own || (rig->status == RL_STOPPED && rig->self_stepping)) return;
     while (now_ns >= rig->next_step_ns && rig->n_replies < RL_MAX_REPLIES) {
         rl_feedback fb;
-        if (rig->next_step_ns == 0 || now_ns - rig->next_step_ns > RL_PERIOD_NS) {
-            /* late by more than a period: the missed cycles are missed, no catch-up burst */
-            rig->overruns += rig->next_step_ns != 0;
-            rig->next_step_ns = now_ns;
+        if (rig->next_step_ns == 0) {
+            rig->next_step_ns = now_ns; /* the first step: the clock's grid starts here */
+        } else if (now_ns - rig->next_step_ns > RL_PERIOD_NS) {
+            /* late by more than a period: the missed cycles are missed, no catch-up burst,
+             * and the steps stay on the clock's grid (as a timer interrupt's do) */
+            rig->overruns++;
+            rig->next_step_ns += (now_ns - rig->next_step_ns) / RL_PERIOD_NS * RL_PERIOD_NS;
         }
         rig->next_step_ns += RL_PERIOD_NS;
         if (!rig->self_stepping && rig->has_newest) rig->tick = (int64_t)rig->newest.tick;

@@ -250,6 +250,16 @@ def _add_rig_filter(
     tm.a[tm.col("bq", 1)] = b[2] * force - a_f[2] * g
 
 
+def _add_link_delay(tm: _TickMap, n: int) -> None:
+    """The rig link's latency budget as a delay line gl (``n``, oldest first) on the rig's
+    feedback: ``gl_0`` of sample k is the deviation g of sample k - n, the feedback the bridge
+    publishes at k (``bridge.rig_latency_ticks``; none for the virtual rig)."""
+    for i in range(n - 1):
+        tm.a[tm.col("gl", i), tm.col("gl", i + 1)] = 1.0
+    if n:
+        tm.a[tm.col("gl", n - 1), tm.col("g")] = 1.0
+
+
 def _output_matrix(tm: _TickMap) -> np.ndarray:
     """``Cy`` of shape (len(ANALYSIS_OUTPUTS), ns): the outputs as elements of ``S_k``."""
     y = {n: OUTPUT_NAMES.index(n) for n in ("ddz_b", "f_w", "z", "z_b")}
@@ -260,7 +270,7 @@ def _output_matrix(tm: _TickMap) -> np.ndarray:
         "u_act": ("u", 0),
         "z_b": ("y", y["z_b"]),
         "delta_f_act": ("f", 0),
-        "f_meas_dev": ("g", 0),
+        "f_meas_dev": ("gl" if tm.blocks["gl"].stop > tm.blocks["gl"].start else "g", 0),
     }
     return np.array([tm.unit(*picks[name]) for name in ANALYSIS_OUTPUTS])
 
@@ -285,6 +295,7 @@ def graph_matrices(cfg: GraphConfig) -> GraphLTI:
     ctrl = cfg.control()
     ss = ctrl.state_space
     d_ticks = cfg.rig.delay_ticks
+    link = cfg.link_latency_ticks
     b, a_f = butterworth_coefficients(cfg.rig.filter_cutoff_hz, dt)
     tm = _TickMap.empty(
         [
@@ -298,14 +309,16 @@ def graph_matrices(cfg: GraphConfig) -> GraphLTI:
             ("dl", d_ticks),
             ("bq", 2),
             ("g", 1),
+            ("gl", link),
         ]
     )
-    f_src = "f" if mode is StrutMode.INTERNAL else "g"
+    f_src = "f" if mode is StrutMode.INTERNAL else ("gl" if link else "g")
     _add_plant(tm, QuarterCar(cfg.quarter_car, mode, dt), f_src)
     _add_controller(tm, ctrl, dt)
     _add_actuator(tm, act)
     z_app = _add_rig_delay(tm, d_ticks)
     _add_rig_filter(tm, z_app, cfg.rig.stiffness_n_per_m, b / a_f[0], a_f / a_f[0])
+    _add_link_delay(tm, link)
     rho = max(abs(np.linalg.eigvals(tm.a)))
     if rho >= 1.0:
         msg = f"the closed loop is unstable (spectral radius {rho:.6f} >= 1)"

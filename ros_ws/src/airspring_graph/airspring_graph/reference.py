@@ -155,6 +155,11 @@ class GraphConfig:
         return self._rig.rig  # type: ignore[no-any-return]
 
     @property
+    def link_latency_ticks(self) -> int:
+        """The rig link's latency budget [samples] (0: the virtual rig, no link)."""
+        return int(self._rig.latency_ticks)
+
+    @property
     def thermo(self) -> ThermoParams:
         return self._rig.thermo  # type: ignore[no-any-return]
 

@@ -310,9 +310,9 @@ class GraphNode(Node):
             x = sel[t] = ti.select(prev)
             stale |= x.age  # an older sample than k-1 was used: computed from a stale input
         self.samples_computed += 1
-        if stale:
-            self.stale_samples += 1
         out = self.core.compute(k, sel)
+        if stale or self.core.output_stale:
+            self.stale_samples += 1
         pubs = self._pubs
         for topic, fields in out.items():
             pub = pubs[topic]

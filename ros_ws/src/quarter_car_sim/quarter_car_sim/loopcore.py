@@ -85,6 +85,10 @@ class LoopCore(ABC):
 
     #: the loop topics read, in wiring order
     inputs: tuple[InputSpec, ...] = ()
+    #: set by :meth:`compute` when the sample it computed is older than it is owed although
+    #: every input was fresh (the bridge in real time: the rig's feedback came late); the
+    #: node counts such a sample as computed from a stale input (its fidelity)
+    output_stale = False
 
     def __init__(self) -> None:
         self._events: list[Event] = []

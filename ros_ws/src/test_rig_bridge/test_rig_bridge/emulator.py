@@ -272,7 +272,8 @@ class RigEmulator:
         self.sender.session_id = None
         self.rig.trip(RigFault.STALE_COMMAND)
         self.self_stepping = True
-        self._next_step_ns = now_ns
+        if not self.realtime or self._next_step_ns == 0:
+            self._next_step_ns = now_ns  # real time: the own clock's grid runs on
         self.log(
             {"t_ns": now_ns, "event": why, "status": self.rig.status.name, "last_command_ns": last}
         )
@@ -292,11 +293,14 @@ class RigEmulator:
             return []
         replies: list[Reply] = []
         while now_ns >= self._next_step_ns:
-            if self._next_step_ns == 0 or now_ns - self._next_step_ns > _MS:
-                # late by more than a period (the first step, or a stall): the missed cycles
-                # are missed, as on a rig's controller; no burst of catch-up steps
-                self.overruns += self._next_step_ns != 0
-                self._next_step_ns = now_ns
+            if self._next_step_ns == 0:
+                self._next_step_ns = now_ns  # the first step: the clock's grid starts here
+            elif now_ns - self._next_step_ns > _MS:
+                # late by more than a period (a stall): the missed cycles are missed, as on a
+                # rig's controller, no burst of catch-up steps, and the steps stay on the
+                # clock's grid, as a timer interrupt's do (the bridge holds its phase to it)
+                self.overruns += 1
+                self._next_step_ns += (now_ns - self._next_step_ns) // _MS * _MS
             self._next_step_ns += _MS
             if not self.self_stepping and self.newest is not None:
                 self.tick = self.newest.tick  # the sample the newest command is for
@@ -364,6 +368,34 @@ def main(argv: list[str] | None = None) -> int:
     return _serve(emu, args, log)
 
 
+def _serve_realtime(emu: RigEmulator, sock: socket.socket, stop: list[bool]) -> None:
+    """Real time: the rig controller's 1 kHz loop, as rig_link_c's example server runs it.
+    Sleep to the period's due time (``clock_nanosleep``: a selector's timeout would be rounded
+    up to a millisecond, and the rig would step when the client's datagrams wake it, not on
+    its own clock), take what arrived, step on the period's due time, answer. A period missed
+    is missed; the loop stays on its grid."""
+    next_ns = time.monotonic_ns()
+    while not stop[0]:
+        next_ns += _MS
+        delay = next_ns - time.monotonic_ns()
+        if delay > 0:
+            time.sleep(delay * 1e-9)
+        now = time.monotonic_ns()
+        if now - next_ns > _MS:
+            next_ns += (now - next_ns) // _MS * _MS
+        replies: list[Reply] = []
+        while True:
+            try:
+                data, peer = sock.recvfrom(65536)
+            except (BlockingIOError, InterruptedError):
+                break
+            replies += emu.on_datagram(data, peer, time.monotonic_ns())
+        replies += emu.on_clock(next_ns)
+        for data, peer in replies:
+            with contextlib.suppress(OSError):  # the client is gone; its timeout handles it
+                sock.sendto(data, peer)
+
+
 def _serve(
     emu: RigEmulator, args: argparse.Namespace, log: Callable[[dict[str, Any]], None]
 ) -> int:
@@ -378,7 +410,9 @@ def _serve(
     sel = selectors.DefaultSelector()
     sel.register(sock, selectors.EVENT_READ)
     log({"t_ns": time.monotonic_ns(), "event": "listening", "port": sock.getsockname()[1]})
-    while not stop[0]:
+    if emu.realtime:
+        _serve_realtime(emu, sock, stop)
+    while not stop[0] and not emu.realtime:
         now = time.monotonic_ns()
         timeout = max(0, emu.next_wake_ns(now) - now) * 1e-9
         replies: list[Reply] = []

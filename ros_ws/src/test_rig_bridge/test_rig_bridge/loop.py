@@ -9,6 +9,7 @@ measurement of sample k, so the rest of the graph cannot tell them apart.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping
 from typing import Any, Protocol
 
@@ -22,7 +23,14 @@ from .rig_link import Command, Feedback
 
 
 class RigBackend(Protocol):
-    """A test rig: the inputs of sample k-1 in, the measurement of sample k out."""
+    """A test rig: the inputs of sample k-1 in, the measurement of sample k - ``delayed`` out
+    (the virtual rig and lockstep over the link: of sample k, ``delayed`` 0; real time over
+    the link: the feedback the sample is owed, ``delayed`` the latency budget)."""
+
+    #: samples of the link's latency the backend's output already carries
+    delayed: int
+    #: the last step's output is older than it is owed (real time: the feedback came late)
+    late: bool
 
     def step(self, k: int, inp: RigInputs, dz_set: float) -> RigOutput: ...
 
@@ -33,6 +41,9 @@ class RigBackend(Protocol):
 
 class VirtualRig:
     """The in-process virtual rig."""
+
+    delayed = 0
+    late = False
 
     def __init__(self, cfg: RigConfig) -> None:
         self.rig = TestRig(cfg.rig, cfg.thermo)
@@ -52,17 +63,24 @@ class UdpRig:
     carries the e-stop and the published status is the last one the rig reported, with the
     fault LINK_LOST (the rig's own command timeout brings it to its safe state)."""
 
+    late = False
+
     def __init__(self, remote: RemoteRig, cfg: RigConfig, rt_lost_ticks: int = 500) -> None:
         self.remote = remote
         self.rt_lost_ticks = rt_lost_ticks
         self.lost = False
         self.tripped: RigFault | None = None
         self._first_tick: int | None = None
+        #: real time: the feedback of sample k is the answer to command k - latency
+        self.latency = max(cfg.latency_ticks, 1)
+        self.delayed = self.latency if remote.realtime else 0
         self._last = RigOutput(
             0.0, cfg.rig.static_force_n, cfg.rig.static_force_n, RigStatus.RUNNING, RigFault.NONE
         )
 
     def step(self, k: int, inp: RigInputs, dz_set: float) -> RigOutput:
+        if self.remote.realtime:
+            return self._step_realtime(k, inp, dz_set)
         estop = inp.estop or self.lost or self.tripped is not None
         cmd = Command(
             tick=k,
@@ -91,6 +109,45 @@ class UdpRig:
         self._last = RigOutput(fb.z_meas_m, fb.f_meas_n, fb.f_static_n, fb.status, fault)
         return self._last
 
+    def _step_realtime(self, k: int, inp: RigInputs, dz_set: float) -> RigOutput:
+        """Real time: command k out at once, then the feedback sample k is owed (that of
+        command k - latency) from what has arrived; plain values all the way (issue 34)."""
+        remote = self.remote
+        flags = 1  # ENABLE
+        if inp.estop or self.lost or self.tripped is not None:
+            flags |= 2  # ESTOP
+        if inp.actuator_fault:
+            flags |= 8  # ACTUATOR_FAULT
+        remote.send_command(
+            k,
+            inp.z_set,
+            dz_set,
+            inp.delta_f_act,
+            inp.a_l,
+            min(inp.command_age_ticks, 0xFFFFFFFF),
+            flags,
+        )
+        remote.poll()
+        owed = k - self.latency
+        fb = remote.owed(owed) if owed >= 0 else None
+        self.late = fb is not None and fb[0] != owed
+        if self._first_tick is None:
+            self._first_tick = k
+        newest = remote.newest_tick if remote.newest_tick >= 0 else self._first_tick
+        if k - newest > self.rt_lost_ticks:
+            self.lost = True
+        if fb is None:
+            last = self._last
+            fault = RigFault.LINK_LOST if self.lost else last.fault
+            return RigOutput(last.z_meas, last.f_meas, last.f_static, last.status, fault)
+        fault = _FAULTS[fb[7]]
+        if self.tripped is not None and fault is RigFault.NONE:
+            fault = self.tripped
+        if self.lost:  # the rig answers again, but the loss is latched
+            fault = RigFault.LINK_LOST
+        self._last = RigOutput(fb[3], fb[4], fb[5], _STATUSES[fb[6]], fault)
+        return self._last
+
     def _link_lost(self, k: int, fb: Feedback | None) -> bool:
         """Lockstep: no answer after the retries. Real time: no feedback newer than
         ``rt_lost_ticks`` samples (the first samples may come before the first feedback)."""
@@ -109,6 +166,11 @@ class UdpRig:
         return self.remote.stats.values(self.remote.receiver)
 
 
+#: the rig's enumerations by value (the fast path's plain ints to the members)
+_STATUSES = {int(x): x for x in RigStatus}
+_FAULTS = {int(x): x for x in RigFault}
+
+
 class BridgeLoop(LoopCore):
     """The test rig behind the bridge: set-point and actuator state in, feedback out.
 
@@ -121,6 +183,23 @@ class BridgeLoop(LoopCore):
         super().__init__()
         self.backend: RigBackend = backend if backend is not None else VirtualRig(cfg)
         self.estop = False
+        #: the link's latency budget the backend does not carry itself (lockstep over the link,
+        #: and the offline reference of such a run): the rig's outputs wait in this line, so
+        #: that the feedback of sample k is the rig's answer to command k - latency, as in
+        #: real time (tests/test_udp_backend.py)
+        n = max(cfg.latency_ticks - self.backend.delayed, 0)
+        rest = RigOutput(
+            0.0, cfg.rig.static_force_n, cfg.rig.static_force_n, RigStatus.RUNNING, RigFault.NONE
+        )
+        if cfg.rig.spring != "linear":
+            rest = RigOutput(
+                0.0,
+                cfg.thermo.geometry.static_force_n,
+                cfg.thermo.geometry.static_force_n,
+                RigStatus.RUNNING,
+                RigFault.NONE,
+            )
+        self._line: deque[RigOutput] | None = deque([rest] * n) if n else None
         self._last: tuple[RigStatus, RigFault] = (RigStatus.RUNNING, RigFault.NONE)
         self.inputs = (
             InputSpec(
@@ -154,6 +233,10 @@ class BridgeLoop(LoopCore):
             estop=self.estop,
         )
         out = self.backend.step(k, inp, dz_set)
+        self.output_stale = self.backend.late
+        if self._line is not None:
+            self._line.append(out)
+            out = self._line.popleft()
         if (out.status, out.fault) != self._last:
             self._report(out)
         return {

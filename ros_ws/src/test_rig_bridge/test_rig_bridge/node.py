@@ -12,7 +12,9 @@ from typing import Any
 from std_msgs.msg import Bool
 
 from quarter_car_sim.graph_node import GraphNode
+from quarter_car_sim.loopcore import Event, Level
 from quarter_car_sim.params import LOOP
+from quarter_car_sim.runtime.pacing import Realtime
 from quarter_car_sim.runtime.lifecycle import run_node
 
 from .loop import BridgeLoop, RigBackend, UdpRig
@@ -50,8 +52,49 @@ class BridgeNode(GraphNode):
         if msg.data:
             self.loop.estop = True
 
+    def on_published(self, k: int, held: bool) -> None:
+        """Real time over the link: a move of the send time the phase lock asks for is applied
+        to this node's release (modulo the period) and reported (the bag's events hold the
+        phase the run ran at; docs/rig_link.md, Timing)."""
+        remote = self.remote
+        if remote is not None and k == self.end_tick:
+            # the run's last sample: the session ends now (BYE: the rig to its safe state), not
+            # when the node is destroyed; a rig on its own clock would otherwise see its
+            # commands stop and trip its watchdog (STALE_COMMAND) while the run is recorded
+            remote.close()
+            return
+        if remote is None or not remote.realtime or not isinstance(self.pacing, Realtime):
+            return
+        shift = remote.phase.take_shift()
+        if shift:
+            pacing = self.pacing
+            before = pacing.offset_ns
+            pacing.offset_ns = (before + shift) % self.dt_ns
+            self.emit(
+                Event(
+                    f"link_phase@{k}",
+                    Level.OK,
+                    f"rig link: the rig's step was {remote.phase.median_ns / 1e3:.0f} us after "
+                    f"the send (median); the bridge's release moves from {before / 1e3:.0f} to "
+                    f"{pacing.offset_ns / 1e3:.0f} us in the period",
+                    {
+                        "median_rtt_us": round((remote.phase.median_ns or 0) / 1e3, 1),
+                        "release_offset_us": round(pacing.offset_ns / 1e3, 1),
+                    },
+                )
+            )
+
     def extra_timing(self) -> dict[str, Any]:
-        return self.loop.backend.values()
+        out = self.loop.backend.values()
+        remote = self.remote
+        if remote is not None and remote.realtime and isinstance(self.pacing, Realtime):
+            out["link_latency_ticks"] = self.loop.backend.delayed
+            out["link_stamped"] = int(remote.stamped)
+            out["link_release_offset_us"] = round(self.pacing.offset_ns / 1e3, 1)
+            out["link_phase_shifts"] = len(remote.phase.shifts)
+            if remote.phase.median_ns is not None:
+                out["link_rtt_window_median_us"] = round(remote.phase.median_ns / 1e3, 1)
+        return out
 
     def destroy_node(self) -> None:
         if self.remote is not None:

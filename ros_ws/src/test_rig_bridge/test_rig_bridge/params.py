@@ -142,6 +142,18 @@ BRIDGE = ParamTable(
             10.0,
             60_000.0,
         ),
+        Param(
+            "rig_latency_ticks",
+            int,
+            1,
+            "udp: the rig link's latency budget: the bridge's feedback of sample k is the rig's "
+            "answer to the command of sample k - this. In real time the rig answers at its next "
+            "step, so at least 1; lockstep, the offline reference and the linear model carry "
+            "the same delay, so all of them compute the same loop (docs/rig_link.md, Timing)",
+            "samples",
+            1,
+            50,
+        ),
     ),
 )
 
@@ -154,6 +166,7 @@ LINK_PARAMS = (
     "rig_key_file",
     "rig_reply_timeout_ms",
     "rig_retries",
+    "rig_latency_ticks",
 )
 
 
@@ -161,6 +174,8 @@ LINK_PARAMS = (
 class RigConfig:
     rig: RigParams
     thermo: ThermoParams
+    #: the rig link's latency budget [samples] (rig_latency_ticks; 0 for the virtual rig)
+    latency_ticks: int = 0
 
 
 def rig_config(v: Mapping[str, Value], watchdog_ticks: int) -> RigConfig:
@@ -173,4 +188,5 @@ def rig_config(v: Mapping[str, Value], watchdog_ticks: int) -> RigConfig:
         k_fric_n_per_m=float(v["thermo_k_fric_n_per_m"]),
         f_fric_n=float(v["thermo_f_fric_n"]),
     )
-    return RigConfig(rig, thermo)
+    latency = int(v.get("rig_latency_ticks", 1)) if v.get("rig_backend") == "udp" else 0
+    return RigConfig(rig, thermo, latency)

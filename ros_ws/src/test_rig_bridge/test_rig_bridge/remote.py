@@ -6,8 +6,14 @@ takes the FEEDBACK that answers it:
 * lockstep: it waits for the feedback of that very sample, resending the command (a new seq,
   the same tick) every ``reply_timeout_s``, up to ``retries`` times; the rig steps once per
   tick, so a retransmission is answered from its cache;
-* real time: the rig runs on its own clock; the bridge sends and takes the newest feedback it
-  has, never waits.
+* real time: the rig runs on its own clock; the bridge sends and takes the feedback it is
+  owed (that of the command ``latency`` samples back), never waits. Each FEEDBACK's arrival
+  time (the kernel's receive stamp) against the send time of the command it answers is the
+  true round trip, which says where the rig's step falls in the bridge's period;
+  :class:`PhaseLock` moves the bridge's send time so that the step falls in the middle of it
+  and holds it there (docs/rig_link.md, Timing). The per-sample path packs and checks the
+  datagrams without objects (:meth:`~test_rig_bridge.rig_link.Sender.pack_command`,
+  :meth:`~test_rig_bridge.rig_link.Receiver.accept_feedback`).
 
 No answer within the retries (lockstep) or for ``watchdog`` samples (real time) is a lost link:
 the caller puts the loop in its safe state and reports it; the rig's own command timeout
@@ -20,6 +26,8 @@ from __future__ import annotations
 import contextlib
 import select
 import socket
+import struct
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -31,6 +39,7 @@ from .rig_link import (
     CommandFlag,
     Datagram,
     Feedback,
+    FeedbackTuple,
     Hello,
     Receiver,
     Role,
@@ -42,6 +51,71 @@ from .rig_link import (
 
 class RigLinkError(ConnectionError):
     """The rig controller could not be reached or stopped answering."""
+
+
+#: Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS): the kernel's receive time of each datagram,
+#: CLOCK_REALTIME, as a struct timespec in the ancillary data
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
+_TIMESPEC = struct.Struct("@qq")
+#: Feedback kept by tick for the lookup of the one a sample is owed
+_RECENT = 64
+
+
+class PhaseLock:
+    """Holds the rig's step in the middle of the bridge's period (real time).
+
+    The rig controller steps on its own clock; the graph on its own. The feedback of a
+    command arrives at the rig's first step after the command, so its true round trip
+    ``rtt = t_arrival - t_send`` lies between two transits and a period plus two transits. At
+    either end a little jitter moves the command to the other side of a step: the step then
+    uses the previous command and the feedback comes a period later (late). The lock takes
+    the median round trip of ``window`` feedbacks; when it is more than ``tolerance_ns`` from
+    ``target_ns`` (half a period), the bridge's send time moves by the difference (modulo the
+    period), so the step falls half a period after the send and half a period before the
+    next. Then it keeps watching, and moves again only if the rig's clock has drifted out of
+    the tolerance (a rig on another host; on one host both clocks are CLOCK_MONOTONIC).
+
+    Parameters
+    ----------
+    dt_ns : int
+        The period [ns].
+    window : int
+        Feedbacks per median.
+    tolerance_ns : int
+        How far the median may be from the target before the send time moves [ns].
+    """
+
+    def __init__(self, dt_ns: int, window: int = 200, tolerance_ns: int = 200_000) -> None:
+        self.dt_ns = dt_ns
+        self.target_ns = dt_ns // 2
+        self.window = window
+        self.tolerance_ns = tolerance_ns
+        self._rtts: list[int] = []
+        #: the send time's moves so far [ns] (each modulo the period), and the pending one
+        self.shifts: list[int] = []
+        self._pending = 0
+        #: the newest median round trip [ns] (None: none yet)
+        self.median_ns: int | None = None
+
+    def add(self, rtt_ns: int) -> None:
+        """The true round trip of one feedback [ns]."""
+        rtts = self._rtts
+        rtts.append(rtt_ns)
+        if len(rtts) < self.window:
+            return
+        rtts.sort()
+        med = rtts[len(rtts) // 2]
+        self.median_ns = med
+        rtts.clear()
+        if abs(med - self.target_ns) > self.tolerance_ns:
+            shift = (med - self.target_ns) % self.dt_ns
+            self.shifts.append(shift)
+            self._pending = (self._pending + shift) % self.dt_ns
+
+    def take_shift(self) -> int:
+        """The move of the send time not yet applied [ns, in [0, dt)]; 0 when none."""
+        shift, self._pending = self._pending, 0
+        return shift
 
 
 @dataclass
@@ -97,6 +171,17 @@ class RemoteRig:
         self.newest: Feedback | None = None
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
+        #: real time: the feedback received, by tick (the newest ``_RECENT``), the newest tick
+        self.recent: dict[int, FeedbackTuple] = {}
+        self.newest_tick = -1
+        self.phase = PhaseLock(1_000_000)
+        #: real time: the kernel stamps each datagram's arrival (Linux); without them the
+        #: round trip is timed when the bridge reads, and the phase is not locked
+        self.stamped = False
+        if realtime and sys.platform.startswith("linux"):
+            with contextlib.suppress(OSError):
+                self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+                self.stamped = True
 
     # ------------------------------------------------------------------ session
     def connect(self, timeout_s: float = 5.0, every_s: float = 0.2) -> None:
@@ -117,8 +202,11 @@ class RemoteRig:
 
     def close(self) -> None:
         """End the session (BYE: the rig goes to its safe state) and the socket."""
+        if self.sock.fileno() < 0:
+            return  # closed already (the run's last sample)
         if self.sender.session_id is not None:
             self._send(self.sender.pack(Bye(), time.monotonic_ns()))
+            self.sender.session_id = None
         self.sock.close()
 
     # ------------------------------------------------------------------ one sample
@@ -144,6 +232,99 @@ class RemoteRig:
                 if self.newest is not None and self.newest.tick == cmd.tick:
                     return self.newest
         self.stats.lost += 1
+        return None
+
+    # ------------------------------------------------------------------ real time, per sample
+    def send_command(
+        self,
+        tick: int,
+        z_set_m: float,
+        dz_set_mps: float,
+        delta_f_act_n: float,
+        a_l_m2: float,
+        command_age_ticks: int,
+        flags: int,
+    ) -> None:
+        """Real time: send the COMMAND of sample ``tick`` (no objects on the way)."""
+        self.stats.sent += 1
+        data = self.sender.pack_command(
+            tick,
+            z_set_m,
+            dz_set_mps,
+            delta_f_act_n,
+            a_l_m2,
+            command_age_ticks,
+            flags,
+            time.monotonic_ns(),
+        )
+        with contextlib.suppress(OSError):
+            self.sock.sendto(data, self.address)
+
+    def poll(self) -> None:
+        """Real time: take every datagram queued, without waiting; each accepted FEEDBACK is
+        kept by its tick (:meth:`owed`), its round trip timed and given to the phase lock."""
+        sock, receiver = self.sock, self.receiver
+        offset = time.time_ns() - time.monotonic_ns()  # CLOCK_REALTIME stamps to monotonic
+        while True:
+            try:
+                data, anc, _flags, _peer = sock.recvmsg(256, 64)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                return
+            t_arr = 0
+            for level, kind, raw in anc:
+                if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(raw) >= 16:
+                    sec, nsec = _TIMESPEC.unpack_from(raw)
+                    t_arr = sec * 1_000_000_000 + nsec - offset
+            got = receiver.accept_feedback(data)
+            if got is None:
+                continue
+            if isinstance(got, Datagram):
+                if not isinstance(got.body, Feedback):
+                    continue  # a WELCOME repeated: nothing to do in the run
+                b = got.body
+                got = (
+                    b.tick,
+                    b.echo_seq,
+                    b.echo_t_send_ns,
+                    b.z_meas_m,
+                    b.f_meas_n,
+                    b.f_static_n,
+                    int(b.status),
+                    int(b.fault),
+                    int(b.interlock),
+                )
+            self._keep(got, t_arr or time.monotonic_ns())
+
+    def _keep(self, fb: FeedbackTuple, t_arr_ns: int) -> None:
+        tick = fb[0]
+        recent = self.recent
+        if tick <= self.newest_tick:
+            if tick == self.newest_tick:
+                # the rig stepped again on the same command (ours came late, or stopped): its
+                # newer state replaces the older one (a safe stop shows in its status)
+                self.stats.duplicates += 1
+                recent[tick] = fb
+            return
+        self.newest_tick = tick
+        recent[tick] = fb
+        recent.pop(tick - _RECENT, None)
+        if fb[2]:
+            rtt = t_arr_ns - fb[2]
+            self.stats.rtt.add(rtt * 1e-9)
+            if self.stamped:
+                self.phase.add(rtt)
+
+    def owed(self, tick: int) -> FeedbackTuple | None:
+        """Real time: the feedback of sample ``tick``, else the newest older one (counted
+        late), else None (none yet)."""
+        fb = self.recent.get(tick)
+        if fb is not None:
+            return fb
+        self.stats.late += 1
+        for t in range(min(tick, self.newest_tick), max(tick - _RECENT, -1), -1):
+            fb = self.recent.get(t)
+            if fb is not None:
+                return fb
         return None
 
     def send(self, cmd: Command) -> None:

@@ -234,6 +234,18 @@ _FRAME_SIZE_OF_BYTE: dict[int, int] = {int(k): n for k, n in FRAME_SIZES.items()
 _STATUS_VALUES = frozenset(int(s) for s in RigStatus)
 _FAULT_VALUES = frozenset(int(f) for f in RigFault)
 
+#: The per-sample datagrams in one struct each, header and body (the real-time fast paths:
+#: :meth:`Sender.pack_command`, :meth:`Receiver.accept_feedback`; the same bytes as
+#: :func:`encode` / :func:`decode`, tests/test_rig_link.py)
+_COMMAND_FRAME = struct.Struct("<4sBBHQQQ" + _BODY[Kind.COMMAND].format[1:])
+_FEEDBACK_FRAME = struct.Struct("<4sBBHQQQ" + _BODY[Kind.FEEDBACK].format[1:])
+_FEEDBACK_PREFIX = MAGIC + bytes((VERSION, int(Kind.FEEDBACK)))
+_FEEDBACK_SIZE = FRAME_SIZES[Kind.FEEDBACK]
+
+#: A FEEDBACK as the fast path gives it: tick, echo_seq, echo_t_send_ns, z_meas_m, f_meas_n,
+#: f_static_n, status, fault, interlock (the plain values of :class:`Feedback`'s fields)
+FeedbackTuple: TypeAlias = tuple[int, int, int, float, float, float, int, int, int]
+
 
 def _pack_body(body: Body) -> bytes:
     s = _BODY[body.KIND]
@@ -530,6 +542,34 @@ class Receiver:
         self.accepted += 1
         return d
 
+    def accept_feedback(self, data: bytes) -> FeedbackTuple | Datagram | None:
+        """:meth:`accept` for the client's per-sample datagram, without the objects.
+
+        A FEEDBACK of the current session that passes every check comes back as a
+        :data:`FeedbackTuple` (one struct unpack, one HMAC); anything else (another kind, a
+        datagram that fails a check) goes through :meth:`accept`, which counts the reason
+        exactly as for any datagram, and comes back as its :class:`Datagram` or None. The
+        checks and their outcome are :meth:`accept`'s (tests/test_rig_link.py compares both
+        on every kind of bad datagram)."""
+        if (
+            len(data) == _FEEDBACK_SIZE
+            and data[:6] == _FEEDBACK_PREFIX
+            and self._session_id is not None
+            and hmac.compare_digest(_mac(self._key, data[:-MAC_SIZE]), data[-MAC_SIZE:])
+        ):
+            f = _FEEDBACK_FRAME.unpack_from(data)
+            # f: magic, version, kind, flags, session, seq, t_sender, then the body's fields
+            if (
+                f[4] == self._session_id
+                and f[5] > self._last_seq
+                and f[13] in _STATUS_VALUES
+                and f[14] in _FAULT_VALUES
+            ):
+                self._last_seq = f[5]
+                self.accepted += 1
+                return (f[7], f[8], f[9], f[10], f[11], f[12], f[13], f[14], f[15] & 0xF)
+        return self.accept(data)
+
     def _check_session(self, d: Datagram) -> None:
         if d.kind is Kind.HELLO:
             if d.session_id != 0:
@@ -605,6 +645,50 @@ class Sender:
         self.session_id = session_id
         _check_uint("next_seq", next_seq, 64)
         self._next_seq = next_seq
+
+    def pack_command(
+        self,
+        tick: int,
+        z_set_m: float,
+        dz_set_mps: float,
+        delta_f_act_n: float,
+        a_l_m2: float,
+        command_age_ticks: int,
+        flags: int,
+        t_sender_ns: int,
+    ) -> bytes:
+        """A COMMAND as :meth:`pack` encodes ``Command(...)``, without the objects (the
+        bridge's real-time path; the same bytes, tests/test_rig_link.py).
+
+        Raises
+        ------
+        ValueError
+            No session open, or a field out of range.
+        """
+        sid = self._session_id
+        if sid is None:
+            raise ValueError("no session open: cannot send COMMAND")
+        try:
+            msg = _COMMAND_FRAME.pack(
+                MAGIC,
+                VERSION,
+                3,  # Kind.COMMAND
+                0,
+                sid,
+                self._next_seq,
+                t_sender_ns,
+                tick,
+                z_set_m,
+                dz_set_mps,
+                delta_f_act_n,
+                a_l_m2,
+                command_age_ticks,
+                flags,
+            )
+        except struct.error as e:
+            raise ValueError(f"COMMAND field out of range: {e}") from None
+        self._next_seq += 1
+        return msg + _mac(self._key, msg)
 
     def pack(self, body: Body, t_sender_ns: int) -> bytes:
         """Encode ``body`` with the next seq (HELLO: session 0)."""
