@@ -27,7 +27,6 @@ def test_lockstep_over_the_rig_link_records_what_the_in_process_rig_records(
     the reference carrying the link's latency budget (bridge.rig_latency_ticks, issue 34), as
     real time over the link does: the in-process rig of the same TestRig, one sample later."""
     from airspring_graph.reference import simulate
-
     from hil_tools.reference import graph_config
 
     sc = apply_overrides(named("bump-preview-hil-udp"), ["duration_s=2.0", "compose=true"])

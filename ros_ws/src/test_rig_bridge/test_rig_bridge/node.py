@@ -14,8 +14,8 @@ from std_msgs.msg import Bool
 from quarter_car_sim.graph_node import GraphNode
 from quarter_car_sim.loopcore import Event, Level
 from quarter_car_sim.params import LOOP
-from quarter_car_sim.runtime.pacing import Realtime
 from quarter_car_sim.runtime.lifecycle import run_node
+from quarter_car_sim.runtime.pacing import Realtime
 
 from .loop import BridgeLoop, RigBackend, UdpRig
 from .params import BRIDGE, RigConfig, rig_config
