@@ -74,9 +74,8 @@ class BridgeNode(GraphNode):
                 Event(
                     f"link_phase@{k}",
                     Level.OK,
-                    f"rig link: the rig's step was {(remote.phase.median_ns or 0) / 1e3:.0f} us "
-                    "after "
-                    f"the send (median round trip); the bridge's release moves from {before / 1e3:.0f} to "
+                    f"rig link: the round trip was {(remote.phase.median_ns or 0) / 1e3:.0f} us "
+                    f"(median); the bridge's release moves from {before / 1e3:.0f} to "
                     f"{pacing.offset_ns / 1e3:.0f} us in the period",
                     {
                         "median_rtt_us": round((remote.phase.median_ns or 0) / 1e3, 1),
