@@ -51,6 +51,7 @@ from quarter_car_sim.nodes.plant import PlantNode
 from quarter_car_sim.nodes.road_preview import RoadPreviewNode
 from quarter_car_sim.nodes.sim_clock import SimClockNode
 from quarter_car_sim.runtime.lifecycle import apply_realtime, lock_memory, quiet_gc, run_node
+from quarter_car_sim.runtime.pacing import Realtime
 from quarter_car_sim.runtime.waitloop import WaitLoop, serve_services, take_all
 from quarter_car_sim.wiring import NODE_NAMES
 from suspension_controller.node import ControllerNode
@@ -86,6 +87,13 @@ class ComposedLoop:
                     readers[topic].append(handle)
             for node in self.loop_nodes:
                 node.in_process(sinks, readers)
+            for node in self.loop_nodes:
+                if isinstance(node, BridgeNode):
+                    # real time over the rig link: the phase lock moves the whole graph's
+                    # period, so the nodes keep their phases to each other (issue 34)
+                    node.phase_group = [
+                        n.pacing for n in self.loop_nodes if isinstance(n.pacing, Realtime)
+                    ]
         except BaseException:
             self.destroy_node()  # the ones already made
             raise
@@ -177,6 +185,8 @@ class ComposedLoop:
         try:
             with serve_services(nodes, loop.guard):
                 self._next_house, self._rec_due = 0.0, 0.0
+                if realtime:
+                    return self._realtime_loop(loop, takes)
                 while loop.ok():
                     rc, idle_s = self._round(loop, takes, realtime)
                     if rc is not None:
@@ -207,7 +217,10 @@ class ComposedLoop:
             self._next_take = t0 + 0.001
         t1 = perf_counter()
         self.rounds += 1
-        busy = self._realtime_samples() if realtime else self._lockstep_round()
+        if realtime:
+            busy, next_due_ns = self._realtime_samples()
+        else:
+            busy, next_due_ns = self._lockstep_round(), None
         if taken or busy:
             # the graph is alive (its nodes are this process: a real-time graph behind its
             # clock computes long after the last /clock came)
@@ -235,9 +248,42 @@ class ComposedLoop:
         spent[0] += t1 - t0
         spent[2] += t2 - t1
         spent[3] += t3 - t2
-        if rc is not None or busy or taken:
+        if rc is not None:
             return rc, 0.0
-        return None, rec_timeout_s
+        if not realtime:
+            return None, 0.0 if busy or taken else rec_timeout_s
+        # real time: sleep to what is due next (a node, the recorder, the housekeeping)
+        idle_s = min(rec_timeout_s, self._next_house - time.monotonic())
+        if next_due_ns is not None:
+            idle_s = min(idle_s, (next_due_ns - time.monotonic_ns()) * 1e-9)
+        return None, idle_s
+
+    def _realtime_loop(self, loop: WaitLoop, takes: list[Any]) -> int:
+        """Real time: :meth:`_round` with the wait computed from what the round saw (the next
+        node's due time, the recorder's, the housekeeping's), not by a second, idle round and a
+        timeout asked of every node; the shutdown checked once a period (a round trip into
+        rcl's context, under its lock). Half the rounds of :meth:`_round`'s loop, each round
+        one wake-up (issue 34: bench/RESULTS.md)."""
+        ahead_ns = max(
+            round(float(n.values.get("wake_ahead_us", 0.0)) * 1e3) for n in self.loop_nodes
+        )
+        next_ok = 0.0
+        ok = True
+        while ok:
+            rc, idle_s = self._round(loop, takes, True)
+            if rc is not None:
+                return rc
+            now = time.monotonic()
+            if now >= next_ok:
+                ok = loop.ok()
+                next_ok = now + 0.001
+            if idle_s <= 0.0 or not ok:
+                continue
+            t3 = perf_counter()
+            loop.wait(max(round(idle_s * 1e9) - ahead_ns, 0))
+            self.waits += 1
+            self.spent_s[1] += perf_counter() - t3
+        return self.recorder.interrupted()
 
     def _feed_clock(self) -> None:
         """The recorder's /clock to every node, as its subscription would have delivered it."""
@@ -250,14 +296,15 @@ class ComposedLoop:
         """Each node, in the wiring's order, computes every sample its inputs allow."""
         return sum(node.compute_ready() for node in self.loop_nodes)
 
-    def _realtime_samples(self) -> int:
+    def _realtime_samples(self) -> tuple[int, int | None]:
         """Every sample due by now, in the order of their due times, as if the process had
         never been late: the node whose next sample is due first computes it (its inputs
         were handed over as they were published), until none is due (or one per node: then
         the recorder's turn, so that a graph far behind, after a stall or on a slow machine,
         does not fill the recorder's history while it catches up). After a stall the graph
         thus catches up in the schedule's own order, and each node finds its inputs' previous
-        samples."""
+        samples. Returns the samples computed and the next due time (CLOCK_MONOTONIC ns, None:
+        no node has one)."""
         nodes = self.loop_nodes  # their inputs are handed over in the process: nothing to take
         dues = [node.next_due_ns() for node in nodes]
         n = 0
@@ -268,17 +315,17 @@ class ComposedLoop:
                 if t is not None and (best < 0 or t < t_best):
                     best, t_best = i, t
             if best < 0:
-                return n
+                return n, None
             if t_best > now:  # not due at the last look: look at the clock again
                 now = time.monotonic_ns()
                 if t_best > now:
-                    return n
+                    return n, t_best
             node = nodes[best]
             if not node.compute_ready(1):
-                return n
+                return n, None
             dues[best] = node.next_due_ns()
             n += 1
-        return n
+        return n, min((t for t in dues if t is not None), default=None)
 
     def destroy_node(self) -> None:
         for node in reversed(self.nodes):

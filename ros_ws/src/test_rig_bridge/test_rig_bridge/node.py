@@ -33,6 +33,9 @@ class BridgeNode(GraphNode):
         self.loop = BridgeLoop(cfg, backend)
         self.attach(self.loop)
         self.add_aux_subscription(Bool, "rig/estop", self._on_estop)
+        #: the pacings the phase lock moves: this node's alone (one process per node), every
+        #: loop node's in one process (the composed graph keeps its phases to each other)
+        self.phase_group: list[Realtime] = []
 
     def _udp(self, cfg: RigConfig) -> RigBackend:
         v = self.values
@@ -69,7 +72,8 @@ class BridgeNode(GraphNode):
         if shift:
             pacing = self.pacing
             before = pacing.offset_ns
-            pacing.offset_ns = (before + shift) % self.dt_ns
+            for p in self.phase_group or [pacing]:
+                p.offset_ns = (p.offset_ns + shift) % self.dt_ns
             self.emit(
                 Event(
                     f"link_phase@{k}",
