@@ -252,11 +252,15 @@ class ComposedLoop:
             return rc, 0.0
         if not realtime:
             return None, 0.0 if busy or taken else rec_timeout_s
-        # real time: sleep to what is due next (a node, the recorder, the housekeeping)
+        return None, self._idle_s(rec_timeout_s, next_due_ns)
+
+    def _idle_s(self, rec_timeout_s: float, next_due_ns: int | None) -> float:
+        """Real time: how long to sleep to what is due next (a node, the recorder, the
+        housekeeping) [s]; 0 or less: something is due now."""
         idle_s = min(rec_timeout_s, self._next_house - time.monotonic())
         if next_due_ns is not None:
             idle_s = min(idle_s, (next_due_ns - time.monotonic_ns()) * 1e-9)
-        return None, idle_s
+        return idle_s
 
     def _realtime_loop(self, loop: WaitLoop, takes: list[Any]) -> int:
         """Real time: :meth:`_round` with the wait computed from what the round saw (the next
