@@ -181,9 +181,17 @@ def _c_server_args(bridge: dict[str, Any]) -> list[str]:
         "--cutoff-hz": float(r.filter_cutoff_hz).hex(),
         "--a-l0": float(cfg.thermo.geometry.a_l0).hex(),
         "--filter": ",".join(float(x).hex() for x in [*b, *a]),
-        "--rt-priority": str(int(bridge.get("rt_priority", 0))),
     }
     return [x for kv in opts.items() for x in kv]
+
+
+def rig_rt_priority(graph_priority: int, clock_mode: str) -> int:
+    """The rig server's SCHED_FIFO priority: one above the graph's in real time (the rig
+    controller steps on its own clock and the graph follows it), the graph's in lockstep
+    (the rig steps when commanded); 0 where the graph runs without SCHED_FIFO."""
+    if graph_priority <= 0:
+        return 0
+    return min(graph_priority + 1, 98) if clock_mode == "realtime" else graph_priority
 
 
 def ros_env(domain_id: int) -> dict[str, str]:
@@ -559,6 +567,11 @@ class Run:
             str(self.rig_timeout_ms),
             "--log",
             str(self.out / "logs" / "rig_emulator.jsonl"),
+            # the rig controller is its own real-time target, the loop's time master: in real
+            # time one SCHED_FIFO level above the graph's (it costs little, and a graph that
+            # takes both cores must not delay the rig's steps; issue 34)
+            "--rt-priority",
+            str(rig_rt_priority(int(bridge.get("rt_priority", 0)), self.sc.clock_mode)),
         ]
         if self.sc.rig_server == "c":  # the same rig, as options (the C server reads no YAML)
             cmd = [str(RIG_SERVER_C), *args, *_c_server_args(bridge)]

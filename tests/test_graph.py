@@ -252,7 +252,11 @@ def test_emergency_stop_topic_stops_the_rig(tmp_path: Path) -> None:
         if th is not None:
             th.join(timeout=120)
         lease.release()
-    assert box["result"].ok  # the graph ran on; the rig went safe
+    # the rig left RUNNING: the run fails at once, named, and records the safe stop to
+    # STOPPED (issue 34: a run whose rig stopped is never complete)
+    res = box["result"]
+    assert res.status == "failed", res.reason
+    assert "rig stopped by the e-stop: EMERGENCY_STOP at tick" in res.reason, res.reason
     fb = read_topics(tmp_path / "run").topics["rig/feedback"]
     order = np.argsort(fb["tick"])
     status, fault, z = fb["status"][order], fb["fault_code"][order], fb["z_meas"][order]
@@ -332,9 +336,12 @@ def test_realtime_catch_up_after_a_stall_drops_and_counts_the_stale_samples(tmp_
     (pid,) = _children(ctrl.popen.pid)
     stall([pid], 0.3)
     th.join(timeout=120)
-    assert box["result"].ok, box["result"].reason
+    # the actuator's watchdog fired on the missing commands and the rig stopped on it: the run
+    # fails, named (issue 34); the samples up to the rig's STOPPED are recorded
+    res = box["result"]
+    assert res.status == "failed" and "rig stopped itself: ACTUATOR_FAULT" in res.reason, res.reason
     bag = read_topics(tmp_path / "run")
-    report = tick_report(bag, sc.n_ticks)
+    report = tick_report(bag, max(bag.topics["rig/feedback"]["tick"]))
     assert report["actuator/command"]["missing"] >= 200, report["actuator/command"]
     assert any(
         e["key"] == "catching_up" and "controller" in e.get("name", "") for e in bag.events

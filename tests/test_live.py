@@ -4,6 +4,7 @@ channel on any other topic is refused. And the layout names only fields that exi
 
 from __future__ import annotations
 
+import contextlib
 import json
 import struct
 from pathlib import Path
@@ -130,14 +131,19 @@ def test_a_websocket_client_sees_the_bags_values_and_presses_the_estop(tmp_path:
         client.pump(10.0, until=answered)  # bounded: _check_parameters names what is missing
         client.send_binary(b"\x01" + struct.pack("<I", 8) + b'{"z_set": 0.02}')
         client.send_binary(b"\x01" + struct.pack("<I", 7) + b'{"data": true}')
-        client.pump(1.0)
+        # the e-stop ends the run (issue 34): the view may close before the second is over
+        with contextlib.suppress(ConnectionError):
+            client.pump(1.0)
     finally:
         client.close()
         run._on_signal(2, None)  # the operator's Ctrl-C: the run stops, the bag is closed
         th.join(timeout=180)  # type: ignore[attr-defined]
     _check_parameters(client.replies)
     _check_against_the_bag(run.out, got, watched)
-    assert box["result"] is not None  # type: ignore[index]
+    res = box["result"]  # type: ignore[index]
+    assert res is not None
+    # the e-stop, or the Ctrl-C after it, whichever came first: never completed
+    assert res.status != "completed", res.reason
 
 
 def _check_parameters(replies: list[dict[str, object]]) -> None:

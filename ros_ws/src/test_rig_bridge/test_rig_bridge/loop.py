@@ -74,6 +74,7 @@ class UdpRig:
         #: real time: the feedback of sample k is the answer to command k - latency
         self.latency = max(cfg.latency_ticks, 1)
         self.delayed = self.latency if remote.realtime else 0
+        self._hello_tick = 0
         self._last = RigOutput(
             0.0, cfg.rig.static_force_n, cfg.rig.static_force_n, RigStatus.RUNNING, RigFault.NONE
         )
@@ -118,15 +119,19 @@ class UdpRig:
             flags |= 2  # ESTOP
         if inp.actuator_fault:
             flags |= 8  # ACTUATOR_FAULT
-        remote.send_command(
-            k,
-            inp.z_set,
-            dz_set,
-            inp.delta_f_act,
-            inp.a_l,
-            min(inp.command_age_ticks, 0xFFFFFFFF),
-            flags,
-        )
+        if remote.sender.session_id is not None:
+            remote.send_command(
+                k,
+                inp.z_set,
+                dz_set,
+                inp.delta_f_act,
+                inp.a_l,
+                min(inp.command_age_ticks, 0xFFFFFFFF),
+                flags,
+            )
+        elif k - self._hello_tick >= REOPEN_EVERY_TICKS:
+            remote.reopen()  # no WELCOME yet: offer again
+            self._hello_tick = k
         remote.poll()
         owed = k - self.latency
         fb = remote.owed(owed) if owed >= 0 else None
@@ -134,8 +139,12 @@ class UdpRig:
         if self._first_tick is None:
             self._first_tick = k
         newest = remote.newest_tick if remote.newest_tick >= 0 else self._first_tick
-        if k - newest > self.rt_lost_ticks:
+        if k - newest > self.rt_lost_ticks and not self.lost:
             self.lost = True
+            # the rig's command timeout has ended the session: a new one, to see and record
+            # the rig's safe stop (the commands carry the e-stop from now on)
+            remote.reopen()
+            self._hello_tick = k
         if fb is None:
             last = self._last
             fault = RigFault.LINK_LOST if self.lost else last.fault
@@ -163,8 +172,15 @@ class UdpRig:
             self.tripped = fault
 
     def values(self) -> dict[str, Any]:
-        return self.remote.stats.values(self.remote.receiver)
+        out = self.remote.stats.values(self.remote.receiver)
+        if self.remote.realtime and self.remote.reopen_sent:
+            out["link_reopen_hellos"] = self.remote.reopen_sent
+            out["link_reopened"] = self.remote.reopened
+        return out
 
+
+#: Real time, the link lost: a HELLO this often until a WELCOME opens a new session [samples]
+REOPEN_EVERY_TICKS = 200
 
 #: the rig's enumerations by value (the fast path's plain ints to the members)
 _STATUSES = {int(x): x for x in RigStatus}

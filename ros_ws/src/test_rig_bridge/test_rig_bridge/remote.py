@@ -175,6 +175,9 @@ class RemoteRig:
         self.recent: dict[int, FeedbackTuple] = {}
         self.newest_tick = -1
         self.phase = PhaseLock(1_000_000)
+        #: real time: HELLOs sent and sessions opened again after the link was lost (reopen)
+        self.reopen_sent = 0
+        self.reopened = 0
         #: real time: the kernel stamps each datagram's arrival (Linux); without them the
         #: round trip is timed when the bridge reads, and the phase is not locked
         self.stamped = False
@@ -279,8 +282,12 @@ class RemoteRig:
             if got is None:
                 continue
             if isinstance(got, Datagram):
+                if isinstance(got.body, Welcome):
+                    self.sender.session_id = got.session_id  # a session re-opened (reopen)
+                    self.reopened += 1
+                    continue
                 if not isinstance(got.body, Feedback):
-                    continue  # a WELCOME repeated: nothing to do in the run
+                    continue
                 b = got.body
                 got = (
                     b.tick,
@@ -294,6 +301,17 @@ class RemoteRig:
                     int(b.interlock),
                 )
             self._keep(got, t_arr or time.monotonic_ns())
+
+    def reopen(self) -> None:
+        """Real time, the link lost: offer a new session (a HELLO; its WELCOME is taken by
+        :meth:`poll`, no wait), so that the rig's safe stop, which runs on its own clock to
+        STOPPED, is seen and recorded (a rig whose command timeout ended the old session
+        answers a new one, and a session opened during its safe-state sequence sees it)."""
+        nonce = new_nonce()
+        self.receiver.expect_welcome(nonce)
+        self.sender.session_id = None
+        self.reopen_sent += 1
+        self._send(self.sender.pack(Hello(nonce), time.monotonic_ns()))
 
     def _keep(self, fb: FeedbackTuple, t_arr_ns: int) -> None:
         tick = fb[0]
