@@ -72,7 +72,10 @@ def _node_pids(r: Run) -> dict[str, int]:
     """The node processes below our own ``ros2 run`` wrappers."""
     pids = {}
     for p in r.procs:
-        for task in Path(f"/proc/{p.popen.pid}/task").iterdir():
+        tasks = Path(f"/proc/{p.popen.pid}/task")
+        if not tasks.is_dir():
+            continue  # ended already (a run that failed early)
+        for task in tasks.iterdir():
             try:
                 kids = (task / "children").read_text().split()
             except OSError:

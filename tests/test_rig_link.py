@@ -594,3 +594,13 @@ def test_phase_lock_moves_the_send_time_so_the_rig_steps_mid_period() -> None:
     for _ in range(50):
         lock.add(780_000)  # the rig's clock drifted by 260 us
     assert lock.take_shift() == 280_000
+
+
+def test_release_in_window_takes_the_nearest_point_on_the_periods_circle() -> None:
+    from test_rig_bridge.remote import release_in_window
+
+    dt = 1_000_000
+    assert release_in_window(600_000, 450_000, 950_000, dt) == 600_000
+    assert release_in_window(300_000, 450_000, 950_000, dt) == 450_000
+    assert release_in_window(100_000, 450_000, 950_000, dt) == 950_000  # 150 us across 0
+    assert release_in_window(960_000, 450_000, 950_000, dt) == 950_000

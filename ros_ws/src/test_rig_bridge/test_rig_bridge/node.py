@@ -19,7 +19,7 @@ from quarter_car_sim.runtime.pacing import Realtime
 
 from .loop import BridgeLoop, RigBackend, UdpRig
 from .params import BRIDGE, RigConfig, rig_config
-from .remote import RemoteRig
+from .remote import RemoteRig, release_in_window
 from .rig_link import load_key
 
 
@@ -36,6 +36,12 @@ class BridgeNode(GraphNode):
         #: the pacings the phase lock moves: this node's alone (one process per node), every
         #: loop node's in one process (the composed graph keeps its phases to each other)
         self.phase_group: list[Realtime] = []
+        #: one process per node: the window the bridge's release is held in [ns], from the
+        #: wired offset 100 us before to 400 us after (its inputs' publishers are at 400 and
+        #: 700 us, the plant reads its output at 700 us of the next period: tests/test_wiring)
+        wired = self.pacing.offset_ns if isinstance(self.pacing, Realtime) else 0
+        self._window_ns = (max(wired - 100_000, 0), min(wired + 400_000, self.dt_ns - 1))
+        self.phase_moves = 0
 
     def _udp(self, cfg: RigConfig) -> RigBackend:
         v = self.values
@@ -72,8 +78,15 @@ class BridgeNode(GraphNode):
         if shift:
             pacing = self.pacing
             before = pacing.offset_ns
+            desired = (before + shift) % self.dt_ns
+            if not self.phase_group:  # one process per node: within the bridge's window
+                desired = release_in_window(desired, *self._window_ns, self.dt_ns)
+            if desired == before:
+                return
+            moved = desired - before
             for p in self.phase_group or [pacing]:
-                p.offset_ns = (p.offset_ns + shift) % self.dt_ns
+                p.offset_ns = (p.offset_ns + moved) % self.dt_ns
+            self.phase_moves += 1
             self.emit(
                 Event(
                     f"link_phase@{k}",
@@ -95,7 +108,7 @@ class BridgeNode(GraphNode):
             out["link_latency_ticks"] = self.loop.backend.delayed
             out["link_stamped"] = int(remote.stamped)
             out["link_release_offset_us"] = round(self.pacing.offset_ns / 1e3, 1)
-            out["link_phase_shifts"] = len(remote.phase.shifts)
+            out["link_phase_shifts"] = self.phase_moves
             if remote.phase.median_ns is not None:
                 out["link_rtt_window_median_us"] = round(remote.phase.median_ns / 1e3, 1)
         return out

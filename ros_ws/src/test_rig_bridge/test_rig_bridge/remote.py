@@ -150,6 +150,22 @@ class LinkStats:
         return out
 
 
+def release_in_window(desired_ns: int, lo_ns: int, hi_ns: int, dt_ns: int) -> int:
+    """The release offset in ``[lo_ns, hi_ns]`` nearest (on the period's circle) to
+    ``desired_ns``, all in [0, dt). One process per node, the bridge's release is held in a
+    window where its inputs of the previous sample have crossed from their processes and its
+    output reaches the plant in time; the rig's step then falls at most a quarter period off the
+    middle (two half-period arcs of the circle always meet)."""
+    if lo_ns <= desired_ns <= hi_ns:
+        return desired_ns
+
+    def gap(a: int) -> int:
+        d = abs(a - desired_ns) % dt_ns
+        return min(d, dt_ns - d)
+
+    return lo_ns if gap(lo_ns) <= gap(hi_ns) else hi_ns
+
+
 class RemoteRig:
     """A session with a rig controller at ``address`` (host, port)."""
 

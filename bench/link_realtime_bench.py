@@ -1,0 +1,213 @@
+"""Real time over the rig link (issue 34): each rig server and wiring beside the machine's floor
+of the same sitting.
+
+For every configuration (composed and one process per node, each against the Python emulator
+and the C rig server), in rounds, in one sitting: the floor (the empty 1 kHz SCHED_FIFO loop,
+bench/machine_latency.py, as long as the run), then ``stochastic-preview-hil-udp`` in real time
+(linear spring) for ``--seconds``. Per run:
+
+* the verdict: status, the rig RUNNING in every sample (``rig/feedback``), ``complete`` and its
+  reasons (hil_tools.analysis: the one rule);
+* the late share: per node the samples released 1 ms or more after their due time (the
+  nodes' ``overruns``), the worst node, against the floor's share + 0.2 percentage points;
+* the link: feedback late, round trip p50 / p99 (the kernel's receive stamps), the phase lock's
+  median round trip and moves;
+* steady CPU per 1 ms sample of the graph's processes (every thread, /proc, over a window after
+  start-up; the rig server apart: it is the rig's), against 300 us composed and 900 us one
+  process per node;
+* sigma ddz_B from the transient on, against the 95 % interval of the lockstep value (the
+  offline reference of the same scenario, which carries the link's latency as the run does).
+
+Writes bench/link_realtime.json and appends a section to bench/RESULTS.md.
+Usage: python bench/link_realtime_bench.py [--seconds 25] [--rounds 1] [--only LABEL ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import graph_bench  # noqa: E402
+from results import append  # noqa: E402
+
+from hil_tools.analysis import analyze  # noqa: E402
+from hil_tools.scenario import apply_overrides, named  # noqa: E402
+
+SCENARIO = "stochastic-preview-hil-udp"
+CONFIGS = {
+    "composed, python": ["compose=true", "rig_server=python"],
+    "composed, c": ["compose=true", "rig_server=c"],
+    "one process per node, python": ["compose=false", "rig_server=python"],
+    "one process per node, c": ["compose=false", "rig_server=c"],
+}
+CPU_GOAL_US = {"composed": 300, "one process per node": 900}
+
+
+def _lockstep(overrides: list[str]) -> tuple[float, float, float]:
+    """sigma ddz_B of the offline reference (= lockstep over the link) and its 95 % interval."""
+    from airspring_graph.reference import simulate
+
+    from hil_tools.reference import graph_config
+    from hil_tools.signals import std_ci
+
+    sc = apply_overrides(named(SCENARIO), [*overrides, "clock_mode=lockstep"])
+    ref = simulate(graph_config(sc), sc.n_ticks)["quarter_car/state"]
+    acc = ref["ddz_b"][ref["tick"] >= round(sc.transient_s * 1000)].astype(float)
+    lo, hi, _ = std_ci(acc, 1e-3, None, None, level=0.95)
+    return float(np.std(acc)), lo, hi
+
+
+def _graph_cpu(prof: dict) -> tuple[float, float]:
+    """Steady CPU per sample [us]: the graph's processes, and the rig server's (Python)."""
+    meta = ("samples", "page_faults_per_sample")
+    graph = rig = 0.0
+    for name, kinds in prof.items():
+        if name in meta:
+            continue
+        cpu = sum(v["cpu_us"] for v in kinds.values())
+        if name == "rig_emulator":
+            rig += cpu
+        else:
+            graph += cpu
+    return graph, rig
+
+
+def one(
+    label: str, overrides: list[str], seconds: float, out: Path, floor_s: float | None = None
+) -> dict:
+    fl = graph_bench.floor(floor_s or seconds)
+    r = graph_bench.run(SCENARIO, overrides, out, 20, profile=min(10.0, seconds / 2.5))
+    (m,) = analyze([out], None, plots=False)
+    t = r["timing"]
+    nodes = t["nodes"]
+    n = {k: max(int(v.get("release_n", 0)), 1) for k, v in nodes.items()}
+    late = {k.strip("/"): r["node_overruns"].get(k, 0) / n[k] for k in nodes}
+    bridge = nodes["/bridge"]
+    graph_cpu, rig_cpu = _graph_cpu(r["profile"] or {})
+    sigma, lo, hi = _lockstep(overrides)
+    floor_1ms = fl["over_1ms"] / fl["samples"]
+    worst = max(late.values())
+    wiring = label.split(",")[0]
+    res = {
+        "label": label,
+        "status": r["status"],
+        "speed_index_us": r["speed_index_us"],
+        "floor": {k: fl[k] for k in ("samples", "p50_us", "p99_us", "over_1ms", "max_us")},
+        "floor_1ms": floor_1ms,
+        "late_1ms_by_node": {k: round(v, 5) for k, v in late.items()},
+        "late_1ms": worst,
+        "rig_not_running": m["rig_not_running"],
+        "rig_stop": m["rig_stop"],
+        "complete": m["complete"],
+        "incomplete_because": m["incomplete_because"],
+        "fidelity": m["fidelity"],
+        "fidelity_by_node": m["fidelity_by_node"],
+        "link": {k: bridge.get(k) for k in sorted(bridge) if k.startswith("link_")},
+        "cpu_us_per_sample": round(graph_cpu),
+        "rig_server_cpu_us_per_sample": round(rig_cpu),
+        "cpu_by_process": {
+            k: sum(x["cpu_us"] for x in v.values())
+            for k, v in (r["profile"] or {}).items()
+            if isinstance(v, dict) and k != "page_faults_per_sample"
+        },
+        "sigma_ddz_b": m["body_acc_std_mps2"],
+        "lockstep_sigma": sigma,
+        "lockstep_ci": [lo, hi],
+    }
+    res["goals"] = {
+        "rig RUNNING throughout": m["rig_not_running"] == 0 and r["status"] == "completed",
+        "complete": bool(m["complete"]),
+        "late share <= floor + 0.2 pp": worst <= floor_1ms + 0.002,
+        f"CPU <= {CPU_GOAL_US[wiring]} us": graph_cpu <= CPU_GOAL_US[wiring],
+        "sigma inside lockstep's 95 %": m["body_acc_std_mps2"] is not None
+        and lo <= m["body_acc_std_mps2"] <= hi,
+    }
+    return res
+
+
+def _section(res: dict, seconds: float) -> list[str]:
+    lines = [
+        "",
+        f"## Real time over the rig link (issue 34), {res['date']}",
+        "",
+        f"Command: `python bench/link_realtime_bench.py {res['argv']}` "
+        f"({SCENARIO}, {seconds:g} s each, real time, linear spring, "
+        "SCHED_FIFO; the rig server one level above the graph). Each run right after its own "
+        "floor (the empty 1 kHz SCHED_FIFO loop, as long as the run). Late: samples a node "
+        "released 1 ms or more after their due time, the worst node. CPU: every thread of "
+        "the graph's processes over a window after start-up (the rig server apart). sigma "
+        "ddz_B from the transient on; lockstep: the offline reference of the same scenario "
+        "(it carries the link's latency budget, 1 sample) with its 95 % interval.",
+        "",
+        "run | status | speed index | floor 1 ms late | late (worst node) | rig RUNNING | "
+        "complete | fidelity | link late | RTT p50 / p99 | phase moves | CPU per sample "
+        "(rig server) | sigma ddz_B | lockstep [95 %]",
+        "---|---|---|---|---|---|---|---|---|---|---|---|---|---",
+    ]
+    for r in res["runs"]:
+        lk = r["link"]
+        lo, hi = r["lockstep_ci"]
+        lines.append(
+            f"{r['label']} | {r['status'][:60]} | {r['speed_index_us']} us | "
+            f"{100 * r['floor_1ms']:.2f} % | {100 * r['late_1ms']:.2f} % | "
+            f"{'yes' if r['rig_not_running'] == 0 else 'no: ' + str(r['rig_stop'])} | "
+            f"{'yes' if r['complete'] else 'no: ' + '; '.join(r['incomplete_because'])} | "
+            f"{r['fidelity']} | {lk.get('link_late')} | {lk.get('link_rtt_p50_us')} / "
+            f"{lk.get('link_rtt_p99_us')} us | {lk.get('link_phase_shifts')} | "
+            f"{r['cpu_us_per_sample']} us ({r['rig_server_cpu_us_per_sample']} us) | "
+            f"{r['sigma_ddz_b']:.4f} | {r['lockstep_sigma']:.4f} [{lo:.4f}, {hi:.4f}]"
+        )
+    lines += ["", "Goals per run (met / not met):", ""]
+    for r in res["runs"]:
+        marks = ", ".join(f"{k}: {'met' if v else '**not met**'}" for k, v in r["goals"].items())
+        lines.append(f"* {r['label']}: {marks}")
+    return lines
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=25.0)
+    ap.add_argument("--rounds", type=int, default=1)
+    ap.add_argument(
+        "--floor-seconds", type=float, help="the floor's length (default: as long as the run)"
+    )
+    ap.add_argument("--only", nargs="*", choices=sorted(CONFIGS), help="these configurations")
+    ap.add_argument("--out", type=Path, default=HERE / "link_realtime.json")
+    ap.add_argument("--no-results", action="store_true", help="do not append to RESULTS.md")
+    args = ap.parse_args()
+    labels = args.only or list(CONFIGS)
+    base = [
+        f"duration_s={args.seconds}",
+        "transient_s=5" if args.seconds >= 20 else "transient_s=2",
+        "clock_mode=realtime",
+        "bridge.spring=linear",
+    ]
+    res: dict = {
+        "date": time.strftime("%Y-%m-%d %H:%M"),
+        "argv": " ".join(sys.argv[1:]),
+        "rounds": args.rounds,
+        "runs": [],
+    }
+    with tempfile.TemporaryDirectory() as tmp:
+        for rnd in range(args.rounds):
+            for i, label in enumerate(labels):
+                out = Path(tmp) / f"r{rnd}_{i}"
+                r = one(label, [*base, *CONFIGS[label]], args.seconds, out, args.floor_seconds)
+                r["round"] = rnd + 1
+                res["runs"].append(r)
+                print(json.dumps(r, default=str), flush=True)
+    args.out.write_text(json.dumps(res, indent=2, default=str))
+    if not args.no_results:
+        append(_section(res, args.seconds))
+
+
+if __name__ == "__main__":
+    main()
