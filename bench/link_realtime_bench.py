@@ -54,7 +54,6 @@ CPU_GOAL_US = {"composed": 300, "one process per node": 900}
 def _lockstep(overrides: list[str]) -> tuple[float, float, float]:
     """sigma ddz_B of the offline reference (= lockstep over the link) and its 95 % interval."""
     from airspring_graph.reference import simulate
-
     from hil_tools.reference import graph_config
     from hil_tools.signals import std_ci
 
