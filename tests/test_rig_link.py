@@ -604,3 +604,50 @@ def test_release_in_window_takes_the_nearest_point_on_the_periods_circle() -> No
     assert release_in_window(300_000, 450_000, 950_000, dt) == 450_000
     assert release_in_window(100_000, 450_000, 950_000, dt) == 950_000  # 150 us across 0
     assert release_in_window(960_000, 450_000, 950_000, dt) == 950_000
+
+
+def test_real_time_feedback_is_looked_up_by_the_tick_a_sample_is_owed() -> None:
+    """RemoteRig in real time: each FEEDBACK kept by its tick; a sample gets the one it is owed,
+    else the newest older one (counted late); the rig's newer answer to the same command (it
+    stepped again on it: ours came late, or stopped) replaces the older one, so a safe stop
+    shows; an older tick than the newest is a duplicate, dropped."""
+    from test_rig_bridge.remote import RemoteRig
+
+    rig = RemoteRig(KEY, ("127.0.0.1", 9), realtime=True)
+    try:
+
+        def fb(
+            tick: int, status: int = 0
+        ) -> tuple[int, int, int, float, float, float, int, int, int]:
+            return (
+                tick,
+                tick,
+                0,
+                0.001 * tick,
+                2000.0 + tick,
+                2452.5,
+                status,
+                3 if status else 0,
+                0,
+            )
+
+        for k in (1, 2, 3):
+            rig._keep(fb(k), 0)
+        assert rig.owed(2) == fb(2) and rig.stats.late == 0
+        assert rig.owed(5) == fb(3) and rig.stats.late == 1  # not come: the newest older one
+        rig._keep(fb(3, status=1), 0)  # the rig stepped again on command 3: SAFE_HOLD
+        assert rig.owed(4)[6] == 1 and rig.stats.duplicates == 1
+        rig._keep(fb(2), 0)  # older than the newest: dropped
+        assert rig.owed(2) == fb(2) and rig.newest_tick == 3
+        assert RemoteRig(KEY, ("127.0.0.1", 9), realtime=True).owed(0) is None
+    finally:
+        rig.sock.close()
+
+
+def test_the_rig_server_runs_above_the_graph_in_real_time() -> None:
+    from hil_tools.orchestrator import rig_rt_priority
+
+    assert rig_rt_priority(20, "realtime") == 21
+    assert rig_rt_priority(20, "lockstep") == 20
+    assert rig_rt_priority(0, "realtime") == 0
+    assert rig_rt_priority(98, "realtime") == 98
