@@ -90,8 +90,9 @@ def _tick(log: Path) -> int:
     return int(ticks[-1]) if ticks else 0
 
 
-def _profile(r: Run, window_s: float = 8.0) -> dict:
-    """CPU per sample of each thread kind over ``window_s`` of the running graph."""
+def _profile(r: Run, window_s: float = 8.0, strict: bool = True) -> dict:
+    """CPU per sample of each thread kind over ``window_s`` of the running graph (``strict``
+    False: a run that ended before the window closed gives ``{"ended_early": True}``)."""
     log = r.recorder_log
     deadline = time.monotonic() + 60
     while _tick(log) == 0 and time.monotonic() < deadline:
@@ -103,6 +104,8 @@ def _profile(r: Run, window_s: float = 8.0) -> dict:
     time.sleep(window_s)
     b = {n: _threads(pid) for n, pid in pids.items()}
     if not all(b.values()):
+        if not strict:
+            return {"samples": 0, "ended_early": True}
         raise RuntimeError("the run ended before the profile window closed: make it longer")
     n = max(_tick(log) - k0, 1)
     prof: dict = {"samples": n}
@@ -144,13 +147,14 @@ def run(
     cpu_latency: bool = True,
     profile: float = 0.0,
     fastdds_profile: Path | None = None,
+    strict: bool = True,
 ) -> dict:
     """One run as the orchestrator makes it; ``fastdds_profile`` replaces the run's Fast DDS
     profile."""
     if fastdds_profile is not None:
         os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(fastdds_profile)
         try:
-            return run(name, overrides, out, rt, cpu_latency, profile)
+            return run(name, overrides, out, rt, cpu_latency, profile, strict=strict)
         finally:
             del os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]
     sc = apply_overrides(named(name), overrides)
@@ -162,7 +166,7 @@ def run(
     th = threading.Thread(target=lambda: box.setdefault("res", r.execute()))
     th.start()
     try:
-        prof = _profile(r, profile) if profile else None
+        prof = _profile(r, profile, strict) if profile else None
     finally:
         th.join()
     busy1, steal1 = machine_latency.cpu_seconds()

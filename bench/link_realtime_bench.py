@@ -83,7 +83,9 @@ def one(
     label: str, overrides: list[str], seconds: float, out: Path, floor_s: float | None = None
 ) -> dict:
     fl = graph_bench.floor(floor_s or seconds)
-    r = graph_bench.run(SCENARIO, overrides, out, 20, profile=min(10.0, seconds / 2.5))
+    r = graph_bench.run(
+        SCENARIO, overrides, out, 20, profile=min(10.0, seconds / 2.5), strict=False
+    )
     (m,) = analyze([out], None, plots=False)
     t = r["timing"]
     nodes = t["nodes"]
@@ -110,7 +112,7 @@ def one(
         "fidelity": m["fidelity"],
         "fidelity_by_node": m["fidelity_by_node"],
         "link": {k: bridge.get(k) for k in sorted(bridge) if k.startswith("link_")},
-        "cpu_us_per_sample": round(graph_cpu),
+        "cpu_us_per_sample": None if (r["profile"] or {}).get("ended_early") else round(graph_cpu),
         "rig_server_cpu_us_per_sample": round(rig_cpu),
         "cpu_by_process": {
             k: sum(x["cpu_us"] for x in v.values())
@@ -125,11 +127,17 @@ def one(
         "rig RUNNING throughout": m["rig_not_running"] == 0 and r["status"] == "completed",
         "complete": bool(m["complete"]),
         "late share <= floor + 0.2 pp": worst <= floor_1ms + 0.002,
-        f"CPU <= {CPU_GOAL_US[wiring]} us": graph_cpu <= CPU_GOAL_US[wiring],
+        f"CPU <= {CPU_GOAL_US[wiring]} us": res_cpu_ok(r, graph_cpu, CPU_GOAL_US[wiring]),
         "sigma inside lockstep's 95 %": m["body_acc_std_mps2"] is not None
         and lo <= m["body_acc_std_mps2"] <= hi,
     }
     return res
+
+
+def res_cpu_ok(r: dict, cpu_us: float, goal_us: float) -> bool:
+    """The CPU goal: met only where the profile window closed (a run that ended early has no
+    steady state)."""
+    return not (r["profile"] or {}).get("ended_early") and cpu_us <= goal_us
 
 
 def _section(res: dict, seconds: float) -> list[str]:
