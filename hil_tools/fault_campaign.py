@@ -10,7 +10,11 @@ and the emulator, or by killing or adding a process, and checks what a test engi
   counters show the fault, the rig never left RUNNING;
 * a lost process (the emulator killed and restarted, the bridge killed) or a foreign ROS
   publisher: the run fails with a named cause, the rig reaches its safe state (the emulator's
-  own interlock, or the recorder's e-stop) and the bag holds everything recorded until then.
+  own interlock, or the recorder's e-stop) and the bag holds everything recorded until then;
+* the link's faults in real time (rows ``rt_*``, issue 34; composed, 4 s): no retransmission,
+  so a fault costs late feedback or, held long enough, the rig's own watchdog; either way the
+  verdict is right (the rig RUNNING and the run completed, or the run failed naming the rig's
+  stop, its safe stop logged to STOPPED, never complete) and nothing recorded is lost.
 
 ``scripts/fault_campaign [--out DIR] [--only NAME ...]`` writes ``bench/FAULTS.md``; each row is
 also a test (tests/test_faults.py).
@@ -147,6 +151,64 @@ def link_fault(name: str, text: str, faults: Faults, counter: str) -> Callable[[
         _check(row, err <= 1e-9, f"record differs from the reference by {err:.3g}")
         _check(row, seen > 0, f"{counter} is 0: the fault was not seen")
         _check(row, not status.any(), "the rig left RUNNING")
+        return row
+
+    return run
+
+
+#: the real-time rows' scenario (issue 34): the same road and rig, in real time, composed, 4 s
+RT_BASE = ["duration_s=4.0", "transient_s=0.5", "clock_mode=realtime", "compose=true"]
+
+
+def rt_link_fault(name: str, text: str, faults: Faults, counter: str) -> Callable[[Path], Row]:
+    """A row for a fault of the link in real time (issue 34): there is no retransmission, so
+    the fault costs late feedback or, held long enough, the rig's watchdog. Whichever way it
+    goes, the verdict must be right and nothing recorded lost: the fault seen (``counter``
+    > 0); no sample missing from the bag up to its newest; either the rig RUNNING in every
+    sample and the run completed, or the run failed at once naming the rig's stop (or the lost
+    link), the rig's safe stop in its log to STOPPED, and the metrics not complete."""
+    from .analysis import analyze
+    from .bagio import tick_report
+
+    def run(out: Path, server: str = "python") -> Row:
+        row = Row(
+            name,
+            f"real time: {text}",
+            f"{counter} > 0; nothing lost; rig RUNNING and completed, or failed naming the "
+            "rig's stop with its safe stop to STOPPED, never complete",
+        )
+        sc = apply_overrides(_scenario(server), RT_BASE)
+        res = Run(sc, out, progress=False, rig_faults=faults).execute()
+        diag = _bridge_diag(out)
+        bag = read_topics(out)
+        fb = bag.topics["rig/feedback"]
+        stopped = bool(np.any(fb["status"]) or np.any(fb["fault_code"]))
+        newest = int(np.max(fb["tick"])) if fb["tick"].size else -1
+        missing = {t: r["missing"] for t, r in tick_report(bag, newest).items() if r["missing"]}
+        (m,) = analyze([out], None, plots=False)
+        log = _rig_log(out)
+        stops = [e.get("status") for e in log if e.get("event") == "status"]
+        seen = int(float(diag.get(counter, 0)))
+        row.rig = "RUNNING throughout" if not stopped else _left_running(bag, out)
+        row.run = (
+            f"{res.status}: {res.reason.splitlines()[0] if res.reason else ''}; late "
+            f"{diag.get('link_late')}, rejected {diag.get('link_rejected')}, lost "
+            f"{diag.get('link_lost')}, fidelity {m.get('fidelity')}, complete {m['complete']}"
+        )
+        row.bag = f"newest tick {newest} of {sc.n_ticks}; missing {missing or 'none'}"
+        _check(row, seen > 0, f"{counter} is 0: the fault was not seen")
+        _check(row, not missing, f"samples missing from the bag: {missing}")
+        if stopped:
+            _check(row, res.status == "failed", "the rig stopped and the run did not fail")
+            _check(
+                row,
+                "rig stopped" in res.reason or "rig link lost" in res.reason,
+                "the cause does not name the rig's stop",
+            )
+            _check(row, not m["complete"], "a run whose rig stopped is complete")
+            _check(row, "STOPPED" in stops, "the rig's log has no STOPPED")
+        else:
+            _check(row, res.ok, f"the rig stayed RUNNING and the run {res.status}")
         return row
 
     return run
@@ -524,6 +586,32 @@ ROWS: dict[str, Callable[..., Row]] = {
     ),
     "replay": link_fault(
         "replay",
+        "2 % followed by a replay of an older datagram",
+        Faults(replay=0.02, seed=11),
+        "link_rejected",
+    ),
+    # issue 34: the link's faults in real time (no retransmission: late feedback, or the rig's
+    # own watchdog; the verdict and the record must hold either way)
+    "rt_loss_1pct": rt_link_fault(
+        "rt_loss_1pct", "1 % of datagrams lost, both ways", Faults(loss=0.01, seed=1), "link_late"
+    ),
+    "rt_burst_50ms": rt_link_fault(
+        "rt_burst_50ms",
+        "every datagram lost for 50 ms (past the rig's 20-sample watchdog)",
+        Faults(burst_start_s=1.0, burst_s=0.05, burst_after=200, seed=3),
+        "link_late",
+    ),
+    "rt_delay_20ms": rt_link_fault(
+        "rt_delay_20ms",
+        "1 % delayed by 20 ms",
+        Faults(delay_spike=0.01, delay_spike_s=0.02, seed=6),
+        "link_late",
+    ),
+    "rt_bit_flip": rt_link_fault(
+        "rt_bit_flip", "2 % with one bit flipped", Faults(bit_flip=0.02, seed=7), "link_rejected"
+    ),
+    "rt_replay": rt_link_fault(
+        "rt_replay",
         "2 % followed by a replay of an older datagram",
         Faults(replay=0.02, seed=11),
         "link_rejected",

@@ -20,19 +20,25 @@ pytestmark = pytest.mark.graph
 
 #: the rows of test_udp_backend's bridge-killed test
 ELSEWHERE = {"bridge_killed"}
-PY_ROWS = [n for n in ROWS if n not in ELSEWHERE]
+#: the real-time rows (issue 34) tried here: one that the link absorbs as late feedback, one
+#: past the rig's watchdog, each against one server (scripts/fault_campaign runs all of them
+#: against both: bench/FAULTS.md)
+RT_HERE = {"rt_burst_50ms": "python", "rt_bit_flip": "c"}
+PY_ROWS = [n for n in ROWS if n not in ELSEWHERE and not n.startswith("rt_")]
 C_ROWS = ["bit_flip", "replay", "hello_after", "emulator_killed"]
 
 
 def test_the_rows_left_to_other_tests_are_rows_of_the_campaign() -> None:
     """A row renamed in the campaign must not silently drop out of both tests."""
-    assert set(ROWS) >= ELSEWHERE, sorted(ELSEWHERE - set(ROWS))
+    assert set(ROWS) >= ELSEWHERE | set(RT_HERE), sorted((ELSEWHERE | set(RT_HERE)) - set(ROWS))
 
 
 @pytest.mark.parametrize(
     ("name", "server"),
-    [(n, "python") for n in PY_ROWS] + [(n, "c") for n in C_ROWS],
-    ids=[f"{n}" for n in PY_ROWS] + [f"{n}-c" for n in C_ROWS],
+    [(n, "python") for n in PY_ROWS] + [(n, "c") for n in C_ROWS] + list(RT_HERE.items()),
+    ids=[f"{n}" for n in PY_ROWS]
+    + [f"{n}-c" for n in C_ROWS]
+    + [f"{n}-{s}" for n, s in RT_HERE.items()],
 )
 def test_fault_campaign_row_is_as_expected(tmp_path: Path, name: str, server: str) -> None:
     row = ROWS[name](tmp_path / name, server=server)

@@ -135,7 +135,8 @@ class UdpRig:
         remote.poll()
         owed = k - self.latency
         fb = remote.owed(owed) if owed >= 0 else None
-        self.late = fb is not None and fb[0] != owed
+        # late: the feedback owed had not come (the newest older one, or none yet, is used)
+        self.late = owed >= 0 and (fb is None or fb[0] != owed)
         if self._first_tick is None:
             self._first_tick = k
         newest = remote.newest_tick if remote.newest_tick >= 0 else self._first_tick
