@@ -251,6 +251,10 @@ class SimClockNode(Node):
         if self.safe.cause.startswith(BRIDGE_SAW_FOREIGN):
             self.safe.cause = f"{cause} (the bridge saw it first)"
             self.foreign.pop(BRIDGE_INPUT, None)
+        elif self.safe.cause.startswith("rig stopped"):
+            # the stranger is named first: the rig's stop (its watchdog on a loop the
+            # stranger's samples upset) came before the recorder's check found the writer
+            self.safe.cause = f"{cause}; before it was seen: {self.safe.cause}"
         else:
             self.safe.request(cause, self.clock)
 
