@@ -639,7 +639,8 @@ def write_table(rows: dict[str, list[Row]], path: Path, seconds: float) -> None:
         "behind the rig link: "
         + " and ".join(f"the {said.get(srv, srv)}" for srv in servers)
         + "; link faults injected by `hil_tools.fault_proxy` (seeded) between the bridge and "
-        "the server. Each row is also a test (tests/test_faults.py).",
+        "the server. The rows `rt_*` run in real time (issue 34): "
+        f"{' '.join(RT_BASE)}. Each row is also a test (tests/test_faults.py).",
         "",
         "| fault | " + " | ".join(f"as expected: {srv}" for srv in servers) + " |",
         "|---|" + "---|" * len(servers),
