@@ -327,6 +327,13 @@ def test_realtime_catch_up_after_a_stall_drops_and_counts_the_stale_samples(tmp_
             "clock_mode=realtime",
             "compose=false",  # a node process of its own, stopped
             "controller.catchup_ticks=5",
+            # the stall is 300 samples: watchdogs that wait longer, so that the rig stays
+            # RUNNING and the run completes (a rig that stopped ends the run at once, issue 34,
+            # and what is tested here is the catch-up, counted to the run's end)
+            *(
+                f"{n}.watchdog_ticks=1000"
+                for n in ("controller", "actuator_valve", "bridge", "plant")
+            ),
         ],
     )
     run = Run(sc, tmp_path / "run", progress=False)
@@ -336,12 +343,10 @@ def test_realtime_catch_up_after_a_stall_drops_and_counts_the_stale_samples(tmp_
     (pid,) = _children(ctrl.popen.pid)
     stall([pid], 0.3)
     th.join(timeout=120)
-    # the actuator's watchdog fired on the missing commands and the rig stopped on it: the run
-    # fails, named (issue 34); the samples up to the rig's STOPPED are recorded
-    res = box["result"]
-    assert res.status == "failed" and "rig stopped itself: ACTUATOR_FAULT" in res.reason, res.reason
+    assert box["result"].ok, box["result"].reason
     bag = read_topics(tmp_path / "run")
-    report = tick_report(bag, max(bag.topics["rig/feedback"]["tick"]))
+    assert not np.any(bag.topics["rig/feedback"]["status"])  # the rig RUNNING throughout
+    report = tick_report(bag, sc.n_ticks)
     assert report["actuator/command"]["missing"] >= 200, report["actuator/command"]
     assert any(
         e["key"] == "catching_up" and "controller" in e.get("name", "") for e in bag.events
