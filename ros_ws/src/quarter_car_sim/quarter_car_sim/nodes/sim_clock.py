@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
@@ -258,6 +258,20 @@ class SimClockNode(Node):
         else:
             self.safe.request(cause, self.clock)
 
+    def _node_saw_foreign(self, data: bytes) -> None:
+        """A node refused an input for a second writer (its event ``foreign_writer:TOPIC``):
+        the run fails naming it, even when the stranger upset the loop, the rig stopped and the
+        run ended before this participant's discovery showed the writer in its own count (one
+        process per node: a stranger's /clock, issue 34)."""
+        from rclpy.serialization import deserialize_message
+
+        st = deserialize_message(data, DiagnosticStatus)
+        topic = str(st.hardware_id).split(":", 1)[1]
+        if topic and topic not in self.foreign and topic != BRIDGE_INPUT:
+            self.foreign[topic] = f"seen by {st.name}: {st.message}"
+            self.get_logger().error(f"foreign writer on {topic}: {self.foreign[topic]}")
+            self._foreign_cause(topic)
+
     def _check_writers(self) -> None:
         """A loop topic with a second writer: refused, the run fails, the rig is stopped.
         Recording locally (composed), the count is the ROS graph's (every publisher of the
@@ -376,10 +390,13 @@ class SimClockNode(Node):
 
     def _recorder_of_aux(self, topic: str) -> Any:
         diagnostics = topic == "diagnostics"
+        events_topic = topic == "events"
 
         def record(data: bytes, _info: dict[str, Any]) -> None:
             if diagnostics:
                 self._note_diagnostics(data)
+            elif events_topic and b"foreign_writer:" in data:
+                self._node_saw_foreign(data)
             if self.recorder is not None:
                 self.recorder.write(topic, max(self.clock, 0) * self.dt_ns, data)
             if live.on and index >= 0:
