@@ -98,7 +98,7 @@ def test_a_foreign_publisher_on_any_loop_topic_fails_the_run_and_stops_the_rig(
     assert status[0] == 0 and status[-1] != 0
     assert timing["safe_stop"]["cause"] in reason
     m = metrics(load_run(run.out))
-    assert m["complete"] is False and (raced or m["foreign_writers"] >= 1)
+    assert m["complete"] is False and m["foreign_writers"] >= 1
     # nothing the intruder sent is in the bag: every recorded tick is one of the run's
     ticks = read_topics(run.out).topics[topic]["tick"]
     assert ticks.max() < INTRUDER_TICK0
@@ -254,4 +254,4 @@ def test_a_strangers_clock_is_named_fails_the_run_and_stops_the_rig(
         status = _feedback_status(run.out)
         assert status[0] == 0 and status[-1] != 0  # the rig went to its safe state, recorded
     m = metrics(load_run(run.out))
-    assert m["complete"] is False and m["foreign_writers"] >= 1
+    assert m["complete"] is False and (raced or m["foreign_writers"] >= 1)
