@@ -32,6 +32,8 @@ from .scenario import Scenario, ScenarioError, from_dict
 
 if TYPE_CHECKING:
     from quarter_car_sim.fitted import FittedModels
+from test_rig_bridge.rig import RigFault, RigStatus
+
 from .signals import band_std, h1_estimate, std_ci, wk_rms
 
 DT = SAMPLE_TIME_S
@@ -170,23 +172,12 @@ def integrity(timing: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-#: RigFeedback's STATUS_* and FAULT_* names, by value
-_RIG_STATUS = ("RUNNING", "SAFE_HOLD", "SAFE_RAMP", "STOPPED")
-_RIG_FAULT = (
-    "NONE",
-    "TRAVEL_LIMIT",
-    "FORCE_LIMIT",
-    "STALE_COMMAND",
-    "INVALID_COMMAND",
-    "EMERGENCY_STOP",
-    "ACTUATOR_FAULT",
-    "LINK_LOST",
-    "FOREIGN_WRITER",
-)
-
-
-def _rig_name(names: tuple[str, ...], value: int) -> str:
-    return names[value] if 0 <= value < len(names) else str(value)
+def _rig_name(enum: Any, value: int) -> str:
+    """The name of a RigFeedback status or fault value (``test_rig_bridge.rig``'s enums)."""
+    try:
+        return str(enum(value).name)
+    except ValueError:
+        return str(value)
 
 
 def rig_state(
@@ -216,8 +207,8 @@ def rig_state(
         i = int(order[int(np.argmax(bad[order]))])
         first = {
             "tick": int(ticks[i]),
-            "status": _rig_name(_RIG_STATUS, int(status[i])),
-            "fault": _rig_name(_RIG_FAULT, int(fault[i])),
+            "status": _rig_name(RigStatus, int(status[i])),
+            "fault": _rig_name(RigFault, int(fault[i])),
         }
     stops: list[dict[str, Any]] = []
     for e in log:

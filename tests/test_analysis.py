@@ -512,3 +512,13 @@ def test_the_rig_servers_log_fails_a_run_whose_bag_shows_no_stop(tmp_path: Path)
     assert m[metrics.COMPLETE.name] is False
     assert len(m[metrics.RIG_LOG_STOPS.name]) == 2
     assert any(w.startswith("the rig's log: command_timeout") for w in m[INCOMPLETE_BECAUSE])
+
+
+def test_the_recorders_rig_names_are_the_rigs_enums() -> None:
+    """The recorder (quarter_car_sim, below test_rig_bridge) names the rig's status and fault
+    from its own table; it must say what test_rig_bridge.rig's enums say."""
+    from quarter_car_sim.nodes.sim_clock import RIG_FAULT_NAMES, RIG_STATUS_NAMES
+    from test_rig_bridge.rig import RigFault, RigStatus
+
+    assert tuple(s.name for s in RigStatus) == RIG_STATUS_NAMES
+    assert tuple(f.name for f in RigFault) == RIG_FAULT_NAMES

@@ -32,6 +32,7 @@ from test_rig_bridge.rig_link import (
     Welcome,
     decode,
     encode,
+    feedback_tuple,
     load_key,
     new_nonce,
     new_session,
@@ -566,7 +567,7 @@ def test_accept_feedback_accepts_and_rejects_exactly_as_accept() -> None:
             f = b.body
             want = (f.tick, f.echo_seq, f.echo_t_send_ns, f.z_meas_m, f.f_meas_n, f.f_static_n)
             want += (int(f.status), int(f.fault), int(f.interlock))
-            assert a == want
+            assert a == want == feedback_tuple(f)
         else:
             assert isinstance(a, Datagram) and a == b
         assert fast.counts == slow.counts and fast.last_seq == slow.last_seq

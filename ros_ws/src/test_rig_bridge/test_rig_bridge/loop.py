@@ -205,17 +205,13 @@ class BridgeLoop(LoopCore):
         #: that the feedback of sample k is the rig's answer to command k - latency, as in
         #: real time (tests/test_udp_backend.py)
         n = max(cfg.latency_ticks - self.backend.delayed, 0)
-        rest = RigOutput(
-            0.0, cfg.rig.static_force_n, cfg.rig.static_force_n, RigStatus.RUNNING, RigFault.NONE
+        # the rig at rest: the static force of its spring (TestRig's f_static)
+        f0 = (
+            cfg.rig.static_force_n
+            if cfg.rig.spring == "linear"
+            else cfg.thermo.geometry.static_force_n
         )
-        if cfg.rig.spring != "linear":
-            rest = RigOutput(
-                0.0,
-                cfg.thermo.geometry.static_force_n,
-                cfg.thermo.geometry.static_force_n,
-                RigStatus.RUNNING,
-                RigFault.NONE,
-            )
+        rest = RigOutput(0.0, f0, f0, RigStatus.RUNNING, RigFault.NONE)
         self._line: deque[RigOutput] | None = deque([rest] * n) if n else None
         self._last: tuple[RigStatus, RigFault] = (RigStatus.RUNNING, RigFault.NONE)
         self.inputs = (

@@ -45,6 +45,7 @@ from .rig_link import (
     Role,
     Sender,
     Welcome,
+    feedback_tuple,
     new_nonce,
 )
 
@@ -230,16 +231,9 @@ class RemoteRig:
 
     # ------------------------------------------------------------------ one sample
     def exchange(self, cmd: Command) -> Feedback | None:
-        """Send the command of one sample; the feedback that answers it (lockstep), or the
-        newest there is (real time); None when the link gave nothing."""
-        if self.realtime:
-            self.send(cmd)
-            for _ in self._receive(0.0):
-                pass
-            fb = self.newest
-            if fb is not None and fb.tick < cmd.tick:
-                self.stats.late += 1
-            return fb
+        """Lockstep: send the command of one sample and wait for the feedback that answers it
+        (resending it, see the module docstring); None when the link gave nothing. Real time
+        goes by :meth:`send_command`, :meth:`poll` and :meth:`owed`."""
         for attempt in range(self.retries + 1):
             if attempt:
                 self.stats.retransmitted += 1
@@ -304,18 +298,7 @@ class RemoteRig:
                     continue
                 if not isinstance(got.body, Feedback):
                     continue
-                b = got.body
-                got = (
-                    b.tick,
-                    b.echo_seq,
-                    b.echo_t_send_ns,
-                    b.z_meas_m,
-                    b.f_meas_n,
-                    b.f_static_n,
-                    int(b.status),
-                    int(b.fault),
-                    int(b.interlock),
-                )
+                got = feedback_tuple(got.body)
             self._keep(got, t_arr or time.monotonic_ns())
 
     def reopen(self) -> None:

@@ -310,6 +310,21 @@ def _unpack_body(kind: Kind, raw: bytes) -> Body:
     return Bye()
 
 
+def feedback_tuple(fb: Feedback) -> FeedbackTuple:
+    """``fb``'s fields as the fast path gives them (:meth:`Receiver.accept_feedback`)."""
+    return (
+        fb.tick,
+        fb.echo_seq,
+        fb.echo_t_send_ns,
+        fb.z_meas_m,
+        fb.f_meas_n,
+        fb.f_static_n,
+        int(fb.status),
+        int(fb.fault),
+        int(fb.interlock),
+    )
+
+
 # --- datagrams ------------------------------------------------------------------------------
 
 

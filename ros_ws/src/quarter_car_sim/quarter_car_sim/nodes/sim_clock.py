@@ -76,7 +76,8 @@ FAILING_FAULTS = {
     7: "rig link lost (the rig controller stopped answering)",
     8: "foreign writer on an input of the bridge",
 }
-#: RigFeedback's STATUS_* and FAULT_* by value (the names the rig's log uses)
+#: RigFeedback's STATUS_* and FAULT_* by value (the names the rig's log uses; test_rig_bridge's
+#: RigStatus / RigFault, which this package cannot import: tests/test_analysis.py keeps them equal)
 RIG_STATUS_NAMES = ("RUNNING", "SAFE_HOLD", "SAFE_RAMP", "STOPPED")
 RIG_FAULT_NAMES = (
     "NONE",
