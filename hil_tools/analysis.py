@@ -286,6 +286,47 @@ def fidelity(timing: dict[str, Any], threshold: float) -> dict[str, Any]:
     }
 
 
+def realtime(timing: dict[str, Any], sc: Scenario) -> dict[str, Any]:
+    """Issue 35's rule, its inputs: did a real-time run hold real time?
+
+    From the nodes' last diagnostics (timing.json): per node the share of its samples released
+    a period (1 ms) or more after they were due and its longest such stretch in a row; the
+    worst node's share against the scenario's ``max_late_share``. The virtual rig steps with
+    the loop, so its lateness never shows in the physics: this is where it shows. Lockstep,
+    or a run with no release reported: nulls, no verdict.
+    """
+    nodes = timing.get("nodes") or {}
+    by: dict[str, float] = {}
+    stretch = 0
+    for name, v in nodes.items():
+        n = int(float(v.get("release_n", 0) or 0))
+        if sc.clock_mode == "realtime" and n:
+            by[name.lstrip("/")] = int(float(v.get("overruns", 0) or 0)) / n
+            stretch = max(stretch, int(float(v.get("late_stretch_max", 0) or 0)))
+    worst = max(by.values()) if by else None
+    loop = timing.get("loop") or {}
+    return {
+        schema.LATE_SHARE.name: None if worst is None else round(worst, 6),
+        "late_share_by_node": {k: round(x, 6) for k, x in by.items()},
+        schema.LATE_STRETCH_MAX.name: stretch if by else None,
+        "max_late_share": sc.max_late_share,
+        schema.REALTIME_HELD.name: None if worst is None else worst <= sc.max_late_share,
+        schema.LOOP_CPUS.name: loop.get("cpus"),
+        schema.LOOP_ISOLATED.name: bool(loop.get("isolated", False)),
+    }
+
+
+def _realtime_phrase(m: dict[str, Any]) -> list[str]:
+    """The reason of issue 35's rule: more of the samples late than the budget allows."""
+    if m.get(schema.REALTIME_HELD.name) is not False:
+        return []
+    return [
+        f"real time not held: {100 * float(m[schema.LATE_SHARE.name]):.2f} % of samples 1 ms "
+        f"or more late (budget {100 * float(m.get('max_late_share', 0.01)):.2f} %, longest "
+        f"stretch {m.get(schema.LATE_STRETCH_MAX.name)} samples)"
+    ]
+
+
 #: The key of metrics.json that says why a run is not complete (empty when it is).
 INCOMPLETE_BECAUSE = "incomplete_because"
 
@@ -299,7 +340,8 @@ def incomplete_because(m: dict[str, Any]) -> list[str]:
     recorder and the nodes saw no gap, duplicate, out-of-order input or foreign writer, the rig
     link lost no sample, no watchdog fired, the fidelity met the scenario's threshold, and the
     rig was RUNNING with no fault in every sample of rig/feedback and by its own log
-    (issue 34: :func:`rig_state`).
+    (issue 34: :func:`rig_state`), and a real-time run held real time: no more of its samples
+    1 ms or more late than the scenario's ``max_late_share`` (issue 35: :func:`realtime`).
     """
     why: list[str] = []
     status = m.get("run_status")
@@ -323,6 +365,7 @@ def incomplete_because(m: dict[str, Any]) -> list[str]:
             f"fidelity {_fmt(m.get(schema.FIDELITY.name), 3)} < {m.get('min_fidelity', 0.99)}"
         )
     why.extend(_rig_phrase(m))
+    why.extend(_realtime_phrase(m))
     return why
 
 
@@ -438,6 +481,7 @@ def metrics(run: RunData) -> dict[str, Any]:
         schema.BAG_DAMAGED.name: run.bag.damaged,
         BAG_NOTE: run.bag.note,
         **fid,
+        **realtime(run.timing, run.scenario),
         schema.COMPLETE.name: None,  # set by judge(), below
         INCOMPLETE_BECAUSE: [],
         **integ,
@@ -735,11 +779,14 @@ def _paper_text(controller: str, key: str) -> str:
 
 
 def _with_ci(m: dict[str, Any], key: str) -> str:
-    """A run's value with its 95 % interval when it has one: ``0.307 [0.281, 0.338]``."""
+    """A run's value with its 95 % interval when it has one: ``0.307 [0.281, 0.338]``; a
+    real-time run that lost real time says so beside it (issue 35: the virtual rig steps
+    with the loop, so its numbers look right but are not a real-time measurement)."""
     ci = m.get(schema.CI95[key].name) if key in schema.CI95 else None
+    lost = " **real time not held**" if m.get(schema.REALTIME_HELD.name) is False else ""
     if m.get(key) is None or not ci:
-        return _fmt(m.get(key))
-    return f"{_fmt(m.get(key))} [{_fmt(ci[0])}, {_fmt(ci[1])}]"
+        return _fmt(m.get(key)) + lost
+    return f"{_fmt(m.get(key))} [{_fmt(ci[0])}, {_fmt(ci[1])}]{lost}"
 
 
 def _inside(value: float | None, ci: list[float] | None) -> str:
@@ -1141,6 +1188,7 @@ def _analyze_streaming(path: Path) -> dict[str, Any]:
     m.update(rig)
     fid = fidelity(run.timing, fidelity_threshold(run.scenario))
     m.update(fid)
+    m.update(realtime(run.timing, run.scenario))
     judge(m)
     (path / "metrics.json").write_text(json.dumps(m, indent=2), encoding="utf-8")
     return m
@@ -1192,7 +1240,9 @@ def main(argv: list[str] | None = None) -> int:
                 "its signals are not held in memory (scripts/reindex_bag, then the bag itself)"
             )
         print(
-            f"{m['scenario']}: sigma ddz_B {_fmt(m[schema.BODY_ACC_STD.name])} m/s^2, peak "
+            f"{m['scenario']}: sigma ddz_B {_fmt(m[schema.BODY_ACC_STD.name])} m/s^2"
+            + (" (real time not held)" if m.get(schema.REALTIME_HELD.name) is False else "")
+            + ", peak "
             f"{_fmt(m[schema.BODY_ACC_PEAK.name])} m/s^2, sigma F_W/F_W0 "
             f"{_fmt(m[schema.WHEEL_LOAD_STD_REL.name], 4)}{flag}"
         )

@@ -35,7 +35,10 @@ from typing import IO, Any
 
 import yaml
 
+from quarter_car_sim.runtime.cpus import format_cpulist
+
 from .live import decimation as live_decimation
+from .placement import Placement, PlacementError, plan
 from .scenario import NODES, Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -327,6 +330,8 @@ class Run:
         self._env: dict[str, str] = {}
         self._stop_requested = False
         self._rt = 0
+        #: where the run's processes run (issue 35), decided by :meth:`execute`
+        self.placement = Placement(frozenset(), frozenset(), "none")
 
     @property
     def recorder_log(self) -> Path:
@@ -365,6 +370,13 @@ class Run:
                 start_new_session=True,
                 stdin=subprocess.DEVNULL,
             )
+        # issue 35: the loop's processes on loop_cpus, the rig server and the live view on the
+        # others (set now, while the wrapper is one thread: the node it starts, and every
+        # thread of that, inherit it)
+        if name in AUX_PROCS:
+            self.placement.place_other(popen.pid)
+        else:
+            self.placement.place_loop(popen.pid)
         proc = Proc(name, cmd, popen, log)
         self.procs.append(proc)
         return proc
@@ -428,6 +440,18 @@ class Run:
 
     # ---------------------------------------------------------------- the run
     def execute(self) -> RunResult:
+        """Run the scenario: start the graph, supervise it, stop it, write status.json.
+
+        Raises :class:`RunError` before anything starts when the scenario's ``loop_cpus``
+        cannot be honoured on this machine (nothing is written then)."""
+        try:
+            self.placement = plan(self.sc.loop_cpus)
+        except PlacementError as exc:
+            raise RunError(str(exc)) from None
+        with self.placement.orchestrator():
+            return self._execute()
+
+    def _execute(self) -> RunResult:
         prepare_out(self.out)
         t0 = time.monotonic()
         lease = self.lease if self.lease is not None else DomainLease()
@@ -459,12 +483,7 @@ class Run:
                 clock_params = self._clock_params(rt)
                 clock = self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)
             self._write_manifest(lease.domain_id, rt, latency.reason)
-            if self.progress:
-                print(
-                    f"run: ROS_DOMAIN_ID={lease.domain_id}, discovery LOCALHOST; attach a shell "
-                    f"with: scripts/attach {self.out}",
-                    flush=True,
-                )
+            self._announce(lease.domain_id)
             status, reason = self._supervise(clock)
             started = bool(_last_progress(clock.log))
             if status == "failed" and clock.popen.poll() is None and self.node_died and started:
@@ -496,6 +515,18 @@ class Run:
             self._write_status(result)
         return result
 
+    def _announce(self, domain_id: int) -> None:
+        """The run's first lines on the terminal: how to join it, and where the loop runs."""
+        if not self.progress:
+            return
+        print(
+            f"run: ROS_DOMAIN_ID={domain_id}, discovery LOCALHOST; attach a shell "
+            f"with: scripts/attach {self.out}",
+            flush=True,
+        )
+        if self.placement.placed:
+            print(f"run: {self.placement.describe()}", flush=True)
+
     def _clock_params(self, rt: int) -> dict[str, Any]:
         """The recorder's parameters."""
         # /clock in steps of half the smallest lookahead: in lockstep it never holds a
@@ -520,6 +551,10 @@ class Run:
             "live_every": live_decimation(self.live[1]) if self.live else 10,
             "timing_path": str(self.out / "timing.json"),
             "wait_timeout_s": float(self.wait_timeout_s),
+            # issue 35: the bag writer's thread off the loop's CPUs, and where the loop ran
+            "writer_cpus": format_cpulist(self.placement.others),
+            "loop_cpus": format_cpulist(self.placement.loop),
+            "loop_isolation": self.placement.isolation,
             **self.extra_clock_params,
         }
 
@@ -700,6 +735,12 @@ class Run:
             "ros_domain_id": domain_id,
             "rt_priority": rt_priority,
             "cpu_dma_latency": cpu_latency,
+            "placement": {
+                "loop_cpus": format_cpulist(self.placement.loop),
+                "other_cpus": format_cpulist(self.placement.others),
+                "isolation": self.placement.isolation,
+                "text": self.placement.describe(),
+            },
             "fastdds_profile": self._env.get("FASTRTPS_DEFAULT_PROFILES_FILE", ""),
             "git": _git_commit(),
             "versions": _versions(),

@@ -42,6 +42,7 @@ from quarter_car_sim.excitation import Envelope, check_program
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
 from quarter_car_sim.params import test_program
 from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, INDEXES
+from quarter_car_sim.runtime.cpus import CpuListError, format_cpulist, parse_cpulist
 
 #: node name -> (package, executable), from the wiring
 NODES: dict[str, tuple[str, str]] = {n.name: (n.package, n.executable) for n in wiring.NODES}
@@ -57,6 +58,8 @@ TOP_KEYS = {
     "bag_split_s",
     "compose",
     "min_fidelity",
+    "max_late_share",
+    "loop_cpus",
     "rig_server",
     "name",
     "description",
@@ -106,6 +109,13 @@ class Scenario:
     #: ``rig_port``: ``python`` (test_rig_bridge.emulator) or ``c`` (rig_link_c's example
     #: rig_server: the linear spring, no sensor noise)
     rig_server: str = "python"
+    #: real time: a run with a larger share of its samples released 1 ms or more late did not
+    #: hold real time and is never complete (issue 35); the worst node's share counts
+    max_late_share: float = 0.01
+    #: the CPUs the loop's processes and threads run on, a CPU list (``"1"``, ``"2-3"``); the
+    #: run's other work goes to the remaining CPUs. None: the kernel's isolated CPUs (or those
+    #: of ``scripts/isolate``) where there are any, else not placed; ``""``: not placed
+    loop_cpus: str | None = None
 
     @property
     def n_ticks(self) -> int:
@@ -121,6 +131,8 @@ class Scenario:
         if node == "road_preview":
             params.setdefault("seed", self.seed)
         if self.clock_mode == "realtime":
+            # no page fault in the loop (issue 35: mlockall, with SCHED_FIFO)
+            params.setdefault("lock_memory", True)
             # staggered within the period: one process per node, so that a sample k-1 has
             # crossed to its readers before they compute k; composed too, where every node
             # at the period's start (one wake-up per period) cost less CPU but made the last
@@ -159,6 +171,8 @@ class Scenario:
                 else {}
             ),
             **({"rig_server": self.rig_server} if self.rig_server != "python" else {}),
+            **({"max_late_share": self.max_late_share} if self.max_late_share != 0.01 else {}),
+            **({"loop_cpus": self.loop_cpus} if self.loop_cpus is not None else {}),
         }
 
     @property
@@ -409,6 +423,8 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         min_fidelity=_fraction(data, source, "min_fidelity", 0.99),
         compose=_flag(data, source, "compose", default_compose(clock_mode)),
         rig_server=_choice(data, source, "rig_server", "python", RIG_SERVERS),
+        max_late_share=_fraction(data, source, "max_late_share", 0.01),
+        loop_cpus=_cpus(data, source),
     )
     validate(sc, source)
     return sc
@@ -427,6 +443,30 @@ def _flag(data: dict[str, Any], source: str, key: str, default: bool) -> bool:
     if not isinstance(v, bool):
         raise ScenarioError(f"{source}: field {key!r} must be true or false, got {v!r}")
     return v
+
+
+def _cpus(data: dict[str, Any], source: str) -> str | None:
+    """Field ``loop_cpus``: a CPU list (``1``, ``"0-1,3"``, ``[1, 2]``) in the kernel's form, ""
+    for none; absent or null: None (the default, decided on the machine that runs)."""
+    v = data.get("loop_cpus")
+    if v is None:
+        return None
+    if isinstance(v, list) and all(isinstance(c, int) and not isinstance(c, bool) for c in v):
+        text = ",".join(str(c) for c in v)
+    elif isinstance(v, int) and not isinstance(v, bool):
+        text = str(v)
+    elif isinstance(v, str):
+        text = v
+    else:
+        raise ScenarioError(
+            f"{source}: field 'loop_cpus' must be a CPU list such as 1, '0-1,3' or [1, 2], "
+            f"got {v!r}"
+        )
+    try:
+        cpus = parse_cpulist(text)
+    except CpuListError as exc:
+        raise ScenarioError(f"{source}: field 'loop_cpus': {exc}") from None
+    return format_cpulist(cpus)
 
 
 def _fraction(data: dict[str, Any], source: str, key: str, default: float) -> float:

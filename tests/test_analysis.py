@@ -134,8 +134,9 @@ def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:
     # every number of metrics.json is a metric of the schema (the rest describes the run)
     described = {"scenario", "controller", "mode", "road", "seed", "clock_mode", "run_status"}
     described |= {"wiring"}  # composed or multi-process
-    described |= {"bag_note", "min_fidelity"}
+    described |= {"bag_note", "min_fidelity", "max_late_share"}
     structured = {"window_s", "parameter_changes", "segments", "fidelity_by_node"}
+    structured |= {"late_share_by_node"}
     structured |= {"incomplete_because"}  # why not complete (empty: complete)
     assert set(m) - described - structured <= set(metrics.BY_NAME)
 

@@ -185,6 +185,43 @@ RIG_LOG_STOPS = Metric(
 RIG: tuple[Metric, ...] = (RIG_NOT_RUNNING, RIG_STOP, RIG_LOG_STOPS)
 ALL = (*ALL, *RIG)
 
+# --- real time held (issue 35: a run that lost real time says so) -----------------------------
+LATE_SHARE = Metric(
+    "late_share",
+    "",
+    "real time: share of its samples the worst node released 1 ms or more after they were "
+    "due (null in lockstep)",
+)
+LATE_STRETCH_MAX = Metric(
+    "late_stretch_max",
+    "samples",
+    "real time: the longest stretch of samples in a row released 1 ms or more late (worst node)",
+)
+REALTIME_HELD = Metric(
+    "realtime_held",
+    "",
+    "real time: late_share within the scenario's max_late_share (else never complete; "
+    "null in lockstep)",
+)
+LOOP_CPUS = Metric(
+    "loop_cpus",
+    "",
+    "the CPUs the loop ran on (the scenario's loop_cpus as placed; null: not placed)",
+)
+LOOP_ISOLATED = Metric(
+    "loop_isolated",
+    "",
+    "whether loop_cpus were kept free of other work (isolcpus or scripts/isolate)",
+)
+REALTIME: tuple[Metric, ...] = (
+    LATE_SHARE,
+    LATE_STRETCH_MAX,
+    REALTIME_HELD,
+    LOOP_CPUS,
+    LOOP_ISOLATED,
+)
+ALL = (*ALL, *REALTIME)
+
 # --- the uncertainty of a run's sigma (hil_tools.signals.std_ci) ---------------------------------
 #: confidence level of the intervals
 CI_LEVEL = 0.95

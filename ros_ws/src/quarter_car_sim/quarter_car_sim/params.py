@@ -671,6 +671,28 @@ SIM_CLOCK = ParamTable(
             1,
             1000,
         ),
+        Param(
+            "writer_cpus",
+            str,
+            "",
+            "CPUs of the bag writer's thread (a CPU list, e.g. '0'): the run's other CPUs "
+            "when the scenario has loop_cpus (issue 35); '': where the process runs",
+        ),
+        Param(
+            "loop_cpus",
+            str,
+            "",
+            "the scenario's loop_cpus as the orchestrator placed the loop (for timing.json; "
+            "'': not placed)",
+        ),
+        Param(
+            "loop_isolation",
+            str,
+            "none",
+            "how loop_cpus are kept free of other work, for timing.json: isolcpus (the "
+            "kernel's), isolate (scripts/isolate's cpuset), none",
+            choices=("isolcpus", "isolate", "none"),
+        ),
     ),
 )
 

@@ -49,7 +49,9 @@ from ..cdr import (
 from ..models import SAMPLE_TIME_S
 from ..params import SIM_CLOCK
 from ..runtime.bagwriter import BagRecorder
+from ..runtime.cpus import parse_cpulist
 from ..runtime.declare import declare_table
+from ..runtime.diagnostics import page_faults
 from ..runtime.events import writer_names
 from ..runtime.lifecycle import apply_realtime, ignore_stop_signals, quiet_gc, run_node
 from ..runtime.pacing import STARTUP_TICKS, AwakeTimer
@@ -123,6 +125,8 @@ class SimClockNode(Node):
     #: (at least 1 s of sim time) are start-up, left out of the steady CPU per sample
     _cpu_mark: tuple[float, int] | None = None
     _cpu_mark_tick = 1000
+    #: (page faults of this process, sample) at the same mark (issue 35: mlockall's effect)
+    _faults_mark: tuple[int, int] | None = None
     #: the first sample whose rig/feedback was not RUNNING without a fault: (tick, status,
     #: fault), or None (issue 34)
     rig_left_running: tuple[int, int, int] | None = None
@@ -164,6 +168,7 @@ class SimClockNode(Node):
                 # real time: a flush costs the loop a swap, not a compression (lockstep
                 # loops never sleep: the flush stays in the loop, which then waits for it)
                 background=self.clock_mode == "realtime",
+                writer_cpus=parse_cpulist(str(v["writer_cpus"])),
             )
         self.last_tick = {t: -1 for t, _ in LOOP_TOPICS}
         self._awake = AwakeTimer()
@@ -558,6 +563,7 @@ class SimClockNode(Node):
         self._progress.report(done)
         if self._cpu_mark is None and done >= self._cpu_mark_tick:
             self._cpu_mark = (time.process_time(), done)
+            self._faults_mark = (page_faults(), done)
         now = time.monotonic()
         if now >= self._next_check:
             self._next_check = now + WRITER_CHECK_S
@@ -616,6 +622,26 @@ class SimClockNode(Node):
         n = max(self.last_tick.values(), default=-1) - k0
         return round((time.process_time() - cpu0) / n * 1e6, 1) if n > 0 else None
 
+    def _steady_faults(self) -> float | None:
+        """This process's page faults per sample in the steady state (composed: the graph's)."""
+        if self._faults_mark is None:
+            return None
+        f0, k0 = self._faults_mark
+        n = max(self.last_tick.values(), default=-1) - k0
+        return round((page_faults() - f0) / n, 4) if n > 0 else None
+
+    def _loop_placement(self) -> dict[str, Any]:
+        """Where the loop ran (issue 35): the scenario's loop_cpus as placed, how they were
+        kept free of other work, and each node's own CPUs as its thread saw them."""
+        isolation = str(self.get_parameter("loop_isolation").value)
+        return {
+            "cpus": str(self.get_parameter("loop_cpus").value) or None,
+            "isolation": isolation,
+            "isolated": isolation != "none",
+            "node_cpus": {k: v.get("cpus") for k, v in self.node_timing.items()},
+            "writer_cpus": self.recorder.writer_cpus if self.recorder is not None else None,
+        }
+
     def _write_timing(self) -> None:
         self._decode_timing()
         if not self.timing_path:
@@ -664,6 +690,9 @@ class SimClockNode(Node):
             # the same after start-up: from 10 % of the run (at least 1 s) to its last sample
             # (composed: the whole graph's steady CPU per sample)
             "cpu_us_per_sample_steady": self._steady_cpu_us(),
+            # the same window's page faults (with lock_memory: mlockall), per sample
+            "page_faults_per_sample_steady": self._steady_faults(),
+            "loop": self._loop_placement(),
             "bag_compression": self.recorder.compression if self.recorder is not None else None,
             **(self._bag_summary() if self.recorder is not None else {}),
         }

@@ -47,6 +47,7 @@ from typing import Any
 import yaml
 
 from ..cdr import jazzy_typestore
+from .cpus import affinity, pin_thread
 
 #: ``bag_compression``: name -> (MCAP compression string, compressor)
 COMPRESSIONS = ("zstd", "zstd_small", "lz4", "none")
@@ -209,6 +210,7 @@ class BagRecorder:
         split_bytes: int = 0,
         split_ns: int = 0,
         background: bool = False,
+        writer_cpus: frozenset[int] = frozenset(),
     ):
         from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -237,6 +239,9 @@ class BagRecorder:
         #: background: the chunks to compress and write, and what went wrong doing it
         self._jobs: queue.Queue[tuple[Any, Any] | None] | None = None
         self._writer_error: BaseException | None = None
+        #: the background writer's CPUs (issue 35: off the loop's), as its thread saw them
+        self._writer_pin = writer_cpus
+        self.writer_cpus: str | None = None
         if background:
             self._jobs = queue.Queue()
             self._thread = threading.Thread(target=self._write_jobs, name="bag-writer", daemon=True)
@@ -291,6 +296,8 @@ class BagRecorder:
     def _write_jobs(self) -> None:
         """The background writer: each chunk closed, compressed and written, in order."""
         assert self._jobs is not None
+        pin_thread(self._writer_pin)
+        self.writer_cpus = affinity()
         index = self.index == "full"
         while True:
             job = self._jobs.get()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import resource
 from typing import Any
 
 from builtin_interfaces.msg import Time as TimeMsg
@@ -9,6 +10,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from ..loopcore import Event, Level
 from ..ticks import Histogram, RunningStats, TickInput
+from .cpus import affinity
 
 _LEVELS = {
     Level.OK: DiagnosticStatus.OK,
@@ -82,8 +84,21 @@ def histogram_values(prefix: str, h: Histogram, n_key: bool = True) -> dict[str,
     return out
 
 
+#: The sample from which a node's page faults count as the steady state's (start-up, the
+#: first bag chunk and the first diagnostics are behind it).
+STEADY_TICK = 2000
+
+
+def page_faults() -> int:
+    """This process's page faults so far (minor and major: with ``mlockall`` a minor fault is
+    still a stall of the faulting thread)."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return int(r.ru_minflt + r.ru_majflt)
+
+
 class LoopTiming:
-    """The timing of a loop node: compute time, period, release delay (real time), overruns."""
+    """The timing of a loop node: compute time, period, release delay (real time), overruns,
+    the longest stretch of overruns in a row, and the page faults per sample (issue 35)."""
 
     def __init__(self) -> None:
         self.compute_time = RunningStats()
@@ -91,13 +106,32 @@ class LoopTiming:
         self.period = Histogram()
         self.release_delay = Histogram()
         self.overruns = 0
+        #: samples released a period or more late in a row: now, and the longest
+        self.late_run = 0
+        self.late_run_max = 0
         self._last: float | None = None
+        #: (tick, page faults) when the steady state began; None before STEADY_TICK
+        self._faults_mark: tuple[int, int] | None = None
 
     def released(self, late_ns: int, dt_ns: int) -> None:
         """Real time: a sample started ``late_ns`` after it was due."""
         self.release_delay.add(late_ns * 1e-9)
         if late_ns >= dt_ns:
             self.overruns += 1
+            self.late_run += 1
+            if self.late_run > self.late_run_max:
+                self.late_run_max = self.late_run
+        else:
+            self.late_run = 0
+
+    def faults_per_sample(self, tick: int) -> float | None:
+        """Page faults per sample since the steady state began (None before it has)."""
+        if self._faults_mark is None:
+            if tick >= STEADY_TICK:
+                self._faults_mark = (tick, page_faults())
+            return None
+        t0, f0 = self._faults_mark
+        return round((page_faults() - f0) / (tick - t0), 4) if tick > t0 else None
 
     def computed(self, t0: float, t1: float) -> None:
         """A sample was computed from ``t0`` to ``t1`` (perf_counter, s)."""
@@ -129,10 +163,16 @@ class LoopTiming:
             "late_inputs": sum(t.late for t in inputs),
             "out_of_order_inputs": sum(t.out_of_order for t in inputs),
             **{f"late_{t.name.replace('/', '_')}": t.late for t in inputs},
+            # where the loop's thread ran (issue 35: loop_cpus)
+            "cpus": affinity(),
         }
+        faults = self.faults_per_sample(tick)
+        if faults is not None:
+            out["page_faults_per_sample"] = faults
         if realtime and self.release_delay.n:
             out.update(histogram_values("release", self.release_delay, n_key=False))
             # the issue's jitter bound, and a whole period (an overrun)
             out["release_200us_or_more"] = self.release_delay.count_at_least(200e-6)
             out["release_n"] = self.release_delay.n
+            out["late_stretch_max"] = self.late_run_max
         return out
