@@ -4,6 +4,8 @@ One SCHED_FIFO thread sleeps to absolute due times ``t0 + k * 1 ms`` on CLOCK_MO
 (clock_nanosleep, TIMER_ABSTIME) and records how late it wakes; nothing else runs. It is the
 best a node of the graph could do on this machine: a release delay above this is the graph's,
 below it no node can go. Also the CPU time the host stole during the run (/proc/stat).
+The floor itself is ``hil_tools.rtcheck.floor`` (``measure`` here is it, unpinned), the one
+that ``scripts/rt_check`` reports.
 
     python bench/machine_latency.py [--seconds 60] [--priority 20] [--cpu-latency] [--out F]
 """
@@ -11,30 +13,15 @@ below it no node can go. Also the CPU time the host stole during the run (/proc/
 from __future__ import annotations
 
 import argparse
-import ctypes
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-CLOCK_MONOTONIC = 1
-TIMER_ABSTIME = 1
+from hil_tools.rtcheck import cpu_seconds, floor
 
-
-class _Timespec(ctypes.Structure):
-    _fields_ = [("tv_sec", ctypes.c_long), ("tv_nsec", ctypes.c_long)]
-
-
-def cpu_seconds() -> tuple[float, float]:
-    """(busy, stolen) CPU-seconds of all CPUs since boot (/proc/stat: user + nice + system +
-    irq + softirq, and steal)."""
-    with open("/proc/stat", encoding="ascii") as fh:
-        f = [int(x) for x in fh.readline().split()[1:]]
-    user, nice, system, _idle, _iowait, irq, softirq, steal = f[:8]
-    hz = os.sysconf("SC_CLK_TCK")
-    return (user + nice + system + irq + softirq) / hz, steal / hz
+__all__ = ["cpu_seconds", "floor", "measure", "speed_index", "spin_gaps"]
 
 
 def speed_index(steps: int = 20_000) -> float:
@@ -96,52 +83,8 @@ def spin_gaps(seconds: float, cpu: int = 0, gap_ns: int = 200_000) -> dict:
 
 
 def measure(seconds: float, priority: int, period_ns: int = 1_000_000) -> dict:
-    libc = ctypes.CDLL("libc.so.6", use_errno=True)
-    sleep = libc.clock_nanosleep
-    sleep.argtypes = [
-        ctypes.c_int,
-        ctypes.c_int,
-        ctypes.POINTER(_Timespec),
-        ctypes.POINTER(_Timespec),
-    ]
-    fifo = False
-    if priority > 0:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            fifo = True
-        except OSError as exc:
-            print(f"SCHED_FIFO not applied: {exc}", file=sys.stderr)
-    n = round(seconds * 1e9 / period_ns)
-    late = np.empty(n, dtype=np.int64)
-    ts = _Timespec()
-    busy0, steal0 = cpu_seconds()
-    wall0 = time.monotonic()
-    t0 = time.monotonic_ns() + 10 * period_ns
-    try:
-        for k in range(n):
-            due = t0 + k * period_ns
-            ts.tv_sec, ts.tv_nsec = divmod(due, 1_000_000_000)
-            sleep(CLOCK_MONOTONIC, TIMER_ABSTIME, ctypes.byref(ts), None)
-            late[k] = time.monotonic_ns() - due
-    finally:
-        if fifo:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-    busy1, steal1 = cpu_seconds()
-    us = late / 1e3
-    return {
-        "samples": n,
-        "sched_fifo": fifo,
-        "priority": priority,
-        "p50_us": float(np.percentile(us, 50)),
-        "p99_us": float(np.percentile(us, 99)),
-        "p999_us": float(np.percentile(us, 99.9)),
-        "max_us": float(us.max()),
-        "over_200us": int((us >= 200).sum()),
-        "over_1ms": int((us >= 1000).sum()),
-        "wall_s": time.monotonic() - wall0,
-        "busy_cpu_s": busy1 - busy0,
-        "steal_s": steal1 - steal0,
-    }
+    """The floor, unpinned: ``hil_tools.rtcheck.floor`` (scripts/rt_check's; one code)."""
+    return floor(seconds, priority, period_ns=period_ns)
 
 
 def main() -> int:

@@ -91,6 +91,13 @@ def test_composed_realtime_keeps_every_input_fresh_through_a_stall(tmp_path: Pat
     assert max(float(d["release_max_us"]) for d in last.values()) >= 250_000
     # and yet the record is the lockstep one: every sample from its inputs' samples k-1
     _assert_equals_reference(bag, sc)
+    # but it was not real time: 300 of 4 000 samples late, over the 1 % budget (issue 35)
+    from hil_tools.analysis import analyze
+
+    (m,) = analyze([tmp_path / "run"], None, plots=False)
+    assert m["late_share"] >= 0.05 and m["late_stretch_max"] >= 250, m["late_share_by_node"]
+    assert m["realtime_held"] is False and not m["complete"]
+    assert any(w.startswith("real time not held") for w in m["incomplete_because"])
 
 
 # The composed nodes answer the operator's verbs as nodes of their own (listed by name, each

@@ -79,8 +79,10 @@ def test_composed_real_time_over_the_link_holds_and_measures_what_lockstep_measu
     bridge = timing["nodes"]["/bridge"]
     link = {k: v for k, v in bridge.items() if k.startswith("link_")}
     assert m["fidelity"] >= 0.9, (m["fidelity_by_node"], link)
-    assert all(w.startswith("fidelity") for w in m["incomplete_because"]), m["incomplete_because"]
-    assert m["complete"] is (m["fidelity"] >= m["min_fidelity"])
+    # the hour's reasons only: fidelity, or (issue 35) more samples late than the budget
+    hour = ("fidelity", "real time not held")
+    assert all(w.startswith(hour) for w in m["incomplete_because"]), m["incomplete_because"]
+    assert m["complete"] is (m["fidelity"] >= m["min_fidelity"] and m["realtime_held"])
     assert bridge["link_stamped"] == "1" and bridge["link_latency_ticks"] == "1"
     assert int(bridge["link_lost"]) == 0 and int(bridge["link_rejected"]) == 0
     # the rig's step held in the middle of the bridge's period: the median round trip
