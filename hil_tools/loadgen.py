@@ -36,7 +36,11 @@ from types import TracebackType
 from quarter_car_sim.runtime.cpus import CpuListError, format_cpulist, online_cpus, parse_cpulist
 
 #: the kinds of load, in the order they are started and named
-KINDS = ("cpu", "mem", "disk", "net")
+#: the load of a busy machine (the default), and ``idle``: a spinner at SCHED_IDLE, which takes
+#: a CPU from nothing (any other thread preempts it) but keeps it busy, as a loop's CPU looks to
+#: a VM's host (rt_check's and the bench's "busy" floor)
+DEFAULT_KINDS = ("cpu", "mem", "disk", "net")
+KINDS = (*DEFAULT_KINDS, "idle")
 #: what a worker prints once it is placed (policy, nice, affinity) and about to work
 READY = b"ready\n"
 #: bytes of each of the mem worker's two arrays, and of each pass of the disk worker
@@ -101,7 +105,7 @@ class Load:
 
     def __init__(
         self,
-        kinds: tuple[str, ...] = KINDS,
+        kinds: tuple[str, ...] = DEFAULT_KINDS,
         cpus: frozenset[int] | None = None,
         workers: int = 1,
         workdir: Path | None = None,
@@ -226,9 +230,10 @@ def _die_with_parent(parent: int) -> None:
         raise SystemExit(0)
 
 
-def _place(cpus: frozenset[int] | None) -> None:
-    """Normal priority whatever the parent's, then the CPUs asked for."""
-    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+def _place(cpus: frozenset[int] | None, idle: bool = False) -> None:
+    """Normal priority whatever the parent's (``idle``: SCHED_IDLE), then the CPUs asked for."""
+    policy = os.SCHED_IDLE if idle else os.SCHED_OTHER
+    os.sched_setscheduler(0, policy, os.sched_param(0))
     with contextlib.suppress(PermissionError):  # a niced parent: lowering needs CAP_SYS_NICE
         os.setpriority(os.PRIO_PROCESS, 0, 0)
     if cpus is not None:
@@ -286,14 +291,14 @@ def _flood() -> None:
 def worker(kind: str, parent: int, cpus: frozenset[int] | None, workdir: Path | None) -> int:
     """One worker: placed, READY on stdout, then the load until SIGTERM."""
     _die_with_parent(parent)
-    _place(cpus)
+    _place(cpus, idle=kind == "idle")
     if kind == "disk":  # a folder it cannot write to fails the start, not the load later
         if workdir is None:
             raise SystemExit("the disk worker needs --workdir")
         (workdir / f"disk-{os.getpid()}.bin").touch()
     sys.stdout.buffer.write(READY)
     sys.stdout.flush()
-    if kind == "cpu":
+    if kind in ("cpu", "idle"):
         _spin()
     elif kind == "mem":
         _copy()
@@ -321,7 +326,7 @@ def _parser() -> argparse.ArgumentParser:
         description="Load a machine as issue 35 did: CPU, memory bandwidth, disk, network.",
     )
     ap.add_argument(
-        "--kinds", default=",".join(KINDS), help=f"comma-separated, of {','.join(KINDS)}"
+        "--kinds", default=",".join(DEFAULT_KINDS), help=f"comma-separated, of {','.join(KINDS)}"
     )
     ap.add_argument("--cpus", help="confine the load to these CPUs (a CPU list, e.g. 0 or 0-1)")
     ap.add_argument("--workers", type=int, default=1, help="workers per kind (default 1)")

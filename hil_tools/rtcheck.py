@@ -16,6 +16,7 @@ A report: exit code 0 whatever it finds, 2 on bad arguments.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ctypes
 import json
 import os
@@ -451,18 +452,23 @@ def default_cpu(root: Path = Path("/")) -> int:
 
 
 def floors_beside_load(seconds: float, priority: int, cpu: int) -> dict[str, dict[str, Any]]:
-    """The floor beside the load generator, free on every CPU (``free``) and kept off the
-    loop's CPU (``confined``, when there is another CPU to keep it on)."""
+    """The floor beside the load generator, free on every CPU (``free``), kept off the loop's
+    CPU (``confined``), and confined with the loop's CPU kept busy below the floor (``busy``: a
+    SCHED_IDLE spinner there, as a real loop's CPU looks to a VM's host, which may then take
+    the vCPU away: the floor's ``steal_s``)."""
     others = online_cpus() - {cpu}
-    plans: list[tuple[str, frozenset[int] | None]] = [("free", None)]
+    plans: list[tuple[str, frozenset[int] | None, bool]] = [("free", None, False)]
     if others:
-        plans.append(("confined", others))
+        plans += [("confined", others, False), ("busy", others, True)]
     out: dict[str, dict[str, Any]] = {}
-    for label, cpus in plans:
-        with Load(cpus=cpus) as load:
+    for label, cpus, busy in plans:
+        with contextlib.ExitStack() as stack:
+            load = stack.enter_context(Load(cpus=cpus))
+            if busy:
+                stack.enter_context(Load(("idle",), frozenset({cpu})))
             time.sleep(0.3)  # every worker at its work (the mem worker's arrays allocated)
             r = floor(seconds, priority, cpu)
-            r["load"] = load.describe()
+            r["load"] = load.describe() + (f", CPU {cpu} kept busy" if busy else "")
         out[label] = r
     return out
 
@@ -477,7 +483,7 @@ def _floor_line(label: str, r: dict[str, Any]) -> str:
     return (
         f"floor   {label}: p50 {r['p50_us']:.0f} / p99 {r['p99_us']:.0f} / max "
         f"{r['max_us']:.0f} us late, {r['share_1ms']:.2%} of {r['samples']} periods 1 ms or "
-        f"more late -> {verdict}"
+        f"more late, host steal {r['steal_s']:.2f} s -> {verdict}"
     )
 
 
@@ -515,14 +521,16 @@ def _page(report: dict[str, Any]) -> list[str]:
 
 
 def _ready(report: dict[str, Any]) -> bool:
-    """The floor within the budget under SCHED_FIFO, and beside the load (when measured) at
-    least with the load kept off the loop's CPU, the way a run with loop_cpus places it."""
+    """The floor within the budget under SCHED_FIFO, and beside the load (when measured) with
+    the load kept off the loop's CPU and that CPU busy, as a run with loop_cpus has it (a VM's
+    host may take a busy vCPU away where it leaves an idle one alone)."""
 
     def within(r: dict[str, Any]) -> bool:
         return "error" not in r and bool(r["sched_fifo"]) and r["share_1ms"] <= BUDGET
 
-    loaded = list(report.get("load", {}).values())
-    return within(report["floor"]) and (not loaded or any(within(r) for r in loaded))
+    load = report.get("load", {})
+    real = load.get("busy") or load.get("confined") or load.get("free")
+    return within(report["floor"]) and (real is None or within(real))
 
 
 def _seconds(text: str) -> float:

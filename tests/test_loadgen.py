@@ -48,7 +48,9 @@ def test_each_kind_loads_cpu0_at_normal_priority_and_leaves_nothing(
     with load:
         (pid,) = load.pids
         assert os.sched_getaffinity(pid) == {0}
-        assert os.sched_getscheduler(pid) == os.SCHED_OTHER
+        # idle: SCHED_IDLE, the CPU kept busy below every other thread
+        policy = os.SCHED_IDLE if kind == "idle" else os.SCHED_OTHER
+        assert os.sched_getscheduler(pid) == policy
         assert os.getpriority(os.PRIO_PROCESS, pid) == 0
         tmp = load.tmp
         assert tmp is not None and tmp.parent == tmp_path

@@ -223,6 +223,8 @@ def test_the_floor_beside_the_load_free_and_confined() -> None:
         assert got["confined"]["load"].endswith(f"confined to CPU {format_cpulist(others)}") or (
             got["confined"]["load"].endswith(f"confined to CPUs {format_cpulist(others)}")
         )
+        assert got["busy"]["load"].endswith(f", CPU {cpu} kept busy")
+        assert set(got) == {"free", "confined", "busy"}
     else:
         assert set(got) == {"free"}
     assert all(r["samples"] == 100 and r["cpu"] == cpu for r in got.values())
