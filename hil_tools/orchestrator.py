@@ -209,8 +209,17 @@ def ros_env(domain_id: int) -> dict[str, str]:
 
 
 def _params_file(path: Path, params: dict[str, Any], node: str = "/**") -> None:
+    """A ROS params file; a dotted name (a plugin's ``params.k``) as the nested map ROS reads
+    it from."""
+    nested: dict[str, Any] = {}
+    for name, value in params.items():
+        *outer, leaf = name.split(".")
+        d = nested
+        for part in outer:
+            d = d.setdefault(part, {})
+        d[leaf] = value
     path.write_text(
-        yaml.safe_dump({node: {"ros__parameters": params}}, sort_keys=True), encoding="utf-8"
+        yaml.safe_dump({node: {"ros__parameters": nested}}, sort_keys=True), encoding="utf-8"
     )
 
 

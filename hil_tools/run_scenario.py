@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .orchestrator import DomainLease, Run, RunError
-from .scenario import ScenarioError, all_named, apply_overrides, load
+from .scenario import ScenarioError, all_named, apply_overrides, apply_params, load
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -29,6 +29,16 @@ def main(argv: list[str] | None = None) -> int:
         metavar="KEY=VALUE",
         help="override a field (duration_s=10) or a node parameter "
         "(controller.k_dz_b=-2000); repeatable",
+    )
+    ap.add_argument(
+        "--params",
+        dest="params_files",
+        action="append",
+        default=[],
+        type=Path,
+        metavar="FILE",
+        help="a ROS params file over the scenario's parameters (as design_controller "
+        "optimize|free --export writes it); repeatable, later files win, --set over all",
     )
     ap.add_argument(
         "--rt-priority",
@@ -79,7 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     lease = None
     try:
         sc = apply_overrides(
-            load(args.scenario), args.overrides + (["compose=true"] if args.compose else [])
+            apply_params(load(args.scenario), args.params_files),
+            args.overrides + (["compose=true"] if args.compose else []),
         )
         if args.domain is not None:
             lease = DomainLease(preferred=args.domain)

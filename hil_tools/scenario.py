@@ -69,6 +69,7 @@ TOP_KEYS = {
     "seed",
     "transient_s",
     "nodes",
+    "params_files",
     "schedule",
 }
 
@@ -128,6 +129,9 @@ class Scenario:
         params["end_tick"] = self.n_ticks
         if node == "plant":
             params["mode"] = self.mode
+        if node == "controller" and params.get("plugin"):
+            # a lab's own law replaces the scenario's (a named scenario names a built-in)
+            params["controller"] = "plugin"
         if node == "road_preview":
             params.setdefault("seed", self.seed)
         if self.clock_mode == "realtime":
@@ -181,7 +185,11 @@ class Scenario:
 
     @property
     def controller(self) -> str:
-        return str(self.nodes.get("controller", {}).get("controller", "skyhook"))
+        """The law: a built-in's name, or the plugin's (``plugin NAME``)."""
+        c = self.nodes.get("controller", {})
+        if c.get("plugin"):
+            return f"plugin {c['plugin']}"
+        return str(c.get("controller", "skyhook"))
 
 
 def named(name: str) -> Scenario:
@@ -346,7 +354,7 @@ def _check_nodes(data: dict[str, Any], source: str) -> dict[str, dict[str, Any]]
             raise ScenarioError(
                 f"{source}: field 'nodes.{node}' must be a mapping of parameter -> value"
             )
-        for pname, value in (params or {}).items():
+        for pname, value in _flat_params(dict(params or {})).items():
             if not isinstance(value, (bool, int, float, str, list)):
                 raise ScenarioError(
                     f"{source}: field 'nodes.{node}.{pname}' has an unsupported value {value!r}"
@@ -356,11 +364,24 @@ def _check_nodes(data: dict[str, Any], source: str) -> dict[str, dict[str, Any]]
                     f"{source}: field 'nodes.{node}.{pname}' is set by the "
                     "scenario's top-level fields; set it there"
                 )
-        out[node] = dict(params or {})
+        out[node] = _flat_params(dict(params or {}))
     return out
 
 
-def _check_schedule(data: dict[str, Any], source: str, duration: float) -> list[dict[str, Any]]:
+def _flat_params(params: dict[str, Any]) -> dict[str, Any]:
+    """A plugin's parameters given as a mapping (``params: {k: -1750}``) as the controller
+    declares them, ``params.k``."""
+    nested = params.pop("params", None)
+    if isinstance(nested, dict):
+        params.update({f"params.{k}": v for k, v in nested.items()})
+    elif nested is not None:
+        params["params"] = nested
+    return params
+
+
+def _check_schedule(
+    data: dict[str, Any], source: str, duration: float, nodes: dict[str, dict[str, Any]]
+) -> list[dict[str, Any]]:
     """The ``schedule`` section: times within the run, tunable parameters of known nodes."""
     items = data.get("schedule", []) or []
     if not isinstance(items, list):
@@ -377,7 +398,7 @@ def _check_schedule(data: dict[str, Any], source: str, duration: float) -> list[
             node, _, pname = str(key).partition(".")
             if node not in NODES or not pname:
                 raise ScenarioError(f"{where}: {key!r} is not node.parameter of a loop node")
-            tab = graph_spec.table(node)
+            tab = graph_spec.table(node, nodes.get(node, {}))
             if pname not in tab.names:
                 raise ScenarioError(f"{where}: node {node} has no parameter {pname!r}")
             if not tab[pname].tunable:
@@ -397,6 +418,8 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
     """A scenario from its YAML mapping; every field checked, the node parameters against the
     nodes' tables."""
     _check_top(data, source)
+    if data.get("params_files"):
+        data = {**data, "nodes": _with_params_files(data, source)}
     nodes = _check_nodes(data, source)
     duration = _num(data, source, "duration_s", 0.0, strict=True)
     transient = _num(data, source, "transient_s", 0.0)
@@ -415,7 +438,7 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         transient_s=transient,
         description=str(data.get("description", "")),
         nodes=nodes,
-        schedule=_check_schedule(data, source, duration),
+        schedule=_check_schedule(data, source, duration, nodes),
         bag_compression=_choice(data, source, "bag_compression", "zstd", COMPRESSIONS),
         bag_index=_choice(data, source, "bag_index", "full", INDEXES),
         bag_split_mb=_num(data, source, "bag_split_mb", 0.0),
@@ -428,6 +451,37 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
     )
     validate(sc, source)
     return sc
+
+
+def _with_params_files(data: dict[str, Any], source: str) -> dict[str, Any]:
+    """The scenario's ``nodes`` with its ``params_files`` over them (paths relative to the
+    scenario file's folder). The values are then the scenario's own: its saved copy in a run
+    folder has them in ``nodes``, and no ``params_files``."""
+    from .params_files import ParamsFileError, merge
+
+    files = data["params_files"]
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        raise ScenarioError(f"{source}: field 'params_files' must be a list of file paths")
+    base = Path(source).parent if Path(source).is_file() else Path.cwd()
+    try:
+        return merge(data.get("nodes") or {}, [base / f for f in files])
+    except ParamsFileError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+def apply_params(sc: Scenario, files: list[Path]) -> Scenario:
+    """``--params FILE ...``: the ROS params files' parameters over the scenario's (the
+    exports of ``design_controller optimize|free --export``; hil_tools.params_files)."""
+    from .params_files import ParamsFileError, merge
+
+    if not files:
+        return sc
+    data = sc.to_dict()
+    try:
+        data["nodes"] = merge(data["nodes"], files)
+    except ParamsFileError as exc:
+        raise ScenarioError(f"--params: {exc}") from None
+    return from_dict(data, "--params")
 
 
 def default_compose(clock_mode: str) -> bool:
@@ -489,6 +543,7 @@ def validate(sc: Scenario, source: str) -> None:
         except ParameterError as exc:
             raise ScenarioError(f"{source}: nodes.{exc}") from None
     _check_actuator(sc, source)
+    _check_controller(sc, source)
     _check_component_test(sc, source)
     _check_recorder(sc, source)
     _check_road(sc, source)
@@ -542,6 +597,21 @@ def _check_road(sc: Scenario, source: str) -> None:
         road_config(v)
     except ParameterError as exc:
         raise ScenarioError(f"{source}: nodes.road_preview: {exc}") from None
+
+
+def _check_controller(sc: Scenario, source: str) -> None:
+    """The controller's law built (a plugin that cannot be imported, or whose constructor
+    refuses its parameters, is refused before the run, naming it: issue 36)."""
+    from suspension_controller.params import controller_config
+
+    try:
+        params = controller_config(
+            graph_spec.resolve("controller", sc.node_parameters("controller"))
+        )
+        if params.plugin is not None:
+            params.plugin.make()
+    except ParameterError as exc:
+        raise ScenarioError(f"{source}: nodes.controller: {exc}") from None
 
 
 def _check_actuator(sc: Scenario, source: str) -> None:
@@ -626,7 +696,7 @@ def apply_overrides(sc: Scenario, overrides: list[str]) -> Scenario:
                 )
             data["nodes"].setdefault(node, {})[pname] = value
         else:
-            if key not in TOP_KEYS - {"nodes"}:
+            if key not in TOP_KEYS - {"nodes", "params_files"}:
                 raise ScenarioError(f"--set {item!r}: unknown field '{key}'")
             data[key] = value
     return from_dict(data, "--set")

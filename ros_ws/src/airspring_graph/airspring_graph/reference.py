@@ -204,7 +204,9 @@ def simulate(cfg: GraphConfig, n_ticks: int) -> dict[str, TopicArrays]:
     rows: dict[str, list[dict[str, Any]]] = {lk.topic: [] for lk in wiring.LOOP}
     views: dict[str, Any] = {}
     schedules = {
-        node: parse_schedule(str(cfg.params[node]["schedule"]), spec.table(node), node)
+        node: parse_schedule(
+            str(cfg.params[node]["schedule"]), spec.table(node, cfg.params[node]), node
+        )
         for node in loops
     }
     retunes = {node: sched for node, sched in schedules.items() if sched}

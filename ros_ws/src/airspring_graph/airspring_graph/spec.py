@@ -30,7 +30,7 @@ from quarter_car_sim.params import (
     road_config,
 )
 from suspension_controller.control import ControllerLoop
-from suspension_controller.params import CONTROLLER, controller_config
+from suspension_controller.params import CONTROLLER, controller_config, controller_table
 from test_rig_bridge.loop import BridgeLoop
 from test_rig_bridge.params import BRIDGE, rig_config
 
@@ -52,19 +52,20 @@ ORCHESTRATED: dict[str, tuple[str, ...]] = {
 }
 
 
-def table(node: str) -> ParamTable:
-    """The full parameter table of ``node``: the loop's shared parameters, then its own."""
+def table(node: str, given: Mapping[str, Any] | None = None) -> ParamTable:
+    """The full parameter table of ``node``: the loop's shared parameters, then its own; for
+    the controller with a ``plugin`` in ``given``, also the plugin's ``params.NAME``."""
     if node == wiring.RECORDER.name:
         return SIM_CLOCK
     if node not in OWN_TABLES:
         raise ParameterError(f"unknown node {node!r}; nodes: {sorted(OWN_TABLES)}")
-    own = OWN_TABLES[node]
+    own = controller_table(given or {}) if node == "controller" else OWN_TABLES[node]
     return ParamTable(node, LOOP.params + own.params)
 
 
 def resolve(node: str, given: Mapping[str, Any]) -> dict[str, Value]:
     """Every parameter of ``node``: ``given`` validated, the rest defaulted."""
-    return table(node).resolve(given)
+    return table(node, given).resolve(given)
 
 
 def resolve_graph(nodes: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, Value]]:

@@ -63,6 +63,7 @@ class GraphNode(Node):
     def __init__(self, name: str, table: ParamTable) -> None:
         super().__init__(name)
         self.dt_ns = round(SAMPLE_TIME_S * 1e9)
+        table = self.extend_table(table)
         self.table = table
         self.values: dict[str, Value] = declare_table(self, table)
         v = self.values
@@ -105,6 +106,15 @@ class GraphNode(Node):
             clock_sub.get_publisher_count,
             functools.partial(events.writer_names, self, "/clock"),
         )
+
+    def extend_table(self, table: ParamTable) -> ParamTable:
+        """The node's table with parameters that depend on what it was given (the
+        controller's plugin parameters); the overrides are :meth:`given_overrides`."""
+        return table
+
+    def given_overrides(self) -> dict[str, Value]:
+        """The parameters given on the command line or in params files, by name."""
+        return {n: p.value for n, p in getattr(self, "_parameter_overrides", {}).items()}
 
     # ------------------------------------------------------------------ wiring
     def attach(

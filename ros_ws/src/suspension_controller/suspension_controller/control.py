@@ -43,6 +43,8 @@ from quarter_car_sim.models.actuator import TABLE1_FORCE_RANGE_N
 from quarter_car_sim.models.linear import AffineMap
 from quarter_car_sim.ticks import Selected
 
+from .plugin import PREFIX, Measurements, PluginSpec, retune_plugin
+
 #: Measured variables available to a controller, in this order (m, m/s, m/s^2).
 MEASUREMENTS: tuple[str, ...] = ("z_b", "dz_b", "z_w", "dz_w", "z", "dz", "z_r", "dz_r", "ddz_r")
 
@@ -65,6 +67,8 @@ class ControllerKind(Enum):
     STATE_SPACE = "state_space"
     #: the actuator test: u_Act is a test signal (quarter_car_sim.excitation), no feedback
     EXCITATION = "excitation"
+    #: a lab's own law (suspension_controller.plugin), named by the parameter ``plugin``
+    PLUGIN = "plugin"
 
 
 @dataclass(frozen=True)
@@ -115,6 +119,8 @@ class ControllerParams:
     #: the actuator test's force demand (controller: excitation), a function of the sample
     excitation: Any = None
     dt: float = SAMPLE_TIME_S
+    #: a lab's own law (controller: plugin): its spec, built into a plugin per run
+    plugin: PluginSpec | None = None
 
     def __post_init__(self) -> None:
         unknown = set(self.gains) - set(MEASUREMENTS)
@@ -215,6 +221,13 @@ class ControllerLoop(LoopCore):
 
     An input older than ``watchdog_ticks`` samples (status WATCHDOG) or a non-finite
     measurement (INVALID_INPUT) gives u_Act = 0, and the law is not stepped for that sample.
+
+    One path for every law (issue 36): ``step(k, m)`` gives u before the limit (a built-in
+    law through :class:`Controller`, a plugin through its own ``step``), and the loop applies
+    ``u_max`` and the saturation flag. A step that raises or returns NaN/inf latches a fault:
+    u_Act = 0 with status INVALID_INPUT from then on, one event ``controller_fault`` naming
+    the law, the sample and the message (the recorder fails the run with it, safe stop), the
+    traceback kept in :attr:`fault_traceback` for the node's log.
     """
 
     def __init__(self, params: ControllerParams, watchdog_ticks: int = 20) -> None:
@@ -233,10 +246,26 @@ class ControllerLoop(LoopCore):
                 attrgetter(*ROAD_MEASUREMENTS),
             ),
         )
+        spec = params.plugin
+        self.plugin: Any = None
+        self._given: dict[str, Any] = {}
+        self.step: Any = self._builtin_step
+        self.law_name = "the built-in law"
+        if spec is not None:
+            self.plugin, self._given = spec.make()
+            self.step = self.plugin.step
+            self.law_name = f"controller plugin {spec.name}"
+        #: the first failure of the law: (sample, message), then u_Act = 0
+        self.fault: tuple[int, str] | None = None
+        self.fault_traceback = ""
+
+    def _builtin_step(self, _k: int, m: Sequence[float]) -> float:
+        return self.law.step(m).u_unsat
 
     def retune(self, name: str, value: Any) -> None:
         """A gain ``k_<measurement>``, ``k_i`` or ``u_max`` changes from the next sample on
-        (the integral and the state-space state are kept: no bump)."""
+        (the integral and the state-space state are kept: no bump); a plugin's ``params.NAME``
+        goes to the plugin."""
         p = self.law.params
         if name == "u_max":
             new = replace(p, u_max=float(value))
@@ -244,10 +273,37 @@ class ControllerLoop(LoopCore):
             new = replace(p, k_i=float(value))
         elif name.startswith("k_") and name[2:] in MEASUREMENTS:
             new = replace(p, gains={**p.gains, name[2:]: float(value)})
+        elif name.startswith(PREFIX) and self.plugin is not None:
+            retune_plugin(self.plugin, self._given, name, value)
+            return
         else:
             super().retune(name, value)
             return
         self.law.params = new
+
+    def _law(self, k: int, m: tuple[float, ...]) -> tuple[float, float, bool]:
+        """u_Act, u before the limit, saturated: the law's step, limited."""
+        try:
+            u = float(self.step(k, Measurements._make(m)))
+        except Exception as exc:  # the law's own failure: named, the run fails cleanly
+            import traceback
+
+            self.fault_traceback = traceback.format_exc()
+            return self._fail(k, f"{type(exc).__name__}: {exc}")
+        if not math.isfinite(u):
+            return self._fail(k, f"returned {u} (not a finite force)")
+        u_max = self.law.params.u_max
+        return max(-u_max, min(u_max, u)), u, abs(u) > u_max
+
+    def _fail(self, k: int, message: str) -> tuple[float, float, bool]:
+        self.fault = (k, message)
+        self.report(
+            "controller_fault",
+            Level.ERROR,
+            f"{self.law_name} failed at sample {k}: {message}",
+            sample=k,
+        )
+        return 0.0, 0.0, False
 
     def compute(self, k: int, inputs: Mapping[str, Selected[Any]]) -> dict[str, Fields]:
         st, rd = inputs["quarter_car/state"], inputs["road/preview"]
@@ -269,8 +325,10 @@ class ControllerLoop(LoopCore):
             u_max = self.law.params.u_max
             saturated = abs(u_unsat) > u_max
             u_act = max(-u_max, min(u_max, u_unsat))
-        else:
-            u_act, u_unsat, saturated = self.law.step(m)
+        elif self.fault is None:
+            u_act, u_unsat, saturated = self._law(k, m)
+        if self.fault is not None:
+            status = LoopStatus.INVALID_INPUT
         return {
             "actuator/command": {
                 "u_act": float(u_act),

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from quarter_car_sim.graph_node import GraphNode
-from quarter_car_sim.params import LOOP
+from quarter_car_sim.params import LOOP, ParamTable
 from quarter_car_sim.runtime.lifecycle import run_node
 
 from .control import ControllerLoop
-from .params import CONTROLLER, controller_config, load_state_space
+from .params import CONTROLLER, controller_config, controller_table, load_state_space
 
 __all__ = ["ControllerNode", "load_state_space", "main"]
 
@@ -16,7 +16,24 @@ class ControllerNode(GraphNode):
     def __init__(self) -> None:
         super().__init__("controller", LOOP + CONTROLLER)
         params = controller_config(self.values)
-        self.attach(ControllerLoop(params, int(self.values["watchdog_ticks"])))
+        self.loop = ControllerLoop(params, int(self.values["watchdog_ticks"]))
+        self.attach(self.loop)
+        self._fault_logged = False
+
+    def extend_table(self, table: ParamTable) -> ParamTable:
+        """With a plugin named, its ``params.NAME`` are declared as the node's own ROS
+        parameters (``ros2 param get/set`` work on them; a change is recorded as any)."""
+        return LOOP + controller_table(self.given_overrides())
+
+    def on_published(self, k: int, held: bool) -> None:
+        """A law that failed: its traceback into the node's log, once (the terminal and
+        status.json get the one line of the event)."""
+        if self.loop.fault is not None and not self._fault_logged:
+            self._fault_logged = True
+            self.get_logger().error(
+                f"{self.loop.law_name} failed at sample {self.loop.fault[0]}:\n"
+                f"{self.loop.fault_traceback or self.loop.fault[1]}"
+            )
 
 
 def main(args: list[str] | None = None) -> int:

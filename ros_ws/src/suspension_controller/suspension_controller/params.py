@@ -13,6 +13,7 @@ from quarter_car_sim.models import ParameterError
 from quarter_car_sim.params import Param, ParamTable, Value, field_default
 
 from .control import MEASUREMENTS, ControllerKind, ControllerParams, StateSpaceController
+from .plugin import load_class, plugin_params, plugin_spec
 
 
 def _unit(measurement: str) -> str:
@@ -26,7 +27,12 @@ def _kind_gain(measurement: str) -> Param:
 
     def default(before: Mapping[str, Value]) -> Value:
         kind = ControllerKind(str(before["controller"]))
-        if kind in (ControllerKind.STATIC, ControllerKind.STATE_SPACE, ControllerKind.EXCITATION):
+        if kind in (
+            ControllerKind.STATIC,
+            ControllerKind.STATE_SPACE,
+            ControllerKind.EXCITATION,
+            ControllerKind.PLUGIN,
+        ):
             return 0.0
         return ControllerParams.of_kind(kind).gains.get(measurement, 0.0)
 
@@ -40,14 +46,26 @@ def _kind_gain(measurement: str) -> Param:
     )
 
 
+def _default_law(before: Mapping[str, Value]) -> Value:
+    """``controller``'s default: the plugin's law when one is named, else skyhook."""
+    return ControllerKind.PLUGIN.value if before.get("plugin") else ControllerKind.SKYHOOK.value
+
+
 CONTROLLER = ParamTable(
     "controller",
     (
         Param(
+            "plugin",
+            str,
+            "",
+            "a lab's own law: MODULE:CLASS, PATH.py:CLASS or an entry point of group "
+            "airspring_hil.controllers; its parameters are params.NAME ('': a built-in law)",
+        ),
+        Param(
             "controller",
             str,
-            "skyhook",
-            "control law",
+            _default_law,
+            "control law (plugin: the plugin's)",
             choices=tuple(k.value for k in ControllerKind),
         ),
         *(_kind_gain(m) for m in MEASUREMENTS),
@@ -127,6 +145,15 @@ def controller_config(v: Mapping[str, Value]) -> ControllerParams:
     gains = {m: float(v[f"k_{m}"]) for m in MEASUREMENTS if float(v[f"k_{m}"]) != 0.0}
     if kind is ControllerKind.PASSIVE and gains:
         raise ParameterError("controller 'passive' takes no gains; use 'static'")
+    if (kind is ControllerKind.PLUGIN) != bool(v.get("plugin")):
+        raise ParameterError(
+            "controller 'plugin' and the parameter plugin go together: name the plugin "
+            "(plugin: MODULE:CLASS) and leave controller unset (or 'plugin')"
+        )
+    if kind is ControllerKind.PLUGIN:
+        if gains or float(v["k_i"]):
+            raise ParameterError("a controller plugin takes no built-in gains (k_*, k_i)")
+        return ControllerParams(u_max=float(v["u_max"]), plugin=plugin_spec(str(v["plugin"]), v))
     ss = None
     if kind is ControllerKind.STATE_SPACE:
         ss = load_state_space(str(v["state_space_file"]))
@@ -152,3 +179,12 @@ def controller_config(v: Mapping[str, Value]) -> ControllerParams:
     return ControllerParams(
         gains=gains, k_i=float(v["k_i"]), u_max=float(v["u_max"]), state_space=ss, excitation=exc
     )
+
+
+def controller_table(given: Mapping[str, Value]) -> ParamTable:
+    """The controller's own table for the parameters ``given``: :data:`CONTROLLER`, and with a
+    ``plugin`` named its ``params.NAME`` parameters (its PARAMS table, or one per given value)."""
+    name = given.get("plugin")
+    if not name:
+        return CONTROLLER
+    return ParamTable("controller", CONTROLLER.params + plugin_params(load_class(str(name)), given))

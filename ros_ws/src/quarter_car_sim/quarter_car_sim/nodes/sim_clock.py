@@ -264,6 +264,21 @@ class SimClockNode(Node):
         else:
             self.safe.request(cause, self.clock)
 
+    def _law_failed(self, data: bytes) -> None:
+        """The controller's law failed (a plugin raised, or returned NaN or inf: issue 36):
+        the run fails with the event's one line as its cause, and the rig is stopped. The
+        law's u = 0 and its INVALID_INPUT status reach the rig as an actuator fault, whose
+        stop may be seen first: the law's failure is then named first, as the cause."""
+        from rclpy.serialization import deserialize_message
+
+        st = deserialize_message(data, DiagnosticStatus)
+        if st.hardware_id != "controller_fault":
+            return
+        if self.safe.cause.startswith("rig stopped"):
+            self.safe.cause = f"{st.message}; before it was seen: {self.safe.cause}"
+        else:
+            self.safe.request(str(st.message), self.clock)
+
     def _node_saw_foreign(self, data: bytes) -> None:
         """A node refused an input for a second writer (its event ``foreign_writer:TOPIC``):
         the run fails naming it, even when the stranger upset the loop, the rig stopped and the
@@ -403,6 +418,8 @@ class SimClockNode(Node):
                 self._note_diagnostics(data)
             elif events_topic and b"foreign_writer:" in data:
                 self._node_saw_foreign(data)
+            elif events_topic and b"controller_fault" in data:
+                self._law_failed(data)
             if self.recorder is not None:
                 self.recorder.write(topic, max(self.clock, 0) * self.dt_ns, data)
             if live.on and index >= 0:
