@@ -17,8 +17,10 @@ import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import yaml
 
 from airspring_graph import metrics
 from quarter_car_sim import fitted as fitted_models
@@ -117,16 +119,43 @@ def _models_used(args: argparse.Namespace) -> Output:
     return {"models": f.describe() if f.any else "paper: G_Act of eq. (8), c_S = 10 000 N/m"}
 
 
+def _plugin_gains(spec: str, items: list[str]) -> dict[str, float]:
+    """A plugin's law as static gains, from its ``state_space()`` (issue 36): a law without
+    states is its D row; a dynamic one is refused (the design model is continuous: run it in
+    the graph and read its sigma from the bag)."""
+    from suspension_controller.plugin import plugin_spec
+
+    values: dict[str, Any] = {}
+    for item in items:
+        key, _, raw = item.partition("=")
+        values[f"params.{key}"] = yaml.safe_load(raw)
+    obj, _ = plugin_spec(spec, values).make()
+    form = getattr(obj, "state_space", None)
+    if not callable(form):
+        raise ParameterError(f"controller plugin {spec}: no state_space() to evaluate")
+    ss = form()
+    if ss.a.shape[0]:
+        raise ParameterError(
+            f"controller plugin {spec}: a dynamic law ({ss.a.shape[0]} states); evaluate takes "
+            "static laws (run it through the graph: scripts/run_scenario, then analyze_bag)"
+        )
+    return {n: float(g) for n, g in zip(ss.inputs, ss.d[0], strict=True) if float(g) != 0.0}
+
+
 def cmd_evaluate(args: argparse.Namespace) -> Output:
     """``evaluate``: sigma of a controller on the design model or (``--graph``) the graph's."""
-    gains = _controller_gains(args.controller, args.gain)
+    if args.plugin:
+        gains = _plugin_gains(args.plugin, args.param)
+    else:
+        gains = _controller_gains(args.controller, args.gain)
     if args.graph:
         if _fitted(args).any:
             raise ParameterError("--graph evaluates the graph's own models; drop the model files")
         out: Output = {**_graph_sigmas(args.graph, args.ideal_actuator, gains)}
     else:
         out = {**evaluate(gains, _model(args)).as_dict(), **_models_used(args)}
-    return {**out, "controller": args.controller, "gains": gains}
+    name = f"plugin {args.plugin}" if args.plugin else args.controller
+    return {**out, "controller": name, "gains": gains}
 
 
 def cmd_optimize(args: argparse.Namespace) -> Output:
@@ -241,6 +270,15 @@ def _add_evaluate(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> N
         default=[],
         metavar="NAME=N",
         help=f"static gain, e.g. dz_b={PAPER_SKYHOOK_GAIN_NS_PER_M:g} (N per unit)",
+    )
+    ev.add_argument(
+        "--plugin",
+        metavar="SPEC",
+        help="a controller plugin (MODULE:CLASS, PATH.py:CLASS or an entry point) whose "
+        "state_space() is a static law",
+    )
+    ev.add_argument(
+        "--param", action="append", default=[], metavar="NAME=VALUE", help="the plugin's"
     )
     ev.add_argument("--ideal-actuator", action="store_true")
     _add_models(ev)

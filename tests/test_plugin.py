@@ -34,6 +34,7 @@ class Skyhook:
 
 FAULTY = """
 import math
+import time
 
 class Faulty:
     def __init__(self, params):
@@ -46,6 +47,11 @@ class Faulty:
         if k >= self.at:
             if self.how == "raise":
                 raise ZeroDivisionError("division by zero in the observer")
+            if self.how == "slow":
+                t = time.thread_time()
+                while time.thread_time() - t < 0.002:
+                    pass
+                return 0.0
             return math.nan if self.how == "nan" else math.inf
         return -1000.0 * m.dz_b
 """
@@ -146,12 +152,14 @@ def _inputs(dz_b: float) -> dict[str, Selected]:
         ("raise", "ZeroDivisionError: division by zero in the observer"),
         ("nan", "returned nan (not a finite force)"),
         ("inf", "returned inf (not a finite force)"),
+        ("slow", "its step took 2.0 ms of CPU, longer than the 1 ms period"),
     ],
 )
 def test_a_plugin_that_fails_stops_its_force_and_says_so_once(
     tmp_path: Path, how: str, message: str
 ) -> None:
     loop = _loop(tmp_path, at=3, how=how)
+    loop.step_budget_s = 1e-3  # the node's in real time
     outs = [loop.compute(k, _inputs(0.1))["actuator/command"] for k in range(6)]
     assert [o["u_act"] for o in outs[:3]] == [-100.0] * 3
     assert all(o["u_act"] == 0.0 and o["status"] == int(LoopStatus.INVALID_INPUT) for o in outs[3:])
@@ -239,3 +247,23 @@ def test_a_params_file_that_does_not_fit_is_refused_by_name(
         apply_params(named("bump-passive-hil"), [path])
     with pytest.raises(ParamsFileError, match="No such file"):
         read(tmp_path / "missing.yaml")
+
+
+def test_design_controller_evaluates_a_static_plugin_by_its_state_space(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """groundhook's state_space() is its static law: evaluate gives the sigmas of the same
+    gains as the built-in (k_ground 0: the paper's skyhook)."""
+    import json
+
+    from hil_tools.design_cli import main
+
+    assert main(["evaluate", "--plugin", "groundhook", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert main(["evaluate", "--controller", "skyhook", "--json"]) == 0
+    want = json.loads(capsys.readouterr().out)
+    assert got["gains"] == {"dz_b": -1750.0} and got["controller"] == "plugin groundhook"
+    assert got["body_acc_std_mps2"] == want["body_acc_std_mps2"]
+    assert main(["evaluate", "--plugin", "groundhook", "--param", "k_ground=-500", "--json"]) == 0
+    mixed = json.loads(capsys.readouterr().out)
+    assert mixed["gains"] == {"dz_b": -2250.0, "dz_w": 500.0}

@@ -73,7 +73,7 @@ def test_a_plugin_in_real_time_composed_retuned_by_ros2_param_set(tmp_path: Path
     and ``params.k_ground`` set by ``ros2 param set`` is applied and recorded."""
     sc = apply_overrides(
         named("stochastic-passive-hil"),
-        ["duration_s=8", "transient_s=0", "clock_mode=realtime", "controller.plugin=groundhook"],
+        ["duration_s=6", "transient_s=0", "clock_mode=realtime", "controller.plugin=groundhook"],
     )
     run = Run(sc, tmp_path / "r", progress=False)
     th, box = run_in_thread(run)

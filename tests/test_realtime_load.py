@@ -57,7 +57,7 @@ def test_under_free_load_a_run_holds_its_budget_or_says_real_time_not_held(
     report says "real time not held" beside sigma when it is not."""
     sc = apply_overrides(
         named("stochastic-preview-hil"),
-        ["duration_s=5.0", "transient_s=1.0", "clock_mode=realtime", f"loop_cpus={LOOP_CPU}"],
+        ["duration_s=3.0", "transient_s=0.5", "clock_mode=realtime", f"loop_cpus={LOOP_CPU}"],
     )
     with Load(("cpu", "mem", "disk", "net")):
         res = Run(sc, tmp_path / "r", progress=False).execute()

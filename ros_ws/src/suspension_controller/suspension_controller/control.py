@@ -25,6 +25,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from enum import Enum
 from operator import attrgetter
+from time import thread_time
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -258,6 +259,10 @@ class ControllerLoop(LoopCore):
         #: the first failure of the law: (sample, message), then u_Act = 0
         self.fault: tuple[int, str] | None = None
         self.fault_traceback = ""
+        #: real time, a plugin: the CPU time its step may take [s] (the period; None: not
+        #: timed, as in lockstep and the offline reference). CPU time, not wall time: a step
+        #: preempted by the machine is the machine's lateness, which the verdict counts
+        self.step_budget_s: float | None = None
 
     def _builtin_step(self, _k: int, m: Sequence[float]) -> float:
         return self.law.step(m).u_unsat
@@ -283,6 +288,8 @@ class ControllerLoop(LoopCore):
 
     def _law(self, k: int, m: tuple[float, ...]) -> tuple[float, float, bool]:
         """u_Act, u before the limit, saturated: the law's step, limited."""
+        budget = self.step_budget_s
+        t0 = thread_time() if budget is not None else 0.0
         try:
             u = float(self.step(k, Measurements._make(m)))
         except Exception as exc:  # the law's own failure: named, the run fails cleanly
@@ -292,6 +299,11 @@ class ControllerLoop(LoopCore):
             return self._fail(k, f"{type(exc).__name__}: {exc}")
         if not math.isfinite(u):
             return self._fail(k, f"returned {u} (not a finite force)")
+        if budget is not None and thread_time() - t0 > budget:
+            took = (thread_time() - t0) * 1e3
+            return self._fail(
+                k, f"its step took {took:.1f} ms of CPU, longer than the {budget * 1e3:g} ms period"
+            )
         u_max = self.law.params.u_max
         return max(-u_max, min(u_max, u)), u, abs(u) > u_max
 

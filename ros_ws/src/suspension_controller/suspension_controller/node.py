@@ -17,6 +17,8 @@ class ControllerNode(GraphNode):
         super().__init__("controller", LOOP + CONTROLLER)
         params = controller_config(self.values)
         self.loop = ControllerLoop(params, int(self.values["watchdog_ticks"]))
+        if params.plugin is not None and self.clock_mode == "realtime":
+            self.loop.step_budget_s = self.dt_ns * 1e-9  # a plugin's step within the period
         self.attach(self.loop)
         self._fault_logged = False
 
