@@ -214,10 +214,18 @@ def test_machine_latency_measures_with_the_same_floor() -> None:
     assert r["samples"] == 50 and r["sched_fifo"] is False and r["cpu"] is None
 
 
-def test_the_floor_beside_the_load_free_and_confined() -> None:
+def test_the_floor_beside_the_load_free_and_confined(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The three loaded floors, placed as they should be (the load's own kinds are
+    tests/test_loadgen.py's: here a CPU load alone, so that the pure suite stays short)."""
+    from hil_tools import loadgen
+
+    def light(kinds: tuple[str, ...] = ("cpu",), cpus: frozenset[int] | None = None):  # type: ignore[no-untyped-def]
+        return loadgen.Load(kinds, cpus)
+
+    monkeypatch.setattr(rtcheck, "Load", light)
     cpu = default_cpu()
     got = rtcheck.floors_beside_load(0.1, 20, cpu)
-    assert got["free"]["load"].startswith("cpu+mem+disk+net, free on")
+    assert got["free"]["load"].startswith("cpu, free on")
     others = online_cpus() - {cpu}
     if others:
         assert got["confined"]["load"].endswith(f"confined to CPU {format_cpulist(others)}") or (
