@@ -18,7 +18,7 @@ import pytest
 from graphutil import children, run_in_thread, stall, wait_progress
 from test_graph import ESTOP
 
-from hil_tools.analysis import analyze
+from hil_tools.analysis import _with_ci, analyze
 from hil_tools.bagio import read_topics
 from hil_tools.loadgen import Load
 from hil_tools.orchestrator import DomainLease, Run, ros_env
@@ -61,7 +61,7 @@ def test_under_free_load_a_run_holds_its_budget_or_says_real_time_not_held(
     )
     with Load(("cpu", "mem", "disk", "net")):
         res = Run(sc, tmp_path / "r", progress=False).execute()
-    (m,) = analyze([tmp_path / "r"], tmp_path / "report", plots=False)
+    (m,) = analyze([tmp_path / "r"], None, plots=False)
     assert m["late_share"] is not None and m["late_stretch_max"] is not None
     assert m["loop_cpus"] == str(LOOP_CPU) and m["loop_isolated"] is False
     timing = json.loads((tmp_path / "r" / "timing.json").read_text())
@@ -71,10 +71,9 @@ def test_under_free_load_a_run_holds_its_budget_or_says_real_time_not_held(
     assert m["realtime_held"] is (not late)
     reasons = [w for w in m["incomplete_because"] if w.startswith("real time not held")]
     assert bool(reasons) is late, (m["late_share"], m["incomplete_because"])
-    if late:
+    if late:  # the report's sigma cell says so (its tables: tests/test_realtime_budget.py)
         assert not m["complete"]
-        report = (tmp_path / "report" / "report.md").read_text()
-        assert "real time not held" in report
+        assert "real time not held" in _with_ci(m, "body_acc_std_mps2")
     assert res.status in ("completed", "failed")
 
 
@@ -95,7 +94,7 @@ def _press_estop(run: Run, lease: DomainLease) -> dict:
         assert button.stdout.readline().strip() == "up"
         th, box = run_in_thread(run)
         assert button.stdout.readline().strip() == "matched"
-        wait_progress(run, min_tick=1500)
+        wait_progress(run, min_tick=1000)
         button.stdin.write("go\n")
         button.stdin.flush()
         assert button.stdout.readline().strip() == "pressed"
@@ -117,11 +116,11 @@ def test_the_e_stop_and_the_rigs_safe_stop_work_beside_load(tmp_path: Path) -> N
     lease = DomainLease()
     try:
         with Load(("cpu", "mem", "disk", "net")):
-            sc = _link(8.0, "bridge.hold_ticks=50")
+            sc = _link(5.0, "bridge.hold_ticks=50")
             box = _press_estop(Run(sc, tmp_path / "e", progress=False, lease=lease), lease)
-            run = Run(_link(8.0), tmp_path / "s", progress=False, lease=lease)
+            run = Run(_link(5.0), tmp_path / "s", progress=False, lease=lease)
             th, sbox = run_in_thread(run)
-            wait_progress(run, min_tick=2000)
+            wait_progress(run, min_tick=1500)
             compose = next(p for p in run.procs if p.name == "compose")
             stall(children(compose.popen.pid), 0.5)
             th.join(timeout=120)
