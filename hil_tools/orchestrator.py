@@ -485,7 +485,8 @@ class Run:
             if self.sc.compose:
                 clock = self._start_composed({**params, "sim_clock": self._clock_params(rt)}, env)
             else:
-                for name, (pkg, exe) in NODES.items():
+                for name in NODES:
+                    pkg, exe = self.sc.executable(name)  # the toolkit's, or the lab's own
                     if name == "plant" and params[name].get("test_signal", "none") != "none":
                         exe = "component_test"  # the component test in the plant's place
                     self._start(name, pkg, exe, params[name], env)

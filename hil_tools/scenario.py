@@ -125,6 +125,7 @@ class Scenario:
     def node_parameters(self, node: str) -> dict[str, Any]:
         """The node's parameters with what the orchestrator sets for every node."""
         params = dict(self.nodes.get(node, {}))
+        params.pop("executable", None)  # which program runs the node, not a parameter of it
         params["clock_mode"] = self.clock_mode
         params["end_tick"] = self.n_ticks
         if node == "plant":
@@ -178,6 +179,15 @@ class Scenario:
             **({"max_late_share": self.max_late_share} if self.max_late_share != 0.01 else {}),
             **({"loop_cpus": self.loop_cpus} if self.loop_cpus is not None else {}),
         }
+
+    def executable(self, node: str) -> tuple[str, str]:
+        """The ``(package, executable)`` that runs ``node``: the toolkit's, or the lab's own
+        (``nodes.<node>.executable: PACKAGE/EXECUTABLE``, issue 36)."""
+        own = self.nodes.get(node, {}).get("executable")
+        if own:
+            pkg, _, exe = str(own).partition("/")
+            return pkg, exe
+        return NODES[node]
 
     @property
     def road(self) -> str:
@@ -354,6 +364,7 @@ def _check_nodes(data: dict[str, Any], source: str) -> dict[str, dict[str, Any]]
             raise ScenarioError(
                 f"{source}: field 'nodes.{node}' must be a mapping of parameter -> value"
             )
+        _check_executable(dict(params or {}), node, source)
         for pname, value in _flat_params(dict(params or {})).items():
             if not isinstance(value, (bool, int, float, str, list)):
                 raise ScenarioError(
@@ -366,6 +377,19 @@ def _check_nodes(data: dict[str, Any], source: str) -> dict[str, dict[str, Any]]
                 )
         out[node] = _flat_params(dict(params or {}))
     return out
+
+
+def _check_executable(params: dict[str, Any], node: str, source: str) -> None:
+    """``nodes.<node>.executable``: ``PACKAGE/EXECUTABLE`` of a ROS 2 node that takes the
+    node's place (its topics, types and QoS: the recorder checks them at start-up)."""
+    own = params.get("executable")
+    if own is None:
+        return
+    pkg, sep, exe = str(own).partition("/") if isinstance(own, str) else ("", "", "")
+    if not (sep and pkg and exe and "/" not in exe):
+        raise ScenarioError(
+            f"{source}: field 'nodes.{node}.executable' must be PACKAGE/EXECUTABLE, got {own!r}"
+        )
 
 
 def _flat_params(params: dict[str, Any]) -> dict[str, Any]:
@@ -532,6 +556,12 @@ def _fraction(data: dict[str, Any], source: str, key: str, default: float) -> fl
 
 def validate(sc: Scenario, source: str) -> None:
     """Every node's parameters checked against its table (name, type, range) before a run."""
+    own = [n for n in NODES if sc.nodes.get(n, {}).get("executable")]
+    if own and sc.compose:
+        raise ScenarioError(
+            f"{source}: nodes.{own[0]}.executable runs that node as a program of its own: "
+            "the graph cannot be composed (set compose: false)"
+        )
     if sc.bag_index == "none" and sc.clock_mode != "lockstep":
         raise ScenarioError(
             f"{source}: field 'bag_index' none needs clock_mode lockstep (an unindexed bag must "

@@ -267,3 +267,17 @@ def test_design_controller_evaluates_a_static_plugin_by_its_state_space(
     assert main(["evaluate", "--plugin", "groundhook", "--param", "k_ground=-500", "--json"]) == 0
     mixed = json.loads(capsys.readouterr().out)
     assert mixed["gains"] == {"dz_b": -2250.0, "dz_w": 500.0}
+
+
+def test_a_nodes_executable_is_checked_and_not_a_parameter() -> None:
+    sc = apply_overrides(
+        named("bump-skyhook-hil"), ["compose=false", "controller.executable=lab_pkg/my_node"]
+    )
+    assert sc.executable("controller") == ("lab_pkg", "my_node")
+    assert sc.executable("plant") == ("quarter_car_sim", "plant")
+    assert "executable" not in sc.node_parameters("controller")
+    for bad in ("lab_pkg", "/my_node", "a/b/c"):
+        with pytest.raises(ScenarioError, match="PACKAGE/EXECUTABLE"):
+            apply_overrides(named("bump-skyhook-hil"), [f"controller.executable={bad}"])
+    with pytest.raises(ScenarioError, match="cannot be composed"):
+        apply_overrides(sc, ["compose=true"])

@@ -99,7 +99,7 @@ def test_the_docs_design_to_hil_commands_run_as_written(tmp_path: Path) -> None:
     """docs/guides/controllers.md, "From design to HiL in two commands", as written (in a
     folder of the test's own)."""
     page = (ROOT / "docs" / "guides" / "controllers.md").read_text()
-    block = page.split("## 6. From design to HiL in two commands", 1)[1]
+    block = page.split("## 7. From design to HiL in two commands", 1)[1]
     lines = block.split("```bash", 1)[1].split("```", 1)[0].strip().splitlines()
     assert lines[0].startswith("scripts/design_controller optimize")
     for line in lines:
@@ -115,3 +115,43 @@ def test_the_docs_design_to_hil_commands_run_as_written(tmp_path: Path) -> None:
     c = yaml.safe_load((run / "scenario.yaml").read_text())
     assert c["nodes"]["controller"]["controller"] == "static"
     assert c["nodes"]["controller"]["k_dz_b"] < -1000
+
+
+@pytest.mark.parametrize("package", ["lab_skyhook_c", "lab_skyhook"])
+def test_a_labs_own_controller_node_takes_the_controllers_place(
+    tmp_path: Path, package: str
+) -> None:
+    """``nodes.controller.executable``: a lab's node of its own package in the workspace, in C
+    on rcl (lab_skyhook_c) or in plain rclpy (lab_skyhook), none of the toolkit's code, runs in
+    the toolkit controller's place; its lockstep record equals the built-in skyhook's offline
+    reference to 1e-9. Its gain from the params file as any node's (here -2000: not the
+    default)."""
+    sc = apply_overrides(
+        named("bump-skyhook-hil"),
+        [
+            "duration_s=2.0",
+            "compose=false",
+            f"controller.executable={package}/skyhook_node",
+            "controller.k_dz_b=-2000",
+        ],
+    )
+    assert sc.executable("controller") == (package, "skyhook_node")
+    res = Run(sc, tmp_path / "r", progress=False).execute()
+    assert res.ok, res.reason
+    manifest = json.loads((tmp_path / "r" / "manifest.json").read_text())
+    assert manifest["commands"]["controller"][2:4] == [package, "skyhook_node"]
+    _assert_equals_reference(read_topics(tmp_path / "r"), sc)
+
+
+def test_a_node_that_breaks_the_topic_contract_is_named_and_the_run_refused(
+    tmp_path: Path,
+) -> None:
+    """A replacement that does not publish what the controller must: the recorder's start-up
+    check names the topic without its writer, and the run does not start."""
+    sc = apply_overrides(
+        named("bump-skyhook-hil"),
+        ["duration_s=2.0", "compose=false", "controller.executable=lab_skyhook/silent_node"],
+    )
+    res = Run(sc, tmp_path / "r", progress=False, wait_timeout_s=6.0).execute()
+    assert res.status == "failed", res.reason
+    assert "actuator/command" in res.reason, res.reason

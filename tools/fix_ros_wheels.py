@@ -12,6 +12,8 @@ that machine's paths:
   includes non-existent path"), so ``colcon build`` of any message package fails.
 * ``share/ament_index/resource_index/parent_prefix_path/*`` name ``/opt/python/cp311-cp311``
   as parent prefix, which does not exist here.
+* Fast DDS's exported link interface names ``/usr/lib64/libtinyxml2.so``: an executable that
+  links ``rcl`` (a C node of a lab's own) fails to build; the wheels bundle their tinyxml2.
 
 This script rewrites those paths to this interpreter's include directory, numpy's include
 directory and the virtual environment prefix.
@@ -42,6 +44,17 @@ _NP_INCLUDE = re.compile(
 )
 
 
+#: The build machine's tinyxml2 in Fast DDS's exported link interface: an executable that
+#: links rcl (a lab's own node in C, issue 36) needs a file there; the wheels bundle their own.
+_TINYXML2 = "/usr/lib64/libtinyxml2.so"
+
+
+def _bundled_tinyxml2(prefix: Path) -> str:
+    """The tinyxml2 the wheels bundle (``site-packages/ros_fastrtps.libs``), or "" (none)."""
+    found = sorted(prefix.glob("lib/python3*/site-packages/ros_fastrtps.libs/libtinyxml2*.so*"))
+    return str(found[0]) if found else ""
+
+
 def fix_prefix(prefix: Path) -> int:
     """Rewrite build-machine paths below ``prefix``; return the number of files changed."""
     import numpy  # the venv's numpy, whose headers the generated C code compiles against
@@ -55,12 +68,15 @@ def fix_prefix(prefix: Path) -> int:
         )
     changed = 0
     share = prefix / "share"
+    tinyxml2 = _bundled_tinyxml2(prefix)
     for path in share.rglob("*.cmake"):
         text = path.read_text(encoding="utf-8", errors="surrogateescape")
-        if "/opt/python/" not in text:
+        if "/opt/python/" not in text and _TINYXML2 not in text:
             continue
         new = _NP_INCLUDE.sub(np_include, text)
         new = _PY_INCLUDE.sub(py_include, new)
+        if tinyxml2:
+            new = new.replace(_TINYXML2, tinyxml2)
         if new != text:
             path.write_text(new, encoding="utf-8", errors="surrogateescape")
             changed += 1
