@@ -167,19 +167,6 @@ def test_realtime_is_due_at_epoch_plus_k_dt_plus_offset_and_reports_lateness() -
     assert d.compute and d.hold  # 5 samples behind: catch up without publishing
 
 
-def test_realtime_a_clock_of_another_time_does_not_move_the_epoch() -> None:
-    """A stranger's /clock (sim time far ahead, as tests/test_safety.py's intruder sends) that
-    arrives before discovery counts its writer: the epoch stays the run's, so the node does not
-    compute the rest of its run in one burst (the /clock guard names the stranger)."""
-    p = Realtime(MS, offset_ns=0, catchup_ticks=5)
-    p.on_clock(5, 100 * MS + 5 * MS + 40_000)
-    epoch = p.epoch_ns
-    p.on_clock(1_000_000_000_000, 200 * MS)  # 1e9 s of sim time at 0.2 s of wall time
-    assert p.epoch_ns == epoch and not p.decide(500, 300 * MS, []).compute
-    p.on_clock(20, 100 * MS + 20 * MS - 5 * MS)  # delivered 5 ms "early": a better estimate
-    assert p.epoch_ns == 95 * MS
-
-
 def test_realtime_takes_inputs_lazily_lockstep_does_not() -> None:
     assert Realtime(MS, 0, 1).lazy_inputs and not Lockstep(MS, 1, 1.0, 0.0).lazy_inputs
 

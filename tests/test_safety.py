@@ -241,10 +241,10 @@ def test_a_strangers_clock_is_named_fails_the_run_and_stops_the_rig(
     # remaining samples in one burst without publishing; its readers go silent, the nodes exit
     # as orphans and the run fails on that, with the rig's safe stop, but unnamed. Then the run
     # still fails, the rig is stopped and the metrics are not complete (below); the naming is
-    # asked for wherever the race did not strike. Since 2026-12-22 a /clock that would move a
-    # real-time node's epoch by more than 100 ms is not admitted (runtime/pacing.py,
-    # EPOCH_JUMP_NS): seen once before it in a fresh clone as "rig stopped itself:
-    # STALE_COMMAND" (the burst starved the rig), not seen in 3 runs after it.
+    # asked for wherever the race did not strike. Since 2026-12-22 a node takes no /clock past
+    # its run's end (graph_node.CLOCK_BEYOND_END_TICKS; the intruder's is 1e9 s ahead), which
+    # is what set the epoch off: seen before it in fresh clones as "rig stopped itself:
+    # STALE_COMMAND" (the burst starved the rig).
     raced = clock_mode == "realtime" and not compose and "exited" in res.reason  # type: ignore[attr-defined]
     if not raced:
         assert "foreign writer on /clock" in res.reason, res.reason  # type: ignore[attr-defined]

@@ -176,11 +176,6 @@ class Lockstep(Pacing):
         return min(max(left, 0) + 1_000_000, POLL_NS)
 
 
-#: Real time: how much earlier than the epoch known a /clock may put it and still be the run's
-#: own (its first /clock delivered late by at most this) [ns].
-EPOCH_JUMP_NS = 100_000_000
-
-
 class Realtime(Pacing):
     """Time-triggered by the wall clock from the /clock epoch (see the module docstring)."""
 
@@ -199,13 +194,6 @@ class Realtime(Pacing):
 
     def on_clock(self, tick: int, now_ns: int) -> None:
         epoch = now_ns - tick * self.dt_ns
-        if self.epoch_ns is not None and epoch < self.epoch_ns - EPOCH_JUMP_NS:
-            # not a better estimate of the run's epoch (one /clock delivered sooner than the
-            # first) but a /clock of another time: a stranger's, which the /clock guard names
-            # and refuses once discovery shows its writer. Admitted, it put every later sample
-            # in the past and the node computed the rest of the run in one burst (issue 34's
-            # race, one process per node in real time)
-            return
         if self.epoch_ns is None or epoch < self.epoch_ns:
             self.epoch_ns = epoch
         super().on_clock(tick, now_ns)
