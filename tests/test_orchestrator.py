@@ -90,7 +90,9 @@ def test_run_folder_is_never_overwritten(tmp_path: Path) -> None:
 
 
 def test_scenario_end_to_end_records_every_topic_at_1khz(tmp_path: Path) -> None:
-    sc = apply_overrides(named("bump-skyhook-hil"), ["duration_s=1.5"])
+    # 3 s: at least one report a second of wall time falls inside the run (1.5 s ran in less
+    # than a second and held none in two fresh clones on 2026-12-22)
+    sc = apply_overrides(named("bump-skyhook-hil"), ["duration_s=3.0"])
     res = Run(sc, tmp_path / "r", progress=False).execute()
     assert res.ok, res.reason
     for name in (
@@ -115,8 +117,7 @@ def test_scenario_end_to_end_records_every_topic_at_1khz(tmp_path: Path) -> None
     for topic, r in rep.items():
         assert r["samples"] == sc.n_ticks + 1 and r["missing"] == 0, (topic, r)
     # 1 kHz: stamps are tick x 1 ms of sim time, and the bag holds /clock and diagnostics too
-    # (each node reports once a second of wall time: a run of 1.5 s of sim time, a fraction of
-    # a second of wall time in lockstep, may hold only the reports made during its start-up)
+    # (each node reports once a second of wall time)
     assert bag.counts.get("clock", 0) > 100 and bag.counts.get("diagnostics", 0) >= 1
     # the mcap library reads the bag too (with its embedded schemas)
     from mcap.reader import make_reader

@@ -53,9 +53,6 @@ class _Input:
 
 #: Exit code of a node that found its graph gone (OrphanCheck).
 ORPHAN_RC = 3
-#: A /clock this many samples past a node's end_tick is not its run's (the recorder's last
-#: /clock is at most a stride past the end).
-CLOCK_BEYOND_END_TICKS = 1000
 #: Every this many samples a node checks that each input has one writer.
 WRITER_CHECK_TICKS = 10
 
@@ -230,12 +227,6 @@ class GraphNode(Node):
             tick = round(clock_stamp_ns(data) / self.dt_ns)
         except (ValueError, struct.error) as exc:
             self.emit(events.undecodable("/clock", exc))
-            return
-        if 0 <= self.end_tick + CLOCK_BEYOND_END_TICKS < tick:
-            # past the run's last sample: not this run's /clock but a stranger's, admitted
-            # before discovery counted its writer (the guard names it then). Taken, it moved a
-            # real-time node's epoch into the past, and the node computed the rest of its run
-            # in one burst that starved the rig (issue 34's race, one process per node)
             return
         self.pacing.on_clock(tick, time.monotonic_ns())
 
