@@ -135,8 +135,10 @@ class Scenario:
             params["controller"] = "plugin"
         if node == "road_preview":
             params.setdefault("seed", self.seed)
-        if self.clock_mode == "realtime":
-            # no page fault in the loop (issue 35: mlockall, with SCHED_FIFO)
+        if self.clock_mode == "realtime" and self.compose:
+            # no page fault in the loop (issue 35: mlockall, with SCHED_FIFO). Composed only:
+            # one process per node, each node's mlockall at its start delayed it past the rig's
+            # watchdog (fresh clones, 2026-12-22: "STALE_COMMAND at tick 21")
             params.setdefault("lock_memory", True)
             # staggered within the period: one process per node, so that a sample k-1 has
             # crossed to its readers before they compute k; composed too, where every node

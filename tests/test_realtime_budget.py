@@ -52,6 +52,8 @@ def test_the_scenario_takes_loop_cpus_and_the_late_budget() -> None:
     # real time locks the loop's memory (mlockall)
     assert sc.node_parameters("plant")["lock_memory"] is True
     assert "lock_memory" not in named("stochastic-preview-hil").node_parameters("plant")
+    multi = apply_overrides(sc, ["compose=false"])  # each node's own lock delayed its start
+    assert "lock_memory" not in multi.node_parameters("plant")
 
 
 def _machine(monkeypatch: pytest.MonkeyPatch, online: str, isolated: str) -> None:
