@@ -140,6 +140,7 @@ class Scenario:
             # one process per node, each node's mlockall at its start delayed it past the rig's
             # watchdog (fresh clones, 2026-12-22: "STALE_COMMAND at tick 21")
             params.setdefault("lock_memory", True)
+        if self.clock_mode == "realtime":
             # staggered within the period: one process per node, so that a sample k-1 has
             # crossed to its readers before they compute k; composed too, where every node
             # at the period's start (one wake-up per period) cost less CPU but made the last
