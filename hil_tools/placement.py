@@ -17,10 +17,14 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from quarter_car_sim.params import SIM_CLOCK
 from quarter_car_sim.runtime.cpus import format_cpulist, isolated_cpus, online_cpus, parse_cpulist
 
+from .isolate import shield
+
 #: how loop_cpus are kept free of other work: the kernel's isolcpus, scripts/isolate, neither
-ISOLATIONS = ("isolcpus", "isolate", "none")
+#: (the recorder's parameter loop_isolation, which timing.json reports)
+ISOLATIONS = SIM_CLOCK["loop_isolation"].choices
 
 
 class PlacementError(ValueError):
@@ -107,10 +111,6 @@ def _set_affinity(pid: int, cpus: frozenset[int]) -> None:
 
 def _shield() -> tuple[frozenset[int], Path | None]:
     """scripts/isolate's isolated CPUs and cgroup, if it is active ((), None if not)."""
-    try:
-        from .isolate import shield
-    except ImportError:  # pragma: no cover - the module ships with the toolkit
-        return frozenset(), None
     s = shield()
     return (s.cpus, s.procs) if s is not None else (frozenset(), None)
 

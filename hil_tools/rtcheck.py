@@ -103,11 +103,9 @@ def _cmdline(root: Path) -> dict[str, str]:
 def shield_cpus(root: Path) -> frozenset[int]:
     """The CPUs ``scripts/isolate`` keeps free of other work now (empty: not active), by its
     own :func:`hil_tools.isolate.shield`; under a ``root`` other than ``/``, its state file
-    there. Imported here, not at the top: rt_check reports without it."""
-    try:
-        from .isolate import shield
-    except ImportError:
-        return frozenset()
+    there."""
+    from .isolate import shield
+
     state = None if root == Path("/") else root / "run/airspring-hil/isolate.json"
     found = shield(state)
     return found.cpus if found is not None else frozenset()

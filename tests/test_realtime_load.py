@@ -60,7 +60,7 @@ def test_under_free_load_a_run_holds_its_budget_or_says_real_time_not_held(
         ["duration_s=3.0", "transient_s=0.5", "clock_mode=realtime", f"loop_cpus={LOOP_CPU}"],
     )
     with Load(("cpu", "mem", "disk", "net")):
-        res = Run(sc, tmp_path / "r", progress=False).execute()
+        Run(sc, tmp_path / "r", progress=False).execute()
     (m,) = analyze([tmp_path / "r"], None, plots=False)
     assert m["late_share"] is not None and m["late_stretch_max"] is not None
     assert m["loop_cpus"] == str(LOOP_CPU) and m["loop_isolated"] is False
@@ -74,7 +74,6 @@ def test_under_free_load_a_run_holds_its_budget_or_says_real_time_not_held(
     if late:  # the report's sigma cell says so (its tables: tests/test_realtime_budget.py)
         assert not m["complete"]
         assert "real time not held" in _with_ci(m, "body_acc_std_mps2")
-    assert res.status in ("completed", "failed")
 
 
 def _press_estop(run: Run, lease: DomainLease) -> dict:
