@@ -273,7 +273,22 @@ def test_realtime_mode_is_paced_by_the_wall_clock_and_records_every_sample(tmp_p
     late inputs; the plant reports the set-point -> force loop latency on its own clock, which
     in real time cannot be shorter than the bridge's wait for its next due sample."""
     sc = apply_overrides(
-        named("bump-preview-hil"), ["duration_s=2.0", "clock_mode=realtime", "compose=false"]
+        named("bump-preview-hil"),
+        [
+            "duration_s=2.0",
+            "clock_mode=realtime",
+            "compose=false",
+            # what is tested here is the pacing and the diagnostics, not the verdict on a slow
+            # minute: on a loaded CI runner one process per node once stalled 20 ms (CI,
+            # 2026-12-22: "STALE_COMMAND at tick 1277"), and a stall rightly stops the rig and
+            # fails the run. The rig's watchdog and the late budget are tested on their own
+            # (test_realtime_link, test_realtime_load); here they wait longer.
+            "max_late_share=1",
+            *(
+                f"{n}.watchdog_ticks=200"
+                for n in ("controller", "actuator_valve", "bridge", "plant")
+            ),
+        ],
     )
     result = Run(sc, tmp_path / "run", progress=False).execute()
     assert result.ok, result.reason
