@@ -31,6 +31,8 @@ from .matexport import MatExportError
 from .scenario import Scenario, ScenarioError, from_dict
 
 if TYPE_CHECKING:
+    import argparse
+
     from quarter_car_sim.fitted import FittedModels
 from test_rig_bridge.rig import RigFault, RigStatus
 
@@ -1194,9 +1196,9 @@ def _analyze_streaming(path: Path) -> dict[str, Any]:
     return m
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The command line of ``scripts/analyze_bag``."""
     import argparse
-    import sys
 
     ap = argparse.ArgumentParser(prog="analyze_bag", description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+", type=Path, help="run folders")
@@ -1212,7 +1214,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--spring-amplitude-mm", type=float, help="the spring's stiffness at this amplitude"
     )
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    import sys
+
+    args = parser().parse_args(argv)
     from quarter_car_sim import fitted as fitted_models
     from quarter_car_sim.models import ParameterError
 

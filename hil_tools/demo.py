@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from quarter_car_sim.fitted import FittedModels
 
 
-def _parser() -> argparse.ArgumentParser:
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="demo", description=__doc__)
     ap.add_argument(
         "--out",
@@ -69,7 +69,7 @@ def _default_out() -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    args = parser().parse_args(argv)
     out: Path = _default_out() if args.out is None else args.out
     if out.exists() and any(out.iterdir()):
         print(

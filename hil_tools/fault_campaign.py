@@ -668,7 +668,8 @@ def write_table(rows: dict[str, list[Row]], path: Path, seconds: float) -> None:
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The command line of ``scripts/fault_campaign``."""
     ap = argparse.ArgumentParser(prog="fault_campaign", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=str(ROOT / "runs" / "faults"), help="run folders")
     ap.add_argument("--only", nargs="*", choices=sorted(ROWS), help="a subset of the rows")
@@ -680,7 +681,11 @@ def main(argv: list[str] | None = None) -> int:
         help="the rig servers to run against (default: both, side by side)",
     )
     ap.add_argument("--table", default=str(ROOT / "bench" / "FAULTS.md"))
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
     out = Path(args.out)
     out = out if not out.exists() else out.with_name(out.name + time.strftime("-%H%M%S"))
     t0 = time.monotonic()

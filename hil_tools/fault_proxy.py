@@ -550,7 +550,7 @@ def parse_address(text: str) -> Address:
     return host.strip("[]"), int(port)
 
 
-def _parser() -> argparse.ArgumentParser:
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="python -m hil_tools.fault_proxy",
         description="Fault-injecting UDP proxy; prints its stats as JSON on SIGINT/SIGTERM.",
@@ -581,7 +581,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """CLI entry point: run the proxy until SIGINT/SIGTERM, then print the stats, return 0."""
-    args = vars(_parser().parse_args(argv))
+    args = vars(parser().parse_args(argv))
     listen, target = args.pop("listen"), args.pop("target")
     try:
         faults = Faults(**args)

@@ -293,7 +293,8 @@ def _rel(v: float, ref: float) -> str:
     return f"{(v / ref - 1):+.2%}"
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The command line of ``scripts/identify``."""
     ap = argparse.ArgumentParser(prog="identify", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="what", required=True)
     a = sub.add_parser("actuator", help="G_Act from an actuator-prbs-hil run")
@@ -305,7 +306,11 @@ def main(argv: list[str] | None = None) -> int:
     s = sub.add_parser("spring", help="the air spring from spring-sine-grid-hil runs")
     s.add_argument("runs", type=Path, nargs="+")
     s.add_argument("--out", type=Path)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
     try:
         if args.what == "actuator":
             out = args.out or args.run / "identified"

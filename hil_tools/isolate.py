@@ -562,7 +562,7 @@ def _status(state_file: Path) -> int:
     return 0
 
 
-def _parser() -> argparse.ArgumentParser:
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="isolate", description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("cpus", nargs="?", help="the CPUs to isolate, e.g. 1 or 2-3")
     ap.add_argument("--undo", action="store_true", help="restore the state before isolate")
@@ -581,7 +581,7 @@ def _refuse(message: str) -> int:
 def main(argv: list[str] | None = None) -> int:
     """``scripts/isolate CPUS | --undo | --status``. Why root is checked here and not in
     :func:`isolate`: the functions also work on a test's own cgroup tree."""
-    ap = _parser()
+    ap = parser()
     args = ap.parse_args(argv)
     if (args.cpus is not None) + args.undo + args.status != 1:
         ap.error("give CPUS, --undo or --status (one of them)")

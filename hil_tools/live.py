@@ -305,12 +305,18 @@ def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> in
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The command line of ``python -m hil_tools.live`` (the orchestrator starts it)."""
     ap = argparse.ArgumentParser(prog="live", description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--host", default="127.0.0.1", help="address to serve on (localhost)")
     ap.add_argument("--port", type=int, default=8765, help="port (0: any free one)")
     ap.add_argument("--rate", type=float, default=100.0, help="loop topics' rate [Hz]")
     ap.add_argument("--ready", type=Path, help="write the port here once serving")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = parser()
     args = ap.parse_args(argv)
     try:
         decimation(args.rate)

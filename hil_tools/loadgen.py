@@ -320,7 +320,7 @@ def _worker_main(argv: list[str]) -> int:
     return worker(a.worker, a.parent, a.cpus, a.workdir)
 
 
-def _parser() -> argparse.ArgumentParser:
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="python bench/loadgen.py",
         description="Load a machine as issue 35 did: CPU, memory bandwidth, disk, network.",
@@ -360,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["--worker"] or any(a.startswith("--worker=") for a in argv):
         return _worker_main(argv)
-    ap = _parser()
+    ap = parser()
     a = ap.parse_args(argv)
     try:
         cpus = parse_cpulist(a.cpus) if a.cpus is not None else None

@@ -57,11 +57,16 @@ def reindex(bag: Path, compression: str = "zstd") -> BagReport:
     return rep
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The command line of ``scripts/reindex_bag``."""
     ap = argparse.ArgumentParser(prog="reindex_bag", description=__doc__.split("\n\n")[0])
     ap.add_argument("bags", nargs="+", type=Path, help="bag folders (or run folders)")
     ap.add_argument("--compression", default="zstd", choices=COMPRESSIONS)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
     rc = 0
     for bag in args.bags:
         try:

@@ -539,7 +539,7 @@ def _seconds(text: str) -> float:
     return value
 
 
-def _parser() -> argparse.ArgumentParser:
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser("scripts/rt_check", description=(__doc__ or "").split("\n")[0])
     ap.add_argument("--seconds", type=_seconds, default=10.0, help="floor length (default 10)")
     ap.add_argument("--cpu", type=int, help="the loop's CPU (default: first isolated, or last)")
@@ -570,7 +570,7 @@ def _measure(a: argparse.Namespace, cpu: int, report: dict[str, Any]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """The page on stdout (and ``--json``); 0 whatever it finds, 2 on bad arguments."""
-    ap = _parser()
+    ap = parser()
     a = ap.parse_args(argv)
     if not 1 <= a.priority <= 99:
         ap.error(f"--priority must be 1..99, not {a.priority}")

@@ -10,7 +10,8 @@ from .orchestrator import DomainLease, Run, RunError
 from .scenario import ScenarioError, all_named, apply_overrides, apply_params, load
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The command line of ``scripts/run_scenario``."""
     ap = argparse.ArgumentParser(
         prog="run_scenario",
         description="Run one HiL scenario through the real node graph and record it.",
@@ -80,6 +81,11 @@ def main(argv: list[str] | None = None) -> int:
         "loop (the scenario field compose: true); default: one process per node",
     )
     ap.add_argument("--list", action="store_true", help="list the named scenarios")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = parser()
     args = ap.parse_args(argv)
     if args.list:
         print("\n".join(all_named()))

@@ -413,7 +413,8 @@ def _lost(sc: Any, combo: list[str], why: str) -> dict[str, Any]:
     }
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The command line of ``scripts/run_sweep``."""
     ap = argparse.ArgumentParser(prog="run_sweep", description=__doc__.split("\n\n")[0])
     ap.add_argument("sweep", type=Path)
     ap.add_argument("--out", type=Path, required=True)
@@ -433,7 +434,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--resume", action="store_true", help="keep the complete runs of --out, redo the rest"
     )
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
     if args.jobs < 1:
         print("run_sweep: error: --jobs must be at least 1", file=sys.stderr)
         return 2

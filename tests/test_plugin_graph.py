@@ -156,3 +156,25 @@ def test_a_node_that_breaks_the_topic_contract_is_named_and_the_run_refused(
     res = Run(sc, tmp_path / "r", progress=False, wait_timeout_s=3.0).execute()
     assert res.status == "failed", res.reason
     assert "actuator/command" in res.reason, res.reason
+
+
+def test_a_node_that_breaks_the_qos_and_topic_contract_is_refused_before_the_start(
+    tmp_path: Path,
+) -> None:
+    """Before the run: the recorder reads every loop node's topics, types and QoS from
+    discovery; a replacement that publishes its output best effort and does not subscribe one
+    of its inputs is named on both counts, and no sample is run."""
+    sc = apply_overrides(
+        named("bump-skyhook-hil"),
+        ["duration_s=2.0", "compose=false", "controller.executable=lab_skyhook/breaking_node"],
+    )
+    res = Run(sc, tmp_path / "r", progress=False, wait_timeout_s=3.0).execute()
+    assert res.status == "failed", res.reason
+    for breach in (
+        "controller publishes actuator/command as best effort and volatile (the loop's QoS: "
+        "reliable, transient local)",
+        "controller has no subscription to quarter_car/state (airspring_msgs/msg/QuarterCarState)",
+    ):
+        assert breach in res.reason, res.reason
+    timing = json.loads((tmp_path / "r" / "timing.json").read_text())
+    assert timing["status"].startswith("graph_not_ready"), timing["status"]

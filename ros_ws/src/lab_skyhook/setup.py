@@ -20,6 +20,7 @@ setup(
         "console_scripts": [
             "skyhook_node = lab_skyhook.node:main",
             "silent_node = lab_skyhook.node:silent",
+            "breaking_node = lab_skyhook.node:breaking",
         ],
     },
 )

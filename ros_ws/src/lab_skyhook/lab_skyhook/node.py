@@ -29,11 +29,15 @@ LOOP_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
+#: a publisher that breaks the contract (``breaking``, a test): best effort
+BEST_EFFORT = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT
+)
 DT_NS = 1_000_000
 
 
 class Skyhook(Node):
-    def __init__(self, publish: bool = True) -> None:
+    def __init__(self, publish: bool = True, keep_contract: bool = True) -> None:
         super().__init__(
             "controller",
             allow_undeclared_parameters=True,
@@ -42,12 +46,14 @@ class Skyhook(Node):
         self.k = float(self._param("k_dz_b", -1750.0))
         self.u_max = float(self._param("u_max", 1180.0))
         self.publish = publish
-        self.pub = self.create_publisher(ActuatorCommand, "actuator/command", LOOP_QOS)
+        qos = LOOP_QOS if keep_contract else BEST_EFFORT
+        self.pub = self.create_publisher(ActuatorCommand, "actuator/command", qos)
         self.state: dict[int, float] = {}
         self.road: set[int] = set()
         self.next = 0
         self.started = False
-        self.create_subscription(QuarterCarState, "quarter_car/state", self._on_state, LOOP_QOS)
+        if keep_contract:
+            self.create_subscription(QuarterCarState, "quarter_car/state", self._on_state, LOOP_QOS)
         self.create_subscription(RoadPreview, "road/preview", self._on_road, LOOP_QOS)
         self.create_subscription(Clock, "/clock", self._on_clock, LOOP_QOS)
 
@@ -83,9 +89,9 @@ class Skyhook(Node):
             self.next = k + 1
 
 
-def _spin(publish: bool) -> int:
+def _spin(publish: bool, keep_contract: bool = True) -> int:
     rclpy.init()
-    node = Skyhook(publish)
+    node = Skyhook(publish, keep_contract)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -103,6 +109,12 @@ def main() -> int:
 def silent() -> int:
     """The same node that never publishes: a node that breaks the contract (a test)."""
     return _spin(False)
+
+
+def breaking() -> int:
+    """The node with its output best effort and no subscription to ``quarter_car/state``: a
+    node that breaks the QoS and the topic contract (a test)."""
+    return _spin(True, keep_contract=False)
 
 
 if __name__ == "__main__":

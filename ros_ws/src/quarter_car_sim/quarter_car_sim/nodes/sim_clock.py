@@ -35,10 +35,11 @@ from typing import Any
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 
-from .. import wiring
+from .. import contract, wiring
 from ..cdr import (
     LOOP_TOPICS,
     LoopCodec,
@@ -437,8 +438,33 @@ class SimClockNode(Node):
             self.recorder.write("/clock", k * self.dt_ns, data)
 
     # -------------------------------------------------------------------------------- start-up
+    def _contract_breaches(self) -> list[str]:
+        """Each loop node's topics, types and QoS as discovery shows them, against the wiring
+        (one process per node: a lab's own executable may stand for any node)."""
+        if self.local_loop:  # composed: the toolkit's own nodes, in this process
+            return []
+        eps: list[contract.Endpoint] = []
+        for topic in (*wiring.LINKS, contract.CLOCK_TOPIC):
+            name = "/" + topic.lstrip("/")
+            for kind, infos in (
+                (contract.PUBLISHER, self.get_publishers_info_by_topic(name)),
+                (contract.SUBSCRIPTION, self.get_subscriptions_info_by_topic(name)),
+            ):
+                eps += [
+                    contract.Endpoint(
+                        i.node_name,
+                        contract.topic_key(name),
+                        i.topic_type,
+                        kind,
+                        i.qos_profile.reliability == ReliabilityPolicy.RELIABLE,
+                        i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+                    )
+                    for i in infos
+                ]
+        return contract.breaches(wiring.NODE_NAMES, self.mode, eps)
+
     def _missing_matches(self) -> list[str]:
-        missing = []
+        missing = self._contract_breaches()
         exp = wiring.expected_subscribers(self.mode)
         if self.local_loop:  # every reader is in the process: none through the middleware
             exp = dict.fromkeys(exp, 0)
@@ -470,7 +496,8 @@ class SimClockNode(Node):
                     return True
             if time.monotonic() > deadline:
                 self.get_logger().error(
-                    f"graph not ready after {self.wait_timeout_s} s; missing: {', '.join(missing)}"
+                    f"graph not ready after {self.wait_timeout_s} s, the run not started; "
+                    f"missing: {'; '.join(missing)}"
                 )
                 self.status = "graph_not_ready: " + "; ".join(missing)
                 return False
