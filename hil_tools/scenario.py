@@ -200,8 +200,10 @@ class Scenario:
     def controller(self) -> str:
         """The law: a built-in's name, or the plugin's (``plugin NAME``)."""
         c = self.nodes.get("controller", {})
-        if c.get("plugin"):
-            return f"plugin {c['plugin']}"
+        if c.get("plugin"):  # a file by its name (the scenario holds its absolute path)
+            path, sep, cls = str(c["plugin"]).rpartition(":")
+            short = f"{Path(path).name}:{cls}" if sep and path.endswith(".py") else c["plugin"]
+            return f"plugin {short}"
         return str(c.get("controller", "skyhook"))
 
 
@@ -379,7 +381,19 @@ def _check_nodes(data: dict[str, Any], source: str) -> dict[str, dict[str, Any]]
                     "scenario's top-level fields; set it there"
                 )
         out[node] = _flat_params(dict(params or {}))
+    if isinstance(plugin := out.get("controller", {}).get("plugin"), str):
+        out["controller"]["plugin"] = _plugin_file_absolute(plugin)
     return out
+
+
+def _plugin_file_absolute(spec: str) -> str:
+    """A plugin file given relative (``my_law.py:Lqr``, to the folder the command runs in) as
+    an absolute path: the run's ``scenario.yaml`` then names the same file wherever it is read
+    (``analyze_bag`` from another folder builds the same law for its reference)."""
+    path, sep, cls = spec.rpartition(":")
+    if not (sep and path.endswith(".py")):
+        return spec  # MODULE:CLASS or an entry point's name
+    return f"{Path(path).expanduser().resolve()}:{cls}"
 
 
 def _check_executable(params: dict[str, Any], node: str, source: str) -> None:
