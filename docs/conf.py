@@ -1,7 +1,8 @@
 """Sphinx configuration of the toolkit's documentation (built by scripts/docs, warnings as
 errors). The pages are Markdown (MyST); the API pages come from the docstrings (autodoc and
 numpydoc); the topic and parameter tables of the reference are generated from the graph
-specification (tools/doc_tables.py, checked by tests/test_wiring.py)."""
+specification (tools/doc_tables.py, checked by tests/test_wiring.py); the command-line
+reference from the commands' argparse parsers at every build (tools/cli_reference.py)."""
 
 from __future__ import annotations
 
@@ -30,6 +31,9 @@ autodoc_typehints = "description"
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 
+#: the page whose text is generated at build time (tools/cli_reference.py)
+CLI_PAGE = "reference/cli"
+
 html_theme = "alabaster"
 html_title = f"airspring-hil {release}"
 html_theme_options = {"description": "HiL of an active air spring on ROS 2 Jazzy"}
@@ -46,8 +50,32 @@ def _skip_aliases(app, what, name, obj, skip, options):  # type: ignore[no-untyp
     return skip
 
 
+def _cli_reference(app, docname, source):  # type: ignore[no-untyped-def]
+    """reference/cli's text is the command-line reference tools/cli_reference.py renders from
+    the commands' own parsers, made anew at every build (the file on disk is a stub)."""
+    if docname != CLI_PAGE:
+        return
+    import importlib.util
+    import sys
+
+    path = Path(__file__).resolve().parents[1] / "tools" / "cli_reference.py"
+    spec = importlib.util.spec_from_file_location("cli_reference", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclass looks its module up
+    spec.loader.exec_module(module)
+    source[0] = module.render()
+
+
+def _cli_reference_outdated(app, env, added, changed, removed):  # type: ignore[no-untyped-def]
+    """An incremental build reads reference/cli again too: the parsers may have changed."""
+    return [CLI_PAGE] if CLI_PAGE in env.found_docs else []
+
+
 def setup(app):  # type: ignore[no-untyped-def]
     app.connect("autodoc-skip-member", _skip_aliases)
+    app.connect("source-read", _cli_reference)
+    app.connect("env-get-outdated", _cli_reference_outdated)
     _numpydoc_template_once()
 
 
