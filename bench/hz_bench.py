@@ -24,6 +24,7 @@ from pathlib import Path
 from hil_tools.orchestrator import Run, ros_env
 from hil_tools.procs import children, run_in_thread, stall, wait_progress
 from hil_tools.scenario import apply_overrides, named
+from quarter_car_sim.vocabulary import Wiring, values
 
 ROOT = Path(__file__).resolve().parents[1]
 ROS2 = str(ROOT / "tools" / "ros2cli" / "ros2")
@@ -33,13 +34,15 @@ LOW, HIGH = 980.0, 1020.0
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--tries", type=int, default=20)
-    ap.add_argument("--wiring", choices=("multi", "composed"), default="multi")
-    ap.add_argument("--out", type=Path, help="default bench/hz.json (multi), hz_composed.json")
+    ap.add_argument("--wiring", choices=values(Wiring), default=Wiring.MULTI_PROCESS.value)
+    ap.add_argument(
+        "--out", type=Path, help="default bench/hz.json (multi-process), hz_composed.json"
+    )
     args = ap.parse_args(argv)
     if args.out is None:
-        name = "hz.json" if args.wiring == "multi" else "hz_composed.json"
+        name = "hz.json" if args.wiring == Wiring.MULTI_PROCESS else "hz_composed.json"
         args.out = ROOT / "bench" / name
-    compose = "true" if args.wiring == "composed" else "false"
+    compose = "true" if args.wiring == Wiring.COMPOSED else "false"
     sc = apply_overrides(
         named("stochastic-skyhook-sim"),
         ["duration_s=900", "transient_s=0", "clock_mode=realtime", f"compose={compose}"],

@@ -23,6 +23,7 @@ import machine_latency  # noqa: E402
 from hil_tools.bagio import read_topics  # noqa: E402
 from hil_tools.orchestrator import Run  # noqa: E402
 from hil_tools.scenario import apply_overrides, named  # noqa: E402
+from quarter_car_sim.vocabulary import ClockMode  # noqa: E402
 
 
 def _client(run: Run, stop: threading.Event, counts: dict[str, int]) -> None:
@@ -84,19 +85,19 @@ def one(clock: str, seconds: float, live: bool, out: Path) -> dict:
 
 
 #: (clock, seconds, pairs); ``--realtime``: the real-time pairs only
-PLAN = [("lockstep", 30.0, 2), ("realtime", 20.0, 3)]
+PLAN = [(ClockMode.LOCKSTEP, 30.0, 2), (ClockMode.REALTIME, 20.0, 3)]
 
 
 def main() -> None:
     if "--realtime" in sys.argv:
-        PLAN[:] = [p for p in PLAN if p[0] == "realtime"]
+        PLAN[:] = [p for p in PLAN if p[0] == ClockMode.REALTIME]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         i = 0
         for clock, seconds, pairs in PLAN:
             for _ in range(pairs):
                 # the machine's own 1 kHz floor right before the pair (it drifts by the hour)
-                floor = machine_latency.measure(10.0, 20) if clock == "realtime" else None
+                floor = machine_latency.measure(10.0, 20) if clock == ClockMode.REALTIME else None
                 for live in (False, True):
                     i += 1
                     row = {"clock": clock, **one(clock, seconds, live, Path(tmp) / str(i))}

@@ -23,6 +23,7 @@ import graph_bench  # noqa: E402
 
 from airspring_graph.reference import GraphConfig, simulate  # noqa: E402
 from quarter_car_sim.ticks import Selected  # noqa: E402
+from quarter_car_sim.vocabulary import Wiring, values  # noqa: E402
 
 SCENARIO = "stochastic-preview-hil"
 #: the scenario's graph, for the cores and the reference (road, controller, mode)
@@ -94,20 +95,20 @@ def graph(
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=25.0, help="sim time of each graph run")
-    ap.add_argument("--only", choices=("composed", "multi", "cores"), action="append")
+    ap.add_argument("--only", choices=(*values(Wiring), "cores"), action="append")
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
-    only = set(args.only or ("composed", "multi", "cores"))
+    only = set(args.only or (*values(Wiring), "cores"))
     res: list[dict[str, Any]] = []
     if "cores" in only:
         for c in cores():
             print(json.dumps(c), flush=True)
             res.append(c)
-    if "composed" in only:
+    if Wiring.COMPOSED in only:
         g = graph("composed, lockstep", ["compose=true"], args.seconds)
         print(json.dumps(g), flush=True)
         res.append(g)
-    if "multi" in only:
+    if Wiring.MULTI_PROCESS in only:
         g = graph("multi-process, lockstep", [], args.seconds)
         print(json.dumps(g), flush=True)
         res.append(g)

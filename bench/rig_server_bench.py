@@ -31,6 +31,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from machine_latency import measure  # noqa: E402
 
+from quarter_car_sim.vocabulary import ClockMode  # noqa: E402
 from test_rig_bridge import rig_link as rl  # noqa: E402
 
 SERVER = HERE.parent / "rig_link_c" / "build" / "rig_server"
@@ -82,7 +83,7 @@ def server_round(seconds: float, priority: int) -> dict[str, object]:
         ready, log = Path(tmp) / "port", Path(tmp) / "rig.jsonl"
         proc = subprocess.Popen(
             [str(SERVER), "--port", "0", "--ready", str(ready), "--key-file", str(key_file),
-             "--clock", "realtime", "--command-timeout-ms", "250", "--log", str(log),
+             "--clock", ClockMode.REALTIME.value, "--command-timeout-ms", "250", "--log", str(log),
              "--rt-priority", str(priority)],
         )  # fmt: skip
         try:

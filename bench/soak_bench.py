@@ -28,6 +28,7 @@ from hil_tools.analysis import analyze  # noqa: E402
 from hil_tools.orchestrator import Run  # noqa: E402
 from hil_tools.procs import children, run_in_thread, wait_progress  # noqa: E402
 from hil_tools.scenario import apply_overrides, named  # noqa: E402
+from quarter_car_sim.vocabulary import ClockMode, values  # noqa: E402
 
 
 def rss_kib(pid: int) -> int | None:
@@ -68,7 +69,7 @@ def watch(run: Run, out: Path, every: float, stop: threading.Event, log: dict) -
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=60.0)
-    ap.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--clock", choices=values(ClockMode), default=ClockMode.LOCKSTEP.value)
     ap.add_argument("--every", type=float, default=10.0, help="RSS sample period [s]")
     ap.add_argument("--out", type=Path, help="keep the run folder here (default: a temp dir)")
     ap.add_argument("--set", action="append", default=[], help="scenario override K=V")

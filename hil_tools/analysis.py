@@ -24,6 +24,7 @@ import yaml
 from airspring_graph import metrics as schema
 from quarter_car_sim.cdr import LOOP_TOPICS
 from quarter_car_sim.models import SAMPLE_TIME_S
+from quarter_car_sim.vocabulary import ClockMode, Wiring
 
 from .bagio import BagData, read_topics, tick_report
 from .bagscan import BagError, bag_info
@@ -141,7 +142,7 @@ def _describe(run: RunData) -> dict[str, Any]:
         "seed": sc.seed,
         "clock_mode": sc.clock_mode,
         # which wiring ran: the graph in one process, or one process per node
-        "wiring": "composed" if sc.compose else "multi-process",
+        "wiring": Wiring.of(sc.compose).value,
         "run_status": run.status.get("status"),
     }
 
@@ -268,7 +269,7 @@ def fidelity_threshold(sc: Scenario) -> float:
     """The fidelity a run must reach to be complete: every sample fresh in lockstep (a
     lockstep node that went on without an input is not the deterministic run), the scenario's
     ``min_fidelity`` in real time."""
-    return 1.0 if sc.clock_mode == "lockstep" else sc.min_fidelity
+    return 1.0 if sc.clock_mode == ClockMode.LOCKSTEP else sc.min_fidelity
 
 
 def fidelity(timing: dict[str, Any], threshold: float) -> dict[str, Any]:
@@ -302,7 +303,7 @@ def realtime(timing: dict[str, Any], sc: Scenario) -> dict[str, Any]:
     stretch = 0
     for name, v in nodes.items():
         n = int(float(v.get("release_n", 0) or 0))
-        if sc.clock_mode == "realtime" and n:
+        if sc.clock_mode == ClockMode.REALTIME and n:
             by[name.lstrip("/")] = int(float(v.get("overruns", 0) or 0)) / n
             stretch = max(stretch, int(float(v.get("late_stretch_max", 0) or 0)))
     worst = max(by.values()) if by else None

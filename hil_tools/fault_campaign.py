@@ -40,6 +40,7 @@ import numpy as np
 
 from airspring_graph.reference import simulate
 from quarter_car_sim import wiring
+from quarter_car_sim.vocabulary import ClockMode, RigServer
 
 from .bagio import read_topics
 from .fault_proxy import Faults
@@ -81,7 +82,7 @@ class Row:
     problems: list[str] = field(default_factory=list)
 
 
-def _scenario(server: str = "python") -> Scenario:
+def _scenario(server: str = RigServer.PYTHON.value) -> Scenario:
     """The campaign's scenario against ``server``: the Python emulator or the C rig server
     (rig_link_c's example server)."""
     return apply_overrides(named(BASE[0]), [*BASE[1], f"rig_server={server}"])
@@ -118,7 +119,7 @@ def _record_error(run_dir: Path, sc: Scenario) -> float:
 def link_fault(name: str, text: str, faults: Faults, counter: str) -> Callable[[Path], Row]:
     """A row for a fault of the link: the record must equal the reference, ``counter`` > 0."""
 
-    def run(out: Path, server: str = "python") -> Row:
+    def run(out: Path, server: str = RigServer.PYTHON.value) -> Row:
         row = Row(name, text, f"record = reference (1e-9); {counter} > 0; rig RUNNING")
         sc = _scenario(server)
         # the rig's own command timeout at 3 s (the lockstep's is 10 s): the run is 2 s, and
@@ -170,7 +171,7 @@ def rt_link_fault(name: str, text: str, faults: Faults, counter: str) -> Callabl
     from .analysis import analyze
     from .bagio import tick_report
 
-    def run(out: Path, server: str = "python") -> Row:
+    def run(out: Path, server: str = RigServer.PYTHON.value) -> Row:
         row = Row(
             name,
             f"real time: {text}",
@@ -246,7 +247,7 @@ def _start_and_wait(run: Run) -> tuple[Any, dict[str, Any]]:
     return th, box
 
 
-def emulator_killed_and_restarted(out: Path, server: str = "python") -> Row:
+def emulator_killed_and_restarted(out: Path, server: str = RigServer.PYTHON.value) -> Row:
     row = Row(
         "emulator_killed",
         "the rig emulator SIGKILLed mid-run, then started again on its port",
@@ -308,7 +309,7 @@ def emulator_killed_and_restarted(out: Path, server: str = "python") -> Row:
     return row
 
 
-def bridge_killed(out: Path, server: str = "python") -> Row:
+def bridge_killed(out: Path, server: str = RigServer.PYTHON.value) -> Row:
     row = Row(
         "bridge_killed",
         "the bridge SIGKILLed mid-run",
@@ -328,7 +329,7 @@ def bridge_killed(out: Path, server: str = "python") -> Row:
     log = _rig_log(out)
     timeout = next((e for e in log if e["event"] == "command_timeout"), None)
     stop = next((e for e in log if e.get("status") == "STOPPED"), None)
-    limit_s = EMULATOR_TIMEOUT_MS["lockstep"] * 1e-3
+    limit_s = EMULATOR_TIMEOUT_MS[ClockMode.LOCKSTEP] * 1e-3
     hold_ramp_s = 0.2 + 0.07 / 0.02  # hold_ticks 200, 70 mm at 0.02 m/s (the defaults)
     row.run = f"{res.status}: {res.reason.splitlines()[0]}"
     if timeout and stop:
@@ -416,7 +417,7 @@ def hello_replay(mode: str) -> Callable[[Path], Row]:
         "flood": "sent to the rig from a stranger's address every 1 ms, through the BYE",
     }
 
-    def run(out: Path, server: str = "python") -> Row:
+    def run(out: Path, server: str = RigServer.PYTHON.value) -> Row:
         row = Row(
             f"hello_{mode}",
             f"the bridge's HELLO, captured on the link, {said[mode]}",
@@ -492,7 +493,7 @@ while time.monotonic() < t_end:
 """.replace("INTRUDER_TICK0", str(INTRUDER_TICK0))
 
 
-def foreign_publisher(out: Path, server: str = "python") -> Row:
+def foreign_publisher(out: Path, server: str = RigServer.PYTHON.value) -> Row:
     row = Row(
         "foreign_publisher",
         "a second ROS process publishes rig/command (20 mm) on the run's domain",
@@ -629,8 +630,8 @@ def write_table(rows: dict[str, list[Row]], path: Path, seconds: float) -> None:
     servers = list(rows)
     names = list(dict.fromkeys(r.name for rs in rows.values() for r in rs))
     by = {(srv, r.name): r for srv, rs in rows.items() for r in rs}
-    said = {"python": "Python emulator (test_rig_bridge.emulator)",
-            "c": "C rig server (rig_link_c, the linear spring)"}  # fmt: skip
+    said: dict[str, str] = {RigServer.PYTHON: "Python emulator (test_rig_bridge.emulator)",
+            RigServer.C: "C rig server (rig_link_c, the linear spring)"}  # fmt: skip
     lines = [
         "# Rig link fault campaign",
         "",

@@ -36,6 +36,7 @@ from typing import IO, Any
 import yaml
 
 from quarter_car_sim.runtime.cpus import format_cpulist
+from quarter_car_sim.vocabulary import ClockMode, RigBackend, RigServer
 
 from .live import decimation as live_decimation
 from .placement import Placement, PlacementError, plan
@@ -53,7 +54,7 @@ SAFE_STOP_WAIT_S = 25.0
 #: lockstep (the samples are not paced by a clock) longer than the graph's own stall
 #: tolerances (input_timeout_s 2 s, sim_clock's topic_timeout_s 3 s), so that the rig outlives
 #: a stalled input and a loaded machine, and still stops on its own when the bridge is gone.
-EMULATOR_TIMEOUT_MS = {"realtime": 250.0, "lockstep": 10_000.0}
+EMULATOR_TIMEOUT_MS: dict[str, float] = {ClockMode.REALTIME: 250.0, ClockMode.LOCKSTEP: 10_000.0}
 #: At the end of a run: wall time the rig emulator gets to reach STOPPED on its own.
 RIG_STOP_WAIT_S = 15.0
 DOMAIN_RANGE = range(1, 101)
@@ -194,7 +195,7 @@ def rig_rt_priority(graph_priority: int, clock_mode: str) -> int:
     (the rig steps when commanded); 0 where the graph runs without SCHED_FIFO."""
     if graph_priority <= 0:
         return 0
-    return min(graph_priority + 1, 98) if clock_mode == "realtime" else graph_priority
+    return min(graph_priority + 1, 98) if clock_mode == ClockMode.REALTIME else graph_priority
 
 
 def ros_env(domain_id: int) -> dict[str, str]:
@@ -587,7 +588,7 @@ class Run:
         """``rig_backend: udp`` without a ``rig_port``: start the rig emulator for the run, with
         a new key (mode 0600, in the run folder) and the bridge's rig parameters; the bridge
         gets its port and key. With a ``rig_port`` the rig is the user's (already there)."""
-        if bridge.get("rig_backend") != "udp" or int(bridge.get("rig_port", 0)):
+        if bridge.get("rig_backend") != RigBackend.UDP or int(bridge.get("rig_port", 0)):
             return None
         from test_rig_bridge.params import BRIDGE, LINK_PARAMS
         from test_rig_bridge.rig_link import write_key
@@ -618,7 +619,9 @@ class Run:
             "--rt-priority",
             str(rig_rt_priority(int(bridge.get("rt_priority", 0)), self.sc.clock_mode)),
         ]
-        if self.sc.rig_server == "c":  # the same rig, as options (the C server reads no YAML)
+        if (
+            self.sc.rig_server == RigServer.C
+        ):  # the same rig, as options (the C server reads no YAML)
             cmd = [str(RIG_SERVER_C), *args, *_c_server_args(bridge)]
         else:
             cmd = ["ros2", "run", "test_rig_bridge", "rig_emulator", *args, "--params", str(pfile)]

@@ -43,13 +43,17 @@ from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
 from quarter_car_sim.params import test_program
 from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, INDEXES
 from quarter_car_sim.runtime.cpus import CpuListError, format_cpulist, parse_cpulist
+from quarter_car_sim.vocabulary import ClockMode, ControllerKind, RigBackend, RigServer, values
 
 #: node name -> (package, executable), from the wiring
 NODES: dict[str, tuple[str, str]] = {n.name: (n.package, n.executable) for n in wiring.NODES}
 ROADS = ("stochastic", "bump")
 #: the rig servers the orchestrator can start behind the rig link
-RIG_SERVERS = ("python", "c")
-CONTROLLERS = ("passive", "skyhook", "preview")
+RIG_SERVERS = values(RigServer)
+#: the laws of the paper's named scenarios
+CONTROLLERS = tuple(
+    k.value for k in (ControllerKind.PASSIVE, ControllerKind.SKYHOOK, ControllerKind.PREVIEW)
+)
 MODES = wiring.MODES
 TOP_KEYS = {
     "bag_compression",
@@ -82,7 +86,7 @@ class ScenarioError(ValueError):
 class Scenario:
     name: str
     duration_s: float
-    clock_mode: str = "lockstep"
+    clock_mode: str = ClockMode.LOCKSTEP.value
     mode: str = "hil"
     seed: int = 0
     transient_s: float = 0.0
@@ -109,7 +113,7 @@ class Scenario:
     #: which rig server the orchestrator starts for ``bridge.rig_backend: udp`` without a
     #: ``rig_port``: ``python`` (test_rig_bridge.emulator) or ``c`` (rig_link_c's example
     #: rig_server: the linear spring, no sensor noise)
-    rig_server: str = "python"
+    rig_server: str = RigServer.PYTHON.value
     #: real time: a run with a larger share of its samples released 1 ms or more late did not
     #: hold real time and is never complete (issue 35); the worst node's share counts
     max_late_share: float = 0.01
@@ -135,12 +139,12 @@ class Scenario:
             params["controller"] = "plugin"
         if node == "road_preview":
             params.setdefault("seed", self.seed)
-        if self.clock_mode == "realtime" and self.compose:
+        if self.clock_mode == ClockMode.REALTIME and self.compose:
             # no page fault in the loop (issue 35: mlockall, with SCHED_FIFO). Composed only:
             # one process per node, each node's mlockall at its start delayed it past the rig's
             # watchdog (fresh clones, 2026-12-22: "STALE_COMMAND at tick 21")
             params.setdefault("lock_memory", True)
-        if self.clock_mode == "realtime":
+        if self.clock_mode == ClockMode.REALTIME:
             # staggered within the period: one process per node, so that a sample k-1 has
             # crossed to its readers before they compute k; composed too, where every node
             # at the period's start (one wake-up per period) cost less CPU but made the last
@@ -178,7 +182,7 @@ class Scenario:
                 if self.compose != default_compose(self.clock_mode)
                 else {}
             ),
-            **({"rig_server": self.rig_server} if self.rig_server != "python" else {}),
+            **({"rig_server": self.rig_server} if self.rig_server != RigServer.PYTHON else {}),
             **({"max_late_share": self.max_late_share} if self.max_late_share != 0.01 else {}),
             **({"loop_cpus": self.loop_cpus} if self.loop_cpus is not None else {}),
         }
@@ -213,7 +217,7 @@ def named(name: str) -> Scenario:
     if name.removesuffix("-udp") in COMPONENT_TESTS:
         return component_test(name)
     parts = name.split("-")
-    udp = len(parts) == 4 and parts[3] == "udp" and parts[2] == "hil"
+    udp = len(parts) == 4 and parts[3] == RigBackend.UDP and parts[2] == "hil"
     if (
         len(parts) != (4 if udp else 3)
         or parts[0] not in ROADS
@@ -241,7 +245,7 @@ def named(name: str) -> Scenario:
     nodes["controller"] = {"controller": ctrl}
     nodes.update({"plant": {}, "actuator_valve": {}, "bridge": {}})
     if udp:
-        nodes["bridge"] = {"rig_backend": "udp"}
+        nodes["bridge"] = {"rig_backend": RigBackend.UDP.value}
         desc += "; the rig over the rig link (rig emulator)"
     return Scenario(
         name=name,
@@ -274,7 +278,7 @@ def component_test(name: str) -> Scenario:
     four periods. ``-udp``: the rig over the rig link."""
     udp = name.endswith("-udp")
     base = name.removesuffix("-udp")
-    bridge = {**TEST_RIG, **({"rig_backend": "udp"} if udp else {})}
+    bridge = {**TEST_RIG, **({"rig_backend": RigBackend.UDP.value} if udp else {})}
     if base == "spring-sine-grid-hil":
         plant: dict[str, Any] = {"test_signal": "sine_grid"}
         ctrl: dict[str, Any] = {"controller": "passive"}
@@ -469,7 +473,7 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
             f"{source}: field 'transient_s' ({transient}) must be shorter "
             f"than 'duration_s' ({duration})"
         )
-    clock_mode = _choice(data, source, "clock_mode", "lockstep", wiring.CLOCK_MODES)
+    clock_mode = _choice(data, source, "clock_mode", ClockMode.LOCKSTEP.value, wiring.CLOCK_MODES)
     sc = Scenario(
         name=data["name"],
         duration_s=duration,
@@ -486,7 +490,7 @@ def from_dict(data: Any, source: str = "<scenario>") -> Scenario:
         bag_split_s=_num(data, source, "bag_split_s", 0.0),
         min_fidelity=_fraction(data, source, "min_fidelity", 0.99),
         compose=_flag(data, source, "compose", default_compose(clock_mode)),
-        rig_server=_choice(data, source, "rig_server", "python", RIG_SERVERS),
+        rig_server=_choice(data, source, "rig_server", RigServer.PYTHON.value, RIG_SERVERS),
         max_late_share=_fraction(data, source, "max_late_share", 0.01),
         loop_cpus=_cpus(data, source),
     )
@@ -530,7 +534,7 @@ def default_compose(clock_mode: str) -> bool:
     process per node computed 13-50 % of its samples from a stale input on this 2-core machine
     and the composed graph none (bench/RESULTS.md, issue 22), so that a HiL run measures what
     lockstep measures; one process per node in lockstep, where both give the same record."""
-    return clock_mode == "realtime"
+    return clock_mode == ClockMode.REALTIME
 
 
 def _flag(data: dict[str, Any], source: str, key: str, default: bool) -> bool:
@@ -579,7 +583,7 @@ def validate(sc: Scenario, source: str) -> None:
             f"{source}: nodes.{own[0]}.executable runs that node as a program of its own: "
             "the graph cannot be composed (set compose: false)"
         )
-    if sc.bag_index == "none" and sc.clock_mode != "lockstep":
+    if sc.bag_index == "none" and sc.clock_mode != ClockMode.LOCKSTEP:
         raise ScenarioError(
             f"{source}: field 'bag_index' none needs clock_mode lockstep (an unindexed bag must "
             "be in time order, and a real-time recorder writes a late sample after newer ones)"
@@ -600,11 +604,11 @@ def validate(sc: Scenario, source: str) -> None:
 def _check_rig_server(sc: Scenario, source: str) -> None:
     """``rig_server: c`` is the C example server: a rig behind the rig link, the linear
     spring, no sensor noise (what its example I/O computes)."""
-    if sc.rig_server == "python":
+    if sc.rig_server == RigServer.PYTHON:
         return
     bridge = graph_spec.resolve("bridge", sc.node_parameters("bridge"))
     why = []
-    if bridge["rig_backend"] != "udp":
+    if bridge["rig_backend"] != RigBackend.UDP:
         why.append("bridge.rig_backend udp (a ...-hil-udp scenario)")
     if bridge["spring"] != "linear":
         why.append("bridge.spring linear (its example I/O is the linear spring)")

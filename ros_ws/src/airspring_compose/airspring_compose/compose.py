@@ -53,6 +53,7 @@ from quarter_car_sim.nodes.sim_clock import SimClockNode
 from quarter_car_sim.runtime.lifecycle import apply_realtime, lock_memory, quiet_gc, run_node
 from quarter_car_sim.runtime.pacing import Realtime
 from quarter_car_sim.runtime.waitloop import WaitLoop, serve_services, take_all
+from quarter_car_sim.vocabulary import ClockMode
 from quarter_car_sim.wiring import NODE_NAMES
 from suspension_controller.node import ControllerNode
 from test_rig_bridge.node import BridgeNode
@@ -128,7 +129,7 @@ class ComposedLoop:
         """What the loop takes on arrival: each node's own choice, the recorder's in lockstep
         (in real time it takes its inputs once per sample, itself)."""
         out = [w for node in self.loop_nodes for w in node.watched()]
-        if self.recorder.clock_mode != "realtime":
+        if self.recorder.clock_mode != ClockMode.REALTIME:
             out += self.recorder.watched()
         return out
 
@@ -167,7 +168,7 @@ class ComposedLoop:
 
     def _loop(self) -> int:
         rec, nodes = self.recorder, self.loop_nodes
-        realtime = rec.clock_mode == "realtime"
+        realtime = rec.clock_mode == ClockMode.REALTIME
         takes = self._watched()
         # what may wake the loop when it has nothing to do: a rcl wait costs about 2 us per
         # entity it holds (bench/RESULTS.md), so a busy round takes directly (about 0.8 us per

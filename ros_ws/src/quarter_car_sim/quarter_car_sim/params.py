@@ -26,6 +26,7 @@ from .models.actuator import G_ACT_DEN, G_ACT_NUM, AirSpringGeometry
 from .models.quarter_car import QuarterCarParams, StrutMode
 from .models.road import PAPER_SPEED_MPS, ROAD_TYPES, BumpSpec, Road, SweepSpec, make_road
 from .runtime.bagwriter import COMPRESSIONS, INDEXES
+from .vocabulary import ClockMode
 from .wiring import CLOCK_MODES, MODES
 
 #: A parameter value: what a ROS parameter and a scenario file can hold here.
@@ -196,7 +197,7 @@ LOOP = ParamTable(
         Param(
             "clock_mode",
             str,
-            "lockstep",
+            ClockMode.LOCKSTEP.value,
             "lockstep: advance as fast as the graph allows; realtime: paced at 1 kHz by the "
             "wall clock from the /clock epoch",
             choices=CLOCK_MODES,
@@ -569,7 +570,9 @@ def coefficients(text: str, name: str) -> tuple[float, ...]:
 SIM_CLOCK = ParamTable(
     "sim_clock",
     (
-        Param("clock_mode", str, "lockstep", "lockstep or realtime", choices=CLOCK_MODES),
+        Param(
+            "clock_mode", str, ClockMode.LOCKSTEP.value, "lockstep or realtime", choices=CLOCK_MODES
+        ),
         Param("mode", str, "sim", "graph mode (sets the expected subscribers)", choices=MODES),
         Param("duration_s", float, 2.0, "sim time to run", "s", 0.001, 1e6),
         Param("bag_path", str, "", "rosbag2 folder to write ('' = none)"),

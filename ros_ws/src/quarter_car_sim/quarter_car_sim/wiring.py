@@ -14,10 +14,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .vocabulary import ClockMode, values
+
 #: The graph modes: ``sim`` (the strut force is computed in the plant from the actuator's
 #: dF_Act) and ``hil`` (the rig's measured force closes the loop).
 MODES: tuple[str, ...] = ("sim", "hil")
-CLOCK_MODES: tuple[str, ...] = ("lockstep", "realtime")
+CLOCK_MODES: tuple[str, ...] = values(ClockMode)
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from enum import Enum
 from operator import attrgetter
 from time import thread_time
 from typing import Any, NamedTuple
@@ -43,6 +42,7 @@ from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError, require_positi
 from quarter_car_sim.models.actuator import TABLE1_FORCE_RANGE_N
 from quarter_car_sim.models.linear import AffineMap
 from quarter_car_sim.ticks import Selected
+from quarter_car_sim.vocabulary import ControllerKind as ControllerKind  # (re-exported)
 
 from .plugin import PREFIX, Measurements, PluginSpec, retune_plugin
 
@@ -58,18 +58,6 @@ PAPER_PREVIEW_GAINS: dict[str, float] = {
     "dz_r": -1_016.0,
     "ddz_r": -18.29,
 }
-
-
-class ControllerKind(Enum):
-    PASSIVE = "passive"
-    SKYHOOK = "skyhook"
-    PREVIEW = "preview"
-    STATIC = "static"
-    STATE_SPACE = "state_space"
-    #: the actuator test: u_Act is a test signal (quarter_car_sim.excitation), no feedback
-    EXCITATION = "excitation"
-    #: a lab's own law (suspension_controller.plugin), named by the parameter ``plugin``
-    PLUGIN = "plugin"
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from quarter_car_sim.graph_node import GraphNode
 from quarter_car_sim.params import LOOP, ParamTable
 from quarter_car_sim.runtime.lifecycle import run_node
+from quarter_car_sim.vocabulary import ClockMode
 
 from .control import ControllerLoop
 from .params import CONTROLLER, controller_config, controller_table, load_state_space
@@ -17,7 +18,7 @@ class ControllerNode(GraphNode):
         super().__init__("controller", LOOP + CONTROLLER)
         params = controller_config(self.values)
         self.loop = ControllerLoop(params, int(self.values["watchdog_ticks"]))
-        if params.plugin is not None and self.clock_mode == "realtime":
+        if params.plugin is not None and self.clock_mode == ClockMode.REALTIME:
             self.loop.step_budget_s = self.dt_ns * 1e-9  # a plugin's step within the period
         self.attach(self.loop)
         self._fault_logged = False

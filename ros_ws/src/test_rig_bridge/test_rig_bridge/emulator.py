@@ -41,6 +41,8 @@ from typing import Any
 
 import yaml
 
+from quarter_car_sim.vocabulary import ClockMode, values
+
 from .params import BRIDGE, RigConfig, rig_config
 from .rig import RigFault, RigInputs, RigOutput, RigStatus, TestRig
 from .rig_link import (
@@ -331,7 +333,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--port", type=int, required=True, help="UDP port (0: any; see --ready)")
     ap.add_argument("--key-file", required=True, help="the pre-shared key (mode 0600)")
     ap.add_argument("--params", help="YAML of the bridge's rig parameters (its table)")
-    ap.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
+    ap.add_argument("--clock", choices=values(ClockMode), default=ClockMode.LOCKSTEP.value)
     ap.add_argument("--command-timeout-ms", type=float, default=50.0)
     ap.add_argument("--log", help="JSON-lines log of the rig's events (default: stderr)")
     ap.add_argument("--ready", help="file to write the bound port into once listening")
@@ -359,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     def log(entry: dict[str, Any]) -> None:
         out.write(json.dumps(entry) + "\n")
 
-    emu = RigEmulator(key, cfg, args.clock == "realtime", args.command_timeout_ms, log)
+    emu = RigEmulator(key, cfg, args.clock == ClockMode.REALTIME, args.command_timeout_ms, log)
     if args.rt_priority > 0:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))

@@ -22,7 +22,7 @@ from .rig import RigFault, RigInputs, RigOutput, RigStatus, TestRig
 from .rig_link import Command, Feedback
 
 
-class RigBackend(Protocol):
+class RigDriver(Protocol):
     """A test rig: the inputs of sample k-1 in, the measurement of sample k - ``delayed`` out
     (the virtual rig and lockstep over the link: of sample k, ``delayed`` 0; real time over
     the link: the feedback the sample is owed, ``delayed`` the latency budget)."""
@@ -196,9 +196,9 @@ class BridgeLoop(LoopCore):
     state. Every change of the rig's status (and a lost rig link) is reported.
     """
 
-    def __init__(self, cfg: RigConfig, backend: RigBackend | None = None) -> None:
+    def __init__(self, cfg: RigConfig, backend: RigDriver | None = None) -> None:
         super().__init__()
-        self.backend: RigBackend = backend if backend is not None else VirtualRig(cfg)
+        self.backend: RigDriver = backend if backend is not None else VirtualRig(cfg)
         self.estop = False
         #: the link's latency budget the backend does not carry itself (lockstep over the link,
         #: and the offline reference of such a run): the rig's outputs wait in this line, so

@@ -16,8 +16,9 @@ from quarter_car_sim.loopcore import Event, Level
 from quarter_car_sim.params import LOOP
 from quarter_car_sim.runtime.lifecycle import run_node
 from quarter_car_sim.runtime.pacing import Realtime
+from quarter_car_sim.vocabulary import ClockMode, RigBackend
 
-from .loop import BridgeLoop, RigBackend, UdpRig
+from .loop import BridgeLoop, RigDriver, UdpRig
 from .params import BRIDGE, RigConfig, rig_config
 from .remote import RemoteRig, release_in_window
 from .rig_link import load_key
@@ -29,7 +30,7 @@ class BridgeNode(GraphNode):
         v = self.values
         cfg = rig_config(v, int(v["watchdog_ticks"]))
         self.remote: RemoteRig | None = None
-        backend = self._udp(cfg) if v["rig_backend"] == "udp" else None
+        backend = self._udp(cfg) if v["rig_backend"] == RigBackend.UDP else None
         self.loop = BridgeLoop(cfg, backend)
         self.attach(self.loop)
         self.add_aux_subscription(Bool, "rig/estop", self._on_estop)
@@ -43,13 +44,13 @@ class BridgeNode(GraphNode):
         self._window_ns = (max(wired - 100_000, 0), min(wired + 400_000, self.dt_ns - 1))
         self.phase_moves = 0
 
-    def _udp(self, cfg: RigConfig) -> RigBackend:
+    def _udp(self, cfg: RigConfig) -> RigDriver:
         v = self.values
         key = load_key(str(v["rig_key_file"]))
         self.remote = RemoteRig(
             key,
             (str(v["rig_address"]), int(v["rig_port"])),
-            self.clock_mode == "realtime",
+            self.clock_mode == ClockMode.REALTIME,
             float(v["rig_reply_timeout_ms"]) * 1e-3,
             int(v["rig_retries"]),
         )

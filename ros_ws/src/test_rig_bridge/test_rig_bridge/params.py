@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from quarter_car_sim.models.air_spring import ThermoParams
 from quarter_car_sim.params import Param, ParamTable, Value, param_of
+from quarter_car_sim.vocabulary import RigBackend, values
 
 from .rig import RigParams
 
@@ -15,7 +16,7 @@ from .rig import RigParams
 #: own defaults leave out.
 VIRTUAL_RIG_THERMO = ThermoParams(k_fric_n_per_m=5000.0, f_fric_n=20.0)
 
-RIG_BACKENDS = ("virtual", "udp")
+RIG_BACKENDS = values(RigBackend)
 
 _RIG_FIELDS = (
     "delay_ticks",
@@ -95,7 +96,7 @@ BRIDGE = ParamTable(
         Param(
             "rig_backend",
             str,
-            "virtual",
+            RigBackend.VIRTUAL.value,
             "virtual: the rig above, in this process; udp: "
             "a rig controller over the rig link (docs/rig_link.md)",
             choices=RIG_BACKENDS,
@@ -188,5 +189,5 @@ def rig_config(v: Mapping[str, Value], watchdog_ticks: int) -> RigConfig:
         k_fric_n_per_m=float(v["thermo_k_fric_n_per_m"]),
         f_fric_n=float(v["thermo_f_fric_n"]),
     )
-    latency = int(v.get("rig_latency_ticks", 1)) if v.get("rig_backend") == "udp" else 0
+    latency = int(v.get("rig_latency_ticks", 1)) if v.get("rig_backend") == RigBackend.UDP else 0
     return RigConfig(rig, thermo, latency)

@@ -59,6 +59,7 @@ from ..runtime.pacing import STARTUP_TICKS, AwakeTimer
 from ..runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
 from ..runtime.waitloop import WaitLoop, Watched, raw_publisher, take_all
 from ..ticks import RunningStats
+from ..vocabulary import ClockMode
 
 #: Other topics of the graph, recorded with the time of arrival mapped to the last tick.
 AUX_TOPICS: tuple[tuple[str, str, Any], ...] = (
@@ -168,7 +169,7 @@ class SimClockNode(Node):
                 split_ns=round(float(v["bag_split_s"]) * 1e9),
                 # real time: a flush costs the loop a swap, not a compression (lockstep
                 # loops never sleep: the flush stays in the loop, which then waits for it)
-                background=self.clock_mode == "realtime",
+                background=self.clock_mode == ClockMode.REALTIME,
                 writer_cpus=parse_cpulist(str(v["writer_cpus"])),
             )
         self.last_tick = {t: -1 for t, _ in LOOP_TOPICS}
@@ -553,7 +554,7 @@ class SimClockNode(Node):
         return [*self.loop_subs.values(), *self.aux_subs]
 
     def _loop(self) -> int:
-        realtime = self.clock_mode == "realtime"
+        realtime = self.clock_mode == ClockMode.REALTIME
         # real time: the recorder wakes once per sample and takes whatever has arrived, so
         # its wait set holds no subscription; lockstep: it wakes for every message
         loop = WaitLoop(self, [] if realtime else self.watched())
@@ -579,7 +580,7 @@ class SimClockNode(Node):
 
     def begin(self) -> None:
         """Start the clock: /clock 0 now, the pacing, progress and flush bookkeeping."""
-        if self.clock_mode == "realtime":
+        if self.clock_mode == ClockMode.REALTIME:
             # the bag writer's thread gives the GIL back within 0.5 ms, not 5 ms, when the
             # loop wants it (it holds it only between its compression and write calls)
             sys.setswitchinterval(0.0005)
@@ -587,7 +588,7 @@ class SimClockNode(Node):
         self._awake.reset(time.monotonic_ns())
         self._awake_origin_s = start
         self.last_rx = {t: start + STARTUP_GRACE_S for t in self.last_rx}
-        realtime = self.clock_mode == "realtime"
+        realtime = self.clock_mode == ClockMode.REALTIME
         self._pace = _RealtimeClock(self, self.watched()) if realtime else _LockstepClock(self)
         self._publish_clock(0)
         self.t_start = self._pace.t_start
@@ -637,7 +638,7 @@ class SimClockNode(Node):
         """The clock of the silence checks [s]: in real time the wall clock; in lockstep the
         time this node spent awake (a stall of the whole machine does not count as a silent
         topic: :class:`~quarter_car_sim.runtime.pacing.AwakeTimer`)."""
-        if self.clock_mode == "realtime":
+        if self.clock_mode == ClockMode.REALTIME:
             return time.monotonic()
         return self._awake_origin_s + self._awake.look(time.monotonic_ns()) * 1e-9
 
@@ -748,7 +749,7 @@ class SimClockNode(Node):
                 "max": self.period.max * us,
             }
             # the nominal period: one stride of samples in real time, as paced
-            nominal = self.dt * (self.clock_stride if self.clock_mode == "realtime" else 1)
+            nominal = self.dt * (self.clock_stride if self.clock_mode == ClockMode.REALTIME else 1)
             jit = [abs(p - nominal) for p in self.period._recent]
             jit.sort()
             data["jitter_us"] = {

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..ticks import TickInput
+from ..vocabulary import ClockMode
 
 _NS = 1_000_000_000
 
@@ -220,14 +221,14 @@ class Realtime(Pacing):
 
 def make_pacing(clock_mode: str, dt_ns: int, values: dict[str, Any], grace_s: float) -> Pacing:
     """The pacing of ``clock_mode`` from a node's loop parameters ``values``."""
-    if clock_mode == "realtime":
+    if clock_mode == ClockMode.REALTIME:
         return Realtime(
             dt_ns,
             round(float(values["release_offset_us"]) * 1e3),
             int(values["catchup_ticks"]),
             round(float(values.get("wake_ahead_us", 0.0)) * 1e3),
         )
-    if clock_mode == "lockstep":
+    if clock_mode == ClockMode.LOCKSTEP:
         return Lockstep(
             dt_ns, int(values["lookahead_ticks"]), float(values["input_timeout_s"]), grace_s
         )
