@@ -79,7 +79,7 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=60.0)
     ap.add_argument("--compression", default="zstd")
     args = ap.parse_args()
-    from hil_tools.analysis import analyze
+    from hil_tools.analysis.runs import analyze
 
     n = int(args.minutes * 60_000) + 1
     with tempfile.TemporaryDirectory() as tmp:

@@ -20,9 +20,9 @@ HERE = Path(__file__).resolve().parent
 
 import results  # noqa: E402
 
-from hil_tools.analysis import _analyze_streaming  # noqa: E402
-from hil_tools.orchestrator import Run  # noqa: E402
-from hil_tools.scenario import apply_overrides, named  # noqa: E402
+from hil_tools.analysis.runs import analyze_streaming  # noqa: E402
+from hil_tools.run.orchestrator import Run  # noqa: E402
+from hil_tools.run.scenario import apply_overrides, named  # noqa: E402
 
 
 def one(seconds: float, variant: str, out: Path) -> dict:
@@ -35,7 +35,7 @@ def one(seconds: float, variant: str, out: Path) -> dict:
     timing = json.loads((out / "timing.json").read_text())
     size = sum(f.stat().st_size for f in (out / "bag").iterdir())
     t0 = time.monotonic()
-    m = _analyze_streaming(out)
+    m = analyze_streaming(out)
     return {
         "compression": variant,
         "status": res.status,

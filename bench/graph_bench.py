@@ -33,10 +33,10 @@ import threading
 import time
 from pathlib import Path
 
-from hil_tools.analysis import analyze
-from hil_tools.bagio import read_topics, tick_report
-from hil_tools.orchestrator import Run
-from hil_tools.scenario import apply_overrides, named
+from hil_tools.analysis.runs import analyze
+from hil_tools.bags.bagio import read_topics, tick_report
+from hil_tools.run.orchestrator import Run
+from hil_tools.run.scenario import apply_overrides, named
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -278,7 +278,7 @@ def _release_rows(r: dict, fl: dict) -> list[str]:
 
 def floor(seconds: float) -> dict:
     """The empty 1 kHz loop (bench/machine_latency.py) under the orchestrator's conditions."""
-    from hil_tools.orchestrator import CpuLatencyRequest
+    from hil_tools.machine.realtime import CpuLatencyRequest
 
     req = CpuLatencyRequest()
     try:

@@ -7,7 +7,7 @@ bench/machine_latency.py, as long as the run), then ``stochastic-preview-hil-udp
 (linear spring) for ``--seconds``. Per run:
 
 * the verdict: status, the rig RUNNING in every sample (``rig/feedback``), ``complete`` and its
-  reasons (hil_tools.analysis: the one rule);
+  reasons (hil_tools.analysis.runs: the one rule);
 * the late share: per node the samples released 1 ms or more after their due time (the
   nodes' ``overruns``), the worst node, against the floor's share + 0.2 percentage points;
 * the link: feedback late, round trip p50 / p99 (the kernel's receive stamps), the phase lock's
@@ -38,8 +38,8 @@ sys.path.insert(0, str(HERE))
 import graph_bench  # noqa: E402
 from results import append  # noqa: E402
 
-from hil_tools.analysis import analyze  # noqa: E402
-from hil_tools.scenario import apply_overrides, named  # noqa: E402
+from hil_tools.analysis.runs import analyze  # noqa: E402
+from hil_tools.run.scenario import apply_overrides, named  # noqa: E402
 
 SCENARIO = "stochastic-preview-hil-udp"
 CONFIGS = {
@@ -54,8 +54,8 @@ CPU_GOAL_US = {"composed": 300, "one process per node": 900}
 def _lockstep(overrides: list[str]) -> tuple[float, float, float]:
     """sigma ddz_B of the offline reference (= lockstep over the link) and its 95 % interval."""
     from airspring_graph.reference import simulate
-    from hil_tools.reference import graph_config
-    from hil_tools.signals import std_ci
+    from hil_tools.analysis.signals import std_ci
+    from hil_tools.run.reference_config import graph_config
 
     sc = apply_overrides(named(SCENARIO), [*overrides, "clock_mode=lockstep"])
     ref = simulate(graph_config(sc), sc.n_ticks)["quarter_car/state"]

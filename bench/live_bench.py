@@ -20,9 +20,9 @@ sys.path.insert(0, str(HERE))
 
 import machine_latency  # noqa: E402
 
-from hil_tools.bagio import read_topics  # noqa: E402
-from hil_tools.orchestrator import Run  # noqa: E402
-from hil_tools.scenario import apply_overrides, named  # noqa: E402
+from hil_tools.bags.bagio import read_topics  # noqa: E402
+from hil_tools.run.orchestrator import Run  # noqa: E402
+from hil_tools.run.scenario import apply_overrides, named  # noqa: E402
 from quarter_car_sim.vocabulary import ClockMode  # noqa: E402
 
 

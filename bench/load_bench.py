@@ -1,7 +1,8 @@
 """Real time beside other work (issue 35): the floor and real-time runs, quiet, under free load
 and under load confined away from the loop's CPU, in one sitting.
 
-The load is hil_tools.loadgen's (CPU, memory bandwidth, disk writes with fsync, localhost UDP:
+The load is hil_tools.machine.loadgen's (CPU, memory bandwidth, disk writes with fsync,
+localhost UDP:
 ordinary processes at normal priority). The loop runs on ``--loop-cpu`` (the scenario's
 ``loop_cpus``) in every condition; only where the load runs changes:
 
@@ -15,7 +16,7 @@ Per condition the floor is measured twice: idle, and with the loop's CPU kept bu
 loop (a SCHED_IDLE spinner), which is what a real loop's vCPU looks like to the host.
 
 Per condition: the floors (the empty 1 kHz SCHED_FIFO loop on the loop's CPU,
-hil_tools.rtcheck.floor), then in real time, composed, the virtual rig
+hil_tools.machine.rtcheck.floor), then in real time, composed, the virtual rig
 (``stochastic-preview-hil``) and the rig over the link against the C rig server
 (``stochastic-preview-hil-udp``, linear spring). Then the issue's "done when": ``--repeat``
 more link runs under each confined load (3 of 3 with the first). Per run: status, the late share
@@ -45,11 +46,11 @@ sys.path.insert(0, str(HERE))
 import graph_bench  # noqa: E402
 from results import append  # noqa: E402
 
-from hil_tools.analysis import analyze  # noqa: E402
-from hil_tools.loadgen import Load  # noqa: E402
-from hil_tools.orchestrator import CpuLatencyRequest  # noqa: E402
-from hil_tools.rtcheck import floor  # noqa: E402
-from hil_tools.scenario import apply_overrides, named  # noqa: E402
+from hil_tools.analysis.runs import analyze  # noqa: E402
+from hil_tools.machine.loadgen import Load  # noqa: E402
+from hil_tools.machine.realtime import CpuLatencyRequest  # noqa: E402
+from hil_tools.machine.rtcheck import floor  # noqa: E402
+from hil_tools.run.scenario import apply_overrides, named  # noqa: E402
 
 KINDS = ("cpu", "mem", "disk", "net")
 RIGS = {
@@ -64,8 +65,8 @@ RIGS = {
 def _lockstep(name: str, overrides: list[str]) -> tuple[float, float, float]:
     """sigma ddz_B of the offline reference (= the lockstep run) and its 95 % interval."""
     from airspring_graph.reference import simulate
-    from hil_tools.reference import graph_config
-    from hil_tools.signals import std_ci
+    from hil_tools.analysis.signals import std_ci
+    from hil_tools.run.reference_config import graph_config
 
     sc = apply_overrides(named(name), [*overrides, "clock_mode=lockstep"])
     ref = simulate(graph_config(sc), sc.n_ticks)["quarter_car/state"]
@@ -199,7 +200,8 @@ def _section(res: dict[str, Any]) -> list[str]:
         "",
         f"Command: `python bench/load_bench.py {res['argv']}` ({res['seconds']:g} s runs, real "
         f"time, composed, SCHED_FIFO, the loop on CPU {res['loop_cpu']} (`loop_cpus`) in every "
-        "condition). Load: hil_tools.loadgen, CPU + memory bandwidth + disk writes with fsync "
+        "condition). Load: hil_tools.machine.loadgen, CPU + memory bandwidth + disk writes with "
+        "fsync "
         "+ localhost UDP, ordinary processes at normal priority; free: on every CPU, confined: "
         "on the other CPUs only. Floor: the empty 1 kHz SCHED_FIFO loop on the loop's CPU, "
         f"{res['floor_seconds']:g} s, right before the condition's runs. Late: samples the "

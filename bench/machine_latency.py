@@ -4,7 +4,7 @@ One SCHED_FIFO thread sleeps to absolute due times ``t0 + k * 1 ms`` on CLOCK_MO
 (clock_nanosleep, TIMER_ABSTIME) and records how late it wakes; nothing else runs. It is the
 best a node of the graph could do on this machine: a release delay above this is the graph's,
 below it no node can go. Also the CPU time the host stole during the run (/proc/stat).
-The floor itself is ``hil_tools.rtcheck.floor`` (``measure`` here is it, unpinned), the one
+The floor itself is ``hil_tools.machine.rtcheck.floor`` (``measure`` here is it, unpinned), the one
 that ``scripts/rt_check`` reports.
 
     python bench/machine_latency.py [--seconds 60] [--priority 20] [--cpu-latency] [--out F]
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hil_tools.rtcheck import cpu_seconds, floor
+from hil_tools.machine.rtcheck import cpu_seconds, floor
 
 __all__ = ["cpu_seconds", "floor", "measure", "speed_index", "spin_gaps"]
 
@@ -83,7 +83,7 @@ def spin_gaps(seconds: float, cpu: int = 0, gap_ns: int = 200_000) -> dict:
 
 
 def measure(seconds: float, priority: int, period_ns: int = 1_000_000) -> dict:
-    """The floor, unpinned: ``hil_tools.rtcheck.floor`` (scripts/rt_check's; one code)."""
+    """The floor, unpinned: ``hil_tools.machine.rtcheck.floor`` (scripts/rt_check's; one code)."""
     return floor(seconds, priority, period_ns=period_ns)
 
 
@@ -98,7 +98,7 @@ def main() -> int:
     )
     ap.add_argument("--out", type=Path, help="append a section to this Markdown file")
     args = ap.parse_args()
-    from hil_tools.orchestrator import CpuLatencyRequest
+    from hil_tools.machine.realtime import CpuLatencyRequest
 
     req = CpuLatencyRequest(enabled=args.cpu_latency)
     held = req.reason

@@ -125,7 +125,8 @@ def main() -> None:
     if args.reader:
         reader(args.type)
         return
-    from hil_tools.orchestrator import FASTDDS_PROFILE, CpuLatencyRequest
+    from hil_tools.machine.realtime import CpuLatencyRequest
+    from hil_tools.run.orchestrator import FASTDDS_PROFILE
 
     # the Fast DDS profile the orchestrator gives a run (unless the user has one)
     os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))

@@ -34,7 +34,7 @@ import graph_bench  # noqa: E402
 import loop_cost  # noqa: E402
 from results import append  # noqa: E402
 
-from hil_tools.bagio import read_topics  # noqa: E402
+from hil_tools.bags.bagio import read_topics  # noqa: E402
 from quarter_car_sim import wiring  # noqa: E402
 
 SCENARIO = "stochastic-preview-hil"

@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hil_tools.orchestrator import Run
-from hil_tools.scenario import apply_overrides, named
+from hil_tools.run.orchestrator import Run
+from hil_tools.run.scenario import apply_overrides, named
 
 HERE = Path(__file__).resolve().parent
 MODULES = {

@@ -12,11 +12,11 @@ import pytest
 import yaml
 
 from airspring_graph import metrics
-from hil_tools import analysis
-from hil_tools.analysis import frf, load_run
-from hil_tools.analysis import metrics as run_metrics
-from hil_tools.bagio import loop_codecs, read_topics
-from hil_tools.signals import band_std, wk_response, wk_rms
+from hil_tools.analysis import runs as analysis
+from hil_tools.analysis.runs import frf, load_run
+from hil_tools.analysis.runs import metrics as run_metrics
+from hil_tools.analysis.signals import band_std, wk_response, wk_rms
+from hil_tools.bags.bagio import loop_codecs, read_topics
 from quarter_car_sim.cdr import LOOP_TOPICS, jazzy_typestore
 from quarter_car_sim.runtime.bagwriter import BagRecorder
 
@@ -170,7 +170,7 @@ def test_every_sigma_of_a_run_carries_its_interval(tmp_path: Path) -> None:
 
 
 def test_report_says_whether_a_difference_exceeds_the_runs_uncertainty() -> None:
-    from hil_tools.analysis import _change_ci, _inside
+    from hil_tools.analysis.runs import _change_ci, _inside
 
     key = metrics.BODY_ACC_STD.name
     ci = metrics.CI95[key].name
@@ -301,14 +301,14 @@ def test_one_rule_for_complete(
     function decides for metrics.json, the report's runs table and analyze_bag's exit code."""
     import json
 
-    from hil_tools.analysis import INCOMPLETE_BECAUSE, _runs_table, main
+    from hil_tools.analysis.runs import INCOMPLETE_BECAUSE, _runs_table, main
 
     run = make_run(tmp_path / "r", 1_001, {})
     (run / "status.json").write_text(json.dumps({"status": status}))
     (run / "timing.json").write_text(json.dumps({"nodes": {"/bridge": bridge}}))
     m = run_metrics(load_run(run))
     m[metrics.WATCHDOG_EVENTS.name] = events  # as the nodes' watchdog events count
-    from hil_tools.analysis import judge
+    from hil_tools.analysis.runs import judge
 
     judge(m)
     assert m[metrics.COMPLETE.name] is (not why)
@@ -389,7 +389,7 @@ def test_run_mat_round_trips_the_bag_to_the_last_bit(tmp_path: Path) -> None:
 
 
 def test_run_mat_refuses_names_matlab_cannot_hold(tmp_path: Path) -> None:
-    from hil_tools.matexport import MatExportError, write_mat
+    from hil_tools.bags.matexport import MatExportError, write_mat
 
     cols = {"tick": np.arange(3)}
     with pytest.raises(MatExportError, match="both 'a_b'"):
@@ -452,7 +452,7 @@ def test_a_run_whose_rig_stopped_is_never_complete_in_memory_or_streamed(tmp_pat
     """Issue 34, rule 1, on a recorded bag: the run said completed, yet its rig was STOPPED in
     most samples. Both paths (the run read into memory, the one-pass stream of a long run)
     count the samples and name the first; the report's runs table marks it INCOMPLETE."""
-    from hil_tools.analysis import INCOMPLETE_BECAUSE, _analyze_streaming, _runs_table, main
+    from hil_tools.analysis.runs import INCOMPLETE_BECAUSE, _runs_table, analyze_streaming, main
 
     run = _stopped_rig_run(tmp_path / "r")
     m = run_metrics(load_run(run))
@@ -468,7 +468,7 @@ def test_a_run_whose_rig_stopped_is_never_complete_in_memory_or_streamed(tmp_pat
         "rig not RUNNING in 1801 samples (first: SAFE_HOLD, fault STALE_COMMAND at tick 1200)"
     ]
     assert "**INCOMPLETE**" in _runs_table([m])[-1] and "STALE_COMMAND" in _runs_table([m])[-1]
-    s = _analyze_streaming(run)
+    s = analyze_streaming(run)
     assert s[metrics.RIG_NOT_RUNNING.name] == m[metrics.RIG_NOT_RUNNING.name]
     assert s[metrics.RIG_STOP.name] == m[metrics.RIG_STOP.name]
     assert s[INCOMPLETE_BECAUSE] == m[INCOMPLETE_BECAUSE][-len(s[INCOMPLETE_BECAUSE]) :]
@@ -479,7 +479,7 @@ def test_the_rig_servers_log_fails_a_run_whose_bag_shows_no_stop(tmp_path: Path)
     """The rig's own log is the other witness: a safe stop it logged during the session (before
     the BYE) fails the run even where the bag's feedback says RUNNING; the stop after the BYE
     (the run's end) does not."""
-    from hil_tools.analysis import INCOMPLETE_BECAUSE
+    from hil_tools.analysis.runs import INCOMPLETE_BECAUSE
 
     run = make_run(tmp_path / "r", 1_001, {})
     (run / "logs").mkdir()

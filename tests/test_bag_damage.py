@@ -18,8 +18,9 @@ import numpy as np
 import pytest
 from test_analysis import make_run
 
-from hil_tools import analysis, reindex
-from hil_tools.bagio import read_topics
+from hil_tools.analysis import runs as analysis
+from hil_tools.bags import reindex
+from hil_tools.bags.bagio import read_topics
 
 #: samples: chunks of 250 (the recorder's flush), 250 and 1, every record kind of a real bag
 N = 501

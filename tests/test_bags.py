@@ -11,10 +11,10 @@ import pytest
 from test_analysis import make_run
 
 from airspring_graph import metrics
-from hil_tools.analysis import _analyze_streaming, load_run
-from hil_tools.analysis import metrics as run_metrics
-from hil_tools.bagio import mcap_file, read_topics
-from hil_tools.bagscan import BagError, ScanReport, scan
+from hil_tools.analysis.runs import analyze_streaming, load_run
+from hil_tools.analysis.runs import metrics as run_metrics
+from hil_tools.bags.bagio import mcap_file, read_topics
+from hil_tools.bags.bagscan import BagError, ScanReport, scan
 from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, compressor
 
 N = 2_001  # samples: 8 of the recorder's chunks (250 samples each)
@@ -107,7 +107,7 @@ def test_a_cut_file_is_read_to_its_last_complete_chunk(
     m = run_metrics(load_run(run))
     assert m[metrics.BAG_TRUNCATED.name] and not m[metrics.COMPLETE.name]
     assert m["bag_note"] == bag.note
-    s = _analyze_streaming(run)
+    s = analyze_streaming(run)
     assert s[metrics.BAG_TRUNCATED.name] and not s[metrics.COMPLETE.name]
     assert s[metrics.TICKS.name] == ticks.size
 
@@ -146,7 +146,7 @@ def test_a_damaged_chunk_is_skipped_and_said(tmp_path: Path, compression: str) -
     m = run_metrics(load_run(run))
     assert m[metrics.BAG_DAMAGED.name] and not m[metrics.COMPLETE.name]
     assert m[metrics.MISSING_TICKS.name] == 6 * 250
-    s = _analyze_streaming(run)
+    s = analyze_streaming(run)
     assert s[metrics.BAG_DAMAGED.name] and not s[metrics.COMPLETE.name]
 
 
@@ -156,7 +156,7 @@ def test_nothing_readable_is_one_clear_error(tmp_path: Path) -> None:
     f.write_bytes(b"this is not an MCAP file at all" * 10)
     with pytest.raises(BagError, match=r"no message could be read.*no MCAP magic"):
         read_topics(run / "bag")
-    from hil_tools.analysis import main
+    from hil_tools.analysis.runs import main
 
     assert main([str(run)]) == 2
 
@@ -175,7 +175,7 @@ def test_reindex_makes_a_killed_recorders_bag_complete_and_keeps_the_original(
     from mcap.reader import make_reader
     from rosbags.rosbag2 import Reader
 
-    from hil_tools.reindex import main
+    from hil_tools.bags.reindex import main
 
     run = _run(tmp_path)
     (run / "bag" / "metadata.yaml").unlink()
@@ -213,8 +213,8 @@ def _with_frame_id(msg: bytes, frame_id: bytes) -> bytes:
 def test_streamed_decoding_of_mixed_layouts_falls_back_message_by_message() -> None:
     """Within one chunk, messages of a topic whose frame_ids differ in length have their tick
     elsewhere: decoded one by one, the same values."""
-    from hil_tools.bagio import decode_columns as _decode
-    from hil_tools.bagio import loop_codecs
+    from hil_tools.bags.bagio import decode_columns as _decode
+    from hil_tools.bags.bagio import loop_codecs
 
     codec = loop_codecs()["quarter_car/state"]
     fields = dict.fromkeys(codec.scalars, 0.0)
@@ -274,8 +274,8 @@ def test_an_unindexed_bag_is_smaller_and_read_alike_by_rosbags_mcap_and_the_scan
         assert not reader.get_summary().chunk_indexes  # type: ignore[union-attr]
         assert sum(1 for _ in reader.iter_messages()) == 6 * N
     assert _metrics(lean) == _metrics(full)
-    assert _analyze_streaming(lean)[metrics.BODY_ACC_STD.name] == pytest.approx(
-        _analyze_streaming(full)[metrics.BODY_ACC_STD.name], rel=1e-12
+    assert analyze_streaming(lean)[metrics.BODY_ACC_STD.name] == pytest.approx(
+        analyze_streaming(full)[metrics.BODY_ACC_STD.name], rel=1e-12
     )
 
 
@@ -284,7 +284,7 @@ def test_an_unindexed_recorder_writes_in_time_order_and_counts_what_it_cannot(
 ) -> None:
     from rosbags.rosbag2 import Reader
 
-    from hil_tools.reindex import reindex
+    from hil_tools.bags.reindex import reindex
     from quarter_car_sim.runtime.bagwriter import BagRecorder
 
     rec = BagRecorder(
@@ -345,7 +345,7 @@ def test_a_split_bag_is_one_bag_to_every_reader(tmp_path: Path, index: str) -> N
     assert bag.note == ""
     np.testing.assert_array_equal(bag.topics["quarter_car/state"]["ddz_b"], ACC)
     assert _metrics(run) == _metrics(_run(tmp_path, "zstd", "whole"))
-    s = _analyze_streaming(run)
+    s = analyze_streaming(run)
     assert not s[metrics.BAG_TRUNCATED.name] and "bag_note" not in s
 
 
@@ -363,7 +363,7 @@ def test_a_killed_split_recorders_parts_are_read_in_order_as_far_as_they_go(
     ticks = np.sort(bag.topics["quarter_car/state"]["tick"])
     np.testing.assert_array_equal(ticks, np.arange(ticks.size))  # every earlier part, in full
     assert ticks.size > (len(parts) - 1) * 400  # parts of 0.4 s
-    s = _analyze_streaming(run)
+    s = analyze_streaming(run)
     assert s[metrics.BAG_TRUNCATED.name] and last.name in s["bag_note"]
 
 
@@ -374,12 +374,12 @@ def test_a_missing_part_is_said_and_the_rest_is_read(tmp_path: Path) -> None:
     assert bag.damaged and "listed but missing: bag_1.mcap" in bag.note
     ticks = bag.topics["quarter_car/state"]["tick"]
     assert 0 in ticks and N - 1 in ticks and 600 not in ticks  # bag_1: 0.4-0.8 s
-    s = _analyze_streaming(run)
+    s = analyze_streaming(run)
     assert s[metrics.BAG_DAMAGED.name] and "bag_1.mcap" in s["bag_note"]
 
 
 def test_reindex_joins_a_split_bag_into_one_indexed_file(tmp_path: Path) -> None:
-    from hil_tools.reindex import main
+    from hil_tools.bags.reindex import main
 
     run = _split_run(tmp_path, index="none")
     assert main([str(run)]) == 0
@@ -391,7 +391,7 @@ def test_reindex_joins_a_split_bag_into_one_indexed_file(tmp_path: Path) -> None
 
 
 def test_bag_options_are_checked(tmp_path: Path) -> None:
-    from hil_tools.scenario import ScenarioError, apply_overrides, named
+    from hil_tools.run.scenario import ScenarioError, apply_overrides, named
     from quarter_car_sim.runtime.bagwriter import BagRecorder
 
     with pytest.raises(ScenarioError, match=r"bag_index.*needs clock_mode lockstep"):

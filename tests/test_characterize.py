@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import yaml
 
-from hil_tools import identify as ident
-from hil_tools.bagio import read_topics
-from hil_tools.identify_cli import main as identify
-from hil_tools.orchestrator import Run
-from hil_tools.scenario import apply_overrides, named
+from hil_tools.analysis import identify as ident
+from hil_tools.bags.bagio import read_topics
+from hil_tools.cli.identify import main as identify
+from hil_tools.run.orchestrator import Run
+from hil_tools.run.scenario import apply_overrides, named
 from quarter_car_sim.models.actuator import G_ACT_DEN, G_ACT_NUM
 from test_rig_bridge.params import VIRTUAL_RIG_THERMO
 

@@ -13,8 +13,8 @@ from typing import Any
 import pytest
 from graphutil import children, run_in_thread, wait_progress
 
-from hil_tools.orchestrator import Run
-from hil_tools.scenario import apply_overrides, named
+from hil_tools.run.orchestrator import Run
+from hil_tools.run.scenario import apply_overrides, named
 
 pytestmark = pytest.mark.graph
 

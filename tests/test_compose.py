@@ -10,9 +10,9 @@ import pytest
 from graphutil import children, run_in_thread, stall, wait_progress
 from test_graph import _assert_equals_reference
 
-from hil_tools.bagio import read_topics, tick_report
-from hil_tools.orchestrator import Run
-from hil_tools.scenario import ScenarioError, apply_overrides, named
+from hil_tools.bags.bagio import read_topics, tick_report
+from hil_tools.run.orchestrator import Run
+from hil_tools.run.scenario import ScenarioError, apply_overrides, named
 from quarter_car_sim import wiring
 
 pytestmark = pytest.mark.graph
@@ -92,7 +92,7 @@ def test_composed_realtime_keeps_every_input_fresh_through_a_stall(tmp_path: Pat
     # and yet the record is the lockstep one: every sample from its inputs' samples k-1
     _assert_equals_reference(bag, sc)
     # but it was not real time: 300 of 4 000 samples late, over the 1 % budget (issue 35)
-    from hil_tools.analysis import analyze
+    from hil_tools.analysis.runs import analyze
 
     (m,) = analyze([tmp_path / "run"], None, plots=False)
     assert m["late_share"] >= 0.05 and m["late_stretch_max"] >= 250, m["late_share_by_node"]

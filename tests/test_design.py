@@ -22,10 +22,10 @@ from suspension_controller.design import (
     STRUCTURES,
     DesignError,
     Limits,
+    StaticProblem,
     UnstableError,
     _FreeProblem,
     _Schur,
-    _StaticProblem,
     cost,
     design_model,
     evaluate,
@@ -69,7 +69,7 @@ def test_the_searchs_exact_gradients_are_the_central_differences(structure: str)
     rng = np.random.default_rng(7)
     seen = set()
     for alpha_f in (1.0, 30.0):
-        prob = _StaticProblem(structure, alpha_f, m, Limits())
+        prob = StaticProblem(structure, alpha_f, m, Limits())
         n = len(prob.names)
         for _ in range(6):
             x = rng.uniform(-0.3, 0.3, n)
@@ -217,10 +217,10 @@ def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
     evaluated one (the graph's discrete model) within the statistics of the run length."""
     from airspring_graph.analysis import graph_matrices, stationary_std
     from airspring_graph.reference import GraphConfig
-    from hil_tools.analysis import load_run
-    from hil_tools.analysis import metrics as run_metrics
-    from hil_tools.orchestrator import Run
-    from hil_tools.scenario import apply_overrides, named
+    from hil_tools.analysis.runs import load_run
+    from hil_tools.analysis.runs import metrics as run_metrics
+    from hil_tools.run.orchestrator import Run
+    from hil_tools.run.scenario import apply_overrides, named
     from suspension_controller.control import ControllerParams
 
     gains = optimize_static("skyhook", 2.0).gains
@@ -262,9 +262,9 @@ def test_exported_h2_controller_runs_in_the_node_as_in_the_reference(tmp_path: P
     """The discretized free H2 controller, loaded from its YAML by the controller node, gives
     the offline reference's actuator commands to 1e-9 (the state-space path of the node)."""
     from airspring_graph.reference import GraphConfig, simulate
-    from hil_tools.bagio import read_topics
-    from hil_tools.orchestrator import Run
-    from hil_tools.scenario import apply_overrides, named
+    from hil_tools.bags.bagio import read_topics
+    from hil_tools.run.orchestrator import Run
+    from hil_tools.run.scenario import apply_overrides, named
     from suspension_controller.control import ControllerParams
     from suspension_controller.design import DESIGN_MEAS, export_state_space
     from suspension_controller.node import load_state_space
@@ -330,7 +330,7 @@ def test_cli_evaluate_reports_the_design_and_the_graph_model(
 ) -> None:
     """``design_controller evaluate``: the design model's sigma as :func:`evaluate` gives them;
     with ``--graph`` the graph model's, under the metric names of metrics.json."""
-    from hil_tools.design_cli import main
+    from hil_tools.cli.design import main
 
     assert main(["evaluate", "--controller", "skyhook", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -349,7 +349,7 @@ def test_cli_evaluate_reports_the_design_and_the_graph_model(
 def test_cli_optimize_exports_and_reports_errors(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from hil_tools.design_cli import main
+    from hil_tools.cli.design import main
 
     f = tmp_path / "sky.yaml"
     assert main(["optimize", "--structure", "skyhook", "--json", "--export", str(f)]) == 0

@@ -1,4 +1,4 @@
-"""Every row of the rig link's fault campaign (hil_tools.fault_campaign) as a test, against
+"""Every row of the rig link's fault campaign (hil_tools.campaign.faults) as a test, against
 the Python emulator; against the C rig server (rig_link_c) the rows that try each of its parts:
 a corrupted datagram (the checks), a replay (the sequence), a HELLO replayed after the BYE (the
 offers of protocol 1.1) and the server killed. ``scripts/fault_campaign`` runs every row
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from hil_tools.fault_campaign import ROWS
+from hil_tools.campaign.faults import ROWS
 
 pytestmark = pytest.mark.graph
 

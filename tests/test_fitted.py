@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hil_tools.analysis import _gap_closed, model_prediction
-from hil_tools.design_cli import main as design
-from hil_tools.scenario import ScenarioError, apply_overrides, named
+from hil_tools.analysis.runs import _gap_closed, model_prediction
+from hil_tools.cli.design import main as design
+from hil_tools.run.scenario import ScenarioError, apply_overrides, named
 from quarter_car_sim import fitted
 from quarter_car_sim.models import ParameterError
 from quarter_car_sim.models.actuator import G_ACT_DEN, G_ACT_NUM

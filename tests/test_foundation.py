@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from hil_tools.orchestrator import DomainLease, ros_env
+from hil_tools.run.orchestrator import DomainLease, ros_env
 
 HERE = Path(__file__).resolve().parent
 HELPER = HERE / "helpers" / "msg_roundtrip.py"

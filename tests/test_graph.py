@@ -15,10 +15,10 @@ from graphutil import children as _children
 from graphutil import run_in_thread, stall, wait_progress
 
 from airspring_graph.reference import simulate
-from hil_tools.bagio import BagData, read_topics, tick_report
-from hil_tools.orchestrator import Run
-from hil_tools.reference import graph_config
-from hil_tools.scenario import apply_overrides, named
+from hil_tools.bags.bagio import BagData, read_topics, tick_report
+from hil_tools.run.orchestrator import Run
+from hil_tools.run.reference_config import graph_config
+from hil_tools.run.scenario import apply_overrides, named
 
 #: every test here starts the graph
 pytestmark = pytest.mark.graph
@@ -206,7 +206,7 @@ def test_emergency_stop_topic_stops_the_rig(tmp_path: Path) -> None:
     import subprocess
     import sys
 
-    from hil_tools.orchestrator import DomainLease, ros_env
+    from hil_tools.run.orchestrator import DomainLease, ros_env
 
     sc = apply_overrides(
         named("stochastic-passive-hil"),

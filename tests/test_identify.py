@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from hil_tools import identify as ident
+from hil_tools.analysis import identify as ident
 from quarter_car_sim.excitation import (
     Chirp,
     Envelope,

@@ -37,7 +37,10 @@ def test_the_version_is_the_packages_one() -> None:
 
 
 def test_hil_tools_imports_from_any_folder(tmp_path: Path) -> None:
-    code = "import hil_tools, hil_tools.analysis, hil_tools.sweep; print(hil_tools.__file__)"
+    code = (
+        "import hil_tools, hil_tools.analysis.runs, hil_tools.campaign.sweep; "
+        "print(hil_tools.__file__)"
+    )
     res = subprocess.run(
         [sys.executable, "-c", code],
         cwd=tmp_path,

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from hil_tools import isolate as iso
+from hil_tools.machine import isolate as iso
 from quarter_car_sim.runtime.cpus import format_cpulist, online_cpus, parse_cpulist
 
 FOUR = frozenset(range(4))

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil_tools.bagio import loop_codecs, read_topics
-from hil_tools.live import decimation, header_stamp_ns
+from hil_tools.bags.bagio import loop_codecs, read_topics
+from hil_tools.run.live import decimation, header_stamp_ns
 from quarter_car_sim import wiring
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,8 +43,8 @@ def test_a_websocket_client_sees_the_bags_values_and_presses_the_estop(tmp_path:
     from graphutil import run_in_thread, wait_progress
     from wsclient import WsClient
 
-    from hil_tools.orchestrator import Run
-    from hil_tools.scenario import apply_overrides, named
+    from hil_tools.run.orchestrator import Run
+    from hil_tools.run.scenario import apply_overrides, named
 
     # composed: the view is fed by the recorder and sets parameters through the nodes' services
     # in either wiring; composed, the graph starts in half the time

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from hil_tools.loadgen import KINDS, Load, LoadError, LoadStartError, main
-from hil_tools.procs import children
+from hil_tools.machine.loadgen import KINDS, Load, LoadError, LoadStartError, main
+from hil_tools.run.procs import children
 from quarter_car_sim.runtime.cpus import format_cpulist, online_cpus
 
 CPU0 = frozenset({0})
@@ -94,7 +94,7 @@ def test_workers_per_kind_and_free_placement(tmp_path: Path) -> None:
 
 def test_a_worker_dies_with_its_parent(tmp_path: Path) -> None:
     code = (
-        "import sys, time; from pathlib import Path; from hil_tools.loadgen import Load; "
+        "import sys, time; from pathlib import Path; from hil_tools.machine.loadgen import Load; "
         "load = Load(('cpu',), cpus=frozenset({0}), workdir=Path(sys.argv[1])).start(); "
         "print(load.pids[0], flush=True); time.sleep(30)"
     )

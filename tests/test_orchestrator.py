@@ -17,11 +17,11 @@ from graphutil import run_in_thread as _run_in_thread
 from graphutil import wait_progress as _wait_progress
 
 from airspring_graph.reference import simulate
-from hil_tools.analysis import load_run, metrics
-from hil_tools.bagio import read_topics, tick_report
-from hil_tools.orchestrator import Run
-from hil_tools.reference import graph_config
-from hil_tools.scenario import apply_overrides, named
+from hil_tools.analysis.runs import load_run, metrics
+from hil_tools.bags.bagio import read_topics, tick_report
+from hil_tools.run.orchestrator import Run
+from hil_tools.run.reference_config import graph_config
+from hil_tools.run.scenario import apply_overrides, named
 
 ROOT = Path(__file__).resolve().parents[1]
 #: every test here starts a graph or a DDS process
@@ -31,7 +31,7 @@ pytestmark = pytest.mark.graph
 def _fastdds_output(profile: Path) -> str:
     """What a process that builds a publisher prints with ``profile`` as its Fast DDS
     default profile."""
-    from hil_tools.orchestrator import DomainLease, ros_env
+    from hil_tools.run.orchestrator import DomainLease, ros_env
 
     lease = DomainLease()
     try:
@@ -54,7 +54,7 @@ def test_the_runs_fastdds_profile_is_given_to_every_node_and_parses(tmp_path: Pa
     """The orchestrator's Fast DDS profile (config/fastdds_profile.xml) reaches the nodes'
     environment, Fast DDS reads it without an error, and the check would see one: a copy
     with a misspelt element is reported by Fast DDS's XML parser."""
-    from hil_tools.orchestrator import FASTDDS_PROFILE, ros_env
+    from hil_tools.run.orchestrator import FASTDDS_PROFILE, ros_env
 
     assert FASTDDS_PROFILE.is_file()
     env_before = os.environ.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)

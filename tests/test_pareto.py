@@ -144,7 +144,7 @@ def test_alpha_f_is_refined_where_the_line_bends(data: dict[str, Any]) -> None:
 
 
 def test_cli_pareto_writes_every_line_as_json(tmp_path: Path) -> None:
-    from hil_tools.design_cli import main
+    from hil_tools.cli.design import main
 
     f = tmp_path / "pareto.json"
     png = tmp_path / "pareto.png"

@@ -11,9 +11,9 @@ import pytest
 import yaml
 
 from airspring_graph.reference import simulate
-from hil_tools.params_files import ParamsFileError, read
-from hil_tools.reference import graph_config
-from hil_tools.scenario import ScenarioError, apply_overrides, apply_params, named
+from hil_tools.run.params_files import ParamsFileError, read
+from hil_tools.run.reference_config import graph_config
+from hil_tools.run.scenario import ScenarioError, apply_overrides, apply_params, named
 from quarter_car_sim.loopcore import LoopStatus
 from quarter_car_sim.models import ParameterError
 from quarter_car_sim.ticks import Selected
@@ -122,7 +122,7 @@ def test_a_plugins_parameter_table_is_validated_and_its_gains_retuned(tmp_path: 
     base = _bump("controller.plugin=groundhook")
     data = base.to_dict()
     data["schedule"] = [{"t": 0.8, "set": {"controller.params.k_ground": -3000.0}}]
-    from hil_tools.scenario import from_dict
+    from hil_tools.run.scenario import from_dict
 
     tuned = _reference(from_dict(data))
     plain = _reference(base)
@@ -222,7 +222,7 @@ def test_params_files_from_the_design_exports_go_into_the_scenario(tmp_path: Pat
     scen.write_text(
         yaml.safe_dump({**named("bump-passive-hil").to_dict(), "params_files": ["gains.yaml"]})
     )
-    from hil_tools.scenario import load
+    from hil_tools.run.scenario import load
 
     assert load(str(scen)).node_parameters("controller")["controller"] == "static"
 
@@ -256,7 +256,7 @@ def test_design_controller_evaluates_a_static_plugin_by_its_state_space(
     gains as the built-in (k_ground 0: the paper's skyhook)."""
     import json
 
-    from hil_tools.design_cli import main
+    from hil_tools.cli.design import main
 
     assert main(["evaluate", "--plugin", "groundhook", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from test_plugin import FAULTY
 
-from hil_tools.analysis import analyze
-from hil_tools.bagio import read_topics
-from hil_tools.orchestrator import Run
-from hil_tools.scenario import apply_overrides, named
+from hil_tools.analysis.runs import analyze
+from hil_tools.bags.bagio import read_topics
+from hil_tools.run.orchestrator import Run
+from hil_tools.run.scenario import apply_overrides, named
 
 pytestmark = pytest.mark.graph
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,10 +14,10 @@ import yaml
 from test_analysis import make_run
 
 from airspring_graph import metrics
-from hil_tools import placement
-from hil_tools.analysis import INCOMPLETE_BECAUSE, _runs_table, _with_ci, load_run, main
-from hil_tools.analysis import metrics as run_metrics
-from hil_tools.scenario import ScenarioError, apply_overrides, from_dict, named
+from hil_tools.analysis.runs import INCOMPLETE_BECAUSE, _runs_table, _with_ci, load_run, main
+from hil_tools.analysis.runs import metrics as run_metrics
+from hil_tools.run import placement
+from hil_tools.run.scenario import ScenarioError, apply_overrides, from_dict, named
 from quarter_car_sim.runtime.cpus import CpuListError, format_cpulist, parse_cpulist
 from quarter_car_sim.runtime.diagnostics import STEADY_TICK, LoopTiming
 
@@ -188,9 +188,9 @@ def test_within_the_budget_or_in_lockstep_real_time_is_no_reason(tmp_path: Path)
 
 
 def test_the_streamed_metrics_apply_the_same_rule(tmp_path: Path) -> None:
-    from hil_tools.analysis import _analyze_streaming
+    from hil_tools.analysis.runs import analyze_streaming
 
     run = _late_run(tmp_path / "late", "realtime", {"plant": 900})
-    s = _analyze_streaming(run)
+    s = analyze_streaming(run)
     assert s[metrics.REALTIME_HELD.name] is False
     assert any(w.startswith("real time not held") for w in s[INCOMPLETE_BECAUSE])

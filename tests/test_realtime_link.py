@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from graphutil import children, run_in_thread, stall, wait_progress
 
-from hil_tools.analysis import analyze
-from hil_tools.bagio import read_topics
-from hil_tools.orchestrator import Run
-from hil_tools.scenario import Scenario, apply_overrides, named
-from hil_tools.signals import std_ci
+from hil_tools.analysis.runs import analyze
+from hil_tools.analysis.signals import std_ci
+from hil_tools.bags.bagio import read_topics
+from hil_tools.run.orchestrator import Run
+from hil_tools.run.scenario import Scenario, apply_overrides, named
 
 pytestmark = pytest.mark.graph
 
@@ -45,7 +45,7 @@ def _lockstep_interval(sc: Scenario) -> tuple[float, float, float]:
     """sigma ddz_B of the offline reference (lockstep) over the run's window, and its 95 %
     interval (the estimate's uncertainty over a record of this length)."""
     from airspring_graph.reference import simulate
-    from hil_tools.reference import graph_config
+    from hil_tools.run.reference_config import graph_config
 
     lock = apply_overrides(sc, ["clock_mode=lockstep"])
     ref = simulate(graph_config(lock), lock.n_ticks)["quarter_car/state"]

@@ -1,7 +1,7 @@
 """Real time beside other work (issue 35): on a lab PC that runs other programs, a run that
 lost real time says so, and the e-stop and the rig's safe stop still work.
 
-The load is the bench's (hil_tools.loadgen: CPU, memory bandwidth, disk writes with fsync,
+The load is the bench's (hil_tools.machine.loadgen: CPU, memory bandwidth, disk writes with fsync,
 localhost UDP, ordinary processes at normal priority), started and stopped by each test.
 """
 
@@ -18,11 +18,11 @@ import pytest
 from graphutil import children, run_in_thread, stall, wait_progress
 from test_graph import ESTOP
 
-from hil_tools.analysis import _with_ci, analyze
-from hil_tools.bagio import read_topics
-from hil_tools.loadgen import Load
-from hil_tools.orchestrator import DomainLease, Run, ros_env
-from hil_tools.scenario import apply_overrides, named
+from hil_tools.analysis.runs import _with_ci, analyze
+from hil_tools.bags.bagio import read_topics
+from hil_tools.machine.loadgen import Load
+from hil_tools.run.orchestrator import DomainLease, Run, ros_env
+from hil_tools.run.scenario import apply_overrides, named
 
 pytestmark = [
     pytest.mark.graph,

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from hil_tools import rtcheck
-from hil_tools.orchestrator import realtime_allowed
-from hil_tools.rtcheck import (
+from hil_tools.machine import rtcheck
+from hil_tools.machine.realtime import realtime_allowed
+from hil_tools.machine.rtcheck import (
     cpuidle,
     default_cpu,
     findings,
@@ -97,7 +97,7 @@ def test_isolated_cpus_are_ok_none_is_a_warning_with_the_command_line(tmp_path: 
 def test_an_active_scripts_isolate_counts_as_isolation(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    isolate = pytest.importorskip("hil_tools.isolate")
+    isolate = pytest.importorskip("hil_tools.machine.isolate")
     monkeypatch.setattr(isolate, "shield", lambda state=None: isolate.Shield(frozenset({3}), None))
     f = isolation(tree(tmp_path))
     assert (f.verdict, f.advice) == ("ok", "")
@@ -217,7 +217,7 @@ def test_machine_latency_measures_with_the_same_floor() -> None:
 def test_the_floor_beside_the_load_free_and_confined(monkeypatch: pytest.MonkeyPatch) -> None:
     """The three loaded floors, placed as they should be (the load's own kinds are
     tests/test_loadgen.py's: here a CPU load alone, so that the pure suite stays short)."""
-    from hil_tools import loadgen
+    from hil_tools.machine import loadgen
 
     def light(kinds: tuple[str, ...] = ("cpu",), cpus: frozenset[int] | None = None):  # type: ignore[no-untyped-def]
         return loadgen.Load(kinds, cpus)

@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from graphutil import at_graph_priority, children, run_in_thread, wait_progress
 
-from hil_tools.analysis import load_run, metrics
-from hil_tools.bagio import read_topics
-from hil_tools.fault_campaign import INTRUDER, INTRUDER_TICK0
-from hil_tools.orchestrator import Run, ros_env
-from hil_tools.scenario import apply_overrides, named
+from hil_tools.analysis.runs import load_run, metrics
+from hil_tools.bags.bagio import read_topics
+from hil_tools.campaign.faults import INTRUDER, INTRUDER_TICK0
+from hil_tools.run.orchestrator import Run, ros_env
+from hil_tools.run.scenario import apply_overrides, named
 from quarter_car_sim import wiring
 
 pytestmark = pytest.mark.graph

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from hil_tools.scenario import NODES, ScenarioError, apply_overrides, load, named
+from hil_tools.run.scenario import NODES, ScenarioError, apply_overrides, load, named
 from quarter_car_sim import wiring
 from quarter_car_sim.wiring import MODES
 
@@ -93,7 +93,7 @@ def test_node_parameters_are_checked_against_the_tables_before_a_run(
 
 def test_named_bump_is_the_road_tables_bump() -> None:
     """The paper's bump (1 m, 50 mm, 10 km/h, at 0.5 s) comes from the defaults, once."""
-    from hil_tools.reference import graph_config
+    from hil_tools.run.reference_config import graph_config
 
     bump = graph_config(named("bump-passive-sim")).bump
     assert (bump.length_m, bump.height_m, bump.start_s) == (1.0, 0.05, 0.5)
@@ -132,7 +132,7 @@ def test_the_readmes_example_sweep_expands_to_its_three_gains(
 ) -> None:
     """scenarios/sweep_skyhook_gain.yaml (the README's example) expands to its three skyhook
     gains on the bump, each a valid scenario (no graph: the cluster test runs a sweep)."""
-    from hil_tools.sweep import _scenarios
+    from hil_tools.campaign.sweep import _scenarios
 
     got = _scenarios(
         Path(__file__).resolve().parents[1] / "scenarios" / "sweep_skyhook_gain.yaml",

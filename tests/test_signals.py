@@ -7,7 +7,7 @@ import math
 import numpy as np
 from scipy import signal
 
-from hil_tools.signals import band_std, std_ci
+from hil_tools.analysis.signals import band_std, std_ci
 
 DT = 1e-3
 

@@ -10,10 +10,10 @@ import pytest
 from test_analysis import make_run
 
 from airspring_graph import metrics
-from hil_tools.analysis import load_run
-from hil_tools.analysis import metrics as run_metrics
-from hil_tools.bagio import loop_codecs
-from hil_tools.stream import stream_metrics
+from hil_tools.analysis.runs import load_run
+from hil_tools.analysis.runs import metrics as run_metrics
+from hil_tools.analysis.stream import stream_metrics
+from hil_tools.bags.bagio import loop_codecs
 
 
 def test_streaming_metrics_equal_in_memory_metrics(tmp_path: Path) -> None:

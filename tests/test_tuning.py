@@ -13,8 +13,8 @@ import pytest
 
 from airspring_graph import spec
 from airspring_graph.reference import GraphConfig, simulate
-from hil_tools.analysis import parameter_changes
-from hil_tools.scenario import ScenarioError, apply_overrides, from_dict, named
+from hil_tools.analysis.runs import parameter_changes
+from hil_tools.run.scenario import ScenarioError, apply_overrides, from_dict, named
 from quarter_car_sim.models import ParameterError
 from quarter_car_sim.params import parse_schedule
 
@@ -77,9 +77,9 @@ def test_reference_applies_the_schedule_at_its_sample() -> None:
 
 @pytest.mark.graph
 def test_lockstep_run_with_a_schedule_equals_the_reference(tmp_path: Path) -> None:
-    from hil_tools.bagio import read_topics
-    from hil_tools.orchestrator import Run
-    from hil_tools.reference import graph_config
+    from hil_tools.bags.bagio import read_topics
+    from hil_tools.run.orchestrator import Run
+    from hil_tools.run.reference_config import graph_config
 
     base = named("bump-skyhook-sim").to_dict()
     sc = from_dict(
@@ -131,8 +131,8 @@ def test_realtime_run_retuned_by_ros2_param_set(tmp_path: Path) -> None:
     new gain from that sample on."""
     from graphutil import run_in_thread, wait_progress
 
-    from hil_tools.bagio import read_topics
-    from hil_tools.orchestrator import Run, ros_env
+    from hil_tools.bags.bagio import read_topics
+    from hil_tools.run.orchestrator import Run, ros_env
 
     sc = apply_overrides(
         named("stochastic-skyhook-sim"),

@@ -17,9 +17,9 @@ import pytest
 import yaml
 from test_graph import _assert_equals_reference
 
-from hil_tools.analysis import analyze
-from hil_tools.bagio import read_topics
-from hil_tools.scenario import load
+from hil_tools.analysis.runs import analyze
+from hil_tools.bags.bagio import read_topics
+from hil_tools.run.scenario import load
 
 pytestmark = pytest.mark.graph
 ROOT = Path(__file__).resolve().parents[1]

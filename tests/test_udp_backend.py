@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from graphutil import children, run_in_thread, wait_progress
 
-from hil_tools.bagio import read_topics
-from hil_tools.orchestrator import Run
-from hil_tools.scenario import apply_overrides, named
+from hil_tools.bags.bagio import read_topics
+from hil_tools.run.orchestrator import Run
+from hil_tools.run.scenario import apply_overrides, named
 
 pytestmark = pytest.mark.graph
 
@@ -27,7 +27,7 @@ def test_lockstep_over_the_rig_link_records_what_the_in_process_rig_records(
     the reference carrying the link's latency budget (bridge.rig_latency_ticks, issue 34), as
     real time over the link does: the in-process rig of the same TestRig, one sample later."""
     from airspring_graph.reference import simulate
-    from hil_tools.reference import graph_config
+    from hil_tools.run.reference_config import graph_config
 
     sc = apply_overrides(named("bump-preview-hil-udp"), ["duration_s=2.0", "compose=true"])
     ref = simulate(graph_config(sc), sc.n_ticks)

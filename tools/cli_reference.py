@@ -32,9 +32,9 @@ SCRIPTS = ROOT / "scripts"
 WIDTH = 96
 #: Python command lines no scripts/ file fronts: (module, how it is run)
 MODULES = (
-    ("hil_tools.live", "python -m hil_tools.live"),
-    ("hil_tools.fault_proxy", "python -m hil_tools.fault_proxy"),
-    ("hil_tools.loadgen", "python bench/loadgen.py"),
+    ("hil_tools.run.live", "python -m hil_tools.run.live"),
+    ("hil_tools.run.fault_proxy", "python -m hil_tools.run.fault_proxy"),
+    ("hil_tools.machine.loadgen", "python bench/loadgen.py"),
 )
 _EXEC = re.compile(r'^exec python -m ([\w.]+) "\$@"$', re.M)
 _ROLE = re.compile(r":[\w:]+:`~?([^`]+)`")

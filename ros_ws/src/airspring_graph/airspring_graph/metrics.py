@@ -222,7 +222,7 @@ REALTIME: tuple[Metric, ...] = (
 )
 ALL = (*ALL, *REALTIME)
 
-# --- the uncertainty of a run's sigma (hil_tools.signals.std_ci) ---------------------------------
+# --- the uncertainty of a run's sigma (hil_tools.analysis.signals.std_ci) -----------------------
 #: confidence level of the intervals
 CI_LEVEL = 0.95
 

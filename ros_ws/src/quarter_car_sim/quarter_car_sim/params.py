@@ -659,7 +659,7 @@ SIM_CLOCK = ParamTable(
             "live_port",
             int,
             0,
-            "UDP port on localhost of the live view (hil_tools.live): the recorder forwards "
+            "UDP port on localhost of the live view (hil_tools.run.live): the recorder forwards "
             "what it records there, loop topics every live_every samples; 0: off",
             "",
             0,

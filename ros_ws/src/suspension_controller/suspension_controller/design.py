@@ -17,7 +17,7 @@ G_Act = 1), no rig, no sampling. Scaled units of the paper for structured gains:
   explicit constraints (SLSQP), several starts, never worse than the best feasible start.
 
 The lines of Fig. 8 are :mod:`suspension_controller.pareto`.
-The command line ``scripts/design_controller`` is :mod:`hil_tools.design_cli`.
+The command line ``scripts/design_controller`` is :mod:`hil_tools.cli.design`.
 """
 
 from __future__ import annotations
@@ -315,7 +315,7 @@ class _Schur:
     """``acl = u t u^T`` (real Schur form, LAPACK ``dgees``) with its eigenvalues' largest real
     part, and continuous Lyapunov equations in ``acl`` solved on it (Bartels-Stewart,
     ``dtrsyl``): one factorization for the stability test, the controllability Gramian and any
-    number of observability Gramians (the adjoints of :class:`_StaticProblem`'s gradients).
+    number of observability Gramians (the adjoints of :class:`StaticProblem`'s gradients).
 
     ``lyap(q)`` takes scipy's ``solve_continuous_lyapunov(acl, q)``'s steps one by one (the
     same LAPACK calls, work size and products), so its result is scipy's to the last bit;
@@ -530,7 +530,7 @@ def paper_start(structure: str) -> np.ndarray:
 
 @dataclass
 class _Point:
-    """One evaluated gain set of a :class:`_StaticProblem`; the gradients are made on demand."""
+    """One evaluated gain set of a :class:`StaticProblem`; the gradients are made on demand."""
 
     sigmas: Sigmas | float  # a float: the closed loop's largest eigenvalue real part (>= 0)
     acl: np.ndarray | None = None
@@ -552,7 +552,7 @@ def _d_sigma(d_var: np.ndarray, sigma: float) -> np.ndarray:
     return out
 
 
-class _StaticProblem:
+class StaticProblem:
     """Eq. (10) over the scaled gains ``x`` of a structure, with the limits as constraints.
 
     An unstable ``x`` gets a cost and constraint values that grow with its largest closed-loop
@@ -730,7 +730,7 @@ def optimize_static(
     if structure not in STRUCTURES:
         raise ParameterError(f"structure must be one of {sorted(STRUCTURES)}")
     lim = limits or Limits()
-    prob = _StaticProblem(structure, alpha_f, model or design_model(), lim)
+    prob = StaticProblem(structure, alpha_f, model or design_model(), lim)
     n = len(prob.names)
     rng = np.random.default_rng(seed)
     cands = [np.zeros(n), paper_start(structure), *(np.asarray(x, float) for x in starts or [])]

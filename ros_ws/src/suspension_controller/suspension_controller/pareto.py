@@ -40,7 +40,7 @@ from .design import (
     Limits,
     Sigmas,
     StaticDesign,
-    _StaticProblem,
+    StaticProblem,
     cost,
     design_model,
     evaluate,
@@ -162,7 +162,7 @@ class _Line:
         for _ in range(passes):
             changed = False
             for a, p in sorted(self.points.items()):
-                prob = _StaticProblem(self.kind, a, self.m, self.limits)
+                prob = StaticProblem(self.kind, a, self.m, self.limits)
                 better = [
                     self._scaled(q)
                     for b, q in self.points.items()

@@ -872,7 +872,7 @@ class _Progress:
 
 
 #: What the recorder forwards to the live view, by index (the datagram's first byte): the loop
-#: topics, then diagnostics and events (hil_tools.live decodes the same list).
+#: topics, then diagnostics and events (hil_tools.run.live decodes the same list).
 LIVE_TOPICS: tuple[str, ...] = (*(t for t, _ in LOOP_TOPICS), "diagnostics", "events")
 
 

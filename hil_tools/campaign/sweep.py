@@ -53,9 +53,8 @@ from typing import Any
 import yaml
 
 from airspring_graph import metrics
-
-from .orchestrator import Run, RunError
-from .scenario import ScenarioError, apply_overrides, load
+from hil_tools.run.orchestrator import Run, RunError
+from hil_tools.run.scenario import ScenarioError, apply_overrides, load
 
 #: The metrics of the results table, after run, overrides and status.
 COLUMNS = tuple(
@@ -204,7 +203,9 @@ def run_task(
         row["status"] = res.status
         row["cause"] = "" if res.ok else (res.reason.strip().splitlines() or [""])[0]
         if (res.out / "bag").exists():
-            from .analysis import analyze  # here: the sweep's own process never analyses
+            from hil_tools.analysis.runs import (
+                analyze,  # here: the sweep's own process never analyses
+            )
 
             m = analyze([res.out], plots=False)[0]
     except Exception as exc:  # a run that cannot even start is a row, not the sweep's end

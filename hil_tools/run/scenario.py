@@ -502,7 +502,7 @@ def _with_params_files(data: dict[str, Any], source: str) -> dict[str, Any]:
     """The scenario's ``nodes`` with its ``params_files`` over them (paths relative to the
     scenario file's folder). The values are then the scenario's own: its saved copy in a run
     folder has them in ``nodes``, and no ``params_files``."""
-    from .params_files import ParamsFileError, merge
+    from hil_tools.run.params_files import ParamsFileError, merge
 
     files = data["params_files"]
     if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
@@ -516,8 +516,8 @@ def _with_params_files(data: dict[str, Any], source: str) -> dict[str, Any]:
 
 def apply_params(sc: Scenario, files: list[Path]) -> Scenario:
     """``--params FILE ...``: the ROS params files' parameters over the scenario's (the
-    exports of ``design_controller optimize|free --export``; hil_tools.params_files)."""
-    from .params_files import ParamsFileError, merge
+    exports of ``design_controller optimize|free --export``; hil_tools.run.params_files)."""
+    from hil_tools.run.params_files import ParamsFileError, merge
 
     if not files:
         return sc

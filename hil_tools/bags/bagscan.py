@@ -13,7 +13,7 @@ given out, so a damaged chunk is skipped whole, never half-read:
   the file is **cut** there (or unreadable from there on);
 * the footer ends the scan cleanly.
 
-:class:`ScanReport` says which, with the byte offset. Used by :mod:`hil_tools.bagio` (and so
+:class:`ScanReport` says which, with the byte offset. Used by :mod:`hil_tools.bags.bagio` (and so
 every analysis) whenever the rosbags reader cannot read a bag, and by ``scripts/reindex_bag``.
 """
 

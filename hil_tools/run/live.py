@@ -115,7 +115,7 @@ class _Listener:
     def _get(self, wanted: dict[str, list[str]]) -> list[Any]:
         from foxglove.websocket import Parameter as FgParameter
 
-        from .ros2cli import _pvalue
+        from hil_tools.run.ros_values import param_value
 
         out = []
         for target, names in wanted.items():
@@ -124,7 +124,7 @@ class _Listener:
                 continue
             for name, v in zip(names, res.values, strict=True):
                 if v.type:
-                    out.append(FgParameter(f"{target}.{name}", value=_pvalue(v)))
+                    out.append(FgParameter(f"{target}.{name}", value=param_value(v)))
         return out
 
     def on_get_parameters(
@@ -306,7 +306,7 @@ def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> in
 
 
 def parser() -> argparse.ArgumentParser:
-    """The command line of ``python -m hil_tools.live`` (the orchestrator starts it)."""
+    """The command line of ``python -m hil_tools.run.live`` (the orchestrator starts it)."""
     ap = argparse.ArgumentParser(prog="live", description=(__doc__ or "").split("\n\n")[0])
     ap.add_argument("--host", default="127.0.0.1", help="address to serve on (localhost)")
     ap.add_argument("--port", type=int, default=8765, help="port (0: any free one)")

@@ -6,8 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .orchestrator import DomainLease, Run, RunError
-from .scenario import ScenarioError, all_named, apply_overrides, apply_params, load
+from hil_tools.run.orchestrator import DomainLease, Run, RunError
+from hil_tools.run.scenario import ScenarioError, all_named, apply_overrides, apply_params, load
 
 
 def parser() -> argparse.ArgumentParser:

@@ -1,7 +1,7 @@
 """The fault campaign of the rig link: every fault tried on a real graph, what it did, on record.
 
 Each row runs ``bump-preview-hil-udp`` (lockstep, the rig emulator behind the rig link) with one
-fault, injected by our own seeded UDP proxy (:mod:`hil_tools.fault_proxy`) between the bridge
+fault, injected by our own seeded UDP proxy (:mod:`hil_tools.run.fault_proxy`) between the bridge
 and the emulator, or by killing or adding a process, and checks what a test engineer needs:
 
 * a fault of the link itself (loss, burst, duplication, reordering, delay spikes, bit flips,
@@ -39,15 +39,14 @@ from typing import Any
 import numpy as np
 
 from airspring_graph.reference import simulate
+from hil_tools.bags.bagio import read_topics
+from hil_tools.run.fault_proxy import Faults
+from hil_tools.run.orchestrator import RIG_STOP_WAIT_S, Run, ros_env
+from hil_tools.run.procs import children, run_in_thread, wait_progress
+from hil_tools.run.reference_config import graph_config
+from hil_tools.run.scenario import RIG_SERVERS, Scenario, apply_overrides, named
 from quarter_car_sim import wiring
 from quarter_car_sim.vocabulary import ClockMode, RigServer
-
-from .bagio import read_topics
-from .fault_proxy import Faults
-from .orchestrator import RIG_STOP_WAIT_S, Run, ros_env
-from .procs import children, run_in_thread, wait_progress
-from .reference import graph_config
-from .scenario import RIG_SERVERS, Scenario, apply_overrides, named
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the campaign's scenario: lockstep, 2 s of the bump, a short reply timeout so that a lost
@@ -168,8 +167,8 @@ def rt_link_fault(name: str, text: str, faults: Faults, counter: str) -> Callabl
     > 0); no sample missing from the bag up to its newest; either the rig RUNNING in every
     sample and the run completed, or the run failed at once naming the rig's stop (or the lost
     link), the rig's safe stop in its log to STOPPED, and the metrics not complete."""
-    from .analysis import analyze
-    from .bagio import tick_report
+    from hil_tools.analysis.runs import analyze
+    from hil_tools.bags.bagio import tick_report
 
     def run(out: Path, server: str = RigServer.PYTHON.value) -> Row:
         row = Row(
@@ -316,7 +315,7 @@ def bridge_killed(out: Path, server: str = RigServer.PYTHON.value) -> Row:
         "the emulator's own command "
         "timeout: safe state, STOPPED within the timeout plus one hold and ramp",
     )
-    from .orchestrator import EMULATOR_TIMEOUT_MS
+    from hil_tools.run.orchestrator import EMULATOR_TIMEOUT_MS
 
     sc = apply_overrides(_scenario(server), ["duration_s=30", "compose=false"])  # a bridge
     run = Run(sc, out, progress=False)
@@ -408,7 +407,7 @@ class _HelloReplayer:
 
 def hello_replay(mode: str) -> Callable[[Path], Row]:
     """A row for a replayed HELLO (``mode``: before, during, after a session; a flood)."""
-    from .fault_proxy import Faults
+    from hil_tools.run.fault_proxy import Faults
 
     said = {
         "before": "sent to the rig from a stranger's address just ahead of the bridge's own",
@@ -639,7 +638,7 @@ def write_table(rows: dict[str, list[Row]], path: Path, seconds: float) -> None:
         f"{seconds:.0f} s). Scenario `{BASE[0]}` {' '.join(BASE[1])}, lockstep, a rig server "
         "behind the rig link: "
         + " and ".join(f"the {said.get(srv, srv)}" for srv in servers)
-        + "; link faults injected by `hil_tools.fault_proxy` (seeded) between the bridge and "
+        + "; link faults injected by `hil_tools.run.fault_proxy` (seeded) between the bridge and "
         "the server. The rows `rt_*` run in real time (issue 34): "
         f"{' '.join(RT_BASE)}. Each row is also a test (tests/test_faults.py).",
         "",

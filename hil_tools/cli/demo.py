@@ -17,9 +17,9 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .analysis import analyze
-from .orchestrator import Run, RunError
-from .scenario import CONTROLLERS, ROADS, ScenarioError, apply_overrides, named
+from hil_tools.analysis.runs import analyze
+from hil_tools.run.orchestrator import Run, RunError
+from hil_tools.run.scenario import CONTROLLERS, ROADS, ScenarioError, apply_overrides, named
 
 if TYPE_CHECKING:
     from quarter_car_sim.fitted import FittedModels
@@ -121,11 +121,10 @@ def characterize(out: Path) -> tuple[FittedModels, list[str]]:
     """The component tests, their identification, and the fitted models for the analysis:
     the spring's stiffness at the tested amplitude nearest to the HiL runs' compression
     (sqrt 2 sigma_z of the paper's model of the passive stochastic run)."""
+    from hil_tools.analysis.runs import model_prediction
+    from hil_tools.cli.identify import main as identify
+    from hil_tools.run.scenario import COMPONENT_TESTS
     from quarter_car_sim import fitted as fitted_models
-
-    from .analysis import model_prediction
-    from .identify_cli import main as identify
-    from .scenario import COMPONENT_TESTS
 
     for name in COMPONENT_TESTS:
         result = Run(named(name), out / name).execute()

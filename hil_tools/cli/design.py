@@ -7,7 +7,7 @@ section 4 (:mod:`suspension_controller.design`) on the command line.
 * ``free`` - the free H2 synthesis of eq. (11), optionally exported as the node's YAML;
 * ``pareto`` - the lines of Fig. 8 and their plot.
 
-Run as ``python -m hil_tools.design_cli``.
+Run as ``python -m hil_tools.cli.design``.
 """
 
 from __future__ import annotations

@@ -19,12 +19,11 @@ from typing import Any
 import numpy as np
 
 from airspring_graph import metrics
+from hil_tools.analysis.signals import wk_response
+from hil_tools.bags.bagio import decode_columns, loop_codecs
+from hil_tools.bags.bagscan import BagError, BagReport, Block, scan_bag_blocks
 from quarter_car_sim.cdr import LOOP_TOPICS
 from quarter_car_sim.models import SAMPLE_TIME_S
-
-from .bagio import decode_columns, loop_codecs
-from .bagscan import BagError, BagReport, Block, scan_bag_blocks
-from .signals import wk_response
 
 DT = SAMPLE_TIME_S
 SEGMENT = 65_536
@@ -191,8 +190,8 @@ FIELDS = {
 
 
 def stream_metrics(bag: str | Path, n_ticks: int, k0: int, f_w0: float) -> dict[str, Any]:
-    """The metrics of :func:`hil_tools.analysis.metrics` in one pass (see module doc). The bag
-    is read chunk by chunk (:func:`~hil_tools.bagscan.scan_blocks`: CRCs checked, a cut file or
+    """The metrics of :func:`hil_tools.analysis.runs.metrics` in one pass (see module doc). The bag
+    is read chunk by chunk (:func:`~hil_tools.bags.bagscan.scan_blocks`: CRCs checked, a cut file or
     a damaged chunk read as far as it can be) and each chunk's messages of a topic decoded at
     once with numpy; a bag read only in part is marked truncated or damaged."""
     bag = Path(bag)

@@ -1,6 +1,6 @@
 """``scripts/identify actuator RUN_DIR`` / ``scripts/identify spring RUN_DIR...``: the strut's
 components identified from the bags of their component tests (``actuator-prbs-hil``,
-``spring-sine-grid-hil``; the fits are :mod:`hil_tools.identify`'s).
+``spring-sine-grid-hil``; the fits are :mod:`hil_tools.analysis.identify`'s).
 
 Written to ``--out`` (default ``RUN_DIR/identified``): the model file (``actuator.yaml`` /
 ``spring.yaml``, read by ``scripts/design_controller --actuator-model / --spring-model``) and
@@ -22,15 +22,14 @@ import numpy as np
 import yaml
 
 from airspring_graph import spec as graph_spec
+from hil_tools.analysis import identify as ident
+from hil_tools.analysis.runs import RunData, load_run, pyplot, save_figure
+from hil_tools.bags.bagscan import BagError
 from quarter_car_sim.models import SAMPLE_TIME_S
 from quarter_car_sim.models.actuator import G_ACT_DEN, G_ACT_NUM
 from quarter_car_sim.params import test_program
 from test_rig_bridge.params import rig_config
 from test_rig_bridge.rig import butterworth_coefficients
-
-from . import identify as ident
-from .analysis import RunData, _plt, _save, load_run
-from .bagscan import BagError
 
 
 class RunError(ValueError):
@@ -153,7 +152,7 @@ def _plain(x: Any) -> Any:
 
 
 def _plot_actuator(fit: ident.ActuatorFit, paper: dict[str, Any], out: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     fr = fit.frf
     f = np.asarray(fr["f_hz"])
     # the band the fit looked at, and a little beyond (the PRBS has its first null at
@@ -182,7 +181,7 @@ def _plot_actuator(fit: ident.ActuatorFit, paper: dict[str, Any], out: Path) -> 
         f"-3 dB {fit.f_3db_hz:.3f} Hz (eq. 8: {paper['f_3db_hz']:.3f})",
         fontsize=9,
     )
-    _save(plt, fig, out, "", "actuator_frf.png")
+    save_figure(plt, fig, out, "", "actuator_frf.png")
     t, y, yh = (np.asarray(fr[k]) for k in ("t_s", "y", "y_hat"))
     fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.plot(t, y, lw=0.6, label="measured dF_Act")
@@ -194,11 +193,11 @@ def _plot_actuator(fit: ident.ActuatorFit, paper: dict[str, Any], out: Path) -> 
         f"validation: fit {fit.fit_percent_holdout:.1f} % on the held-out data", fontsize=9
     )
     ax.legend(fontsize=8)
-    _save(plt, fig, out, "", "actuator_validation.png")
+    save_figure(plt, fig, out, "", "actuator_validation.png")
 
 
 def _plot_spring(fit: ident.SpringFit, out: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     amps = sorted({d.amplitude_m for d in fit.dwells})
     fig, ax = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
     th = fit.thermo
@@ -225,7 +224,7 @@ def _plot_spring(fit: ident.SpringFit, out: Path) -> None:
         f"k_fric = {th['k_fric_n_per_m']:.0f} N/m, f_fric = {th['f_fric_n']:.1f} N",
         fontsize=9,
     )
-    _save(plt, fig, out, "", "spring_stiffness.png")
+    save_figure(plt, fig, out, "", "spring_stiffness.png")
     freqs = sorted({d.frequency_hz for d in fit.dwells})
     fig, axs = plt.subplots(1, len(freqs), figsize=(3 * len(freqs), 3), squeeze=False)
     for ax_, f0 in zip(axs[0], freqs, strict=True):
@@ -242,7 +241,7 @@ def _plot_spring(fit: ident.SpringFit, out: Path) -> None:
         ax_.grid(True, alpha=0.3)
     axs[0][0].set_ylabel("F - mean F [N] (measured, filtered)")
     axs[0][0].legend(fontsize=7)
-    _save(plt, fig, out, "", "spring_loops.png")
+    save_figure(plt, fig, out, "", "spring_loops.png")
 
 
 def _summary_actuator(doc: dict[str, Any]) -> str:

@@ -7,7 +7,7 @@ cause are injected here, in user space, reproducibly from a seed:
 * :class:`FaultPlan` - the pure decision logic (no sockets): what to send, when, for each
   datagram of one direction,
 * :class:`UdpFaultProxy` - the sockets, one background thread, a heap for delayed sends,
-* a CLI: ``python -m hil_tools.fault_proxy --listen 127.0.0.1:PORT --target 127.0.0.1:PORT
+* a CLI: ``python -m hil_tools.run.fault_proxy --listen 127.0.0.1:PORT --target 127.0.0.1:PORT
   --loss 0.01 --seed 1`` prints its stats as JSON on SIGINT/SIGTERM and exits 0.
 
 Directions: ``"to_rig"`` is client -> server (the commands), ``"to_client"`` server -> client
@@ -552,7 +552,7 @@ def parse_address(text: str) -> Address:
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
-        prog="python -m hil_tools.fault_proxy",
+        prog="python -m hil_tools.run.fault_proxy",
         description="Fault-injecting UDP proxy; prints its stats as JSON on SIGINT/SIGTERM.",
     )
     ap.add_argument("--listen", type=parse_address, required=True, help="HOST:PORT (0: pick)")

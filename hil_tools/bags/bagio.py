@@ -2,10 +2,10 @@
 
 :func:`read_topics` opens a rosbag2 folder (``metadata.yaml`` + MCAP) with the rosbags reader.
 A bag that reader cannot read (a killed recorder's, one cut short, one with damaged chunks)
-is read record by record as far as it can be (:mod:`hil_tools.bagscan`) and reported as
+is read record by record as far as it can be (:mod:`hil_tools.bags.bagscan`) and reported as
 ``truncated`` or ``damaged``, with where reading stopped (:attr:`BagData.note`), never
 silently as complete; a bag of which nothing can be read raises
-:class:`~hil_tools.bagscan.BagError`.
+:class:`~hil_tools.bags.bagscan.BagError`.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from hil_tools.bags.bagscan import BagError, BagReport, bag_files, scan_bag
 from quarter_car_sim.cdr import (
     LOOP_TOPICS,
     LoopCodec,
@@ -25,8 +26,6 @@ from quarter_car_sim.cdr import (
     jazzy_typestore,
     tick_offset,
 )
-
-from .bagscan import BagError, BagReport, bag_files, scan_bag
 
 
 @dataclass

@@ -25,6 +25,8 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
+from hil_tools.run.ros_values import param_value
+
 #: exit code of a command that found nothing to act on, as ros2cli's ``return 'message'``
 FAIL = 1
 #: a list command prints when the discovered graph has not changed for this long [s], and not
@@ -573,25 +575,6 @@ _VALUE_LABEL = {
 }
 
 
-def _pvalue(v: Any) -> Any:
-    """The Python value of an rcl_interfaces ParameterValue."""
-    field = {
-        1: "bool_value",
-        2: "integer_value",
-        3: "double_value",
-        4: "string_value",
-        5: "byte_array_value",
-        6: "bool_array_value",
-        7: "integer_array_value",
-        8: "double_array_value",
-        9: "string_array_value",
-    }.get(v.type)
-    if field is None:
-        return None
-    val = getattr(v, field)
-    return list(val) if v.type >= 5 else val
-
-
 @contextmanager
 def _param_client(a: argparse.Namespace) -> Iterator[tuple[Any, Any]]:
     from rclpy.parameter_client import AsyncParameterClient
@@ -657,7 +640,7 @@ def param_get(a: argparse.Namespace) -> int:
             print("Parameter not set.")
             return FAIL
         v = res.values[0]
-        val = _pvalue(v)
+        val = param_value(v)
         print(f"{_VALUE_LABEL[v.type]} value is: {val}")
     return 0
 
@@ -719,7 +702,7 @@ def param_dump(a: argparse.Namespace) -> int:
     with _param_client(a) as (node, client):
         names = _names(node, client, a)
         res = _call(node, client.get_parameters(names), a.node_name)
-        params = {n: _pvalue(v) for n, v in zip(names, res.values, strict=True)}
+        params = {n: param_value(v) for n, v in zip(names, res.values, strict=True)}
         print(
             yaml.safe_dump(
                 {_fq(a.node_name): {"ros__parameters": params}},

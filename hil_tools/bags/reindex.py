@@ -4,7 +4,7 @@ indexed rosbag2 MCAP bag with its ``metadata.yaml``, as ``ros2 bag reindex`` doe
 bags. Foxglove, the ``mcap`` library and rosbags then open it like any other (and seek in it).
 The parts of a split bag are read in order and written as one file.
 
-Every message that can be read (:mod:`hil_tools.bagscan`) is written again, in file order,
+Every message that can be read (:mod:`hil_tools.bags.bagscan`) is written again, in file order,
 chunks compressed as the recorder does; damaged chunks are skipped and said. Nothing is lost:
 the original folder is kept beside the new one as ``<bag>.orig`` (refused if that exists).
 """
@@ -16,9 +16,8 @@ import shutil
 import sys
 from pathlib import Path
 
+from hil_tools.bags.bagscan import BagError, BagReport, scan_bag
 from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, BagRecorder
-
-from .bagscan import BagError, BagReport, scan_bag
 
 
 def reindex(bag: Path, compression: str = "zstd") -> BagReport:

@@ -22,22 +22,20 @@ import numpy as np
 import yaml
 
 from airspring_graph import metrics as schema
+from hil_tools.bags.bagio import BagData, read_topics, tick_report
+from hil_tools.bags.bagscan import BagError, bag_info
+from hil_tools.bags.matexport import MatExportError
+from hil_tools.run.scenario import Scenario, ScenarioError, from_dict
 from quarter_car_sim.cdr import LOOP_TOPICS
 from quarter_car_sim.models import SAMPLE_TIME_S
 from quarter_car_sim.vocabulary import ClockMode, Wiring
-
-from .bagio import BagData, read_topics, tick_report
-from .bagscan import BagError, bag_info
-from .matexport import MatExportError
-from .scenario import Scenario, ScenarioError, from_dict
 
 if TYPE_CHECKING:
     import argparse
 
     from quarter_car_sim.fitted import FittedModels
+from hil_tools.analysis.signals import band_std, h1_estimate, std_ci, wk_rms
 from test_rig_bridge.rig import RigFault, RigStatus
-
-from .signals import band_std, h1_estimate, std_ci, wk_rms
 
 DT = SAMPLE_TIME_S
 #: metrics.json: how the bag was read, in one line ("" when it was read whole)
@@ -67,7 +65,7 @@ class RunData:
         return self.scenario.n_ticks
 
 
-#: Loop messages above which a bag is analysed in one streaming pass (hil_tools.stream):
+#: Loop messages above which a bag is analysed in one streaming pass (hil_tools.analysis.stream):
 #: metrics only, bounded memory; below it, in memory with CSV and plots.
 STREAM_THRESHOLD = 3_000_000
 
@@ -112,7 +110,7 @@ def load_run(path: str | Path, read_bag: bool = True) -> RunData:
         "status": "unknown (no status.json: the orchestrator did not finish)"
     }
     timing = _json_of(path / "timing.json")
-    from .bagio import BagData
+    from hil_tools.bags.bagio import BagData
 
     bag = read_topics(path / "bag") if read_bag else BagData(path=path / "bag", truncated=False)
     return RunData(path, sc, bag, status, timing)
@@ -564,9 +562,8 @@ def _paper_model(scenario_json: str, n_ticks: int) -> dict[str, Any]:
 def _model_prediction(sc: Scenario, fitted: FittedModels | None, n_ticks: int) -> dict[str, Any]:
     from airspring_graph.analysis import graph_matrices, model_band_std, stationary_std
     from airspring_graph.reference import GraphConfig, simulate
+    from hil_tools.run.reference_config import graph_config
     from quarter_car_sim.models import ParameterError
-
-    from .reference import graph_config
 
     cfg = graph_config(sc)
     out: dict[str, Any] = {}
@@ -617,7 +614,7 @@ def _model_prediction(sc: Scenario, fitted: FittedModels | None, n_ticks: int) -
 
 
 # ------------------------------------------------------------------------------------ plots
-def _plt() -> Any:
+def pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -627,7 +624,7 @@ def _plt() -> Any:
 
 
 def plot_run(run: RunData, model: dict[str, Any]) -> list[Path]:
-    plt = _plt()
+    plt = pyplot()
     out = run.path / "plots"
     out.mkdir(exist_ok=True)
     files = []
@@ -884,7 +881,7 @@ def _fidelity_text(m: dict[str, Any]) -> str:
     return text
 
 
-def _save(plt: Any, fig: Any, out_dir: Path, title: str, name: str) -> tuple[str, str]:
+def save_figure(plt: Any, fig: Any, out_dir: Path, title: str, name: str) -> tuple[str, str]:
     fig.tight_layout()
     fig.savefig(out_dir / name, dpi=110)
     plt.close(fig)
@@ -931,7 +928,7 @@ def _fig9_frf(
     ax[1, 1].set_xlabel("f [Hz]")
     ax[0, 0].legend(fontsize=7)
     fig.suptitle("Frequency responses (cf. paper Fig. 9): solid recorded (H1, Welch), dashed model")
-    return _save(plt, fig, out_dir, "Frequency responses (Fig. 9)", "fig9_frf.png")
+    return save_figure(plt, fig, out_dir, "Frequency responses (Fig. 9)", "fig9_frf.png")
 
 
 def _fig10_bump(
@@ -966,7 +963,8 @@ def _fig10_bump(
     for a in ax:
         a.grid(True, alpha=0.3)
     fig.suptitle("Speed bump 1 m x 50 mm at 10 km/h (cf. paper Fig. 10)")
-    return _save(plt, fig, out_dir, "Time responses over the bump (Fig. 10)", "fig10_bump.png")
+    title = "Time responses over the bump (Fig. 10)"
+    return save_figure(plt, fig, out_dir, title, "fig10_bump.png")
 
 
 def _fig8_conflict(
@@ -997,7 +995,7 @@ def _fig8_conflict(
     (out_dir / "pareto.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
     plot_conflict(ax, data, lw=1.0)
     style_conflict_axes(ax, "Conflict diagram (cf. paper Fig. 8)")
-    return _save(plt, fig, out_dir, "Conflict diagram (Fig. 8)", "fig8_conflict.png")
+    return save_figure(plt, fig, out_dir, "Conflict diagram (Fig. 8)", "fig8_conflict.png")
 
 
 def _figures(
@@ -1005,7 +1003,7 @@ def _figures(
 ) -> list[tuple[str, str]]:
     """The report's figures (Figs. 9, 10, 8 of the paper, those the runs have roads for), saved
     in ``out_dir``: their (title, file name)."""
-    plt = _plt()
+    plt = pyplot()
     both = list(zip(runs, results, models, strict=True))
     stoch = [(r, m, mo) for r, m, mo in both if r.scenario.road == "stochastic"]
     bumps = [(r, mo) for r, _, mo in both if r.scenario.road == "bump"]
@@ -1113,8 +1111,8 @@ def write_report(
 
 def export_mat(run: RunData, m: dict[str, Any]) -> Path:
     """``run.mat`` of a run folder: its topics, metrics and scenario (MATLAB 5 format)."""
-    from . import __version__
-    from .matexport import write_mat
+    from hil_tools import __version__
+    from hil_tools.bags.matexport import write_mat
 
     info = {"run": str(run.path), "toolkit_version": __version__, "bag_note": run.bag.note}
     return write_mat(run.path / "run.mat", run.bag.topics, m, run.scenario.to_dict(), info)
@@ -1129,11 +1127,11 @@ def analyze(
 ) -> list[dict[str, Any]]:
     """Metrics of every run against the linear model (the paper's, and with ``fitted``: also
     the fitted models' as ``model_fitted``), the plots, the report in ``report_dir`` and, with
-    ``mat``, each run as ``run.mat`` (:mod:`hil_tools.matexport`)."""
+    ``mat``, each run as ``run.mat`` (:mod:`hil_tools.bags.matexport`)."""
     runs, results, models = [], [], []
     for p in paths:
         if message_count(Path(p) / "bag") > STREAM_THRESHOLD:
-            results.append(_analyze_streaming(Path(p)))
+            results.append(analyze_streaming(Path(p)))
             continue
         run = load_run(p)
         m = metrics(run)
@@ -1159,9 +1157,9 @@ def analyze(
     return results
 
 
-def _analyze_streaming(path: Path) -> dict[str, Any]:
+def analyze_streaming(path: Path) -> dict[str, Any]:
     """A long run: metrics in one pass with bounded memory; no CSV, plots or report figures."""
-    from .stream import stream_metrics
+    from hil_tools.analysis.stream import stream_metrics
 
     run = load_run(path, read_bag=False)
     k0, k1 = window(run)

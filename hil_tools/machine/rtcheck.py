@@ -5,8 +5,9 @@ warn / info) and what to change: preemption, isolated CPUs, the frequency govern
 throttling, the memlock and real-time priority limits, the timer slack, the idle states,
 irqbalance. Then the floor: an empty SCHED_FIFO loop that sleeps to its 1 kHz due times
 (``clock_nanosleep``, TIMER_ABSTIME, CLOCK_MONOTONIC) and records how late it wakes, the best a
-node of the graph could do here. With ``--load`` also beside :mod:`hil_tools.loadgen`'s load,
-free on every CPU and kept off the loop's: what keeping other work off its core buys.
+node of the graph could do here. With ``--load`` also beside
+:mod:`hil_tools.machine.loadgen`'s load, free on every CPU and kept off the loop's: what keeping
+other work off its core buys.
 
     scripts/rt_check [--seconds 10] [--cpu N] [--priority 20] [--load] [--json FILE]
 
@@ -30,9 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from hil_tools.machine.loadgen import Load, LoadStartError
 from quarter_car_sim.runtime.cpus import CpuListError, format_cpulist, online_cpus, parse_cpulist
-
-from .loadgen import Load, LoadStartError
 
 CLOCK_MONOTONIC, TIMER_ABSTIME = 1, 1  # <time.h>
 #: the toolkit's default real-time budget: the share of periods that may start 1 ms or more
@@ -102,9 +102,9 @@ def _cmdline(root: Path) -> dict[str, str]:
 
 def shield_cpus(root: Path) -> frozenset[int]:
     """The CPUs ``scripts/isolate`` keeps free of other work now (empty: not active), by its
-    own :func:`hil_tools.isolate.shield`; under a ``root`` other than ``/``, its state file
+    own :func:`hil_tools.machine.isolate.shield`; under a ``root`` other than ``/``, its state file
     there."""
-    from .isolate import shield
+    from hil_tools.machine.isolate import shield
 
     state = None if root == Path("/") else root / "run/airspring-hil/isolate.json"
     found = shield(state)
@@ -267,7 +267,7 @@ def rtprio(allowed: bool | None = None, priority: int = 20) -> Finding:
     """May this user run SCHED_FIFO (RLIMIT_RTPRIO, CAP_SYS_NICE, the cgroup's RT budget)?
     Tried in a child process, as the orchestrator does before a real-time run."""
     if allowed is None:
-        from hil_tools.orchestrator import realtime_allowed  # 0.4 s of imports: only here
+        from hil_tools.machine.realtime import realtime_allowed
 
         allowed = realtime_allowed(priority) > 0
     soft, hard = resource.getrlimit(resource.RLIMIT_RTPRIO)
@@ -552,7 +552,7 @@ def parser() -> argparse.ArgumentParser:
 
 def _measure(a: argparse.Namespace, cpu: int, report: dict[str, Any]) -> None:
     """The floors into ``report``, under the 0 us CPU latency request a run holds."""
-    from hil_tools.orchestrator import CpuLatencyRequest  # 0.4 s of imports: only here
+    from hil_tools.machine.realtime import CpuLatencyRequest
 
     req = CpuLatencyRequest()
     report["cpu_dma_latency"] = req.reason

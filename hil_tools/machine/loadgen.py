@@ -132,7 +132,7 @@ class Load:
         return f"{what}, {how} {noun} {format_cpulist(where)}"
 
     def _command(self, kind: str) -> list[str]:
-        cmd = [sys.executable, "-m", "hil_tools.loadgen", "--worker", kind]
+        cmd = [sys.executable, "-m", "hil_tools.machine.loadgen", "--worker", kind]
         cmd += ["--parent", str(os.getpid())]
         if self.cpus is not None:
             cmd += ["--cpus", format_cpulist(self.cpus)]
@@ -213,7 +213,7 @@ def _wait_ready(kind: str, proc: subprocess.Popen[bytes], deadline: float) -> No
     raise LoadStartError(f"the {kind} load worker did not start: {why}")
 
 
-# --- the worker side: ``python -m hil_tools.loadgen --worker KIND`` ----------------------
+# --- the worker side: ``python -m hil_tools.machine.loadgen --worker KIND`` ----------------------
 
 
 def _die_with_parent(parent: int) -> None:
@@ -311,7 +311,7 @@ def worker(kind: str, parent: int, cpus: frozenset[int] | None, workdir: Path | 
 
 
 def _worker_main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="python -m hil_tools.loadgen --worker")
+    ap = argparse.ArgumentParser(prog="python -m hil_tools.machine.loadgen --worker")
     ap.add_argument("--worker", choices=KINDS, required=True)
     ap.add_argument("--parent", type=int, required=True)
     ap.add_argument("--cpus", type=parse_cpulist)

@@ -23,7 +23,6 @@ import os
 import platform
 import random
 import signal
-import struct
 import subprocess
 import sys
 import tempfile
@@ -35,12 +34,12 @@ from typing import IO, Any
 
 import yaml
 
+from hil_tools.machine.realtime import CpuLatencyRequest, realtime_allowed
+from hil_tools.run.live import decimation as live_decimation
+from hil_tools.run.placement import Placement, PlacementError, plan
+from hil_tools.run.scenario import NODES, Scenario
 from quarter_car_sim.runtime.cpus import format_cpulist
 from quarter_car_sim.vocabulary import ClockMode, RigBackend, RigServer
-
-from .live import decimation as live_decimation
-from .placement import Placement, PlacementError, plan
-from .scenario import NODES, Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 INT_WAIT_S = 3.0  # after SIGINT, before SIGTERM
@@ -99,53 +98,6 @@ class DomainLease:
             fcntl.flock(self._fh, fcntl.LOCK_UN)
             self._fh.close()
             self._fh = None
-
-
-def realtime_allowed(priority: int) -> int:
-    """``priority`` when this user may use SCHED_FIFO (tried in a child process), else 0."""
-    if priority <= 0:
-        return 0
-    probe = f"import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param({priority}))"
-    ok = subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
-    return priority if ok else 0
-
-
-class CpuLatencyRequest:
-    """A PM QoS request for 0 us CPU wake-up latency (``/dev/cpu_dma_latency``), held while
-    the graph runs: idle CPUs poll instead of halting.
-
-    Why: on a virtual machine (cpuidle driver haltpoll) a halted vCPU that is woken pays a
-    wake-up latency before the woken thread runs at speed, and the graph wakes threads many
-    times per sample; the effect on a publish and on the graph is measured in bench/RESULTS.md.
-    It is what cyclictest and other real-time test tools do. The kernel drops the request
-    when the file is closed, also when the process dies. Needs root; without it the run goes
-    on as before.
-    """
-
-    PATH = "/dev/cpu_dma_latency"
-
-    def __init__(self, enabled: bool = True) -> None:
-        self.fd: int | None = None
-        self.reason = "not requested"
-        if not enabled:
-            return
-        try:
-            fd = os.open(self.PATH, os.O_WRONLY)
-        except OSError as exc:
-            self.reason = f"not available ({exc})"
-            return
-        try:
-            os.write(fd, struct.pack("i", 0))
-        except OSError as exc:
-            os.close(fd)
-            self.reason = f"not accepted ({exc})"
-            return
-        self.fd, self.reason = fd, "held: 0 us"
-
-    def release(self) -> None:
-        if self.fd is not None:
-            os.close(self.fd)
-            self.fd = None
 
 
 #: Processes of a run that are not loop nodes: their exit does not fail the run (the rig
@@ -316,11 +268,11 @@ class Run:
             if rig_command_timeout_ms is None
             else rig_command_timeout_ms
         )
-        #: ``(port, rate_hz)``: serve the run to Foxglove (hil_tools.live); port 0: any free
+        #: ``(port, rate_hz)``: serve the run to Foxglove (hil_tools.run.live); port 0: any free
         self.live = live
         self.live_port: int | None = None
         self.live_udp_port = 0
-        #: a ``hil_tools.fault_proxy.Faults`` put between the bridge and the rig emulator
+        #: a ``hil_tools.run.fault_proxy.Faults`` put between the bridge and the rig emulator
         self.rig_faults = rig_faults
         self.proxy: Any = None
         # a domain leased by the caller (who releases it), e.g. to start a process of its own
@@ -633,7 +585,7 @@ class Run:
             time.sleep(0.05)
         port = int(ready.read_text())
         if self.rig_faults is not None:
-            from .fault_proxy import UdpFaultProxy
+            from hil_tools.run.fault_proxy import UdpFaultProxy
 
             self.proxy = UdpFaultProxy(("127.0.0.1", 0), ("127.0.0.1", port), self.rig_faults)
             self.proxy.start()
@@ -643,11 +595,11 @@ class Run:
         return proc
 
     def _start_live(self, env: dict[str, str]) -> Proc:
-        """The live view (hil_tools.live) on the run's domain; waits until it serves."""
+        """The live view (hil_tools.run.live) on the run's domain; waits until it serves."""
         assert self.live is not None
         port, rate = self.live
         ready = self.out / "live.port"
-        cmd = [sys.executable, "-m", "hil_tools.live", "--port", str(port), "--rate", str(rate)]
+        cmd = [sys.executable, "-m", "hil_tools.run.live", "--port", str(port), "--rate", str(rate)]
         proc = self._spawn("live", [*cmd, "--ready", str(ready)], env)
         deadline = time.monotonic() + 30.0
         while not ready.exists():

@@ -1,0 +1,74 @@
+"""Analysis of runs: the paper's metrics, the verdict (complete, or why not), the report with Figs.
+8-10, streaming metrics for long bags, signal statistics and the strut's identification.
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .runs import analyze as analyze
+    from .runs import analyze_streaming as analyze_streaming
+    from .runs import load_run as load_run
+    from .runs import RunData as RunData
+    from .runs import RunFolderError as RunFolderError
+    from .runs import metrics as metrics
+    from .runs import incomplete_because as incomplete_because
+    from .runs import write_report as write_report
+    from .runs import model_prediction as model_prediction
+    from .signals import band_std as band_std
+    from .signals import std_ci as std_ci
+    from .signals import wk_rms as wk_rms
+    from .signals import h1_estimate as h1_estimate
+    from .stream import stream_metrics as stream_metrics
+    from .identify import IdentificationError as IdentificationError
+    from .identify import fit_actuator as fit_actuator
+    from .identify import fit_spring as fit_spring
+
+#: name -> the module that defines it (imported when first asked for: a process that
+#: needs one module does not pay for the others)
+_WHERE = {
+    "analyze": "runs",
+    "analyze_streaming": "runs",
+    "load_run": "runs",
+    "RunData": "runs",
+    "RunFolderError": "runs",
+    "metrics": "runs",
+    "incomplete_because": "runs",
+    "write_report": "runs",
+    "model_prediction": "runs",
+    "band_std": "signals",
+    "std_ci": "signals",
+    "wk_rms": "signals",
+    "h1_estimate": "signals",
+    "stream_metrics": "stream",
+    "IdentificationError": "identify",
+    "fit_actuator": "identify",
+    "fit_spring": "identify",
+}
+__all__ = [
+    "IdentificationError",
+    "RunData",
+    "RunFolderError",
+    "analyze",
+    "analyze_streaming",
+    "band_std",
+    "fit_actuator",
+    "fit_spring",
+    "h1_estimate",
+    "incomplete_because",
+    "load_run",
+    "metrics",
+    "model_prediction",
+    "std_ci",
+    "stream_metrics",
+    "wk_rms",
+    "write_report",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(f".{_WHERE[name]}", __name__), name)

@@ -1,0 +1,62 @@
+"""The bags: reading a run's rosbag (MCAP) into columns, scanning and reindexing damaged or
+unindexed bags, and the MATLAB export.
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .bagio import BagData as BagData
+    from .bagio import read_topics as read_topics
+    from .bagio import tick_report as tick_report
+    from .bagio import decode_columns as decode_columns
+    from .bagio import loop_codecs as loop_codecs
+    from .bagscan import BagError as BagError
+    from .bagscan import BagReport as BagReport
+    from .bagscan import bag_info as bag_info
+    from .bagscan import bag_files as bag_files
+    from .bagscan import scan_bag as scan_bag
+    from .matexport import MatExportError as MatExportError
+    from .matexport import write_mat as write_mat
+    from .reindex import reindex as reindex
+
+#: name -> the module that defines it (imported when first asked for: a process that
+#: needs one module does not pay for the others)
+_WHERE = {
+    "BagData": "bagio",
+    "read_topics": "bagio",
+    "tick_report": "bagio",
+    "decode_columns": "bagio",
+    "loop_codecs": "bagio",
+    "BagError": "bagscan",
+    "BagReport": "bagscan",
+    "bag_info": "bagscan",
+    "bag_files": "bagscan",
+    "scan_bag": "bagscan",
+    "MatExportError": "matexport",
+    "write_mat": "matexport",
+    "reindex": "reindex",
+}
+__all__ = [
+    "BagData",
+    "BagError",
+    "BagReport",
+    "MatExportError",
+    "bag_files",
+    "bag_info",
+    "decode_columns",
+    "loop_codecs",
+    "read_topics",
+    "reindex",
+    "scan_bag",
+    "tick_report",
+    "write_mat",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(f".{_WHERE[name]}", __name__), name)

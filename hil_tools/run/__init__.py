@@ -1,0 +1,95 @@
+"""Running the graph: scenarios, params files, the orchestrator that starts the nodes and records
+the bag, the loop's placement on the CPUs, the live view and the rig link's fault proxy.
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .scenario import Scenario as Scenario
+    from .scenario import ScenarioError as ScenarioError
+    from .scenario import named as named
+    from .scenario import all_named as all_named
+    from .scenario import load as load
+    from .scenario import apply_overrides as apply_overrides
+    from .scenario import apply_params as apply_params
+    from .scenario import from_dict as from_dict
+    from .params_files import ParamsFileError as ParamsFileError
+    from .orchestrator import Run as Run
+    from .orchestrator import RunResult as RunResult
+    from .orchestrator import RunError as RunError
+    from .orchestrator import DomainLease as DomainLease
+    from .orchestrator import ros_env as ros_env
+    from .placement import Placement as Placement
+    from .placement import PlacementError as PlacementError
+    from .placement import plan as plan
+    from .procs import children as children
+    from .procs import run_in_thread as run_in_thread
+    from .procs import wait_progress as wait_progress
+    from .procs import stall as stall
+    from .reference_config import graph_config as graph_config
+    from .fault_proxy import Faults as Faults
+    from .fault_proxy import UdpFaultProxy as UdpFaultProxy
+
+#: name -> the module that defines it (imported when first asked for: a process that
+#: needs one module does not pay for the others)
+_WHERE = {
+    "Scenario": "scenario",
+    "ScenarioError": "scenario",
+    "named": "scenario",
+    "all_named": "scenario",
+    "load": "scenario",
+    "apply_overrides": "scenario",
+    "apply_params": "scenario",
+    "from_dict": "scenario",
+    "ParamsFileError": "params_files",
+    "Run": "orchestrator",
+    "RunResult": "orchestrator",
+    "RunError": "orchestrator",
+    "DomainLease": "orchestrator",
+    "ros_env": "orchestrator",
+    "Placement": "placement",
+    "PlacementError": "placement",
+    "plan": "placement",
+    "children": "procs",
+    "run_in_thread": "procs",
+    "wait_progress": "procs",
+    "stall": "procs",
+    "graph_config": "reference_config",
+    "Faults": "fault_proxy",
+    "UdpFaultProxy": "fault_proxy",
+}
+__all__ = [
+    "DomainLease",
+    "Faults",
+    "ParamsFileError",
+    "Placement",
+    "PlacementError",
+    "Run",
+    "RunError",
+    "RunResult",
+    "Scenario",
+    "ScenarioError",
+    "UdpFaultProxy",
+    "all_named",
+    "apply_overrides",
+    "apply_params",
+    "children",
+    "from_dict",
+    "graph_config",
+    "load",
+    "named",
+    "plan",
+    "ros_env",
+    "run_in_thread",
+    "stall",
+    "wait_progress",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(f".{_WHERE[name]}", __name__), name)
