@@ -6,16 +6,20 @@ reference from the commands' argparse parsers at every build (tools/cli_referenc
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import hil_tools
+
+# the docs' own extensions (docs/_ext)
+sys.path.insert(0, str(Path(__file__).parent / "_ext"))
 
 project = "airspring-hil"
 author = "the airspring-hil developers"
 copyright = "2026, the airspring-hil developers"
 version = release = hil_tools.__version__
 
-extensions = ["myst_parser", "sphinx.ext.autodoc", "numpydoc", "sphinx.ext.mathjax"]
+extensions = ["myst_parser", "sphinx.ext.autodoc", "numpydoc", "sphinx.ext.mathjax", "graph_figure"]
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 root_doc = "index"
 exclude_patterns = ["_build"]
