@@ -443,7 +443,8 @@ def thermo_kstar(
     """K* of the thermodynamic air spring with friction (module docstring)."""
     jw = 2j * np.pi * np.asarray(f_hz, float)
     gas = (c / GAMMA_AIR) * (1 + jw * GAMMA_AIR * tau) / (1 + jw * tau)
-    return gas + friction_describing(amplitude, k_fric, f_fric)
+    out: np.ndarray = gas + friction_describing(amplitude, k_fric, f_fric)
+    return out
 
 
 @dataclass

@@ -50,7 +50,7 @@ def header_stamp_ns(data: bytes) -> int:
     """The header stamp of a serialized message that starts with ``std_msgs/Header`` (after the
     4-byte CDR encapsulation: sec int32, nanosec uint32)."""
     sec, nsec = struct.unpack_from("<iI", data, 4)
-    return sec * 1_000_000_000 + nsec
+    return int(sec) * 1_000_000_000 + int(nsec)
 
 
 def decimation(rate_hz: float) -> int:

@@ -58,7 +58,8 @@ def raw_publisher(publisher: Any) -> Callable[[bytes], None]:
     """``publisher``'s publish of serialized bytes, without rclpy's wrapper (its type checks
     and handle guard, about 3 us per message here). The loop owns the publisher: it is not
     destroyed while the loop publishes."""
-    return publisher.handle.publish_raw
+    publish: Callable[[bytes], None] = publisher.handle.publish_raw
+    return publish
 
 
 class WaitLoop:
