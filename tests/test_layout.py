@@ -90,3 +90,11 @@ def test_no_private_name_is_imported_from_another_module() -> None:
             if ours and private:
                 found.append(f"{path.relative_to(ROOT)}: from {'.' * level}{module} {private}")
     assert not found, "\n".join(found)
+
+
+def test_the_modules_find_the_repository_from_where_they_are() -> None:
+    from hil_tools.campaign import faults
+    from hil_tools.run import orchestrator
+
+    for root in (orchestrator.ROOT, faults.ROOT):
+        assert (root / "scripts" / "setup").is_file() and (root / "config").is_dir(), root

@@ -8,23 +8,23 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from .runs import analyze as analyze
-    from .runs import analyze_streaming as analyze_streaming
-    from .runs import load_run as load_run
-    from .runs import RunData as RunData
-    from .runs import RunFolderError as RunFolderError
-    from .runs import metrics as metrics
-    from .runs import incomplete_because as incomplete_because
-    from .runs import write_report as write_report
-    from .runs import model_prediction as model_prediction
-    from .signals import band_std as band_std
-    from .signals import std_ci as std_ci
-    from .signals import wk_rms as wk_rms
-    from .signals import h1_estimate as h1_estimate
-    from .stream import stream_metrics as stream_metrics
     from .identify import IdentificationError as IdentificationError
     from .identify import fit_actuator as fit_actuator
     from .identify import fit_spring as fit_spring
+    from .runs import RunData as RunData
+    from .runs import RunFolderError as RunFolderError
+    from .runs import analyze as analyze
+    from .runs import analyze_streaming as analyze_streaming
+    from .runs import incomplete_because as incomplete_because
+    from .runs import load_run as load_run
+    from .runs import metrics as metrics
+    from .runs import model_prediction as model_prediction
+    from .runs import write_report as write_report
+    from .signals import band_std as band_std
+    from .signals import h1_estimate as h1_estimate
+    from .signals import std_ci as std_ci
+    from .signals import wk_rms as wk_rms
+    from .stream import stream_metrics as stream_metrics
 
 #: name -> the module that defines it (imported when first asked for: a process that
 #: needs one module does not pay for the others)

@@ -9,14 +9,14 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from .bagio import BagData as BagData
-    from .bagio import read_topics as read_topics
-    from .bagio import tick_report as tick_report
     from .bagio import decode_columns as decode_columns
     from .bagio import loop_codecs as loop_codecs
+    from .bagio import read_topics as read_topics
+    from .bagio import tick_report as tick_report
     from .bagscan import BagError as BagError
     from .bagscan import BagReport as BagReport
-    from .bagscan import bag_info as bag_info
     from .bagscan import bag_files as bag_files
+    from .bagscan import bag_info as bag_info
     from .bagscan import scan_bag as scan_bag
     from .matexport import MatExportError as MatExportError
     from .matexport import write_mat as write_mat

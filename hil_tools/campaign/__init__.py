@@ -6,11 +6,11 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from .sweep import run_all as run_all
-    from .sweep import run_serial as run_serial
-    from .sweep import combinations as combinations
     from .faults import Row as Row
     from .faults import write_table as write_table
+    from .sweep import combinations as combinations
+    from .sweep import run_all as run_all
+    from .sweep import run_serial as run_serial
 
 #: name -> the module that defines it (imported when first asked for: a process that
 #: needs one module does not pay for the others)

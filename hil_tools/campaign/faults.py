@@ -48,7 +48,7 @@ from hil_tools.run.scenario import RIG_SERVERS, Scenario, apply_overrides, named
 from quarter_car_sim import wiring
 from quarter_car_sim.vocabulary import ClockMode, RigServer
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository (hil_tools/<role>/<module>.py)
 #: the campaign's scenario: lockstep, 2 s of the bump, a short reply timeout so that a lost
 #: datagram costs little wall time; the graph composed in one process (the link's two ends are
 #: the bridge and the emulator either way, and a composed lockstep graph starts and runs in a

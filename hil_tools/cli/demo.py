@@ -61,7 +61,7 @@ def parser() -> argparse.ArgumentParser:
 
 def _default_out() -> Path:
     """runs/demo in the repository, or runs/demo-<time> when an earlier demo is there."""
-    root = Path(__file__).resolve().parents[1] / "runs"
+    root = Path(__file__).resolve().parents[2] / "runs"
     out = root / "demo"
     if out.exists() and any(out.iterdir()):  # an earlier demo: keep it, use a new one
         out = root / time.strftime("demo-%Y%m%d-%H%M%S")

@@ -11,16 +11,16 @@ if TYPE_CHECKING:
     from .isolate import IsolateError as IsolateError
     from .isolate import Shield as Shield
     from .isolate import isolate as isolate
-    from .isolate import undo as undo
     from .isolate import shield as shield
+    from .isolate import undo as undo
     from .loadgen import Load as Load
     from .loadgen import LoadError as LoadError
     from .loadgen import LoadStartError as LoadStartError
+    from .realtime import CpuLatencyRequest as CpuLatencyRequest
+    from .realtime import realtime_allowed as realtime_allowed
     from .rtcheck import Finding as Finding
     from .rtcheck import findings as findings
     from .rtcheck import floor as floor
-    from .realtime import CpuLatencyRequest as CpuLatencyRequest
-    from .realtime import realtime_allowed as realtime_allowed
 
 #: name -> the module that defines it (imported when first asked for: a process that
 #: needs one module does not pay for the others)

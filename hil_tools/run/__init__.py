@@ -8,30 +8,30 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from .scenario import Scenario as Scenario
-    from .scenario import ScenarioError as ScenarioError
-    from .scenario import named as named
-    from .scenario import all_named as all_named
-    from .scenario import load as load
-    from .scenario import apply_overrides as apply_overrides
-    from .scenario import apply_params as apply_params
-    from .scenario import from_dict as from_dict
-    from .params_files import ParamsFileError as ParamsFileError
-    from .orchestrator import Run as Run
-    from .orchestrator import RunResult as RunResult
-    from .orchestrator import RunError as RunError
+    from .fault_proxy import Faults as Faults
+    from .fault_proxy import UdpFaultProxy as UdpFaultProxy
     from .orchestrator import DomainLease as DomainLease
+    from .orchestrator import Run as Run
+    from .orchestrator import RunError as RunError
+    from .orchestrator import RunResult as RunResult
     from .orchestrator import ros_env as ros_env
+    from .params_files import ParamsFileError as ParamsFileError
     from .placement import Placement as Placement
     from .placement import PlacementError as PlacementError
     from .placement import plan as plan
     from .procs import children as children
     from .procs import run_in_thread as run_in_thread
-    from .procs import wait_progress as wait_progress
     from .procs import stall as stall
+    from .procs import wait_progress as wait_progress
     from .reference_config import graph_config as graph_config
-    from .fault_proxy import Faults as Faults
-    from .fault_proxy import UdpFaultProxy as UdpFaultProxy
+    from .scenario import Scenario as Scenario
+    from .scenario import ScenarioError as ScenarioError
+    from .scenario import all_named as all_named
+    from .scenario import apply_overrides as apply_overrides
+    from .scenario import apply_params as apply_params
+    from .scenario import from_dict as from_dict
+    from .scenario import load as load
+    from .scenario import named as named
 
 #: name -> the module that defines it (imported when first asked for: a process that
 #: needs one module does not pay for the others)

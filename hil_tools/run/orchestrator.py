@@ -41,7 +41,7 @@ from hil_tools.run.scenario import NODES, Scenario
 from quarter_car_sim.runtime.cpus import format_cpulist
 from quarter_car_sim.vocabulary import ClockMode, RigBackend, RigServer
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository (hil_tools/<role>/<module>.py)
 INT_WAIT_S = 3.0  # after SIGINT, before SIGTERM
 KILL_AFTER_S = 2.0  # after SIGTERM, before SIGKILL
 WALL_PER_SIM_S = 10.0  # a run is stopped as hung after this much wall time per sim second
