@@ -19,7 +19,14 @@ author = "the airspring-hil developers"
 copyright = "2026, the airspring-hil developers"
 version = release = hil_tools.__version__
 
-extensions = ["myst_parser", "sphinx.ext.autodoc", "numpydoc", "sphinx.ext.mathjax", "graph_figure"]
+extensions = [
+    "myst_parser",
+    "sphinx.ext.autodoc",
+    "numpydoc",
+    "sphinx.ext.mathjax",
+    "graph_figure",
+    "bench_numbers",
+]
 source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 root_doc = "index"
 exclude_patterns = ["_build"]

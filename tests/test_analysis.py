@@ -13,7 +13,8 @@ import yaml
 
 from airspring_graph import metrics
 from hil_tools.analysis import runs as analysis
-from hil_tools.analysis.runs import frf, load_run
+from hil_tools.analysis.plots import frf
+from hil_tools.analysis.rundata import load_run
 from hil_tools.analysis.runs import metrics as run_metrics
 from hil_tools.analysis.signals import band_std, wk_response, wk_rms
 from hil_tools.bags.bagio import loop_codecs, read_topics
@@ -170,7 +171,7 @@ def test_every_sigma_of_a_run_carries_its_interval(tmp_path: Path) -> None:
 
 
 def test_report_says_whether_a_difference_exceeds_the_runs_uncertainty() -> None:
-    from hil_tools.analysis.runs import _change_ci, _inside
+    from hil_tools.analysis.report import _change_ci, _inside
 
     key = metrics.BODY_ACC_STD.name
     ci = metrics.CI95[key].name
@@ -301,14 +302,16 @@ def test_one_rule_for_complete(
     function decides for metrics.json, the report's runs table and analyze_bag's exit code."""
     import json
 
-    from hil_tools.analysis.runs import INCOMPLETE_BECAUSE, _runs_table, main
+    from hil_tools.analysis.report import _runs_table
+    from hil_tools.analysis.runs import main
+    from hil_tools.analysis.verdict import INCOMPLETE_BECAUSE
 
     run = make_run(tmp_path / "r", 1_001, {})
     (run / "status.json").write_text(json.dumps({"status": status}))
     (run / "timing.json").write_text(json.dumps({"nodes": {"/bridge": bridge}}))
     m = run_metrics(load_run(run))
     m[metrics.WATCHDOG_EVENTS.name] = events  # as the nodes' watchdog events count
-    from hil_tools.analysis.runs import judge
+    from hil_tools.analysis.verdict import judge
 
     judge(m)
     assert m[metrics.COMPLETE.name] is (not why)
@@ -452,7 +455,9 @@ def test_a_run_whose_rig_stopped_is_never_complete_in_memory_or_streamed(tmp_pat
     """Issue 34, rule 1, on a recorded bag: the run said completed, yet its rig was STOPPED in
     most samples. Both paths (the run read into memory, the one-pass stream of a long run)
     count the samples and name the first; the report's runs table marks it INCOMPLETE."""
-    from hil_tools.analysis.runs import INCOMPLETE_BECAUSE, _runs_table, analyze_streaming, main
+    from hil_tools.analysis.report import _runs_table
+    from hil_tools.analysis.runs import analyze_streaming, main
+    from hil_tools.analysis.verdict import INCOMPLETE_BECAUSE
 
     run = _stopped_rig_run(tmp_path / "r")
     m = run_metrics(load_run(run))
@@ -479,7 +484,7 @@ def test_the_rig_servers_log_fails_a_run_whose_bag_shows_no_stop(tmp_path: Path)
     """The rig's own log is the other witness: a safe stop it logged during the session (before
     the BYE) fails the run even where the bag's feedback says RUNNING; the stop after the BYE
     (the run's end) does not."""
-    from hil_tools.analysis.runs import INCOMPLETE_BECAUSE
+    from hil_tools.analysis.verdict import INCOMPLETE_BECAUSE
 
     run = make_run(tmp_path / "r", 1_001, {})
     (run / "logs").mkdir()

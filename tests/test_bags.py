@@ -11,7 +11,8 @@ import pytest
 from test_analysis import make_run
 
 from airspring_graph import metrics
-from hil_tools.analysis.runs import analyze_streaming, load_run
+from hil_tools.analysis.rundata import load_run
+from hil_tools.analysis.runs import analyze_streaming
 from hil_tools.analysis.runs import metrics as run_metrics
 from hil_tools.bags.bagio import mcap_file, read_topics
 from hil_tools.bags.bagscan import BagError, ScanReport, scan

@@ -217,7 +217,7 @@ def test_exported_gains_run_in_the_controller_node(tmp_path: Path) -> None:
     evaluated one (the graph's discrete model) within the statistics of the run length."""
     from airspring_graph.analysis import graph_matrices, stationary_std
     from airspring_graph.reference import GraphConfig
-    from hil_tools.analysis.runs import load_run
+    from hil_tools.analysis.rundata import load_run
     from hil_tools.analysis.runs import metrics as run_metrics
     from hil_tools.run.orchestrator import Run
     from hil_tools.run.scenario import apply_overrides, named

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hil_tools.analysis.runs import _gap_closed, model_prediction
+from hil_tools.analysis.report import _gap_closed
+from hil_tools.analysis.runs import model_prediction
 from hil_tools.cli.design import main as design
 from hil_tools.run.scenario import ScenarioError, apply_overrides, named
 from quarter_car_sim import fitted

@@ -17,7 +17,8 @@ from graphutil import run_in_thread as _run_in_thread
 from graphutil import wait_progress as _wait_progress
 
 from airspring_graph.reference import simulate
-from hil_tools.analysis.runs import load_run, metrics
+from hil_tools.analysis.rundata import load_run
+from hil_tools.analysis.runs import metrics
 from hil_tools.bags.bagio import read_topics, tick_report
 from hil_tools.run.orchestrator import Run
 from hil_tools.run.reference_config import graph_config

@@ -18,7 +18,8 @@ import pytest
 from graphutil import children, run_in_thread, stall, wait_progress
 from test_graph import ESTOP
 
-from hil_tools.analysis.runs import _with_ci, analyze
+from hil_tools.analysis.report import _with_ci
+from hil_tools.analysis.runs import analyze
 from hil_tools.bags.bagio import read_topics
 from hil_tools.machine.loadgen import Load
 from hil_tools.run.orchestrator import DomainLease, Run, ros_env

@@ -21,7 +21,6 @@ OVER: dict[str, int] = {
     "bench/soak_bench.py:main": 70,
     "hil_tools/analysis/identify.py:fit_actuator": 88,
     "hil_tools/analysis/identify.py:fit_spring": 68,
-    "hil_tools/analysis/runs.py": 1263,
     "hil_tools/analysis/runs.py:metrics": 73,
     "hil_tools/analysis/stream.py:_pass": 65,
     "hil_tools/campaign/faults.py": 705,

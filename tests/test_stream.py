@@ -10,7 +10,7 @@ import pytest
 from test_analysis import make_run
 
 from airspring_graph import metrics
-from hil_tools.analysis.runs import load_run
+from hil_tools.analysis.rundata import load_run
 from hil_tools.analysis.runs import metrics as run_metrics
 from hil_tools.analysis.stream import stream_metrics
 from hil_tools.bags.bagio import loop_codecs

@@ -29,7 +29,8 @@ SIGNIFICANT, CAP, PH = 6, 60, "\x00"  # PH: a placeholder in a message
 NAMES = {"reason", "cause", "status", "text", "node_died", "note", "foreign"}
 CALLS = {"append", "request", "_fail", "report"}
 REASONS = {
-    "hil_tools/analysis/runs.py": "incomplete_because _rig_phrase _realtime_phrase load_run",
+    "hil_tools/analysis/verdict.py": "incomplete_because rig_phrase realtime_phrase",
+    "hil_tools/analysis/rundata.py": "load_run",
     RUN + "orchestrator.py": "_execute _supervise _safe_stop _recorder_failure _a_node_died",
     RUN + "scenario.py": "_check_rig_server",
     "hil_tools/campaign/sweep.py": "run_task _lost",
@@ -177,7 +178,7 @@ def all_keys() -> set[str]:
     trees = {p: ast.parse((ROOT / p).read_text(encoding="utf-8")) for p in files}
     msgs = [m for p, names in REASONS.items() for m in reasons(trees[p], names)]
     msgs += [m for e, p, fns in where for m in refusals(trees[p], e, fns.replace(",", " "))]
-    return keys(msgs) | _verdict_metrics(trees["hil_tools/analysis/runs.py"])
+    return keys(msgs) | _verdict_metrics(trees["hil_tools/analysis/verdict.py"])
 
 
 def test_the_page_names_every_reason() -> None:

@@ -11,33 +11,35 @@ if TYPE_CHECKING:
     from .identify import IdentificationError as IdentificationError
     from .identify import fit_actuator as fit_actuator
     from .identify import fit_spring as fit_spring
-    from .runs import RunData as RunData
-    from .runs import RunFolderError as RunFolderError
+    from .report import write_report as write_report
+    from .rundata import RunData as RunData
+    from .rundata import RunFolderError as RunFolderError
+    from .rundata import load_run as load_run
     from .runs import analyze as analyze
     from .runs import analyze_streaming as analyze_streaming
-    from .runs import incomplete_because as incomplete_because
-    from .runs import load_run as load_run
     from .runs import metrics as metrics
     from .runs import model_prediction as model_prediction
-    from .runs import write_report as write_report
     from .signals import band_std as band_std
     from .signals import h1_estimate as h1_estimate
     from .signals import std_ci as std_ci
     from .signals import wk_rms as wk_rms
     from .stream import stream_metrics as stream_metrics
+    from .verdict import incomplete_because as incomplete_because
+    from .verdict import judge as judge
 
 #: name -> the module that defines it (imported when first asked for: a process that
 #: needs one module does not pay for the others)
 _WHERE = {
     "analyze": "runs",
     "analyze_streaming": "runs",
-    "load_run": "runs",
-    "RunData": "runs",
-    "RunFolderError": "runs",
     "metrics": "runs",
-    "incomplete_because": "runs",
-    "write_report": "runs",
     "model_prediction": "runs",
+    "write_report": "report",
+    "load_run": "rundata",
+    "RunData": "rundata",
+    "RunFolderError": "rundata",
+    "incomplete_because": "verdict",
+    "judge": "verdict",
     "band_std": "signals",
     "std_ci": "signals",
     "wk_rms": "signals",
@@ -58,6 +60,7 @@ __all__ = [
     "fit_spring",
     "h1_estimate",
     "incomplete_because",
+    "judge",
     "load_run",
     "metrics",
     "model_prediction",

@@ -23,7 +23,8 @@ import yaml
 
 from airspring_graph import spec as graph_spec
 from hil_tools.analysis import identify as ident
-from hil_tools.analysis.runs import RunData, load_run, pyplot, save_figure
+from hil_tools.analysis.plots import pyplot, save_figure
+from hil_tools.analysis.rundata import RunData, load_run
 from hil_tools.bags.bagscan import BagError
 from quarter_car_sim.models import SAMPLE_TIME_S
 from quarter_car_sim.models.actuator import G_ACT_DEN, G_ACT_NUM
