@@ -13,8 +13,8 @@ import time
 
 def main() -> None:
     t = time.process_time()
-    import suspension_controller.design as design
-    from suspension_controller.pareto import pareto_lines
+    import hil_tools.design.synthesis as design
+    from hil_tools.design.pareto import pareto_lines
 
     data = pareto_lines(initial_points=6, max_points=14)
     print(

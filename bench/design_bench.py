@@ -8,7 +8,7 @@ import json
 import time
 from pathlib import Path
 
-from suspension_controller.pareto import pareto_lines
+from hil_tools.design.pareto import pareto_lines
 
 HERE = Path(__file__).resolve().parent
 

@@ -11,29 +11,31 @@ import pytest
 import yaml
 
 from airspring_graph import metrics
-from quarter_car_sim.models import SAMPLE_TIME_S
-from suspension_controller.control import PAPER_PREVIEW_GAINS, PAPER_SKYHOOK_GAIN_NS_PER_M
-from suspension_controller.design import (
-    ALPHA_U_FLOOR,
-    LIMIT_RTOL,
+from hil_tools.design.model import (
     SCALE,
     SIGMA_U_MAX,
     SIGMA_Z_MAX,
     STRUCTURES,
-    DesignError,
-    Limits,
-    StaticProblem,
+    Schur,
     UnstableError,
-    _FreeProblem,
-    _Schur,
     cost,
     design_model,
     evaluate,
+    h2_norm,
+)
+from hil_tools.design.synthesis import (
+    ALPHA_U_FLOOR,
+    LIMIT_RTOL,
+    DesignError,
+    Limits,
+    StaticProblem,
+    _FreeProblem,
     export_static,
     free_h2,
-    h2_norm,
     optimize_static,
 )
+from quarter_car_sim.models import SAMPLE_TIME_S
+from suspension_controller.control import PAPER_PREVIEW_GAINS, PAPER_SKYHOOK_GAIN_NS_PER_M
 
 
 def test_h2_norm_closed_forms() -> None:
@@ -56,8 +58,8 @@ def test_the_schur_lyapunov_solve_is_scipys_to_the_last_bit() -> None:
     for _ in range(20):
         acl = m.a + np.outer(m.bu[:, 0], rng.normal(0.0, 300.0, m.n))
         q = -m.bn @ m.bn.T
-        assert np.array_equal(_Schur(acl).lyap(q), linalg.solve_continuous_lyapunov(acl, q))
-        assert _Schur(acl).max_real == pytest.approx(np.max(np.linalg.eigvals(acl).real))
+        assert np.array_equal(Schur(acl).lyap(q), linalg.solve_continuous_lyapunov(acl, q))
+        assert Schur(acl).max_real == pytest.approx(np.max(np.linalg.eigvals(acl).real))
 
 
 @pytest.mark.parametrize("structure", ["state", "skyhook", "preview"])
@@ -263,10 +265,11 @@ def test_exported_h2_controller_runs_in_the_node_as_in_the_reference(tmp_path: P
     the offline reference's actuator commands to 1e-9 (the state-space path of the node)."""
     from airspring_graph.reference import GraphConfig, simulate
     from hil_tools.bags.bagio import read_topics
+    from hil_tools.design.model import DESIGN_MEAS
+    from hil_tools.design.synthesis import export_state_space
     from hil_tools.run.orchestrator import Run
     from hil_tools.run.scenario import apply_overrides, named
     from suspension_controller.control import ControllerParams
-    from suspension_controller.design import DESIGN_MEAS, export_state_space
     from suspension_controller.node import load_state_space
 
     # at small alpha_F the H2-optimal controller is itself unstable (the node refuses those)
@@ -330,7 +333,7 @@ def test_cli_evaluate_reports_the_design_and_the_graph_model(
 ) -> None:
     """``design_controller evaluate``: the design model's sigma as :func:`evaluate` gives them;
     with ``--graph`` the graph model's, under the metric names of metrics.json."""
-    from hil_tools.cli.design import main
+    from hil_tools.design.command import main
 
     assert main(["evaluate", "--controller", "skyhook", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -349,7 +352,7 @@ def test_cli_evaluate_reports_the_design_and_the_graph_model(
 def test_cli_optimize_exports_and_reports_errors(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from hil_tools.cli.design import main
+    from hil_tools.design.command import main
 
     f = tmp_path / "sky.yaml"
     assert main(["optimize", "--structure", "skyhook", "--json", "--export", str(f)]) == 0

@@ -10,7 +10,7 @@ import yaml
 
 from hil_tools.analysis.report import _gap_closed
 from hil_tools.analysis.runs import model_prediction
-from hil_tools.cli.design import main as design
+from hil_tools.design.command import main as design
 from hil_tools.run.scenario import ScenarioError, apply_overrides, named
 from quarter_car_sim import fitted
 from quarter_car_sim.models import ParameterError

@@ -46,7 +46,6 @@ PURE = [
     "test_rig_bridge/loop.py",
     "suspension_controller/control.py",
     "suspension_controller/params.py",
-    "suspension_controller/design.py",
     "airspring_graph",
 ]
 

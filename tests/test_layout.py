@@ -17,10 +17,11 @@ HIL = ROOT / "hil_tools"
 BELOW: dict[str, set[str]] = {
     "bags": set(),
     "machine": set(),
+    "design": set(),
     "run": {"bags", "machine"},
-    "analysis": {"bags", "run"},
+    "analysis": {"bags", "run", "design"},
     "campaign": {"bags", "run", "analysis"},
-    "cli": {"bags", "machine", "run", "analysis", "campaign"},
+    "cli": {"bags", "machine", "design", "run", "analysis", "campaign"},
 }
 OURS = (
     "hil_tools",

@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from suspension_controller.design import Sigmas
-from suspension_controller.pareto import (
+from hil_tools.design.model import Sigmas
+from hil_tools.design.pareto import (
     BOUNDED_BY,
     LINES,
     Point,
@@ -144,7 +144,7 @@ def test_alpha_f_is_refined_where_the_line_bends(data: dict[str, Any]) -> None:
 
 
 def test_cli_pareto_writes_every_line_as_json(tmp_path: Path) -> None:
-    from hil_tools.cli.design import main
+    from hil_tools.design.command import main
 
     f = tmp_path / "pareto.json"
     png = tmp_path / "pareto.png"

@@ -186,7 +186,7 @@ def test_a_constructor_that_refuses_its_parameters_refuses_the_run(tmp_path: Pat
 def test_params_files_from_the_design_exports_go_into_the_scenario(tmp_path: Path) -> None:
     """design_controller optimize --export writes a ROS params file (``/**``), free --export
     a state-space file: both are taken by --params (and the field params_files)."""
-    from suspension_controller.design import export_static
+    from hil_tools.design.synthesis import export_static
 
     static = tmp_path / "gains.yaml"
     export_static({"dz_b": -1661.2, "z_r": -2000.0}, str(static))
@@ -256,7 +256,7 @@ def test_design_controller_evaluates_a_static_plugin_by_its_state_space(
     gains as the built-in (k_ground 0: the paper's skyhook)."""
     import json
 
-    from hil_tools.cli.design import main
+    from hil_tools.design.command import main
 
     assert main(["evaluate", "--plugin", "groundhook", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)

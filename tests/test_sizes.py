@@ -27,6 +27,7 @@ OVER: dict[str, int] = {
     "hil_tools/campaign/sweep.py:run_task": 62,
     "hil_tools/cli/ros2.py": 975,
     "hil_tools/cli/run_scenario.py:parser": 72,
+    "hil_tools/design/synthesis.py:free_h2": 65,
     "hil_tools/machine/isolate.py": 611,
     "hil_tools/machine/rtcheck.py": 602,
     "hil_tools/run/fault_proxy.py": 613,
@@ -39,8 +40,6 @@ OVER: dict[str, int] = {
     "ros_ws/src/quarter_car_sim/quarter_car_sim/nodes/sim_clock.py:SimClockNode._write_timing": 74,
     "ros_ws/src/quarter_car_sim/quarter_car_sim/params.py": 733,
     "ros_ws/src/quarter_car_sim/quarter_car_sim/runtime/bagwriter.py:close_chunk": 63,
-    "ros_ws/src/suspension_controller/suspension_controller/design.py": 993,
-    "ros_ws/src/suspension_controller/suspension_controller/design.py:free_h2": 65,
     "ros_ws/src/test_rig_bridge/test_rig_bridge/rig_link.py": 812,
 }
 

@@ -188,7 +188,7 @@ def _fig8_conflict(
     plt: Any, out_dir: Path, stoch: list[tuple[RunData, dict[str, Any], dict[str, Any]]]
 ) -> tuple[str, str]:
     """Fig. 8: runs and model in the conflict diagram, with the design model's Pareto lines."""
-    from suspension_controller.pareto import pareto_lines, plot_conflict, style_conflict_axes
+    from hil_tools.design.pareto import pareto_lines, plot_conflict, style_conflict_axes
 
     acc_k, wl_k = schema.BODY_ACC_STD.name, schema.WHEEL_LOAD_STD_REL.name
     fig, ax = plt.subplots(figsize=(6, 5))

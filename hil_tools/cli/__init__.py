@@ -1,6 +1,6 @@
 """The command-line front ends of ``scripts/`` that have no library module of their own
-(run_scenario, design_controller, identify, demo) and the operator's ``ros2`` verbs. Each module
-has ``parser()`` and ``main(argv)``.
+(run_scenario, identify, demo) and the operator's ``ros2`` verbs. Each module has ``parser()``
+and ``main(argv)``.
 """
 
 from __future__ import annotations

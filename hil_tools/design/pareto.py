@@ -30,23 +30,25 @@ from typing import Any
 
 import numpy as np
 
-from .control import PAPER_PREVIEW_GAINS
-from .design import (
+from hil_tools.design.model import (
     SCALE,
     STRUCTURES,
-    DesignError,
     DesignModel,
-    FreeDesign,
-    Limits,
     Sigmas,
-    StaticDesign,
-    StaticProblem,
     cost,
     design_model,
     evaluate,
+)
+from hil_tools.design.synthesis import (
+    DesignError,
+    FreeDesign,
+    Limits,
+    StaticDesign,
+    StaticProblem,
     free_h2,
     optimize_static,
 )
+from suspension_controller.control import PAPER_PREVIEW_GAINS
 
 #: the lines of Fig. 8: name -> (kind, ideal actuator)
 LINES: dict[str, tuple[str, bool]] = {

@@ -1,5 +1,5 @@
 """scripts/design_controller evaluate|optimize|free|pareto: the controller design of the paper's
-section 4 (:mod:`suspension_controller.design`) on the command line.
+section 4 (:mod:`hil_tools.design.synthesis`) on the command line.
 
 * ``evaluate`` - sigma of a controller configuration on the design model, or with ``--graph``
   on the node graph's discrete model (:mod:`airspring_graph.analysis`);
@@ -7,7 +7,7 @@ section 4 (:mod:`suspension_controller.design`) on the command line.
 * ``free`` - the free H2 synthesis of eq. (11), optionally exported as the node's YAML;
 * ``pareto`` - the lines of Fig. 8 and their plot.
 
-Run as ``python -m hil_tools.cli.design``.
+Run as ``python -m hil_tools.design.command``.
 """
 
 from __future__ import annotations
@@ -23,17 +23,8 @@ import numpy as np
 import yaml
 
 from airspring_graph import metrics
-from quarter_car_sim import fitted as fitted_models
-from quarter_car_sim.fitted import FittedModels
-from quarter_car_sim.models import ParameterError
-from quarter_car_sim.models.quarter_car import QuarterCarParams
-from suspension_controller import design
-from suspension_controller.control import (
-    PAPER_PREVIEW_GAINS,
-    PAPER_SKYHOOK_GAIN_NS_PER_M,
-    ControllerParams,
-)
-from suspension_controller.design import (
+from hil_tools.design import synthesis as design
+from hil_tools.design.model import (
     DESIGN_MEAS,
     SCALE,
     STRUCTURES,
@@ -41,10 +32,16 @@ from suspension_controller.design import (
     cost,
     design_model,
     evaluate,
-    export_state_space,
-    export_static,
-    free_h2,
-    optimize_static,
+)
+from hil_tools.design.synthesis import export_state_space, export_static, free_h2, optimize_static
+from quarter_car_sim import fitted as fitted_models
+from quarter_car_sim.fitted import FittedModels
+from quarter_car_sim.models import ParameterError
+from quarter_car_sim.models.quarter_car import QuarterCarParams
+from suspension_controller.control import (
+    PAPER_PREVIEW_GAINS,
+    PAPER_SKYHOOK_GAIN_NS_PER_M,
+    ControllerParams,
 )
 
 #: the controller configurations ``evaluate`` takes
@@ -211,7 +208,7 @@ def cmd_free(args: argparse.Namespace) -> Output:
 
 def cmd_pareto(args: argparse.Namespace) -> Output:
     """``pareto``: the lines of Fig. 8 (``--json FILE``: every point), plotted to ``--out``."""
-    from suspension_controller import pareto
+    from hil_tools.design import pareto
 
     names = tuple(args.line) if args.line else None
     data = pareto.pareto_lines(names, initial_points=args.points, max_points=args.max_points)
@@ -242,7 +239,7 @@ def plot_pareto_file(data: dict[str, object], path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from suspension_controller.pareto import plot_conflict, style_conflict_axes
+    from hil_tools.design.pareto import plot_conflict, style_conflict_axes
 
     fig, ax = plt.subplots(figsize=(7, 5.5))
     plot_conflict(ax, data)
@@ -313,7 +310,7 @@ def _add_free(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def _add_pareto(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    from suspension_controller.pareto import INITIAL_POINTS, LINES, MAX_POINTS
+    from hil_tools.design.pareto import INITIAL_POINTS, LINES, MAX_POINTS
 
     pa = sub.add_parser("pareto", help="the lines of Fig. 8 and its plot")
     pa.set_defaults(run=cmd_pareto)
