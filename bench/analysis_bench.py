@@ -2,7 +2,7 @@
 streamed (metrics only). The long bag is synthesized: six loop topics at 1 kHz with realistic
 messages, written as CDR by the recorder's own BagRecorder (compressed, checksummed chunks).
 
-Usage: python bench/analysis_bench.py [--minutes 60]   (results appended to bench/RESULTS.md)
+Usage: python bench/analysis_bench.py [--minutes 60]   (its section appended to bench/HISTORY.md)
 """
 
 from __future__ import annotations
@@ -111,7 +111,7 @@ def main() -> None:
         f"sigma ddz_B {m['body_acc_std_mps2']:.4f} (white noise of unit variance: 1)",
     ]
     text = "\n".join(lines) + "\n"
-    with open(HERE / "RESULTS.md", "a") as fh:
+    with open(HERE / "HISTORY.md", "a") as fh:
         fh.write(text)
     print(text)
     assert math.isfinite(m["body_acc_std_mps2"])

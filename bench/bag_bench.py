@@ -1,7 +1,7 @@
 """What the recorder's chunk compression buys and costs, on real lockstep runs of
 stochastic-preview-hil: bag size and the recorder's CPU per sample, with and without
 compression, in alternating runs (this VM's speed drifts). The analysis time of each bag
-(streamed) too. Appended to RESULTS.md.
+(streamed) too. Appended to bench/HISTORY.md.
 
 Command: ``bench/run_bench --bags [--seconds 120] [--pairs 2] [--variants none/full,zstd/full]``
 (a pair of 120 s runs takes about 2.5 minutes here); a variant is ``bag_compression/bag_index``,

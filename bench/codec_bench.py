@@ -1,6 +1,6 @@
 """Cost of taking and publishing one loop message as an rclpy message object against as CDR
 bytes through quarter_car_sim.cdr.LoopCodec (one process, a publisher and a subscription of
-its own, QuarterCarState). Appends a section to bench/RESULTS.md.
+its own, QuarterCarState). Appends a section to bench/HISTORY.md.
 
     python bench/codec_bench.py [--no-write]
 """
@@ -72,7 +72,7 @@ def measure(pub: Any, sub: Any, codec: Any, label: str, make: Any) -> tuple[floa
 
 
 def report(rows: dict[str, tuple[float, ...]], bag_us: float) -> str:
-    """The RESULTS.md section."""
+    """The bench/HISTORY.md section."""
     lines = [
         "",
         "## Message codec (bench/codec_bench.py)",
@@ -138,7 +138,7 @@ def main() -> None:
     text = report(rows, bag_write_us(codec.encode(1, 1_000_000, **vals)))
     print(text)
     if not args.no_write:
-        with open(HERE / "RESULTS.md", "a") as fh:
+        with open(HERE / "HISTORY.md", "a") as fh:
             fh.write(text)
 
 

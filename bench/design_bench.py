@@ -1,6 +1,6 @@
 """Time of the whole set of Fig. 8's Pareto lines (free and free-with-preview for both
 actuators, static state feedback, skyhook, skyhook with preview), with each line's point
-count and checks, appended to RESULTS.md. Command: ``bench/run_bench --design``."""
+count and checks, appended to bench/HISTORY.md. Command: ``bench/run_bench --design``."""
 
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def main() -> None:
             "",
         ]
     )
-    with open(HERE / "RESULTS.md", "a") as fh:
+    with open(HERE / "HISTORY.md", "a") as fh:
         fh.write(text)
     print(text)
 

@@ -16,7 +16,8 @@
 * the cost of one Fast DDS publish to 0, 1 and 3 reader processes (bench/publish_bench.py),
   with and without the CPU latency request.
 
-Writes bench/RESULTS.md (and bench/results.json). Usage: bench/run_bench [--quick]
+Writes bench/results.json and appends its narrative to bench/HISTORY.md.
+Usage: bench/run_bench [--quick]
 """
 
 from __future__ import annotations
@@ -293,11 +294,6 @@ def floor(seconds: float) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
-    ap.add_argument(
-        "--keep-other-sections",
-        action="store_true",
-        help="keep the sections the other benches appended to RESULTS.md",
-    )
     args = ap.parse_args()
     lock_s, rt_s = (15, 10) if args.quick else (35, 60)
     results: dict = {"host": {"cpus": os.cpu_count(), "platform": platform.platform()}}
@@ -493,12 +489,9 @@ def main() -> None:
         "",
         *LIMITS,
     ]
-    # bench/run_bench appends the other sections after this; run alone, keep the old ones
-    old = (HERE / "RESULTS.md").read_text() if (HERE / "RESULTS.md").exists() else ""
-    tail = ""
-    if args.keep_other_sections and "\n## Long bag" in old:
-        tail = old[old.index("\n## Long bag") :]
-    (HERE / "RESULTS.md").write_text("\n".join(lines) + "\n" + tail)
+    # the dated narrative goes to HISTORY.md; RESULTS.md is generated from results.json
+    with open(HERE / "HISTORY.md", "a") as fh:
+        fh.write("\n" + "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -18,7 +18,8 @@ bench/machine_latency.py, as long as the run), then ``stochastic-preview-hil-udp
 * sigma ddz_B from the transient on, against the 95 % interval of the lockstep value (the
   offline reference of the same scenario, which carries the link's latency as the run does).
 
-Writes bench/link_realtime.json and appends a section to bench/RESULTS.md.
+Writes bench/link_realtime.json and appends a section to bench/HISTORY.md
+(bench/RESULTS.md is generated from the JSON: python tools/bench_results.py).
 Usage: python bench/link_realtime_bench.py [--seconds 25] [--rounds 1] [--only LABEL ...]
 """
 
@@ -188,7 +189,7 @@ def main() -> None:
     )
     ap.add_argument("--only", nargs="*", choices=sorted(CONFIGS), help="these configurations")
     ap.add_argument("--out", type=Path, default=HERE / "link_realtime.json")
-    ap.add_argument("--no-results", action="store_true", help="do not append to RESULTS.md")
+    ap.add_argument("--no-results", action="store_true", help="do not append to HISTORY.md")
     args = ap.parse_args()
     labels = args.only or list(CONFIGS)
     base = [

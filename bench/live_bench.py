@@ -1,7 +1,7 @@
 """What the live view (run_scenario --live) costs the 1 kHz loop: lockstep real-time factor and
 real-time release delay and overruns, with and without it, in alternating pairs (this VM's
 speed drifts from minute to minute; a pair is two runs back to back). A client is connected
-and subscribed to every loop topic, as Foxglove would be. Appended to RESULTS.md.
+and subscribed to every loop topic, as Foxglove would be. Appended to bench/HISTORY.md.
 
 Command: ``bench/run_bench --live`` (about 5 minutes)."""
 
@@ -129,7 +129,7 @@ def main() -> None:
             f"{r['client_messages']} | {floor} |"
         )
     text = "\n".join(lines) + "\n"
-    with open(HERE / "RESULTS.md", "a") as fh:
+    with open(HERE / "HISTORY.md", "a") as fh:
         fh.write(text)
     print(text)
 

@@ -24,7 +24,8 @@ more link runs under each confined load (3 of 3 with the first). Per run: status
 the budget (1 %), the rig RUNNING, complete and its reasons, sigma ddz_B against the lockstep
 run's 95 % interval, steady CPU and page faults per sample.
 
-Writes bench/load.json and appends a section to bench/RESULTS.md.
+Writes bench/load.json and appends a section to bench/HISTORY.md
+(bench/RESULTS.md is generated from the JSON: python tools/bench_results.py).
 Usage: python bench/load_bench.py [--seconds 20] [--floor-seconds 10] [--repeat 2]
 """
 
@@ -259,7 +260,7 @@ def main() -> None:
     ap.add_argument("--loop-cpu", type=int, default=max(os.sched_getaffinity(0)))
     ap.add_argument("--only", nargs="*", choices=tuple(CONDITIONS))
     ap.add_argument("--out", type=Path, default=HERE / "load.json")
-    ap.add_argument("--no-results", action="store_true", help="do not append to RESULTS.md")
+    ap.add_argument("--no-results", action="store_true", help="do not append to HISTORY.md")
     args = ap.parse_args()
     res: dict[str, Any] = {
         "date": time.strftime("%Y-%m-%d %H:%M"),

@@ -13,7 +13,7 @@ and composed, the pure cores, each real-time run beside the machine's floor of t
    (``wake_ahead_us``).
 
 Issue 22's goals 1-3 are marked met or not (:func:`issue22_goals`). Appends a section to
-bench/RESULTS.md and writes bench/realtime.json.
+bench/HISTORY.md and writes bench/realtime.json (RESULTS.md: tools/bench_results.py).
 Usage: bench/run_bench --realtime [--seconds S] [--lockstep-seconds S]
 """
 

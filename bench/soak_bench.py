@@ -2,7 +2,7 @@
 memory of every process of the graph (at the start and every ``--every`` s), the bag file's
 growth (the recorder closes a chunk every 0.25 s of sim time: the longest wall time without
 growth is reported), and at the end whether anything is missing from the bag. Appended to
-RESULTS.md.
+bench/HISTORY.md.
 
 Command: ``bench/run_bench --soak [--minutes 60] [--clock lockstep|realtime] [--set K=V ...]``
 (a lockstep hour takes about 30-40 minutes here, a real-time one an hour). The analysis of the

@@ -245,3 +245,22 @@ def test_sweep_runs_a_grid_and_writes_one_table(tmp_path: Path) -> None:
         timeout=120,
     )
     assert out.returncode == 2 and "grid" in out.stderr
+
+
+def test_a_process_that_did_not_start_is_named_in_status_json(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A process of the run that fails at its start (here the rig server): the error goes to
+    the caller and into status.json's reason, not only to the terminal."""
+    from hil_tools.run import orchestrator
+
+    def refuse(*_a: object, **_k: object) -> None:
+        raise orchestrator.RunError("the rig emulator did not start:\nno port")
+
+    monkeypatch.setattr(orchestrator.Run, "_start_emulator", refuse)
+    sc = apply_overrides(named("bump-passive-hil-udp"), ["duration_s=1"])
+    with pytest.raises(orchestrator.RunError, match="did not start"):
+        orchestrator.Run(sc, tmp_path / "r", progress=False).execute()
+    status = json.loads((tmp_path / "r" / "status.json").read_text())
+    assert status["status"] == "failed"
+    assert status["reason"].startswith("not started: the rig emulator did not start"), status

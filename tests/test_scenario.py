@@ -143,3 +143,17 @@ def test_the_readmes_example_sweep_expands_to_its_three_gains(
     ]
     assert [sc.node_parameters("controller")["k_dz_b"] for sc, _ in got] == [-1000, -1750, -2500]
     assert all(sc.mode == "hil" and "bump" in sc.name for sc, _ in got)
+
+
+def test_a_labs_rig_needs_its_key_file_before_the_start(tmp_path: Path) -> None:
+    """``bridge.rig_port`` names a lab's rig: without its key file (or with one that is not a
+    file) the run is refused before anything starts, not by a bridge that dies at its start."""
+    base = ["bridge.rig_port=47000"]
+    with pytest.raises(ScenarioError, match=r"needs nodes\.bridge\.rig_key_file"):
+        apply_overrides(named("bump-passive-hil-udp"), base)
+    with pytest.raises(ScenarioError, match="is not a file"):
+        apply_overrides(named("bump-passive-hil-udp"), [*base, f"bridge.rig_key_file={tmp_path}"])
+    key = tmp_path / "rig.key"
+    key.write_bytes(b"k" * 32)
+    sc = apply_overrides(named("bump-passive-hil-udp"), [*base, f"bridge.rig_key_file={key}"])
+    assert sc.node_parameters("bridge")["rig_port"] == 47000

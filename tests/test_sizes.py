@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 MAX_FUNCTION, MAX_MODULE = 60, 600
 #: piece -> its size (lines) when the rule came: the debt, to be paid down
 OVER: dict[str, int] = {
-    "bench/graph_bench.py:main": 210,
+    "bench/graph_bench.py:main": 202,
     "bench/graph_bench.py:run": 82,
     "bench/realtime_bench.py:_section": 67,
     "bench/realtime_bench.py:issue22_goals": 75,
@@ -32,9 +32,8 @@ OVER: dict[str, int] = {
     "hil_tools/machine/rtcheck.py": 602,
     "hil_tools/run/fault_proxy.py": 613,
     "hil_tools/run/live.py:serve": 64,
-    "hil_tools/run/orchestrator.py": 804,
-    "hil_tools/run/orchestrator.py:Run._execute": 64,
-    "hil_tools/run/scenario.py": 753,
+    "hil_tools/run/orchestrator.py": 755,
+    "hil_tools/run/scenario.py": 611,
     "ros_ws/src/quarter_car_sim/quarter_car_sim/nodes/sim_clock.py": 977,
     "ros_ws/src/quarter_car_sim/quarter_car_sim/nodes/sim_clock.py:SimClockNode.__init__": 66,
     "ros_ws/src/quarter_car_sim/quarter_car_sim/nodes/sim_clock.py:SimClockNode._write_timing": 74,

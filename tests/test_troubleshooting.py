@@ -32,7 +32,7 @@ REASONS = {
     "hil_tools/analysis/verdict.py": "incomplete_because rig_phrase realtime_phrase",
     "hil_tools/analysis/rundata.py": "load_run",
     RUN + "orchestrator.py": "_execute _supervise _safe_stop _recorder_failure _a_node_died",
-    RUN + "scenario.py": "_check_rig_server",
+    RUN + "checks.py": "_check_rig_server",
     "hil_tools/campaign/sweep.py": "run_task _lost",
     Q + "nodes/sim_clock.py": "FAILING_FAULTS RIG_FAULT_NAMES rig_stop_cause _on_rig_feedback "
     "_foreign_sample _foreign_cause _law_failed _node_saw_foreign _second_writer "
@@ -42,7 +42,7 @@ REASONS = {
 }
 #: exception -> the files that raise it as a refusal (``FILE:f,g``: in those functions only)
 REFUSALS = {
-    "ScenarioError": f"{RUN}scenario.py hil_tools/campaign/sweep.py",
+    "ScenarioError": f"{RUN}scenario.py {RUN}checks.py hil_tools/campaign/sweep.py",
     "RunError": f"{RUN}orchestrator.py hil_tools/cli/run_scenario.py hil_tools/campaign/sweep.py",
     "PlacementError": RUN + "placement.py",
     "ParamsFileError": RUN + "params_files.py",

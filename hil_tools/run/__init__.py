@@ -8,13 +8,15 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from .checks import ScenarioError as ScenarioError
+    from .checks import validate as validate
+    from .domain import DomainLease as DomainLease
+    from .domain import RunError as RunError
+    from .domain import ros_env as ros_env
     from .fault_proxy import Faults as Faults
     from .fault_proxy import UdpFaultProxy as UdpFaultProxy
-    from .orchestrator import DomainLease as DomainLease
     from .orchestrator import Run as Run
-    from .orchestrator import RunError as RunError
     from .orchestrator import RunResult as RunResult
-    from .orchestrator import ros_env as ros_env
     from .params_files import ParamsFileError as ParamsFileError
     from .placement import Placement as Placement
     from .placement import PlacementError as PlacementError
@@ -25,7 +27,6 @@ if TYPE_CHECKING:
     from .procs import wait_progress as wait_progress
     from .reference_config import graph_config as graph_config
     from .scenario import Scenario as Scenario
-    from .scenario import ScenarioError as ScenarioError
     from .scenario import all_named as all_named
     from .scenario import apply_overrides as apply_overrides
     from .scenario import apply_params as apply_params
@@ -37,19 +38,20 @@ if TYPE_CHECKING:
 #: needs one module does not pay for the others)
 _WHERE = {
     "Scenario": "scenario",
-    "ScenarioError": "scenario",
     "named": "scenario",
     "all_named": "scenario",
     "load": "scenario",
     "apply_overrides": "scenario",
     "apply_params": "scenario",
     "from_dict": "scenario",
+    "ScenarioError": "checks",
+    "validate": "checks",
+    "DomainLease": "domain",
+    "RunError": "domain",
+    "ros_env": "domain",
     "ParamsFileError": "params_files",
     "Run": "orchestrator",
     "RunResult": "orchestrator",
-    "RunError": "orchestrator",
-    "DomainLease": "orchestrator",
-    "ros_env": "orchestrator",
     "Placement": "placement",
     "PlacementError": "placement",
     "plan": "placement",
@@ -85,6 +87,7 @@ __all__ = [
     "ros_env",
     "run_in_thread",
     "stall",
+    "validate",
     "wait_progress",
 ]
 

@@ -17,24 +17,25 @@ SIGINT, SIGTERM after ``INT_WAIT_S`` and SIGKILL after ``KILL_AFTER_S`` more.
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import json
 import os
 import platform
-import random
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import yaml
 
 from hil_tools.machine.realtime import CpuLatencyRequest, realtime_allowed
+from hil_tools.run.domain import FASTDDS_PROFILE as FASTDDS_PROFILE
+from hil_tools.run.domain import DomainLease as DomainLease
+from hil_tools.run.domain import RunError as RunError
+from hil_tools.run.domain import ros_env as ros_env
 from hil_tools.run.live import decimation as live_decimation
 from hil_tools.run.placement import Placement, PlacementError, plan
 from hil_tools.run.scenario import NODES, Scenario
@@ -56,56 +57,11 @@ SAFE_STOP_WAIT_S = 25.0
 EMULATOR_TIMEOUT_MS: dict[str, float] = {ClockMode.REALTIME: 250.0, ClockMode.LOCKSTEP: 10_000.0}
 #: At the end of a run: wall time the rig emulator gets to reach STOPPED on its own.
 RIG_STOP_WAIT_S = 15.0
-DOMAIN_RANGE = range(1, 101)
-#: the largest ROS_DOMAIN_ID (Fast DDS's port mapping on Linux)
-MAX_DOMAIN_ID = 232
-
-
-class RunError(RuntimeError):
-    """The run could not be done; the message says why."""
-
-
-class DomainLease:
-    """An exclusive ROS_DOMAIN_ID for one run (lock files, so parallel runs never share one)."""
-
-    def __init__(self, preferred: int | None = None) -> None:
-        lock_dir = Path(tempfile.gettempdir()) / "airspring-hil-domains"
-        lock_dir.mkdir(exist_ok=True)
-        ids = list(DOMAIN_RANGE)
-        random.SystemRandom().shuffle(ids)
-        if preferred is not None:
-            if not 0 <= preferred <= MAX_DOMAIN_ID:
-                raise RunError(f"ROS_DOMAIN_ID must be 0 ... {MAX_DOMAIN_ID}, got {preferred}")
-            ids = [preferred]
-        self.domain_id = -1
-        self._fh: IO[str] | None = None
-        for i in ids:
-            fh = open(lock_dir / f"{i}.lock", "w")  # noqa: SIM115 - held for the lease
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                fh.close()
-                continue
-            self.domain_id, self._fh = i, fh
-            break
-        if self._fh is None and preferred is not None:
-            raise RunError(f"ROS_DOMAIN_ID {preferred} is held by another run on this machine")
-        if self._fh is None:
-            raise RunError(f"no free ROS_DOMAIN_ID in {DOMAIN_RANGE}")
-
-    def release(self) -> None:
-        if self._fh is not None:
-            fcntl.flock(self._fh, fcntl.LOCK_UN)
-            self._fh.close()
-            self._fh = None
 
 
 #: Processes of a run that are not loop nodes: their exit does not fail the run (the rig
 #: emulator's failures show in the bridge's; the live view is only a view)
 AUX_PROCS = ("rig_emulator", "live")
-
-#: The Fast DDS default profile of a run (config/fastdds_profile.xml: why, in the file).
-FASTDDS_PROFILE = ROOT / "config" / "fastdds_profile.xml"
 
 
 #: rig_link_c's example rig server (scripts/setup builds it), for ``rig_server: c``
@@ -148,17 +104,6 @@ def rig_rt_priority(graph_priority: int, clock_mode: str) -> int:
     if graph_priority <= 0:
         return 0
     return min(graph_priority + 1, 98) if clock_mode == ClockMode.REALTIME else graph_priority
-
-
-def ros_env(domain_id: int) -> dict[str, str]:
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    # the user's own Fast DDS profile wins
-    env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
 
 
 def _params_file(path: Path, params: dict[str, Any], node: str = "/**") -> None:
@@ -431,20 +376,7 @@ class Run:
             (self.out / "scenario.yaml").write_text(
                 yaml.safe_dump(self.sc.to_dict(), sort_keys=False), encoding="utf-8"
             )
-            params = {n: {**self.sc.node_parameters(n), "rt_priority": rt} for n in NODES}
-            self._start_emulator(params["bridge"], env)
-            if self.live is not None:
-                self._start_live(env)
-            if self.sc.compose:
-                clock = self._start_composed({**params, "sim_clock": self._clock_params(rt)}, env)
-            else:
-                for name in NODES:
-                    pkg, exe = self.sc.executable(name)  # the toolkit's, or the lab's own
-                    if name == "plant" and params[name].get("test_signal", "none") != "none":
-                        exe = "component_test"  # the component test in the plant's place
-                    self._start(name, pkg, exe, params[name], env)
-                clock_params = self._clock_params(rt)
-                clock = self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)
+            clock = self._start_processes(rt, env)
             self._write_manifest(lease.domain_id, rt, latency.reason)
             self._announce(lease.domain_id)
             status, reason = self._supervise(clock)
@@ -464,6 +396,10 @@ class Run:
                     )
                 else:
                     reason += self._safe_stop(clock)
+        except Exception as exc:  # a process of the run that did not start: say which, why
+            if reason == "not started":
+                reason = f"not started: {str(exc).strip() or type(exc).__name__}"
+            raise
         finally:
             self._stop_all(clock)
             if clock is not None and clock.returncode is None:
@@ -477,6 +413,23 @@ class Run:
             result = RunResult(self.out, status, reason, codes, time.monotonic() - t0)
             self._write_status(result)
         return result
+
+    def _start_processes(self, rt: int, env: dict[str, str]) -> Proc:
+        """The run's processes: the rig server (if the run has one), the live view, and the
+        graph, composed or one process per node; the recorder's process."""
+        params = {n: {**self.sc.node_parameters(n), "rt_priority": rt} for n in NODES}
+        self._start_emulator(params["bridge"], env)
+        if self.live is not None:
+            self._start_live(env)
+        if self.sc.compose:
+            return self._start_composed({**params, "sim_clock": self._clock_params(rt)}, env)
+        for name in NODES:
+            pkg, exe = self.sc.executable(name)  # the toolkit's, or the lab's own
+            if name == "plant" and params[name].get("test_signal", "none") != "none":
+                exe = "component_test"  # the component test in the plant's place
+            self._start(name, pkg, exe, params[name], env)
+        clock_params = self._clock_params(rt)
+        return self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)
 
     def _announce(self, domain_id: int) -> None:
         """The run's first lines on the terminal: how to join it, and where the loop runs."""
@@ -571,9 +524,7 @@ class Run:
             "--rt-priority",
             str(rig_rt_priority(int(bridge.get("rt_priority", 0)), self.sc.clock_mode)),
         ]
-        if (
-            self.sc.rig_server == RigServer.C
-        ):  # the same rig, as options (the C server reads no YAML)
+        if self.sc.rig_server == RigServer.C:  # the same rig as options (it reads no YAML)
             cmd = [str(RIG_SERVER_C), *args, *_c_server_args(bridge)]
         else:
             cmd = ["ros2", "run", "test_rig_bridge", "rig_emulator", *args, "--params", str(pfile)]

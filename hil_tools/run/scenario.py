@@ -37,8 +37,9 @@ from typing import Any
 import yaml
 
 from airspring_graph import spec as graph_spec
+from hil_tools.run.checks import ScenarioError as ScenarioError
+from hil_tools.run.checks import validate
 from quarter_car_sim import wiring
-from quarter_car_sim.excitation import Envelope, check_program
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
 from quarter_car_sim.params import test_program
 from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, INDEXES
@@ -76,10 +77,6 @@ TOP_KEYS = {
     "params_files",
     "schedule",
 }
-
-
-class ScenarioError(ValueError):
-    """A scenario file or override is malformed; the message names the field."""
 
 
 @dataclass
@@ -573,145 +570,6 @@ def _fraction(data: dict[str, Any], source: str, key: str, default: float) -> fl
     if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 <= float(v) <= 1.0:
         raise ScenarioError(f"{source}: field {key!r} must be a number in 0 .. 1, got {v!r}")
     return float(v)
-
-
-def validate(sc: Scenario, source: str) -> None:
-    """Every node's parameters checked against its table (name, type, range) before a run."""
-    own = [n for n in NODES if sc.nodes.get(n, {}).get("executable")]
-    if own and sc.compose:
-        raise ScenarioError(
-            f"{source}: nodes.{own[0]}.executable runs that node as a program of its own: "
-            "the graph cannot be composed (set compose: false)"
-        )
-    if sc.bag_index == "none" and sc.clock_mode != ClockMode.LOCKSTEP:
-        raise ScenarioError(
-            f"{source}: field 'bag_index' none needs clock_mode lockstep (an unindexed bag must "
-            "be in time order, and a real-time recorder writes a late sample after newer ones)"
-        )
-    for node in NODES:
-        try:
-            graph_spec.resolve(node, sc.node_parameters(node))
-        except ParameterError as exc:
-            raise ScenarioError(f"{source}: nodes.{exc}") from None
-    _check_actuator(sc, source)
-    _check_controller(sc, source)
-    _check_component_test(sc, source)
-    _check_recorder(sc, source)
-    _check_road(sc, source)
-    _check_rig_server(sc, source)
-
-
-def _check_rig_server(sc: Scenario, source: str) -> None:
-    """``rig_server: c`` is the C example server: a rig behind the rig link, the linear
-    spring, no sensor noise (what its example I/O computes)."""
-    if sc.rig_server == RigServer.PYTHON:
-        return
-    bridge = graph_spec.resolve("bridge", sc.node_parameters("bridge"))
-    why = []
-    if bridge["rig_backend"] != RigBackend.UDP:
-        why.append("bridge.rig_backend udp (a ...-hil-udp scenario)")
-    if bridge["spring"] != "linear":
-        why.append("bridge.spring linear (its example I/O is the linear spring)")
-    if float(bridge["noise_std_n"]) != 0.0:
-        why.append("bridge.noise_std_n 0 (its example I/O has no sensor noise)")
-    if why:
-        raise ScenarioError(f"{source}: field 'rig_server' c needs " + ", ".join(why))
-
-
-def _check_recorder(sc: Scenario, source: str) -> None:
-    """The recorder's (sim_clock's) parameters that come from the scenario, against its table:
-    a duration past its range is refused here, not by the node after the graph has started."""
-    try:
-        graph_spec.resolve(
-            "sim_clock",
-            {
-                "duration_s": float(sc.duration_s),
-                "bag_compression": sc.bag_compression,
-                "bag_index": sc.bag_index,
-                "bag_split_mb": float(sc.bag_split_mb),
-                "bag_split_s": float(sc.bag_split_s),
-            },
-        )
-    except ParameterError as exc:
-        raise ScenarioError(f"{source}: {exc}") from None
-
-
-def _check_road(sc: Scenario, source: str) -> None:
-    """A road read from a file (``road: csv``) read and checked before the run, with the
-    road's own message (a NaN row, a gap in time, a missing column)."""
-    from quarter_car_sim.params import road_config
-
-    v = graph_spec.resolve("road_preview", sc.node_parameters("road_preview"))
-    if v["road"] != "csv":
-        return
-    try:
-        road_config(v)
-    except ParameterError as exc:
-        raise ScenarioError(f"{source}: nodes.road_preview: {exc}") from None
-
-
-def _check_controller(sc: Scenario, source: str) -> None:
-    """The controller's law built (a plugin that cannot be imported, or whose constructor
-    refuses its parameters, is refused before the run, naming it: issue 36)."""
-    from suspension_controller.params import controller_config
-
-    try:
-        params = controller_config(
-            graph_spec.resolve("controller", sc.node_parameters("controller"))
-        )
-        if params.plugin is not None:
-            params.plugin.make()
-    except ParameterError as exc:
-        raise ScenarioError(f"{source}: nodes.controller: {exc}") from None
-
-
-def _check_actuator(sc: Scenario, source: str) -> None:
-    """The actuator's model built (a fitted G_Act that is not strictly proper or not stable
-    is refused before the run, not when the node starts)."""
-    from quarter_car_sim.models.actuator import HydraulicActuator
-    from quarter_car_sim.params import actuator_config
-
-    try:
-        a = actuator_config(
-            graph_spec.resolve("actuator_valve", sc.node_parameters("actuator_valve"))
-        )
-        HydraulicActuator(a.geometry, ideal=a.ideal, g_act=a.g_act)
-    except ParameterError as exc:
-        raise ScenarioError(f"{source}: nodes.actuator_valve: {exc}") from None
-
-
-def _check_component_test(sc: Scenario, source: str) -> None:
-    """A component test (the plant's ``test_signal``): hil mode, long enough for its program,
-    and within the rig's travel, velocity and force limits, before any run starts."""
-    plant = graph_spec.resolve("plant", sc.node_parameters("plant"))
-    try:
-        program = test_program(plant)
-    except ParameterError as exc:
-        raise ScenarioError(f"{source}: nodes.plant: {exc}") from None
-    if program is None:
-        return
-    if sc.mode != "hil":
-        raise ScenarioError(f"{source}: a component test (test_signal) needs mode hil")
-    need = getattr(program, "n_ticks", 0)
-    if need > sc.n_ticks:
-        raise ScenarioError(
-            f"{source}: the test program takes {need * SAMPLE_TIME_S:g} s; "
-            f"duration_s is {sc.duration_s:g}"
-        )
-    rig = graph_spec.resolve("bridge", sc.node_parameters("bridge"))
-    thermo = rig["spring"] == "thermo"
-    env = Envelope(
-        travel_m=float(rig["travel_limit_m"]),
-        velocity_mps=float(plant["test_velocity_limit_mps"]),
-        force_n=float(rig["force_limit_n"]),
-        stiffness_n_per_m=float(rig["stiffness_n_per_m"])
-        + (float(rig["thermo_k_fric_n_per_m"]) if thermo else 0.0),
-        friction_n=float(rig["thermo_f_fric_n"]) if thermo else 0.0,
-    )
-    try:
-        check_program(program, env)
-    except ParameterError as exc:
-        raise ScenarioError(f"{source}: the rig cannot run the component test: {exc}") from None
 
 
 def load(spec: str) -> Scenario:

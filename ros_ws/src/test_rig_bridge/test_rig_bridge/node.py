@@ -13,6 +13,7 @@ from std_msgs.msg import Bool
 
 from quarter_car_sim.graph_node import GraphNode
 from quarter_car_sim.loopcore import Event, Level
+from quarter_car_sim.models import ParameterError
 from quarter_car_sim.params import LOOP
 from quarter_car_sim.runtime.lifecycle import run_node
 from quarter_car_sim.runtime.pacing import Realtime
@@ -20,8 +21,8 @@ from quarter_car_sim.vocabulary import ClockMode, RigBackend
 
 from .loop import BridgeLoop, RigDriver, UdpRig
 from .params import BRIDGE, RigConfig, rig_config
-from .remote import RemoteRig, release_in_window
-from .rig_link import load_key
+from .remote import RemoteRig, RigLinkError, release_in_window
+from .rig_link import KeyFileError, load_key
 
 
 class BridgeNode(GraphNode):
@@ -45,16 +46,21 @@ class BridgeNode(GraphNode):
         self.phase_moves = 0
 
     def _udp(self, cfg: RigConfig) -> RigDriver:
+        """The rig behind the link, its session open; a key that cannot be read or a rig that
+        does not answer refuses the node's start in one line (not a traceback)."""
         v = self.values
-        key = load_key(str(v["rig_key_file"]))
-        self.remote = RemoteRig(
-            key,
-            (str(v["rig_address"]), int(v["rig_port"])),
-            self.clock_mode == ClockMode.REALTIME,
-            float(v["rig_reply_timeout_ms"]) * 1e-3,
-            int(v["rig_retries"]),
-        )
-        self.remote.connect()
+        try:
+            key = load_key(str(v["rig_key_file"]))
+            self.remote = RemoteRig(
+                key,
+                (str(v["rig_address"]), int(v["rig_port"])),
+                self.clock_mode == ClockMode.REALTIME,
+                float(v["rig_reply_timeout_ms"]) * 1e-3,
+                int(v["rig_retries"]),
+            )
+            self.remote.connect()
+        except (KeyFileError, RigLinkError) as exc:
+            raise ParameterError(f"the rig link did not open: {exc}") from None
         self.get_logger().info(f"rig link open to {v['rig_address']}:{v['rig_port']}")
         return UdpRig(self.remote, cfg, round(float(v["rig_link_timeout_ms"])))
 
