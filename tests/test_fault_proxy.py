@@ -466,7 +466,7 @@ def test_proxy_survives_odd_datagrams(echo: EchoServer) -> None:
 def test_cli_prints_stats_on_sigterm(echo: EchoServer) -> None:
     env = dict(os.environ)
     host, port = echo.address
-    cmd = [sys.executable, "-m", "hil_tools.run.fault_proxy", "--listen", "127.0.0.1:0",
+    cmd = [sys.executable, "-m", "hil_tools.cli.fault_proxy", "--listen", "127.0.0.1:0",
            "--target", f"{host}:{port}", "--loss", "0.0", "--seed", "1"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     try:

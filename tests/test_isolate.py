@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from hil_tools.cli import isolate as iso_cli
 from hil_tools.machine import isolate as iso
 from quarter_car_sim.runtime.cpus import format_cpulist, online_cpus, parse_cpulist
 
@@ -214,7 +215,7 @@ def test_v1_isolate_then_undo_restores_every_value(
     before = _snapshot(root)
     kernel = FakeKernel(root, v1=True, refuse=frozenset({2})).install(monkeypatch)
     state = tmp_path / "run" / "isolate.json"
-    assert iso.main(["1-2", "--cgroup-root", str(root), "--state", str(state)]) == 0
+    assert iso_cli.main(["1-2", "--cgroup-root", str(root), "--state", str(state)]) == 0
     assert capsys.readouterr().out.splitlines()[0] == (
         "isolated CPUs 1-2: 3 tasks and 2 cpusets moved to CPUs 0,3 (1 kernel thread stays), "
         f"IRQs left as they are; undo: scripts/isolate --undo --state {state}"
@@ -231,10 +232,10 @@ def test_v1_isolate_then_undo_restores_every_value(
     assert (root / "empty/cpuset.cpus").read_text() == ""
     assert state.stat().st_mode & 0o777 == 0o644  # a run as a normal user reads it
     kernel.write(hil / "tasks", "103")  # a run's loop process entered the loop group
-    assert iso.main(["--undo", "--state", str(state)]) == 0
+    assert iso_cli.main(["--undo", "--state", str(state)]) == 0
     assert capsys.readouterr().out.startswith("undone: 3 tasks back in")
     assert _snapshot(root) == before and not state.exists()
-    assert iso.main(["--undo", "--state", str(state)]) == 0  # twice: nothing to undo
+    assert iso_cli.main(["--undo", "--state", str(state)]) == 0  # twice: nothing to undo
     assert "nothing to undo" in capsys.readouterr().out
 
 
@@ -349,10 +350,10 @@ def test_a_refused_change_stops_with_exit_1_and_undo_restores(
     kernel = FakeKernel(root, v1=True).install(monkeypatch)
     kernel.fail[root / "user" / "cpuset.cpus"] = errno.EBUSY
     args = ["--cgroup-root", str(root), "--state", str(tmp_path / "s.json")]
-    assert iso.main(["1", *args]) == 1
+    assert iso_cli.main(["1", *args]) == 1
     err = capsys.readouterr().err
     assert "failed midway" in err and "--undo" in err
-    assert iso.main(["--undo", *args[2:]]) == 0
+    assert iso_cli.main(["--undo", *args[2:]]) == 0
     assert _snapshot(root) == before
 
 
@@ -378,7 +379,7 @@ def test_refusals_change_nothing(
     before = _snapshot(root)
     FakeKernel(root, v1=True).install(monkeypatch)
     state = tmp_path / "isolate.json"
-    assert iso.main([cpus, "--cgroup-root", str(root), "--state", str(state)]) == 2
+    assert iso_cli.main([cpus, "--cgroup-root", str(root), "--state", str(state)]) == 2
     assert message in capsys.readouterr().err
     assert _snapshot(root) == before and not state.exists()
 
@@ -389,22 +390,22 @@ def test_no_hierarchy_no_root_and_a_second_isolate_are_refused(
 ) -> None:
     state = tmp_path / "isolate.json"
     (tmp_path / "plain").mkdir()
-    assert iso.main(["1", "--cgroup-root", str(tmp_path / "plain"), "--state", str(state)]) == 2
+    assert iso_cli.main(["1", "--cgroup-root", str(tmp_path / "plain"), "--state", str(state)]) == 2
     assert "is not a cpuset cgroup" in capsys.readouterr().err
     mounts = _tree(tmp_path / "proc", {"mounts": "cgroup /x cgroup rw,memory 0 0\n"})
     monkeypatch.setattr(iso, "MOUNTS", mounts / "mounts")
-    assert iso.main(["1", "--state", str(state)]) == 2
+    assert iso_cli.main(["1", "--state", str(state)]) == 2
     assert "no cpuset cgroup hierarchy found" in capsys.readouterr().err
     root = _v1_tree(tmp_path / "cg")
     FakeKernel(root, v1=True).install(monkeypatch)
     args = ["--cgroup-root", str(root), "--state", str(state)]
     monkeypatch.setattr(os, "geteuid", lambda: 1000)
-    assert iso.main(["1", *args]) == 2 and iso.main(["--undo", *args[2:]]) == 2
+    assert iso_cli.main(["1", *args]) == 2 and iso_cli.main(["--undo", *args[2:]]) == 2
     assert "needs root" in capsys.readouterr().err and not state.exists()
     monkeypatch.setattr(os, "geteuid", lambda: 0)
-    assert iso.main(["1", *args]) == 0
+    assert iso_cli.main(["1", *args]) == 0
     after, saved = _snapshot(root), state.read_text()
-    assert iso.main(["2", *args]) == 2
+    assert iso_cli.main(["2", *args]) == 2
     assert "already isolated" in capsys.readouterr().err
     assert _snapshot(root) == after and state.read_text() == saved
 
@@ -417,17 +418,17 @@ def test_shield_status_and_a_reboot(
     kernel = FakeKernel(root, v1=True).install(monkeypatch)
     state = tmp_path / "isolate.json"
     monkeypatch.setenv(iso.STATE_ENV, str(state))
-    assert iso.shield() is None and iso.main(["--status"]) == 1
+    assert iso.shield() is None and iso_cli.main(["--status"]) == 1
     assert capsys.readouterr().out.startswith("not isolated")
     iso.isolate(frozenset({1, 2}), state, cgroup_root=root, irqs=False)
     hil = root / "airspring-hil"
     assert iso.shield() == iso.Shield(cpus=frozenset({1, 2}), procs=hil / "cgroup.procs")
-    assert iso.main(["--status"]) == 0
+    assert iso_cli.main(["--status"]) == 0
     assert capsys.readouterr().out.startswith("isolated CPUs 1-2 since ")
     (tmp_path / "boot_id").write_text("boot-b\n")  # the machine rebooted
-    assert iso.shield() is None and iso.main(["--status"]) == 1
+    assert iso.shield() is None and iso_cli.main(["--status"]) == 1
     assert "earlier boot" in capsys.readouterr().out
-    assert iso.main(["--undo"]) == 0
+    assert iso_cli.main(["--undo"]) == 0
     assert "earlier boot" in capsys.readouterr().out and not state.exists()
     assert (root / "airspring-system").is_dir()  # left alone: a real reboot removed it
     (tmp_path / "boot_id").write_text("boot-a\n")

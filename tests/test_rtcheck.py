@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from hil_tools.cli.rt_check import main
 from hil_tools.machine import rtcheck
 from hil_tools.machine.realtime import realtime_allowed
 from hil_tools.machine.rtcheck import (
@@ -21,7 +22,6 @@ from hil_tools.machine.rtcheck import (
     irqbalance,
     isolation,
     kernel,
-    main,
     memlock,
     rtprio,
     smt,

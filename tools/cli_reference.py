@@ -33,7 +33,7 @@ WIDTH = 96
 #: Python command lines no scripts/ file fronts: (module, how it is run)
 MODULES = (
     ("hil_tools.run.live", "python -m hil_tools.run.live"),
-    ("hil_tools.run.fault_proxy", "python -m hil_tools.run.fault_proxy"),
+    ("hil_tools.cli.fault_proxy", "python -m hil_tools.cli.fault_proxy"),
     ("hil_tools.machine.loadgen", "python bench/loadgen.py"),
 )
 _EXEC = re.compile(r'^exec python -m ([\w.]+) "\$@"$', re.M)

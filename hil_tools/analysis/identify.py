@@ -244,21 +244,11 @@ def _intervals(sol: Any, s2: float, order: tuple[int, int], w0: float) -> dict[s
     return ci
 
 
-def fit_actuator(
-    u: np.ndarray,
-    force: np.ndarray,
-    dt: float,
-    filt: tuple[np.ndarray, np.ndarray],
-    start: int,
-    n_zeros: int = 1,
-    n_poles: int = 3,
-    holdout: float = 0.3,
-    max_delay: int = 8,
-    f_max_hz: float = 100.0,
-) -> ActuatorFit:
-    """G_Act from the force demand ``u`` and the rig's measured force ``force`` (one value per
-    sample, the same ticks), the excitation starting at sample ``start`` (the force before it
-    is the offset at the held compression). See the module docstring."""
+def _actuator_data(
+    u: np.ndarray, force: np.ndarray, start: int, n_zeros: int, n_poles: int, holdout: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The excitation and the force about its offset, from ``start`` on; refuses what cannot
+    be fitted, naming why."""
     if n_zeros < 0 or n_poles < 1 or n_zeros >= n_poles:
         raise IdentificationError("need 0 <= zeros < poles (a strictly proper G_Act)")
     if not 0.05 <= holdout <= 0.8:
@@ -274,6 +264,44 @@ def fit_actuator(
     uu, yy = u[start:], force[start:] - float(np.mean(force[start // 2 : start]))
     if np.std(uu) == 0:
         raise IdentificationError("u_Act is constant: no excitation in this run")
+    return uu, yy
+
+
+def _model_response(
+    num: np.ndarray,
+    den: np.ndarray,
+    f: np.ndarray,
+    dt: float,
+    filt: tuple[np.ndarray, np.ndarray],
+    delay: int,
+) -> np.ndarray:
+    """The fitted model's response as simulated: zero-order hold, the pure delay, the force
+    filter."""
+    bd, ad, _ = signal.cont2discrete((num, den), dt, method="zoh")
+    out: np.ndarray = (
+        filter_response((np.ravel(bd), np.ravel(ad)), f, dt)
+        * filter_response(filt, f, dt)
+        * np.exp(-2j * np.pi * f * delay * dt)
+    )
+    return out
+
+
+def fit_actuator(
+    u: np.ndarray,
+    force: np.ndarray,
+    dt: float,
+    filt: tuple[np.ndarray, np.ndarray],
+    start: int,
+    n_zeros: int = 1,
+    n_poles: int = 3,
+    holdout: float = 0.3,
+    max_delay: int = 8,
+    f_max_hz: float = 100.0,
+) -> ActuatorFit:
+    """G_Act from the force demand ``u`` and the rig's measured force ``force`` (one value per
+    sample, the same ticks), the excitation starting at sample ``start`` (the force before it
+    is the offset at the held compression). See the module docstring."""
+    uu, yy = _actuator_data(u, force, start, n_zeros, n_poles, holdout)
     n_est = round(yy.size * (1 - holdout))
     order = (n_zeros, n_poles)
     fr = _frf(uu[:n_est], yy[:n_est], dt, f_max_hz, n_zeros + n_poles)
@@ -289,7 +317,8 @@ def fit_actuator(
             num, den = _scaled(th, n_zeros, n_poles, w0)
             if not np.all(np.isfinite(den)) or np.any(np.roots(den).real >= 0):
                 return np.full(n_est, 1e6)
-            return _simulate(num, den, uu[:n_est], d, dt, filt) - yy[:n_est]
+            r: np.ndarray = _simulate(num, den, uu[:n_est], d, dt, filt) - yy[:n_est]
+            return r
 
         sol = optimize.least_squares(resid, theta0, x_scale="jac", max_nfev=400)
         if best is None or sol.cost < best[0]:
@@ -301,13 +330,7 @@ def fit_actuator(
     s2 = 2 * sol.cost / max(1, n_est - sol.x.size)
     ci = _intervals(sol, s2, order, w0)
     f = fr.f
-    # the model as simulated: zero-order hold, the pure delay, the force filter
-    bd, ad, _ = signal.cont2discrete((num, den), dt, method="zoh")
-    h_model = (
-        filter_response((np.ravel(bd), np.ravel(ad)), f, dt)
-        * filter_response(filt, f, dt)
-        * np.exp(-2j * np.pi * f * delay * dt)
-    )
+    h_model = _model_response(num, den, f, dt, filt, delay)
     return ActuatorFit(
         num=[float(v) for v in num],
         den=[float(v) for v in den],
@@ -319,19 +342,27 @@ def fit_actuator(
         ci95=ci,
         noise_std_n=float(math.sqrt(s2)),
         samples=int(yy.size),
-        frf={
-            "f_hz": f.tolist(),
-            "measured_re": fr.h1.real.tolist(),
-            "measured_im": fr.h1.imag.tolist(),
-            "model_re": h_model.real.tolist(),
-            "model_im": h_model.imag.tolist(),
-            "coherence": fr.coh.tolist(),
-            "t_s": (np.arange(yy.size) * dt).tolist()[::10],
-            "y": yy.tolist()[::10],
-            "y_hat": y_hat.tolist()[::10],
-            "holdout_from_s": n_est * dt,
-        },
+        frf=_fit_record(fr, h_model, yy, y_hat, dt, n_est),
     )
+
+
+def _fit_record(
+    fr: Any, h_model: np.ndarray, yy: np.ndarray, y_hat: np.ndarray, dt: float, n_est: int
+) -> dict[str, Any]:
+    """The fit's record for its figure: measured and model responses, and the time series
+    (every tenth sample) with the start of the holdout."""
+    return {
+        "f_hz": fr.f.tolist(),
+        "measured_re": fr.h1.real.tolist(),
+        "measured_im": fr.h1.imag.tolist(),
+        "model_re": h_model.real.tolist(),
+        "model_im": h_model.imag.tolist(),
+        "coherence": fr.coh.tolist(),
+        "t_s": (np.arange(yy.size) * dt).tolist()[::10],
+        "y": yy.tolist()[::10],
+        "y_hat": y_hat.tolist()[::10],
+        "holdout_from_s": n_est * dt,
+    }
 
 
 # ---------------------------------------------------------------------------- air spring
@@ -476,6 +507,26 @@ class SpringFit:
         }
 
 
+def _half_widths(sol: Any, dof: int) -> np.ndarray:
+    """The 95 % half-widths of a least-squares fit's parameters (its Jacobian's covariance);
+    infinite where it is singular."""
+    s2 = 2 * sol.cost / dof
+    try:
+        cov = s2 * np.linalg.inv(sol.jac.T @ sol.jac)
+        half: np.ndarray = 1.96 * np.sqrt(np.maximum(np.diag(cov), 0.0))
+    except np.linalg.LinAlgError:
+        half = np.full(4, np.inf)
+    return half
+
+
+def _storage_by_amplitude(dwells: list[DwellStiffness]) -> dict[float, float]:
+    """The mean storage stiffness of the dwells of each amplitude, by amplitude in mm."""
+    return {
+        round(a * 1e3, 6): float(np.mean([d.k_storage for d in dwells if d.amplitude_m == a]))
+        for a in sorted({d.amplitude_m for d in dwells})
+    }
+
+
 def fit_spring(dwells: list[DwellStiffness]) -> SpringFit:
     """The linear and the thermodynamic model fitted to the dwells' K* (module docstring)."""
     if len(dwells) < 4:
@@ -510,19 +561,10 @@ def fit_spring(dwells: list[DwellStiffness]) -> SpringFit:
         if best is None or sol.cost < best.cost:
             best = sol
     assert best is not None
-    dof = max(1, 2 * len(dwells) - 4)
-    s2 = 2 * best.cost / dof
-    try:
-        cov = s2 * np.linalg.inv(best.jac.T @ best.jac)
-        half = 1.96 * np.sqrt(np.maximum(np.diag(cov), 0.0))
-    except np.linalg.LinAlgError:
-        half = np.full(4, np.inf)
+    half = _half_widths(best, max(1, 2 * len(dwells) - 4))
     c, log_tau, k_fric, f_fric = (float(v) for v in best.x)
     tau = 10.0**log_tau
-    by_amp = {
-        round(a * 1e3, 6): float(np.mean([d.k_storage for d in dwells if d.amplitude_m == a]))
-        for a in sorted({d.amplitude_m for d in dwells})
-    }
+    by_amp = _storage_by_amplitude(dwells)
     return SpringFit(
         linear={
             "stiffness_n_per_m": c_lin,

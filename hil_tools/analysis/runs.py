@@ -135,65 +135,41 @@ def _peak(x: np.ndarray) -> float | None:
     return float(np.max(np.abs(x))) if x.size else None
 
 
-def metrics(run: RunData) -> dict[str, Any]:
-    """``metrics.json`` of a run read into memory (names: :mod:`airspring_graph.metrics`)."""
-    k0, k1 = window(run)
-    report = tick_report(run.bag, run.n_ticks)
-    missing = sum(r["missing"] for r in report.values())
-    missing += sum(run.n_ticks + 1 for t, _ in LOOP_TOPICS if t not in report)
-
-    def win(topic: str, field: str) -> np.ndarray:
-        ticks, x = series(run, topic, field)
-        return x[(ticks >= k0) & (ticks <= k1)]
-
-    acc = win("quarter_car/state", "ddz_b")
-    fw = win("quarter_car/state", "f_w")
-    z = win("quarter_car/state", "z")
-    dfa = win("actuator/state", "delta_f_act")
-    sat = win("actuator/state", "saturated")
-    fw0 = static_wheel_load(run.scenario)
-    expected = k1 - k0 + 1
-    events = run.bag.events
-    integ = integrity(run.timing)
-    fid = fidelity(run.timing, fidelity_threshold(run.scenario))
-    sigma_of = {
-        schema.BODY_ACC_STD.name: (acc, None, 1.0),
-        schema.BODY_ACC_STD_0P1_1HZ.name: (acc, (0.1, 1.0), 1.0),
-        schema.WHEEL_LOAD_STD_REL.name: (fw, None, fw0),
-        schema.COMPRESSION_STD.name: (z, None, 1.0),
-        schema.ACTUATOR_FORCE_STD.name: (dfa, None, 1.0),
-    }
-    changes = parameter_changes(events)
+def _rig_of(run: RunData) -> dict[str, Any]:
+    """The rig's state over the run, from the bag's rig/feedback and the rig server's log."""
     fb = run.bag.topics.get("rig/feedback") or {}
-    rig = rig_state(
+    return rig_state(
         np.asarray(fb.get("tick", np.zeros(0, dtype=int))),
         np.asarray(fb.get("status", np.zeros(0, dtype=int))),
         np.asarray(fb.get("fault_code", np.zeros(0, dtype=int))),
         rig_log(run.path),
     )
-    m = {
-        **_describe(run),
-        **{schema.CI95[k].name: _ci(*v) for k, v in sigma_of.items()},
-        "parameter_changes": changes,
-        "segments": _segments(run, changes, k0, k1, fw0) if changes else [],
-        schema.BAG_TRUNCATED.name: run.bag.truncated,
-        schema.BAG_DAMAGED.name: run.bag.damaged,
-        BAG_NOTE: run.bag.note,
-        **fid,
-        **realtime(run.timing, run.scenario),
-        schema.COMPLETE.name: None,  # set by judge(), below
-        INCOMPLETE_BECAUSE: [],
-        **integ,
-        **rig,
+
+
+def _counts(run: RunData, k0: int, k1: int, n_window: int) -> dict[str, Any]:
+    """The record's own numbers: samples in the window, missing, overruns, events."""
+    report = tick_report(run.bag, run.n_ticks)
+    missing = sum(r["missing"] for r in report.values())
+    missing += sum(run.n_ticks + 1 for t, _ in LOOP_TOPICS if t not in report)
+    events = run.bag.events
+    return {
         "window_s": [k0 * DT, k1 * DT],
-        schema.TICKS.name: int(acc.size),
-        schema.EXPECTED_TICKS.name: int(expected),
+        schema.TICKS.name: n_window,
+        schema.EXPECTED_TICKS.name: int(k1 - k0 + 1),
         schema.MISSING_TICKS.name: int(missing),
         schema.OVERRUNS.name: overruns_of(run),
         schema.WATCHDOG_EVENTS.name: sum(
             1 for e in events if str(e.get("key", "")).startswith("watchdog")
         ),
         schema.EVENTS.name: len(events),
+    }
+
+
+def _statistics(
+    acc: np.ndarray, fw: np.ndarray, z: np.ndarray, dfa: np.ndarray, sat: np.ndarray, fw0: float
+) -> dict[str, Any]:
+    """The paper's sigmas and peaks over the window."""
+    return {
         schema.BODY_ACC_STD.name: _std(acc),
         schema.BODY_ACC_STD_0P1_1HZ.name: band_std(acc, DT, 0.1, 1.0) if acc.size > 1 else None,
         schema.BODY_ACC_WK_RMS.name: wk_rms(acc, DT) if acc.size > 1 else None,
@@ -204,6 +180,46 @@ def metrics(run: RunData) -> dict[str, Any]:
         schema.WHEEL_LOAD_PEAK.name: _peak(fw),
         schema.COMPRESSION_PEAK.name: _peak(z),
         schema.ACTUATOR_SATURATED.name: float(np.mean(sat)) if sat.size else None,
+    }
+
+
+def metrics(run: RunData) -> dict[str, Any]:
+    """``metrics.json`` of a run read into memory (names: :mod:`airspring_graph.metrics`)."""
+    k0, k1 = window(run)
+
+    def win(topic: str, field: str) -> np.ndarray:
+        ticks, x = series(run, topic, field)
+        return x[(ticks >= k0) & (ticks <= k1)]
+
+    acc = win("quarter_car/state", "ddz_b")
+    fw = win("quarter_car/state", "f_w")
+    z = win("quarter_car/state", "z")
+    dfa = win("actuator/state", "delta_f_act")
+    fw0 = static_wheel_load(run.scenario)
+    sigma_of = {
+        schema.BODY_ACC_STD.name: (acc, None, 1.0),
+        schema.BODY_ACC_STD_0P1_1HZ.name: (acc, (0.1, 1.0), 1.0),
+        schema.WHEEL_LOAD_STD_REL.name: (fw, None, fw0),
+        schema.COMPRESSION_STD.name: (z, None, 1.0),
+        schema.ACTUATOR_FORCE_STD.name: (dfa, None, 1.0),
+    }
+    changes = parameter_changes(run.bag.events)
+    m = {
+        **_describe(run),
+        **{schema.CI95[k].name: _ci(*v) for k, v in sigma_of.items()},
+        "parameter_changes": changes,
+        "segments": _segments(run, changes, k0, k1, fw0) if changes else [],
+        schema.BAG_TRUNCATED.name: run.bag.truncated,
+        schema.BAG_DAMAGED.name: run.bag.damaged,
+        BAG_NOTE: run.bag.note,
+        **fidelity(run.timing, fidelity_threshold(run.scenario)),
+        **realtime(run.timing, run.scenario),
+        schema.COMPLETE.name: None,  # set by judge(), below
+        INCOMPLETE_BECAUSE: [],
+        **integrity(run.timing),
+        **_rig_of(run),
+        **_counts(run, k0, k1, int(acc.size)),
+        **_statistics(acc, fw, z, dfa, win("actuator/state", "saturated"), fw0),
         schema.REAL_TIME_FACTOR.name: run.timing.get("real_time_factor"),
         schema.STATIC_WHEEL_LOAD.name: fw0,
     }

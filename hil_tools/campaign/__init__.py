@@ -6,8 +6,8 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from .faults import ROWS as ROWS
     from .faults import Row as Row
-    from .faults import write_table as write_table
     from .sweep import combinations as combinations
     from .sweep import run_all as run_all
     from .sweep import run_serial as run_serial
@@ -19,9 +19,9 @@ _WHERE = {
     "run_serial": "sweep",
     "combinations": "sweep",
     "Row": "faults",
-    "write_table": "faults",
+    "ROWS": "faults",
 }
-__all__ = ["Row", "combinations", "run_all", "run_serial", "write_table"]
+__all__ = ["ROWS", "Row", "combinations", "run_all", "run_serial"]
 
 
 def __getattr__(name: str) -> Any:

@@ -41,6 +41,14 @@ def parser() -> argparse.ArgumentParser:
         help="a ROS params file over the scenario's parameters (as design_controller "
         "optimize|free --export writes it); repeatable, later files win, --set over all",
     )
+    _machine_options(ap)
+    ap.add_argument("--list", action="store_true", help="list the named scenarios")
+    return ap
+
+
+def _machine_options(ap: argparse.ArgumentParser) -> None:
+    """How the run uses this machine: priority, idle CPUs, the ROS domain, the live view, the
+    wiring."""
     ap.add_argument(
         "--rt-priority",
         type=int,
@@ -80,8 +88,6 @@ def parser() -> argparse.ArgumentParser:
         help="run the graph composed: the five nodes and the recorder in one process, one "
         "loop (the scenario field compose: true); default: one process per node",
     )
-    ap.add_argument("--list", action="store_true", help="list the named scenarios")
-    return ap
 
 
 def main(argv: list[str] | None = None) -> int:

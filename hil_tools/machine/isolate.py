@@ -15,7 +15,6 @@ Exit codes: 0 done (``--status``: isolated); 1 failed midway, an undo left a gro
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import errno
 import json
@@ -502,7 +501,7 @@ def _undo_cmd(state_file: Path) -> str:
     return f"scripts/isolate --undo{extra}"
 
 
-def _isolate_lines(s: dict[str, Any], state_file: Path) -> list[str]:
+def isolate_lines(s: dict[str, Any], state_file: Path) -> list[str]:
     cpus, hk = parse_cpulist(s["cpus"]), parse_cpulist(s["housekeeping"])
     what = _plural(s["moved"], "task")
     if s["groups"]:
@@ -520,7 +519,7 @@ def _isolate_lines(s: dict[str, Any], state_file: Path) -> list[str]:
     return [*stale, f"{line}; undo: {_undo_cmd(state_file)}", group]
 
 
-def _undo_lines(u: dict[str, Any], state_file: Path) -> list[str]:
+def undo_lines(u: dict[str, Any], state_file: Path) -> list[str]:
     if u.get("absent"):
         return [f"not isolated (no {state_file}): nothing to undo"]
     if u.get("stale"):
@@ -538,7 +537,7 @@ def _undo_lines(u: dict[str, Any], state_file: Path) -> list[str]:
     return lines
 
 
-def _status(state_file: Path) -> int:
+def status(state_file: Path) -> int:
     kernel = isolated_cpus()
     note = [f"the kernel isolates {_cpu_word(kernel)} (isolcpus=)"] if kernel else []
     found = shield(state_file)
@@ -562,50 +561,6 @@ def _status(state_file: Path) -> int:
     return 0
 
 
-def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="isolate", description=(__doc__ or "").split("\n\n")[0])
-    ap.add_argument("cpus", nargs="?", help="the CPUs to isolate, e.g. 1 or 2-3")
-    ap.add_argument("--undo", action="store_true", help="restore the state before isolate")
-    ap.add_argument("--status", action="store_true", help="say what is isolated now")
-    ap.add_argument("--state", type=Path, help=f"default ${STATE_ENV} or {DEFAULT_STATE}")
-    ap.add_argument("--cgroup-root", type=Path, help="cpuset cgroup to work in (default: found)")
-    ap.add_argument("--no-irqs", action="store_true", help="leave the IRQ affinities alone")
-    return ap
-
-
-def _refuse(message: str) -> int:
+def refuse(message: str) -> int:
     print(f"isolate: {message}", file=sys.stderr)
     return 2
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``scripts/isolate CPUS | --undo | --status``. Why root is checked here and not in
-    :func:`isolate`: the functions also work on a test's own cgroup tree."""
-    ap = parser()
-    args = ap.parse_args(argv)
-    if (args.cpus is not None) + args.undo + args.status != 1:
-        ap.error("give CPUS, --undo or --status (one of them)")
-    state_file: Path = args.state or default_state()
-    try:
-        if args.status:
-            return _status(state_file)
-        cpus = parse_cpulist(args.cpus) if args.cpus is not None else frozenset()
-        if os.geteuid() != 0:
-            return _refuse("needs root (sudo scripts/isolate ...): it changes cgroups and IRQs")
-        if args.undo:
-            u = undo(state_file)
-            print("\n".join(_undo_lines(u, state_file)))
-            return 1 if u.get("left") else 0
-        irqs = not args.no_irqs and args.cgroup_root is None
-        s = isolate(cpus, state_file, args.cgroup_root, irqs)
-    except (IsolateError, CpuListError, OSError) as exc:
-        return _refuse(str(exc))
-    except ApplyError as exc:
-        print(f"isolate: {exc}", file=sys.stderr)
-        return 1
-    print("\n".join(_isolate_lines(s, state_file)))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -19,13 +19,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import ctypes
-import json
 import os
 import platform
 import resource
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -63,7 +62,7 @@ class Finding:
 # --- reading the machine (through ``root``, so that a test can hand a fake tree) --------
 
 
-def _read(root: Path, rel: str | Path) -> str:
+def read(root: Path, rel: str | Path) -> str:
     """The text of ``root/rel``; "" when it cannot be read (absent, no permission)."""
     try:
         return (root / rel).read_text(encoding="utf-8", errors="replace").strip()
@@ -74,7 +73,7 @@ def _read(root: Path, rel: str | Path) -> str:
 def _cpus(root: Path, rel: str | Path) -> frozenset[int]:
     """The CPU list in ``root/rel``; none when absent or not a CPU list."""
     try:
-        return parse_cpulist(_read(root, rel))
+        return parse_cpulist(read(root, rel))
     except CpuListError:
         return frozenset()
 
@@ -84,7 +83,7 @@ def _word(cpus: frozenset[int] | set[int]) -> str:
     return ("CPU " if len(cpus) == 1 else "CPUs ") + format_cpulist(cpus)
 
 
-def _online(root: Path) -> frozenset[int]:
+def cpus_online_at(root: Path) -> frozenset[int]:
     """The CPUs online by the tree at ``root`` (this machine's where the tree has none)."""
     return _cpus(root, CPU / "online") or online_cpus()
 
@@ -92,7 +91,7 @@ def _online(root: Path) -> frozenset[int]:
 def _cmdline(root: Path) -> dict[str, str]:
     """The kernel's command line as ``{name: value}`` (``""`` for a bare flag), up to ``--``."""
     out: dict[str, str] = {}
-    for word in _read(root, "proc/cmdline").split():
+    for word in read(root, "proc/cmdline").split():
         if word == "--":
             break
         name, _, value = word.partition("=")
@@ -117,11 +116,11 @@ def shield_cpus(root: Path) -> frozenset[int]:
 def kernel(root: Path) -> Finding:
     """PREEMPT_RT or not: on a kernel without it, long non-preemptible kernel sections (disk,
     network, memory compaction) can hold the loop's wake-up for milliseconds."""
-    version = _read(root, "proc/sys/kernel/version")
-    release = _read(root, "proc/sys/kernel/osrelease")
-    if _read(root, "sys/kernel/realtime") == "1" or "PREEMPT_RT" in version:
+    version = read(root, "proc/sys/kernel/version")
+    release = read(root, "proc/sys/kernel/osrelease")
+    if read(root, "sys/kernel/realtime") == "1" or "PREEMPT_RT" in version:
         return Finding("kernel", f"{release} PREEMPT_RT", "ok")
-    debug = _read(root, "sys/kernel/debug/sched/preempt")  # "none voluntary (full) lazy"
+    debug = read(root, "sys/kernel/debug/sched/preempt")  # "none voluntary (full) lazy"
     mode = next((w.strip("()") for w in debug.split() if w.startswith("(")), "")
     mode = mode or _cmdline(root).get("preempt", "")
     dynamic = "PREEMPT_DYNAMIC" in version
@@ -146,7 +145,7 @@ def isolation(root: Path) -> Finding:
         f" ({' '.join(kinds) or 'no isolcpus, nohz_full, rcu_nocbs'}); scripts/isolate: "
         + (f"active on {_word(shield)}" if shield else "not active")
     )
-    online = _online(root)
+    online = cpus_online_at(root)
     if iso or shield:
         return Finding("isolation", found, "ok")
     if len(online) < 2:
@@ -169,7 +168,7 @@ def governor(root: Path) -> Finding:
         return Finding("governor", "no cpufreq: on a VM the hypervisor sets the clock", "info")
     by: dict[str, set[int]] = {}
     for f in files:
-        by.setdefault(_read(f.parent, f.name) or "?", set()).add(int(f.parent.parent.name[3:]))
+        by.setdefault(read(f.parent, f.name) or "?", set()).add(int(f.parent.parent.name[3:]))
     found = "; ".join(f"{g} on {_word(c)}" for g, c in sorted(by.items()))
     if set(by) == {"performance"}:
         return Finding("governor", found, "ok")
@@ -185,8 +184,8 @@ def governor(root: Path) -> Finding:
 def smt(root: Path) -> Finding:
     """SMT (hyper-threading): a sibling thread shares the loop core's execution units and
     caches, so work on the sibling slows the loop down even with the loop's CPU isolated."""
-    control = _read(root, CPU / "smt/control")
-    active = _read(root, CPU / "smt/active")
+    control = read(root, CPU / "smt/control")
+    active = read(root, CPU / "smt/active")
     if control in ("notsupported", "notimplemented"):
         return Finding("smt", f"{control}: no sibling threads (on a VM: the host's)", "info")
     if control in ("off", "forceoff") or active == "0":
@@ -207,8 +206,8 @@ def throttling(root: Path) -> Finding:
     ``sched_rt_period_us``; the rest goes to normal work. The backstop against a runaway
     real-time thread; a loop that sleeps every period never reaches it."""
     try:
-        runtime = int(_read(root, "proc/sys/kernel/sched_rt_runtime_us"))
-        period = int(_read(root, "proc/sys/kernel/sched_rt_period_us"))
+        runtime = int(read(root, "proc/sys/kernel/sched_rt_runtime_us"))
+        period = int(read(root, "proc/sys/kernel/sched_rt_period_us"))
     except ValueError:
         return Finding("rt throttle", "not readable", "info")
     if runtime < 0:
@@ -239,7 +238,7 @@ def throttling(root: Path) -> Finding:
 
 def _has_cap(root: Path, bit: int) -> bool:
     """Whether this process holds the capability ``bit`` (``CapEff`` of /proc/self/status)."""
-    for line in _read(root, "proc/self/status").splitlines():
+    for line in read(root, "proc/self/status").splitlines():
         if line.startswith("CapEff:"):
             return bool(int(line.split()[1], 16) >> bit & 1)
     return False
@@ -288,7 +287,7 @@ def timer_slack(root: Path) -> Finding:
     """The timer slack: how much later than asked the kernel may end a SCHED_OTHER thread's
     timed sleep (to batch wake-ups); SCHED_FIFO threads get none."""
     try:
-        ns = int(_read(root, "proc/self/timerslack_ns"))
+        ns = int(read(root, "proc/self/timerslack_ns"))
     except ValueError:
         return Finding("timer slack", "not readable", "info")
     found = (
@@ -310,8 +309,8 @@ def cpuidle(root: Path) -> Finding:
     """The idle states: a CPU woken from a deep one runs the woken thread late. A run holds a
     0 us PM QoS request (``/dev/cpu_dma_latency``, the orchestrator's CpuLatencyRequest) so
     that idle CPUs poll instead, when it may write that file."""
-    driver = _read(root, CPU / "cpuidle/current_driver") or "none"
-    gov = _read(root, CPU / "cpuidle/current_governor_ro") or _read(
+    driver = read(root, CPU / "cpuidle/current_driver") or "none"
+    gov = read(root, CPU / "cpuidle/current_governor_ro") or read(
         root, CPU / "cpuidle/current_governor"
     )
     writable = os.access(root / "dev/cpu_dma_latency", os.W_OK)
@@ -335,7 +334,7 @@ def irqbalance(root: Path) -> Finding:
     pids = [
         p.name
         for p in (root / "proc").glob("[0-9]*")
-        if p.name.isdigit() and _read(p, "comm") == "irqbalance"
+        if p.name.isdigit() and read(p, "comm") == "irqbalance"
     ]
     if not pids:
         return Finding("irqbalance", "not running", "ok")
@@ -485,18 +484,18 @@ def _floor_line(label: str, r: dict[str, Any]) -> str:
     )
 
 
-def _header(root: Path) -> str:
+def header(root: Path) -> str:
     """The machine: host, CPUs online, kernel."""
-    online = _online(root)
-    release = _read(root, "proc/sys/kernel/osrelease") or platform.release()
-    version = _read(root, "proc/sys/kernel/version") or platform.version()
+    online = cpus_online_at(root)
+    release = read(root, "proc/sys/kernel/osrelease") or platform.release()
+    version = read(root, "proc/sys/kernel/version") or platform.version()
     return (
         f"rt_check on {platform.node()}: {len(online)} CPUs online "
         f"({format_cpulist(online)}), kernel {release} ({version})"
     )
 
 
-def _page(report: dict[str, Any]) -> list[str]:
+def page(report: dict[str, Any]) -> list[str]:
     """The report as the page's lines: header, findings, floors, the summary."""
     lines = [report["machine"]["header"]]
     for f in report["findings"]:
@@ -518,7 +517,7 @@ def _page(report: dict[str, Any]) -> list[str]:
     return lines
 
 
-def _ready(report: dict[str, Any]) -> bool:
+def ready(report: dict[str, Any]) -> bool:
     """The floor within the budget under SCHED_FIFO, and beside the load (when measured) with
     the load kept off the loop's CPU and that CPU busy, as a run with loop_cpus has it (a VM's
     host may take a busy vCPU away where it leaves an idle one alone)."""
@@ -531,26 +530,7 @@ def _ready(report: dict[str, Any]) -> bool:
     return within(report["floor"]) and (real is None or within(real))
 
 
-def _seconds(text: str) -> float:
-    """``--seconds``: a positive duration, an hour at most."""
-    value = float(text)
-    if not 0 < value <= 3600:
-        raise argparse.ArgumentTypeError(f"seconds must be above 0 and at most 3600, not {text}")
-    return value
-
-
-def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser("scripts/rt_check", description=(__doc__ or "").split("\n")[0])
-    ap.add_argument("--seconds", type=_seconds, default=10.0, help="floor length (default 10)")
-    ap.add_argument("--cpu", type=int, help="the loop's CPU (default: first isolated, or last)")
-    ap.add_argument("--priority", type=int, default=20, help="SCHED_FIFO priority (default 20)")
-    ap.add_argument("--load", action="store_true", help="the floor also beside the load")
-    ap.add_argument("--json", type=Path, help="write everything to this JSON file")
-    ap.add_argument("--root", type=Path, default=Path("/"), help="read /sys and /proc here")
-    return ap
-
-
-def _measure(a: argparse.Namespace, cpu: int, report: dict[str, Any]) -> None:
+def measure(a: argparse.Namespace, cpu: int, report: dict[str, Any]) -> None:
     """The floors into ``report``, under the 0 us CPU latency request a run holds."""
     from hil_tools.machine.realtime import CpuLatencyRequest
 
@@ -566,37 +546,3 @@ def _measure(a: argparse.Namespace, cpu: int, report: dict[str, Any]) -> None:
         report["load_error"] = str(exc)
     finally:
         req.release()
-
-
-def main(argv: list[str] | None = None) -> int:
-    """The page on stdout (and ``--json``); 0 whatever it finds, 2 on bad arguments."""
-    ap = parser()
-    a = ap.parse_args(argv)
-    if not 1 <= a.priority <= 99:
-        ap.error(f"--priority must be 1..99, not {a.priority}")
-    online = online_cpus()
-    if a.cpu is not None and a.cpu not in online:
-        ap.error(f"--cpu {a.cpu} is not online (online: {format_cpulist(online)})")
-    cpu = a.cpu if a.cpu is not None else default_cpu(a.root)
-    found = findings(a.root, priority=a.priority)
-    report: dict[str, Any] = {
-        "machine": {
-            "header": _header(a.root),
-            "cpus_online": format_cpulist(_online(a.root)),
-            "kernel": _read(a.root, "proc/sys/kernel/osrelease") or platform.release(),
-            "loop_cpu": cpu,
-        },
-        "findings": [asdict(f) for f in found],
-        "warnings": sum(f.verdict == "warn" for f in found),
-        "budget_share_1ms": BUDGET,
-    }
-    _measure(a, cpu, report)
-    report["ready"] = _ready(report)
-    print("\n".join(_page(report)))
-    if a.json is not None:
-        a.json.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

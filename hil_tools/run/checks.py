@@ -6,7 +6,7 @@ starts.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from airspring_graph import spec as graph_spec
 from quarter_car_sim import wiring
@@ -180,3 +180,16 @@ def _check_component_test(sc: Scenario, source: str) -> None:
         check_program(program, env)
     except ParameterError as exc:
         raise ScenarioError(f"{source}: the rig cannot run the component test: {exc}") from None
+
+
+def check_executable(params: dict[str, Any], node: str, source: str) -> None:
+    """``nodes.<node>.executable``: ``PACKAGE/EXECUTABLE`` of a ROS 2 node that takes the
+    node's place (its topics, types and QoS: the recorder checks them at start-up)."""
+    own = params.get("executable")
+    if own is None:
+        return
+    pkg, sep, exe = str(own).partition("/") if isinstance(own, str) else ("", "", "")
+    if not (sep and pkg and exe and "/" not in exe):
+        raise ScenarioError(
+            f"{source}: field 'nodes.{node}.executable' must be PACKAGE/EXECUTABLE, got {own!r}"
+        )

@@ -38,7 +38,7 @@ import yaml
 
 from airspring_graph import spec as graph_spec
 from hil_tools.run.checks import ScenarioError as ScenarioError
-from hil_tools.run.checks import validate
+from hil_tools.run.checks import check_executable, validate
 from quarter_car_sim import wiring
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
 from quarter_car_sim.params import test_program
@@ -370,7 +370,7 @@ def _check_nodes(data: dict[str, Any], source: str) -> dict[str, dict[str, Any]]
             raise ScenarioError(
                 f"{source}: field 'nodes.{node}' must be a mapping of parameter -> value"
             )
-        _check_executable(dict(params or {}), node, source)
+        check_executable(dict(params or {}), node, source)
         for pname, value in _flat_params(dict(params or {})).items():
             if not isinstance(value, (bool, int, float, str, list)):
                 raise ScenarioError(
@@ -395,19 +395,6 @@ def _plugin_file_absolute(spec: str) -> str:
     if not (sep and path.endswith(".py")):
         return spec  # MODULE:CLASS or an entry point's name
     return f"{Path(path).expanduser().resolve()}:{cls}"
-
-
-def _check_executable(params: dict[str, Any], node: str, source: str) -> None:
-    """``nodes.<node>.executable``: ``PACKAGE/EXECUTABLE`` of a ROS 2 node that takes the
-    node's place (its topics, types and QoS: the recorder checks them at start-up)."""
-    own = params.get("executable")
-    if own is None:
-        return
-    pkg, sep, exe = str(own).partition("/") if isinstance(own, str) else ("", "", "")
-    if not (sep and pkg and exe and "/" not in exe):
-        raise ScenarioError(
-            f"{source}: field 'nodes.{node}.executable' must be PACKAGE/EXECUTABLE, got {own!r}"
-        )
 
 
 def _flat_params(params: dict[str, Any]) -> dict[str, Any]:
