@@ -154,6 +154,10 @@ def test_watchdog_brings_the_rig_to_its_safe_state_when_the_controller_dies(tmp_
     while th.is_alive() and "rig STOPPED" not in bridge_log.read_text(errors="replace"):
         assert time.monotonic() < deadline, "no 'rig STOPPED' in bridge.log within 120 s"
         time.sleep(0.1)
+    # the recorder takes the bridge's samples a little after the bridge's log says STOPPED:
+    # a second for it to catch up on a loaded machine (a clean-clone CI run, 2026-12-22, had
+    # the ramp's samples not yet recorded when the run was stopped at once)
+    time.sleep(1.0)
     run.stop()
     th.join(timeout=120)
     result = box["result"]
