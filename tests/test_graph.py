@@ -281,12 +281,14 @@ def test_realtime_mode_is_paced_by_the_wall_clock_and_records_every_sample(tmp_p
         [
             "duration_s=2.0",
             "clock_mode=realtime",
-            "compose=false",
-            # what is tested here is the pacing and the diagnostics, not the verdict on a slow
-            # minute: on a loaded CI runner one process per node once stalled 20 ms (CI,
-            # 2026-12-22: "STALE_COMMAND at tick 1277"), and a stall rightly stops the rig and
-            # fails the run. The rig's watchdog and the late budget are tested on their own
-            # (test_realtime_link, test_realtime_load); here they wait longer.
+            # composed, the real-time default: each node still paces itself and reports its
+            # own release delays. One process per node in real time does not hold on a loaded
+            # 2-core CI runner (2026-12-22: "STALE_COMMAND at tick 1277", then "ACTUATOR_FAULT
+            # at tick 202"), and a stall rightly stops the rig and fails the run; that wiring
+            # in real time is tested for what holds there (test_safety, test_realtime_link).
+            # What is tested here is the pacing and the diagnostics, not the verdict on a slow
+            # minute: the watchdogs and the late budget wait longer.
+            "compose=true",
             "max_late_share=1",
             *(
                 f"{n}.watchdog_ticks=200"
