@@ -214,6 +214,39 @@ def stream_metrics(bag: str | Path, n_ticks: int, k0: int, f_w0: float) -> dict[
     return out
 
 
+def _accumulate(
+    st: _Accumulators, topic: str, vals: dict[str, np.ndarray], win: np.ndarray
+) -> None:
+    """A block's samples of the analysis window into the running sigmas and spectra."""
+    if topic == "quarter_car/state":
+        acc = vals["ddz_b"][win].astype(float)
+        st.acc.add_many(acc)
+        st.psd.add_many(acc)
+        fw, z = vals["f_w"][win].astype(float), vals["z"][win].astype(float)
+        st.fw.add_many(fw)
+        st.psd_fw.add_many(fw)
+        st.z.add_many(z)
+        st.psd_z.add_many(z)
+    elif topic == "actuator/state":
+        dfa = vals["delta_f_act"][win].astype(float)
+        st.dfa.add_many(dfa)
+        st.psd_dfa.add_many(dfa)
+        st.sat += int(np.count_nonzero(vals["saturated"][win]))
+
+
+def _rig_not_running(
+    ticks: np.ndarray, vals: dict[str, np.ndarray], ok: np.ndarray
+) -> tuple[int, tuple[int, int, int]]:
+    """A block's rig/feedback samples with the rig not RUNNING or with a fault: how many, and
+    the first ``(tick, status, fault)`` (tick -1: none)."""
+    status, fault = vals["status"][ok], vals["fault_code"][ok]
+    bad = (status != 0) | (fault != 0)
+    if not bad.any():
+        return 0, (-1, 0, 0)
+    i = int(np.argmin(np.where(bad, ticks, np.iinfo(np.int64).max)))
+    return int(np.count_nonzero(bad)), (int(ticks[i]), int(status[i]), int(fault[i]))
+
+
 def _pass(
     blocks: Iterator[Block], n_ticks: int, k0: int, f_w0: float
 ) -> tuple[dict[str, Any], int]:
@@ -242,30 +275,13 @@ def _pass(
             np.add.at(seen[topic], ticks[ok], 1)
             if ok.any():
                 newest = max(newest, int(ticks[ok].max()))
-            win = ok & (ticks >= k0)
-            if topic == "quarter_car/state":
-                acc = vals["ddz_b"][win].astype(float)
-                st.acc.add_many(acc)
-                st.psd.add_many(acc)
-                fw, z = vals["f_w"][win].astype(float), vals["z"][win].astype(float)
-                st.fw.add_many(fw)
-                st.psd_fw.add_many(fw)
-                st.z.add_many(z)
-                st.psd_z.add_many(z)
-            elif topic == "actuator/state":
-                dfa = vals["delta_f_act"][win].astype(float)
-                st.dfa.add_many(dfa)
-                st.psd_dfa.add_many(dfa)
-                st.sat += int(np.count_nonzero(vals["saturated"][win]))
-            elif topic == "rig/feedback":
-                status, fault = vals["status"][ok], vals["fault_code"][ok]
-                bad = (status != 0) | (fault != 0)
-                if bad.any():
-                    rig_bad += int(np.count_nonzero(bad))
-                    i = int(np.argmin(np.where(bad, ticks[ok], np.iinfo(np.int64).max)))
-                    tick = int(ticks[ok][i])
-                    if rig_first[0] < 0 or tick < rig_first[0]:
-                        rig_first = (tick, int(status[i]), int(fault[i]))
+            if topic == "rig/feedback":
+                n_bad, first = _rig_not_running(ticks[ok], vals, ok)
+                rig_bad += n_bad
+                if first[0] >= 0 and (rig_first[0] < 0 or first[0] < rig_first[0]):
+                    rig_first = first
+            else:
+                _accumulate(st, topic, vals, ok & (ticks >= k0))
     missing = {t: int(np.sum(s[: n_ticks + 1] == 0)) for t, s in seen.items()}
     dups = {t: int(np.sum(np.clip(s.astype(int) - 1, 0, None))) for t, s in seen.items()}
     m = st.result(f_w0)

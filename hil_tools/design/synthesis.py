@@ -508,8 +508,20 @@ def free_h2(
         return solve(lz, lu).actuator_command_std_n / lim.sigma_u_n - 1.0
 
     lu, _ = _decreasing_root(u_excess, 2 * math.log(max(gu0, ALPHA_U_FLOOR)), t_u0, LIMIT_RTOL)
-    lz = inner(lu)
-    s = solve(lz, lu)
+    s = solve(inner(lu), lu)
+    return _free_design(m, prob, lim, alpha_f, preview, last, s)
+
+
+def _free_design(
+    m: DesignModel,
+    prob: _FreeProblem,
+    lim: Limits,
+    alpha_f: float,
+    preview: bool,
+    last: dict[str, Any],
+    s: Sigmas,
+) -> FreeDesign:
+    """The free design found (its last synthesis), checked against the limits."""
     if lim.violation(s) > LIMIT_RTOL / 10:
         raise DesignError(f"free H2, alpha_F {alpha_f:g}: the limits are not met ({s})")
     k = last["k"]
