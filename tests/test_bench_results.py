@@ -5,29 +5,17 @@ no run, only the JSON files read."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
-from types import ModuleType
 
 import pytest
+from pathload import load
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "bench"
 
 
-def _load() -> ModuleType:
-    path = ROOT / "tools" / "bench_results.py"
-    spec = importlib.util.spec_from_file_location("bench_results", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
-
-
-br = _load()
+br = load(ROOT / "tools" / "bench_results.py")
 
 
 def _first_difference(a: str, b: str) -> str:

@@ -10,27 +10,16 @@ import importlib
 import importlib.util
 import io
 import re
-import sys
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import pytest
+from pathload import load
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _load() -> ModuleType:
-    path = ROOT / "tools" / "cli_reference.py"
-    spec = importlib.util.spec_from_file_location("cli_reference", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclass looks its module up
-    spec.loader.exec_module(module)
-    return module
-
-
-cli = _load()
+cli = load(ROOT / "tools" / "cli_reference.py")
 COMMANDS = cli.commands()
 PYTHON = [c for c in COMMANDS if c.module is not None]
 

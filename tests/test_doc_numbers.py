@@ -5,32 +5,19 @@ themselves are checked on a synthetic JSON file and page."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
-import sys
 from pathlib import Path
-from types import ModuleType
 
 import pytest
+from pathload import load
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 PAGES = sorted(p for p in (ROOT / "docs").rglob("*.md") if "_build" not in p.parts)
 
 
-def _extension() -> ModuleType:
-    sys.path.insert(0, str(ROOT / "docs" / "_ext"))  # as docs/conf.py does: its modules
-    path = ROOT / "docs" / "_ext" / "bench_numbers.py"
-    spec = importlib.util.spec_from_file_location("bench_numbers", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(spec.name, module)  # its dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
-
-
-bn = _extension()
+bn = load(ROOT / "docs" / "_ext" / "bench_numbers.py")
 
 
 def test_the_readme_quotes_no_measured_number_without_a_source() -> None:

@@ -6,31 +6,19 @@ the page names the file the build writes. Pure and fast (no ROS process)."""
 
 from __future__ import annotations
 
-import importlib.util
 import itertools
 import os
-import sys
 from pathlib import Path
-from types import ModuleType
 
 import pytest
+from pathload import load
 
 from quarter_car_sim import wiring
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _load() -> ModuleType:
-    path = ROOT / "docs" / "_ext" / "graph_figure.py"
-    spec = importlib.util.spec_from_file_location("graph_figure", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
-
-
-gf = _load()
+gf = load(ROOT / "docs" / "_ext" / "graph_figure.py")
 
 
 @pytest.fixture(scope="module")

@@ -60,7 +60,8 @@ def test_a_role_imports_only_the_roles_below_it(role: str) -> None:
             parts = module.split(".")
             if parts[0] != "hil_tools":
                 continue
-            used = {parts[1]} if len(parts) > 1 else set(names) - {"__version__"}
+            # hil_tools itself (its version, the roles' lazy exports) is below every role
+            used = {parts[1]} if len(parts) > 1 else set(names) & set(BELOW)
             bad = used - BELOW[role] - {role}
             assert not bad, f"hil_tools/{role}/{path.name} imports {sorted(bad)} (above it)"
 
@@ -74,6 +75,18 @@ def test_each_role_gives_its_public_api(role: str) -> None:
         assert getattr(pkg, name) is not None, (role, name)
     with pytest.raises(AttributeError):
         getattr(pkg, "no_such_name")  # noqa: B009
+    # the names the type checker sees (the TYPE_CHECKING imports) are the names it exports
+    tree = ast.parse((HIL / role / "__init__.py").read_text(encoding="utf-8"))
+    checked = {
+        a.asname or a.name: imp.module
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+        for imp in node.body
+        if isinstance(imp, ast.ImportFrom)
+        for a in imp.names
+    }
+    assert checked == pkg._WHERE, role  # each from the module the lazy export imports it from
+    assert set(checked) == set(pkg.__all__), role
 
 
 def _sources() -> list[Path]:

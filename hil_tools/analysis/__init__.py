@@ -4,8 +4,9 @@
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from hil_tools import exports
 
 if TYPE_CHECKING:
     from .identify import IdentificationError as IdentificationError
@@ -49,29 +50,7 @@ _WHERE = {
     "fit_actuator": "identify",
     "fit_spring": "identify",
 }
-__all__ = [
-    "IdentificationError",
-    "RunData",
-    "RunFolderError",
-    "analyze",
-    "analyze_streaming",
-    "band_std",
-    "fit_actuator",
-    "fit_spring",
-    "h1_estimate",
-    "incomplete_because",
-    "judge",
-    "load_run",
-    "metrics",
-    "model_prediction",
-    "std_ci",
-    "stream_metrics",
-    "wk_rms",
-    "write_report",
-]
+__all__ = sorted(_WHERE)
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(import_module(f".{_WHERE[name]}", __name__), name)
+__getattr__ = exports(__name__, _WHERE)

@@ -4,8 +4,9 @@ unindexed bags, and the MATLAB export.
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from hil_tools import exports
 
 if TYPE_CHECKING:
     from .bagio import BagData as BagData
@@ -39,24 +40,7 @@ _WHERE = {
     "write_mat": "matexport",
     "reindex": "reindex",
 }
-__all__ = [
-    "BagData",
-    "BagError",
-    "BagReport",
-    "MatExportError",
-    "bag_files",
-    "bag_info",
-    "decode_columns",
-    "loop_codecs",
-    "read_topics",
-    "reindex",
-    "scan_bag",
-    "tick_report",
-    "write_mat",
-]
+__all__ = sorted(_WHERE)
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(import_module(f".{_WHERE[name]}", __name__), name)
+__getattr__ = exports(__name__, _WHERE)

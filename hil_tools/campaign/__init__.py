@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from hil_tools import exports
 
 if TYPE_CHECKING:
     from .faults import ROWS as ROWS
@@ -21,10 +22,7 @@ _WHERE = {
     "Row": "faults",
     "ROWS": "faults",
 }
-__all__ = ["ROWS", "Row", "combinations", "run_all", "run_serial"]
+__all__ = sorted(_WHERE)
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(import_module(f".{_WHERE[name]}", __name__), name)
+__getattr__ = exports(__name__, _WHERE)

@@ -6,8 +6,9 @@ export (synthesis), the Pareto lines of Fig. 8 (pareto) and ``scripts/design_con
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from hil_tools import exports
 
 if TYPE_CHECKING:
     from .model import DesignModel as DesignModel
@@ -45,26 +46,7 @@ _WHERE = {
     "FreeDesign": "synthesis",
     "pareto_lines": "pareto",
 }
-__all__ = [
-    "DesignError",
-    "DesignModel",
-    "FreeDesign",
-    "Limits",
-    "Sigmas",
-    "StaticDesign",
-    "UnstableError",
-    "cost",
-    "design_model",
-    "evaluate",
-    "export_state_space",
-    "export_static",
-    "free_h2",
-    "optimize_static",
-    "pareto_lines",
-]
+__all__ = sorted(_WHERE)
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(import_module(f".{_WHERE[name]}", __name__), name)
+__getattr__ = exports(__name__, _WHERE)

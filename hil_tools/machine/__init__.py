@@ -4,8 +4,9 @@
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from hil_tools import exports
 
 if TYPE_CHECKING:
     from .isolate import IsolateError as IsolateError
@@ -39,24 +40,7 @@ _WHERE = {
     "CpuLatencyRequest": "realtime",
     "realtime_allowed": "realtime",
 }
-__all__ = [
-    "CpuLatencyRequest",
-    "Finding",
-    "IsolateError",
-    "Load",
-    "LoadError",
-    "LoadStartError",
-    "Shield",
-    "findings",
-    "floor",
-    "isolate",
-    "realtime_allowed",
-    "shield",
-    "undo",
-]
+__all__ = sorted(_WHERE)
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(import_module(f".{_WHERE[name]}", __name__), name)
+__getattr__ = exports(__name__, _WHERE)

@@ -4,8 +4,9 @@ the bag, the loop's placement on the CPUs, the live view and the rig link's faul
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from hil_tools import exports
 
 if TYPE_CHECKING:
     from .checks import ScenarioError as ScenarioError
@@ -63,36 +64,7 @@ _WHERE = {
     "Faults": "fault_proxy",
     "UdpFaultProxy": "fault_proxy",
 }
-__all__ = [
-    "DomainLease",
-    "Faults",
-    "ParamsFileError",
-    "Placement",
-    "PlacementError",
-    "Run",
-    "RunError",
-    "RunResult",
-    "Scenario",
-    "ScenarioError",
-    "UdpFaultProxy",
-    "all_named",
-    "apply_overrides",
-    "apply_params",
-    "children",
-    "from_dict",
-    "graph_config",
-    "load",
-    "named",
-    "plan",
-    "ros_env",
-    "run_in_thread",
-    "stall",
-    "validate",
-    "wait_progress",
-]
+__all__ = sorted(_WHERE)
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _WHERE:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    return getattr(import_module(f".{_WHERE[name]}", __name__), name)
+__getattr__ = exports(__name__, _WHERE)

@@ -18,9 +18,6 @@ from quarter_car_sim.vocabulary import ClockMode, RigBackend, RigServer
 if TYPE_CHECKING:
     from hil_tools.run.scenario import Scenario
 
-#: the loop nodes, as the scenario's ``nodes`` names them
-NODES = tuple(n.name for n in wiring.NODES)
-
 
 class ScenarioError(ValueError):
     """A scenario file or override is malformed; the message names the field."""
@@ -28,7 +25,7 @@ class ScenarioError(ValueError):
 
 def validate(sc: Scenario, source: str) -> None:
     """Every node's parameters checked against its table (name, type, range) before a run."""
-    own = [n for n in NODES if sc.nodes.get(n, {}).get("executable")]
+    own = [n for n in wiring.NODE_NAMES if sc.nodes.get(n, {}).get("executable")]
     if own and sc.compose:
         raise ScenarioError(
             f"{source}: nodes.{own[0]}.executable runs that node as a program of its own: "
@@ -39,7 +36,7 @@ def validate(sc: Scenario, source: str) -> None:
             f"{source}: field 'bag_index' none needs clock_mode lockstep (an unindexed bag must "
             "be in time order, and a real-time recorder writes a late sample after newer ones)"
         )
-    for node in NODES:
+    for node in wiring.NODE_NAMES:
         try:
             graph_spec.resolve(node, sc.node_parameters(node))
         except ParameterError as exc:

@@ -45,6 +45,7 @@ from quarter_car_sim.params import test_program
 from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, INDEXES
 from quarter_car_sim.runtime.cpus import CpuListError, format_cpulist, parse_cpulist
 from quarter_car_sim.vocabulary import ClockMode, ControllerKind, RigBackend, RigServer, values
+from suspension_controller.plugin import plugin_file
 
 #: node name -> (package, executable), from the wiring
 NODES: dict[str, tuple[str, str]] = {n.name: (n.package, n.executable) for n in wiring.NODES}
@@ -202,9 +203,8 @@ class Scenario:
         """The law: a built-in's name, or the plugin's (``plugin NAME``)."""
         c = self.nodes.get("controller", {})
         if c.get("plugin"):  # a file by its name (the scenario holds its absolute path)
-            path, sep, cls = str(c["plugin"]).rpartition(":")
-            short = f"{Path(path).name}:{cls}" if sep and path.endswith(".py") else c["plugin"]
-            return f"plugin {short}"
+            file = plugin_file(str(c["plugin"]))
+            return f"plugin {f'{file[0].name}:{file[1]}' if file else c['plugin']}"
         return str(c.get("controller", "skyhook"))
 
 
@@ -391,10 +391,8 @@ def _plugin_file_absolute(spec: str) -> str:
     """A plugin file given relative (``my_law.py:Lqr``, to the folder the command runs in) as
     an absolute path: the run's ``scenario.yaml`` then names the same file wherever it is read
     (``analyze_bag`` from another folder builds the same law for its reference)."""
-    path, sep, cls = spec.rpartition(":")
-    if not (sep and path.endswith(".py")):
-        return spec  # MODULE:CLASS or an entry point's name
-    return f"{Path(path).expanduser().resolve()}:{cls}"
+    file = plugin_file(spec)
+    return spec if file is None else f"{file[0].resolve()}:{file[1]}"
 
 
 def _flat_params(params: dict[str, Any]) -> dict[str, Any]:

@@ -104,6 +104,13 @@ def _from_entry_point(name: str) -> Any:
     return found[0].load()
 
 
+def plugin_file(spec: str) -> tuple[Path, str] | None:
+    """A plugin named ``PATH.py:CLASS``: its file and its class; None for ``MODULE:CLASS`` or
+    an entry point's name."""
+    mod, sep, cls = spec.strip().rpartition(":")
+    return (Path(mod).expanduser(), cls) if sep and mod.endswith(".py") else None
+
+
 def load_class(name: str) -> Any:
     """The plugin class named by the ``plugin`` parameter (see the module docstring).
 
@@ -118,12 +125,9 @@ def load_class(name: str) -> Any:
         cls = _from_entry_point(text)
     else:
         mod, _, cls_name = text.rpartition(":")
+        file = plugin_file(text)
         try:
-            module = (
-                _from_file(Path(mod).expanduser(), text)
-                if mod.endswith(".py")
-                else _from_module(mod, text)
-            )
+            module = _from_file(file[0], text) if file else _from_module(mod, text)
         except ParameterError:
             raise
         except Exception as exc:  # the plugin's module itself failed

@@ -159,7 +159,7 @@ class SimClockNode(Node):
         self.recorder: BagRecorder | None = None
         if self.bag_path:
             topics = [*LOOP_TOPICS, *((t, m) for t, m, _ in AUX_TOPICS)]
-            topics.append(("/clock", "rosgraph_msgs/msg/Clock"))
+            topics.append((contract.CLOCK_TOPIC, contract.CLOCK_TYPE))
             self.recorder = BagRecorder(
                 Path(self.bag_path),
                 topics,
