@@ -45,7 +45,7 @@ def cdr(tick: int, vals: np.ndarray, tail: bytes) -> bytes:
 def write_long_bag(path: Path, n: int, compression: str) -> None:
     """The bag as the recorder writes it (its BagRecorder: chunk compression and CRC, a chunk
     flushed every 250 samples)."""
-    from quarter_car_sim.runtime.bagwriter import BagRecorder
+    from hil_runtime.bagwriter import BagRecorder
 
     path.mkdir(parents=True)
     (path / "scenario.yaml").write_text(

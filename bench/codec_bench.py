@@ -1,5 +1,5 @@
 """Cost of taking and publishing one loop message as an rclpy message object against as CDR
-bytes through quarter_car_sim.cdr.LoopCodec (one process, a publisher and a subscription of
+bytes through hil_runtime.cdr.LoopCodec (one process, a publisher and a subscription of
 its own, QuarterCarState). Appends a section to bench/HISTORY.md.
 
     python bench/codec_bench.py [--no-write]
@@ -24,8 +24,8 @@ def bag_write_us(data: bytes) -> float:
     """Microseconds per ``BagRecorder.write`` of ``data`` (the recorder's bag writer)."""
     import tempfile
 
-    from quarter_car_sim.cdr import LOOP_TOPICS
-    from quarter_car_sim.nodes.sim_clock import BagRecorder
+    from hil_runtime.cdr import LOOP_TOPICS
+    from hil_runtime.sim_clock import BagRecorder
 
     times = []
     for _rep in range(REPEATS):
@@ -101,8 +101,8 @@ def main() -> None:
     from airspring_msgs.msg import QuarterCarState
     from rclpy.node import Node
 
-    from quarter_car_sim.cdr import LoopCodec
-    from quarter_car_sim.runtime.qos import LOOP_QOS
+    from hil_runtime.cdr import LoopCodec
+    from hil_runtime.qos import LOOP_QOS
 
     rclpy.init()
     node = Node("codec_bench")

@@ -21,10 +21,10 @@ import threading
 import time
 from pathlib import Path
 
+from hil_runtime.vocabulary import Wiring, values
 from hil_tools.run.orchestrator import Run, ros_env
 from hil_tools.run.procs import children, run_in_thread, stall, wait_progress
 from hil_tools.run.scenario import apply_overrides, named
-from quarter_car_sim.vocabulary import Wiring, values
 
 ROOT = Path(__file__).resolve().parents[1]
 ROS2 = str(ROOT / "tools" / "ros2cli" / "ros2")

@@ -20,10 +20,10 @@ sys.path.insert(0, str(HERE))
 
 import machine_latency  # noqa: E402
 
+from hil_runtime.vocabulary import ClockMode  # noqa: E402
 from hil_tools.bags.bagio import read_topics  # noqa: E402
 from hil_tools.run.orchestrator import Run  # noqa: E402
 from hil_tools.run.scenario import apply_overrides, named  # noqa: E402
-from quarter_car_sim.vocabulary import ClockMode  # noqa: E402
 
 
 def _client(run: Run, stop: threading.Event, counts: dict[str, int]) -> None:

@@ -22,8 +22,8 @@ sys.path.insert(0, str(HERE))
 import graph_bench  # noqa: E402
 
 from airspring_graph.reference import GraphConfig, simulate  # noqa: E402
-from quarter_car_sim.ticks import Selected  # noqa: E402
-from quarter_car_sim.vocabulary import Wiring, values  # noqa: E402
+from hil_runtime.ticks import Selected  # noqa: E402
+from hil_runtime.vocabulary import Wiring, values  # noqa: E402
 
 SCENARIO = "stochastic-preview-hil"
 #: the scenario's graph, for the cores and the reference (road, controller, mode)

@@ -29,7 +29,7 @@ SUB_S = 8.0
 
 
 def _qos() -> Any:
-    from quarter_car_sim.runtime.qos import LOOP_QOS
+    from hil_runtime.qos import LOOP_QOS
 
     return LOOP_QOS
 
@@ -45,7 +45,7 @@ def _msg_type(kind: str) -> Any:
 
 
 def _payload(kind: str, k: int) -> bytes:
-    from quarter_car_sim.cdr import LoopCodec, encode_clock
+    from hil_runtime.cdr import LoopCodec, encode_clock
 
     if kind == "clock":
         return encode_clock(k * 1_000_000)

@@ -31,7 +31,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from machine_latency import measure  # noqa: E402
 
-from quarter_car_sim.vocabulary import ClockMode  # noqa: E402
+from hil_runtime.vocabulary import ClockMode  # noqa: E402
 from test_rig_bridge import rig_link as rl  # noqa: E402
 
 SERVER = HERE.parent / "rig_link_c" / "build" / "rig_server"

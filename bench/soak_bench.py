@@ -24,11 +24,11 @@ HERE = Path(__file__).resolve().parent
 
 import results  # noqa: E402
 
+from hil_runtime.vocabulary import ClockMode, values  # noqa: E402
 from hil_tools.analysis.runs import analyze  # noqa: E402
 from hil_tools.run.orchestrator import Run  # noqa: E402
 from hil_tools.run.procs import children, run_in_thread, wait_progress  # noqa: E402
 from hil_tools.run.scenario import apply_overrides, named  # noqa: E402
-from quarter_car_sim.vocabulary import ClockMode, values  # noqa: E402
 
 
 def rss_kib(pid: int) -> int | None:

@@ -40,7 +40,7 @@ MODULES = {
     "road_preview": "quarter_car_sim.nodes.road_preview",
     "plant": "quarter_car_sim.nodes.plant",
     "actuator_valve": "quarter_car_sim.nodes.actuator_valve",
-    "sim_clock": "quarter_car_sim.nodes.sim_clock",
+    "sim_clock": "hil_runtime.sim_clock",
     "controller": "suspension_controller.node",
     "bridge": "test_rig_bridge.node",
     "rig_emulator": "test_rig_bridge.emulator",

@@ -12,14 +12,14 @@ import pytest
 import yaml
 
 from airspring_graph import metrics
+from hil_runtime.bagwriter import BagRecorder
+from hil_runtime.cdr import LOOP_TOPICS, jazzy_typestore
 from hil_tools.analysis import runs as analysis
 from hil_tools.analysis.plots import frf
 from hil_tools.analysis.rundata import load_run
 from hil_tools.analysis.runs import metrics as run_metrics
 from hil_tools.analysis.signals import band_std, wk_response, wk_rms
 from hil_tools.bags.bagio import loop_codecs, read_topics
-from quarter_car_sim.cdr import LOOP_TOPICS, jazzy_typestore
-from quarter_car_sim.runtime.bagwriter import BagRecorder
 
 DT = 1e-3
 
@@ -55,7 +55,7 @@ def make_run(
     The messages are encoded by the loop codecs derived from the .msg files (the same CDR as
     the nodes publish; tests/test_stream.py checks the codecs against rclpy). The bag is
     written by rosbags' own writer (``compression`` None: uncompressed, no chunk CRC) or by
-    the recorder's :class:`~quarter_car_sim.runtime.bagwriter.BagRecorder` with
+    the recorder's :class:`~hil_runtime.bagwriter.BagRecorder` with
     ``compression`` (and ``bag``: its other options), a chunk flushed every 250 samples as
     the recorder does."""
     from rosbags.rosbag2 import StoragePlugin, Writer
@@ -523,7 +523,7 @@ def test_the_rig_servers_log_fails_a_run_whose_bag_shows_no_stop(tmp_path: Path)
 def test_the_recorders_rig_names_are_the_rigs_enums() -> None:
     """The recorder (quarter_car_sim, below test_rig_bridge) names the rig's status and fault
     from its own table; it must say what test_rig_bridge.rig's enums say."""
-    from quarter_car_sim.nodes.sim_clock import RIG_FAULT_NAMES, RIG_STATUS_NAMES
+    from hil_runtime.sim_clock import RIG_FAULT_NAMES, RIG_STATUS_NAMES
     from test_rig_bridge.rig import RigFault, RigStatus
 
     assert tuple(s.name for s in RigStatus) == RIG_STATUS_NAMES

@@ -11,12 +11,12 @@ import pytest
 from test_analysis import make_run
 
 from airspring_graph import metrics
+from hil_runtime.bagwriter import COMPRESSIONS, compressor
 from hil_tools.analysis.rundata import load_run
 from hil_tools.analysis.runs import analyze_streaming
 from hil_tools.analysis.runs import metrics as run_metrics
 from hil_tools.bags.bagio import mcap_file, read_topics
 from hil_tools.bags.bagscan import BagError, ScanReport, scan
-from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, compressor
 
 N = 2_001  # samples: 8 of the recorder's chunks (250 samples each)
 N_ROSBAGS = 5_001  # rosbags' own writer makes chunks of 1 MiB: 3 of them
@@ -285,8 +285,8 @@ def test_an_unindexed_recorder_writes_in_time_order_and_counts_what_it_cannot(
 ) -> None:
     from rosbags.rosbag2 import Reader
 
+    from hil_runtime.bagwriter import BagRecorder
     from hil_tools.bags.reindex import reindex
-    from quarter_car_sim.runtime.bagwriter import BagRecorder
 
     rec = BagRecorder(
         tmp_path / "bag", [("a", "std_msgs/msg/Empty"), ("b", "std_msgs/msg/Empty")], index="none"
@@ -392,8 +392,8 @@ def test_reindex_joins_a_split_bag_into_one_indexed_file(tmp_path: Path) -> None
 
 
 def test_bag_options_are_checked(tmp_path: Path) -> None:
+    from hil_runtime.bagwriter import BagRecorder
     from hil_tools.run.scenario import ScenarioError, apply_overrides, named
-    from quarter_car_sim.runtime.bagwriter import BagRecorder
 
     with pytest.raises(ScenarioError, match=r"bag_index.*needs clock_mode lockstep"):
         apply_overrides(named("bump-preview-hil"), ["clock_mode=realtime", "bag_index=none"])
@@ -416,7 +416,7 @@ def test_the_recorders_packed_message_records_are_the_bytes_rosbags_writes(
     metadata.yaml included, must be the one rosbags' own Writer.write makes from the same
     messages (with the same chunk close), byte for byte; also across a chunk boundary, and
     with the chunks compressed and written by the background writer."""
-    from quarter_car_sim.runtime.bagwriter import BagRecorder
+    from hil_runtime.bagwriter import BagRecorder
 
     topics = [("a/x", "std_msgs/msg/Float64"), ("b/y", "std_msgs/msg/Float64")]
     rng = np.random.default_rng(5)
@@ -464,7 +464,7 @@ def test_the_message_index_records_point_at_every_message(tmp_path: Path) -> Non
     from mcap.records import Chunk, MessageIndex
     from mcap.stream_reader import StreamReader
 
-    from quarter_car_sim.runtime.bagwriter import BagRecorder, compressor
+    from hil_runtime.bagwriter import BagRecorder, compressor
 
     rec = BagRecorder(tmp_path / "bag", [("a", "std_msgs/msg/Float64")], "lz4")
     for i in range(3000):

@@ -10,10 +10,10 @@ import pytest
 from graphutil import children, run_in_thread, stall, wait_progress
 from test_graph import _assert_equals_reference
 
+from hil_runtime import wiring
 from hil_tools.bags.bagio import read_topics, tick_report
 from hil_tools.run.orchestrator import Run
 from hil_tools.run.scenario import ScenarioError, apply_overrides, named
-from quarter_car_sim import wiring
 
 pytestmark = pytest.mark.graph
 

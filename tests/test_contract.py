@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from quarter_car_sim import contract, wiring
-from quarter_car_sim.contract import PUBLISHER, SUBSCRIPTION, Endpoint
+from hil_runtime import contract, wiring
+from hil_runtime.contract import PUBLISHER, SUBSCRIPTION, Endpoint
 
 
 def _kept(node: str, mode: str) -> list[Endpoint]:

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from pathload import load
 
-from quarter_car_sim import wiring
+from hil_runtime import wiring
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -9,6 +9,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "ros_ws" / "src"
 OURS = {
+    "hil_runtime",
     "quarter_car_sim",
     "test_rig_bridge",
     "suspension_controller",
@@ -18,11 +19,22 @@ OURS = {
 }
 #: package -> the packages of ours it may import
 ALLOWED = {
-    "quarter_car_sim": set(),
-    "test_rig_bridge": {"quarter_car_sim"},
-    "suspension_controller": {"quarter_car_sim"},
-    "airspring_graph": {"quarter_car_sim", "test_rig_bridge", "suspension_controller"},
-    "airspring_compose": {"quarter_car_sim", "test_rig_bridge", "suspension_controller"},
+    "hil_runtime": set(),
+    "quarter_car_sim": {"hil_runtime"},
+    "test_rig_bridge": {"hil_runtime", "quarter_car_sim"},
+    "suspension_controller": {"hil_runtime", "quarter_car_sim"},
+    "airspring_graph": {
+        "hil_runtime",
+        "quarter_car_sim",
+        "test_rig_bridge",
+        "suspension_controller",
+    },
+    "airspring_compose": {
+        "hil_runtime",
+        "quarter_car_sim",
+        "test_rig_bridge",
+        "suspension_controller",
+    },
 }
 #: modules that must not import ROS (rclpy or anything built on it)
 ROS = {
@@ -35,12 +47,17 @@ ROS = {
 }
 PURE = [
     "quarter_car_sim/models",
-    "quarter_car_sim/wiring.py",
     "quarter_car_sim/params.py",
-    "quarter_car_sim/loopcore.py",
     "quarter_car_sim/cores.py",
-    "quarter_car_sim/ticks.py",
-    "quarter_car_sim/runtime/pacing.py",
+    "hil_runtime/basics.py",
+    "hil_runtime/wiring.py",
+    "hil_runtime/vocabulary.py",
+    "hil_runtime/contract.py",
+    "hil_runtime/cdr.py",
+    "hil_runtime/params.py",
+    "hil_runtime/loopcore.py",
+    "hil_runtime/ticks.py",
+    "hil_runtime/pacing.py",
     "test_rig_bridge/rig.py",
     "test_rig_bridge/params.py",
     "test_rig_bridge/loop.py",
@@ -87,7 +104,7 @@ NODE_MODULES = [
     "quarter_car_sim.nodes.road_preview",
     "quarter_car_sim.nodes.plant",
     "quarter_car_sim.nodes.actuator_valve",
-    "quarter_car_sim.nodes.sim_clock",
+    "hil_runtime.sim_clock",
     "suspension_controller.node",
     "test_rig_bridge.node",
     "test_rig_bridge.emulator",

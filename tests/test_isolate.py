@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
+from hil_runtime.cpus import format_cpulist, online_cpus, parse_cpulist
 from hil_tools.cli import isolate as iso_cli
 from hil_tools.machine import isolate as iso
-from quarter_car_sim.runtime.cpus import format_cpulist, online_cpus, parse_cpulist
 
 FOUR = frozenset(range(4))
 REAL_V1 = Path("/sys/fs/cgroup/cpuset")

@@ -25,6 +25,7 @@ BELOW: dict[str, set[str]] = {
 }
 OURS = (
     "hil_tools",
+    "hil_runtime",
     "quarter_car_sim",
     "test_rig_bridge",
     "suspension_controller",

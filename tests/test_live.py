@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hil_runtime import wiring
 from hil_tools.bags.bagio import loop_codecs, read_topics
 from hil_tools.run.live import decimation, header_stamp_ns
-from quarter_car_sim import wiring
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
+from hil_runtime.cpus import format_cpulist, online_cpus
 from hil_tools.machine.loadgen import KINDS, Load, LoadError, LoadStartError, main
 from hil_tools.run.procs import children
-from quarter_car_sim.runtime.cpus import format_cpulist, online_cpus
 
 CPU0 = frozenset({0})
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from airspring_graph import spec
+from hil_runtime.loopcore import Level, LoopStatus
+from hil_runtime.ticks import Selected
 from quarter_car_sim.cores import ActuatorLoop, PlantLoop
-from quarter_car_sim.loopcore import Level, LoopStatus
 from quarter_car_sim.models.quarter_car import QuarterCarParams, StrutMode
-from quarter_car_sim.ticks import Selected
 from suspension_controller.control import ControllerLoop, ControllerParams
 from test_rig_bridge.loop import BridgeLoop
 from test_rig_bridge.params import rig_config

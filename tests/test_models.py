@@ -402,7 +402,7 @@ def test_rig_travel_limit_trips_and_clips() -> None:
 
 
 def test_histogram_percentiles_against_numpy() -> None:
-    from quarter_car_sim.ticks import Histogram
+    from hil_runtime.ticks import Histogram
 
     rng = np.random.default_rng(3)
     x = rng.exponential(200e-6, size=50_000)

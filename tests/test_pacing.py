@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from quarter_car_sim.runtime.pacing import (
+from hil_runtime.pacing import (
     MAX_GAP_NS,
     POLL_NS,
     STARTUP_TICKS,
@@ -11,7 +11,7 @@ from quarter_car_sim.runtime.pacing import (
     PacedInput,
     Realtime,
 )
-from quarter_car_sim.ticks import TickInput
+from hil_runtime.ticks import TickInput
 
 MS = 1_000_000  # ns
 S = 1_000 * MS

@@ -11,12 +11,12 @@ import pytest
 import yaml
 
 from airspring_graph.reference import simulate
+from hil_runtime.loopcore import LoopStatus
+from hil_runtime.ticks import Selected
 from hil_tools.run.params_files import ParamsFileError, read
 from hil_tools.run.reference_config import graph_config
 from hil_tools.run.scenario import ScenarioError, apply_overrides, apply_params, named
-from quarter_car_sim.loopcore import LoopStatus
 from quarter_car_sim.models import ParameterError
-from quarter_car_sim.ticks import Selected
 from suspension_controller.control import ControllerLoop
 from suspension_controller.params import controller_config
 from suspension_controller.plugin import load_class

@@ -14,6 +14,8 @@ import yaml
 from test_analysis import make_run
 
 from airspring_graph import metrics
+from hil_runtime.cpus import CpuListError, format_cpulist, parse_cpulist
+from hil_runtime.diagnostics import STEADY_TICK, LoopTiming
 from hil_tools.analysis.report import _runs_table, _with_ci
 from hil_tools.analysis.rundata import load_run
 from hil_tools.analysis.runs import main
@@ -21,8 +23,6 @@ from hil_tools.analysis.runs import metrics as run_metrics
 from hil_tools.analysis.verdict import INCOMPLETE_BECAUSE
 from hil_tools.run import placement
 from hil_tools.run.scenario import ScenarioError, apply_overrides, from_dict, named
-from quarter_car_sim.runtime.cpus import CpuListError, format_cpulist, parse_cpulist
-from quarter_car_sim.runtime.diagnostics import STEADY_TICK, LoopTiming
 
 
 @pytest.mark.parametrize(

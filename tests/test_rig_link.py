@@ -646,7 +646,7 @@ def test_real_time_feedback_is_looked_up_by_the_tick_a_sample_is_owed() -> None:
 
 
 def test_the_rig_server_runs_above_the_graph_in_real_time() -> None:
-    from hil_tools.run.orchestrator import rig_rt_priority
+    from hil_tools.run.rig_server import rig_rt_priority
 
     assert rig_rt_priority(20, "realtime") == 21
     assert rig_rt_priority(20, "lockstep") == 20

@@ -15,10 +15,10 @@ import yaml
 from graphutil import run_in_thread, wait_progress
 
 from airspring_graph import spec
+from hil_runtime import wiring
 from hil_tools.bags.bagio import read_topics
 from hil_tools.run.orchestrator import Run, ros_env
 from hil_tools.run.scenario import apply_overrides, named
-from quarter_car_sim import wiring
 
 pytestmark = pytest.mark.graph  # every test here talks to a running graph
 

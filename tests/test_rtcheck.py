@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from hil_runtime.cpus import format_cpulist, online_cpus
 from hil_tools.cli.rt_check import main
 from hil_tools.machine import rtcheck
 from hil_tools.machine.realtime import realtime_allowed
@@ -28,7 +29,6 @@ from hil_tools.machine.rtcheck import (
     throttling,
     timer_slack,
 )
-from quarter_car_sim.runtime.cpus import format_cpulist, online_cpus
 
 ROOT = Path(__file__).resolve().parents[1]
 #: a plain 4-CPU machine without PREEMPT_RT, isolation or cpufreq

@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 from graphutil import at_graph_priority, children, run_in_thread, wait_progress
 
+from hil_runtime import wiring
 from hil_tools.analysis.rundata import load_run
 from hil_tools.analysis.runs import metrics
 from hil_tools.bags.bagio import read_topics
 from hil_tools.campaign.faults import INTRUDER, INTRUDER_TICK0
 from hil_tools.run.orchestrator import Run, ros_env
 from hil_tools.run.scenario import apply_overrides, named
-from quarter_car_sim import wiring
 
 pytestmark = pytest.mark.graph
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
+from hil_runtime import wiring
+from hil_runtime.wiring import MODES
 from hil_tools.run.scenario import NODES, ScenarioError, apply_overrides, load, named
-from quarter_car_sim import wiring
-from quarter_car_sim.wiring import MODES
 
 
 @pytest.mark.parametrize(

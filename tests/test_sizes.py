@@ -23,12 +23,10 @@ OVER: dict[str, int] = {
     "hil_tools/campaign/sweep.py:run_task": 62,
     "hil_tools/cli/ros2.py": 975,
     "hil_tools/run/live.py:serve": 64,
-    "hil_tools/run/orchestrator.py": 755,
-    "ros_ws/src/quarter_car_sim/quarter_car_sim/nodes/sim_clock.py": 977,
-    "ros_ws/src/quarter_car_sim/quarter_car_sim/nodes/sim_clock.py:SimClockNode.__init__": 66,
-    "ros_ws/src/quarter_car_sim/quarter_car_sim/nodes/sim_clock.py:SimClockNode._write_timing": 74,
-    "ros_ws/src/quarter_car_sim/quarter_car_sim/params.py": 733,
-    "ros_ws/src/quarter_car_sim/quarter_car_sim/runtime/bagwriter.py:close_chunk": 63,
+    "ros_ws/src/hil_runtime/hil_runtime/sim_clock.py": 977,
+    "ros_ws/src/hil_runtime/hil_runtime/sim_clock.py:SimClockNode.__init__": 66,
+    "ros_ws/src/hil_runtime/hil_runtime/sim_clock.py:SimClockNode._write_timing": 74,
+    "ros_ws/src/hil_runtime/hil_runtime/bagwriter.py:close_chunk": 63,
     "ros_ws/src/test_rig_bridge/test_rig_bridge/rig_link.py": 812,
 }
 

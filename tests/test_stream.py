@@ -108,7 +108,7 @@ def test_codecs_from_the_msg_files_decode_rclpy_serialization() -> None:
     from airspring_msgs import msg as am
     from rclpy.serialization import serialize_message
 
-    from quarter_car_sim.cdr import LOOP_TOPICS, LoopCodec
+    from hil_runtime.cdr import LOOP_TOPICS, LoopCodec
 
     codecs = loop_codecs()
     assert list(codecs) == [t for t, _ in LOOP_TOPICS]
@@ -152,7 +152,7 @@ def test_loop_codec_agrees_with_rclpy_both_ways(n_seq: int) -> None:
     from airspring_msgs import msg as am
     from rclpy.serialization import deserialize_message, serialize_message
 
-    from quarter_car_sim.cdr import LoopCodec, header_tick
+    from hil_runtime.cdr import LoopCodec, header_tick
 
     rng = np.random.default_rng(n_seq)
     for msg_type in (
@@ -201,7 +201,7 @@ def test_clock_cdr_agrees_with_rclpy() -> None:
     from rclpy.serialization import deserialize_message, serialize_message
     from rosgraph_msgs.msg import Clock
 
-    from quarter_car_sim.cdr import clock_stamp_ns, encode_clock
+    from hil_runtime.cdr import clock_stamp_ns, encode_clock
 
     for ns in (0, 999_999, 1_000_000, 12_345_000_000, 3_600_000_000_000):
         back = deserialize_message(encode_clock(ns), Clock)

@@ -23,6 +23,7 @@ from airspring_graph import metrics as schema
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "guides" / "troubleshooting.md"
 Q = "ros_ws/src/quarter_car_sim/quarter_car_sim/"
+R = "ros_ws/src/hil_runtime/hil_runtime/"
 S = "ros_ws/src/suspension_controller/suspension_controller/"
 RUN = "hil_tools/run/"
 SIGNIFICANT, CAP, PH = 6, 60, "\x00"  # PH: a placeholder in a message
@@ -34,11 +35,11 @@ REASONS = {
     RUN + "orchestrator.py": "_execute _supervise _safe_stop _recorder_failure _a_node_died",
     RUN + "checks.py": "_check_rig_server",
     "hil_tools/campaign/sweep.py": "run_task _lost",
-    Q + "nodes/sim_clock.py": "FAILING_FAULTS RIG_FAULT_NAMES rig_stop_cause _on_rig_feedback "
+    R + "sim_clock.py": "FAILING_FAULTS RIG_FAULT_NAMES rig_stop_cause _on_rig_feedback "
     "_foreign_sample _foreign_cause _law_failed _node_saw_foreign _second_writer "
     "_missing_matches wait_for_graph step stalled _ended_by summary",
     S + "control.py": "_law _fail",
-    Q + "contract.py": "node_breaches _qos_breach",
+    R + "contract.py": "node_breaches _qos_breach",
 }
 #: exception -> the files that raise it as a refusal (``FILE:f,g``: in those functions only)
 REFUSALS = {
@@ -46,8 +47,8 @@ REFUSALS = {
     "RunError": f"{RUN}orchestrator.py hil_tools/cli/run_scenario.py hil_tools/campaign/sweep.py",
     "PlacementError": RUN + "placement.py",
     "ParamsFileError": RUN + "params_files.py",
-    "CpuListError": Q + "runtime/cpus.py",
-    "ParameterError": f"{Q}params.py:check,resolve,coefficients {Q}runtime/declare.py "
+    "CpuListError": R + "cpus.py",
+    "ParameterError": f"{R}params.py:check,resolve {Q}params.py:coefficients {R}declare.py "
     f"{Q}models/__init__.py {Q}models/actuator.py {Q}excitation.py {S}params.py {S}plugin.py "
     f"{Q}models/road.py:_read,_parse_row,_check_time,make_road,iso8608_gd {S}control.py",
     "KeyFileError": "ros_ws/src/test_rig_bridge/test_rig_bridge/rig_link.py",

@@ -13,10 +13,10 @@ import pytest
 
 from airspring_graph import spec
 from airspring_graph.reference import GraphConfig, simulate
+from hil_runtime.params import parse_schedule
 from hil_tools.analysis.runs import parameter_changes
 from hil_tools.run.scenario import ScenarioError, apply_overrides, from_dict, named
 from quarter_car_sim.models import ParameterError
-from quarter_car_sim.params import parse_schedule
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,5 +1,5 @@
 """One vocabulary (issue 37): clock mode, wiring, rig backend, rig server and controller kind
-are each an enum defined once (``quarter_car_sim.vocabulary``); the code names them by member,
+are each an enum defined once (``hil_runtime.vocabulary``); the code names them by member,
 never by a bare word; the parameter tables, the emulator's options and the C rig server's
 options take exactly the enums' words."""
 
@@ -11,9 +11,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from quarter_car_sim import params as qparams
-from quarter_car_sim import vocabulary
-from quarter_car_sim.vocabulary import ClockMode, ControllerKind, RigBackend, RigServer, Wiring
+from hil_runtime import params as rparams
+from hil_runtime import vocabulary
+from hil_runtime.vocabulary import ClockMode, ControllerKind, RigBackend, RigServer, Wiring
 from test_rig_bridge import params as bparams
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,7 +62,7 @@ def test_the_rule_finds_a_bare_word() -> None:
 
 
 def test_the_tables_take_the_enums_words() -> None:
-    assert qparams.SIM_CLOCK["clock_mode"].choices == vocabulary.values(ClockMode)
+    assert rparams.SIM_CLOCK["clock_mode"].choices == vocabulary.values(ClockMode)
     assert bparams.BRIDGE["rig_backend"].choices == vocabulary.values(RigBackend)
     assert bparams.RIG_BACKENDS == ("virtual", "udp")
     assert vocabulary.values(RigServer) == ("python", "c")

@@ -10,11 +10,11 @@ import pytest
 
 from airspring_graph import spec
 from airspring_graph.reference import GraphConfig
-from quarter_car_sim import wiring
-from quarter_car_sim.cdr import message_class
-from quarter_car_sim.loopcore import LoopStatus
+from hil_runtime import wiring
+from hil_runtime.cdr import message_class
+from hil_runtime.loopcore import LoopStatus
+from hil_runtime.params import LOOP, Param, ParamTable
 from quarter_car_sim.models import ParameterError
-from quarter_car_sim.params import LOOP, Param, ParamTable
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,7 +40,7 @@ def test_each_core_reads_exactly_what_the_wiring_says(mode: str) -> None:
 
 
 def _initial(inp):
-    from quarter_car_sim.ticks import TickInput
+    from hil_runtime.ticks import TickInput
 
     return TickInput(inp.topic, inp.initial).select(-1)
 

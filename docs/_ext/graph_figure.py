@@ -1,7 +1,7 @@
 """The node-graph figure of docs/reference/topics.md, drawn from the wiring at every build.
 
 On ``builder-inited`` (before any page is read) :func:`write_figure` draws the loop of
-``quarter_car_sim.wiring`` into ``docs/_generated/node_graph.svg`` (ignored by git, so a clean
+``hil_runtime.wiring`` into ``docs/_generated/node_graph.svg`` (ignored by git, so a clean
 clone makes it at its first build); the file is rewritten only when its bytes change, so an
 unchanged figure does not make Sphinx read the page again.
 
@@ -22,8 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from quarter_car_sim import wiring
-from quarter_car_sim.wiring import Link, NodeSpec
+from hil_runtime import wiring
+from hil_runtime.wiring import Link, NodeSpec
 
 #: Where the figure is written, relative to the docs' source folder (the page's figure
 #: directive names it).

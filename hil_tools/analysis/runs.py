@@ -20,12 +20,12 @@ import numpy as np
 import yaml
 
 from airspring_graph import metrics as schema
+from hil_runtime.cdr import LOOP_TOPICS
+from hil_runtime.vocabulary import Wiring
 from hil_tools.bags.bagio import tick_report
 from hil_tools.bags.bagscan import BagError
 from hil_tools.bags.matexport import MatExportError
 from hil_tools.run.scenario import Scenario, ScenarioError, from_dict
-from quarter_car_sim.cdr import LOOP_TOPICS
-from quarter_car_sim.vocabulary import Wiring
 
 if TYPE_CHECKING:
     import argparse

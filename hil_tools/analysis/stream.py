@@ -1,7 +1,7 @@
 """Metrics of long bags in one streaming pass with bounded memory.
 
 A one-hour run is 21.6 million loop messages; :func:`read_topics` would hold them all. Here
-every message is decoded straight from its CDR bytes (the :class:`~quarter_car_sim.cdr.LoopCodec`
+every message is decoded straight from its CDR bytes (the :class:`~hil_runtime.cdr.LoopCodec`
 of its .msg file; only the tick of the topics no metric reads), accumulated into running sums
 (Welford) and peaks, a tick bitmap per topic (1 byte per sample) for missing and duplicated
 samples, and Welch-averaged spectra (Hann, :data:`SEGMENT` samples, 50 % overlap) for the
@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 
 from airspring_graph import metrics
+from hil_runtime.cdr import LOOP_TOPICS
 from hil_tools.analysis.signals import wk_response
 from hil_tools.bags.bagio import decode_columns, loop_codecs
 from hil_tools.bags.bagscan import BagError, BagReport, Block, scan_bag_blocks
-from quarter_car_sim.cdr import LOOP_TOPICS
 from quarter_car_sim.models import SAMPLE_TIME_S
 
 DT = SAMPLE_TIME_S

@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from airspring_graph import metrics as schema
+from hil_runtime.vocabulary import ClockMode
 from hil_tools.run.scenario import Scenario
-from quarter_car_sim.vocabulary import ClockMode
 
 if TYPE_CHECKING:
     pass

@@ -18,14 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from hil_tools.bags.bagscan import BagError, BagReport, bag_files, scan_bag
-from quarter_car_sim.cdr import (
+from hil_runtime.cdr import (
     LOOP_TOPICS,
     LoopCodec,
     airspring_types,
     jazzy_typestore,
     tick_offset,
 )
+from hil_tools.bags.bagscan import BagError, BagReport, bag_files, scan_bag
 
 
 @dataclass
@@ -48,7 +48,7 @@ class BagData:
     msgtypes: dict[str, str] = field(default_factory=dict)
 
 
-#: ROS .msg base types that rosidl (and so :class:`~quarter_car_sim.cdr.LoopCodec`) spells
+#: ROS .msg base types that rosidl (and so :class:`~hil_runtime.cdr.LoopCodec`) spells
 #: otherwise; the other base types have the same name in both
 _ROSIDL_NAMES = {"float64": "double", "float32": "float", "bool": "boolean", "byte": "octet"}
 
@@ -69,7 +69,7 @@ def _rosidl_type(node: tuple[Any, Any]) -> str:
 
 @functools.cache
 def loop_codecs() -> dict[str, LoopCodec]:
-    """topic -> :class:`~quarter_car_sim.cdr.LoopCodec` of every loop topic, from the installed
+    """topic -> :class:`~hil_runtime.cdr.LoopCodec` of every loop topic, from the installed
     .msg files (no rclpy: the codec is given a stand-in for the message class)."""
     defs = airspring_types()
     codecs = {}

@@ -16,8 +16,8 @@ import shutil
 import sys
 from pathlib import Path
 
+from hil_runtime.bagwriter import COMPRESSIONS, BagRecorder
 from hil_tools.bags.bagscan import BagError, BagReport, scan_bag
-from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, BagRecorder
 
 
 def reindex(bag: Path, compression: str = "zstd") -> BagReport:

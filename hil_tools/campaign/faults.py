@@ -38,14 +38,14 @@ from typing import Any
 import numpy as np
 
 from airspring_graph.reference import simulate
+from hil_runtime import wiring
+from hil_runtime.vocabulary import ClockMode, RigServer
 from hil_tools.bags.bagio import read_topics
 from hil_tools.run.fault_proxy import Faults
 from hil_tools.run.orchestrator import RIG_STOP_WAIT_S, Run, ros_env
 from hil_tools.run.procs import children, run_in_thread, wait_progress
 from hil_tools.run.reference_config import graph_config
 from hil_tools.run.scenario import Scenario, apply_overrides, named
-from quarter_car_sim import wiring
-from quarter_car_sim.vocabulary import ClockMode, RigServer
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository (hil_tools/<role>/<module>.py)
 #: the campaign's scenario: lockstep, 2 s of the bump, a short reply timeout so that a lost
@@ -469,7 +469,7 @@ EMULATOR_LATE_S = 5.0
 INTRUDER = """
 import sys, time, rclpy
 from rclpy.qos import QoSProfile, HistoryPolicy, ReliabilityPolicy, DurabilityPolicy
-from quarter_car_sim.cdr import message_class
+from hil_runtime.cdr import message_class
 topic, msgtype = sys.argv[1], sys.argv[2]
 rclpy.init()
 node = rclpy.create_node("intruder")

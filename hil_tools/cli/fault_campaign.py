@@ -9,9 +9,9 @@ import time
 from pathlib import Path
 
 import hil_tools.campaign.faults as _lib
+from hil_runtime.vocabulary import RigServer
 from hil_tools.campaign.faults import BASE, ROOT, ROWS, RT_BASE, Row
 from hil_tools.run.scenario import RIG_SERVERS
-from quarter_car_sim.vocabulary import RigServer
 
 
 def write_table(rows: dict[str, list[Row]], path: Path, seconds: float) -> None:

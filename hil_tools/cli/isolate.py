@@ -8,6 +8,10 @@ import sys
 from pathlib import Path
 
 import hil_tools.machine.isolate as _lib
+from hil_runtime.cpus import (
+    CpuListError,
+    parse_cpulist,
+)
 from hil_tools.machine.isolate import (
     DEFAULT_STATE,
     STATE_ENV,
@@ -20,10 +24,6 @@ from hil_tools.machine.isolate import (
     status,
     undo,
     undo_lines,
-)
-from quarter_car_sim.runtime.cpus import (
-    CpuListError,
-    parse_cpulist,
 )
 
 

@@ -249,7 +249,7 @@ def _volatile_qos() -> Any:
     no history, so the first report is not a burst of old samples."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    from quarter_car_sim.runtime.qos import LOOP_QOS
+    from hil_runtime.qos import LOOP_QOS
 
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
@@ -265,7 +265,7 @@ def _subscribe_loop(
     """Take every message of ``topic`` into ``handle(msg, info)`` until it returns False."""
     from rclpy.qos import qos_profile_sensor_data
 
-    from quarter_car_sim.runtime.waitloop import WaitLoop, Watched
+    from hil_runtime.waitloop import WaitLoop, Watched
 
     pubs = node.get_publishers_info_by_topic(topic)
     reliable = any(p.qos_profile.reliability.name == "RELIABLE" for p in pubs) or not pubs
@@ -450,7 +450,7 @@ def topic_pub(a: argparse.Namespace) -> int:
         if not isinstance(values, dict):
             raise VerbError("The passed value needs to be a dictionary in YAML format")
         _set_fields(msg, values)
-        from quarter_car_sim.runtime.qos import EVENT_QOS
+        from hil_runtime.qos import EVENT_QOS
 
         pub = node.create_publisher(cls, _fq(a.topic_name), EVENT_QOS)
         print("publisher: beginning loop")

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import hil_tools.machine.rtcheck as _lib
+from hil_runtime.cpus import format_cpulist, online_cpus
 from hil_tools.machine.rtcheck import (
     BUDGET,
     cpus_online_at,
@@ -21,7 +22,6 @@ from hil_tools.machine.rtcheck import (
     read,
     ready,
 )
-from quarter_car_sim.runtime.cpus import format_cpulist, online_cpus
 
 
 def _seconds(text: str) -> float:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from quarter_car_sim.runtime.cpus import (
+from hil_runtime.cpus import (
     CpuListError,
     format_cpulist,
     isolated_cpus,

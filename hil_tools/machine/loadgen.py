@@ -33,7 +33,7 @@ import time
 from pathlib import Path
 from types import TracebackType
 
-from quarter_car_sim.runtime.cpus import CpuListError, format_cpulist, online_cpus, parse_cpulist
+from hil_runtime.cpus import CpuListError, format_cpulist, online_cpus, parse_cpulist
 
 #: the kinds of load, in the order they are started and named
 #: the load of a busy machine (the default), and ``idle``: a spinner at SCHED_IDLE, which takes

@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from hil_runtime.cpus import CpuListError, format_cpulist, online_cpus, parse_cpulist
 from hil_tools.machine.loadgen import Load, LoadStartError
-from quarter_car_sim.runtime.cpus import CpuListError, format_cpulist, online_cpus, parse_cpulist
 
 CLOCK_MONOTONIC, TIMER_ABSTIME = 1, 1  # <time.h>
 #: the toolkit's default real-time budget: the share of periods that may start 1 ms or more

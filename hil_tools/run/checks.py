@@ -9,11 +9,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from airspring_graph import spec as graph_spec
-from quarter_car_sim import wiring
+from hil_runtime import wiring
+from hil_runtime.vocabulary import ClockMode, RigBackend, RigServer
 from quarter_car_sim.excitation import Envelope, check_program
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
 from quarter_car_sim.params import test_program
-from quarter_car_sim.vocabulary import ClockMode, RigBackend, RigServer
 
 if TYPE_CHECKING:
     from hil_tools.run.scenario import Scenario

@@ -183,7 +183,7 @@ def _tunable(names: list[str]) -> dict[str, list[str]]:
     """``/node.parameter`` names of the loop nodes' tunable parameters, by node (all of them
     when ``names`` is empty); any other name is left out."""
     from airspring_graph import spec
-    from quarter_car_sim import wiring
+    from hil_runtime import wiring
 
     tunable = {
         f"/{n}": [p.name for p in spec.table(n).params if p.tunable] for n in wiring.NODE_NAMES
@@ -201,7 +201,7 @@ def _tunable(names: list[str]) -> dict[str, list[str]]:
 def _channels(rate_hz: float) -> tuple[dict[str, Any], dict[str, str]]:
     import foxglove
 
-    from quarter_car_sim.cdr import LOOP_TOPICS, jazzy_typestore
+    from hil_runtime.cdr import LOOP_TOPICS, jazzy_typestore
 
     ts = jazzy_typestore()
     types = dict(LOOP_TOPICS) | dict(AUX)
@@ -249,8 +249,8 @@ def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> in
     from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import Bool
 
-    from quarter_car_sim.nodes.sim_clock import LIVE_TOPICS
-    from quarter_car_sim.runtime.qos import EVENT_QOS
+    from hil_runtime.qos import EVENT_QOS
+    from hil_runtime.sim_clock import LIVE_TOPICS
 
     decimation(rate_hz)
     _idle()

@@ -25,12 +25,15 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from hil_runtime import wiring
+from hil_runtime.cpus import format_cpulist
+from hil_runtime.vocabulary import ClockMode, RigBackend, RigServer
 from hil_tools.machine.realtime import CpuLatencyRequest, realtime_allowed
 from hil_tools.run.domain import FASTDDS_PROFILE as FASTDDS_PROFILE
 from hil_tools.run.domain import DomainLease as DomainLease
@@ -38,13 +41,19 @@ from hil_tools.run.domain import RunError as RunError
 from hil_tools.run.domain import ros_env as ros_env
 from hil_tools.run.live import decimation as live_decimation
 from hil_tools.run.placement import Placement, PlacementError, plan
+from hil_tools.run.processes import (
+    Proc,
+    ProgressPrinter,
+    last_progress,
+    signal_proc,
+    stop_procs,
+    tail,
+    wait_for_rig_stop,
+)
+from hil_tools.run.provenance import git_commit, versions
+from hil_tools.run.rig_server import RIG_SERVER_C, c_server_args, rig_rt_priority
 from hil_tools.run.scenario import NODES, Scenario
-from quarter_car_sim.runtime.cpus import format_cpulist
-from quarter_car_sim.vocabulary import ClockMode, RigBackend, RigServer
 
-ROOT = Path(__file__).resolve().parents[2]  # the repository (hil_tools/<role>/<module>.py)
-INT_WAIT_S = 3.0  # after SIGINT, before SIGTERM
-KILL_AFTER_S = 2.0  # after SIGTERM, before SIGKILL
 WALL_PER_SIM_S = 10.0  # a run is stopped as hung after this much wall time per sim second
 #: After a failure: wall time the recorder gets to bring the rig to its safe state (its own
 #: safe_stop_timeout_s, plus the time to close the bag).
@@ -64,48 +73,6 @@ RIG_STOP_WAIT_S = 15.0
 AUX_PROCS = ("rig_emulator", "live")
 
 
-#: rig_link_c's example rig server (scripts/setup builds it), for ``rig_server: c``
-RIG_SERVER_C = ROOT / "rig_link_c" / "build" / "rig_server"
-
-
-def _c_server_args(bridge: dict[str, Any]) -> list[str]:
-    """The C rig server's options for the bridge's rig parameters (``params/rig_emulator.yaml``
-    for the Python emulator): the same rig, its filter's coefficients as exact hex floats (so
-    that its force is the Python rig's to the bit), its SCHED_FIFO priority the nodes'."""
-    from test_rig_bridge.params import BRIDGE, rig_config
-    from test_rig_bridge.rig import butterworth_coefficients
-
-    if not RIG_SERVER_C.exists():
-        raise RunError(f"{RIG_SERVER_C} is not built (scripts/setup builds rig_link_c)")
-    v = BRIDGE.resolve({k: x for k, x in bridge.items() if k in BRIDGE.names})
-    cfg = rig_config(v, int(bridge.get("watchdog_ticks", 20)))
-    r = cfg.rig
-    b, a = butterworth_coefficients(r.filter_cutoff_hz, r.dt)
-    opts = {
-        "--delay-ticks": str(r.delay_ticks),
-        "--stiffness": float(r.stiffness_n_per_m).hex(),
-        "--static-force": float(r.static_force_n).hex(),
-        "--travel-limit": float(r.travel_limit_m).hex(),
-        "--force-limit": float(r.force_limit_n).hex(),
-        "--hold-ticks": str(r.hold_ticks),
-        "--ramp-speed": float(r.ramp_speed_mps).hex(),
-        "--watchdog-ticks": str(r.watchdog_ticks),
-        "--cutoff-hz": float(r.filter_cutoff_hz).hex(),
-        "--a-l0": float(cfg.thermo.geometry.a_l0).hex(),
-        "--filter": ",".join(float(x).hex() for x in [*b, *a]),
-    }
-    return [x for kv in opts.items() for x in kv]
-
-
-def rig_rt_priority(graph_priority: int, clock_mode: str) -> int:
-    """The rig server's SCHED_FIFO priority: one above the graph's in real time (the rig
-    controller steps on its own clock and the graph follows it), the graph's in lockstep
-    (the rig steps when commanded); 0 where the graph runs without SCHED_FIFO."""
-    if graph_priority <= 0:
-        return 0
-    return min(graph_priority + 1, 98) if clock_mode == ClockMode.REALTIME else graph_priority
-
-
 def _params_file(path: Path, params: dict[str, Any], node: str = "/**") -> None:
     """A ROS params file; a dotted name (a plugin's ``params.k``) as the nested map ROS reads
     it from."""
@@ -119,47 +86,6 @@ def _params_file(path: Path, params: dict[str, Any], node: str = "/**") -> None:
     path.write_text(
         yaml.safe_dump({node: {"ros__parameters": nested}}, sort_keys=True), encoding="utf-8"
     )
-
-
-def _versions() -> dict[str, str]:
-    from importlib import metadata
-
-    out = {}
-    for pkg in ("numpy", "scipy", "control", "rosbags", "mcap", "rclpy", "ros-jazzy-rclpy"):
-        with contextlib.suppress(metadata.PackageNotFoundError):
-            out[pkg] = metadata.version(pkg)
-    out["python"] = platform.python_version()
-    return out
-
-
-def _git_commit() -> dict[str, Any]:
-    try:
-        rev = subprocess.run(
-            ["git", "-C", str(ROOT), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout.strip()
-        dirty = bool(
-            subprocess.run(
-                ["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
-                capture_output=True,
-                text=True,
-            ).stdout.strip()
-        )
-        return {"commit": rev, "dirty": dirty}
-    except (OSError, subprocess.CalledProcessError):
-        return {"commit": None, "dirty": None}
-
-
-@dataclass
-class Proc:
-    name: str
-    cmd: list[str]
-    popen: subprocess.Popen[bytes]
-    log: Path
-    returncode: int | None = None
-    signals_sent: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -288,55 +214,6 @@ class Run:
         self.procs.append(proc)
         return proc
 
-    @staticmethod
-    def _signal(proc: Proc, sig: signal.Signals) -> None:
-        if proc.popen.poll() is None:
-            proc.signals_sent.append(sig.name)
-            try:
-                if sig == signal.SIGKILL:
-                    # the whole process group we started (its id is our child's pid): a
-                    # SIGKILL cannot be forwarded by `ros2 run`, and a node killed only in
-                    # its wrapper would live on as an orphan (seen: a node stuck in
-                    # rclpy's destroy_node, ignoring SIGINT and SIGTERM)
-                    os.killpg(proc.popen.pid, sig)
-                else:
-                    proc.popen.send_signal(sig)
-            except ProcessLookupError:
-                pass
-
-    def _stop(self, procs: list[Proc]) -> None:
-        """SIGINT, then SIGTERM, then SIGKILL, with the stated waits; only our own pids."""
-        for p in procs:
-            self._signal(p, signal.SIGINT)
-        for sig, wait in ((signal.SIGTERM, INT_WAIT_S), (signal.SIGKILL, KILL_AFTER_S)):
-            deadline = time.monotonic() + wait
-            while time.monotonic() < deadline and any(p.popen.poll() is None for p in procs):
-                time.sleep(0.05)
-            for p in procs:
-                self._signal(p, sig)
-        for p in procs:
-            try:
-                p.returncode = p.popen.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                p.returncode = None
-        for p in procs:
-            self._kill_group(p)
-
-    @staticmethod
-    def _kill_group(proc: Proc) -> None:
-        """Whatever is left of the process group we started (the wrapper's pid is its id): a
-        node whose ``ros2 run`` wrapper died before it gets SIGTERM, then SIGKILL."""
-        pgid = proc.popen.pid
-        for sig, wait in ((signal.SIGTERM, 1.0), (signal.SIGKILL, 0.0)):
-            if not _group_alive(pgid):
-                return
-            proc.signals_sent.append(f"group {sig.name}")
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.killpg(pgid, sig)
-            deadline = time.monotonic() + wait
-            while time.monotonic() < deadline and _group_alive(pgid):
-                time.sleep(0.05)
-
     def _on_signal(self, signum: int, _frame: Any) -> None:
         self.stop()
 
@@ -380,7 +257,7 @@ class Run:
             self._write_manifest(lease.domain_id, rt, latency.reason)
             self._announce(lease.domain_id)
             status, reason = self._supervise(clock)
-            started = bool(_last_progress(clock.log))
+            started = bool(last_progress(clock.log))
             if status == "failed" and clock.popen.poll() is None and self.node_died and started:
                 if self.dead_node == "bridge":
                     # the graph's only way to the rig and the only writer of rig/feedback:
@@ -429,7 +306,8 @@ class Run:
                 exe = "component_test"  # the component test in the plant's place
             self._start(name, pkg, exe, params[name], env)
         clock_params = self._clock_params(rt)
-        return self._start("sim_clock", "quarter_car_sim", "sim_clock", clock_params, env)
+        rec = wiring.RECORDER
+        return self._start(rec.name, rec.package, rec.executable, clock_params, env)
 
     def _announce(self, domain_id: int) -> None:
         """The run's first lines on the terminal: how to join it, and where the loop runs."""
@@ -480,11 +358,11 @@ class Run:
         rig = [p for p in self.procs if p.name == "rig_emulator"]
         nodes = [p for p in self.procs if p is not clock and p not in rig]
         if clock is not None and clock.popen.poll() is None:
-            self._stop([clock])  # the recorder first: it closes the bag
-        self._stop(nodes)
+            stop_procs([clock])  # the recorder first: it closes the bag
+        stop_procs(nodes)
         if rig:  # last: the bridge's BYE (or its silence) puts it in its safe state
-            _wait_for_rig_stop(self.out / "logs" / "rig_emulator.jsonl", RIG_STOP_WAIT_S, rig[0])
-        self._stop(rig)
+            wait_for_rig_stop(self.out / "logs" / "rig_emulator.jsonl", RIG_STOP_WAIT_S, rig[0])
+        stop_procs(rig)
         if self.proxy is not None:
             self.proxy.stop()
             (self.out / "rig_proxy.json").write_text(json.dumps(self.proxy.stats(), indent=2))
@@ -525,14 +403,14 @@ class Run:
             str(rig_rt_priority(int(bridge.get("rt_priority", 0)), self.sc.clock_mode)),
         ]
         if self.sc.rig_server == RigServer.C:  # the same rig as options (it reads no YAML)
-            cmd = [str(RIG_SERVER_C), *args, *_c_server_args(bridge)]
+            cmd = [str(RIG_SERVER_C), *args, *c_server_args(bridge)]
         else:
             cmd = ["ros2", "run", "test_rig_bridge", "rig_emulator", *args, "--params", str(pfile)]
         proc = self._spawn("rig_emulator", cmd, env)
         deadline = time.monotonic() + 30.0
         while not ready.exists():
             if proc.popen.poll() is not None or time.monotonic() > deadline:
-                raise RunError(f"the rig emulator did not start:\n{_tail(proc.log)}")
+                raise RunError(f"the rig emulator did not start:\n{tail(proc.log)}")
             time.sleep(0.05)
         port = int(ready.read_text())
         if self.rig_faults is not None:
@@ -555,7 +433,7 @@ class Run:
         deadline = time.monotonic() + 30.0
         while not ready.exists():
             if proc.popen.poll() is not None or time.monotonic() > deadline:
-                raise RunError(f"the live view did not start:\n{_tail(proc.log)}")
+                raise RunError(f"the live view did not start:\n{tail(proc.log)}")
             time.sleep(0.05)
         ws_port, udp_port = ready.read_text().split()
         self.live_port, self.live_udp_port = int(ws_port), int(udp_port)
@@ -570,7 +448,7 @@ class Run:
     def _safe_stop(self, clock: Proc) -> str:
         """After a failure: the recorder commands the rig's safe state and records on until
         the rig reports it (sim_clock, SIGUSR1); what it saw, for the run's status."""
-        self._signal(clock, signal.SIGUSR1)
+        signal_proc(clock, signal.SIGUSR1)
         with contextlib.suppress(subprocess.TimeoutExpired):
             clock.popen.wait(timeout=SAFE_STOP_WAIT_S)
         safe = self._timing().get("safe_stop") or {}
@@ -584,7 +462,7 @@ class Run:
         return "\nthe recorder did not report a safe stop"
 
     def _supervise(self, clock: Proc) -> tuple[str, str]:
-        printer = _ProgressPrinter(self.sc.name, clock.log) if self.progress else None
+        printer = ProgressPrinter(self.sc.name, clock.log) if self.progress else None
         # a backstop for a graph that neither finishes nor fails (sim_clock has its own stall
         # timeout; this catches a recorder starved or hung beyond it)
         limit_s = self.wait_timeout_s + 60.0 + WALL_PER_SIM_S * self.sc.duration_s
@@ -597,7 +475,7 @@ class Run:
                     f"the run took longer than {limit_s:.0f} s of wall time "
                     f"({WALL_PER_SIM_S:.0f} s per second of sim time, plus "
                     f"start-up); stopped. sim_clock's last output:\n"
-                    f"{_tail(clock.log)}"
+                    f"{tail(clock.log)}"
                 )
             rc = clock.popen.poll()
             if self._a_node_died(clock) and self.stop_on_node_exit:
@@ -628,7 +506,7 @@ class Run:
             if "stopped_after_s" in safe:
                 text += f", STOPPED {safe['stopped_after_s']} s (wall) after the e-stop"
             return text
-        return f"{clock.name} exited with code {rc}:\n{_tail(clock.log)}"
+        return f"{clock.name} exited with code {rc}:\n{tail(clock.log)}"
 
     def _a_node_died(self, clock: Proc) -> bool:
         """True once a node (not the recorder) has exited; its reason in ``node_died``."""
@@ -639,7 +517,7 @@ class Run:
                 self.dead_node = p.name
                 self.node_died = (
                     f"node '{p.name}' exited with code {p.popen.returncode} "
-                    f"during the run; last output:\n{_tail(p.log)}"
+                    f"during the run; last output:\n{tail(p.log)}"
                 )
                 return True
         return False
@@ -658,8 +536,8 @@ class Run:
                 "text": self.placement.describe(),
             },
             "fastdds_profile": self._env.get("FASTRTPS_DEFAULT_PROFILES_FILE", ""),
-            "git": _git_commit(),
-            "versions": _versions(),
+            "git": git_commit(),
+            "versions": versions(),
             "host": {
                 "machine": platform.machine(),
                 "cpus": os.cpu_count(),
@@ -686,70 +564,3 @@ class Run:
         (self.out / "status.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
         if self.progress and sys.stderr.isatty():
             sys.stderr.write("\n")
-
-
-def _tail(path: Path, n: int = 12) -> str:
-    try:
-        lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
-    except OSError:
-        return ""
-    return "\n".join(lines[-n:])
-
-
-def _last_progress(path: Path) -> str:
-    try:
-        with open(path, "rb") as fh:
-            fh.seek(0, os.SEEK_END)
-            size = fh.tell()
-            fh.seek(max(0, size - 4096))
-            chunk = fh.read().decode("utf-8", errors="replace")
-    except OSError:
-        return ""
-    for line in reversed(chunk.splitlines()):
-        if "progress tick=" in line:
-            return line.split("progress ", 1)[1]
-    return ""
-
-
-class _ProgressPrinter:
-    """The recorder's progress line on stderr: in place on a terminal, every 5 s otherwise."""
-
-    def __init__(self, name: str, log: Path) -> None:
-        self.name, self.log = name, log
-        self.tty = sys.stderr.isatty()
-        self.last_line, self.last_print = "", 0.0
-
-    def update(self) -> None:
-        line = _last_progress(self.log)
-        now = time.monotonic()
-        if not line or line == self.last_line or not (self.tty or now - self.last_print > 5.0):
-            return
-        self.last_line, self.last_print = line, now
-        text = f"[{self.name}] {line}"
-        sys.stderr.write("\r" + text[:120].ljust(120) if self.tty else text + "\n")
-        sys.stderr.flush()
-
-
-def _group_alive(pgid: int) -> bool:
-    """A process of group ``pgid`` is still there (signal 0 checks without signalling)."""
-    try:
-        os.killpg(pgid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def _wait_for_rig_stop(log: Path, timeout_s: float, rig: Proc | None = None) -> bool:
-    """Wait until the rig emulator's log says STOPPED (its safe state reached); not for a
-    rig process that has already exited (a dead emulator logs nothing more: issue 24)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        with contextlib.suppress(OSError):
-            if '"status": "STOPPED"' in log.read_text(encoding="utf-8"):
-                return True
-        if rig is not None and rig.popen.poll() is not None:
-            return False
-        time.sleep(0.1)
-    return False

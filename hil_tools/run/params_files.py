@@ -22,7 +22,7 @@ from typing import Any
 import yaml
 
 from airspring_graph import spec as graph_spec
-from quarter_car_sim import wiring
+from hil_runtime import wiring
 
 
 class ParamsFileError(ValueError):

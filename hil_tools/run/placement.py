@@ -17,9 +17,9 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from hil_runtime.cpus import format_cpulist, isolated_cpus, online_cpus, parse_cpulist
+from hil_runtime.params import SIM_CLOCK
 from hil_tools.machine.isolate import shield
-from quarter_car_sim.params import SIM_CLOCK
-from quarter_car_sim.runtime.cpus import format_cpulist, isolated_cpus, online_cpus, parse_cpulist
 
 #: how loop_cpus are kept free of other work: the kernel's isolcpus, scripts/isolate, neither
 #: (the recorder's parameter loop_isolation, which timing.json reports)

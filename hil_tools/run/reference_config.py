@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from airspring_graph.reference import GraphConfig
+from hil_runtime.wiring import NODE_NAMES
 from hil_tools.run.scenario import Scenario
-from quarter_car_sim.wiring import NODE_NAMES
 
 
 def graph_config(sc: Scenario) -> GraphConfig:

@@ -37,14 +37,14 @@ from typing import Any
 import yaml
 
 from airspring_graph import spec as graph_spec
+from hil_runtime import wiring
+from hil_runtime.bagwriter import COMPRESSIONS, INDEXES
+from hil_runtime.cpus import CpuListError, format_cpulist, parse_cpulist
+from hil_runtime.vocabulary import ClockMode, ControllerKind, RigBackend, RigServer, values
 from hil_tools.run.checks import ScenarioError as ScenarioError
 from hil_tools.run.checks import check_executable, validate
-from quarter_car_sim import wiring
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
 from quarter_car_sim.params import test_program
-from quarter_car_sim.runtime.bagwriter import COMPRESSIONS, INDEXES
-from quarter_car_sim.runtime.cpus import CpuListError, format_cpulist, parse_cpulist
-from quarter_car_sim.vocabulary import ClockMode, ControllerKind, RigBackend, RigServer, values
 from suspension_controller.plugin import plugin_file
 
 #: node name -> (package, executable), from the wiring

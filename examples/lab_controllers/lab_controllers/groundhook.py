@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from quarter_car_sim.params import Param
+from hil_runtime.params import Param
 
 #: The paper's skyhook gain (section 4) [N s/m].
 PAPER_SKYHOOK = -1750.0

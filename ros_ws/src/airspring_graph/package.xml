@@ -7,6 +7,7 @@
   <maintainer email="maintainers@airspring-hil.org">airspring-hil maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>hil_runtime</exec_depend>
   <exec_depend>quarter_car_sim</exec_depend>
   <exec_depend>suspension_controller</exec_depend>
   <exec_depend>test_rig_bridge</exec_depend>

@@ -16,7 +16,7 @@ setup(
     maintainer_email="maintainers@airspring-hil.org",
     description=(
         "Virtual quarter car of the active air spring HiL: road preview, plant, hydraulic "
-        "actuator valve and the lockstep clock/recorder, over pure models of the paper "
+        "actuator valve, over pure models of the paper "
         "(eqs. 1-9)."
     ),
     license="Apache-2.0",
@@ -26,7 +26,6 @@ setup(
             "plant = quarter_car_sim.nodes.plant:main",
             "component_test = quarter_car_sim.nodes.plant:component_test_main",
             "actuator_valve = quarter_car_sim.nodes.actuator_valve:main",
-            "sim_clock = quarter_car_sim.nodes.sim_clock:main",
         ],
     },
 )

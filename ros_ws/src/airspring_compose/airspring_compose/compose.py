@@ -5,8 +5,8 @@ file per node, each keyed by its node's name; the orchestrator writes them: ``ru
 --compose`` or the scenario field ``compose: true``).
 
 It is what a ROS 2 component container is for: several nodes in one process. Each node is
-the same rclpy node as in its own process (:class:`~quarter_car_sim.graph_node.GraphNode`,
-:class:`~quarter_car_sim.nodes.sim_clock.SimClockNode`), with its name, parameters,
+the same rclpy node as in its own process (:class:`~hil_runtime.graph_node.GraphNode`,
+:class:`~hil_runtime.sim_clock.SimClockNode`), with its name, parameters,
 parameter services and topics, over the same rmw: Fast DDS delivers between the nodes of one
 participant within the process (no shared-memory transport, no other thread woken). What
 changes is who runs them: instead of six processes each waiting in its own wait set, one
@@ -45,16 +45,16 @@ from typing import Any
 
 import rclpy
 
-from quarter_car_sim.graph_node import GraphNode
+from hil_runtime.graph_node import GraphNode
+from hil_runtime.lifecycle import apply_realtime, lock_memory, quiet_gc, run_node
+from hil_runtime.pacing import Realtime
+from hil_runtime.sim_clock import SimClockNode
+from hil_runtime.vocabulary import ClockMode
+from hil_runtime.waitloop import WaitLoop, serve_services, take_all
+from hil_runtime.wiring import NODE_NAMES
 from quarter_car_sim.nodes.actuator_valve import ActuatorValveNode
 from quarter_car_sim.nodes.plant import PlantNode
 from quarter_car_sim.nodes.road_preview import RoadPreviewNode
-from quarter_car_sim.nodes.sim_clock import SimClockNode
-from quarter_car_sim.runtime.lifecycle import apply_realtime, lock_memory, quiet_gc, run_node
-from quarter_car_sim.runtime.pacing import Realtime
-from quarter_car_sim.runtime.waitloop import WaitLoop, serve_services, take_all
-from quarter_car_sim.vocabulary import ClockMode
-from quarter_car_sim.wiring import NODE_NAMES
 from suspension_controller.node import ControllerNode
 from test_rig_bridge.node import BridgeNode
 

@@ -1,8 +1,8 @@
 """Offline reference simulation of the node graph, in one process and without ROS.
 
-It runs the nodes' own loop cores (:mod:`quarter_car_sim.loopcore`, built from the same
+It runs the nodes' own loop cores (:mod:`hil_runtime.loopcore`, built from the same
 parameter tables as the nodes by :mod:`airspring_graph.spec`) along the wiring
-(:mod:`quarter_car_sim.wiring`), each input kept in a :class:`~quarter_car_sim.ticks.TickInput`
+(:mod:`hil_runtime.wiring`), each input kept in a :class:`~hil_runtime.ticks.TickInput`
 as in the nodes: every node computes sample k from its inputs' samples k-1, the values of
 sample -1 being the inputs' initial ones. With no late sample, the node graph must reproduce
 these arrays exactly (the tests require 1e-9).
@@ -24,22 +24,16 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from quarter_car_sim import wiring
-from quarter_car_sim.loopcore import LoopCore
+from hil_runtime import wiring
+from hil_runtime.loopcore import LoopCore
+from hil_runtime.params import Value, parse_schedule
+from hil_runtime.ticks import Selected
 from quarter_car_sim.models import ParameterError
 from quarter_car_sim.models.actuator import AirSpringGeometry
 from quarter_car_sim.models.air_spring import ThermoParams
 from quarter_car_sim.models.quarter_car import QuarterCarParams
 from quarter_car_sim.models.road import BumpSpec, SweepSpec
-from quarter_car_sim.params import (
-    Value,
-    actuator_config,
-    bump_config,
-    parse_schedule,
-    plant_config,
-    sweep_config,
-)
-from quarter_car_sim.ticks import Selected
+from quarter_car_sim.params import actuator_config, bump_config, plant_config, sweep_config
 from suspension_controller.control import ControllerLoop, ControllerParams
 from suspension_controller.params import controller_config
 from test_rig_bridge.params import rig_config

@@ -2,7 +2,7 @@
 
 The tables live beside the models they configure (``quarter_car_sim.params``,
 ``suspension_controller.params``, ``test_rig_bridge.params``) and the wiring in
-``quarter_car_sim.wiring``; this module puts them together: the full table of each node (the
+``hil_runtime.wiring``; this module puts them together: the full table of each node (the
 loop parameters every node shares, then its own), the validation of a run's parameters, the
 loop cores built from them (the same objects the nodes run), and the reference's tables.
 """
@@ -13,28 +13,18 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from quarter_car_sim import wiring
+from hil_runtime import wiring
+from hil_runtime.loopcore import LoopCore
+from hil_runtime.params import LOOP, SIM_CLOCK, Param, ParamTable, Value
 from quarter_car_sim.cores import ActuatorLoop, RoadLoop, plant_loop
-from quarter_car_sim.loopcore import LoopCore
 from quarter_car_sim.models import ParameterError
-from quarter_car_sim.params import (
-    ACTUATOR,
-    LOOP,
-    PLANT,
-    ROAD,
-    SIM_CLOCK,
-    Param,
-    ParamTable,
-    Value,
-    actuator_config,
-    road_config,
-)
+from quarter_car_sim.params import ACTUATOR, PLANT, ROAD, actuator_config, road_config
 from suspension_controller.control import ControllerLoop
 from suspension_controller.params import CONTROLLER, controller_config, controller_table
 from test_rig_bridge.loop import BridgeLoop
 from test_rig_bridge.params import BRIDGE, rig_config
 
-#: Each node's own parameters (without the shared :data:`~quarter_car_sim.params.LOOP`).
+#: Each node's own parameters (without the shared :data:`~hil_runtime.params.LOOP`).
 OWN_TABLES: dict[str, ParamTable] = {
     "road_preview": ROAD,
     "plant": PLANT,

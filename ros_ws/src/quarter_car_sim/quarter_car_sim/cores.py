@@ -2,7 +2,7 @@
 
 The model cores (:class:`RoadStream`, :class:`PlantCore`, :class:`ActuatorCore`) step one
 model; the loop cores (:class:`RoadLoop`, :class:`PlantLoop`, :class:`ActuatorLoop`) are the
-nodes' whole per-sample logic (:mod:`quarter_car_sim.loopcore`), run by the ROS nodes and by
+nodes' whole per-sample logic (:mod:`hil_runtime.loopcore`), run by the ROS nodes and by
 the offline reference alike.
 """
 
@@ -15,7 +15,17 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .loopcore import Fields, InputSpec, Level, LoopCore, LoopStatus, all_finite, guard_status
+from hil_runtime.loopcore import (
+    Fields,
+    InputSpec,
+    Level,
+    LoopCore,
+    LoopStatus,
+    all_finite,
+    guard_status,
+)
+from hil_runtime.ticks import Selected
+
 from .models import SAMPLE_TIME_S, ParameterError
 from .models.actuator import (
     G_ACT_DEN,
@@ -27,7 +37,6 @@ from .models.actuator import (
 from .models.linear import AffineMap
 from .models.quarter_car import OUTPUT_NAMES, QuarterCar, QuarterCarParams, StrutMode
 from .models.road import Road
-from .ticks import Selected
 
 #: The fields of quarter_car/state: the quarter car's outputs, by name and in order (a test
 #: checks them against the message definition).
@@ -133,7 +142,7 @@ class ActuatorCore:
         return self.model.output_of_force(force, self.linear_geometry)
 
 
-# --- the loop cores of this package's nodes (quarter_car_sim.loopcore) -------------------------
+# --- the loop cores of this package's nodes (hil_runtime.loopcore) -------------------------
 class RoadLoop(LoopCore):
     """road_preview: the road now and ``preview_ticks`` samples ahead; no inputs."""
 

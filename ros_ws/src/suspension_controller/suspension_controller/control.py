@@ -29,7 +29,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from quarter_car_sim.loopcore import (
+from hil_runtime.loopcore import (
     Fields,
     InputSpec,
     Level,
@@ -38,11 +38,11 @@ from quarter_car_sim.loopcore import (
     all_finite,
     guard_status,
 )
+from hil_runtime.ticks import Selected
+from hil_runtime.vocabulary import ControllerKind as ControllerKind  # (re-exported)
 from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError, require_positive
 from quarter_car_sim.models.actuator import TABLE1_FORCE_RANGE_N
 from quarter_car_sim.models.linear import AffineMap
-from quarter_car_sim.ticks import Selected
-from quarter_car_sim.vocabulary import ControllerKind as ControllerKind  # (re-exported)
 
 from .plugin import PREFIX, Measurements, PluginSpec, retune_plugin
 

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from quarter_car_sim.graph_node import GraphNode
-from quarter_car_sim.params import LOOP, ParamTable
-from quarter_car_sim.runtime.lifecycle import run_node
-from quarter_car_sim.vocabulary import ClockMode
+from hil_runtime.graph_node import GraphNode
+from hil_runtime.lifecycle import run_node
+from hil_runtime.params import LOOP, ParamTable
+from hil_runtime.vocabulary import ClockMode
 
 from .control import ControllerLoop
 from .params import CONTROLLER, controller_config, controller_table, load_state_space

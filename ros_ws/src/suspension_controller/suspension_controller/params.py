@@ -1,4 +1,4 @@
-"""The controller node's parameters, written down once (pure; see quarter_car_sim.params)."""
+"""The controller node's parameters, written down once (pure; see hil_runtime.params)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from hil_runtime.params import Param, ParamTable, Value, field_default
 from quarter_car_sim.excitation import Excitation
 from quarter_car_sim.models import ParameterError
-from quarter_car_sim.params import Param, ParamTable, Value, field_default
 
 from .control import MEASUREMENTS, ControllerKind, ControllerParams, StateSpaceController
 from .plugin import load_class, plugin_params, plugin_spec

@@ -19,7 +19,7 @@ controller's ``params.NAME`` parameters (``--set controller.params.NAME=VALUE``)
   plugin was given is updated in place), ``state_space()`` (its linear form, a
   :class:`~suspension_controller.control.StateSpaceController` over named measurements, for
   ``design_controller evaluate``), and ``PARAMS``: a tuple of
-  :class:`~quarter_car_sim.params.Param` (name, unit, range, description, tunable) that the
+  :class:`~hil_runtime.params.Param` (name, unit, range, description, tunable) that the
   node validates and declares as it does its own.
 
 A step that raises, or returns NaN or inf, fails the run cleanly: u = 0 from then on, one event
@@ -38,8 +38,8 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any, NamedTuple, Protocol
 
+from hil_runtime.params import Param, Value
 from quarter_car_sim.models import ParameterError
-from quarter_car_sim.params import Param, Value
 
 #: The entry point group where installed packages offer controllers.
 ENTRY_POINT_GROUP = "airspring_hil.controllers"

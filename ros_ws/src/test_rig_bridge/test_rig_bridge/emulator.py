@@ -41,7 +41,7 @@ from typing import Any
 
 import yaml
 
-from quarter_car_sim.vocabulary import ClockMode, values
+from hil_runtime.vocabulary import ClockMode, values
 
 from .params import BRIDGE, RigConfig, rig_config
 from .rig import RigFault, RigInputs, RigOutput, RigStatus, TestRig

@@ -1,4 +1,4 @@
-"""The bridge node's per-sample logic (pure; see quarter_car_sim.loopcore), with its rig backend.
+"""The bridge node's per-sample logic (pure; see hil_runtime.loopcore), with its rig backend.
 
 The backend is the test rig: :class:`VirtualRig` (the in-process
 :class:`~test_rig_bridge.rig.TestRig`) or :class:`UdpRig` (a rig controller over the rig link,
@@ -13,8 +13,8 @@ from collections import deque
 from collections.abc import Mapping
 from typing import Any, Protocol
 
-from quarter_car_sim.loopcore import Fields, InputSpec, Level, LoopCore, LoopStatus
-from quarter_car_sim.ticks import Selected
+from hil_runtime.loopcore import Fields, InputSpec, Level, LoopCore, LoopStatus
+from hil_runtime.ticks import Selected
 
 from .params import RigConfig
 from .remote import RemoteRig, command_flags

@@ -11,13 +11,13 @@ from typing import Any
 
 from std_msgs.msg import Bool
 
-from quarter_car_sim.graph_node import GraphNode
-from quarter_car_sim.loopcore import Event, Level
+from hil_runtime.graph_node import GraphNode
+from hil_runtime.lifecycle import run_node
+from hil_runtime.loopcore import Event, Level
+from hil_runtime.pacing import Realtime
+from hil_runtime.params import LOOP
+from hil_runtime.vocabulary import ClockMode, RigBackend
 from quarter_car_sim.models import ParameterError
-from quarter_car_sim.params import LOOP
-from quarter_car_sim.runtime.lifecycle import run_node
-from quarter_car_sim.runtime.pacing import Realtime
-from quarter_car_sim.vocabulary import ClockMode, RigBackend
 
 from .loop import BridgeLoop, RigDriver, UdpRig
 from .params import BRIDGE, RigConfig, rig_config

@@ -1,13 +1,13 @@
-"""The bridge node's parameters, written down once (pure; see quarter_car_sim.params)."""
+"""The bridge node's parameters, written down once (pure; see hil_runtime.params)."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from hil_runtime.params import Param, ParamTable, Value, param_of
+from hil_runtime.vocabulary import RigBackend, values
 from quarter_car_sim.models.air_spring import ThermoParams
-from quarter_car_sim.params import Param, ParamTable, Value, param_of
-from quarter_car_sim.vocabulary import RigBackend, values
 
 from .rig import RigParams
 

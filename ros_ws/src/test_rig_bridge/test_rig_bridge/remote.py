@@ -31,7 +31,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from quarter_car_sim.ticks import Histogram
+from hil_runtime.ticks import Histogram
 
 from .rig_link import (
     Bye,

@@ -10,12 +10,9 @@ if TYPE_CHECKING:  # numpy is imported where zoh runs: importing the package sta
     from numpy.typing import ArrayLike, NDArray
 
 
-class ParameterError(ValueError):
-    """A model parameter is outside its physical range."""
-
-
-SAMPLE_TIME_S: float = 1e-3
-"""The HiL sampling time of the paper (section 5): 1 ms."""
+# the error of a bad parameter and the sample time are the runtime's, shared with every node
+from hil_runtime.basics import SAMPLE_TIME_S as SAMPLE_TIME_S
+from hil_runtime.basics import ParameterError as ParameterError
 
 
 def require_positive(name: str, value: float, *, allow_zero: bool = False) -> None:

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from hil_runtime.graph_node import GraphNode
+from hil_runtime.lifecycle import run_node
+from hil_runtime.params import LOOP
+
 from ..cores import ActuatorLoop
-from ..graph_node import GraphNode
-from ..params import ACTUATOR, LOOP, actuator_config
-from ..runtime.lifecycle import run_node
+from ..params import ACTUATOR, actuator_config
 
 
 class ActuatorValveNode(GraphNode):

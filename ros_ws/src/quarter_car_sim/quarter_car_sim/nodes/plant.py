@@ -10,13 +10,15 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from hil_runtime.diagnostics import histogram_values
+from hil_runtime.graph_node import GraphNode
+from hil_runtime.lifecycle import run_node
+from hil_runtime.params import LOOP
+from hil_runtime.ticks import Histogram
+
 from ..cores import plant_loop
-from ..graph_node import GraphNode
 from ..models.quarter_car import StrutMode
-from ..params import LOOP, PLANT
-from ..runtime.diagnostics import histogram_values
-from ..runtime.lifecycle import run_node
-from ..ticks import Histogram
+from ..params import PLANT
 
 
 class PlantNode(GraphNode):

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from hil_runtime.graph_node import GraphNode
+from hil_runtime.lifecycle import run_node
+from hil_runtime.params import LOOP
+
 from ..cores import RoadLoop
-from ..graph_node import GraphNode
-from ..params import LOOP, ROAD, road_config
-from ..runtime.lifecycle import run_node
+from ..params import ROAD, road_config
 
 
 class RoadPreviewNode(GraphNode):

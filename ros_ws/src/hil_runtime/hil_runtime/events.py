@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..loopcore import Event, Level
+from .loopcore import Event, Level
 
 
 def missing(topic: str, timeout_s: Any) -> Event:

@@ -1,4 +1,4 @@
-"""ROS parameter declaration from a :class:`~quarter_car_sim.params.ParamTable`."""
+"""ROS parameter declaration from a :class:`~hil_runtime.params.ParamTable`."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
-from ..models import ParameterError
-from ..params import Param, ParamTable, Value
+from .basics import ParameterError
+from .params import Param, ParamTable, Value
 
 
 def descriptor(p: Param) -> ParameterDescriptor:
@@ -30,7 +30,7 @@ def declare_table(node: Any, table: ParamTable) -> dict[str, Value]:
     """Declare every parameter of ``table`` on ``node`` and return the checked values.
 
     A default that depends on earlier parameters is computed from their declared values.
-    Raises :class:`~quarter_car_sim.models.ParameterError` naming a bad value.
+    Raises :class:`~hil_runtime.basics.ParameterError` naming a bad value.
     """
     values: dict[str, Value] = {}
     for p in table.params:

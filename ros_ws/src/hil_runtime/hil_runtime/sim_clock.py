@@ -39,27 +39,27 @@ from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 
-from .. import contract, wiring
-from ..cdr import (
+from . import contract, wiring
+from .bagwriter import BagRecorder
+from .basics import SAMPLE_TIME_S
+from .cdr import (
     LOOP_TOPICS,
     LoopCodec,
     encode_clock,
     header_tick,
     message_class,
 )
-from ..models import SAMPLE_TIME_S
-from ..params import SIM_CLOCK
-from ..runtime.bagwriter import BagRecorder
-from ..runtime.cpus import parse_cpulist
-from ..runtime.declare import declare_table
-from ..runtime.diagnostics import page_faults
-from ..runtime.events import writer_names
-from ..runtime.lifecycle import apply_realtime, ignore_stop_signals, quiet_gc, run_node
-from ..runtime.pacing import STARTUP_TICKS, AwakeTimer
-from ..runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
-from ..runtime.waitloop import WaitLoop, Watched, raw_publisher, take_all
-from ..ticks import RunningStats
-from ..vocabulary import ClockMode
+from .cpus import parse_cpulist
+from .declare import declare_table
+from .diagnostics import page_faults
+from .events import writer_names
+from .lifecycle import apply_realtime, ignore_stop_signals, quiet_gc, run_node
+from .pacing import STARTUP_TICKS, AwakeTimer
+from .params import SIM_CLOCK
+from .qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
+from .ticks import RunningStats
+from .vocabulary import ClockMode
+from .waitloop import WaitLoop, Watched, raw_publisher, take_all
 
 #: Other topics of the graph, recorded with the time of arrival mapped to the last tick.
 AUX_TOPICS: tuple[tuple[str, str, Any], ...] = (
@@ -637,7 +637,7 @@ class SimClockNode(Node):
     def _quiet_now(self) -> float:
         """The clock of the silence checks [s]: in real time the wall clock; in lockstep the
         time this node spent awake (a stall of the whole machine does not count as a silent
-        topic: :class:`~quarter_car_sim.runtime.pacing.AwakeTimer`)."""
+        topic: :class:`~hil_runtime.pacing.AwakeTimer`)."""
         if self.clock_mode == ClockMode.REALTIME:
             return time.monotonic()
         return self._awake_origin_s + self._awake.look(time.monotonic_ns()) * 1e-9

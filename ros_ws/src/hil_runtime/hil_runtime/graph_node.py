@@ -2,8 +2,8 @@
 
 A :class:`GraphNode` declares its parameter table (:mod:`quarter_car_sim.params`), subscribes
 to the inputs of its loop core and publishes its outputs as the wiring says
-(:mod:`quarter_car_sim.wiring`), and every sample hands the inputs' samples k-1 to the core
-(:mod:`quarter_car_sim.loopcore`) and publishes what it returns. When it may compute is the
+(:mod:`hil_runtime.wiring`), and every sample hands the inputs' samples k-1 to the core
+(:mod:`hil_runtime.loopcore`) and publishes what it returns. When it may compute is the
 pacing's business (:mod:`.runtime.pacing`: lockstep or real time); waiting and taking messages
 is the wait-set loop's (:mod:`.runtime.waitloop`); events and timing go out through
 :mod:`.runtime.diagnostics`. docs, "Timing", describes the semantics.
@@ -25,20 +25,19 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
-from . import wiring
+from . import events, wiring
+from .basics import SAMPLE_TIME_S, ParameterError
 from .cdr import LoopCodec, clock_stamp_ns, message_class
+from .declare import declare_table
+from .diagnostics import EventSink, LoopTiming, publish_timing
+from .lifecycle import OrphanCheck, apply_realtime, lock_memory, quiet_gc
 from .loopcore import Event, LoopCore
-from .models import SAMPLE_TIME_S, ParameterError
+from .pacing import Decision, PacedInput, Realtime, make_pacing
 from .params import STARTUP_GRACE_S, ParamTable, Value, parse_schedule
-from .runtime import events
-from .runtime.declare import declare_table
-from .runtime.diagnostics import EventSink, LoopTiming, publish_timing
-from .runtime.lifecycle import OrphanCheck, apply_realtime, lock_memory, quiet_gc
-from .runtime.pacing import Decision, PacedInput, Realtime, make_pacing
-from .runtime.publish import InputGuard, LoopPublisher, input_handler, local_input_handler
-from .runtime.qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
-from .runtime.waitloop import WaitLoop, Watched, serve_services, take_all
+from .publish import InputGuard, LoopPublisher, input_handler, local_input_handler
+from .qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
 from .ticks import TickInput
+from .waitloop import WaitLoop, Watched, serve_services, take_all
 
 
 @dataclass

@@ -32,8 +32,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ..ticks import TickInput
-from ..vocabulary import ClockMode
+from .ticks import TickInput
+from .vocabulary import ClockMode
 
 _NS = 1_000_000_000
 

@@ -2,7 +2,7 @@
 
 A :class:`LoopCore` is a node's whole per-sample logic without ROS: which loop topics it reads
 (with the value of sample -1 and how a message becomes a value), and ``compute(k, inputs)``
-that turns the inputs' samples k-1 (with their age, :class:`~quarter_car_sim.ticks.Selected`)
+that turns the inputs' samples k-1 (with their age, :class:`~hil_runtime.ticks.Selected`)
 into the fields of every topic it publishes for sample k, including the watchdog and the
 input validation. The ROS node feeds it from its subscriptions and publishes what it returns;
 the offline reference (:mod:`airspring_graph.reference`) feeds the same objects from each
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any
 
-from .models import ParameterError
+from .basics import ParameterError
 from .ticks import Selected
 
 #: The fields of one published sample, by name (scalars, or tuples for the sequences).

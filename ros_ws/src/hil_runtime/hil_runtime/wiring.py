@@ -76,7 +76,7 @@ class Link:
         return tuple(r.node for r in self.readers if mode in r.modes)
 
 
-RECORDER = NodeSpec("sim_clock", "quarter_car_sim", "sim_clock", 0.0, loop=False)
+RECORDER = NodeSpec("sim_clock", "hil_runtime", "sim_clock", 0.0, loop=False)
 #: The loop nodes, in the order they compute within a real-time period. In this order the
 #: smallest slack of a hop (the time between a sample's release and the release of the sample
 #: that uses it) is plant -> controller: 1000 + 250 - 700 = 550 us (tests/test_wiring.py).

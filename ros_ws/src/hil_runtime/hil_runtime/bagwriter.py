@@ -46,7 +46,7 @@ from typing import Any
 
 import yaml
 
-from ..cdr import jazzy_typestore
+from .cdr import jazzy_typestore
 from .cpus import affinity, pin_thread
 
 #: ``bag_compression``: name -> (MCAP compression string, compressor)

@@ -18,7 +18,7 @@ from rclpy._rclpy_pybind11 import RCLError  # rclpy has no public name for it
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 
-from ..models import ParameterError
+from .basics import ParameterError
 from .declare import reject_undeclared
 
 

@@ -6,15 +6,15 @@ import struct
 from collections.abc import Callable
 from typing import Any
 
-from ..cdr import LoopCodec
-from ..loopcore import Event
+from .cdr import LoopCodec
 from .events import undecodable
+from .loopcore import Event
 from .pacing import PacedInput
 from .waitloop import raw_publisher
 
 
 class LoopPublisher:
-    """Publishes one loop topic as CDR bytes (:class:`~quarter_car_sim.cdr.LoopCodec`).
+    """Publishes one loop topic as CDR bytes (:class:`~hil_runtime.cdr.LoopCodec`).
 
     In the composed graph the readers in the process get each sample from the publisher
     itself, as rclcpp's intra-process communication hands a message to the subscriptions of
@@ -93,7 +93,7 @@ class InputGuard:
     The genuine writer's samples come in steps of one, so the count, a call into the
     middleware, is not asked per sample on the 1 ms path; a stranger whose number happens to
     be exactly the next one is refused by the genuine writer's next sample (then a repeat)
-    and by the node's own count every :data:`~quarter_car_sim.graph_node.WRITER_CHECK_TICKS`
+    and by the node's own count every :data:`~hil_runtime.graph_node.WRITER_CHECK_TICKS`
     samples. Once refused, the input takes nothing more: its samples age and the watchdogs act.
     """
 
@@ -184,7 +184,7 @@ def local_input_handler(
 ) -> Callable[[int, Any], None]:
     """``handle(tick, fields)``: a sample handed over in the process by its publisher (the
     composed graph, :meth:`LoopPublisher.publish_fields`'s readers), as the decoded message
-    (:meth:`~quarter_car_sim.cdr.LoopCodec.view`), kept as :func:`input_handler` keeps one
+    (:meth:`~hil_runtime.cdr.LoopCodec.view`), kept as :func:`input_handler` keeps one
     taken from the middleware. Only the process's own publisher calls it, so there is no
     writer to check and nothing foreign to decode."""
     add = paced.tick_input.add

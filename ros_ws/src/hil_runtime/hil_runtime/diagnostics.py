@@ -8,9 +8,9 @@ from typing import Any
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from ..loopcore import Event, Level
-from ..ticks import Histogram, RunningStats, TickInput
 from .cpus import affinity
+from .loopcore import Event, Level
+from .ticks import Histogram, RunningStats, TickInput
 
 _LEVELS = {
     Level.OK: DiagnosticStatus.OK,
