@@ -140,6 +140,43 @@ PLAIN_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
 """
 
 
+def _node_report(out: Path, n_ticks: int) -> dict:
+    """What the run's bag says of its nodes: the late inputs, overruns, release delays and
+    dropped outputs by node, the samples missing by topic, the plant's loop latency."""
+    bag = read_topics(out)
+    missing = {t: v["missing"] for t, v in tick_report(bag, n_ticks).items()}
+    late = {}
+    overruns = {}
+    last: dict = {}
+    for d in bag.diagnostics:
+        late[d["name"]] = max(late.get(d["name"], 0), int(d.get("late_inputs", 0)))
+        overruns[d["name"]] = max(overruns.get(d["name"], 0), int(d.get("overruns", 0)))
+        last[d["name"]] = d
+    release = {
+        n: {
+            **{q: float(d[f"release_{q}_us"]) for q in ("p50", "p99", "max")},
+            "n": int(d["release_n"]),
+            "ge_200us": int(d["release_200us_or_more"]),
+        }
+        for n, d in last.items()
+        if "release_p50_us" in d
+    }
+    plant = last.get("/plant", {})
+    loop = (
+        {q: float(plant[f"loop_latency_{q}_us"]) for q in ("p50", "p99", "max")}
+        if "loop_latency_p50_us" in plant
+        else None
+    )
+    return {
+        "node_late_inputs": late,
+        "node_overruns": overruns,
+        "missing_in_bag": missing,
+        "dropped_outputs": {n: int(d.get("dropped_outputs", 0)) for n, d in last.items()},
+        "release_us": release,
+        "plant_loop_latency_us": loop,
+    }
+
+
 def run(
     name: str,
     overrides: list[str],
@@ -179,30 +216,7 @@ def run(
         "wall_s": round(wall, 1),
     }
     timing = json.loads((out / "timing.json").read_text())
-    bag = read_topics(out)
-    missing = {t: v["missing"] for t, v in tick_report(bag, sc.n_ticks).items()}
-    late = {}
-    overruns = {}
-    last: dict = {}
-    for d in bag.diagnostics:
-        late[d["name"]] = max(late.get(d["name"], 0), int(d.get("late_inputs", 0)))
-        overruns[d["name"]] = max(overruns.get(d["name"], 0), int(d.get("overruns", 0)))
-        last[d["name"]] = d
-    release = {
-        n: {
-            **{q: float(d[f"release_{q}_us"]) for q in ("p50", "p99", "max")},
-            "n": int(d["release_n"]),
-            "ge_200us": int(d["release_200us_or_more"]),
-        }
-        for n, d in last.items()
-        if "release_p50_us" in d
-    }
-    plant = last.get("/plant", {})
-    loop = (
-        {q: float(plant[f"loop_latency_{q}_us"]) for q in ("p50", "p99", "max")}
-        if "loop_latency_p50_us" in plant
-        else None
-    )
+    nodes = _node_report(out, sc.n_ticks)
     manifest = json.loads((out / "manifest.json").read_text())
     return {
         "scenario": sc.name,
@@ -210,13 +224,8 @@ def run(
         "status": res.status,
         "wall_incl_startup_s": round(wall, 1),
         "timing": timing,
-        "node_late_inputs": late,
-        "node_overruns": overruns,
         "cpu": cpu,
-        "missing_in_bag": missing,
-        "dropped_outputs": {n: int(d.get("dropped_outputs", 0)) for n, d in last.items()},
-        "release_us": release,
-        "plant_loop_latency_us": loop,
+        **nodes,
         "rt_priority": manifest["rt_priority"],
         "speed_index_us": round(speed, 2),
         "cpu_dma_latency": manifest["cpu_dma_latency"],
@@ -291,11 +300,9 @@ def floor(seconds: float) -> dict:
     return r
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
-    args = ap.parse_args()
-    lock_s, rt_s = (15, 10) if args.quick else (35, 60)
+def measure(quick: bool) -> dict:
+    """Every run of the benchmark (results.json's content)."""
+    lock_s, rt_s = (15, 10) if quick else (35, 60)
     results: dict = {"host": {"cpus": os.cpu_count(), "platform": platform.platform()}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp_p = Path(tmp)
@@ -305,7 +312,7 @@ def main() -> None:
             base,
             tmp_p / "ls_fifo",
             20,
-            profile=2.0 if args.quick else 8.0,
+            profile=2.0 if quick else 8.0,
         )
         # the same run twice more: this VM's speed varies from minute to minute
         results["lockstep_repeats"] = [
@@ -337,7 +344,7 @@ def main() -> None:
         results["floor"] = floor(rt_s)
         rt_base = [f"duration_s={rt_s}", "transient_s=1", "clock_mode=realtime"]
         results["realtime"] = run(
-            "stochastic-preview-hil", rt_base, tmp_p / "rt", 20, profile=2.0 if args.quick else 8.0
+            "stochastic-preview-hil", rt_base, tmp_p / "rt", 20, profile=2.0 if quick else 8.0
         )
         # the option: after a stall of 10 samples or more, compute without publishing
         results["realtime_catchup"] = run(
@@ -352,30 +359,16 @@ def main() -> None:
         )
     results["publish_halt"] = publish_costs(False)
     results["publish_poll"] = publish_costs(True)
-    (HERE / "results.json").write_text(json.dumps(results, indent=2))
-    f, h, p, r, fl = (
-        results[k]
-        for k in ("lockstep_fifo", "lockstep_fifo_halt", "lockstep_plain", "realtime", "floor")
-    )
-    t = r["timing"]
+    return results
+
+
+def _lockstep_lines(results: dict, quick: bool, lock_s: int) -> list[str]:
+    f, h, p = (results[k] for k in ("lockstep_fifo", "lockstep_fifo_halt", "lockstep_plain"))
     total, prof_rows = _profile_rows(f["profile"])
-    rt_total, rt_rows = _profile_rows(r["profile"])
-    pub_rows = [
-        f"{a['readers']} | {a['median_us']} | {b['median_us']}"
-        for a, b in zip(results["publish_halt"], results["publish_poll"], strict=True)
-    ]
-    ticks = t["ticks"]
-    rel_rows = _release_rows(r, fl)
-    loop = r["plant_loop_latency_us"]
-    c = results["realtime_catchup"]
-    c_loop = c["plant_loop_latency_us"]
-    c_rel = max(v["p99"] for v in c["release_us"].values())
-    c_over = max(c["node_overruns"].values())
-    c_miss = max(c["missing_in_bag"].values())
-    lines = [
+    return [
         "# Benchmark results",
         "",
-        f"Command: `bench/run_bench{' --quick' if args.quick else ''}` "
+        f"Command: `bench/run_bench{' --quick' if quick else ''}` "
         f"({results['host']['cpus']} cores, {results['host']['platform']}).",
         "",
         "The machine's speed index before each run is the time of one step of the plant's "
@@ -412,6 +405,16 @@ def main() -> None:
         "---|---|---",
         *prof_rows,
         "",
+    ]
+
+
+def _realtime_lines(results: dict, rt_s: int) -> list[str]:
+    r, fl = results["realtime"], results["floor"]
+    t = r["timing"]
+    ticks = t["ticks"]
+    rel_rows = _release_rows(r, fl)
+    loop = r["plant_loop_latency_us"]
+    return [
         f"## Real time, {rt_s} s at 1 kHz (goal: no overrun, p99 jitter under 200 us)",
         "",
         f"SCHED_FIFO and the CPU latency request ({r['cpu_dma_latency']}); the nodes "
@@ -450,6 +453,23 @@ def main() -> None:
         "---|---|---|---|---|---",
         *rel_rows,
         "",
+    ]
+
+
+def _catchup_lines(results: dict) -> list[str]:
+    r = results["realtime"]
+    ticks = r["timing"]["ticks"]
+    rt_total, rt_rows = _profile_rows(r["profile"])
+    pub_rows = [
+        f"{a['readers']} | {a['median_us']} | {b['median_us']}"
+        for a, b in zip(results["publish_halt"], results["publish_poll"], strict=True)
+    ]
+    c = results["realtime_catchup"]
+    c_loop = c["plant_loop_latency_us"]
+    c_rel = max(v["p99"] for v in c["release_us"].values())
+    c_over = max(c["node_overruns"].values())
+    c_miss = max(c["missing_in_bag"].values())
+    return [
         "The same run with `catchup_ticks` = 10 on every node (a node 10 or more samples "
         'behind computes without publishing, docs, "Timing"): '
         f"overruns at most {c_over} per node ({_pct(c_over, ticks)}), release p99 at most "
@@ -488,6 +508,20 @@ def main() -> None:
         "## What limits it",
         "",
         *LIMITS,
+    ]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="short runs (a smoke test)")
+    args = ap.parse_args()
+    lock_s, rt_s = (15, 10) if args.quick else (35, 60)
+    results = measure(args.quick)
+    (HERE / "results.json").write_text(json.dumps(results, indent=2))
+    lines = [
+        *_lockstep_lines(results, args.quick, lock_s),
+        *_realtime_lines(results, rt_s),
+        *_catchup_lines(results),
     ]
     # the dated narrative goes to HISTORY.md; RESULTS.md is generated from results.json
     with open(HERE / "HISTORY.md", "a") as fh:

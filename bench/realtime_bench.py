@@ -34,8 +34,8 @@ import graph_bench  # noqa: E402
 import loop_cost  # noqa: E402
 from results import append  # noqa: E402
 
+from hil_runtime import wiring  # noqa: E402
 from hil_tools.bags.bagio import read_topics  # noqa: E402
-from quarter_car_sim import wiring  # noqa: E402
 
 SCENARIO = "stochastic-preview-hil"
 
@@ -166,14 +166,17 @@ def _rt(res: dict, label: str) -> dict:
     return next(v for v in res["realtime"] if v["label"] == label)
 
 
-def issue22_goals(res: dict) -> list[tuple[str, bool, str]]:
-    """Issue 22's goals 1-3, each (name, met, the figures)."""
-    ls_m, ls_c = res["lockstep"]["multi-process"], res["lockstep"]["composed"]
-    rt_c, rt_m = _rt(res, "composed"), _rt(res, "multi-process")
+Goal = tuple[str, bool, str]
+
+
+def _composed_goals(res: dict) -> list[Goal]:
+    """Issue 22's goal 1: the composed graph, lockstep and real time."""
+    ls_c = res["lockstep"]["composed"]
+    rt_c = _rt(res, "composed")
     c, fl = rt_c["run"], rt_c["floor"]
     floor_1ms = fl["over_1ms"] / fl["samples"]
     lo, hi = ls_c["sigma_ci"]
-    out = [
+    return [
         (
             "1: composed lockstep CPU <= 250 us",
             ls_c["cpu_us_per_sample"] <= 250,
@@ -203,6 +206,14 @@ def issue22_goals(res: dict) -> list[tuple[str, bool, str]]:
             lo <= c["sigma_ddz_b"] <= hi,
             f"{c['sigma_ddz_b']:.4f} in [{lo:.4f}, {hi:.4f}] m/s2",
         ),
+    ]
+
+
+def _multi_goals(res: dict) -> list[Goal]:
+    """Issue 22's goal 2: one process per node, lockstep and real time."""
+    ls_m = res["lockstep"]["multi-process"]
+    rt_m = _rt(res, "multi-process")
+    return [
         (
             "2: multi-process lockstep CPU <= 900 us",
             ls_m["cpu_us_per_sample"] <= 900,
@@ -225,6 +236,11 @@ def issue22_goals(res: dict) -> list[tuple[str, bool, str]]:
             f"{ls_m['sigma_ci'][1]:.4f}] m/s2",
         ),
     ]
+
+
+def issue22_goals(res: dict) -> list[Goal]:
+    """Issue 22's goals 1-3, each (name, met, the figures)."""
+    out = [*_composed_goals(res), *_multi_goals(res)]
     for c3 in res["cores"]:
         out.append(
             (
@@ -241,6 +257,29 @@ def issue22_goals(res: dict) -> list[tuple[str, bool, str]]:
             )
         )
     return out
+
+
+def _realtime_rows(res: dict) -> list[str]:
+    """The real-time runs' table."""
+    lines = [
+        "",
+        "Real time:",
+        "",
+        "run | status | speed index [us] | floor p50 / 1 ms or later | release p50 (worst "
+        "node) | p99 | 1 ms or later | inputs late | fidelity | CPU per sample | sigma ddz_B",
+        "---|---|---|---|---|---|---|---|---|---|---",
+    ]
+    for v in res["realtime"]:
+        s, fl = v["run"], v["floor"]
+        fid = "-" if s["fidelity"] is None else f"{s['fidelity']:.4f}"
+        p99 = "50000 or more" if s["release_p99_us"] >= 50_000 else f"{s['release_p99_us']:.0f}"
+        lines.append(
+            f"{v['label']} | {s['status']} | {s['speed_index_us']} | {fl['p50_us']:.0f} us / "
+            f"{100 * fl['over_1ms'] / fl['samples']:.2f} % | {s['release_p50_us']:.0f} us | "
+            f"{p99} us | {100 * s['late_1ms']:.2f} % | {100 * s['inputs_late']:.2f} % | {fid} | "
+            f"{s['cpu_us_per_sample']} us | {s['sigma_ddz_b']:.4f} m/s2"
+        )
+    return lines
 
 
 def _section(res: dict, rt_s: float, ls_s: float) -> list[str]:
@@ -268,24 +307,7 @@ def _section(res: dict, rt_s: float, ls_s: float) -> list[str]:
             f"{label} | {v['status']} | {v['rtf']:.2f} | {v['speed_index_us']} | "
             f"{v['cpu_us_per_sample']} us | {v['sigma_ddz_b']:.4f} ({lo:.4f} .. {hi:.4f}) m/s2"
         )
-    lines += [
-        "",
-        "Real time:",
-        "",
-        "run | status | speed index [us] | floor p50 / 1 ms or later | release p50 (worst "
-        "node) | p99 | 1 ms or later | inputs late | fidelity | CPU per sample | sigma ddz_B",
-        "---|---|---|---|---|---|---|---|---|---|---",
-    ]
-    for v in res["realtime"]:
-        s, fl = v["run"], v["floor"]
-        fid = "-" if s["fidelity"] is None else f"{s['fidelity']:.4f}"
-        p99 = "50000 or more" if s["release_p99_us"] >= 50_000 else f"{s['release_p99_us']:.0f}"
-        lines.append(
-            f"{v['label']} | {s['status']} | {s['speed_index_us']} | {fl['p50_us']:.0f} us / "
-            f"{100 * fl['over_1ms'] / fl['samples']:.2f} % | {s['release_p50_us']:.0f} us | "
-            f"{p99} us | {100 * s['late_1ms']:.2f} % | {100 * s['inputs_late']:.2f} % | {fid} | "
-            f"{s['cpu_us_per_sample']} us | {s['sigma_ddz_b']:.4f} m/s2"
-        )
+    lines += _realtime_rows(res)
     lines += ["", "The pure cores (each alone, inputs held) and the offline reference:", ""]
     for c in res["cores"]:
         lines.append(

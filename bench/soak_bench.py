@@ -28,7 +28,7 @@ from hil_runtime.vocabulary import ClockMode, values  # noqa: E402
 from hil_tools.analysis.runs import analyze  # noqa: E402
 from hil_tools.run.orchestrator import Run  # noqa: E402
 from hil_tools.run.procs import children, run_in_thread, wait_progress  # noqa: E402
-from hil_tools.run.scenario import apply_overrides, named  # noqa: E402
+from hil_tools.run.scenario import Scenario, apply_overrides, named  # noqa: E402
 
 
 def rss_kib(pid: int) -> int | None:
@@ -66,6 +66,38 @@ def watch(run: Run, out: Path, every: float, stop: threading.Event, log: dict) -
         stop.wait(0.05)
 
 
+def _soak(sc: Scenario, keep: Path | None, every: float) -> dict:
+    """The soak run, its RSS watched every ``every`` s, then its analysis."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = keep or Path(tmp) / "soak"
+        run = Run(sc, out, progress=False)
+        t0 = time.monotonic()
+        th, box = run_in_thread(run)
+        wait_progress(run, timeout=120)
+        stop, log = threading.Event(), {}
+        w = threading.Thread(target=watch, args=(run, out, every, stop, log))
+        w.start()
+        th.join()
+        stop.set()
+        w.join()
+        wall = time.monotonic() - t0
+        res = box["result"]
+        t_an = time.monotonic()
+        m = analyze([out], plots=False)[0]
+        t_an = time.monotonic() - t_an
+        timing = json.loads((out / "timing.json").read_text())
+        size = sum(f.stat().st_size for f in (out / "bag").glob("*.mcap"))
+    return {
+        "result": res,
+        "metrics": m,
+        "log": log,
+        "timing": timing,
+        "wall_s": wall,
+        "analysis_s": t_an,
+        "bag_bytes": size,
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=60.0)
@@ -80,25 +112,9 @@ def main() -> None:
         named("stochastic-preview-hil"),
         [f"duration_s={seconds}", f"clock_mode={args.clock}", *args.set],
     )
-    with tempfile.TemporaryDirectory() as tmp:
-        out = args.out or Path(tmp) / "soak"
-        run = Run(sc, out, progress=False)
-        t0 = time.monotonic()
-        th, box = run_in_thread(run)
-        wait_progress(run, timeout=120)
-        stop, log = threading.Event(), {}
-        w = threading.Thread(target=watch, args=(run, out, args.every, stop, log))
-        w.start()
-        th.join()
-        stop.set()
-        w.join()
-        wall = time.monotonic() - t0
-        res = box["result"]
-        t_an = time.monotonic()
-        m = analyze([out], plots=False)[0]
-        t_an = time.monotonic() - t_an
-        timing = json.loads((out / "timing.json").read_text())
-        size = sum(f.stat().st_size for f in (out / "bag").glob("*.mcap"))
+    soak = _soak(sc, args.out, args.every)
+    res, m, log, timing = soak["result"], soak["metrics"], soak["log"], soak["timing"]
+    wall, t_an, size = soak["wall_s"], soak["analysis_s"], soak["bag_bytes"]
     sets = "".join(f" --set {x}" for x in args.set)
     growth = {n: (xs[-1] - xs[0]) / 1024 for n, xs in log.get("rss", {}).items() if xs}
     over = {n: g for n, g in growth.items() if g > args.rss_bound_mib}

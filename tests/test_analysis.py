@@ -523,7 +523,7 @@ def test_the_rig_servers_log_fails_a_run_whose_bag_shows_no_stop(tmp_path: Path)
 def test_the_recorders_rig_names_are_the_rigs_enums() -> None:
     """The recorder (quarter_car_sim, below test_rig_bridge) names the rig's status and fault
     from its own table; it must say what test_rig_bridge.rig's enums say."""
-    from hil_runtime.sim_clock import RIG_FAULT_NAMES, RIG_STATUS_NAMES
+    from hil_runtime.rig_stop import RIG_FAULT_NAMES, RIG_STATUS_NAMES
     from test_rig_bridge.rig import RigFault, RigStatus
 
     assert tuple(s.name for s in RigStatus) == RIG_STATUS_NAMES

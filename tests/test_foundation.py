@@ -97,7 +97,7 @@ def test_ros2_run_passes_arguments_prefix_and_exit_code(tmp_path: Path) -> None:
             "run",
             "--prefix",
             f'sh -c \'touch {marker}; exec "$0" "$@"\'',
-            "quarter_car_sim",
+            "hil_runtime",
             "sim_clock",
             "--ros-args",
             "-p",

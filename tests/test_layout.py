@@ -108,8 +108,14 @@ def test_no_private_name_is_imported_from_another_module() -> None:
 
 
 def test_the_modules_find_the_repository_from_where_they_are() -> None:
-    from hil_tools.campaign import faults
-    from hil_tools.run import orchestrator
+    """One module finds the repository from where it is (``hil_tools.run.domain.ROOT``); every
+    other module takes it from there."""
+    from hil_tools.run import domain
 
-    for root in (orchestrator.ROOT, faults.ROOT):
-        assert (root / "scripts" / "setup").is_file() and (root / "config").is_dir(), root
+    assert (domain.ROOT / "scripts" / "setup").is_file() and (domain.ROOT / "config").is_dir()
+    own = [
+        str(p.relative_to(ROOT))
+        for p in sorted(HIL.rglob("*.py"))
+        if "resolve().parents[" in p.read_text(encoding="utf-8") and p.name != "domain.py"
+    ]
+    assert not own, f"modules that find the repository themselves: {own}"

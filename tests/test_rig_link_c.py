@@ -338,7 +338,7 @@ class RigScript:
         self.rng = random.Random(seed)
         self.key = self.rng.randbytes(32)
         self.nonces: list[bytes] = []
-        monkeypatch.setattr(rl, "new_nonce", lambda: self.nonces.pop(0))
+        monkeypatch.setattr(rl.session, "new_nonce", lambda: self.nonces.pop(0))
         cfg = rig_config(BRIDGE.resolve({"hold_ticks": 50, "ramp_speed_mps": 0.05}), 20)
         r = cfg.rig
         b, a = butterworth_coefficients(r.filter_cutoff_hz, r.dt)

@@ -1,9 +1,8 @@
 """Small pieces (issue 37): no function over 60 lines and no module over 600, in the toolkit's
 code (hil_tools, ros_ws, bench, tools, the docs' extensions, the examples).
 
-The pieces still over are listed below with their size today: a listed piece may shrink but
-not grow, a new piece over the limit fails, and a listed piece back within it must leave the
-list (so the list only shrinks). Splitting them is issue 37's unfinished part."""
+Every piece is within its limit; a piece over it fails. (The pieces over when the rule came
+were listed with their size and split one by one; the list, ``OVER``, is empty and stays so.)"""
 
 from __future__ import annotations
 
@@ -12,23 +11,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 MAX_FUNCTION, MAX_MODULE = 60, 600
-#: piece -> its size (lines) when the rule came: the debt, to be paid down
-OVER: dict[str, int] = {
-    "bench/graph_bench.py:main": 202,
-    "bench/graph_bench.py:run": 82,
-    "bench/realtime_bench.py:_section": 67,
-    "bench/realtime_bench.py:issue22_goals": 75,
-    "bench/soak_bench.py:main": 70,
-    "hil_tools/campaign/faults.py": 622,
-    "hil_tools/campaign/sweep.py:run_task": 62,
-    "hil_tools/cli/ros2.py": 975,
-    "hil_tools/run/live.py:serve": 64,
-    "ros_ws/src/hil_runtime/hil_runtime/sim_clock.py": 977,
-    "ros_ws/src/hil_runtime/hil_runtime/sim_clock.py:SimClockNode.__init__": 66,
-    "ros_ws/src/hil_runtime/hil_runtime/sim_clock.py:SimClockNode._write_timing": 74,
-    "ros_ws/src/hil_runtime/hil_runtime/bagwriter.py:close_chunk": 63,
-    "ros_ws/src/test_rig_bridge/test_rig_bridge/rig_link.py": 812,
-}
+#: piece -> its size (lines): pieces allowed over the limit (none since the debt was paid)
+OVER: dict[str, int] = {}
 
 
 def _sources() -> list[Path]:

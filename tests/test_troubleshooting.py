@@ -35,9 +35,11 @@ REASONS = {
     RUN + "orchestrator.py": "_execute _supervise _safe_stop _recorder_failure _a_node_died",
     RUN + "checks.py": "_check_rig_server",
     "hil_tools/campaign/sweep.py": "run_task _lost",
-    R + "sim_clock.py": "FAILING_FAULTS RIG_FAULT_NAMES rig_stop_cause _on_rig_feedback "
-    "_foreign_sample _foreign_cause _law_failed _node_saw_foreign _second_writer "
-    "_missing_matches wait_for_graph step stalled _ended_by summary",
+    R + "sim_clock.py": "_on_rig_feedback _law_failed step _ended_by",
+    R + "rig_stop.py": "FAILING_FAULTS RIG_FAULT_NAMES rig_stop_cause summary",
+    R + "writers.py": "sample cause node_saw second",
+    R + "startup_check.py": "missing_matches wait_for_graph",
+    R + "recorder_clocks.py": "stalled",
     S + "control.py": "_law _fail",
     R + "contract.py": "node_breaches _qos_breach",
 }
@@ -51,7 +53,7 @@ REFUSALS = {
     "ParameterError": f"{R}params.py:check,resolve {Q}params.py:coefficients {R}declare.py "
     f"{Q}models/__init__.py {Q}models/actuator.py {Q}excitation.py {S}params.py {S}plugin.py "
     f"{Q}models/road.py:_read,_parse_row,_check_time,make_road,iso8608_gd {S}control.py",
-    "KeyFileError": "ros_ws/src/test_rig_bridge/test_rig_bridge/rig_link.py",
+    "KeyFileError": "ros_ws/src/test_rig_bridge/test_rig_bridge/rig_link/keyfile.py",
     "RigLinkError": "ros_ws/src/test_rig_bridge/test_rig_bridge/remote.py",
 }
 

@@ -7,8 +7,8 @@ from typing import TYPE_CHECKING
 from hil_tools import exports
 
 if TYPE_CHECKING:
+    from .fault_checks import Row as Row
     from .faults import ROWS as ROWS
-    from .faults import Row as Row
     from .sweep import combinations as combinations
     from .sweep import run_all as run_all
     from .sweep import run_serial as run_serial
@@ -19,7 +19,7 @@ _WHERE = {
     "run_all": "sweep",
     "run_serial": "sweep",
     "combinations": "sweep",
-    "Row": "faults",
+    "Row": "fault_checks",
     "ROWS": "faults",
 }
 __all__ = sorted(_WHERE)

@@ -30,32 +30,31 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from hashlib import sha256
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from airspring_graph.reference import simulate
 from hil_runtime import wiring
 from hil_runtime.vocabulary import ClockMode, RigServer
 from hil_tools.bags.bagio import read_topics
+from hil_tools.campaign.fault_checks import (
+    EMULATOR_LATE_S,
+    Row,
+    bridge_diag,
+    check,
+    left_running,
+    record_error,
+    rig_log,
+    scenario,
+    start_and_wait,
+)
+from hil_tools.campaign.hello_rows import hello_replay
 from hil_tools.run.fault_proxy import Faults
 from hil_tools.run.orchestrator import RIG_STOP_WAIT_S, Run, ros_env
-from hil_tools.run.procs import children, run_in_thread, wait_progress
-from hil_tools.run.reference_config import graph_config
-from hil_tools.run.scenario import Scenario, apply_overrides, named
+from hil_tools.run.procs import children
+from hil_tools.run.scenario import apply_overrides
 
-ROOT = Path(__file__).resolve().parents[2]  # the repository (hil_tools/<role>/<module>.py)
-#: the campaign's scenario: lockstep, 2 s of the bump, a short reply timeout so that a lost
-#: datagram costs little wall time; the graph composed in one process (the link's two ends are
-#: the bridge and the emulator either way, and a composed lockstep graph starts and runs in a
-#: third of the time), one process per node where a row kills the bridge
-BASE = (
-    "bump-preview-hil-udp",
-    ["duration_s=2.0", "bridge.rig_reply_timeout_ms=5", "compose=true"],
-)
 WRONG_KEY = bytes(range(100, 132))
 #: the rig's command timeout in the link rows [ms] (their runs are 2 s of lockstep)
 LINK_ROW_TIMEOUT_MS = 3000.0
@@ -66,73 +65,25 @@ def resign_with_wrong_key(data: bytes) -> bytes:
     return data[:-32] + hmac.new(WRONG_KEY, data[:-32], sha256).digest()
 
 
-@dataclass
-class Row:
-    """One fault: what was done, what the rig did, what the run reported, pass or fail."""
-
-    name: str
-    fault: str
-    expected: str
-    rig: str = ""
-    run: str = ""
-    bag: str = ""
-    ok: bool = False
-    problems: list[str] = field(default_factory=list)
-
-
-def _scenario(server: str = RigServer.PYTHON.value) -> Scenario:
-    """The campaign's scenario against ``server``: the Python emulator or the C rig server
-    (rig_link_c's example server)."""
-    return apply_overrides(named(BASE[0]), [*BASE[1], f"rig_server={server}"])
-
-
-def _bridge_diag(run_dir: Path) -> dict[str, Any]:
-    diags = [d for d in read_topics(run_dir).diagnostics if d["name"].endswith("bridge")]
-    return diags[-1] if diags else {}
-
-
-def _rig_log(run_dir: Path) -> list[dict[str, Any]]:
-    path = run_dir / "logs" / "rig_emulator.jsonl"
-    if not path.exists():
-        return []
-    return [json.loads(x) for x in path.read_text().splitlines() if x.startswith("{")]
-
-
-def _record_error(run_dir: Path, sc: Scenario) -> float:
-    """Largest difference of any recorded loop field from the offline reference."""
-    bag = read_topics(run_dir)
-    ref = simulate(graph_config(sc), sc.n_ticks)
-    err = 0.0
-    for topic, cols in ref.items():
-        got = bag.topics[topic]
-        order = np.argsort(got["tick"])
-        if got["tick"].size != cols["tick"].size:
-            return float("inf")
-        for f, x in cols.items():
-            diff = np.abs(np.asarray(got[f])[order].astype(float) - x.astype(float))
-            err = max(err, float(diff.max()) if diff.size else 0.0)
-    return err
-
-
 def link_fault(name: str, text: str, faults: Faults, counter: str) -> Callable[[Path], Row]:
     """A row for a fault of the link: the record must equal the reference, ``counter`` > 0."""
 
     def run(out: Path, server: str = RigServer.PYTHON.value) -> Row:
         row = Row(name, text, f"record = reference (1e-9); {counter} > 0; rig RUNNING")
-        sc = _scenario(server)
+        sc = scenario(server)
         # the rig's own command timeout at 3 s (the lockstep's is 10 s): the run is 2 s, and
         # where the proxy drops the bridge's BYE the rig ends the session by that timeout,
         # which the orchestrator waits for at the end (10 s of loss_10pct's 17 s before)
         res = Run(
             sc, out, progress=False, rig_faults=faults, rig_command_timeout_ms=LINK_ROW_TIMEOUT_MS
         ).execute()
-        diag = _bridge_diag(out)
+        diag = bridge_diag(out)
         proxy = json.loads((out / "rig_proxy.json").read_text())
-        err = _record_error(out, sc)
+        err = record_error(out, sc)
         bag = read_topics(out)
         status = np.asarray(bag.topics["rig/feedback"]["status"])
         seen = int(float(diag.get(counter, 0)))
-        row.rig = "RUNNING throughout" if not status.any() else _left_running(bag, out)
+        row.rig = "RUNNING throughout" if not status.any() else left_running(bag, out)
         row.run = (
             f"{res.status}; link sent {diag.get('link_sent')}, retransmitted "
             f"{diag.get('link_retransmitted')}, rejected {diag.get('link_rejected')}, "
@@ -146,10 +97,10 @@ def link_fault(name: str, text: str, faults: Faults, counter: str) -> Callable[[
             if v and k not in ("received", "forwarded", "sent")
         }
         row.bag = f"max |record - reference| = {err:.2g}; proxy: {acted}"
-        _check(row, res.ok, "the run did not complete")
-        _check(row, err <= 1e-9, f"record differs from the reference by {err:.3g}")
-        _check(row, seen > 0, f"{counter} is 0: the fault was not seen")
-        _check(row, not status.any(), "the rig left RUNNING")
+        check(row, res.ok, "the run did not complete")
+        check(row, err <= 1e-9, f"record differs from the reference by {err:.3g}")
+        check(row, seen > 0, f"{counter} is 0: the fault was not seen")
+        check(row, not status.any(), "the rig left RUNNING")
         return row
 
     return run
@@ -176,73 +127,41 @@ def rt_link_fault(name: str, text: str, faults: Faults, counter: str) -> Callabl
             f"{counter} > 0; nothing lost; rig RUNNING and completed, or failed naming the "
             "rig's stop with its safe stop to STOPPED, never complete",
         )
-        sc = apply_overrides(_scenario(server), RT_BASE)
+        sc = apply_overrides(scenario(server), RT_BASE)
         res = Run(sc, out, progress=False, rig_faults=faults).execute()
-        diag = _bridge_diag(out)
+        diag = bridge_diag(out)
         bag = read_topics(out)
         fb = bag.topics["rig/feedback"]
         stopped = bool(np.any(fb["status"]) or np.any(fb["fault_code"]))
         newest = int(np.max(fb["tick"])) if fb["tick"].size else -1
         missing = {t: r["missing"] for t, r in tick_report(bag, newest).items() if r["missing"]}
         (m,) = analyze([out], None, plots=False)
-        log = _rig_log(out)
+        log = rig_log(out)
         stops = [e.get("status") for e in log if e.get("event") == "status"]
         seen = int(float(diag.get(counter, 0)))
-        row.rig = "RUNNING throughout" if not stopped else _left_running(bag, out)
+        row.rig = "RUNNING throughout" if not stopped else left_running(bag, out)
         row.run = (
             f"{res.status}: {res.reason.splitlines()[0] if res.reason else ''}; late "
             f"{diag.get('link_late')}, rejected {diag.get('link_rejected')}, lost "
             f"{diag.get('link_lost')}, fidelity {m.get('fidelity')}, complete {m['complete']}"
         )
         row.bag = f"newest tick {newest} of {sc.n_ticks}; missing {missing or 'none'}"
-        _check(row, seen > 0, f"{counter} is 0: the fault was not seen")
-        _check(row, not missing, f"samples missing from the bag: {missing}")
+        check(row, seen > 0, f"{counter} is 0: the fault was not seen")
+        check(row, not missing, f"samples missing from the bag: {missing}")
         if stopped:
-            _check(row, res.status == "failed", "the rig stopped and the run did not fail")
-            _check(
+            check(row, res.status == "failed", "the rig stopped and the run did not fail")
+            check(
                 row,
                 "rig stopped" in res.reason or "rig link lost" in res.reason,
                 "the cause does not name the rig's stop",
             )
-            _check(row, not m["complete"], "a run whose rig stopped is complete")
-            _check(row, "STOPPED" in stops, "the rig's log has no STOPPED")
+            check(row, not m["complete"], "a run whose rig stopped is complete")
+            check(row, "STOPPED" in stops, "the rig's log has no STOPPED")
         else:
-            _check(row, res.ok, f"the rig stayed RUNNING and the run {res.status}")
+            check(row, res.ok, f"the rig stayed RUNNING and the run {res.status}")
         return row
 
     return run
-
-
-def _left_running(bag: Any, out: Path) -> str:
-    """Why the rig left RUNNING, as far as the record tells: the first sample that was not,
-    its fault code, the rig emulator's status changes and the nodes' warnings and errors."""
-    fb = bag.topics["rig/feedback"]
-    order = np.argsort(fb["tick"])
-    status, ticks = np.asarray(fb["status"])[order], np.asarray(fb["tick"])[order]
-    first = int(np.argmax(status != 0))
-    codes = sorted({int(c) for c in np.asarray(fb["fault_code"])[order][first:]})
-    rig = [
-        f"{e.get('event')}:{e.get('status', '')}@{e.get('tick', '')}"
-        for e in _rig_log(out)
-        if e.get("event") not in ("listening", "exit")
-    ]
-    noted = [f"{e['name']} {e['key']}" for e in bag.events if int(e.get("level", 0)) >= 1]
-    return (
-        f"left RUNNING at sample {int(ticks[first])} (statuses {sorted(set(status.tolist()))}, "
-        f"fault codes {codes}); emulator: {rig}; events: {noted}"
-    )
-
-
-def _check(row: Row, cond: bool, problem: str) -> None:
-    if not cond:
-        row.problems.append(problem)
-    row.ok = not row.problems
-
-
-def _start_and_wait(run: Run) -> tuple[Any, dict[str, Any]]:
-    th, box = run_in_thread(run)
-    wait_progress(run, timeout=90.0)
-    return th, box
 
 
 def emulator_killed_and_restarted(out: Path, server: str = RigServer.PYTHON.value) -> Row:
@@ -254,9 +173,9 @@ def emulator_killed_and_restarted(out: Path, server: str = RigServer.PYTHON.valu
     )
     # 10 s: the kill comes at about 1.5 s; the recorder records on after its e-stop until the
     # run's end (a dead rig never reports STOPPED), 30 s of which took 6 s of wall time
-    sc = apply_overrides(_scenario(server), ["duration_s=10"])
+    sc = apply_overrides(scenario(server), ["duration_s=10"])
     run = Run(sc, out, progress=False)
-    th, box = _start_and_wait(run)
+    th, box = start_and_wait(run)
     emu = next(p for p in run.procs if p.name == "rig_emulator")
     # the Python emulator runs under `ros2 run`; the C server is the process itself
     for c in children(emu.popen.pid) or [emu.popen.pid]:
@@ -284,10 +203,10 @@ def emulator_killed_and_restarted(out: Path, server: str = RigServer.PYTHON.valu
         f"{bag.topics['rig/feedback']['tick'].size} feedback samples, truncated "
         f"{bag.truncated}, fault codes {sorted(faults)}; safe stop {safe.get('cause')}"
     )
-    _check(row, res.status == "failed", "the run did not fail")
-    _check(row, "rig link lost" in res.reason, "the cause does not name the lost link")
-    _check(row, 7 in faults, "no LINK_LOST fault in the bag")
-    _check(row, not bag.truncated, "the bag is truncated")
+    check(row, res.status == "failed", "the run did not fail")
+    check(row, "rig link lost" in res.reason, "the cause does not name the lost link")
+    check(row, 7 in faults, "no LINK_LOST fault in the bag")
+    check(row, not bag.truncated, "the bag is truncated")
     # the orchestrator does not wait for a STOPPED that the dead emulator will never log
     # (it waited RIG_STOP_WAIT_S, 15 s, before: issue 24), and the note says what it recorded
     recorded = float(safe.get("recorded_after_s") or safe.get("stopped_after_s") or 0.0)
@@ -297,13 +216,13 @@ def emulator_killed_and_restarted(out: Path, server: str = RigServer.PYTHON.valu
     )
     # what is left after the recorder's own wait for STOPPED is the orchestrator's stop of the
     # processes (before: RIG_STOP_WAIT_S more, for the dead emulator's log)
-    _check(
+    check(
         row,
         ended_s < recorded + RIG_STOP_WAIT_S / 2,
         f"the run ended {ended_s - recorded:.1f} s after the recorder's wait",
     )
     note = safe.get("note", "")
-    _check(row, not note or "recorded after the e-stop" in note, f"safe_stop note: {note!r}")
+    check(row, not note or "recorded after the e-stop" in note, f"safe_stop note: {note!r}")
     return row
 
 
@@ -316,15 +235,15 @@ def bridge_killed(out: Path, server: str = RigServer.PYTHON.value) -> Row:
     )
     from hil_tools.run.orchestrator import EMULATOR_TIMEOUT_MS
 
-    sc = apply_overrides(_scenario(server), ["duration_s=30", "compose=false"])  # a bridge
+    sc = apply_overrides(scenario(server), ["duration_s=30", "compose=false"])  # a bridge
     run = Run(sc, out, progress=False)
-    th, box = _start_and_wait(run)
+    th, box = start_and_wait(run)
     bridge = next(p for p in run.procs if p.name == "bridge")
     for c in children(bridge.popen.pid):
         os.kill(c, signal.SIGKILL)
     th.join(timeout=180)
     res = box["result"]
-    log = _rig_log(out)
+    log = rig_log(out)
     timeout = next((e for e in log if e["event"] == "command_timeout"), None)
     stop = next((e for e in log if e.get("status") == "STOPPED"), None)
     limit_s = EMULATOR_TIMEOUT_MS[ClockMode.LOCKSTEP] * 1e-3
@@ -339,131 +258,17 @@ def bridge_killed(out: Path, server: str = RigServer.PYTHON.value) -> Row:
         )
         # the emulator is an ordinary process on a loaded two-core VM (a fresh clone's first
         # CI run measured 15.4 s): a real rig controller runs on a real-time target
-        _check(row, t_stop <= limit_s + hold_ramp_s + EMULATOR_LATE_S, "STOPPED too late")
+        check(row, t_stop <= limit_s + hold_ramp_s + EMULATOR_LATE_S, "STOPPED too late")
     else:
         row.rig = "no command timeout / STOPPED in the emulator's log"
-        _check(row, False, row.rig)
+        check(row, False, row.rig)
     row.bag = f"truncated {read_topics(out).truncated}"
-    _check(row, res.status == "failed", "the run did not fail")
+    check(row, res.status == "failed", "the run did not fail")
     return row
-
-
-class _HelloReplayer:
-    """A stranger on the link who captured the bridge's HELLO (as the proxy forwards it) and
-    sends it again to the rig from its own address: ``before`` (at once, ahead of the
-    original), ``during`` (every 100 ms of the run), ``after`` (1, 10 and 50 ms after the
-    session's BYE) or ``flood`` (every millisecond from the HELLO on, past the BYE)."""
-
-    def __init__(self, mode: str, run: Run) -> None:
-        import socket
-        import threading
-
-        self.mode = mode
-        self.run = run  # its proxy forwards to the rig: the address the stranger sends to
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.hello: bytes | None = None
-        self.sent = 0
-        self.bye = threading.Event()
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-
-    def see(self, data: bytes) -> bytes:
-        """The proxy's mutate hook (client -> rig): watch, change nothing."""
-        kind = data[5] if len(data) > 5 else 0
-        if kind == 1 and self.hello is None:  # HELLO
-            self.hello = bytes(data)
-            if self.mode == "before":
-                self._send()
-            self.thread.start()
-        elif kind == 5:  # BYE
-            self.bye.set()
-        return data
-
-    def _send(self) -> None:
-        if self.hello is None or self.run.proxy is None:
-            return
-        try:
-            target = self.run.proxy.target
-        except OSError:  # the run is over and its proxy closed: the stranger has no one to send to
-            self.stop.set()
-            return
-        self.sock.sendto(self.hello, target)
-        self.sent += 1
-
-    def _run(self) -> None:
-        if self.mode == "during":
-            while not self.stop.wait(0.1) and not self.bye.is_set():
-                self._send()
-        elif self.mode == "after":
-            self.bye.wait()
-            for delay in (0.001, 0.009, 0.040):
-                time.sleep(delay)
-                self._send()
-        elif self.mode == "flood":
-            while not self.stop.wait(0.001):
-                self._send()
-
-
-def hello_replay(mode: str) -> Callable[[Path], Row]:
-    """A row for a replayed HELLO (``mode``: before, during, after a session; a flood)."""
-    from hil_tools.run.fault_proxy import Faults
-
-    said = {
-        "before": "sent to the rig from a stranger's address just ahead of the bridge's own",
-        "during": "sent to the rig from a stranger's address every 100 ms of the session",
-        "after": "sent to the rig from a stranger's address 1, 10 and 50 ms after the BYE",
-        "flood": "sent to the rig from a stranger's address every 1 ms, through the BYE",
-    }
-
-    def run(out: Path, server: str = RigServer.PYTHON.value) -> Row:
-        row = Row(
-            f"hello_{mode}",
-            f"the bridge's HELLO, captured on the link, {said[mode]}",
-            "record = reference (1e-9); rig RUNNING; after the BYE the safe stop runs to "
-            "STOPPED; the stranger opened no session",
-        )
-        sc = _scenario(server)
-        run = Run(sc, out, progress=False)
-        stranger = _HelloReplayer(mode, run)
-        run.rig_faults = Faults(direction="to_rig", mutate=stranger.see, mutate_p=1.0)
-        try:
-            res = run.execute()
-        finally:
-            stranger.stop.set()
-        err = _record_error(out, sc)
-        status = np.asarray(read_topics(out).topics["rig/feedback"]["status"])
-        log = _rig_log(out)
-        bye = next((e for e in log if e.get("event") == "bye"), None)
-        stopped = [e for e in log if e.get("status") == "STOPPED"]
-        sessions = [e for e in log if e.get("event") == "session"]
-        end = next((e for e in log if e.get("event") == "exit"), {})
-        row.rig = (
-            f"{'RUNNING throughout' if not status.any() else 'left RUNNING'}; "
-            f"after the BYE: {'STOPPED' if bye and stopped else 'not STOPPED'}"
-            + (
-                f" {(stopped[-1]['t_ns'] - bye['t_ns']) * 1e-9:.3f} s after it"
-                if bye and stopped
-                else ""
-            )
-            + f"; sessions {len(sessions)}, HELLOs refused {end.get('hello_refused')}"
-        )
-        row.run = f"{res.status}; the stranger sent {stranger.sent} HELLO(s)"
-        row.bag = f"max |record - reference| = {err:.2g}"
-        _check(row, stranger.sent > 0, "the stranger sent nothing")
-        _check(row, res.ok, "the run did not complete")
-        _check(row, err <= 1e-9, f"record differs from the reference by {err:.3g}")
-        _check(row, not status.any(), "the rig left RUNNING")
-        _check(row, bye is not None and bool(stopped), "no STOPPED after the BYE")
-        _check(row, len(sessions) == 1, f"{len(sessions)} sessions opened (the bridge's: 1)")
-        return row
-
-    return run
 
 
 #: The intruder's first tick: far beyond any run's, so its samples are easy to find in a bag.
 INTRUDER_TICK0 = 10_000_000
-#: how late the emulator may reach STOPPED on this VM beyond its own hold and ramp [s]
-EMULATOR_LATE_S = 5.0
 #: A process that joins a run's domain and publishes on a loop topic (argv: topic, type), as a
 #: stranger would: the loop's own QoS, ticks far from the run's, 20 mm where there is a set-point.
 INTRUDER = """
@@ -498,9 +303,9 @@ def foreign_publisher(out: Path, server: str = RigServer.PYTHON.value) -> Row:
         "run failed with the cause named; rig to its safe state; "
         "nothing of the stranger's in the bag",
     )
-    sc = apply_overrides(_scenario(server), ["duration_s=30"])
+    sc = apply_overrides(scenario(server), ["duration_s=30"])
     run = Run(sc, out, progress=False)
-    th, box = _start_and_wait(run)
+    th, box = start_and_wait(run)
     domain = json.loads((out / "manifest.json").read_text())["ros_domain_id"]
     env = ros_env(int(domain))
     topic = "rig/command"
@@ -526,13 +331,13 @@ def foreign_publisher(out: Path, server: str = RigServer.PYTHON.value) -> Row:
     )
     row.run = f"{res.status}: {res.reason.splitlines()[0]}"
     row.bag = f"rig/command ticks {int(ticks.min())}..{int(ticks.max())}"
-    _check(
+    check(
         row,
         res.status == "failed" and "foreign writer on rig/command" in res.reason,
         "the run did not fail with the foreign writer named",
     )
-    _check(row, status[-1] != 0, "the rig is still RUNNING")
-    _check(row, int(ticks.max()) < INTRUDER_TICK0, "the stranger's samples are in the bag")
+    check(row, status[-1] != 0, "the rig is still RUNNING")
+    check(row, int(ticks.max()) < INTRUDER_TICK0, "the stranger's samples are in the bag")
     return row
 
 

@@ -160,6 +160,16 @@ class Refused:
     reason: str
 
 
+def _stop_event(stop_event: str | threading.Event) -> Any:
+    """The sweep's stop: a ``distributed.Event`` by its name (made here, in the task: it needs
+    the worker's client), or the ``threading.Event`` itself (in-process)."""
+    if isinstance(stop_event, str):
+        from distributed import Event
+
+        return Event(stop_event)
+    return stop_event
+
+
 def run_task(
     sc: Any, combo: list[str], out: str, stop_event: str | threading.Event | None = None
 ) -> dict[str, Any]:
@@ -187,11 +197,7 @@ def run_task(
     done = threading.Event()
     watcher: threading.Thread | None = None
     if stop_event is not None:
-        ev: Any = stop_event
-        if isinstance(stop_event, str):
-            from distributed import Event
-
-            ev = Event(stop_event)  # made here, in the task: it needs the worker's client
+        ev = _stop_event(stop_event)
         if ev.is_set():
             row.update(status="not run", cause="the sweep was interrupted before this run")
             row.update(dict.fromkeys(COLUMNS))

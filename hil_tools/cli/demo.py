@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hil_tools.analysis.runs import analyze
+from hil_tools.run.domain import ROOT
 from hil_tools.run.orchestrator import Run, RunError
 from hil_tools.run.scenario import CONTROLLERS, ROADS, ScenarioError, apply_overrides, named
 
@@ -61,7 +62,7 @@ def parser() -> argparse.ArgumentParser:
 
 def _default_out() -> Path:
     """runs/demo in the repository, or runs/demo-<time> when an earlier demo is there."""
-    root = Path(__file__).resolve().parents[2] / "runs"
+    root = ROOT / "runs"
     out = root / "demo"
     if out.exists() and any(out.iterdir()):  # an earlier demo: keep it, use a new one
         out = root / time.strftime("demo-%Y%m%d-%H%M%S")

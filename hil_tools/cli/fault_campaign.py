@@ -10,7 +10,9 @@ from pathlib import Path
 
 import hil_tools.campaign.faults as _lib
 from hil_runtime.vocabulary import RigServer
-from hil_tools.campaign.faults import BASE, ROOT, ROWS, RT_BASE, Row
+from hil_tools.campaign.fault_checks import BASE, Row
+from hil_tools.campaign.faults import ROWS, RT_BASE
+from hil_tools.run.domain import ROOT
 from hil_tools.run.scenario import RIG_SERVERS
 
 

@@ -239,6 +239,26 @@ def _idle() -> None:
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
 
 
+def _forward(udp: Any, by_index: list[Any], stamped: list[bool], stop: dict[str, bool]) -> int:
+    """The recorder's datagrams to their Foxglove channels until ``stop``; returns how many."""
+    received = 0
+    while not stop["v"]:
+        try:
+            data = udp.recv(1 << 16)
+        except TimeoutError:
+            continue
+        except InterruptedError:
+            continue
+        if not data or data[0] >= len(by_index):
+            continue
+        i, msg = data[0], data[1:]
+        received += 1
+        chan = by_index[i]
+        if chan.has_sinks():
+            chan.log(msg, log_time=header_stamp_ns(msg) if stamped[i] else time.time_ns())
+    return received
+
+
 def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> int:
     """Serve until SIGINT/SIGTERM: the recorder's datagrams (``LiveForward``) to Foxglove."""
     import socket
@@ -249,8 +269,8 @@ def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> in
     from rclpy.signals import SignalHandlerOptions
     from std_msgs.msg import Bool
 
+    from hil_runtime.live_forward import LIVE_TOPICS
     from hil_runtime.qos import EVENT_QOS
-    from hil_runtime.sim_clock import LIVE_TOPICS
 
     decimation(rate_hz)
     _idle()
@@ -278,20 +298,7 @@ def serve(host: str, port: int, rate_hz: float, ready: Path | None = None) -> in
         ready.write_text(f"{server.port} {udp.getsockname()[1]}", encoding="utf-8")
     received = 0
     try:
-        while not stop["v"]:
-            try:
-                data = udp.recv(1 << 16)
-            except TimeoutError:
-                continue
-            except InterruptedError:
-                continue
-            if not data or data[0] >= len(by_index):
-                continue
-            i, msg = data[0], data[1:]
-            received += 1
-            chan = by_index[i]
-            if chan.has_sinks():
-                chan.log(msg, log_time=header_stamp_ns(msg) if stamped[i] else time.time_ns())
+        received = _forward(udp, by_index, stamped, stop)
     finally:
         server.stop()
         udp.close()

@@ -5,10 +5,9 @@ from __future__ import annotations
 import contextlib
 import platform
 import subprocess
-from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[2]  # the repository (hil_tools/<role>/<module>.py)
+from hil_tools.run.domain import ROOT
 
 
 def versions() -> dict[str, str]:

@@ -3,13 +3,11 @@ priority beside the graph (the Python emulator's are the bridge's parameters fil
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 from hil_runtime.vocabulary import ClockMode
-from hil_tools.run.domain import RunError
+from hil_tools.run.domain import ROOT, RunError
 
-ROOT = Path(__file__).resolve().parents[2]  # the repository (hil_tools/<role>/<module>.py)
 #: rig_link_c's example rig server (scripts/setup builds it), for ``rig_server: c``
 RIG_SERVER_C = ROOT / "rig_link_c" / "build" / "rig_server"
 

@@ -109,7 +109,6 @@ def close_chunk(
     from rosbags.rosbag2.storage_mcap import (
         write_record,
         write_string,
-        write_uint16,
         write_uint32,
         write_uint64,
     )
@@ -134,6 +133,23 @@ def close_chunk(
         storage.chunks.append(None)
         return
 
+    _index_chunk(storage, chunk, (chunk_start, chunk_end), compression, (len(compressed), len(raw)))
+
+
+def _index_chunk(
+    storage: Any,
+    chunk: Any,
+    span: tuple[int, int],
+    compression: str,
+    sizes: tuple[int, int],
+) -> None:
+    """The closed chunk's Message Index records (after it in the file) and its chunk index
+    (kept for the summary): ``span`` is the chunk record's (start, end) offset, ``sizes`` its
+    (compressed, uncompressed) length."""
+    from rosbags.rosbag2.storage_mcap import write_string, write_uint16, write_uint32, write_uint64
+
+    chunk_start, chunk_end = span
+    compressed_size, raw_size = sizes
     offsets: list[tuple[int, int]] = []
     for cid, msgs in chunk.msgs.items():
         offsets.append((cid, storage.bio.tell()))
@@ -154,8 +170,8 @@ def close_chunk(
         write_uint64(rec, offset)
     write_uint64(rec, storage.bio.tell() - chunk_end)
     write_string(rec, compression)
-    write_uint64(rec, len(compressed))
-    write_uint64(rec, len(raw))
+    write_uint64(rec, compressed_size)
+    write_uint64(rec, raw_size)
     storage.chunks.append(rec)
 
 

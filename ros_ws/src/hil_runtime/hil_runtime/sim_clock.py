@@ -23,19 +23,17 @@ message naming what is missing), so that no sample is lost at the start.
 from __future__ import annotations
 
 import json
-import math
 import signal
-import socket
 import sys
 import time
 from collections import deque
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 
@@ -51,15 +49,19 @@ from .cdr import (
 )
 from .cpus import parse_cpulist
 from .declare import declare_table
-from .diagnostics import page_faults
-from .events import writer_names
 from .lifecycle import apply_realtime, ignore_stop_signals, quiet_gc, run_node
+from .live_forward import LIVE_TOPICS, LiveForward
 from .pacing import STARTUP_TICKS, AwakeTimer
-from .params import SIM_CLOCK
+from .params import SIM_CLOCK, Value
 from .qos import CLOCK_QOS, DIAG_QOS, EVENT_QOS, LOOP_QOS
+from .recorder_clocks import LockstepClock, Progress, RealtimeClock
+from .rig_stop import BRIDGE_INPUT, FAILING_FAULTS, SafeStop, rig_stop_cause
+from .startup_check import wait_for_graph
 from .ticks import RunningStats
+from .timing_report import SteadyCost, finite, period_report
 from .vocabulary import ClockMode
-from .waitloop import WaitLoop, Watched, raw_publisher, take_all
+from .waitloop import WaitLoop, Watched, raw_publisher
+from .writers import ForeignWriters
 
 #: Other topics of the graph, recorded with the time of arrival mapped to the last tick.
 AUX_TOPICS: tuple[tuple[str, str, Any], ...] = (
@@ -75,45 +77,8 @@ WRITER_CHECK_S = 0.1
 #: Exit codes: the run stopped safely after a failure; after a foreign writer.
 SAFE_STOP_RC = 5
 FOREIGN_RC = 4
-#: Rig faults (RigFeedback.FAULT_*) that fail the run: the recorder starts the safe stop.
-FAILING_FAULTS = {
-    7: "rig link lost (the rig controller stopped answering)",
-    8: "foreign writer on an input of the bridge",
-}
-#: RigFeedback's STATUS_* and FAULT_* by value (the names the rig's log uses; test_rig_bridge's
-#: RigStatus / RigFault, which this package cannot import: tests/test_analysis.py keeps them equal)
-RIG_STATUS_NAMES = ("RUNNING", "SAFE_HOLD", "SAFE_RAMP", "STOPPED")
-RIG_FAULT_NAMES = (
-    "NONE",
-    "TRAVEL_LIMIT",
-    "FORCE_LIMIT",
-    "STALE_COMMAND",
-    "INVALID_COMMAND",
-    "EMERGENCY_STOP",
-    "ACTUATOR_FAULT",
-    "LINK_LOST",
-    "FOREIGN_WRITER",
-)
 
 
-def _name(names: tuple[str, ...], value: int) -> str:
-    return names[value] if 0 <= value < len(names) else str(value)
-
-
-def rig_stop_cause(status: int, fault: int, tick: int) -> str:
-    """The one-line cause of a run whose rig left RUNNING (or reported a fault) at ``tick``,
-    e.g. "rig stopped itself: STALE_COMMAND at tick 6958 (SAFE_HOLD)"."""
-    state = _name(RIG_STATUS_NAMES, status)
-    if fault == 5:  # EMERGENCY_STOP: the e-stop (the operator's or a node's), not the rig's own
-        return f"rig stopped by the e-stop: EMERGENCY_STOP at tick {tick} ({state})"
-    what = _name(RIG_FAULT_NAMES, fault) if fault else "left RUNNING without a fault"
-    return f"rig stopped itself: {what} at tick {tick} ({state})"
-
-
-#: The cause of fault 8 until the recorder has seen the writer itself and can name the topic.
-BRIDGE_SAW_FOREIGN = FAILING_FAULTS[8]
-#: Key of ``foreign_writers`` (timing.json) for such a writer until the topic is known.
-BRIDGE_INPUT = "an input of the bridge"
 #: Lockstep start-up grace: the first samples may take a while (imports, first matches).
 STARTUP_GRACE_S = 10.0
 
@@ -121,14 +86,8 @@ STARTUP_GRACE_S = 10.0
 class SimClockNode(Node):
     #: the loop topics are recorded from the publishers in the process (record_locally)
     local_loop = False
-    #: the silence checks' clock at the recorder's last step (_quiet_now)
+    #: the silence checks' clock at the recorder's last step (quiet_now)
     _step_now = 0.0
-    #: (process CPU time [s], sample) when the steady state began: the first 10 % of the run
-    #: (at least 1 s of sim time) are start-up, left out of the steady CPU per sample
-    _cpu_mark: tuple[float, int] | None = None
-    _cpu_mark_tick = 1000
-    #: (page faults of this process, sample) at the same mark (issue 35: mlockall's effect)
-    _faults_mark: tuple[int, int] | None = None
     #: the first sample whose rig/feedback was not RUNNING without a fault: (tick, status,
     #: fault), or None (issue 34)
     rig_left_running: tuple[int, int, int] | None = None
@@ -156,22 +115,7 @@ class SimClockNode(Node):
             t: self._watch(t, m, LOOP_QOS, self._recorder_of_loop(t)) for t, m in LOOP_TOPICS
         }
         self.aux_subs = [self._watch(t, m, q, self._recorder_of_aux(t)) for t, m, q in AUX_TOPICS]
-        self.recorder: BagRecorder | None = None
-        if self.bag_path:
-            topics = [*LOOP_TOPICS, *((t, m) for t, m, _ in AUX_TOPICS)]
-            topics.append((contract.CLOCK_TOPIC, contract.CLOCK_TYPE))
-            self.recorder = BagRecorder(
-                Path(self.bag_path),
-                topics,
-                str(v["bag_compression"]),
-                index=str(v["bag_index"]),
-                split_bytes=round(float(v["bag_split_mb"]) * 1e6),
-                split_ns=round(float(v["bag_split_s"]) * 1e9),
-                # real time: a flush costs the loop a swap, not a compression (lockstep
-                # loops never sleep: the flush stays in the loop, which then waits for it)
-                background=self.clock_mode == ClockMode.REALTIME,
-                writer_cpus=parse_cpulist(str(v["writer_cpus"])),
-            )
+        self.recorder = self._bag_recorder(v) if self.bag_path else None
         self.last_tick = {t: -1 for t, _ in LOOP_TOPICS}
         self._awake = AwakeTimer()
         self._awake_origin_s = time.monotonic()
@@ -182,11 +126,11 @@ class SimClockNode(Node):
         self.counts = {t: 0 for t, _ in LOOP_TOPICS}
         self.clock = -1
         self.period = RunningStats(keep=200_000)
+        self._steady = SteadyCost(self.n_ticks)
         self.overruns = 0
         self.missing_events = 0
         self.duplicates = {t: 0 for t, _ in LOOP_TOPICS}
-        self.foreign: dict[str, str] = {}
-        self.foreign_samples: dict[str, int] = {}
+        self.writers = ForeignWriters(self)
         self.last_seq = {t: 0 for t, _ in LOOP_TOPICS}
         self.node_timing: dict[str, dict[str, str]] = {}
         #: the newest diagnostics messages, serialized (every node reports once a period)
@@ -194,11 +138,33 @@ class SimClockNode(Node):
         self.status = "starting"
         self._rig_codec = LoopCodec(message_class(wiring.link("rig/feedback").msg_type))
         self.pub_estop = self.create_publisher(Bool, "rig/estop", EVENT_QOS)
-        self.safe = SafeStop(self, float(v["safe_stop_timeout_s"]))
+        self.safe = SafeStop(
+            lambda: self.pub_estop.publish(Bool(data=True)),
+            self.get_logger().error,
+            self.dt,
+            float(v["safe_stop_timeout_s"]),
+        )
         self._stop_signal = False
         signal.signal(signal.SIGUSR1, self._on_usr1)
         #: set when the graph runs composed (airspring_compose): its loop's rounds and waits
         self.composed: dict[str, Any] = {}
+
+    def _bag_recorder(self, v: Mapping[str, Value]) -> BagRecorder:
+        """The run's bag: every topic of the graph, as the parameters say."""
+        topics = [*LOOP_TOPICS, *((t, m) for t, m, _ in AUX_TOPICS)]
+        topics.append((contract.CLOCK_TOPIC, contract.CLOCK_TYPE))
+        return BagRecorder(
+            Path(self.bag_path),
+            topics,
+            str(v["bag_compression"]),
+            index=str(v["bag_index"]),
+            split_bytes=round(float(v["bag_split_mb"]) * 1e6),
+            split_ns=round(float(v["bag_split_s"]) * 1e9),
+            # real time: a flush costs the loop a swap, not a compression (lockstep
+            # loops never sleep: the flush stays in the loop, which then waits for it)
+            background=self.clock_mode == ClockMode.REALTIME,
+            writer_cpus=parse_cpulist(str(v["writer_cpus"])),
+        )
 
     def _on_usr1(self, _signum: int, _frame: Any) -> None:
         self._stop_signal = True
@@ -231,40 +197,15 @@ class SimClockNode(Node):
                 if fb.fault_code == 8:
                     inputs = " or ".join(lk.topic for lk in wiring.inputs_of("bridge", self.mode))
                     cause = f"{cause} ({inputs})"
-                    self.foreign[BRIDGE_INPUT] = f"seen by the bridge on {inputs}"
+                    self.writers.seen[BRIDGE_INPUT] = f"seen by the bridge on {inputs}"
             else:
                 cause = rig_stop_cause(fb.status, fb.fault_code, tick)
             self.rig_left_running = (tick, int(fb.status), int(fb.fault_code))
             self.safe.request(cause, tick)
             if fb.fault_code == 8:
-                self._check_writers()  # names the topic if this participant sees the writer too
+                self.writers.check()  # names the topic if this participant sees the writer too
         if self.safe.cause:
             self.safe.on_feedback(fb.status, tick)
-
-    def _foreign_sample(self, topic: str, seq: int) -> None:
-        """A sample from a second writer (its sequence number is not above the last one's):
-        not recorded; the run fails and the rig is stopped."""
-        self.foreign_samples[topic] = self.foreign_samples.get(topic, 0) + 1
-        if topic not in self.foreign:
-            self.foreign[topic] = (
-                f"a sample with publication sequence number {seq} after "
-                f"{self.last_seq[topic]}: a second writer"
-            )
-            self._foreign_cause(topic)
-
-    def _foreign_cause(self, topic: str) -> None:
-        """Start the safe stop for a foreign writer on ``topic``; if the bridge saw a foreign
-        writer first (fault 8, the topic unknown), the cause is made precise: same stop."""
-        cause = f"foreign writer on {topic}: {self.foreign[topic]}"
-        if self.safe.cause.startswith(BRIDGE_SAW_FOREIGN):
-            self.safe.cause = f"{cause} (the bridge saw it first)"
-            self.foreign.pop(BRIDGE_INPUT, None)
-        elif self.safe.cause.startswith("rig stopped"):
-            # the stranger is named first: the rig's stop (its watchdog on a loop the
-            # stranger's samples upset) came before the recorder's check found the writer
-            self.safe.cause = f"{cause}; before it was seen: {self.safe.cause}"
-        else:
-            self.safe.request(cause, self.clock)
 
     def _law_failed(self, data: bytes) -> None:
         """The controller's law failed (a plugin raised, or returned NaN or inf: issue 36):
@@ -280,53 +221,6 @@ class SimClockNode(Node):
             self.safe.cause = f"{st.message}; before it was seen: {self.safe.cause}"
         else:
             self.safe.request(str(st.message), self.clock)
-
-    def _node_saw_foreign(self, data: bytes) -> None:
-        """A node refused an input for a second writer (its event ``foreign_writer:TOPIC``):
-        the run fails naming it, even when the stranger upset the loop, the rig stopped and the
-        run ended before this participant's discovery showed the writer in its own count (one
-        process per node: a stranger's /clock, issue 34)."""
-        from rclpy.serialization import deserialize_message
-
-        st = deserialize_message(data, DiagnosticStatus)
-        topic = str(st.hardware_id).split(":", 1)[1]
-        if topic and topic not in self.foreign and topic != BRIDGE_INPUT:
-            self.foreign[topic] = f"seen by {st.name}: {st.message}"
-            self.get_logger().error(f"foreign writer on {topic}: {self.foreign[topic]}")
-            self._foreign_cause(topic)
-
-    def _check_writers(self) -> None:
-        """A loop topic with a second writer: refused, the run fails, the rig is stopped.
-        Recording locally (composed), the count is the ROS graph's (every publisher of the
-        topic the discovery knows: the process's own one, and a stranger's)."""
-        # /clock is this node's own: a second writer is a stranger's (the nodes refuse it;
-        # composed, it reaches none of them), and the run cannot be trusted either way
-        n = self.count_publishers("/clock")
-        if n > 1 and "/clock" not in self.foreign:
-            self._second_writer("/clock", n)
-        if self.local_loop:
-            for topic, _ in LOOP_TOPICS:
-                n = self.count_publishers(topic)
-                if n > 1 and topic not in self.foreign:
-                    self._second_writer(topic, n)
-            return
-        for topic, w in self.loop_subs.items():
-            n = w.subscription.get_publisher_count()
-            if n > 1 and topic not in self.foreign:
-                self._second_writer(topic, n)
-
-    def _far_ahead(self, topic: str, seq: int) -> None:
-        """No node of the run can be that far ahead of the run's clock: a stranger whose sample
-        came before its writer showed in the publisher count. Not recorded; the run fails."""
-        if topic not in self.foreign:
-            n = self.loop_subs[topic].subscription.get_publisher_count()
-            self._second_writer(topic, max(2, n))
-        self._foreign_sample(topic, seq)
-
-    def _second_writer(self, topic: str, n: int) -> None:
-        self.foreign[topic] = f"{n} publishers ({writer_names(self, topic)})"
-        self.get_logger().error(f"foreign writer on {topic}: {self.foreign[topic]}")
-        self._foreign_cause(topic)
 
     def _watch(self, topic: str, msg_type: str, qos: Any, handler: Any) -> Watched:
         sub = self.create_subscription(
@@ -348,18 +242,18 @@ class SimClockNode(Node):
             # The genuine writer's numbers come in steps of one: the count (a call into the
             # middleware) is asked for any other number, not per sample (and every
             # WRITER_CHECK_S by step())
-            if topic not in self.foreign and seq != last_seq + 1:
+            if topic not in self.writers.seen and seq != last_seq + 1:
                 n = self.loop_subs[topic].subscription.get_publisher_count()
                 if n > 1:
-                    self._second_writer(topic, n)
+                    self.writers.second(topic, n)
             # a second writer's numbers may overtake the genuine one's; once one is known,
             # only the genuine writer's next number is recorded
-            if seq and (seq <= last_seq or (topic in self.foreign and seq != last_seq + 1)):
-                self._foreign_sample(topic, seq)
+            if seq and (seq <= last_seq or (topic in self.writers.seen and seq != last_seq + 1)):
+                self.writers.sample(topic, seq)
                 return
             tick = header_tick(data)
             if tick > self.clock + MAX_AHEAD_TICKS:
-                self._far_ahead(topic, seq)
+                self.writers.far_ahead(topic, seq)
                 return
             self.last_seq[topic] = seq
             keep(tick, data)
@@ -385,7 +279,7 @@ class SimClockNode(Node):
             self.last_tick[topic] = max(last, tick)
             # recording in the process, the time of the recorder's last step (a round of the
             # composed loop, microseconds ago); from the middleware, the time now
-            self.last_rx[topic] = self._step_now if self.local_loop else self._quiet_now()
+            self.last_rx[topic] = self._step_now if self.local_loop else self.quiet_now()
             self.counts[topic] += 1
             if topic in self.missing:
                 self.missing.discard(topic)
@@ -419,7 +313,7 @@ class SimClockNode(Node):
             if diagnostics:
                 self._note_diagnostics(data)
             elif events_topic and b"foreign_writer:" in data:
-                self._node_saw_foreign(data)
+                self.writers.node_saw(data)
             elif events_topic and b"controller_fault" in data:
                 self._law_failed(data)
             if self.recorder is not None:
@@ -431,79 +325,12 @@ class SimClockNode(Node):
         live = self.live
         return record
 
-    def _publish_clock(self, k: int) -> None:
+    def publish_clock(self, k: int) -> None:
         data = encode_clock(k * self.dt_ns)
         self._publish_raw_clock(data)
         self.clock = k
         if self.recorder is not None:
             self.recorder.write("/clock", k * self.dt_ns, data)
-
-    # -------------------------------------------------------------------------------- start-up
-    def _contract_breaches(self) -> list[str]:
-        """Each loop node's topics, types and QoS as discovery shows them, against the wiring
-        (one process per node: a lab's own executable may stand for any node)."""
-        if self.local_loop:  # composed: the toolkit's own nodes, in this process
-            return []
-        eps: list[contract.Endpoint] = []
-        for topic in (*wiring.LINKS, contract.CLOCK_TOPIC):
-            name = "/" + topic.lstrip("/")
-            for kind, infos in (
-                (contract.PUBLISHER, self.get_publishers_info_by_topic(name)),
-                (contract.SUBSCRIPTION, self.get_subscriptions_info_by_topic(name)),
-            ):
-                eps += [
-                    contract.Endpoint(
-                        i.node_name,
-                        contract.topic_key(name),
-                        i.topic_type,
-                        kind,
-                        i.qos_profile.reliability == ReliabilityPolicy.RELIABLE,
-                        i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL,
-                    )
-                    for i in infos
-                ]
-        return contract.breaches(wiring.NODE_NAMES, self.mode, eps)
-
-    def _missing_matches(self) -> list[str]:
-        missing = self._contract_breaches()
-        exp = wiring.expected_subscribers(self.mode)
-        if self.local_loop:  # every reader is in the process: none through the middleware
-            exp = dict.fromkeys(exp, 0)
-        for topic, _ in LOOP_TOPICS:
-            n = self.count_publishers(topic)
-            if n < 1:
-                missing.append(f"publisher of {topic}")
-            elif n > 1:
-                missing.append(f"one publisher of {topic} (there are {n})")
-            n = self.count_subscribers(topic)
-            if n < exp[topic]:
-                missing.append(f"subscribers of {topic} ({n}/{exp[topic]})")
-        n = self.count_subscribers("/clock")
-        if n < exp["/clock"]:
-            missing.append(f"subscribers of /clock ({n}/{exp['/clock']})")
-        # matched at the DDS level too: each loop publisher must see our reader
-        for topic, w in self.loop_subs.items():
-            if w.subscription.get_publisher_count() < 1:
-                missing.append(f"recorder matched to {topic}")
-        return missing
-
-    def wait_for_graph(self) -> bool:
-        deadline = time.monotonic() + self.wait_timeout_s
-        while rclpy.ok(context=self.context):
-            missing = self._missing_matches()
-            if not missing:
-                time.sleep(0.2)  # let the last discovery messages settle on every side
-                if not self._missing_matches():
-                    return True
-            if time.monotonic() > deadline:
-                self.get_logger().error(
-                    f"graph not ready after {self.wait_timeout_s} s, the run not started; "
-                    f"missing: {'; '.join(missing)}"
-                )
-                self.status = "graph_not_ready: " + "; ".join(missing)
-                return False
-            time.sleep(0.05)
-        return False
 
     # -------------------------------------------------------------------------------- the loop
     def run(self) -> int:
@@ -516,7 +343,7 @@ class SimClockNode(Node):
 
     def ready(self) -> bool:
         """Wait for the graph (every loop topic matched); False if it did not come."""
-        if not self.wait_for_graph():
+        if not wait_for_graph(self):
             return False
         self.get_logger().info(f"graph ready; running {self.n_ticks} samples ({self.clock_mode})")
         self.status = "running"
@@ -589,12 +416,11 @@ class SimClockNode(Node):
         self._awake_origin_s = start
         self.last_rx = {t: start + STARTUP_GRACE_S for t in self.last_rx}
         realtime = self.clock_mode == ClockMode.REALTIME
-        self._pace = _RealtimeClock(self, self.watched()) if realtime else _LockstepClock(self)
-        self._publish_clock(0)
+        self._pace = RealtimeClock(self, self.watched()) if realtime else LockstepClock(self)
+        self.publish_clock(0)
         self.t_start = self._pace.t_start
-        self._progress = _Progress(self)
-        self._step_now = self._quiet_now()
-        self._cpu_mark_tick = max(1000, self.n_ticks // 10)
+        self._progress = Progress(self)
+        self._step_now = self.quiet_now()
         self._flush_every = max(1, round(self.flush_period_s / self.dt))
         self._next_flush = self._flush_every
         self._next_check = time.monotonic()
@@ -603,27 +429,25 @@ class SimClockNode(Node):
         """One look of the recorder (after the messages that arrived were taken): /clock,
         the checks, the flush. Returns the exit code once the run is over (else None) and
         how long it may wait before the next look [s]."""
-        self._step_now = self._quiet_now()
+        self._step_now = self.quiet_now()
         done = self._done()
         self._progress.report(done)
-        if self._cpu_mark is None and done >= self._cpu_mark_tick:
-            self._cpu_mark = (time.process_time(), done)
-            self._faults_mark = (page_faults(), done)
+        self._steady.look(done)
         now = time.monotonic()
         if now >= self._next_check:
             self._next_check = now + WRITER_CHECK_S
-            self._check_writers()
+            self.writers.check()
             if self._stop_signal:
                 self._stop_signal = False
                 self.safe.request("safe stop requested by the orchestrator", done)
         if self.safe.cause and self.safe.finished(now):
             self.wall_s = time.perf_counter() - self._pace.t_start
             self.status = "failed: " + self.safe.cause
-            return (FOREIGN_RC if self.foreign else SAFE_STOP_RC), 0.0
+            return (FOREIGN_RC if self.writers.seen else SAFE_STOP_RC), 0.0
         if done >= self.n_ticks:
             self.wall_s = time.perf_counter() - self._pace.t_start
             self.status = "failed: " + self.safe.cause if self.safe.cause else "completed"
-            rc = (FOREIGN_RC if self.foreign else SAFE_STOP_RC) if self.safe.cause else 0
+            rc = (FOREIGN_RC if self.writers.seen else SAFE_STOP_RC) if self.safe.cause else 0
             return rc, 0.0
         timeout_s = self._pace.step(done)
         if self._progress.stalled(done):
@@ -634,7 +458,7 @@ class SimClockNode(Node):
             self._next_flush = done + self._flush_every
         return None, timeout_s
 
-    def _quiet_now(self) -> float:
+    def quiet_now(self) -> float:
         """The clock of the silence checks [s]: in real time the wall clock; in lockstep the
         time this node spent awake (a stall of the whole machine does not count as a silent
         topic: :class:`~hil_runtime.pacing.AwakeTimer`)."""
@@ -644,7 +468,7 @@ class SimClockNode(Node):
 
     def _done(self) -> int:
         """Newest sample that every live loop topic has delivered; a topic lagging for more
-        than topic_timeout_s (:meth:`_quiet_now`) is declared missing (once) and not waited
+        than topic_timeout_s (:meth:`quiet_now`) is declared missing (once) and not waited
         for."""
         now = self._step_now
         lead = max(self.last_tick.values())
@@ -660,21 +484,6 @@ class SimClockNode(Node):
         live = [v for t, v in self.last_tick.items() if t not in self.missing]
         return min(live) if live else lead
 
-    def _steady_cpu_us(self) -> float | None:
-        if self._cpu_mark is None:
-            return None
-        cpu0, k0 = self._cpu_mark
-        n = max(self.last_tick.values(), default=-1) - k0
-        return round((time.process_time() - cpu0) / n * 1e6, 1) if n > 0 else None
-
-    def _steady_faults(self) -> float | None:
-        """This process's page faults per sample in the steady state (composed: the graph's)."""
-        if self._faults_mark is None:
-            return None
-        f0, k0 = self._faults_mark
-        n = max(self.last_tick.values(), default=-1) - k0
-        return round((page_faults() - f0) / n, 4) if n > 0 else None
-
     def _loop_placement(self) -> dict[str, Any]:
         """Where the loop ran (issue 35): the scenario's loop_cpus as placed, how they were
         kept free of other work, and each node's own CPUs as its thread saw them."""
@@ -685,6 +494,36 @@ class SimClockNode(Node):
             "isolated": isolation != "none",
             "node_cpus": {k: v.get("cpus") for k, v in self.node_timing.items()},
             "writer_cpus": self.recorder.writer_cpus if self.recorder is not None else None,
+        }
+
+    def _counts(self) -> dict[str, Any]:
+        """What the recorder received of each loop topic, and what it refused."""
+        return {
+            "received": self.counts,
+            "gaps": self.gaps,
+            "last_tick": self.last_tick,
+            "clock_overruns": self.overruns,
+            "clock_stride": self.clock_stride,
+            "missing_topics": sorted(self.missing),
+            "missing_topic_events": self.missing_events,
+            "duplicates": self.duplicates,
+            "foreign_writers": self.writers.seen,
+            "foreign_samples_refused": self.writers.samples,
+        }
+
+    def _costs(self) -> dict[str, Any]:
+        """This process's CPU time and page faults (composed: the whole graph's)."""
+        cpu_s = time.process_time()
+        last = max(self.last_tick.values(), default=-1)
+        return {
+            # the recorder's own CPU time (every thread of this process), and per sample
+            "recorder_cpu_s": round(cpu_s, 3),
+            "recorder_cpu_us_per_sample": round(cpu_s / max(self.n_ticks, 1) * 1e6, 1),
+            # the same after start-up: from 10 % of the run (at least 1 s) to its last sample
+            # (composed: the whole graph's steady CPU per sample)
+            "cpu_us_per_sample_steady": self._steady.cpu_us_per_sample(last),
+            # the same window's page faults (with lock_memory: mlockall), per sample
+            "page_faults_per_sample_steady": self._steady.faults_per_sample(last),
         }
 
     def _write_timing(self) -> None:
@@ -705,16 +544,7 @@ class SimClockNode(Node):
             "sim_time_s": sim,
             "wall_time_s": wall,
             "real_time_factor": sim / wall if wall else None,
-            "received": self.counts,
-            "gaps": self.gaps,
-            "last_tick": self.last_tick,
-            "clock_overruns": self.overruns,
-            "clock_stride": self.clock_stride,
-            "missing_topics": sorted(self.missing),
-            "missing_topic_events": self.missing_events,
-            "duplicates": self.duplicates,
-            "foreign_writers": self.foreign,
-            "foreign_samples_refused": self.foreign_samples,
+            **self._counts(),
             "safe_stop": self.safe.summary(),
             "rig_left_running": (
                 None
@@ -727,51 +557,19 @@ class SimClockNode(Node):
             "nodes": self.node_timing,
             # composed: the loop's rounds and waits; the CPU time below is then the graph's
             "composed": self.composed or None,
-            # the recorder's own CPU time (every thread of this process), and per sample
-            "recorder_cpu_s": round(time.process_time(), 3),
-            "recorder_cpu_us_per_sample": round(
-                time.process_time() / max(self.n_ticks, 1) * 1e6, 1
-            ),
-            # the same after start-up: from 10 % of the run (at least 1 s) to its last sample
-            # (composed: the whole graph's steady CPU per sample)
-            "cpu_us_per_sample_steady": self._steady_cpu_us(),
-            # the same window's page faults (with lock_memory: mlockall), per sample
-            "page_faults_per_sample_steady": self._steady_faults(),
+            **self._costs(),
             "loop": self._loop_placement(),
             "bag_compression": self.recorder.compression if self.recorder is not None else None,
             **(self._bag_summary() if self.recorder is not None else {}),
         }
-        us = 1e6
         if self.period.n:
-            data["period_us"] = {
-                "p50": self.period.percentile(50) * us,
-                "p99": self.period.percentile(99) * us,
-                "max": self.period.max * us,
-            }
             # the nominal period: one stride of samples in real time, as paced
             nominal = self.dt * (self.clock_stride if self.clock_mode == ClockMode.REALTIME else 1)
-            jit = [abs(p - nominal) for p in self.period._recent]
-            jit.sort()
-            data["jitter_us"] = {
-                "p50": jit[len(jit) // 2] * us,
-                "p99": jit[int(0.99 * (len(jit) - 1))] * us,
-                "max": jit[-1] * us,
-            }
+            data.update(period_report(self.period, nominal))
         # strict JSON (a parser that follows RFC 8259 refuses NaN): a value that is not a
         # finite number is written as null
-        text = json.dumps(_finite(data), indent=2, allow_nan=False)
+        text = json.dumps(finite(data), indent=2, allow_nan=False)
         Path(self.timing_path).write_text(text, encoding="utf-8")
-
-
-def _finite(x: Any) -> Any:
-    """``x`` with every float that is not finite replaced by None (for strict JSON)."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    return x
 
 
 def _ended_by(exc: BaseException | None) -> str:
@@ -781,192 +579,6 @@ def _ended_by(exc: BaseException | None) -> str:
     if exc is None or isinstance(exc, KeyboardInterrupt) or not rclpy.ok():
         return "interrupted: stopped by a signal before the last sample"
     return f"failed: {type(exc).__name__}: {exc}"
-
-
-class _LockstepClock:
-    """/clock k as soon as every live loop topic has delivered sample k-1 (in strides)."""
-
-    def __init__(self, node: SimClockNode) -> None:
-        self.node = node
-        self.t_start = time.perf_counter()
-
-    def step(self, done: int) -> float:
-        n = self.node
-        nxt = min(done + 1, n.n_ticks)
-        if nxt > n.clock and (nxt - n.clock >= n.clock_stride or nxt == n.n_ticks):
-            n._publish_clock(nxt)
-        return 0.1
-
-
-class _RealtimeClock:
-    """/clock every stride at ``start + k dt``; the inputs taken once per sample."""
-
-    def __init__(self, node: SimClockNode, watched: list[Watched]) -> None:
-        self.node = node
-        self.watched = watched
-        self.t_start = time.perf_counter()
-        self.last_pub = self.t_start
-        self.drain_k = 1  # the next sample time at which the recorder takes its inputs
-
-    def step(self, done: int) -> float:
-        n = self.node
-        # the next stride, the last one cut at the end (after it, nothing more)
-        k_next = min(n.clock + n.clock_stride, n.n_ticks)
-        if k_next <= n.clock:
-            k_next = n.n_ticks + 1
-        deadline = self.t_start + k_next * n.dt
-        now = time.perf_counter()
-        if k_next <= n.n_ticks and now >= deadline:
-            n._publish_clock(k_next)
-            t = time.perf_counter()
-            n.period.add(t - self.last_pub)
-            if t - deadline > n.dt:
-                n.overruns += 1
-            self.last_pub = t
-            return 0.0
-        drain_at = self.t_start + self.drain_k * n.dt
-        if now >= drain_at:
-            for w in self.watched:
-                take_all(w)
-            self.drain_k = int((time.perf_counter() - self.t_start) / n.dt) + 1
-            return 0.0
-        wake = min(deadline, drain_at) if k_next <= n.n_ticks else drain_at
-        return max(0.0, wake - now)
-
-
-class _Progress:
-    """A progress line every second; the stall check of the lockstep."""
-
-    def __init__(self, node: SimClockNode) -> None:
-        self.node = node
-        self.t_start = time.perf_counter()
-        self.last_change = node._quiet_now()
-        self.next_report = time.monotonic() + 1.0
-        self.done = -1
-
-    def report(self, done: int) -> None:
-        if time.monotonic() < self.next_report:
-            return
-        n = self.node
-        self.next_report += 1.0
-        el = time.perf_counter() - self.t_start
-        n.get_logger().info(
-            f"progress tick={max(done, 0)} of {n.n_ticks} rtf={done * n.dt / el:.2f} "
-            f"overruns={n.overruns} gaps={sum(n.gaps.values())}"
-        )
-
-    def stalled(self, done: int) -> bool:
-        n = self.node
-        if done != self.done:
-            self.done = done
-            self.last_change = n._quiet_now()
-            return False
-        if n._quiet_now() - self.last_change <= n.stall_timeout_s:
-            return False
-        lag = {t: v for t, v in n.last_tick.items() if v == done}
-        n.get_logger().error(
-            f"no progress for {n.stall_timeout_s} s at sample {done}; waiting for {sorted(lag)}"
-        )
-        n.status = f"stalled at {done}: " + ", ".join(sorted(lag))
-        return True
-
-
-#: What the recorder forwards to the live view, by index (the datagram's first byte): the loop
-#: topics, then diagnostics and events (hil_tools.run.live decodes the same list).
-LIVE_TOPICS: tuple[str, ...] = (*(t for t, _ in LOOP_TOPICS), "diagnostics", "events")
-
-
-class LiveForward:
-    """The recorder's copy of what it records to the live view: one UDP datagram on localhost
-    per message (index byte + the serialized message), non-blocking. The live view adds no
-    reader to the graph's topics, so the loop's publishers do not pay for it; a datagram the
-    socket cannot take is dropped and counted, never waited for."""
-
-    def __init__(self, port: int, every: int) -> None:
-        self.on = port > 0
-        self.every = every
-        self.sent = 0
-        self.dropped = 0
-        self._addr = ("127.0.0.1", port)
-        self._sock: socket.socket | None = None
-        if self.on:
-            self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            self._sock.setblocking(False)
-
-    def send(self, index: int, data: bytes) -> None:
-        assert self._sock is not None
-        try:
-            self._sock.sendto(bytes((index,)) + data, self._addr)
-            self.sent += 1
-        except OSError:
-            self.dropped += 1
-
-
-class SafeStop:
-    """The run's safe stop after a failure: the e-stop to the rig, then recording on until the
-    rig reports STOPPED (or ``timeout_s`` of wall time), so that the bag holds the transition.
-
-    The status values are those of ``RigFeedback`` (0 RUNNING ... 3 STOPPED).
-    """
-
-    STOPPED = 3
-
-    def __init__(self, node: SimClockNode, timeout_s: float) -> None:
-        self.node = node
-        self.timeout_s = timeout_s
-        self.cause = ""
-        self.requested_tick = -1
-        self.requested_s = 0.0
-        self.safe_tick = -1
-        self.safe_s = 0.0
-        self.stopped_tick = -1
-        self.stopped_s = 0.0
-        self.last_status = -1
-
-    def request(self, cause: str, tick: int) -> None:
-        if self.cause:
-            return
-        self.cause, self.requested_tick, self.requested_s = cause, tick, time.monotonic()
-        self.node.pub_estop.publish(Bool(data=True))
-        self.node.get_logger().error(f"{cause}: rig to its safe state (e-stop), recording on")
-
-    def on_feedback(self, status: int, tick: int) -> None:
-        self.last_status = status
-        if status != 0 and self.safe_tick < 0:
-            self.safe_tick, self.safe_s = tick, time.monotonic()
-        if status == self.STOPPED and self.stopped_tick < 0:
-            self.stopped_tick, self.stopped_s = tick, time.monotonic()
-
-    def finished(self, now: float) -> bool:
-        return self.stopped_tick >= 0 or now - self.requested_s > self.timeout_s
-
-    def summary(self) -> dict[str, Any]:
-        if not self.cause:
-            return {}
-        dt = self.node.dt
-        out: dict[str, Any] = {
-            "cause": self.cause,
-            "requested_tick": self.requested_tick,
-            "rig_status": self.last_status,
-        }
-        if self.safe_tick >= 0:
-            out["safe_tick"] = self.safe_tick
-            out["safe_after_s"] = round(self.safe_s - self.requested_s, 3)
-            out["safe_after_sim_s"] = round((self.safe_tick - self.requested_tick) * dt, 3)
-        if self.stopped_tick >= 0:
-            out["stopped_tick"] = self.stopped_tick
-            out["stopped_after_s"] = round(self.stopped_s - self.requested_s, 3)
-            out["stopped_after_sim_s"] = round((self.stopped_tick - self.requested_tick) * dt, 3)
-        else:
-            # what the record covers: the recorder may have ended before its own limit (the
-            # orchestrator's stop, a dead rig), and the note says the time it recorded
-            waited = time.monotonic() - self.requested_s
-            out["recorded_after_s"] = round(waited, 3)
-            out["note"] = (
-                f"the rig did not report STOPPED in the {waited:.1f} s recorded after the "
-                f"e-stop (the recorder waits at most {self.timeout_s} s)"
-            )
-        return out
 
 
 def main(args: list[str] | None = None) -> int:

@@ -94,6 +94,10 @@ class RunningStats:
     def mean(self) -> float:
         return self.total / self.n if self.n else 0.0
 
+    def recent(self) -> list[float]:
+        """The values the reservoir keeps (the newest ``keep``), oldest first."""
+        return list(self._recent)
+
 
 class Histogram:
     """Whole-run distribution of a timing series [s] in fixed bins (``bin_s`` wide up to
