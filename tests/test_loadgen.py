@@ -56,6 +56,12 @@ def test_each_kind_loads_cpu0_at_normal_priority_and_leaves_nothing(
         assert tmp is not None and tmp.parent == tmp_path
         t0, w0 = _ticks(pid), _written(pid)
         time.sleep(0.3)
+        # SCHED_IDLE runs only when nothing else wants CPU 0: beside the pure suite's two
+        # workers it may get 2 ticks in 0.3 s (seen in a clean-clone run), so it is given up
+        # to 3 s to show that it works
+        end = time.monotonic() + (3.0 if kind == "idle" else 0.0)
+        while kind == "idle" and _ticks(pid) - t0 < 3 and time.monotonic() < end:
+            time.sleep(0.05)
         used, written = _ticks(pid) - t0, _written(pid) - w0
         files = [f.name for f in tmp.iterdir()]
     if kind == "disk":
@@ -65,7 +71,7 @@ def test_each_kind_loads_cpu0_at_normal_priority_and_leaves_nothing(
         assert written >= 1 << 20, f"the disk worker wrote {written} bytes in 0.3 s"
     else:
         # a working worker is on the CPU most of the 0.3 s (30 ticks); 3 allows a busy CPU 0
-        assert used >= 3, f"the {kind} worker used {used} ticks of CPU in 0.3 s"
+        assert used >= 3, f"the {kind} worker used {used} ticks of CPU (0.3 s; idle: up to 3.3 s)"
     assert load.pids == []
     assert _gone(pid)
     assert not tmp.exists()
