@@ -30,6 +30,30 @@ def _ros2(env: dict[str, str], *args: str, timeout: float = 40.0) -> subprocess.
     return subprocess.run([ROS2, *args], capture_output=True, text=True, timeout=timeout, env=env)
 
 
+Verb = tuple[dict[str, str], tuple[str, ...]]
+
+
+def _ros2_all(*verbs: Verb, timeout: float = 60.0) -> list[subprocess.CompletedProcess]:
+    """Several verbs at once, each ``(env, args)``: without a daemon each one discovers the
+    graph by itself for a second or two, so one after the other they took 13 s of the suite.
+    Every process started is waited for, or killed at the timeout."""
+    procs = [
+        subprocess.Popen(
+            [ROS2, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+        )
+        for env, args in verbs
+    ]
+    out = []
+    for p in procs:
+        try:
+            stdout, stderr = p.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            stdout, stderr = p.communicate()
+        out.append(subprocess.CompletedProcess(p.args, p.returncode, stdout, stderr))
+    return out
+
+
 @pytest.fixture(scope="module")
 def live(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
     """A real-time run (long enough for every verb; the last test stops it), its environment,
@@ -54,41 +78,42 @@ def live(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-d
 
 def test_topic_list_info_and_node_verbs(live) -> None:  # type: ignore[no-untyped-def]
     env, _, _ = live
-    res = _ros2(env, "topic", "list", "-t")
+    fake = Path(env["AIRSPRING_RUN"]).parent / "fake"
+    fake.mkdir(exist_ok=True)
+    (fake / "manifest.json").write_text(json.dumps({"ros_nodes": ["/controller", "/no_such"]}))
+    res, info, unknown, listed, missing, ni = _ros2_all(
+        (env, ("topic", "list", "-t")),
+        (env, ("topic", "info", "-v", "quarter_car/state")),
+        (env, ("topic", "info", "/no/such/topic", "--spin-time", "0.5")),
+        # the list waits for every node the joined run's manifest names (the flake: five of
+        # seven listed 12 s into a run), or says which it did not see
+        (env, ("node", "list")),
+        ({**env, "AIRSPRING_RUN": str(fake)}, ("node", "list", "--spin-time", "1")),
+        (env, ("node", "info", "/controller")),
+    )
     assert res.returncode == 0, res.stderr
-    listed = dict(re.findall(r"^(\S+) \[(.+)\]$", res.stdout, re.M))
+    listed_t = dict(re.findall(r"^(\S+) \[(.+)\]$", res.stdout, re.M))
     for lk in wiring.LOOP:
-        assert listed[f"/{lk.topic}"] == lk.msg_type
+        assert listed_t[f"/{lk.topic}"] == lk.msg_type
     # composed: the nodes' and the recorder's inputs are handed over inside the process, so
     # the middleware has no reader of a loop topic (tests/test_compose.py has the rest)
     readers = 0
     # without a daemon each command discovers the graph anew; on a loaded machine a writer's
-    # announcement may come late, so the command is asked again (at most three times)
-    for _ in range(3):
-        info = _ros2(env, "topic", "info", "-v", "quarter_car/state")
+    # announcement may come late, so the command is asked again (at most three times in all)
+    for _ in range(2):
         assert info.returncode == 0, info.stderr
         if f"Subscription count: {readers}" in info.stdout and "Node name: plant" in info.stdout:
             break
+        info = _ros2(env, "topic", "info", "-v", "quarter_car/state")
     assert "Type: airspring_msgs/msg/QuarterCarState" in info.stdout
     assert "Publisher count: 1" in info.stdout and "Node name: plant" in info.stdout
     assert f"Subscription count: {readers}" in info.stdout
     assert "Reliability: RELIABLE" in info.stdout
-    unknown = _ros2(env, "topic", "info", "/no/such/topic", "--spin-time", "0.5")
     assert unknown.returncode == 1 and "Unknown topic '/no/such/topic'" in unknown.stderr
-    # the list waits for every node the joined run's manifest names (the flake: five of seven
-    # listed 12 s into a run), or says which it did not see
-    listed = _ros2(env, "node", "list")
     assert listed.returncode == 0, listed.stderr
     assert {f"/{n}" for n in (*wiring.NODE_NAMES, "sim_clock")} <= set(listed.stdout.split())
-    fake = Path(env["AIRSPRING_RUN"]).parent / "fake"
-    fake.mkdir(exist_ok=True)
-    (fake / "manifest.json").write_text(json.dumps({"ros_nodes": ["/controller", "/no_such"]}))
-    missing = _ros2(
-        {**env, "AIRSPRING_RUN": str(fake)}, "node", "list", "--spin-time", "1", timeout=60
-    )
     assert missing.returncode == 1, missing.stdout + missing.stderr
     assert "not seen within 1 s: /no_such (the nodes of run" in missing.stderr, missing.stderr
-    ni = _ros2(env, "node", "info", "/controller")
     assert ni.returncode == 0, ni.stderr
     subs = ni.stdout.split("Publishers:")[0]
     pubs = ni.stdout.split("Publishers:")[1].split("Service Servers:")[0]
@@ -100,15 +125,18 @@ def test_topic_list_info_and_node_verbs(live) -> None:  # type: ignore[no-untype
 
 def test_echo_hz_and_bw_keep_up_with_1_khz(live) -> None:  # type: ignore[no-untyped-def]
     env, _, _ = live
-    echo = _ros2(env, "topic", "echo", "--once", "actuator/command")
+    echo, field, csv = _ros2_all(
+        (env, ("topic", "echo", "--once", "actuator/command")),
+        (env, ("topic", "echo", "--times", "3", "--field", "tick", "road/preview")),
+        (env, ("topic", "echo", "--once", "--csv", "rig/command")),
+    )
     assert echo.returncode == 0, echo.stderr
     msg = yaml.safe_load(echo.stdout.split("---")[0])
     assert set(msg) >= {"header", "tick", "u_act", "u_unsat", "saturated", "status"}
-    field = _ros2(env, "topic", "echo", "--times", "3", "--field", "tick", "road/preview")
     ticks = [int(x) for x in field.stdout.split("---") if x.strip()]
     assert len(ticks) == 3 and ticks == sorted(ticks)
-    csv = _ros2(env, "topic", "echo", "--once", "--csv", "rig/command")
     assert len(csv.stdout.strip().split(",")) >= 5  # stamp (2), frame, tick, z_set, dz_set
+    # the rate alone: no other verb starting beside it
     hz = _ros2(env, "topic", "hz", "--reports", "3", "quarter_car/state")
     assert hz.returncode == 0, hz.stderr
     rates = [float(r) for r in re.findall(r"average rate: ([\d.]+)", hz.stdout)]

@@ -489,7 +489,8 @@ class Run:
                 return "failed", self._recorder_failure(rc, clock)
             if printer is not None:
                 printer.update()
-            time.sleep(0.1)
+            # a run's end is seen within 50 ms (every test and sweep point waits for it)
+            time.sleep(0.05)
 
     def _timing(self) -> dict[str, Any]:
         """The recorder's timing.json ({} while there is none)."""

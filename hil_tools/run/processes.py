@@ -51,7 +51,7 @@ def stop_procs(procs: list[Proc]) -> None:
     for sig, wait in ((signal.SIGTERM, INT_WAIT_S), (signal.SIGKILL, KILL_AFTER_S)):
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline and any(p.popen.poll() is None for p in procs):
-            time.sleep(0.05)
+            time.sleep(0.02)
         for p in procs:
             signal_proc(p, sig)
     for p in procs:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import gc
 import os
 import signal
@@ -120,10 +121,15 @@ def run_node(
         watchdog = threading.Timer(SHUTDOWN_TIMEOUT_S, _exit_stuck, (rc,))
         watchdog.daemon = True
         watchdog.start()
+        # and one that needs no GIL: a clean-up stuck in rclpy's C++ with the GIL held (seen:
+        # a node that ignored SIGINT and SIGTERM until the orchestrator's SIGKILL, 5 s on)
+        # exits a little later, with every thread's traceback in its log
+        faulthandler.dump_traceback_later(SHUTDOWN_TIMEOUT_S + STUCK_GRACE_S, exit=True)
         node.destroy_node()
         rclpy.try_shutdown()
         ignore_stop_signals()  # rclpy's shutdown puts back the handlers it found at init
         watchdog.cancel()
+        faulthandler.cancel_dump_traceback_later()
     return rc
 
 
@@ -141,8 +147,11 @@ def ignore_stop_signals() -> None:
             signal.signal(sig, signal.SIG_IGN)
 
 
-#: Wall time the node's clean-up (destroy_node, shutdown) may take before the process exits.
+#: Wall time the node's clean-up (destroy_node, shutdown) may take before the process exits
+#: (with the node's own exit code); a clean-up that holds the GIL gets STUCK_GRACE_S more,
+#: still before the orchestrator's SIGKILL (its INT_WAIT_S 3 s plus KILL_AFTER_S 2 s).
 SHUTDOWN_TIMEOUT_S = 3.0
+STUCK_GRACE_S = 0.5
 
 
 def _exit_stuck(rc: int) -> None:
