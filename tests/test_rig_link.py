@@ -597,6 +597,23 @@ def test_phase_lock_moves_the_send_time_so_the_rig_steps_mid_period() -> None:
     assert lock.take_shift() == 280_000
 
 
+def test_phase_lock_holds_the_bridges_target_round_trip() -> None:
+    """The bridge's target (rig_phase_target_us, 700 us) and tolerance (100 us): a rig found at
+    500 us is moved by +800 us modulo 1 ms (the send 200 us earlier, the step 200 us later
+    after it); one at 650 us is inside the tolerance; a target outside the period is refused."""
+    from test_rig_bridge.remote import PhaseLock
+
+    lock = PhaseLock(1_000_000, window=20, tolerance_ns=100_000, target_ns=700_000)
+    for _ in range(20):
+        lock.add(500_000)
+    assert lock.take_shift() == 800_000
+    for _ in range(20):
+        lock.add(650_000)
+    assert lock.take_shift() == 0 and lock.median_ns == 650_000
+    with pytest.raises(ValueError, match="not inside the period"):
+        PhaseLock(1_000_000, target_ns=1_000_000)
+
+
 def test_release_in_window_takes_the_nearest_point_on_the_periods_circle() -> None:
     from test_rig_bridge.remote import release_in_window
 

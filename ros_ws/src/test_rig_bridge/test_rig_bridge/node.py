@@ -21,7 +21,7 @@ from quarter_car_sim.models import ParameterError
 
 from .loop import BridgeLoop, RigDriver, UdpRig
 from .params import BRIDGE, RigConfig, rig_config
-from .remote import RemoteRig, RigLinkError, release_in_window
+from .remote import PhaseLock, RemoteRig, RigLinkError, release_in_window
 from .rig_link import KeyFileError, load_key
 
 
@@ -57,6 +57,11 @@ class BridgeNode(GraphNode):
                 self.clock_mode == ClockMode.REALTIME,
                 float(v["rig_reply_timeout_ms"]) * 1e-3,
                 int(v["rig_retries"]),
+                PhaseLock(
+                    self.dt_ns,
+                    tolerance_ns=round(float(v["rig_phase_tolerance_us"]) * 1e3),
+                    target_ns=round(float(v["rig_phase_target_us"]) * 1e3),
+                ),
             )
             self.remote.connect()
         except (KeyFileError, RigLinkError) as exc:

@@ -155,6 +155,29 @@ BRIDGE = ParamTable(
             1,
             50,
         ),
+        Param(
+            "rig_phase_target_us",
+            float,
+            700.0,
+            "udp, real time: the median round trip the phase lock holds: the bridge's send "
+            "moves so that the rig's feedback comes this long after its command. Larger puts the "
+            "rig's step later after the send: more room for a late send (a command after the "
+            "rig's step is a late sample), less for a late answer (bench/phase.json; "
+            "docs/rig_link.md, Timing)",
+            "us",
+            100.0,
+            900.0,
+        ),
+        Param(
+            "rig_phase_tolerance_us",
+            float,
+            100.0,
+            "udp, real time: how far the median round trip may be from rig_phase_target_us "
+            "before the send time moves",
+            "us",
+            20.0,
+            450.0,
+        ),
     ),
 )
 
@@ -168,6 +191,8 @@ LINK_PARAMS = (
     "rig_reply_timeout_ms",
     "rig_retries",
     "rig_latency_ticks",
+    "rig_phase_target_us",
+    "rig_phase_tolerance_us",
 )
 
 

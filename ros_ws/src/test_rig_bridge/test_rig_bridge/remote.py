@@ -10,8 +10,8 @@ takes the FEEDBACK that answers it:
   owed (that of the command ``latency`` samples back), never waits. Each FEEDBACK's arrival
   time (the kernel's receive stamp) against the send time of the command it answers is the
   true round trip, which says where the rig's step falls in the bridge's period;
-  :class:`PhaseLock` moves the bridge's send time so that the step falls in the middle of it
-  and holds it there (docs/rig_link.md, Timing). The per-sample path packs and checks the
+  :class:`PhaseLock` moves the bridge's send time so that the feedback comes
+  ``rig_phase_target_us`` after the command, and holds it there (docs/rig_link.md, Timing). The per-sample path packs and checks the
   datagrams without objects (:meth:`~test_rig_bridge.rig_link.Sender.pack_command`,
   :meth:`~test_rig_bridge.rig_link.Receiver.accept_feedback`).
 
@@ -63,7 +63,7 @@ _RECENT = 64
 
 
 class PhaseLock:
-    """Holds the rig's step in the middle of the bridge's period (real time).
+    """Holds the rig's step where a late send costs least (real time).
 
     The rig controller steps on its own clock; the graph on its own. The feedback of a
     command arrives at the rig's first step after the command, so its true round trip
@@ -71,10 +71,18 @@ class PhaseLock:
     either end a little jitter moves the command to the other side of a step: the step then
     uses the previous command and the feedback comes a period later (late). The lock takes
     the median round trip of ``window`` feedbacks; when it is more than ``tolerance_ns`` from
-    ``target_ns`` (half a period), the bridge's send time moves by the difference (modulo the
-    period), so the step falls half a period after the send and half a period before the
-    next. Then it keeps watching, and moves again only if the rig's clock has drifted out of
-    the tolerance (a rig on another host; on one host both clocks are CLOCK_MONOTONIC).
+    ``target_ns``, the bridge's send time moves by the difference (modulo the period), so the
+    feedback comes ``target_ns`` after the send. Then it keeps watching, and moves again only
+    if the rig's clock has drifted out of the tolerance (a rig on another host; on one host
+    both clocks are CLOCK_MONOTONIC).
+
+    Where in the period: a late *send* (the graph's release delay, whose tail is long in a
+    Python loop) puts the command after the rig's step; a late *answer* (the rig's step late,
+    its answer slow) misses the bridge's next release. The graph's delays are the larger, so
+    the bridge's default target (``rig_phase_target_us``, 700 us) gives the send most of the
+    period: A/B in one sitting, a 500 us target with 200 us of tolerance had 90-261 late
+    feedbacks in 25 s (the lock may rest anywhere from 300 to 700 us), 650-800 us had 40-105,
+    nearly all of them commands after the step (bench/phase.json).
 
     Parameters
     ----------
@@ -84,11 +92,22 @@ class PhaseLock:
         Feedbacks per median.
     tolerance_ns : int
         How far the median may be from the target before the send time moves [ns].
+    target_ns : int, optional
+        The median round trip to hold [ns]; half a period by default (the bridge's
+        ``rig_phase_target_us``).
     """
 
-    def __init__(self, dt_ns: int, window: int = 200, tolerance_ns: int = 200_000) -> None:
+    def __init__(
+        self,
+        dt_ns: int,
+        window: int = 200,
+        tolerance_ns: int = 200_000,
+        target_ns: int | None = None,
+    ) -> None:
         self.dt_ns = dt_ns
-        self.target_ns = dt_ns // 2
+        self.target_ns = dt_ns // 2 if target_ns is None else target_ns
+        if not 0 < self.target_ns < dt_ns:
+            raise ValueError(f"phase target {self.target_ns} ns not inside the period {dt_ns} ns")
         self.window = window
         self.tolerance_ns = tolerance_ns
         self._rtts: list[int] = []
@@ -177,6 +196,7 @@ class RemoteRig:
         realtime: bool,
         reply_timeout_s: float = 0.05,
         retries: int = 20,
+        phase: PhaseLock | None = None,
     ) -> None:
         self.address = address
         self.realtime = realtime
@@ -191,7 +211,7 @@ class RemoteRig:
         #: real time: the feedback received, by tick (the newest ``_RECENT``), the newest tick
         self.recent: dict[int, FeedbackTuple] = {}
         self.newest_tick = -1
-        self.phase = PhaseLock(1_000_000)
+        self.phase = phase if phase is not None else PhaseLock(1_000_000)
         #: real time: HELLOs sent and sessions opened again after the link was lost (reopen)
         self.reopen_sent = 0
         self.reopened = 0
