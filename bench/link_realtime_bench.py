@@ -70,8 +70,8 @@ def _graph_cpu(prof: dict) -> tuple[float, float]:
     meta = ("samples", "page_faults_per_sample")
     graph = rig = 0.0
     for name, kinds in prof.items():
-        if name in meta:
-            continue
+        if name in meta or not isinstance(kinds, dict):
+            continue  # the profile's own fields (samples, ended_early: a run that ended early)
         cpu = sum(v["cpu_us"] for v in kinds.values())
         if name == "rig_emulator":
             rig += cpu

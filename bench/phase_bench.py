@@ -29,6 +29,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import graph_bench  # noqa: E402
 
+from hil_runtime.vocabulary import RigServer, values  # noqa: E402
 from hil_tools.analysis.runs import analyze  # noqa: E402
 
 SCENARIO = "stochastic-preview-hil-udp"
@@ -144,7 +145,8 @@ def main() -> None:
         default=[(500.0, 200.0), (700.0, 100.0)],
         help="TARGET/TOLERANCE in us (default: 500/200, the lock before, and 700/100)",
     )
-    ap.add_argument("--servers", nargs="+", choices=("python", "c"), default=["python", "c"])
+    servers = values(RigServer)
+    ap.add_argument("--servers", nargs="+", choices=servers, default=list(servers))
     ap.add_argument("--out", type=Path, default=HERE / "phase.json")
     a = ap.parse_args()
     runs = sitting(a.servers, a.targets, a.seconds, a.rounds)

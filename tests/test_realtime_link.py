@@ -60,7 +60,8 @@ def test_composed_real_time_over_the_link_holds_and_measures_what_lockstep_measu
 ) -> None:
     """20 s in real time against each rig server, composed (the real-time default): the rig
     RUNNING with no fault in every sample and the run completed, the phase of the rig's step
-    measured and held mid-period, and sigma ddz_B inside the lockstep run's 95 % interval.
+    measured and held at the bridge's target, and sigma ddz_B inside the lockstep run's 95 %
+    interval.
 
     Fidelity: a feedback that came late counts as a stale sample of the bridge's. Alone it
     was 0.989-0.999 (bench/RESULTS.md); inside the whole graph suite, after ten minutes of
@@ -85,8 +86,9 @@ def test_composed_real_time_over_the_link_holds_and_measures_what_lockstep_measu
     assert m["complete"] is (m["fidelity"] >= m["min_fidelity"] and m["realtime_held"])
     assert bridge["link_stamped"] == "1" and bridge["link_latency_ticks"] == "1"
     assert int(bridge["link_lost"]) == 0 and int(bridge["link_rejected"]) == 0
-    # the rig's step held in the middle of the bridge's period: the median round trip
-    assert 250.0 <= float(bridge["link_rtt_window_median_us"]) <= 750.0, bridge
+    # the rig's step held where the bridge's phase target puts it: the median round trip
+    # within twice the tolerance of the target (700 +- 100 us: bench/phase.json)
+    assert 500.0 <= float(bridge["link_rtt_window_median_us"]) <= 900.0, bridge
     sigma, lo, hi = _lockstep_interval(sc)
     got = m["body_acc_std_mps2"]
     assert lo <= got <= hi, f"sigma {got:.4f} outside lockstep's [{lo:.4f}, {hi:.4f}] ({sigma:.4f})"

@@ -37,10 +37,12 @@ RENDERERS: dict[str, bs.Renderer] = {
     "link_realtime_10min.json": bs.link_realtime_10min,
     "load.json": bs.load,
     "pareto.json": bs.pareto,
+    "phase.json": bs.phase,
     "realtime.json": bench_graph.realtime,
     "results.json": bench_graph.graph,
     "rig_server.json": bench_graph.rig_server,
     "startup.json": bench_graph.startup,
+    "wake_cost.json": bs.wake_cost,
 }
 
 HEADER = f"""# Benchmark results

@@ -217,6 +217,88 @@ def link_realtime_10min(data: Json) -> Section:
     return _link(data, "Real time over the rig link (issue 34), 10 minutes")
 
 
+# -- the phase lock's target (phase.json) ------------------------------------------------------
+
+PHASE = (
+    "The rig link's phase lock (issue 34): `stochastic-preview-hil-udp` composed in real time "
+    "(linear spring) against each rig server, with the lock's target round trip and tolerance "
+    "(`bridge.rig_phase_target_us` / `rig_phase_tolerance_us`) alternated in rounds. Late: the "
+    "feedback a sample was owed had not come (the newest older one used, a stale sample); "
+    "duplicates: the rig stepped again on the previous command (ours reached it after its step)."
+)
+PHASE_HEAD = (
+    "server",
+    "target / tolerance [us]",
+    "round",
+    "speed index [us]",
+    "link late",
+    "duplicates",
+    "RTT median held [us]",
+    "bridge released 200 us or more late",
+    "late 1 ms (worst node)",
+    "fidelity",
+    "complete",
+)
+
+
+def phase(data: Json) -> Section:
+    runs = sorted(data.get("runs", []), key=lambda r: (r["server"], r["target_us"], r["round"]))
+    rows = [
+        [
+            r["server"],
+            f"{r['target_us']:g} / {r.get('tolerance_us', '-')}",
+            r["round"],
+            num(r["speed_index_us"], ".2f"),
+            r["link_late"],
+            r["link_duplicates"],
+            num(r["rtt_window_median_us"], ".0f"),
+            num(r["bridge_release_200us_or_more"], ".0f"),
+            pct(r["late_1ms_worst"]),
+            num(r["fidelity"]),
+            yes(r["complete"]),
+        ]
+        for r in runs
+    ]
+    body = table(PHASE_HEAD, rows)
+    body += para("Per server and target:")
+    body += table(
+        ("server", "target / tolerance [us]", "runs", "complete", "late share mean / max"),
+        [
+            [
+                x["server"],
+                f"{x['target_us']:g} / {x.get('tolerance_us', '-')}",
+                x["runs"],
+                x["complete"],
+                f"{pct(x['link_late_share_mean'])} / {pct(x['link_late_share_max'])}",
+            ]
+            for x in data.get("summary", [])
+        ],
+    )
+    command = f"`python bench/phase_bench.py {data.get('argv', '')}`".replace(" `", "`")
+    return Section("The rig link's phase target (issue 34)", PHASE, command, body)
+
+
+# -- what a wake-up costs (wake_cost.json) ------------------------------------------------------
+
+WAKE = (
+    "What a wake-up costs the work after it (issue 34): the thread CPU time of one fixed piece "
+    "of plain-Python work, back to back (hot), after a sleep, and after as long awake "
+    "(spinning), rounds alternated; the median of each. A real-time loop sleeps between its "
+    "samples; on this VM an idle vCPU halts and the work after the wake-up finds cold caches."
+)
+
+
+def wake_cost(data: Json) -> Section:
+    rows = [[r["round"], r["case"], num(r["median_us"], ".1f")] for r in data.get("rows", [])]
+    body = para(
+        f"{data.get('work_iterations')} iterations per piece; SCHED_FIFO: "
+        f"{yes(data.get('sched_fifo'))}."
+    )
+    body += table(("round", "case", "median CPU [us]"), rows)
+    command = f"`python bench/wake_cost.py {data.get('argv', '')}`".replace(" `", "`")
+    return Section("What a wake-up costs (issue 34)", WAKE, command, body)
+
+
 # -- real time beside other work (load.json) --------------------------------------------------
 
 LOAD = (

@@ -11,8 +11,9 @@ takes the FEEDBACK that answers it:
   time (the kernel's receive stamp) against the send time of the command it answers is the
   true round trip, which says where the rig's step falls in the bridge's period;
   :class:`PhaseLock` moves the bridge's send time so that the feedback comes
-  ``rig_phase_target_us`` after the command, and holds it there (docs/rig_link.md, Timing). The per-sample path packs and checks the
-  datagrams without objects (:meth:`~test_rig_bridge.rig_link.Sender.pack_command`,
+  ``rig_phase_target_us`` after the command, and holds it there (docs/rig_link.md, Timing).
+  The per-sample path packs and checks the datagrams without objects
+  (:meth:`~test_rig_bridge.rig_link.Sender.pack_command`,
   :meth:`~test_rig_bridge.rig_link.Receiver.accept_feedback`).
 
 No answer within the retries (lockstep) or for ``watchdog`` samples (real time) is a lost link:
