@@ -74,3 +74,26 @@ def test_console_entry_points_answer_help(entry: str, tmp_path: Path) -> None:
         text=True, timeout=120,
     )  # fmt: skip
     assert res.returncode == 0 and "usage" in res.stdout.lower(), res.stdout + res.stderr
+
+
+def test_setups_side_by_side_leave_the_environment_whole() -> None:
+    """scripts/test runs scripts/lint and scripts/docs side by side, each running scripts/setup:
+    setups at once take turns (a lock) and an up-to-date environment is left as it is. Before,
+    each rewrote the venv's mode file; one read it half-written and removed the venv under the
+    other (a fresh clone, 2026-12-22)."""
+    mode = ROOT / ".venv" / "airspring-mode"
+    before = (mode.read_text(), mode.stat().st_mtime_ns)
+    procs = [
+        subprocess.Popen(
+            [str(ROOT / "scripts" / "setup")],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        for _ in range(3)
+    ]
+    outs = [p.communicate(timeout=120)[0] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0, 0], outs
+    assert not any("recreating" in o or "creating virtual" in o for o in outs), outs
+    assert (ROOT / ".venv" / "bin" / "python").exists()
+    assert (mode.read_text(), mode.stat().st_mtime_ns) == before
