@@ -63,6 +63,15 @@ def new_session(key: bytes, client_nonce: bytes) -> tuple[Welcome, int]:
             return Welcome(client_nonce, rig_nonce), sid
 
 
+def _session_id(value: int | None) -> int | None:
+    """A session id to set: None (no session) or a 64-bit id other than 0 (HELLO's)."""
+    if value is not None:
+        check_uint("session_id", value, 64)
+        if value == 0:
+            raise ValueError("session id 0 is reserved for HELLO")
+    return value
+
+
 class Receiver:
     """The checks of one end of the link, with a counter per reject reason.
 
@@ -120,11 +129,7 @@ class Receiver:
 
     @session_id.setter
     def session_id(self, value: int | None) -> None:
-        if value is not None:
-            check_uint("session_id", value, 64)
-            if value == 0:
-                raise ValueError("session id 0 is reserved for HELLO")
-        self._session_id = value
+        self._session_id = _session_id(value)
         self._last_seq = 0
         self._pending_nonce = None
 
@@ -268,11 +273,7 @@ class Sender:
 
     @session_id.setter
     def session_id(self, value: int | None) -> None:
-        if value is not None:
-            check_uint("session_id", value, 64)
-            if value == 0:
-                raise ValueError("session id 0 is reserved for HELLO")
-        self._session_id = value
+        self._session_id = _session_id(value)
         self._next_seq = 1
 
     @property
