@@ -186,19 +186,36 @@ def run(
     profile: float = 0.0,
     fastdds_profile: Path | None = None,
     strict: bool = True,
+    clock_params: dict | None = None,
 ) -> dict:
     """One run as the orchestrator makes it; ``fastdds_profile`` replaces the run's Fast DDS
-    profile."""
+    profile; ``clock_params`` are given to the recorder on top of the orchestrator's."""
     if fastdds_profile is not None:
         os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(fastdds_profile)
         try:
-            return run(name, overrides, out, rt, cpu_latency, profile, strict=strict)
+            return run(
+                name,
+                overrides,
+                out,
+                rt,
+                cpu_latency,
+                profile,
+                strict=strict,
+                clock_params=clock_params,
+            )
         finally:
             del os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]
     sc = apply_overrides(named(name), overrides)
     speed = machine_latency.speed_index()
     t0 = time.monotonic()
-    r = Run(sc, out, rt_priority=rt, progress=False, cpu_latency=cpu_latency)
+    r = Run(
+        sc,
+        out,
+        rt_priority=rt,
+        progress=False,
+        cpu_latency=cpu_latency,
+        extra_clock_params=clock_params,
+    )
     box: dict = {}
     busy0, steal0 = machine_latency.cpu_seconds()
     th = threading.Thread(target=lambda: box.setdefault("res", r.execute()))

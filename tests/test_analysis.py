@@ -135,6 +135,7 @@ def test_sine_gives_known_sigma_peak_and_band(tmp_path: Path) -> None:
     # every number of metrics.json is a metric of the schema (the rest describes the run)
     described = {"scenario", "controller", "mode", "road", "seed", "clock_mode", "run_status"}
     described |= {"wiring"}  # composed or multi-process
+    described |= {"rt_throttled"}  # a throttle of the loop by the kernel (None: none seen)
     described |= {"bag_note", "min_fidelity", "max_late_share"}
     structured = {"window_s", "parameter_changes", "segments", "fidelity_by_node"}
     structured |= {"late_share_by_node"}

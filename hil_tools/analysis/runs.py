@@ -25,6 +25,7 @@ from hil_runtime.vocabulary import Wiring
 from hil_tools.bags.bagio import tick_report
 from hil_tools.bags.bagscan import BagError
 from hil_tools.bags.matexport import MatExportError
+from hil_tools.machine import rtbudget
 from hil_tools.run.scenario import Scenario, ScenarioError, from_dict
 
 if TYPE_CHECKING:
@@ -48,6 +49,7 @@ from hil_tools.analysis.rundata import (
 from hil_tools.analysis.signals import band_std, std_ci, wk_rms
 from hil_tools.analysis.verdict import (
     INCOMPLETE_BECAUSE,
+    RT_THROTTLED,
     fidelity,
     fidelity_threshold,
     fmt,
@@ -73,6 +75,9 @@ def _describe(run: RunData) -> dict[str, Any]:
         # which wiring ran: the graph in one process, or one process per node
         "wiring": Wiring.of(sc.compose).value,
         "run_status": run.status.get("status"),
+        # real time: a throttle of the loop's real-time threads by the kernel, if one was seen
+        # (the orchestrator's watch of the real-time budget, status.json; issue 34)
+        RT_THROTTLED: rtbudget.phrase(run.status.get("rt_budget")),
     }
 
 

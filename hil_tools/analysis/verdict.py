@@ -217,6 +217,8 @@ def realtime_phrase(m: dict[str, Any]) -> list[str]:
 
 #: The key of metrics.json that says why a run is not complete (empty when it is).
 INCOMPLETE_BECAUSE = "incomplete_because"
+#: The key of metrics.json that names a throttle of the loop by the kernel (None: none seen).
+RT_THROTTLED = "rt_throttled"
 
 
 def incomplete_because(m: dict[str, Any]) -> list[str]:
@@ -254,6 +256,8 @@ def incomplete_because(m: dict[str, Any]) -> list[str]:
         )
     why.extend(rig_phrase(m))
     why.extend(realtime_phrase(m))
+    if why and m.get(RT_THROTTLED):  # not a reason of its own: what may explain the others
+        why.append(str(m[RT_THROTTLED]))
     return why
 
 

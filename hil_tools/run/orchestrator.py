@@ -25,6 +25,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,7 @@ import yaml
 from hil_runtime import wiring
 from hil_runtime.cpus import format_cpulist
 from hil_runtime.vocabulary import ClockMode, RigBackend, RigServer
+from hil_tools.machine import rtbudget
 from hil_tools.machine.realtime import CpuLatencyRequest, realtime_allowed
 from hil_tools.run.domain import FASTDDS_PROFILE as FASTDDS_PROFILE
 from hil_tools.run.domain import DomainLease as DomainLease
@@ -155,6 +157,8 @@ class Run:
         self.progress = progress
         self.wait_timeout_s = wait_timeout_s
         self.extra_clock_params = extra_clock_params or {}
+        #: real time: the kernel's real-time budget as the run saw it (status.json)
+        self.rt_budget: dict[str, Any] | None = None
         self.stop_on_node_exit = stop_on_node_exit
         self.node_died: str | None = None
         #: the name of the node whose exit ``node_died`` tells
@@ -256,7 +260,11 @@ class Run:
             clock = self._start_processes(rt, env)
             self._write_manifest(lease.domain_id, rt, latency.reason)
             self._announce(lease.domain_id)
-            status, reason = self._supervise(clock)
+            with self._rt_watch() as watch:
+                status, reason = self._supervise(clock)
+            self.rt_budget = watch.report() if watch is not None else None
+            if status == "failed" and (throttle := rtbudget.phrase(self.rt_budget)):
+                reason += f"\n{throttle}"
             started = bool(last_progress(clock.log))
             if status == "failed" and clock.popen.poll() is None and self.node_died and started:
                 if self.dead_node == "bridge":
@@ -290,6 +298,16 @@ class Run:
             result = RunResult(self.out, status, reason, codes, time.monotonic() - t0)
             self._write_status(result)
         return result
+
+    @contextlib.contextmanager
+    def _rt_watch(self) -> Iterator[rtbudget.RtBudgetWatch | None]:
+        """Real time under SCHED_FIFO: the kernel's real-time budget watched (a throttle
+        stops the loop for up to 50 ms: issue 34); otherwise nothing."""
+        if self.sc.clock_mode != ClockMode.REALTIME or not self._rt:
+            yield None
+            return
+        with rtbudget.RtBudgetWatch() as watch:
+            yield watch
 
     def _start_processes(self, rt: int, env: dict[str, str]) -> Proc:
         """The run's processes: the rig server (if the run has one), the live view, and the
@@ -561,6 +579,8 @@ class Run:
             "wall_time_s": round(result.wall_s, 3),
             "signals_sent": {p.name: p.signals_sent for p in self.procs},
             "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            # real time: the kernel's real-time budget per CPU, and any throttle (rtbudget)
+            "rt_budget": self.rt_budget,
         }
         (self.out / "status.json").write_text(json.dumps(data, indent=2), encoding="utf-8")
         if self.progress and sys.stderr.isatty():

@@ -47,7 +47,7 @@ from typing import Any
 import yaml
 
 from .cdr import jazzy_typestore
-from .cpus import affinity, pin_thread
+from .cpus import affinity, background_thread, pin_thread
 
 #: ``bag_compression``: name -> (MCAP compression string, compressor)
 COMPRESSIONS = ("zstd", "zstd_small", "lz4", "none")
@@ -209,11 +209,18 @@ class BagRecorder:
         Compress and write each closed chunk in a thread of its own instead of in the
         caller's: a flush then costs the loop a swap of the open chunk, not the milliseconds
         of compressing, indexing and writing it (as realtime_tools' publisher hands its
-        message to another thread). For a real-time loop, which sleeps most of its period:
-        the thread runs at the loop's priority (a lower one starved behind the SCHED_FIFO
-        loop threads of a lockstep graph, which never sleep, and nothing reached the disk).
+        message to another thread). For a real-time loop only, which sleeps most of its
+        period (a lockstep loop never sleeps: a thread below its SCHED_FIFO threads starved
+        and nothing reached the disk). The thread runs at normal priority
+        (:func:`~hil_runtime.cpus.background_thread`), so every loop thread preempts its
+        compression of a chunk (5-15 ms here, which at the loop's priority held a core
+        against the loop's threads); ``writer_realtime`` True keeps it at the loop's.
         The chunks reach the file in order; :meth:`close` waits for them. A recorder killed
         with SIGKILL may lose the chunk being written as well as the open one.
+    writer_cpus : frozenset of int
+        The background writer's CPUs (none: where the process runs).
+    writer_realtime : bool
+        The background writer at the loop's real-time priority (see ``background``).
     """
 
     def __init__(
@@ -227,6 +234,7 @@ class BagRecorder:
         split_ns: int = 0,
         background: bool = False,
         writer_cpus: frozenset[int] = frozenset(),
+        writer_realtime: bool = False,
     ):
         from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -257,6 +265,8 @@ class BagRecorder:
         self._writer_error: BaseException | None = None
         #: the background writer's CPUs (issue 35: off the loop's), as its thread saw them
         self._writer_pin = writer_cpus
+        #: False: the background writer never runs at the loop's real-time priority
+        self._writer_realtime = writer_realtime
         self.writer_cpus: str | None = None
         if background:
             self._jobs = queue.Queue()
@@ -312,6 +322,8 @@ class BagRecorder:
     def _write_jobs(self) -> None:
         """The background writer: each chunk closed, compressed and written, in order."""
         assert self._jobs is not None
+        if not self._writer_realtime:
+            background_thread()  # never at the loop's real-time priority
         pin_thread(self._writer_pin)
         self.writer_cpus = affinity()
         index = self.index == "full"

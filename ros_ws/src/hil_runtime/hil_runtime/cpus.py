@@ -8,6 +8,7 @@ Pure functions over strings, plus two thin readers of ``/sys`` and one of the af
 from __future__ import annotations
 
 import os
+import threading
 from pathlib import Path
 
 #: The kernel's CPUs isolated from the scheduler (``isolcpus=``), and the CPUs online.
@@ -94,3 +95,34 @@ def pin_thread(cpus: frozenset[int]) -> bool:
     except OSError:
         return False
     return True
+
+
+#: the threads of this process that do the run's background work (the bag writer): they
+#: never run under the loop's SCHED_FIFO (:func:`background_thread`)
+_BACKGROUND: set[int] = set()
+#: held while a thread's scheduling is set (:func:`background_thread`, and the loop's
+#: ``apply_realtime`` over every thread), so that neither undoes the other
+SCHED_LOCK = threading.Lock()
+
+
+def background_thread() -> None:
+    """Mark the calling thread as background work and run it at normal priority
+    (SCHED_OTHER), now and when the process later turns real time.
+
+    Why: a thread created by a SCHED_FIFO thread inherits its class, and one that compresses a
+    bag chunk (about 5-15 ms of zstd for a 1 MiB chunk here) at the loop's priority cannot be
+    preempted by the loop's threads of the same priority on its core: on two cores with one
+    process per node that stalled a node by many samples (bench/RESULTS.md). At normal
+    priority every loop thread preempts it; it only has to keep up on average (its queue)."""
+    with SCHED_LOCK:
+        _BACKGROUND.add(threading.get_native_id())
+        try:
+            if os.sched_getscheduler(0) != os.SCHED_OTHER:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        except OSError:  # not permitted, or not Linux: it keeps the class it has
+            pass
+
+
+def is_background(tid: int) -> bool:
+    """``tid`` was marked by :func:`background_thread`."""
+    return tid in _BACKGROUND

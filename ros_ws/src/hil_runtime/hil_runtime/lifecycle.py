@@ -20,6 +20,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 
 from .basics import ParameterError
+from .cpus import SCHED_LOCK, is_background
 from .declare import reject_undeclared
 
 
@@ -29,7 +30,8 @@ def _threads() -> list[int]:
 
 
 def apply_realtime(priority: int, logger: Any) -> bool:
-    """Run every thread of this process (the node's and Fast DDS's) under SCHED_FIFO.
+    """Run every thread of this process (the node's and Fast DDS's) under SCHED_FIFO, but
+    the background work's (:func:`hil_runtime.cpus.background_thread`: the bag writer).
 
     A woken node then no longer waits behind other runnable threads (the effect on the
     lockstep speed is measured in bench/RESULTS.md).
@@ -41,8 +43,10 @@ def apply_realtime(priority: int, logger: Any) -> bool:
         return False
     param = os.sched_param(priority)
     try:
-        for tid in _threads():
-            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+        with SCHED_LOCK:  # the bag writer's thread stays at normal priority (cpus.py)
+            for tid in _threads():
+                if not is_background(tid):
+                    os.sched_setscheduler(tid, os.SCHED_FIFO, param)
     except (PermissionError, OSError) as exc:
         logger.warning(f"rt_priority {priority} not applied ({exc}); running without SCHED_FIFO")
         return False

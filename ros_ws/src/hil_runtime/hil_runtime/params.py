@@ -428,6 +428,14 @@ SIM_CLOCK = ParamTable(
             "when the scenario has loop_cpus (issue 35); '': where the process runs",
         ),
         Param(
+            "writer_realtime",
+            bool,
+            False,
+            "real time: the bag writer's thread at the loop's SCHED_FIFO priority too; false: "
+            "normal priority, so that every loop thread preempts its chunk compression "
+            "(bench/RESULTS.md)",
+        ),
+        Param(
             "loop_cpus",
             str,
             "",

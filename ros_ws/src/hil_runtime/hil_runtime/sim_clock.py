@@ -164,6 +164,7 @@ class SimClockNode(Node):
             # loops never sleep: the flush stays in the loop, which then waits for it)
             background=self.clock_mode == ClockMode.REALTIME,
             writer_cpus=parse_cpulist(str(v["writer_cpus"])),
+            writer_realtime=bool(v["writer_realtime"]),
         )
 
     def _on_usr1(self, _signum: int, _frame: Any) -> None:

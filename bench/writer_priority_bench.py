@@ -1,0 +1,229 @@
+"""The bag writer's scheduling in real time over the rig link (issue 34): A/B in one sitting.
+
+In real time the recorder compresses each closed 1 MiB chunk of the bag in a thread of its own
+(zstd, 5-15 ms of CPU per chunk here). Before, that thread ran at the loop's SCHED_FIFO
+priority (the recorder's ``writer_realtime`` true): a loop thread of the same priority cannot
+preempt it, so for the chunk's milliseconds the loop had one core less. Now it runs at normal
+priority (the default, ``false``). A second effect, read from the scheduler: the graph's
+real-time load per CPU (``rt_time`` of ``/sys/kernel/debug/sched/debug``, the time SCHED_FIFO
+threads ran in the current 1 s period) against the kernel's RT budget (``sched_rt_runtime_us``,
+950 ms of 1 s): a CPU whose real-time threads reach it is throttled for the rest of the period,
+a stall of up to 50 samples, and the rig's own watchdog stops it after 20.
+
+For each wiring, in rounds with the order alternated: ``stochastic-preview-hil-udp`` in real
+time (linear spring, the C rig server) for ``--seconds``; per run the verdict, the rig's stop,
+the worst node's late share and longest late stretch, the link's late feedback, the graph's
+CPU per sample, the highest ``rt_time`` of each CPU and whether a CPU was seen throttled
+(sampled every 50 ms: a read of the file costs about 0.75 ms, the same in both arms). The
+machine's floor (the empty 1 kHz SCHED_FIFO loop) at the start and end of the sitting.
+
+Writes bench/writer_priority.json (``--out``); bench/RESULTS.md is generated from it
+(``python tools/bench_results.py``).
+Usage: python bench/writer_priority_bench.py [--seconds 25] [--rounds 3]
+       [--wirings "one process per node" composed]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import graph_bench  # noqa: E402
+
+from hil_tools.analysis.runs import analyze  # noqa: E402
+
+SCENARIO = "stochastic-preview-hil-udp"
+WIRINGS = {"composed": "compose=true", "one process per node": "compose=false"}
+SCHED_DEBUG = Path("/sys/kernel/debug/sched/debug")
+_RT_RQ = re.compile(
+    r"rt_rq\[(\d+)\]:/\n.*?\.rt_throttled\s+: (\d+)\n\s+\.rt_time\s+: ([\d.]+)", re.S
+)
+
+
+class RtMonitor:
+    """Samples each CPU's real-time time in the current period and its throttled flag."""
+
+    def __init__(self, every_s: float = 0.05) -> None:
+        self.every_s = every_s
+        self.max_rt_ms: dict[int, float] = {}
+        self.throttled: list[tuple[float, int]] = []
+        self.samples = 0
+        self.readable = SCHED_DEBUG.exists()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        t0 = time.monotonic()
+        while not self._stop.wait(self.every_s):
+            try:
+                text = SCHED_DEBUG.read_text()
+            except OSError:
+                self.readable = False
+                return
+            self.samples += 1
+            for m in _RT_RQ.finditer(text):
+                cpu, thr, rt = int(m.group(1)), int(m.group(2)), float(m.group(3))
+                self.max_rt_ms[cpu] = max(self.max_rt_ms.get(cpu, 0.0), rt)
+                if thr:
+                    self.throttled.append((round(time.monotonic() - t0, 2), cpu))
+
+    def __enter__(self) -> RtMonitor:
+        if self.readable:
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join()
+
+    def report(self) -> dict[str, Any]:
+        return {
+            "readable": self.readable,
+            "samples": self.samples,
+            "max_rt_time_ms": {str(k): round(v, 1) for k, v in sorted(self.max_rt_ms.items())},
+            "throttled_seen": len(self.throttled),
+            "throttled_first": self.throttled[:5],
+        }
+
+
+def one(wiring: str, writer_realtime: bool, seconds: float, out: Path) -> dict[str, Any]:
+    """One run; its verdict, timing and scheduler numbers."""
+    overrides = [
+        "clock_mode=realtime",
+        "bridge.spring=linear",
+        WIRINGS[wiring],
+        "rig_server=c",
+        f"duration_s={seconds:g}",
+        "transient_s=2",
+    ]
+    with RtMonitor() as mon:
+        r = graph_bench.run(
+            SCENARIO,
+            overrides,
+            out,
+            20,
+            profile=min(10.0, seconds / 2.5),
+            strict=False,
+            clock_params={"writer_realtime": writer_realtime},
+        )
+    (m,) = analyze([out], None, plots=False)
+    nodes = r["timing"]["nodes"]
+    late = {
+        k.strip("/"): r["node_overruns"].get(k, 0) / max(int(v.get("release_n", 0)), 1)
+        for k, v in nodes.items()
+    }
+    prof = r["profile"] or {}
+    cpu = None
+    if not prof.get("ended_early"):
+        cpu = round(
+            sum(
+                sum(x["cpu_us"] for x in kinds.values())
+                for name, kinds in prof.items()
+                if isinstance(kinds, dict) and name not in ("page_faults_per_sample",)
+            )
+        )
+    return {
+        "wiring": wiring,
+        "writer_realtime": writer_realtime,
+        "status": r["status"],
+        "speed_index_us": r["speed_index_us"],
+        "steal_s": r["cpu"]["steal_s"],
+        "complete": bool(m["complete"]),
+        "incomplete_because": m["incomplete_because"],
+        "rig_stop": m["rig_stop"],
+        "late_1ms_worst": max(late.values()),
+        "late_stretch_max": max(int(v.get("late_stretch_max", 0)) for v in nodes.values()),
+        "link_late": int(nodes["/bridge"].get("link_late", 0)),
+        "fidelity": m["fidelity"],
+        "cpu_us_per_sample": cpu,
+        "scheduler": mon.report(),
+    }
+
+
+def sitting(wirings: list[str], seconds: float, rounds: int) -> list[dict[str, Any]]:
+    """Every (wiring, variant) once per round, the variants' order reversed every round."""
+    runs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for rnd in range(rounds):
+            order = (True, False) if rnd % 2 == 0 else (False, True)
+            for wiring in wirings:
+                for variant in order:
+                    path = Path(tmp) / f"r{rnd}_{wiring.replace(' ', '_')}_{variant}"
+                    res = one(wiring, variant, seconds, path)
+                    res["round"] = rnd + 1
+                    runs.append(res)
+                    print(json.dumps(res), flush=True)
+    return runs
+
+
+def summary(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (wiring, variant): runs, complete, late share and stretch, CPU, throttling."""
+    out = []
+    for wiring in dict.fromkeys(r["wiring"] for r in runs):
+        for variant in (True, False):
+            rs = [r for r in runs if r["wiring"] == wiring and r["writer_realtime"] is variant]
+            if not rs:
+                continue
+            cpus = [r["cpu_us_per_sample"] for r in rs if r["cpu_us_per_sample"] is not None]
+            out.append(
+                {
+                    "wiring": wiring,
+                    "writer_realtime": variant,
+                    "runs": len(rs),
+                    "complete": sum(r["complete"] for r in rs),
+                    "rig_stopped": sum(bool(r["rig_stop"]) for r in rs),
+                    "late_1ms_mean": sum(r["late_1ms_worst"] for r in rs) / len(rs),
+                    "late_stretch_max": max(r["late_stretch_max"] for r in rs),
+                    "cpu_us_median": sorted(cpus)[len(cpus) // 2] if cpus else None,
+                    "throttled_runs": sum(r["scheduler"]["throttled_seen"] > 0 for r in rs),
+                    "max_rt_time_ms": max(
+                        (max(r["scheduler"]["max_rt_time_ms"].values(), default=0.0) for r in rs),
+                        default=0.0,
+                    ),
+                }
+            )
+    return out
+
+
+def _floor(seconds: float) -> dict[str, Any]:
+    fl = graph_bench.floor(seconds)
+    return {k: fl[k] for k in ("samples", "p50_us", "p99_us", "over_1ms", "max_us")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=25.0)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--wirings", nargs="+", choices=sorted(WIRINGS), default=list(WIRINGS)[::-1])
+    ap.add_argument("--floor-seconds", type=float, default=20.0)
+    ap.add_argument("--out", type=Path, default=HERE / "writer_priority.json")
+    a = ap.parse_args()
+    floor_before = _floor(a.floor_seconds)
+    runs = sitting(a.wirings, a.seconds, a.rounds)
+    floor_after = _floor(a.floor_seconds)
+    res = {
+        "date": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
+        "argv": " ".join(sys.argv[1:]),
+        "seconds": a.seconds,
+        "rt_runtime_us": int(Path("/proc/sys/kernel/sched_rt_runtime_us").read_text()),
+        "floor_before": floor_before,
+        "floor_after": floor_after,
+        "runs": runs,
+        "summary": summary(runs),
+    }
+    a.out.write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
