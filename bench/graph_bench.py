@@ -33,6 +33,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 from hil_tools.analysis.runs import analyze
 from hil_tools.bags.bagio import read_topics, tick_report
@@ -190,21 +191,18 @@ def run(
 ) -> dict:
     """One run as the orchestrator makes it; ``fastdds_profile`` replaces the run's Fast DDS
     profile; ``clock_params`` are given to the recorder on top of the orchestrator's."""
-    if fastdds_profile is not None:
-        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(fastdds_profile)
-        try:
-            return run(
-                name,
-                overrides,
-                out,
-                rt,
-                cpu_latency,
-                profile,
-                strict=strict,
-                clock_params=clock_params,
-            )
-        finally:
-            del os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]
+    args = (name, overrides, out, rt, cpu_latency, profile, strict, clock_params)
+    if fastdds_profile is None:
+        return _run(*args)
+    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(fastdds_profile)
+    try:
+        return _run(*args)
+    finally:
+        del os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]
+
+
+def _run(name: str, overrides: list[str], out: Path, rt: int, *opts: Any) -> dict:
+    cpu_latency, profile, strict, clock_params = opts  # as run() has them
     sc = apply_overrides(named(name), overrides)
     speed = machine_latency.speed_index()
     t0 = time.monotonic()

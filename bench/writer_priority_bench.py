@@ -13,8 +13,8 @@ a stall of up to 50 samples, and the rig's own watchdog stops it after 20.
 For each wiring, in rounds with the order alternated: ``stochastic-preview-hil-udp`` in real
 time (linear spring, the C rig server) for ``--seconds``; per run the verdict, the rig's stop,
 the worst node's late share and longest late stretch, the link's late feedback, the graph's
-CPU per sample, the highest ``rt_time`` of each CPU and whether a CPU was seen throttled
-(sampled every 50 ms: a read of the file costs about 0.75 ms, the same in both arms). The
+CPU per sample, the highest ``rt_time`` of each CPU and the throttles seen (the
+orchestrator's watch of the budget, hil_tools/machine/rtbudget.py, in status.json). The
 machine's floor (the empty 1 kHz SCHED_FIFO loop) at the start and end of the sitting.
 
 Writes bench/writer_priority.json (``--out``); bench/RESULTS.md is generated from it
@@ -27,10 +27,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -43,57 +41,6 @@ from hil_tools.analysis.runs import analyze  # noqa: E402
 
 SCENARIO = "stochastic-preview-hil-udp"
 WIRINGS = {"composed": "compose=true", "one process per node": "compose=false"}
-SCHED_DEBUG = Path("/sys/kernel/debug/sched/debug")
-_RT_RQ = re.compile(
-    r"rt_rq\[(\d+)\]:/\n.*?\.rt_throttled\s+: (\d+)\n\s+\.rt_time\s+: ([\d.]+)", re.S
-)
-
-
-class RtMonitor:
-    """Samples each CPU's real-time time in the current period and its throttled flag."""
-
-    def __init__(self, every_s: float = 0.05) -> None:
-        self.every_s = every_s
-        self.max_rt_ms: dict[int, float] = {}
-        self.throttled: list[tuple[float, int]] = []
-        self.samples = 0
-        self.readable = SCHED_DEBUG.exists()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def _run(self) -> None:
-        t0 = time.monotonic()
-        while not self._stop.wait(self.every_s):
-            try:
-                text = SCHED_DEBUG.read_text()
-            except OSError:
-                self.readable = False
-                return
-            self.samples += 1
-            for m in _RT_RQ.finditer(text):
-                cpu, thr, rt = int(m.group(1)), int(m.group(2)), float(m.group(3))
-                self.max_rt_ms[cpu] = max(self.max_rt_ms.get(cpu, 0.0), rt)
-                if thr:
-                    self.throttled.append((round(time.monotonic() - t0, 2), cpu))
-
-    def __enter__(self) -> RtMonitor:
-        if self.readable:
-            self._thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join()
-
-    def report(self) -> dict[str, Any]:
-        return {
-            "readable": self.readable,
-            "samples": self.samples,
-            "max_rt_time_ms": {str(k): round(v, 1) for k, v in sorted(self.max_rt_ms.items())},
-            "throttled_seen": len(self.throttled),
-            "throttled_first": self.throttled[:5],
-        }
 
 
 def one(wiring: str, writer_realtime: bool, seconds: float, out: Path) -> dict[str, Any]:
@@ -106,16 +53,16 @@ def one(wiring: str, writer_realtime: bool, seconds: float, out: Path) -> dict[s
         f"duration_s={seconds:g}",
         "transient_s=2",
     ]
-    with RtMonitor() as mon:
-        r = graph_bench.run(
-            SCENARIO,
-            overrides,
-            out,
-            20,
-            profile=min(10.0, seconds / 2.5),
-            strict=False,
-            clock_params={"writer_realtime": writer_realtime},
-        )
+    r = graph_bench.run(
+        SCENARIO,
+        overrides,
+        out,
+        20,
+        profile=min(10.0, seconds / 2.5),
+        strict=False,
+        clock_params={"writer_realtime": writer_realtime},
+    )
+    budget = json.loads((out / "status.json").read_text())["rt_budget"] or {}
     (m,) = analyze([out], None, plots=False)
     nodes = r["timing"]["nodes"]
     late = {
@@ -146,7 +93,10 @@ def one(wiring: str, writer_realtime: bool, seconds: float, out: Path) -> dict[s
         "link_late": int(nodes["/bridge"].get("link_late", 0)),
         "fidelity": m["fidelity"],
         "cpu_us_per_sample": cpu,
-        "scheduler": mon.report(),
+        "scheduler": {
+            k: budget.get(k)
+            for k in ("max_rt_time_ms", "throttled_samples", "throttled", "samples")
+        },
     }
 
 
@@ -185,7 +135,7 @@ def summary(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     "late_1ms_mean": sum(r["late_1ms_worst"] for r in rs) / len(rs),
                     "late_stretch_max": max(r["late_stretch_max"] for r in rs),
                     "cpu_us_median": sorted(cpus)[len(cpus) // 2] if cpus else None,
-                    "throttled_runs": sum(r["scheduler"]["throttled_seen"] > 0 for r in rs),
+                    "throttled_runs": sum(bool(r["scheduler"]["throttled"]) for r in rs),
                     "max_rt_time_ms": max(
                         (max(r["scheduler"]["max_rt_time_ms"].values(), default=0.0) for r in rs),
                         default=0.0,

@@ -57,6 +57,7 @@ def test_a_watch_reports_the_highest_time_and_the_first_throttles() -> None:
     assert len(r["throttled"]) == rtbudget.KEEP  # the report stays small
     assert r["throttled"][0] == {"t_s": 1.0, "cpu": 1}
     assert r["readable"] is False  # the path did not exist: nothing was read by the thread
+    assert r["throttle"] == rtbudget.phrase(r) and "CPU 1" in r["throttle"]
 
 
 def test_an_unreadable_scheduler_leaves_the_run_alone() -> None:

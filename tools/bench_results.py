@@ -43,6 +43,7 @@ RENDERERS: dict[str, bs.Renderer] = {
     "rig_server.json": bench_graph.rig_server,
     "startup.json": bench_graph.startup,
     "wake_cost.json": bs.wake_cost,
+    "writer_priority.json": bs.writer_priority,
 }
 
 HEADER = f"""# Benchmark results

@@ -451,3 +451,93 @@ def pareto(data: Json) -> Section:
     )
     command = "`bench/run_bench --design` (`python bench/design_bench.py`)"
     return Section("Controller design (Fig. 8)", PARETO, command, body)
+
+
+# -- the bag writer's scheduling and the real-time budget (writer_priority.json) --------------
+
+WRITER = (
+    "The bag writer's thread in real time over the rig link (issue 34), A/B in one sitting: at "
+    "the loop's SCHED_FIFO priority (`writer_realtime` true, as before) or at normal priority "
+    "(false, the default), rounds alternated; `stochastic-preview-hil-udp` against the C rig "
+    "server (linear spring). Late: the worst node's samples released 1 ms or more after their "
+    "due time, and its longest such stretch. RT time: the most any CPU's SCHED_FIFO threads ran "
+    "in one of the kernel's 1 s periods, against its budget (`sched_rt_runtime_us`); throttled: "
+    "the orchestrator saw a CPU throttled (it then runs no real-time thread until the second "
+    "ends: a stall of up to 50 samples, where the rig's own watchdog stops the rig after 20)."
+)
+WRITER_HEAD = (
+    "wiring",
+    "writer at SCHED_FIFO",
+    "round",
+    "speed index [us]",
+    "status",
+    "complete",
+    "rig stopped",
+    "late 1 ms (worst node)",
+    "longest late stretch",
+    "CPU per sample [us]",
+    "RT time, most of any CPU [ms of 1 s]",
+    "throttled",
+)
+
+
+def writer_priority(data: Json) -> Section:
+    runs = sorted(
+        data.get("runs", []), key=lambda r: (r["wiring"], not r["writer_realtime"], r["round"])
+    )
+    rows = [
+        [
+            r["wiring"],
+            yes(r["writer_realtime"]),
+            r["round"],
+            num(r["speed_index_us"], ".2f"),
+            r["status"],
+            yes(r["complete"]),
+            f"{r['rig_stop']['fault']} at tick {r['rig_stop']['tick']}" if r["rig_stop"] else "no",
+            pct(r["late_1ms_worst"]),
+            r["late_stretch_max"],
+            num(r["cpu_us_per_sample"], ".0f"),
+            num(max((r["scheduler"].get("max_rt_time_ms") or {"-": None}).values()), ".1f"),
+            len(r["scheduler"].get("throttled") or []),
+        ]
+        for r in runs
+    ]
+    body = table(WRITER_HEAD, rows)
+    body += para(
+        f"Floor (the empty 1 kHz SCHED_FIFO loop), before and after the sitting: "
+        f"{data['floor_before']['over_1ms']} and {data['floor_after']['over_1ms']} of "
+        f"{data['floor_before']['samples']} periods 1 ms or more late; real-time budget "
+        f"{data.get('rt_runtime_us')} us per 1 s. Per wiring and variant:"
+    )
+    body += table(
+        (
+            "wiring",
+            "writer at SCHED_FIFO",
+            "runs",
+            "complete",
+            "rig stopped",
+            "late share mean",
+            "longest stretch",
+            "CPU median [us]",
+            "runs throttled",
+            "RT time, most [ms]",
+        ),
+        [
+            [
+                x["wiring"],
+                yes(x["writer_realtime"]),
+                x["runs"],
+                x["complete"],
+                x["rig_stopped"],
+                pct(x["late_1ms_mean"]),
+                x["late_stretch_max"],
+                num(x["cpu_us_median"], ".0f"),
+                x["throttled_runs"],
+                num(x["max_rt_time_ms"], ".1f"),
+            ]
+            for x in data.get("summary", [])
+        ],
+    )
+    command = f"`python bench/writer_priority_bench.py {data.get('argv', '')}`".replace(" `", "`")
+    title = "The bag writer's priority and the real-time budget (issue 34)"
+    return Section(title, WRITER, command, body)

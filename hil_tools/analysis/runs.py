@@ -25,7 +25,6 @@ from hil_runtime.vocabulary import Wiring
 from hil_tools.bags.bagio import tick_report
 from hil_tools.bags.bagscan import BagError
 from hil_tools.bags.matexport import MatExportError
-from hil_tools.machine import rtbudget
 from hil_tools.run.scenario import Scenario, ScenarioError, from_dict
 
 if TYPE_CHECKING:
@@ -77,7 +76,7 @@ def _describe(run: RunData) -> dict[str, Any]:
         "run_status": run.status.get("status"),
         # real time: a throttle of the loop's real-time threads by the kernel, if one was seen
         # (the orchestrator's watch of the real-time budget, status.json; issue 34)
-        RT_THROTTLED: rtbudget.phrase(run.status.get("rt_budget")),
+        RT_THROTTLED: (run.status.get("rt_budget") or {}).get("throttle"),
     }
 
 

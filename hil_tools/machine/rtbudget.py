@@ -10,10 +10,10 @@ the rig's own watchdog (20 samples) stopped the rig (bench/writer_priority.json)
 
 The kernel shows it per CPU in ``/sys/kernel/debug/sched/debug`` (``rt_rq[N]:/``:
 ``.rt_throttled``, and ``.rt_time``, the real-time threads' time in the current period). The
-orchestrator samples it in a real-time run (:class:`RtBudgetWatch`, every 50 ms, a read costs
-about 0.75 ms of the orchestrator's CPU at normal priority) where the file is readable (root,
-debugfs mounted); ``status.json`` keeps the report, and a failed run's reason names a
-throttle. Pure functions plus one reader thread.
+orchestrator samples it in a real-time run under SCHED_FIFO (:class:`RtBudgetWatch`, every
+50 ms; a read costs about 0.75 ms of the orchestrator's CPU, at normal priority) where the
+file is readable (root, debugfs mounted); ``status.json`` keeps the report, and a failed or
+incomplete run names a throttle. Pure functions plus one reader thread.
 """
 
 from __future__ import annotations
@@ -96,8 +96,9 @@ class RtBudgetWatch:
             self._thread.join(timeout=2.0)
 
     def report(self) -> dict[str, Any]:
-        """For status.json: what was seen (``throttled`` holds the first throttles)."""
-        return {
+        """For status.json: what was seen (``throttled`` holds the first throttles;
+        ``throttle`` is the :func:`phrase` of it, None when none was seen)."""
+        r: dict[str, Any] = {
             "readable": self.readable and self.samples > 0,
             "rt_runtime_us": rt_runtime_us(),
             "samples": self.samples,
@@ -106,6 +107,8 @@ class RtBudgetWatch:
             "throttled_samples": self.throttled_samples,
             "throttled": self.throttled,
         }
+        r["throttle"] = phrase(r)
+        return r
 
 
 def phrase(report: dict[str, Any] | None) -> str | None:

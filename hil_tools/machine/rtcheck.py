@@ -203,8 +203,11 @@ def smt(root: Path) -> Finding:
 
 def throttling(root: Path) -> Finding:
     """RT throttling: SCHED_FIFO threads may use ``sched_rt_runtime_us`` of each
-    ``sched_rt_period_us``; the rest goes to normal work. The backstop against a runaway
-    real-time thread; a loop that sleeps every period never reaches it."""
+    ``sched_rt_period_us`` on each CPU; the rest goes to normal work. The backstop against a
+    runaway real-time thread. A loop that sleeps every period can still reach it: what counts
+    is the real-time load per CPU (one process per node on two cores here ran 870-950 ms of a
+    second under SCHED_FIFO on each CPU and was throttled: bench/writer_priority.json); every
+    real-time run watches it (hil_tools/machine/rtbudget.py)."""
     try:
         runtime = int(read(root, "proc/sys/kernel/sched_rt_runtime_us"))
         period = int(read(root, "proc/sys/kernel/sched_rt_period_us"))
@@ -222,9 +225,10 @@ def throttling(root: Path) -> Finding:
         )
     share = runtime / period if period > 0 else 0.0
     found = (
-        f"{runtime} of {period} us: SCHED_FIFO threads may run {share:.0%} of the time, the "
-        "rest goes to normal work; a loop that sleeps every period never reaches it "
-        "(-1 disables it, and with it the backstop against a runaway SCHED_FIFO thread)"
+        f"{runtime} of {period} us: SCHED_FIFO threads may run {share:.0%} of each CPU's "
+        "time, the rest goes to normal work; a graph whose real-time load on a CPU reaches it "
+        "is stopped there until the period ends (each real-time run's status.json says if it "
+        "was; -1 disables it, and with it the backstop against a runaway SCHED_FIFO thread)"
     )
     if share >= 0.5:
         return Finding("rt throttle", found, "ok")

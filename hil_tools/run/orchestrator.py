@@ -263,8 +263,8 @@ class Run:
             with self._rt_watch() as watch:
                 status, reason = self._supervise(clock)
             self.rt_budget = watch.report() if watch is not None else None
-            if status == "failed" and (throttle := rtbudget.phrase(self.rt_budget)):
-                reason += f"\n{throttle}"
+            if status == "failed" and self.rt_budget and self.rt_budget["throttle"]:
+                reason += f"\n{self.rt_budget['throttle']}"
             started = bool(last_progress(clock.log))
             if status == "failed" and clock.popen.poll() is None and self.node_died and started:
                 if self.dead_node == "bridge":

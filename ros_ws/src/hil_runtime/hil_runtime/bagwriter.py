@@ -264,9 +264,7 @@ class BagRecorder:
         self._jobs: queue.Queue[tuple[Any, Any] | None] | None = None
         self._writer_error: BaseException | None = None
         #: the background writer's CPUs (issue 35: off the loop's), as its thread saw them
-        self._writer_pin = writer_cpus
-        #: False: the background writer never runs at the loop's real-time priority
-        self._writer_realtime = writer_realtime
+        self._writer_pin, self._writer_realtime = writer_cpus, writer_realtime
         self.writer_cpus: str | None = None
         if background:
             self._jobs = queue.Queue()
