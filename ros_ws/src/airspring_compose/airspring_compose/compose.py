@@ -70,6 +70,13 @@ if set(FACTORIES) != set(NODE_NAMES):  # pragma: no cover - a wiring/factory mis
     raise RuntimeError(f"compose: node classes {sorted(FACTORIES)} != nodes {NODE_NAMES}")
 
 
+#: real time: the housekeeping (the nodes' diagnostics) and the recorder's step run only where
+#: the next node is not due for this long [ns]: in the gap after the plant, not just before the
+#: bridge's send (A/B: the bridge's releases 200 us or more late 208 -> 89 per 25 s run, mean of
+#: 4; bench/HISTORY.md)
+HOUSE_SLACK_NS = 250_000
+
+
 class ComposedLoop:
     """The loop nodes (in the wiring's order) and the recorder, run by one thread."""
 
@@ -226,7 +233,14 @@ class ComposedLoop:
             # the graph is alive (its nodes are this process: a real-time graph behind its
             # clock computes long after the last /clock came)
             loop.last_ready = time.monotonic()
-        if time.monotonic() >= self._next_house:
+        # real time: the housekeeping and the recorder not just before a node is due (within
+        # HOUSE_SLACK_NS); a graph behind its schedule gives them their turn as before
+        room = (
+            not realtime
+            or next_due_ns is None
+            or not (0 < next_due_ns - time.monotonic_ns() < HOUSE_SLACK_NS)
+        )
+        if room and time.monotonic() >= self._next_house:
             th = perf_counter()
             for node in nodes:
                 orphan = node.housekeeping(loop.last_ready)
@@ -236,13 +250,13 @@ class ComposedLoop:
             self.housekeeping_max_s = max(self.housekeeping_max_s, perf_counter() - th)
         t2 = perf_counter()
         rc = None
-        if not realtime or t2 >= self._rec_due:
+        if not realtime or (t2 >= self._rec_due and room):
             rc, rec_timeout_s = rec.step()
             self._rec_due = perf_counter() + rec_timeout_s
             if rec.clock != self._clock_fed:
                 self._feed_clock()
-        else:
-            rec_timeout_s = self._rec_due - t2
+        else:  # not due, or due with no room: then after the next node (its due time, below)
+            rec_timeout_s = self._rec_due - t2 if room else 1.0
         t3 = perf_counter()
         self.step_max_s[0] = max(self.step_max_s[0], t2 - t1)
         self.step_max_s[1] = max(self.step_max_s[1], t3 - t2)
@@ -253,12 +267,13 @@ class ComposedLoop:
             return rc, 0.0
         if not realtime:
             return None, 0.0 if busy or taken else rec_timeout_s
-        return None, self._idle_s(rec_timeout_s, next_due_ns)
+        return None, self._idle_s(rec_timeout_s, next_due_ns, room)
 
-    def _idle_s(self, rec_timeout_s: float, next_due_ns: int | None) -> float:
+    def _idle_s(self, rec_timeout_s: float, next_due_ns: int | None, room: bool = True) -> float:
         """Real time: how long to sleep to what is due next (a node, the recorder, the
-        housekeeping) [s]; 0 or less: something is due now."""
-        idle_s = min(rec_timeout_s, self._next_house - time.monotonic())
+        housekeeping: with no ``room``, not before the next node) [s]; 0 or less: something
+        is due now."""
+        idle_s = min(rec_timeout_s, self._next_house - time.monotonic() if room else 1.0)
         if next_due_ns is not None:
             idle_s = min(idle_s, (next_due_ns - time.monotonic_ns()) * 1e-9)
         return idle_s
