@@ -77,6 +77,13 @@ if set(FACTORIES) != set(NODE_NAMES):  # pragma: no cover - a wiring/factory mis
 HOUSE_SLACK_NS = 250_000
 
 
+def has_room(next_due_ns: int | None, now_ns: int, slack_ns: int = HOUSE_SLACK_NS) -> bool:
+    """Real time: whether the loop may do its housekeeping or the recorder's step now: not
+    when the next node is due within ``slack_ns`` (CLOCK_MONOTONIC ns); a node already due (a
+    graph behind its schedule) or none due leaves room, so that they still get their turn."""
+    return next_due_ns is None or not 0 < next_due_ns - now_ns < slack_ns
+
+
 class ComposedLoop:
     """The loop nodes (in the wiring's order) and the recorder, run by one thread."""
 
@@ -233,13 +240,7 @@ class ComposedLoop:
             # the graph is alive (its nodes are this process: a real-time graph behind its
             # clock computes long after the last /clock came)
             loop.last_ready = time.monotonic()
-        # real time: the housekeeping and the recorder not just before a node is due (within
-        # HOUSE_SLACK_NS); a graph behind its schedule gives them their turn as before
-        room = (
-            not realtime
-            or next_due_ns is None
-            or not (0 < next_due_ns - time.monotonic_ns() < HOUSE_SLACK_NS)
-        )
+        room = not realtime or has_room(next_due_ns, time.monotonic_ns())
         if room and time.monotonic() >= self._next_house:
             th = perf_counter()
             for node in nodes:
