@@ -662,6 +662,30 @@ def test_real_time_feedback_is_looked_up_by_the_tick_a_sample_is_owed() -> None:
         rig.sock.close()
 
 
+def test_a_duplicate_says_whose_lateness_it_was() -> None:
+    """The rig stepped again on command k. Its answer back within a period of k's send: the
+    rig's step before had already taken k (it stepped late, after k came); a period or more:
+    our k + 1 reached the rig after its step (sent late, or the path)."""
+    from test_rig_bridge.remote import PERIOD_NS, RemoteRig
+
+    rig = RemoteRig(KEY, ("127.0.0.1", 9), realtime=True)
+    try:
+        sent = 5_000_000
+
+        def fb(tick: int) -> tuple[int, int, int, float, float, float, int, int, int]:
+            return (tick, tick, sent, 0.0, 2000.0, 2452.5, 0, 0, 0)
+
+        rig._keep(fb(1), sent + 100_000)  # the rig's late step took command 1 early
+        rig._keep(fb(1), sent + 700_000)  # its on-time step: the same command again
+        rig._keep(fb(1), sent + PERIOD_NS + 700_000)  # the step after: command 2 missed it
+        s = rig.stats
+        assert (s.duplicates, s.duplicates_rig_late, s.duplicates_command_late) == (2, 1, 1)
+        v = s.values(rig.receiver)
+        assert v["link_duplicates_rig_late"] == 1 and v["link_duplicates_command_late"] == 1
+    finally:
+        rig.sock.close()
+
+
 def test_the_rig_server_runs_above_the_graph_in_real_time() -> None:
     from hil_tools.run.rig_server import rig_rt_priority
 

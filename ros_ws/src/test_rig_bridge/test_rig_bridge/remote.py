@@ -61,6 +61,8 @@ SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 _TIMESPEC = struct.Struct("@qq")
 #: Feedback kept by tick for the lookup of the one a sample is owed
 _RECENT = 64
+#: the sample time [ns]: a duplicate's round trip against it tells whose lateness it was
+PERIOD_NS = 1_000_000
 
 
 class PhaseLock:
@@ -149,6 +151,12 @@ class LinkStats:
     lost: int = 0  # samples with no feedback (lockstep: after every retry)
     late: int = 0  # real time: the newest feedback answers an older sample
     duplicates: int = 0  # feedback of a sample already answered
+    #: real time, of the duplicates, by the duplicate's own round trip: under a period, the
+    #: rig's step before it had taken this command already (a step of the rig late enough to
+    #: find the next command; the rig's side); a period or more, our next command reached the
+    #: rig after its step (a late send, or the path)
+    duplicates_rig_late: int = 0
+    duplicates_command_late: int = 0
 
     def values(self, receiver: Receiver) -> dict[str, float | int]:
         """The counters for ``diagnostics`` (``link_*``)."""
@@ -159,6 +167,8 @@ class LinkStats:
             "link_lost": self.lost,
             "link_late": self.late,
             "link_duplicates": self.duplicates,
+            "link_duplicates_rig_late": self.duplicates_rig_late,
+            "link_duplicates_command_late": self.duplicates_command_late,
             "link_rejected": rejected,
         }
         for reason, n in receiver.counts.items():
@@ -342,6 +352,10 @@ class RemoteRig:
                 # newer state replaces the older one (a safe stop shows in its status)
                 self.stats.duplicates += 1
                 recent[tick] = fb
+                if fb[2] and t_arr_ns - fb[2] < PERIOD_NS:
+                    self.stats.duplicates_rig_late += 1  # its step before took this one early
+                else:
+                    self.stats.duplicates_command_late += 1  # our next one missed its step
             return
         self.newest_tick = tick
         recent[tick] = fb
