@@ -67,6 +67,10 @@ def one(
         "link_late": int(bridge.get("link_late", 0)),
         "link_late_share": int(bridge.get("link_late", 0)) / n,
         "link_duplicates": int(bridge.get("link_duplicates", 0)),
+        # of them: the rig's step before had taken the command (the rig late), or our next
+        # command came after its step (ours late); absent in runs before these counters
+        "link_duplicates_rig_late": int(bridge.get("link_duplicates_rig_late", 0)),
+        "link_duplicates_command_late": int(bridge.get("link_duplicates_command_late", 0)),
         "rtt_p50_us": bridge.get("link_rtt_p50_us"),
         "rtt_p99_us": bridge.get("link_rtt_p99_us"),
         "rtt_window_median_us": bridge.get("link_rtt_window_median_us"),

@@ -87,7 +87,7 @@ def test_composed_real_time_over_the_link_holds_and_measures_what_lockstep_measu
     assert bridge["link_stamped"] == "1" and bridge["link_latency_ticks"] == "1"
     assert int(bridge["link_lost"]) == 0 and int(bridge["link_rejected"]) == 0
     # the rig's step held where the bridge's phase target puts it: the median round trip
-    # within twice the tolerance of the target (700 +- 100 us: bench/phase.json)
+    # within twice the tolerance of the target (600 +- 100 us: bench/phase.json)
     assert 500.0 <= float(bridge["link_rtt_window_median_us"]) <= 900.0, bridge
     sigma, lo, hi = _lockstep_interval(sc)
     got = m["body_acc_std_mps2"]

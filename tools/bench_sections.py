@@ -224,7 +224,9 @@ PHASE = (
     "(linear spring) against each rig server, with the lock's target round trip and tolerance "
     "(`bridge.rig_phase_target_us` / `rig_phase_tolerance_us`) alternated in rounds. Late: the "
     "feedback a sample was owed had not come (the newest older one used, a stale sample); "
-    "duplicates: the rig stepped again on the previous command (ours reached it after its step)."
+    "duplicates: the rig stepped again on the previous command, either because its step before "
+    "was late and had taken it early (rig late) or because ours reached it after its step "
+    "(command late)."
 )
 PHASE_HEAD = (
     "server",
@@ -232,7 +234,7 @@ PHASE_HEAD = (
     "round",
     "speed index [us]",
     "link late",
-    "duplicates",
+    "duplicates (rig late / command late)",
     "RTT median held [us]",
     "bridge released 200 us or more late",
     "late 1 ms (worst node)",
@@ -250,7 +252,8 @@ def phase(data: Json) -> Section:
             r["round"],
             num(r["speed_index_us"], ".2f"),
             r["link_late"],
-            r["link_duplicates"],
+            f"{r['link_duplicates']} ({r.get('link_duplicates_rig_late', '-')} / "
+            f"{r.get('link_duplicates_command_late', '-')})",
             num(r["rtt_window_median_us"], ".0f"),
             num(r["bridge_release_200us_or_more"], ".0f"),
             pct(r["late_1ms_worst"]),

@@ -158,11 +158,11 @@ BRIDGE = ParamTable(
         Param(
             "rig_phase_target_us",
             float,
-            700.0,
+            600.0,
             "udp, real time: the median round trip the phase lock holds: the bridge's send "
             "moves so that the rig's feedback comes this long after its command. Larger puts the "
             "rig's step later after the send: more room for a late send (a command after the "
-            "rig's step is a late sample), less for a late answer (bench/phase.json; "
+            "rig's step is a late sample), less for a late rig step or answer (bench/phase.json; "
             "docs/rig_link.md, Timing)",
             "us",
             100.0,

@@ -80,12 +80,15 @@ class PhaseLock:
     both clocks are CLOCK_MONOTONIC).
 
     Where in the period: a late *send* (the graph's release delay, whose tail is long in a
-    Python loop) puts the command after the rig's step; a late *answer* (the rig's step late,
-    its answer slow) misses the bridge's next release. The graph's delays are the larger, so
-    the bridge's default target (``rig_phase_target_us``, 700 us) gives the send most of the
-    period: A/B in one sitting, a 500 us target with 200 us of tolerance had 90-261 late
-    feedbacks in 25 s (the lock may rest anywhere from 300 to 700 us), 650-800 us had 40-105,
-    nearly all of them commands after the step (bench/phase.json).
+    Python loop) puts the command after the rig's step; a *late step of the rig* (its own
+    wake-up) takes the next command early and steps again on it after (a duplicate, the
+    command before never answered); a late answer misses the bridge's next release. The
+    bridge tells the first two apart (``link_duplicates_command_late``,
+    ``link_duplicates_rig_late``). The default target (``rig_phase_target_us``, 600 us) shares
+    the period between them: against the C and the Python rig servers on this VM, 600 us had
+    95-116 and 44-115 duplicates per 25 s run against 135-200 and 144-336 at 700 us (most of
+    them the rig's, at 700 us), all runs complete against 3 and 0 of 3 (bench/phase.json);
+    before, 500 us with 200 us of tolerance let the lock rest as low as 300 us.
 
     Parameters
     ----------
