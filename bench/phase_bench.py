@@ -21,13 +21,13 @@ import argparse
 import json
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import graph_bench  # noqa: E402
+from results import write_json  # noqa: E402
 
 from hil_runtime.vocabulary import RigServer, values  # noqa: E402
 from hil_tools.analysis.runs import analyze  # noqa: E402
@@ -154,15 +154,14 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=HERE / "phase.json")
     a = ap.parse_args()
     runs = sitting(a.servers, a.targets, a.seconds, a.rounds)
-    res = {
-        "date": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
-        "argv": " ".join(sys.argv[1:]),
-        "seconds": a.seconds,
-        "runs": runs,
-        "summary": summary(runs),
-    }
-    a.out.write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
-    print(f"wrote {a.out}")
+    write_json(
+        a.out,
+        {
+            "seconds": a.seconds,
+            "runs": runs,
+            "summary": summary(runs),
+        },
+    )
 
 
 if __name__ == "__main__":

@@ -24,6 +24,8 @@ from pathlib import Path
 from typing import Any
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from results import write_json  # noqa: E402
 
 
 def work(n: int) -> float:
@@ -88,15 +90,14 @@ def main() -> None:
     except (OSError, AttributeError) as exc:
         print(f"SCHED_FIFO not applied ({exc}): normal scheduling", file=sys.stderr)
     rows = sitting(a.work, a.n, a.rounds, a.sleeps_us)
-    res = {
-        "date": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
-        "argv": " ".join(sys.argv[1:]),
-        "sched_fifo": fifo,
-        "work_iterations": a.work,
-        "rows": rows,
-    }
-    a.out.write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
-    print(f"wrote {a.out}")
+    write_json(
+        a.out,
+        {
+            "sched_fifo": fifo,
+            "work_iterations": a.work,
+            "rows": rows,
+        },
+    )
 
 
 if __name__ == "__main__":

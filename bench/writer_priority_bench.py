@@ -1,7 +1,7 @@
 """The bag writer's scheduling in real time over the rig link (issue 34): A/B in one sitting.
 
 In real time the recorder compresses each closed 1 MiB chunk of the bag in a thread of its own
-(zstd, 5-15 ms of CPU per chunk here). Before, that thread ran at the loop's SCHED_FIFO
+(zstd, 14-17 ms for 1 MiB of random doubles here). Before, that thread ran at the loop's SCHED_FIFO
 priority (the recorder's ``writer_realtime`` true): a loop thread of the same priority cannot
 preempt it, so for the chunk's milliseconds the loop had one core less. Now it runs at normal
 priority (the default, ``false``). A second effect, read from the scheduler: the graph's
@@ -29,15 +29,17 @@ import argparse
 import json
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import graph_bench  # noqa: E402
+from link_realtime_bench import _graph_cpu  # noqa: E402
+from results import write_json  # noqa: E402
 
 from hil_tools.analysis.runs import analyze  # noqa: E402
+from hil_tools.machine.rtbudget import rt_runtime_us  # noqa: E402
 
 SCENARIO = "stochastic-preview-hil-udp"
 WIRINGS = {"composed": "compose=true", "one process per node": "compose=false"}
@@ -70,15 +72,8 @@ def one(wiring: str, writer_realtime: bool, seconds: float, out: Path) -> dict[s
         for k, v in nodes.items()
     }
     prof = r["profile"] or {}
-    cpu = None
-    if not prof.get("ended_early"):
-        cpu = round(
-            sum(
-                sum(x["cpu_us"] for x in kinds.values())
-                for name, kinds in prof.items()
-                if isinstance(kinds, dict) and name not in ("page_faults_per_sample",)
-            )
-        )
+    # the graph's processes and the rig server's together, as before (the C server's is 0)
+    cpu = None if prof.get("ended_early") else round(sum(_graph_cpu(prof)))
     return {
         "wiring": wiring,
         "writer_realtime": writer_realtime,
@@ -161,18 +156,17 @@ def main() -> None:
     floor_before = _floor(a.floor_seconds)
     runs = sitting(a.wirings, a.seconds, a.rounds)
     floor_after = _floor(a.floor_seconds)
-    res = {
-        "date": time.strftime("%Y-%m-%d %H:%M", time.gmtime()),
-        "argv": " ".join(sys.argv[1:]),
-        "seconds": a.seconds,
-        "rt_runtime_us": int(Path("/proc/sys/kernel/sched_rt_runtime_us").read_text()),
-        "floor_before": floor_before,
-        "floor_after": floor_after,
-        "runs": runs,
-        "summary": summary(runs),
-    }
-    a.out.write_text(json.dumps(res, indent=1) + "\n", encoding="utf-8")
-    print(f"wrote {a.out}")
+    write_json(
+        a.out,
+        {
+            "seconds": a.seconds,
+            "rt_runtime_us": rt_runtime_us(),
+            "floor_before": floor_before,
+            "floor_after": floor_after,
+            "runs": runs,
+            "summary": summary(runs),
+        },
+    )
 
 
 if __name__ == "__main__":

@@ -4,9 +4,9 @@ Linux lets the SCHED_FIFO threads of a CPU run ``sched_rt_runtime_us`` of every
 ``sched_rt_period_us`` (950 ms of 1 s by default). A CPU whose real-time threads reach it is
 *throttled*: none of them runs again until the period ends, a stall of up to 50 ms. A 1 kHz
 loop that sleeps every period seems far from it, but the graph's real-time load per CPU is
-what counts: one process per node on two cores here ran 870-950 ms of every second under
-SCHED_FIFO on each CPU, reached the budget in slower minutes, stopped for 49-53 samples, and
-the rig's own watchdog (20 samples) stopped the rig (bench/writer_priority.json).
+what counts: one process per node on two cores here ran up to 842-950 ms of a second under
+SCHED_FIFO on a CPU, reached the budget in slower minutes, stopped for 49-83 samples, and the
+rig's own watchdog (20 samples) stopped the rig (bench/writer_priority.json).
 
 The kernel shows it per CPU in ``/sys/kernel/debug/sched/debug`` (``rt_rq[N]:/``:
 ``.rt_throttled``, and ``.rt_time``, the real-time threads' time in the current period). The

@@ -205,8 +205,8 @@ def throttling(root: Path) -> Finding:
     """RT throttling: SCHED_FIFO threads may use ``sched_rt_runtime_us`` of each
     ``sched_rt_period_us`` on each CPU; the rest goes to normal work. The backstop against a
     runaway real-time thread. A loop that sleeps every period can still reach it: what counts
-    is the real-time load per CPU (one process per node on two cores here ran 870-950 ms of a
-    second under SCHED_FIFO on each CPU and was throttled: bench/writer_priority.json); every
+    is the real-time load per CPU (one process per node on two cores here ran up to 842-950 ms
+    of a second under SCHED_FIFO on a CPU and was throttled: bench/writer_priority.json); every
     real-time run watches it (hil_tools/machine/rtbudget.py)."""
     try:
         runtime = int(read(root, "proc/sys/kernel/sched_rt_runtime_us"))

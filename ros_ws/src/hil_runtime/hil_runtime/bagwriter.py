@@ -213,8 +213,9 @@ class BagRecorder:
         period (a lockstep loop never sleeps: a thread below its SCHED_FIFO threads starved
         and nothing reached the disk). The thread runs at normal priority
         (:func:`~hil_runtime.cpus.background_thread`), so every loop thread preempts its
-        compression of a chunk (5-15 ms here, which at the loop's priority held a core
-        against the loop's threads); ``writer_realtime`` True keeps it at the loop's.
+        compression of a chunk (14-17 ms for 1 MiB of random doubles here, which at the
+        loop's priority held a core against the loop's threads); ``writer_realtime`` True keeps
+        it at the loop's.
         The chunks reach the file in order; :meth:`close` waits for them. A recorder killed
         with SIGKILL may lose the chunk being written as well as the open one.
     writer_cpus : frozenset of int

@@ -110,7 +110,7 @@ def background_thread() -> None:
     (SCHED_OTHER), now and when the process later turns real time.
 
     Why: a thread created by a SCHED_FIFO thread inherits its class, and one that compresses a
-    bag chunk (about 5-15 ms of zstd for a 1 MiB chunk here) at the loop's priority cannot be
+    bag chunk (zstd, 14-17 ms for 1 MiB of random doubles here) at the loop's priority cannot be
     preempted by the loop's threads of the same priority on its core: on two cores with one
     process per node that stalled a node by many samples (bench/RESULTS.md). At normal
     priority every loop thread preempts it; it only has to keep up on average (its queue)."""
