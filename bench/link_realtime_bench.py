@@ -113,7 +113,7 @@ def one(
         "fidelity": m["fidelity"],
         "fidelity_by_node": m["fidelity_by_node"],
         "link": {k: bridge.get(k) for k in sorted(bridge) if k.startswith("link_")},
-        "cpu_us_per_sample": None if (r["profile"] or {}).get("ended_early") else round(graph_cpu),
+        "cpu_us_per_sample": round(graph_cpu) if res_cpu_measured(r, graph_cpu) else None,
         "rig_server_cpu_us_per_sample": round(rig_cpu),
         "cpu_by_process": {
             k: sum(x["cpu_us"] for x in v.values())
@@ -135,13 +135,19 @@ def one(
     return res
 
 
+def res_cpu_measured(r: dict, cpu_us: float) -> bool:
+    """Whether the run has a steady CPU per sample: the profile window closed (a run that
+    ended early has no steady state) and saw the graph's processes (a run whose graph was
+    gone before the window found nothing: 0 us, which is no measurement)."""
+    return not (r["profile"] or {}).get("ended_early") and cpu_us > 0
+
+
 def res_cpu_ok(r: dict, cpu_us: float, goal_us: float) -> bool:
-    """The CPU goal: met only where the profile window closed (a run that ended early has no
-    steady state)."""
-    return not (r["profile"] or {}).get("ended_early") and cpu_us <= goal_us
+    """The CPU goal: met only where it was measured (:func:`res_cpu_measured`)."""
+    return res_cpu_measured(r, cpu_us) and cpu_us <= goal_us
 
 
-def _section(res: dict, seconds: float) -> list[str]:
+def _section(res: dict, seconds: float, floor_s: float | None = None) -> list[str]:
     lines = [
         "",
         f"## Real time over the rig link (issue 34), {res['date']}",
@@ -149,7 +155,7 @@ def _section(res: dict, seconds: float) -> list[str]:
         f"Command: `python bench/link_realtime_bench.py {res['argv']}` "
         f"({SCENARIO}, {seconds:g} s each, real time, linear spring, "
         "SCHED_FIFO; the rig server one level above the graph). Each run right after its own "
-        "floor (the empty 1 kHz SCHED_FIFO loop, as long as the run). Late: samples a node "
+        f"floor (the empty 1 kHz SCHED_FIFO loop, {_floor_text(floor_s)}). Late: samples a node "
         "released 1 ms or more after their due time, the worst node. CPU: every thread of "
         "the graph's processes over a window after start-up (the rig server apart). sigma "
         "ddz_B from the transient on; lockstep: the offline reference of the same scenario "
@@ -171,13 +177,22 @@ def _section(res: dict, seconds: float) -> list[str]:
             f"{r['fidelity']} | {lk.get('link_late')} | {lk.get('link_rtt_p50_us')} / "
             f"{lk.get('link_rtt_p99_us')} us | {lk.get('link_phase_shifts')} | "
             f"{r['cpu_us_per_sample']} us ({r['rig_server_cpu_us_per_sample']} us) | "
-            f"{r['sigma_ddz_b']:.4f} | {r['lockstep_sigma']:.4f} [{lo:.4f}, {hi:.4f}]"
+            f"{_num(r['sigma_ddz_b'])} | {r['lockstep_sigma']:.4f} [{lo:.4f}, {hi:.4f}]"
         )
     lines += ["", "Goals per run (met / not met):", ""]
     for r in res["runs"]:
         marks = ", ".join(f"{k}: {'met' if v else '**not met**'}" for k, v in r["goals"].items())
         lines.append(f"* {r['label']}: {marks}")
     return lines
+
+
+def _floor_text(floor_s: float | None) -> str:
+    return "as long as the run" if floor_s is None else f"{floor_s:g} s"
+
+
+def _num(x: float | None) -> str:
+    """A sigma to four places, or "-" for a run that ended before it could be measured."""
+    return "-" if x is None else f"{x:.4f}"
 
 
 def main() -> None:
@@ -214,7 +229,7 @@ def main() -> None:
                 print(json.dumps(r, default=str), flush=True)
     args.out.write_text(json.dumps(res, indent=2, default=str))
     if not args.no_results:
-        append(_section(res, args.seconds))
+        append(_section(res, args.seconds, args.floor_seconds))
 
 
 if __name__ == "__main__":
