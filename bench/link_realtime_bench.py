@@ -186,6 +186,32 @@ def _section(res: dict, seconds: float, floor_s: float | None = None) -> list[st
     return lines
 
 
+def summary(runs: list[dict]) -> list[dict]:
+    """Per configuration, the issue's "Done when": runs, complete ones, runs whose rig stayed
+    RUNNING, runs stopped by the rig, and the CPU per sample where it was measured (None:
+    in no run)."""
+    out = []
+    for label in dict.fromkeys(r["label"] for r in runs):
+        rs = [r for r in runs if r["label"] == label]
+        cpu = [r["cpu_us_per_sample"] for r in rs if r["cpu_us_per_sample"] is not None]
+        out.append(
+            {
+                "label": label,
+                "runs": len(rs),
+                "complete": sum(bool(r["complete"]) for r in rs),
+                "rig_running": sum(r["goals"]["rig RUNNING throughout"] for r in rs),
+                "rig_stopped": sum(r["rig_stop"] is not None for r in rs),
+                "throttled": sum(
+                    any("throttled" in why for why in r["incomplete_because"]) for r in rs
+                ),
+                "cpu_measured": len(cpu),
+                "cpu_min_us": min(cpu, default=None),
+                "cpu_max_us": max(cpu, default=None),
+            }
+        )
+    return out
+
+
 def _floor_text(floor_s: float | None) -> str:
     return "as long as the run" if floor_s is None else f"{floor_s:g} s"
 
@@ -227,6 +253,7 @@ def main() -> None:
                 r["round"] = rnd + 1
                 res["runs"].append(r)
                 print(json.dumps(r, default=str), flush=True)
+    res["summary"] = summary(res["runs"])
     args.out.write_text(json.dumps(res, indent=2, default=str))
     if not args.no_results:
         append(_section(res, args.seconds, args.floor_seconds))

@@ -157,3 +157,23 @@ def test_a_labs_rig_needs_its_key_file_before_the_start(tmp_path: Path) -> None:
     key.write_bytes(b"k" * 32)
     sc = apply_overrides(named("bump-passive-hil-udp"), [*base, f"bridge.rig_key_file={key}"])
     assert sc.node_parameters("bridge")["rig_port"] == 47000
+
+
+def test_one_process_per_node_in_real_time_on_two_cpus_is_warned_of() -> None:
+    from hil_tools.run.checks import headroom_warning
+
+    udp = named("stochastic-preview-hil-udp")
+    multi = apply_overrides(udp, ["clock_mode=realtime", "compose=false"])
+    warning = headroom_warning(multi, 2)
+    assert warning is not None
+    assert "2 CPUs" in warning and "STALE_COMMAND" in warning and "compose: true" in warning
+    assert "1 CPU:" in str(headroom_warning(multi, 1))
+    # the virtual rig: the loop stalls, no rig to stop
+    virtual = apply_overrides(
+        named("stochastic-preview-hil"), ["clock_mode=realtime", "compose=false"]
+    )
+    assert "STALE_COMMAND" not in str(headroom_warning(virtual, 2))
+    # more CPUs, the composed graph (the real-time default), lockstep: no warning
+    assert headroom_warning(multi, 3) is None
+    assert headroom_warning(apply_overrides(udp, ["clock_mode=realtime"]), 2) is None
+    assert headroom_warning(apply_overrides(udp, ["compose=false"]), 2) is None

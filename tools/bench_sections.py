@@ -164,6 +164,34 @@ LINK_HEAD = (
 )
 
 
+SUMMARY_HEAD = (
+    "configuration",
+    "runs",
+    "complete",
+    "rig RUNNING throughout",
+    "rig stopped itself",
+    "kernel throttle named",
+    "CPU per sample [us] (runs measured)",
+)
+
+
+def _summary_row(s: Json) -> list[Any]:
+    cpu = (
+        "-"
+        if s["cpu_min_us"] is None
+        else f"{s['cpu_min_us']}-{s['cpu_max_us']} ({s['cpu_measured']})"
+    )
+    return [
+        s["label"],
+        s["runs"],
+        s["complete"],
+        s["rig_running"],
+        s["rig_stopped"],
+        s["throttled"],
+        cpu,
+    ]
+
+
 def _link_row(r: Json) -> list[Any]:
     lk = r.get("link") or {}
     lo, hi = r["lockstep_ci"]
@@ -190,6 +218,9 @@ def _link_row(r: Json) -> list[Any]:
 def _link(data: Json, title: str) -> Section:
     runs = data.get("runs", [])
     body = para(f"{len(runs)} runs in {data.get('rounds')} round(s).")
+    if data.get("summary"):
+        body += para("Per configuration (the issue's *Done when*: every run complete):")
+        body += table(SUMMARY_HEAD, [_summary_row(s) for s in data["summary"]])
     body += table(LINK_HEAD, [_link_row(r) for r in runs])
     body += para("Goals per run:")
     body += bullets(

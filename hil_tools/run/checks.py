@@ -190,3 +190,28 @@ def check_executable(params: dict[str, Any], node: str, source: str) -> None:
         raise ScenarioError(
             f"{source}: field 'nodes.{node}.executable' must be PACKAGE/EXECUTABLE, got {own!r}"
         )
+
+
+#: One process per node in real time, on this many CPUs for the loop or fewer, has too little
+#: headroom: on two CPUs its real-time threads took most of both and the kernel's real-time
+#: budget stopped the loop (docs: Performance, "Real time over the rig link").
+HEADROOM_CPUS = 2
+
+
+def headroom_warning(sc: Scenario, loop_cpus: int) -> str | None:
+    """The warning a real-time run with one process per node gets before it starts on
+    ``loop_cpus`` CPUs (at most :data:`HEADROOM_CPUS`), else None. Not a refusal: a lab may
+    measure its own machine, and the verdict names what happens (late samples, the kernel's
+    throttle, a rig that stopped itself)."""
+    if sc.clock_mode != ClockMode.REALTIME or sc.compose or loop_cpus > HEADROOM_CPUS:
+        return None
+    link = sc.node_parameters("bridge").get("rig_backend") == RigBackend.UDP
+    cpus = "1 CPU" if loop_cpus == 1 else f"{loop_cpus} CPUs"
+    return (
+        f"one process per node in real time on {cpus}: the graph's real-time threads take "
+        "most of the loop's CPUs (docs: Performance, 'Real time over the rig link'), so a slow "
+        "stretch of the machine or the kernel's real-time budget can stall the loop"
+        + (", and the rig then stops itself (STALE_COMMAND)" if link else "")
+        + "; composed (compose: true, the default in real time) runs the same nodes in one "
+        "process, with the headroom real time needs"
+    )

@@ -37,6 +37,7 @@ from hil_runtime.cpus import format_cpulist
 from hil_runtime.vocabulary import ClockMode, RigBackend, RigServer
 from hil_tools.machine import rtbudget
 from hil_tools.machine.realtime import CpuLatencyRequest, realtime_allowed
+from hil_tools.run.checks import headroom_warning
 from hil_tools.run.domain import FASTDDS_PROFILE as FASTDDS_PROFILE
 from hil_tools.run.domain import DomainLease as DomainLease
 from hil_tools.run.domain import RunError as RunError
@@ -338,6 +339,14 @@ class Run:
         )
         if self.placement.placed:
             print(f"run: {self.placement.describe()}", flush=True)
+        for warning in self.warnings():
+            print(f"run: warning: {warning}", flush=True)
+
+    def warnings(self) -> list[str]:
+        """What the run is warned of before it starts (the terminal, manifest.json)."""
+        n = len(self.placement.loop) if self.placement.placed else len(os.sched_getaffinity(0))
+        warning = headroom_warning(self.sc, n)
+        return [warning] if warning else []
 
     def _clock_params(self, rt: int) -> dict[str, Any]:
         """The recorder's parameters."""
@@ -555,6 +564,7 @@ class Run:
                 "text": self.placement.describe(),
             },
             "fastdds_profile": self._env.get("FASTRTPS_DEFAULT_PROFILES_FILE", ""),
+            "warnings": self.warnings(),
             "git": git_commit(),
             "versions": versions(),
             "host": {
