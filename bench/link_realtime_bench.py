@@ -114,7 +114,8 @@ def one(
         "fidelity_by_node": m["fidelity_by_node"],
         "link": {k: bridge.get(k) for k in sorted(bridge) if k.startswith("link_")},
         "cpu_us_per_sample": round(graph_cpu) if res_cpu_measured(r, graph_cpu) else None,
-        "rig_server_cpu_us_per_sample": round(rig_cpu),
+        # the Python emulator's, where the profile has it (the C server is not profiled)
+        "rig_server_cpu_us_per_sample": round(rig_cpu) if rig_cpu > 0 else None,
         "cpu_by_process": {
             k: sum(x["cpu_us"] for x in v.values())
             for k, v in (r["profile"] or {}).items()
@@ -129,7 +130,9 @@ def one(
         "complete": bool(m["complete"]),
         "late share <= floor + 0.2 pp": worst <= floor_1ms + 0.002,
         f"CPU <= {CPU_GOAL_US[wiring]} us": res_cpu_ok(r, graph_cpu, CPU_GOAL_US[wiring]),
-        "sigma inside lockstep's 95 %": m["body_acc_std_mps2"] is not None
+        # a failed run's sigma is of the samples before it ended: no measurement of the run
+        "sigma inside lockstep's 95 %": r["status"] == "completed"
+        and m["body_acc_std_mps2"] is not None
         and lo <= m["body_acc_std_mps2"] <= hi,
     }
     return res
@@ -176,13 +179,13 @@ def _section(res: dict, seconds: float, floor_s: float | None = None) -> list[st
             f"{'yes' if r['complete'] else 'no: ' + '; '.join(r['incomplete_because'])} | "
             f"{r['fidelity']} | {lk.get('link_late')} | {lk.get('link_rtt_p50_us')} / "
             f"{lk.get('link_rtt_p99_us')} us | {lk.get('link_phase_shifts')} | "
-            f"{r['cpu_us_per_sample']} us ({r['rig_server_cpu_us_per_sample']} us) | "
+            f"{_us(r['cpu_us_per_sample'])} ({_us(r['rig_server_cpu_us_per_sample'])}) | "
             f"{_num(r['sigma_ddz_b'])} | {r['lockstep_sigma']:.4f} [{lo:.4f}, {hi:.4f}]"
         )
     lines += ["", "Goals per run (met / not met):", ""]
     for r in res["runs"]:
         marks = ", ".join(f"{k}: {'met' if v else '**not met**'}" for k, v in r["goals"].items())
-        lines.append(f"* {r['label']}: {marks}")
+        lines.append(f"* {r['label']}, round {r.get('round', '-')}: {marks}")
     return lines
 
 
@@ -214,6 +217,11 @@ def summary(runs: list[dict]) -> list[dict]:
 
 def _floor_text(floor_s: float | None) -> str:
     return "as long as the run" if floor_s is None else f"{floor_s:g} s"
+
+
+def _us(x: float | None) -> str:
+    """A CPU per sample, or "-" where it was not measured."""
+    return "-" if x is None else f"{x} us"
 
 
 def _num(x: float | None) -> str:

@@ -172,8 +172,31 @@ def test_one_process_per_node_in_real_time_on_two_cpus_is_warned_of() -> None:
     virtual = apply_overrides(
         named("stochastic-preview-hil"), ["clock_mode=realtime", "compose=false"]
     )
-    assert "STALE_COMMAND" not in str(headroom_warning(virtual, 2))
+    plain = headroom_warning(virtual, 2)
+    assert plain is not None and "STALE_COMMAND" not in plain
     # more CPUs, the composed graph (the real-time default), lockstep: no warning
     assert headroom_warning(multi, 3) is None
     assert headroom_warning(apply_overrides(udp, ["clock_mode=realtime"]), 2) is None
     assert headroom_warning(apply_overrides(udp, ["compose=false"]), 2) is None
+
+
+def test_a_run_counts_the_loops_cpus_for_the_warning(monkeypatch: pytest.MonkeyPatch) -> None:
+    import os
+
+    from hil_tools.run.checks import run_warnings
+    from hil_tools.run.placement import Placement
+
+    sc = apply_overrides(
+        named("stochastic-preview-hil-udp"), ["clock_mode=realtime", "compose=false"]
+    )
+    free = Placement(frozenset(), frozenset(), "none")
+    monkeypatch.setattr(os, "sched_getaffinity", lambda _pid: {0, 1, 2, 3})
+    assert run_warnings(sc, free) == []  # not placed: the CPUs this process may use
+    monkeypatch.setattr(os, "sched_getaffinity", lambda _pid: {0, 1})
+    (warning,) = run_warnings(sc, free)
+    assert "on 2 CPUs" in warning
+    # placed: the loop's CPUs count, not the machine's
+    monkeypatch.setattr(os, "sched_getaffinity", lambda _pid: {0, 1, 2, 3})
+    (warning,) = run_warnings(sc, Placement(frozenset({1}), frozenset({0}), "none"))
+    assert "on 1 CPU:" in warning
+    assert run_warnings(sc, Placement(frozenset({1, 2, 3}), frozenset({0}), "none")) == []

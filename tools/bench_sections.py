@@ -138,7 +138,8 @@ def hz_composed(data: Json) -> Section:
 LINK = (
     "`stochastic-preview-hil-udp` in real time (linear spring, SCHED_FIFO) over the rig link, "
     "composed and one process per node, against the Python emulator and the C rig server, each "
-    "run right after its own floor (the empty 1 kHz SCHED_FIFO loop, as long as the run). Late: "
+    "run right after its own floor (the empty 1 kHz SCHED_FIFO loop, as long as the run unless "
+    "the command gives `--floor-seconds`). Late: "
     "the worst node's samples released 1 ms or more after their due time, against the floor's "
     "share + 0.2 pp. CPU per sample: every thread of the graph's processes over a window after "
     "start-up (the rig server's apart, in brackets). sigma ddz_B from the transient on, against "

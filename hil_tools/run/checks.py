@@ -5,6 +5,7 @@ starts.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -16,6 +17,7 @@ from quarter_car_sim.models import SAMPLE_TIME_S, ParameterError
 from quarter_car_sim.params import test_program
 
 if TYPE_CHECKING:
+    from hil_tools.run.placement import Placement
     from hil_tools.run.scenario import Scenario
 
 
@@ -193,8 +195,9 @@ def check_executable(params: dict[str, Any], node: str, source: str) -> None:
 
 
 #: One process per node in real time, on this many CPUs for the loop or fewer, has too little
-#: headroom: on two CPUs its real-time threads took most of both and the kernel's real-time
-#: budget stopped the loop (docs: Performance, "Real time over the rig link").
+#: headroom: on two CPUs its threads took most of both, and a slow stretch of the VM or the
+#: kernel's real-time budget stalled the loop until the rig stopped itself (docs: Performance,
+#: "Real time over the rig link").
 HEADROOM_CPUS = 2
 
 
@@ -208,10 +211,18 @@ def headroom_warning(sc: Scenario, loop_cpus: int) -> str | None:
     link = sc.node_parameters("bridge").get("rig_backend") == RigBackend.UDP
     cpus = "1 CPU" if loop_cpus == 1 else f"{loop_cpus} CPUs"
     return (
-        f"one process per node in real time on {cpus}: the graph's real-time threads take "
-        "most of the loop's CPUs (docs: Performance, 'Real time over the rig link'), so a slow "
-        "stretch of the machine or the kernel's real-time budget can stall the loop"
+        f"one process per node in real time on {cpus}: the graph's threads take most of the "
+        "loop's CPUs (docs: Performance, 'Real time over the rig link'), so a slow stretch of "
+        "the machine or the kernel's real-time budget (under SCHED_FIFO) can stall the loop"
         + (", and the rig then stops itself (STALE_COMMAND)" if link else "")
         + "; composed (compose: true, the default in real time) runs the same nodes in one "
-        "process, with the headroom real time needs"
+        "process, whose loop is one thread"
     )
+
+
+def run_warnings(sc: Scenario, placement: Placement) -> list[str]:
+    """What a run is warned of before it starts: the loop's CPUs are the placement's, else
+    those this process may run on (a container's CPU quota is not seen)."""
+    n = len(placement.loop) if placement.placed else len(os.sched_getaffinity(0))
+    warning = headroom_warning(sc, n)
+    return [warning] if warning else []

@@ -37,7 +37,7 @@ from hil_runtime.cpus import format_cpulist
 from hil_runtime.vocabulary import ClockMode, RigBackend, RigServer
 from hil_tools.machine import rtbudget
 from hil_tools.machine.realtime import CpuLatencyRequest, realtime_allowed
-from hil_tools.run.checks import headroom_warning
+from hil_tools.run.checks import run_warnings
 from hil_tools.run.domain import FASTDDS_PROFILE as FASTDDS_PROFILE
 from hil_tools.run.domain import DomainLease as DomainLease
 from hil_tools.run.domain import RunError as RunError
@@ -170,6 +170,7 @@ class Run:
         self._rt = 0
         #: where the run's processes run (issue 35), decided by :meth:`execute`
         self.placement = Placement(frozenset(), frozenset(), "none")
+        self._warnings: list[str] = []
 
     @property
     def recorder_log(self) -> Path:
@@ -242,6 +243,7 @@ class Run:
 
     def _execute(self) -> RunResult:
         prepare_out(self.out)
+        self._warn()
         t0 = time.monotonic()
         lease = self.lease if self.lease is not None else DomainLease()
         rt = realtime_allowed(self.rt_priority)
@@ -339,14 +341,12 @@ class Run:
         )
         if self.placement.placed:
             print(f"run: {self.placement.describe()}", flush=True)
-        for warning in self.warnings():
-            print(f"run: warning: {warning}", flush=True)
 
-    def warnings(self) -> list[str]:
-        """What the run is warned of before it starts (the terminal, manifest.json)."""
-        n = len(self.placement.loop) if self.placement.placed else len(os.sched_getaffinity(0))
-        warning = headroom_warning(self.sc, n)
-        return [warning] if warning else []
+    def _warn(self) -> None:
+        """What the run is warned of, before anything starts (standard error, manifest)."""
+        self._warnings = run_warnings(self.sc, self.placement)
+        for warning in self._warnings:  # with or without progress
+            print(f"run: warning: {warning}", file=sys.stderr, flush=True)
 
     def _clock_params(self, rt: int) -> dict[str, Any]:
         """The recorder's parameters."""
@@ -564,7 +564,7 @@ class Run:
                 "text": self.placement.describe(),
             },
             "fastdds_profile": self._env.get("FASTRTPS_DEFAULT_PROFILES_FILE", ""),
-            "warnings": self.warnings(),
+            "warnings": self._warnings,
             "git": git_commit(),
             "versions": versions(),
             "host": {
