@@ -40,6 +40,7 @@ import graph_bench  # noqa: E402
 from results import append  # noqa: E402
 
 from hil_tools.analysis.runs import analyze  # noqa: E402
+from hil_tools.analysis.verdict import RT_THROTTLED  # noqa: E402
 from hil_tools.run.scenario import apply_overrides, named  # noqa: E402
 
 SCENARIO = "stochastic-preview-hil-udp"
@@ -65,7 +66,7 @@ def _lockstep(overrides: list[str]) -> tuple[float, float, float]:
     return float(np.std(acc)), lo, hi
 
 
-def _graph_cpu(prof: dict) -> tuple[float, float]:
+def graph_cpu(prof: dict) -> tuple[float, float]:
     """Steady CPU per sample [us]: the graph's processes, and the rig server's (Python)."""
     meta = ("samples", "page_faults_per_sample")
     graph = rig = 0.0
@@ -93,7 +94,7 @@ def one(
     n = {k: max(int(v.get("release_n", 0)), 1) for k, v in nodes.items()}
     late = {k.strip("/"): r["node_overruns"].get(k, 0) / n[k] for k in nodes}
     bridge = nodes["/bridge"]
-    graph_cpu, rig_cpu = _graph_cpu(r["profile"] or {})
+    graph_us, rig_cpu = graph_cpu(r["profile"] or {})
     sigma, lo, hi = _lockstep(overrides)
     floor_1ms = fl["over_1ms"] / fl["samples"]
     worst = max(late.values())
@@ -108,12 +109,14 @@ def one(
         "late_1ms": worst,
         "rig_not_running": m["rig_not_running"],
         "rig_stop": m["rig_stop"],
+        # the kernel's throttle of the loop's real-time threads, as the verdict names it (None)
+        "rt_throttled": m.get(RT_THROTTLED),
         "complete": m["complete"],
         "incomplete_because": m["incomplete_because"],
         "fidelity": m["fidelity"],
         "fidelity_by_node": m["fidelity_by_node"],
         "link": {k: bridge.get(k) for k in sorted(bridge) if k.startswith("link_")},
-        "cpu_us_per_sample": round(graph_cpu) if res_cpu_measured(r, graph_cpu) else None,
+        "cpu_us_per_sample": round(graph_us) if res_cpu_measured(r, graph_us) else None,
         # the Python emulator's, where the profile has it (the C server is not profiled)
         "rig_server_cpu_us_per_sample": round(rig_cpu) if rig_cpu > 0 else None,
         "cpu_by_process": {
@@ -129,7 +132,7 @@ def one(
         "rig RUNNING throughout": m["rig_not_running"] == 0 and r["status"] == "completed",
         "complete": bool(m["complete"]),
         "late share <= floor + 0.2 pp": worst <= floor_1ms + 0.002,
-        f"CPU <= {CPU_GOAL_US[wiring]} us": res_cpu_ok(r, graph_cpu, CPU_GOAL_US[wiring]),
+        f"CPU <= {CPU_GOAL_US[wiring]} us": res_cpu_ok(r, graph_us, CPU_GOAL_US[wiring]),
         # a failed run's sigma is of the samples before it ended: no measurement of the run
         "sigma inside lockstep's 95 %": r["status"] == "completed"
         and m["body_acc_std_mps2"] is not None
@@ -204,9 +207,7 @@ def summary(runs: list[dict]) -> list[dict]:
                 "complete": sum(bool(r["complete"]) for r in rs),
                 "rig_running": sum(r["goals"]["rig RUNNING throughout"] for r in rs),
                 "rig_stopped": sum(r["rig_stop"] is not None for r in rs),
-                "throttled": sum(
-                    any("throttled" in why for why in r["incomplete_because"]) for r in rs
-                ),
+                "throttled": sum(bool(r.get("rt_throttled")) for r in rs),
                 "cpu_measured": len(cpu),
                 "cpu_min_us": min(cpu, default=None),
                 "cpu_max_us": max(cpu, default=None),

@@ -35,7 +35,7 @@ from typing import Any
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import graph_bench  # noqa: E402
-from link_realtime_bench import _graph_cpu  # noqa: E402
+from link_realtime_bench import graph_cpu, res_cpu_measured  # noqa: E402
 from results import write_json  # noqa: E402
 
 from hil_tools.analysis.runs import analyze  # noqa: E402
@@ -72,8 +72,10 @@ def one(wiring: str, writer_realtime: bool, seconds: float, out: Path) -> dict[s
         for k, v in nodes.items()
     }
     prof = r["profile"] or {}
-    # the graph's processes and the rig server's together, as before (the C server's is 0)
-    cpu = None if prof.get("ended_early") else round(sum(_graph_cpu(prof)))
+    # the graph's processes and the rig server's together, as before (the C server's is 0);
+    # measured by the link bench's rule (a window that closed and saw the graph)
+    cpu_us = sum(graph_cpu(prof))
+    cpu = round(cpu_us) if res_cpu_measured(r, cpu_us) else None
     return {
         "wiring": wiring,
         "writer_realtime": writer_realtime,

@@ -13,10 +13,12 @@ import link_realtime_bench as lb
 
 
 def _run(label: str, complete: bool, stop: Any, cpu: int | None, why: list[str]) -> dict:
+    throttle = next((w for w in why if w.startswith("the kernel throttled")), None)
     return {
         "label": label,
         "complete": complete,
         "rig_stop": stop,
+        "rt_throttled": throttle,  # as metrics.json names it; the verdict appends it to why
         "cpu_us_per_sample": cpu,
         "incomplete_because": why,
         "goals": {"rig RUNNING throughout": stop is None},
@@ -56,3 +58,8 @@ def test_the_summary_counts_each_configuration() -> None:
     assert (multi["cpu_measured"], multi["cpu_min_us"], multi["cpu_max_us"]) == (1, 1768, 1768)
     none = lb.summary([_run("x", False, stop, None, [])])[0]
     assert none["cpu_min_us"] is None and none["cpu_measured"] == 0
+    # the throttle is counted from the run's rt_throttled, not from the reasons' wording
+    quiet = _run("y", False, stop, None, ["run failed", "rt time: the kernel throttled it"])
+    assert lb.summary([quiet])[0]["throttled"] == 0
+    loud = {**quiet, "incomplete_because": [], "rt_throttled": "the kernel throttled ..."}
+    assert lb.summary([loud])[0]["throttled"] == 1
